@@ -1,0 +1,1 @@
+//! Closed-loop execution, the pre-programmed baseline and the evaluation experiments.

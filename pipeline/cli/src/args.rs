@@ -1,0 +1,115 @@
+//! The command line as clap sees it: global flags and one subcommand per stage.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// unbolt learns symbolic operators for robotic bolt removal from demonstrations and
+/// plans with them in closed loop.
+///
+/// The pipeline is a chain of stages, each one subcommand, each reading and writing the
+/// run directory (default data/runs/default):
+///
+///   simulate → ingest → relate → train → embed → cluster → operators → evaluate
+///
+/// `unbolt demo` runs the whole chain on built-in defaults. Every stage records a
+/// manifest in <run-dir>/manifests/ and is skipped when its inputs and config have not
+/// changed since (use --force to run it again).
+#[derive(Debug, Parser)]
+#[command(
+    name = "unbolt",
+    version,
+    about,
+    long_about,
+    propagate_version = true,
+    max_term_width = 100
+)]
+pub struct Cli {
+    #[command(flatten)]
+    pub global: GlobalArgs,
+
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Flags every subcommand takes.
+#[derive(Debug, Args)]
+pub struct GlobalArgs {
+    /// A TOML file with stage parameters ([simulate], …); anything it leaves out keeps
+    /// its default. `unbolt config` prints the resolved configuration.
+    #[arg(long, global = true, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+
+    /// The run directory every stage reads from and writes to.
+    #[arg(
+        long,
+        global = true,
+        value_name = "DIR",
+        default_value = "data/runs/default"
+    )]
+    pub run_dir: PathBuf,
+
+    /// Run stages even when their inputs and config are unchanged.
+    #[arg(long, global = true)]
+    pub force: bool,
+
+    /// Print only warnings and errors; no progress bars.
+    #[arg(long, short, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+
+    /// More log output (-v: debug, -vv: trace).
+    #[arg(long, short, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+}
+
+/// The stages, in pipeline order, and the commands around them.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Record expert demonstrations in the bolt-removal simulator as ROS 2 MCAP bags
+    /// (writes raw/).
+    Simulate(StageArgs),
+    /// Read MCAP bags (from the simulator or a real robot) into Parquet tables
+    /// (raw/ → dataset/).
+    Ingest(StageArgs),
+    /// Derive each image's class and group and the inclusive / exclusive / independent
+    /// pair relations (dataset/ → relations/).
+    Relate(StageArgs),
+    /// Report a dataset's sequence types, classes, relations and anomalies, in the
+    /// terminal and as Markdown.
+    Audit(StageArgs),
+    /// Train the augmented VAE on image pairs from the relation tables
+    /// (relations/ → model/).
+    Train(StageArgs),
+    /// Encode every image into a latent vector with the trained VAE
+    /// (model/ → latents.parquet).
+    Embed(StageArgs),
+    /// Choose the number of symbolic states with K-means and fit the GMM that grounds
+    /// images into them (latents.parquet → clusters/).
+    Cluster(StageArgs),
+    /// Learn the symbolic operators: per-primitive state-transition matrices
+    /// (clusters/ → operators.json).
+    Operators(StageArgs),
+    /// Plan a primitive sequence from one image or dataset step with the learned
+    /// operators.
+    Plan(StageArgs),
+    /// Run one closed-loop episode in the simulator and print its trace.
+    Execute(StageArgs),
+    /// Run the paper's experiments (static, k-sweep, dynamic) and write tables and plots
+    /// (eval/).
+    Evaluate(StageArgs),
+    /// Open a dataset episode or an execution trace in the Rerun viewer.
+    View(StageArgs),
+    /// Run every stage that exists, in order, on the configured defaults.
+    Demo,
+    /// Print the resolved configuration (defaults merged with --config) as TOML.
+    Config,
+}
+
+/// Arguments of a stage that is not built yet: accepted so that `--help` works, and
+/// reported plainly.
+#[derive(Debug, Args)]
+pub struct StageArgs {
+    /// The stage's arguments.
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+    pub rest: Vec<String>,
+}

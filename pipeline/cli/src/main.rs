@@ -1,0 +1,63 @@
+//! The unbolt command line: one subcommand per pipeline stage, and demo.
+
+mod args;
+mod config;
+mod logging;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+use crate::args::{Cli, Command};
+use crate::config::Config;
+
+/// Exit code for a failed stage or bad input.
+const EXIT_FAILURE: u8 = 1;
+/// Exit code for a stage that is not built yet.
+const EXIT_NOT_BUILT: u8 = 3;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    logging::init(cli.global.quiet, cli.global.verbose);
+    match run(cli) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::from(EXIT_FAILURE)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let config = Config::load(cli.global.config.as_deref())?;
+    match cli.command {
+        Command::Config => {
+            print!("{}", config.to_toml()?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Demo => {
+            eprintln!("unbolt demo: no stage is built yet, so there is nothing to run");
+            Ok(ExitCode::from(EXIT_NOT_BUILT))
+        }
+        Command::Simulate(_) => Ok(not_built("simulate", 3)),
+        Command::Ingest(_) => Ok(not_built("ingest", 4)),
+        Command::Relate(_) => Ok(not_built("relate", 4)),
+        Command::Audit(_) => Ok(not_built("audit", 4)),
+        Command::Train(_) => Ok(not_built("train", 5)),
+        Command::Embed(_) => Ok(not_built("embed", 5)),
+        Command::Cluster(_) => Ok(not_built("cluster", 6)),
+        Command::Operators(_) => Ok(not_built("operators", 6)),
+        Command::Plan(_) => Ok(not_built("plan", 7)),
+        Command::Execute(_) => Ok(not_built("execute", 7)),
+        Command::Evaluate(_) => Ok(not_built("evaluate", 7)),
+        Command::View(_) => Ok(not_built("view", 8)),
+    }
+}
+
+/// Reports a stage that does not exist yet, and which issue builds it.
+fn not_built(stage: &str, issue: u32) -> ExitCode {
+    eprintln!(
+        "unbolt {stage}: this stage is not built yet (issue #{issue} builds it); nothing was run"
+    );
+    ExitCode::from(EXIT_NOT_BUILT)
+}

@@ -1,0 +1,1 @@
+//! MCAP-to-Parquet ingest, pair relations and the dataset audit.

@@ -1,0 +1,143 @@
+//! Files that appear whole or not at all: written under a temporary name beside their
+//! destination, synced, then renamed over it.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::RunError;
+
+/// A file being written under a temporary name; [`AtomicFile::commit`] renames it into
+/// place. Dropped without a commit, the temporary file is removed.
+pub struct AtomicFile {
+    dest: PathBuf,
+    tmp: PathBuf,
+    writer: Option<BufWriter<File>>,
+}
+
+impl AtomicFile {
+    /// Starts writing `dest`; its parent directory is created if needed.
+    pub fn create(dest: impl Into<PathBuf>) -> Result<Self, RunError> {
+        let dest = dest.into();
+        let parent = parent_of(&dest);
+        std::fs::create_dir_all(&parent)
+            .map_err(|e| RunError::io("creating directory", &parent, e))?;
+        let tmp = temp_sibling(&dest);
+        let file = File::create(&tmp).map_err(|e| RunError::io("creating", &tmp, e))?;
+        Ok(Self {
+            dest,
+            tmp,
+            writer: Some(BufWriter::new(file)),
+        })
+    }
+
+    /// The path the file will have once committed.
+    pub fn dest(&self) -> &Path {
+        &self.dest
+    }
+
+    /// Flushes, syncs and renames the file into place.
+    pub fn commit(mut self) -> Result<PathBuf, RunError> {
+        let writer = self.writer.take();
+        if let Some(writer) = writer {
+            let file = writer
+                .into_inner()
+                .map_err(|e| RunError::io("writing", &self.tmp, e.into_error()))?;
+            file.sync_all()
+                .map_err(|e| RunError::io("syncing", &self.tmp, e))?;
+        }
+        std::fs::rename(&self.tmp, &self.dest)
+            .map_err(|e| RunError::io("renaming into place", &self.dest, e))?;
+        Ok(self.dest.clone())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        match self.writer.as_mut() {
+            Some(w) => w.write(buf),
+            None => Err(io::Error::other("atomic file already committed")),
+        }
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        match self.writer.as_mut() {
+            Some(w) => w.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.writer.is_some() {
+            self.writer = None;
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes `bytes` to `dest` atomically.
+pub fn write_atomic(dest: impl Into<PathBuf>, bytes: &[u8]) -> Result<PathBuf, RunError> {
+    let mut file = AtomicFile::create(dest)?;
+    let tmp = file.tmp.clone();
+    file.write_all(bytes)
+        .map_err(|e| RunError::io("writing", tmp, e))?;
+    file.commit()
+}
+
+fn parent_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// `dir/name` → `dir/.name.tmp-<pid>`: hidden, and unique per process.
+pub(crate) fn temp_sibling(dest: &Path) -> PathBuf {
+    let name = dest
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    parent_of(dest).join(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn committed_file_appears_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("sub/out.txt");
+        let mut f = AtomicFile::create(&dest).unwrap();
+        f.write_all(b"hello").unwrap();
+        assert!(!dest.exists(), "nothing at the destination before commit");
+        f.commit().unwrap();
+        assert_eq!(std::fs::read(&dest).unwrap(), b"hello");
+        assert_eq!(
+            std::fs::read_dir(dest.parent().unwrap()).unwrap().count(),
+            1
+        );
+    }
+
+    #[test]
+    fn dropped_file_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("out.txt");
+        {
+            let mut f = AtomicFile::create(&dest).unwrap();
+            f.write_all(b"half").unwrap();
+        }
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn write_atomic_replaces() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("a");
+        write_atomic(&dest, b"1").unwrap();
+        write_atomic(&dest, b"22").unwrap();
+        assert_eq!(std::fs::read(&dest).unwrap(), b"22");
+    }
+}

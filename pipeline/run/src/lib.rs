@@ -1,0 +1,93 @@
+//! The run directory: layout, atomic writes, stage manifests and up-to-date checks.
+//!
+//! Every stage reads its inputs from a run directory and writes its outputs there. This
+//! crate is the one mechanism they share: a stage declares its inputs (each with the
+//! stage that makes it) and outputs, writes its outputs into a staging area, and
+//! [`run_stage`] moves them into place only when the whole stage succeeded, then writes
+//! the stage's manifest. A stage whose inputs, config and outputs are unchanged since
+//! its manifest was written is skipped unless forced.
+
+mod atomic;
+mod hash;
+mod manifest;
+mod stage;
+
+pub use atomic::{AtomicFile, write_atomic};
+pub use hash::hash_path;
+pub use manifest::Manifest;
+pub use stage::{Input, Outcome, RunDir, StageContext, StageSpec, run_stage};
+
+use std::path::PathBuf;
+
+/// What can go wrong while running a stage in a run directory.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A declared input does not exist.
+    #[error("stage `{stage}` needs {path}, which is missing{}", made_by_hint(.made_by))]
+    MissingInput {
+        /// The stage that needed the input.
+        stage: String,
+        /// The missing path.
+        path: PathBuf,
+        /// The stage that makes it, if it is made by a stage.
+        made_by: Option<String>,
+    },
+    /// A file-system operation failed.
+    #[error("{action} {path}")]
+    Io {
+        /// What was being done, e.g. "reading".
+        action: &'static str,
+        /// The path it was done to.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A manifest could not be read or written as JSON.
+    #[error("manifest {path} is not valid")]
+    Manifest {
+        /// The manifest's path.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A stage declared an output and did not write it.
+    #[error("stage `{stage}` finished without writing its output {path}")]
+    OutputNotWritten {
+        /// The stage.
+        stage: String,
+        /// The output it declared.
+        path: PathBuf,
+    },
+    /// The stage's own work failed; nothing it wrote was kept.
+    #[error("stage `{stage}` failed")]
+    Stage {
+        /// The stage.
+        stage: String,
+        /// Why.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+fn made_by_hint(made_by: &Option<String>) -> String {
+    match made_by {
+        Some(stage) => format!(": run `unbolt {stage}` first"),
+        None => String::new(),
+    }
+}
+
+impl RunError {
+    pub(crate) fn io(
+        action: &'static str,
+        path: impl Into<PathBuf>,
+        source: std::io::Error,
+    ) -> Self {
+        Self::Io {
+            action,
+            path: path.into(),
+            source,
+        }
+    }
+}

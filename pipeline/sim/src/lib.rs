@@ -1,0 +1,78 @@
+//! The bolt-removal simulator: world, primitives, camera renderer, expert demonstrator and ROS 2 MCAP recorder.
+//!
+//! It stands in for the paper's Gazebo set-up (DESIGN.md §1): a seeded world with a
+//! bolt, a nut runner and an optional wood block; five primitives with stochastic
+//! outcomes; an eye-in-hand camera rendered with tiny-skia; an expert that sees the
+//! true state; and a recorder that writes episodes as `ros2 bag record -s mcap` would.
+//! Every episode follows from (global seed, episode index) alone.
+
+mod episode;
+mod expert;
+mod params;
+mod primitives;
+mod record;
+mod render;
+mod scenario;
+mod stage;
+mod world;
+
+pub use episode::{
+    EpisodeInfo, EpisodeLog, GroundTruth, Observation, Simulator, StepLog, demonstrate,
+};
+pub use expert::expert_action;
+pub use params::{
+    CameraParams, ImageEncoding, PrimitiveParams, RecorderParams, ScenarioKind, ScenarioParams,
+    SimParams, StaticType, WorldParams,
+};
+pub use record::{CAMERA_FRAME, McapRecorder};
+pub use render::RgbImage;
+pub use scenario::{EpisodeSetup, Scene, Streak, setup_episode};
+pub use stage::{RAW_DIR, STAGE, STAGE_VERSION, SimulateParams, SimulateSummary, run_simulate};
+pub use world::{Obstacle, Vec2, World};
+
+use std::path::PathBuf;
+
+/// What can go wrong in the simulator and its recorder.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A parameter is out of range.
+    #[error("simulator parameter {name} {reason}")]
+    Param {
+        /// The parameter's config path.
+        name: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Writing MCAP failed.
+    #[error("writing MCAP")]
+    Mcap(#[from] mcap::McapError),
+    /// A message could not be serialised as CDR.
+    #[error("encoding a message as CDR: {0}")]
+    Cdr(String),
+    /// An image could not be encoded as PNG.
+    #[error("encoding an image as PNG: {0}")]
+    Png(String),
+    /// A message definition is incomplete.
+    #[error(transparent)]
+    Schema(#[from] unbolt_schemas::SchemaError),
+    /// A file operation failed.
+    #[error("writing {path}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The run directory could not be written.
+    #[error(transparent)]
+    Run(#[from] unbolt_run::RunError),
+    /// Every generated episode was dropped.
+    #[error(
+        "all {generated} generated episodes were dropped (recorder.keep_repeated is off and every one retried a primitive)"
+    )]
+    NothingWritten {
+        /// How many were generated.
+        generated: u64,
+    },
+}

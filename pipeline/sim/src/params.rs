@@ -1,0 +1,461 @@
+//! The simulator's parameters: world geometry, primitive outcome rates, camera, scenario
+//! and recorder. Every value has a documented default; [`SimParams::check`] validates
+//! them all before anything runs.
+
+use serde::{Deserialize, Serialize};
+
+use crate::SimError;
+
+/// Everything the simulator is configured by (the `[simulate]` config table, less the
+/// episode count and seed).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimParams {
+    /// The battery cover, bolt and obstacle geometry.
+    pub world: WorldParams,
+    /// The primitives' stochastic outcomes.
+    pub primitives: PrimitiveParams,
+    /// The eye-in-hand camera.
+    pub camera: CameraParams,
+    /// Which scenario family episodes come from.
+    pub scenario: ScenarioParams,
+    /// How episodes are written to MCAP.
+    pub recorder: RecorderParams,
+}
+
+/// Geometry of the cover, the bolt and the obstacle (millimetres).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WorldParams {
+    /// The bolt's nominal position on the cover (what perception believes). Default
+    /// [120, 80].
+    pub bolt_nominal_mm: [f64; 2],
+    /// Bolt head size across flats. Default 10 (an M6 hex head).
+    pub bolt_across_flats_mm: f64,
+    /// Washer diameter. Default 15.
+    pub washer_diameter_mm: f64,
+    /// An obstacle closer than this to the bolt's axis blocks Insert (the socket's outer
+    /// radius plus a margin). Default 11.
+    pub clearance_radius_mm: f64,
+    /// Range of the wood block's length. Default [22, 34].
+    pub obstacle_length_mm: [f64; 2],
+    /// Range of the wood block's width. Default [9, 15].
+    pub obstacle_width_mm: [f64; 2],
+    /// Range of the distance from the target bolt to a neighbouring bolt. Default [24, 32].
+    pub neighbour_distance_mm: [f64; 2],
+}
+
+impl Default for WorldParams {
+    fn default() -> Self {
+        Self {
+            bolt_nominal_mm: [120.0, 80.0],
+            bolt_across_flats_mm: 10.0,
+            washer_diameter_mm: 15.0,
+            clearance_radius_mm: 11.0,
+            obstacle_length_mm: [22.0, 34.0],
+            obstacle_width_mm: [9.0, 15.0],
+            neighbour_distance_mm: [24.0, 32.0],
+        }
+    }
+}
+
+/// Outcome models of the five primitives.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PrimitiveParams {
+    /// Approach lands at the nominal position plus N(0, σ²) per axis. Default 1.6 mm, so
+    /// that about a third of approaches are within tolerance.
+    pub approach_sigma_mm: f64,
+    /// Insert fits the socket when the misalignment is below this. Default 1.5 mm.
+    pub insert_tolerance_mm: f64,
+    /// Mate leaves a residual of N(0, σ²) per axis. Default 0.35 mm.
+    pub mate_residual_sigma_mm: f64,
+    /// Probability that Mate ends outside tolerance even with the bolt in view. Default
+    /// 0.08 (gives AMMID sequences).
+    pub mate_failure_rate: f64,
+    /// Mate only sees the bolt when it is within this distance of the image centre.
+    /// Default 11 mm.
+    pub mate_view_radius_mm: f64,
+    /// Probability that Push clears the obstacle out of the clearance zone; otherwise it
+    /// moves it only part of the way. Default 0.85.
+    pub push_success_rate: f64,
+    /// A cleared obstacle ends this much beyond the clearance radius (a uniform range).
+    /// Default [1, 6] mm.
+    pub push_clear_margin_mm: [f64; 2],
+    /// Probability that Push disturbs the tool position. Default 0.25.
+    pub push_disturb_rate: f64,
+    /// A disturbance moves the tool by N(0, σ²) per axis. Default 1.5 mm.
+    pub push_disturb_sigma_mm: f64,
+    /// The expert gives up after this many primitives. Default 12.
+    pub max_actions: u32,
+}
+
+impl Default for PrimitiveParams {
+    fn default() -> Self {
+        Self {
+            approach_sigma_mm: 1.6,
+            insert_tolerance_mm: 1.5,
+            mate_residual_sigma_mm: 0.35,
+            mate_failure_rate: 0.08,
+            mate_view_radius_mm: 11.0,
+            push_success_rate: 0.85,
+            push_clear_margin_mm: [1.0, 6.0],
+            push_disturb_rate: 0.25,
+            push_disturb_sigma_mm: 1.5,
+            max_actions: 12,
+        }
+    }
+}
+
+/// How camera images are stored in the log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImageEncoding {
+    /// `sensor_msgs/msg/Image`, rgb8.
+    #[default]
+    Rgb8,
+    /// `sensor_msgs/msg/CompressedImage`, png.
+    Png,
+}
+
+/// The eye-in-hand camera, looking down the tool axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraParams {
+    /// Image width and height in pixels (square). Default 64 (CPU); the paper's preset is
+    /// 256.
+    pub resolution_px: u32,
+    /// Width of the cover area seen at the working distance. Default 28 mm.
+    pub field_of_view_mm: f64,
+    /// 0 (clean) to 1 (hard): scales sensor noise, lighting and contrast variation and
+    /// how often distractors appear. Default 0.5.
+    pub difficulty: f64,
+    /// How images are logged. Default rgb8.
+    pub encoding: ImageEncoding,
+}
+
+impl Default for CameraParams {
+    fn default() -> Self {
+        Self {
+            resolution_px: 64,
+            field_of_view_mm: 28.0,
+            difficulty: 0.5,
+            encoding: ImageEncoding::Rgb8,
+        }
+    }
+}
+
+/// The scenario families of DESIGN.md §1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ScenarioKind {
+    /// Episodes of a requested type (AI, API, AMI, APMI), no bolt shift.
+    #[default]
+    Static,
+    /// The true bolt is shifted from its nominal position by N(0, σ²) per axis.
+    BoltShift,
+    /// An obstacle is placed at N(0, σ²) per axis from the bolt.
+    Obstacle,
+}
+
+impl ScenarioKind {
+    /// The name logged in EpisodeStart.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Static => "static",
+            Self::BoltShift => "bolt-shift",
+            Self::Obstacle => "obstacle",
+        }
+    }
+}
+
+/// The four static episode types: the minimal sequence up to Insert (paper Table 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+pub enum StaticType {
+    /// Aligned and clear after Approach.
+    #[value(name = "AI")]
+    #[serde(rename = "AI")]
+    Ai,
+    /// Aligned but blocked.
+    #[value(name = "API")]
+    #[serde(rename = "API")]
+    Api,
+    /// Misaligned and clear.
+    #[value(name = "AMI")]
+    #[serde(rename = "AMI")]
+    Ami,
+    /// Misaligned and blocked.
+    #[value(name = "APMI")]
+    #[serde(rename = "APMI")]
+    Apmi,
+}
+
+impl StaticType {
+    /// All four, in the paper's order.
+    pub const ALL: [StaticType; 4] = [Self::Ai, Self::Api, Self::Ami, Self::Apmi];
+
+    /// Its name (AI, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ai => "AI",
+            Self::Api => "API",
+            Self::Ami => "AMI",
+            Self::Apmi => "APMI",
+        }
+    }
+
+    /// Whether the tool is within tolerance after Approach.
+    pub fn aligned(self) -> bool {
+        matches!(self, Self::Ai | Self::Api)
+    }
+
+    /// Whether an obstacle blocks.
+    pub fn blocked(self) -> bool {
+        matches!(self, Self::Api | Self::Apmi)
+    }
+}
+
+/// Which episodes to make.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScenarioParams {
+    /// The family. Default static.
+    pub kind: ScenarioKind,
+    /// For static episodes: one type for all, or none for the mix below. Default none.
+    pub static_type: Option<StaticType>,
+    /// For static episodes without a type: the weights of AI, API, AMI, APMI. Default
+    /// [1002, 523, 952, 527], the paper's Table 2 counts.
+    pub static_mix: [f64; 4],
+    /// σ of the bolt shift or of the obstacle placement. Default 3 mm.
+    pub sigma_mm: f64,
+    /// Share of static episodes whose misalignment after Approach lies within 20 % of
+    /// the Insert tolerance, the hard cases. Default 0.15.
+    pub near_tolerance_share: f64,
+    /// Probability that a clear static episode still has a wood block in view, outside
+    /// the clearance zone (a distractor). Scaled by the camera difficulty ×2. Default 0.3.
+    pub distractor_obstacle_rate: f64,
+}
+
+impl Default for ScenarioParams {
+    fn default() -> Self {
+        Self {
+            kind: ScenarioKind::Static,
+            static_type: None,
+            static_mix: [1002.0, 523.0, 952.0, 527.0],
+            sigma_mm: 3.0,
+            near_tolerance_share: 0.15,
+            distractor_obstacle_rate: 0.3,
+        }
+    }
+}
+
+/// How episodes are laid out in MCAP files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecorderParams {
+    /// A new file is started after this many episodes. Default 250.
+    pub episodes_per_file: u32,
+    /// Uncompressed MCAP chunk size. Default 1048576 bytes.
+    pub chunk_size_bytes: u64,
+    /// Keep episodes with a retried primitive (AMMID, APPID, …). Default true.
+    pub keep_repeated: bool,
+    /// Log time of episode 0's start, nanoseconds since the Unix epoch; episode i starts
+    /// `episode_spacing_secs` × i later. Default 1767225600e9 (2026-01-01).
+    pub start_time_nanos: u64,
+    /// Time between episode starts. Default 120 s.
+    pub episode_spacing_secs: u64,
+}
+
+impl Default for RecorderParams {
+    fn default() -> Self {
+        Self {
+            episodes_per_file: 250,
+            chunk_size_bytes: 1 << 20,
+            keep_repeated: true,
+            start_time_nanos: 1_767_225_600_000_000_000,
+            episode_spacing_secs: 120,
+        }
+    }
+}
+
+fn positive(name: &'static str, value: f64) -> Result<(), SimError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::Param {
+            name,
+            reason: format!("must be a positive number, got {value}"),
+        })
+    }
+}
+
+fn probability(name: &'static str, value: f64) -> Result<(), SimError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(SimError::Param {
+            name,
+            reason: format!("must be a probability in [0, 1], got {value}"),
+        })
+    }
+}
+
+fn range(name: &'static str, [lo, hi]: [f64; 2]) -> Result<(), SimError> {
+    if lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi {
+        Ok(())
+    } else {
+        Err(SimError::Param {
+            name,
+            reason: format!("must be a range [low, high] with 0 <= low <= high, got [{lo}, {hi}]"),
+        })
+    }
+}
+
+impl SimParams {
+    /// Validates every value; the error names the parameter and the problem.
+    pub fn check(&self) -> Result<(), SimError> {
+        let w = &self.world;
+        if !w.bolt_nominal_mm.iter().all(|v| v.is_finite()) {
+            return Err(SimError::Param {
+                name: "world.bolt_nominal_mm",
+                reason: "must be finite".into(),
+            });
+        }
+        positive("world.bolt_across_flats_mm", w.bolt_across_flats_mm)?;
+        positive("world.washer_diameter_mm", w.washer_diameter_mm)?;
+        positive("world.clearance_radius_mm", w.clearance_radius_mm)?;
+        if w.clearance_radius_mm <= w.washer_diameter_mm / 2.0 {
+            return Err(SimError::Param {
+                name: "world.clearance_radius_mm",
+                reason: format!(
+                    "must exceed the washer radius ({} mm)",
+                    w.washer_diameter_mm / 2.0
+                ),
+            });
+        }
+        range("world.obstacle_length_mm", w.obstacle_length_mm)?;
+        range("world.obstacle_width_mm", w.obstacle_width_mm)?;
+        range("world.neighbour_distance_mm", w.neighbour_distance_mm)?;
+        positive("world.obstacle_length_mm[0]", w.obstacle_length_mm[0])?;
+        positive("world.obstacle_width_mm[0]", w.obstacle_width_mm[0])?;
+
+        let p = &self.primitives;
+        positive("primitives.approach_sigma_mm", p.approach_sigma_mm)?;
+        positive("primitives.insert_tolerance_mm", p.insert_tolerance_mm)?;
+        positive(
+            "primitives.mate_residual_sigma_mm",
+            p.mate_residual_sigma_mm,
+        )?;
+        probability("primitives.mate_failure_rate", p.mate_failure_rate)?;
+        positive("primitives.mate_view_radius_mm", p.mate_view_radius_mm)?;
+        if p.mate_view_radius_mm <= 2.0 * p.insert_tolerance_mm {
+            return Err(SimError::Param {
+                name: "primitives.mate_view_radius_mm",
+                reason: "must exceed twice the Insert tolerance, or misaligned static episodes cannot be made".into(),
+            });
+        }
+        probability("primitives.push_success_rate", p.push_success_rate)?;
+        range("primitives.push_clear_margin_mm", p.push_clear_margin_mm)?;
+        probability("primitives.push_disturb_rate", p.push_disturb_rate)?;
+        positive("primitives.push_disturb_sigma_mm", p.push_disturb_sigma_mm)?;
+        if p.max_actions < 2 {
+            return Err(SimError::Param {
+                name: "primitives.max_actions",
+                reason: "must be at least 2".into(),
+            });
+        }
+
+        let c = &self.camera;
+        if !(16..=1024).contains(&c.resolution_px) {
+            return Err(SimError::Param {
+                name: "camera.resolution_px",
+                reason: format!("must be between 16 and 1024, got {}", c.resolution_px),
+            });
+        }
+        positive("camera.field_of_view_mm", c.field_of_view_mm)?;
+        probability("camera.difficulty", c.difficulty)?;
+
+        let s = &self.scenario;
+        if s.static_mix.iter().any(|w| !w.is_finite() || *w < 0.0)
+            || s.static_mix.iter().sum::<f64>() <= 0.0
+        {
+            return Err(SimError::Param {
+                name: "scenario.static_mix",
+                reason: format!(
+                    "must be four non-negative weights with a positive sum, got {:?}",
+                    s.static_mix
+                ),
+            });
+        }
+        if !(s.sigma_mm.is_finite() && s.sigma_mm >= 0.0) {
+            return Err(SimError::Param {
+                name: "scenario.sigma_mm",
+                reason: format!("must be >= 0, got {}", s.sigma_mm),
+            });
+        }
+        probability("scenario.near_tolerance_share", s.near_tolerance_share)?;
+        probability(
+            "scenario.distractor_obstacle_rate",
+            s.distractor_obstacle_rate,
+        )?;
+
+        let r = &self.recorder;
+        if r.episodes_per_file == 0 {
+            return Err(SimError::Param {
+                name: "recorder.episodes_per_file",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if r.chunk_size_bytes < 1024 {
+            return Err(SimError::Param {
+                name: "recorder.chunk_size_bytes",
+                reason: "must be at least 1024".into(),
+            });
+        }
+        if r.episode_spacing_secs == 0 {
+            return Err(SimError::Param {
+                name: "recorder.episode_spacing_secs",
+                reason: "must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        SimParams::default().check().unwrap();
+    }
+
+    #[test]
+    fn bad_values_name_the_parameter() {
+        let mut p = SimParams::default();
+        p.primitives.mate_failure_rate = 1.5;
+        assert!(
+            p.check()
+                .unwrap_err()
+                .to_string()
+                .contains("primitives.mate_failure_rate")
+        );
+        let mut p = SimParams::default();
+        p.camera.resolution_px = 3;
+        assert!(
+            p.check()
+                .unwrap_err()
+                .to_string()
+                .contains("camera.resolution_px")
+        );
+        let mut p = SimParams::default();
+        p.scenario.static_mix = [0.0; 4];
+        assert!(
+            p.check()
+                .unwrap_err()
+                .to_string()
+                .contains("scenario.static_mix")
+        );
+    }
+}

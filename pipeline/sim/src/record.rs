@@ -1,0 +1,241 @@
+//! The MCAP recorder, writing episodes the way `ros2 bag record -s mcap` does: profile
+//! `ros2`, one `ros2msg` schema per message type (its definition with dependencies
+//! appended), CDR messages, rosbag2's QoS metadata on every channel, zstd chunks.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+use serde::Serialize;
+use unbolt_schemas::{
+    ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
+    HeaderMsg, ImageMsg, MessageType, Primitive, SymbolicReadingMsg, TimeMsg, Topics, schema_text,
+};
+
+use crate::SimError;
+use crate::episode::{EpisodeLog, GroundTruth, Observation};
+use crate::params::ImageEncoding;
+use crate::render::RgbImage;
+
+/// The QoS profile rosbag2 records for a default publisher (reliable, volatile, keep
+/// last), as YAML in the channel's `offered_qos_profiles` metadata.
+const OFFERED_QOS_PROFILES: &str = "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";
+
+/// The camera's optical frame, written in image headers.
+pub const CAMERA_FRAME: &str = "eye_in_hand_camera_optical_frame";
+
+/// How long each primitive takes in simulated time (drives log times only).
+fn duration_nanos(primitive: Primitive) -> u64 {
+    let ms: u64 = match primitive {
+        Primitive::Approach => 4000,
+        Primitive::Mate => 2000,
+        Primitive::Push => 3000,
+        Primitive::Insert => 2000,
+        Primitive::Disassemble => 5000,
+    };
+    ms * 1_000_000
+}
+
+struct Channels {
+    image: u16,
+    action: u16,
+    symbol: u16,
+    start: u16,
+    end: u16,
+    truth: u16,
+}
+
+/// Writes episodes into one MCAP file.
+pub struct McapRecorder<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    channels: Channels,
+    encoding: ImageEncoding,
+    sequence: u32,
+}
+
+impl<W: Write + Seek> McapRecorder<W> {
+    /// Starts a file on `out`, registering the schemas and channels.
+    pub fn new(
+        out: W,
+        topics: &Topics,
+        encoding: ImageEncoding,
+        chunk_size_bytes: u64,
+    ) -> Result<Self, SimError> {
+        let options = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("unbolt-sim ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            // One compression thread: the output must not depend on the machine.
+            .compression_threads(0)
+            .chunk_size(Some(chunk_size_bytes));
+        let mut writer = mcap::Writer::with_options(out, options)?;
+        let metadata = BTreeMap::from([(
+            "offered_qos_profiles".to_owned(),
+            OFFERED_QOS_PROFILES.to_owned(),
+        )]);
+        let mut channel = |ty: MessageType, topic: &str| -> Result<u16, SimError> {
+            let schema = schema_text(ty)?;
+            let schema_id = writer.add_schema(ty.name, "ros2msg", schema.as_bytes())?;
+            Ok(writer.add_channel(schema_id, topic, "cdr", &metadata)?)
+        };
+        let image = match encoding {
+            ImageEncoding::Rgb8 => channel(MessageType::IMAGE, &topics.image)?,
+            ImageEncoding::Png => channel(MessageType::COMPRESSED_IMAGE, &topics.compressed_image)?,
+        };
+        let channels = Channels {
+            image,
+            action: channel(MessageType::ACTION_PRIMITIVE, &topics.action)?,
+            symbol: channel(MessageType::SYMBOLIC_READING, &topics.symbol)?,
+            start: channel(MessageType::EPISODE_START, &topics.episode_start)?,
+            end: channel(MessageType::EPISODE_END, &topics.episode_end)?,
+            truth: channel(MessageType::GROUND_TRUTH, &topics.ground_truth)?,
+        };
+        Ok(Self {
+            writer,
+            channels,
+            encoding,
+            sequence: 0,
+        })
+    }
+
+    fn write<T: Serialize>(
+        &mut self,
+        channel_id: u16,
+        t_nanos: u64,
+        msg: &T,
+    ) -> Result<(), SimError> {
+        let data = cdr::serialize::<_, _, cdr::CdrLe>(msg, cdr::Infinite)
+            .map_err(|e| SimError::Cdr(e.to_string()))?;
+        self.sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: t_nanos,
+            publish_time: t_nanos,
+        };
+        self.writer.write_to_known_channel(&header, &data)?;
+        Ok(())
+    }
+
+    fn write_image(&mut self, t_nanos: u64, image: &RgbImage) -> Result<(), SimError> {
+        let header = HeaderMsg {
+            stamp: TimeMsg::from_nanos(t_nanos),
+            frame_id: CAMERA_FRAME.to_owned(),
+        };
+        match self.encoding {
+            ImageEncoding::Rgb8 => {
+                let msg = ImageMsg {
+                    header,
+                    height: image.height,
+                    width: image.width,
+                    encoding: "rgb8".into(),
+                    is_bigendian: 0,
+                    step: image.width * 3,
+                    data: image.data.clone(),
+                };
+                self.write(self.channels.image, t_nanos, &msg)
+            }
+            ImageEncoding::Png => {
+                let msg = CompressedImageMsg {
+                    header,
+                    format: "png".into(),
+                    data: image.to_png()?,
+                };
+                self.write(self.channels.image, t_nanos, &msg)
+            }
+        }
+    }
+
+    fn write_truth(
+        &mut self,
+        t_nanos: u64,
+        episode_id: &str,
+        truth: &GroundTruth,
+    ) -> Result<(), SimError> {
+        let o = truth.obstacle;
+        let msg = GroundTruthMsg {
+            stamp: TimeMsg::from_nanos(t_nanos),
+            episode_id: episode_id.to_owned(),
+            step: truth.step,
+            bolt_offset_x_mm: truth.bolt_offset_mm[0],
+            bolt_offset_y_mm: truth.bolt_offset_mm[1],
+            misalignment_mm: truth.misalignment_mm,
+            aligned: truth.aligned,
+            blocked: truth.blocked,
+            socket_fitted: truth.socket_fitted,
+            bolt_removed: truth.bolt_removed,
+            obstacle_present: o.is_some(),
+            obstacle_offset_x_mm: o.map_or(0.0, |o| o.center_mm[0]),
+            obstacle_offset_y_mm: o.map_or(0.0, |o| o.center_mm[1]),
+            obstacle_length_mm: o.map_or(0.0, |o| o.length_mm),
+            obstacle_width_mm: o.map_or(0.0, |o| o.width_mm),
+            obstacle_yaw_rad: o.map_or(0.0, |o| o.yaw_rad),
+        };
+        self.write(self.channels.truth, t_nanos, &msg)
+    }
+
+    /// Writes one episode starting at `start_nanos`: EpisodeStart, the s0 reading, then
+    /// for each step the primitive, its observation and the ground truth, and
+    /// EpisodeEnd.
+    pub fn write_episode(&mut self, log: &EpisodeLog, start_nanos: u64) -> Result<(), SimError> {
+        let id = log.info.episode_id.as_str();
+        let stamp = TimeMsg::from_nanos;
+        let mut t = start_nanos;
+        let start = EpisodeStartMsg {
+            stamp: stamp(t),
+            episode_id: id.to_owned(),
+            scenario: log.info.scenario.name().to_owned(),
+            seed: log.info.seed,
+            episode_index: log.info.index,
+            sigma_mm: log.info.sigma_mm,
+            requested_type: log
+                .info
+                .requested_type
+                .map(|t| t.name().to_owned())
+                .unwrap_or_default(),
+        };
+        self.write(self.channels.start, t, &start)?;
+        for step in &log.steps {
+            if let Some(primitive) = step.action {
+                t += 500_000_000;
+                let msg = ActionPrimitiveMsg {
+                    stamp: stamp(t),
+                    episode_id: id.to_owned(),
+                    step: step.step,
+                    primitive: primitive.name().to_owned(),
+                };
+                self.write(self.channels.action, t, &msg)?;
+                t += duration_nanos(primitive);
+            } else {
+                t += 1_000_000;
+            }
+            match &step.observation {
+                Observation::Image(image) => self.write_image(t, image)?,
+                Observation::Symbol(symbol) => {
+                    let msg = SymbolicReadingMsg {
+                        stamp: stamp(t),
+                        episode_id: id.to_owned(),
+                        step: step.step,
+                        symbol: symbol.name().to_owned(),
+                    };
+                    self.write(self.channels.symbol, t, &msg)?;
+                }
+            }
+            self.write_truth(t, id, &step.truth)?;
+        }
+        t += 1_000_000;
+        let end = EpisodeEndMsg {
+            stamp: stamp(t),
+            episode_id: id.to_owned(),
+            sequence_type: log.sequence_type().to_string(),
+            num_actions: log.sequence_type().primitives().len() as u32,
+            final_symbol: log.final_symbol().name().to_owned(),
+        };
+        self.write(self.channels.end, t, &end)
+    }
+
+    /// Writes the summary and returns the output.
+    pub fn finish(mut self) -> Result<W, SimError> {
+        self.writer.finish()?;
+        Ok(self.writer.into_inner())
+    }
+}

@@ -1,0 +1,414 @@
+//! The eye-in-hand camera: renders what it sees down the tool axis with tiny-skia
+//! (anti-aliased paths under a world-to-pixel transform), then applies the sensor's
+//! exposure, contrast and noise. The state reaches the image only through geometry:
+//! where the bolt and the block are relative to the tool.
+
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+use tiny_skia::{
+    Color, FillRule, GradientStop, LinearGradient, Paint, PathBuilder, Pixmap, Point,
+    RadialGradient, Shader, SpreadMode, Stroke, Transform,
+};
+
+use crate::SimError;
+use crate::params::CameraParams;
+use crate::scenario::Scene;
+use crate::world::{Vec2, World};
+
+/// An 8-bit RGB image, rows top to bottom.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RgbImage {
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+    /// `width * height * 3` bytes, row-major, RGB.
+    pub data: Vec<u8>,
+}
+
+impl RgbImage {
+    /// The image as PNG bytes.
+    pub fn to_png(&self) -> Result<Vec<u8>, SimError> {
+        let mut out = Vec::new();
+        let mut encoder = png::Encoder::new(&mut out, self.width, self.height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder
+            .write_header()
+            .map_err(|e| SimError::Png(e.to_string()))?;
+        writer
+            .write_image_data(&self.data)
+            .map_err(|e| SimError::Png(e.to_string()))?;
+        writer.finish().map_err(|e| SimError::Png(e.to_string()))?;
+        Ok(out)
+    }
+}
+
+fn rgba(rgb: [f64; 3], alpha: f64) -> Color {
+    let c = |v: f64| (v.clamp(0.0, 255.0) / 255.0) as f32;
+    Color::from_rgba(
+        c(rgb[0]),
+        c(rgb[1]),
+        c(rgb[2]),
+        alpha.clamp(0.0, 1.0) as f32,
+    )
+    .unwrap_or(Color::BLACK)
+}
+
+fn paint_solid(rgb: [f64; 3], alpha: f64) -> Paint<'static> {
+    Paint {
+        shader: Shader::SolidColor(rgba(rgb, alpha)),
+        anti_alias: true,
+        ..Paint::default()
+    }
+}
+
+fn pt(p: Vec2) -> Point {
+    Point::from_xy(p[0] as f32, p[1] as f32)
+}
+
+fn grey(level: f64) -> [f64; 3] {
+    [level, level, level]
+}
+
+/// A regular hexagon path (circumradius `r`), in millimetres.
+fn hexagon(center: Vec2, r: f64, yaw: f64) -> Option<tiny_skia::Path> {
+    let mut pb = PathBuilder::new();
+    for k in 0..6 {
+        let a = yaw + f64::from(k) * std::f64::consts::FRAC_PI_3;
+        let p = pt([center[0] + r * a.cos(), center[1] + r * a.sin()]);
+        if k == 0 {
+            pb.move_to(p.x, p.y)
+        } else {
+            pb.line_to(p.x, p.y)
+        }
+    }
+    pb.close();
+    pb.finish()
+}
+
+/// Draws one bolt: washer, hex head with a lit and a shaded side, chamfer ring.
+fn draw_bolt(
+    pixmap: &mut Pixmap,
+    t: Transform,
+    center: Vec2,
+    yaw: f64,
+    scene: &Scene,
+    across_flats_mm: f64,
+    washer_d_mm: f64,
+) {
+    let light = [scene.light_angle_rad.cos(), scene.light_angle_rad.sin()];
+    let washer_r = washer_d_mm / 2.0;
+    if let Some(washer) =
+        PathBuilder::from_circle(center[0] as f32, center[1] as f32, washer_r as f32)
+    {
+        // Shadow of the washer on the cover, away from the light.
+        let shadow_t = t.pre_translate(-(light[0] * 0.8) as f32, -(light[1] * 0.8) as f32);
+        pixmap.fill_path(
+            &washer,
+            &paint_solid(grey(20.0), 0.35),
+            FillRule::Winding,
+            shadow_t,
+            None,
+        );
+        let mut paint = paint_solid(grey(190.0), 1.0);
+        if let Some(shader) = RadialGradient::new(
+            pt([
+                center[0] + light[0] * washer_r * 0.4,
+                center[1] + light[1] * washer_r * 0.4,
+            ]),
+            pt(center),
+            washer_r as f32 * 1.3,
+            vec![
+                GradientStop::new(0.0, rgba(grey(215.0), 1.0)),
+                GradientStop::new(1.0, rgba(grey(120.0), 1.0)),
+            ],
+            SpreadMode::Pad,
+            Transform::identity(),
+        ) {
+            paint.shader = shader;
+        }
+        pixmap.fill_path(&washer, &paint, FillRule::Winding, t, None);
+        let stroke = Stroke {
+            width: 0.35,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(&washer, &paint_solid(grey(70.0), 0.9), &stroke, t, None);
+    }
+    let hex_r = across_flats_mm / 3f64.sqrt();
+    if let Some(hex) = hexagon(center, hex_r, yaw) {
+        let mut paint = paint_solid(grey(110.0), 1.0);
+        if let Some(shader) = LinearGradient::new(
+            pt([center[0] + light[0] * hex_r, center[1] + light[1] * hex_r]),
+            pt([center[0] - light[0] * hex_r, center[1] - light[1] * hex_r]),
+            vec![
+                GradientStop::new(0.0, rgba(grey(175.0), 1.0)),
+                GradientStop::new(1.0, rgba(grey(55.0), 1.0)),
+            ],
+            SpreadMode::Pad,
+            Transform::identity(),
+        ) {
+            paint.shader = shader;
+        }
+        pixmap.fill_path(&hex, &paint, FillRule::Winding, t, None);
+        let stroke = Stroke {
+            width: 0.45,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(&hex, &paint_solid(grey(30.0), 0.95), &stroke, t, None);
+    }
+    if let Some(chamfer) = PathBuilder::from_circle(
+        center[0] as f32,
+        center[1] as f32,
+        (across_flats_mm * 0.42) as f32,
+    ) {
+        let stroke = Stroke {
+            width: 0.3,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(&chamfer, &paint_solid(grey(200.0), 0.6), &stroke, t, None);
+    }
+}
+
+/// Draws the wood block with a drop shadow and grain along its length.
+fn draw_block(pixmap: &mut Pixmap, t: Transform, block: &crate::world::Obstacle, scene: &Scene) {
+    let corners = block.corners();
+    let mut pb = PathBuilder::new();
+    pb.move_to(corners[0][0] as f32, corners[0][1] as f32);
+    for c in &corners[1..] {
+        pb.line_to(c[0] as f32, c[1] as f32);
+    }
+    pb.close();
+    let Some(path) = pb.finish() else { return };
+    let light = [scene.light_angle_rad.cos(), scene.light_angle_rad.sin()];
+    let shadow_t = t.pre_translate(-(light[0] * 1.6) as f32, -(light[1] * 1.6) as f32);
+    pixmap.fill_path(
+        &path,
+        &paint_solid(grey(15.0), 0.45),
+        FillRule::Winding,
+        shadow_t,
+        None,
+    );
+    pixmap.fill_path(
+        &path,
+        &paint_solid(scene.wood_rgb, 1.0),
+        FillRule::Winding,
+        t,
+        None,
+    );
+
+    // Grain: gently waving lines along the block's length, in its own frame.
+    let (s, c) = block.yaw_rad.sin_cos();
+    let to_world = |x: f64, y: f64| {
+        [
+            block.center_mm[0] + c * x - s * y,
+            block.center_mm[1] + s * x + c * y,
+        ]
+    };
+    let (hl, hw) = (block.length_mm / 2.0, block.width_mm / 2.0);
+    let dark = [
+        scene.wood_rgb[0] * 0.62,
+        scene.wood_rgb[1] * 0.55,
+        scene.wood_rgb[2] * 0.5,
+    ];
+    let n = scene.grain_phases.len().max(1);
+    for (i, phase) in scene.grain_phases.iter().enumerate() {
+        let y0 = -hw + block.width_mm * (i as f64 + 0.5) / n as f64;
+        let mut pb = PathBuilder::new();
+        let steps = 12;
+        for k in 0..=steps {
+            let x = -hl + block.length_mm * f64::from(k) / f64::from(steps);
+            let y = (y0 + 0.6 * (x * 0.35 + phase).sin()).clamp(-hw, hw);
+            let p = to_world(x, y);
+            if k == 0 {
+                pb.move_to(p[0] as f32, p[1] as f32)
+            } else {
+                pb.line_to(p[0] as f32, p[1] as f32)
+            }
+        }
+        if let Some(grain) = pb.finish() {
+            let stroke = Stroke {
+                width: 0.35,
+                ..Stroke::default()
+            };
+            pixmap.stroke_path(&grain, &paint_solid(dark, 0.55), &stroke, t, None);
+        }
+    }
+    let stroke = Stroke {
+        width: 0.4,
+        ..Stroke::default()
+    };
+    pixmap.stroke_path(&path, &paint_solid(dark, 0.8), &stroke, t, None);
+}
+
+/// Renders the camera image for `world` and `scene`; `rng` supplies this image's
+/// exposure jitter and sensor noise.
+pub fn render(
+    world: &World,
+    scene: &Scene,
+    params: &crate::params::SimParams,
+    rng: &mut impl Rng,
+) -> RgbImage {
+    let camera: &CameraParams = &params.camera;
+    let size = camera.resolution_px;
+    let difficulty = camera.difficulty;
+    // Resolution is validated to 16..=1024, so the pixmap can always be made.
+    let (Some(mut pixmap), Some(full)) = (
+        Pixmap::new(size, size),
+        tiny_skia::Rect::from_xywh(0.0, 0.0, size as f32, size as f32),
+    ) else {
+        return RgbImage {
+            width: size,
+            height: size,
+            data: vec![0; (size * size * 3) as usize],
+        };
+    };
+    let px_per_mm = f64::from(size) / camera.field_of_view_mm;
+    let half = f64::from(size) / 2.0;
+    // World (mm) → pixels, with the tool axis at the image centre.
+    let t = Transform::from_row(
+        px_per_mm as f32,
+        0.0,
+        0.0,
+        px_per_mm as f32,
+        (half - px_per_mm * world.tool_mm[0]) as f32,
+        (half - px_per_mm * world.tool_mm[1]) as f32,
+    );
+
+    let base = [
+        scene.cover_level + scene.cover_tint[0],
+        scene.cover_level + scene.cover_tint[1],
+        scene.cover_level + scene.cover_tint[2],
+    ];
+    pixmap.fill(rgba(base, 1.0));
+    for streak in &scene.streaks {
+        let end = [
+            streak.start_mm[0] + streak.length_mm * streak.angle_rad.cos(),
+            streak.start_mm[1] + streak.length_mm * streak.angle_rad.sin(),
+        ];
+        let mut pb = PathBuilder::new();
+        pb.move_to(streak.start_mm[0] as f32, streak.start_mm[1] as f32);
+        pb.line_to(end[0] as f32, end[1] as f32);
+        if let Some(path) = pb.finish() {
+            let shade = grey(scene.cover_level + streak.shade);
+            let stroke = Stroke {
+                width: 0.25,
+                ..Stroke::default()
+            };
+            pixmap.stroke_path(&path, &paint_solid(shade, 0.5), &stroke, t, None);
+        }
+    }
+    if let Some((at, along)) = scene.rib {
+        // A stamped rib: a dark groove with a lit edge beside it.
+        let d = [along.cos() * 80.0, along.sin() * 80.0];
+        let normal = [-along.sin(), along.cos()];
+        for (offset, level, alpha, width) in [(0.0, 60.0, 0.7, 0.9), (0.8, 215.0, 0.6, 0.5)] {
+            let mut pb = PathBuilder::new();
+            let a = [
+                at[0] - d[0] + normal[0] * offset,
+                at[1] - d[1] + normal[1] * offset,
+            ];
+            let b = [
+                at[0] + d[0] + normal[0] * offset,
+                at[1] + d[1] + normal[1] * offset,
+            ];
+            pb.move_to(a[0] as f32, a[1] as f32);
+            pb.line_to(b[0] as f32, b[1] as f32);
+            if let Some(path) = pb.finish() {
+                let stroke = Stroke {
+                    width,
+                    ..Stroke::default()
+                };
+                pixmap.stroke_path(&path, &paint_solid(grey(level), alpha), &stroke, t, None);
+            }
+        }
+    }
+    let w = &params.world;
+    if let Some(neighbour) = scene.neighbour_mm {
+        draw_bolt(
+            &mut pixmap,
+            t,
+            neighbour,
+            scene.neighbour_yaw_rad,
+            scene,
+            w.bolt_across_flats_mm,
+            w.washer_diameter_mm,
+        );
+    }
+    if !world.bolt_removed {
+        draw_bolt(
+            &mut pixmap,
+            t,
+            world.bolt_true_mm,
+            scene.bolt_yaw_rad,
+            scene,
+            w.bolt_across_flats_mm,
+            w.washer_diameter_mm,
+        );
+    }
+    if let Some(block) = &world.obstacle {
+        draw_block(&mut pixmap, t, block, scene);
+    }
+
+    // Uneven lighting across the view, stronger with difficulty.
+    let strength = (0.12 + 0.35 * difficulty) * rng.gen_range(0.5..1.0);
+    let light = [
+        scene.light_angle_rad.cos() * half,
+        scene.light_angle_rad.sin() * half,
+    ];
+    if let Some(shader) = LinearGradient::new(
+        Point::from_xy((half + light[0]) as f32, (half + light[1]) as f32),
+        Point::from_xy((half - light[0]) as f32, (half - light[1]) as f32),
+        vec![
+            GradientStop::new(0.0, rgba(grey(255.0), strength * 0.5)),
+            GradientStop::new(1.0, rgba(grey(0.0), strength)),
+        ],
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        let paint = Paint {
+            shader,
+            anti_alias: true,
+            ..Paint::default()
+        };
+        pixmap.fill_rect(full, &paint, Transform::identity(), None);
+    }
+    // Vignette of the lens and the socket rim around the view.
+    if let Some(shader) = RadialGradient::new(
+        Point::from_xy(half as f32, half as f32),
+        Point::from_xy(half as f32, half as f32),
+        (half * 1.45) as f32,
+        vec![
+            GradientStop::new(0.6, rgba(grey(0.0), 0.0)),
+            GradientStop::new(1.0, rgba(grey(0.0), 0.55)),
+        ],
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        let paint = Paint {
+            shader,
+            anti_alias: true,
+            ..Paint::default()
+        };
+        pixmap.fill_rect(full, &paint, Transform::identity(), None);
+    }
+
+    // The sensor: exposure and contrast jitter, then per-pixel noise.
+    let exposure: f64 = rng.gen_range(-1.0..1.0) * 18.0 * difficulty;
+    let contrast: f64 = 1.0 + rng.gen_range(-1.0..1.0) * 0.25 * difficulty;
+    let noise_sigma = 1.5 + 9.0 * difficulty;
+    let mut data = Vec::with_capacity((size * size * 3) as usize);
+    for px in pixmap.pixels() {
+        // Opaque background: premultiplied equals straight colour.
+        for v in [px.red(), px.green(), px.blue()] {
+            let n: f64 = StandardNormal.sample(rng);
+            let value = (f64::from(v) - 128.0) * contrast + 128.0 + exposure + n * noise_sigma;
+            data.push(value.round().clamp(0.0, 255.0) as u8);
+        }
+    }
+    RgbImage {
+        width: size,
+        height: size,
+        data,
+    }
+}

@@ -1,0 +1,182 @@
+//! The `simulate` stage: expert demonstrations recorded into the run directory's
+//! `raw/` as ROS 2 MCAP files.
+
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use unbolt_run::{Outcome, RunDir, RunError, StageSpec, run_stage};
+use unbolt_schemas::Topics;
+
+use crate::SimError;
+use crate::episode::{EpisodeLog, demonstrate};
+use crate::params::SimParams;
+use crate::record::McapRecorder;
+
+/// The stage's name.
+pub const STAGE: &str = "simulate";
+/// Bumped when the recorded content changes for the same parameters.
+pub const STAGE_VERSION: u32 = 1;
+/// Where the stage writes, relative to the run directory.
+pub const RAW_DIR: &str = "raw";
+
+/// The `[simulate]` config table.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimulateParams {
+    /// Demonstrations to generate. Default 600.
+    pub episodes: u64,
+    /// The global seed; episode i comes from (seed, i) alone. Default 0.
+    pub seed: u64,
+}
+
+impl Default for SimulateParams {
+    fn default() -> Self {
+        Self {
+            episodes: 600,
+            seed: 0,
+        }
+    }
+}
+
+/// What the stage made, as recorded in its manifest.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SimulateSummary {
+    /// Episodes generated.
+    pub episodes_generated: u64,
+    /// Episodes written.
+    pub episodes_written: u64,
+    /// Episodes left out because they retried a primitive and `keep_repeated` is off.
+    pub episodes_dropped_repeated: u64,
+    /// Episodes that ran out of actions before the bolt came out (kept, and counted).
+    pub episodes_incomplete: u64,
+    /// Camera images written.
+    pub images: u64,
+    /// MCAP files written.
+    pub files: Vec<String>,
+    /// Episodes written per sequence type.
+    pub sequence_types: BTreeMap<String, u64>,
+}
+
+/// Episodes generated together before being written in order.
+const BATCH: u64 = 64;
+
+/// Runs the stage: validates the parameters, then generates and records.
+pub fn run_simulate(
+    run: &RunDir,
+    sim: &SimParams,
+    params: &SimulateParams,
+    topics: &Topics,
+    force: bool,
+    unbolt_version: &str,
+    progress: &ProgressBar,
+) -> Result<(Outcome, SimulateSummary), RunError> {
+    let stage_err = |e: SimError| RunError::Stage {
+        stage: STAGE.into(),
+        source: Box::new(e),
+    };
+    sim.check().map_err(stage_err)?;
+    if params.episodes == 0 {
+        return Err(stage_err(SimError::Param {
+            name: "simulate.episodes",
+            reason: "must be at least 1".into(),
+        }));
+    }
+    let spec = StageSpec {
+        name: STAGE.into(),
+        version: STAGE_VERSION,
+        unbolt_version: unbolt_version.into(),
+        inputs: vec![],
+        outputs: vec![PathBuf::from(RAW_DIR)],
+        config: serde_json::json!({ "simulate": params, "sim": sim, "topics": topics }),
+        force,
+    };
+    let mut summary = SimulateSummary::default();
+    let outcome = run_stage(run, &spec, |ctx| -> Result<(), SimError> {
+        progress.set_length(params.episodes);
+        let mut recorder = None;
+        let mut written_in_file = 0u32;
+        let mut start = 0;
+        while start < params.episodes {
+            let end = (start + BATCH).min(params.episodes);
+            let logs: Vec<EpisodeLog> = (start..end)
+                .into_par_iter()
+                .map(|i| demonstrate(sim, params.seed, i))
+                .collect::<Result<_, _>>()?;
+            for log in logs {
+                summary.episodes_generated += 1;
+                progress.inc(1);
+                let ty = log.sequence_type();
+                if ty.has_repeats() && !sim.recorder.keep_repeated {
+                    summary.episodes_dropped_repeated += 1;
+                    continue;
+                }
+                if recorder.is_none() {
+                    let name = format!("demos-{:04}.mcap", summary.files.len());
+                    let path = ctx.output(PathBuf::from(RAW_DIR).join(&name))?;
+                    let file = std::fs::File::create(&path).map_err(|e| SimError::Io {
+                        path: path.clone(),
+                        source: e,
+                    })?;
+                    recorder = Some(McapRecorder::new(
+                        BufWriter::new(file),
+                        topics,
+                        sim.camera.encoding,
+                        sim.recorder.chunk_size_bytes,
+                    )?);
+                    summary.files.push(format!("{RAW_DIR}/{name}"));
+                }
+                if let Some(rec) = recorder.as_mut() {
+                    let start_nanos = sim.recorder.start_time_nanos
+                        + log.info.index * sim.recorder.episode_spacing_secs * 1_000_000_000;
+                    rec.write_episode(&log, start_nanos)?;
+                }
+                summary.episodes_written += 1;
+                summary.images += log
+                    .steps
+                    .iter()
+                    .filter(|s| matches!(s.observation, crate::episode::Observation::Image(_)))
+                    .count() as u64;
+                if !log.completed() {
+                    summary.episodes_incomplete += 1;
+                }
+                *summary.sequence_types.entry(ty.to_string()).or_default() += 1;
+                written_in_file += 1;
+                if written_in_file == sim.recorder.episodes_per_file {
+                    if let Some(rec) = recorder.take() {
+                        finish_file(rec)?;
+                    }
+                    written_in_file = 0;
+                }
+            }
+            start = end;
+        }
+        if let Some(rec) = recorder.take() {
+            finish_file(rec)?;
+        }
+        if summary.episodes_written == 0 {
+            return Err(SimError::NothingWritten {
+                generated: summary.episodes_generated,
+            });
+        }
+        ctx.set_summary(serde_json::to_value(&summary).unwrap_or_default());
+        Ok(())
+    })?;
+    progress.finish_and_clear();
+    if let Outcome::Skipped(manifest) = &outcome {
+        summary = serde_json::from_value(manifest.summary.clone()).unwrap_or_default();
+    }
+    Ok((outcome, summary))
+}
+
+fn finish_file(recorder: McapRecorder<BufWriter<std::fs::File>>) -> Result<(), SimError> {
+    let mut out = recorder.finish()?;
+    std::io::Write::flush(&mut out).map_err(|e| SimError::Io {
+        path: PathBuf::from("<mcap output>"),
+        source: e,
+    })?;
+    Ok(())
+}

@@ -1,0 +1,1 @@
+//! Symbolic states and operators: clustering, PSG, transition matrices, KL and the planner.

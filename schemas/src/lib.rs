@@ -1,0 +1,17 @@
+//! Table schemas, record types and ROS 2 message definitions shared by every stage.
+//!
+//! This crate is the single source of truth for what crosses a stage boundary: the task's
+//! vocabulary (primitives, symbolic states, sequence types), the ROS 2 messages of the
+//! raw logs (with the `.msg` files under `schemas/ros/` they are generated from), and the
+//! default topic names.
+
+mod ros;
+mod task;
+mod topics;
+
+pub use ros::{
+    ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
+    HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,
+};
+pub use task::{ParseError, Primitive, SequenceType, Symbol};
+pub use topics::Topics;

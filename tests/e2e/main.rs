@@ -1,0 +1,3 @@
+//! End-to-end tests: each runs the built `unbolt` binary the way a user would.
+
+mod cli;

@@ -1,0 +1,1 @@
+//! Everything Rerun: entity paths, timelines, blueprints and loggers.
