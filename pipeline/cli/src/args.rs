@@ -67,7 +67,7 @@ pub struct GlobalArgs {
 pub enum Command {
     /// Record expert demonstrations in the bolt-removal simulator as ROS 2 MCAP bags
     /// (writes raw/).
-    Simulate(StageArgs),
+    Simulate(SimulateArgs),
     /// Read MCAP bags (from the simulator or a real robot) into Parquet tables
     /// (raw/ → dataset/).
     Ingest(StageArgs),
@@ -103,6 +103,45 @@ pub enum Command {
     Demo,
     /// Print the resolved configuration (defaults merged with --config) as TOML.
     Config,
+}
+
+/// `unbolt simulate`: flags override the `[simulate]` and `[sim.*]` config tables.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Demonstrations to generate [config: simulate.episodes, default 600].
+    #[arg(long, value_name = "N")]
+    pub episodes: Option<u64>,
+    /// Global seed; episode i is made from (seed, i) alone [config: simulate.seed, default 0].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Scenario family [config: sim.scenario.kind, default static].
+    #[arg(long, value_enum)]
+    pub scenario: Option<unbolt_sim::ScenarioKind>,
+    /// For static episodes, make every episode this type instead of the paper's mix
+    /// [config: sim.scenario.static_type].
+    #[arg(long = "type", value_enum, value_name = "TYPE")]
+    pub static_type: Option<unbolt_sim::StaticType>,
+    /// σ of the bolt shift or obstacle placement, millimetres [config: sim.scenario.sigma_mm,
+    /// default 3].
+    #[arg(long, value_name = "X")]
+    pub sigma_mm: Option<f64>,
+    /// Camera resolution, pixels (square): 64 for CPU, 256 is the paper's
+    /// [config: sim.camera.resolution_px].
+    #[arg(long, value_name = "PX")]
+    pub resolution_px: Option<u32>,
+    /// How images are logged: rgb8 (sensor_msgs/Image) or png (CompressedImage)
+    /// [config: sim.camera.encoding].
+    #[arg(long, value_enum)]
+    pub encoding: Option<EncodingArg>,
+}
+
+/// `--encoding` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum EncodingArg {
+    /// sensor_msgs/msg/Image, rgb8.
+    Rgb8,
+    /// sensor_msgs/msg/CompressedImage, png.
+    Png,
 }
 
 /// Arguments of a stage that is not built yet: accepted so that `--help` works, and

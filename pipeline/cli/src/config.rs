@@ -10,7 +10,15 @@ use serde::{Deserialize, Serialize};
 /// Every stage's parameters.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct Config {}
+pub struct Config {
+    /// Topic names of demonstration logs (`[topics]`), shared by simulate and ingest.
+    pub topics: unbolt_schemas::Topics,
+    /// The simulator (`[sim.world]`, `[sim.primitives]`, `[sim.camera]`,
+    /// `[sim.scenario]`, `[sim.recorder]`), shared by simulate, execute and evaluate.
+    pub sim: unbolt_sim::SimParams,
+    /// The simulate stage (`[simulate]`).
+    pub simulate: unbolt_sim::SimulateParams,
+}
 
 impl Config {
     /// Reads `path`, or the defaults when there is none.

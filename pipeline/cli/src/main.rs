@@ -3,6 +3,8 @@
 mod args;
 mod config;
 mod logging;
+mod progress;
+mod stages;
 
 use std::process::ExitCode;
 
@@ -29,17 +31,24 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    let config = Config::load(cli.global.config.as_deref())?;
+    let mut config = Config::load(cli.global.config.as_deref())?;
     match cli.command {
         Command::Config => {
             print!("{}", config.to_toml()?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Demo => {
-            eprintln!("unbolt demo: no stage is built yet, so there is nothing to run");
-            Ok(ExitCode::from(EXIT_NOT_BUILT))
+            stages::simulate(&cli.global, &config)?;
+            tracing::info!(
+                "demo: ran every stage built so far (simulate); ingest, relate, train, embed, cluster, operators and evaluate are not built yet"
+            );
+            Ok(ExitCode::SUCCESS)
         }
-        Command::Simulate(_) => Ok(not_built("simulate", 3)),
+        Command::Simulate(args) => {
+            stages::apply_simulate_args(&mut config, &args);
+            stages::simulate(&cli.global, &config)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Ingest(_) => Ok(not_built("ingest", 4)),
         Command::Relate(_) => Ok(not_built("relate", 4)),
         Command::Audit(_) => Ok(not_built("audit", 4)),

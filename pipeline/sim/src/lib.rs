@@ -24,7 +24,7 @@ pub use params::{
     CameraParams, ImageEncoding, PrimitiveParams, RecorderParams, ScenarioKind, ScenarioParams,
     SimParams, StaticType, WorldParams,
 };
-pub use record::{CAMERA_FRAME, McapRecorder};
+pub use record::{CAMERA_FRAME, McapRecorder, canonicalise_summary};
 pub use render::RgbImage;
 pub use scenario::{EpisodeSetup, Scene, Streak, setup_episode};
 pub use stage::{RAW_DIR, STAGE, STAGE_VERSION, SimulateParams, SimulateSummary, run_simulate};

@@ -41,7 +41,7 @@ pub struct WorldParams {
     pub obstacle_length_mm: [f64; 2],
     /// Range of the wood block's width. Default [9, 15].
     pub obstacle_width_mm: [f64; 2],
-    /// Range of the distance from the target bolt to a neighbouring bolt. Default [24, 32].
+    /// Range of the distance from the target bolt to a neighbouring bolt. Default [19, 27].
     pub neighbour_distance_mm: [f64; 2],
 }
 
@@ -54,7 +54,7 @@ impl Default for WorldParams {
             clearance_radius_mm: 11.0,
             obstacle_length_mm: [22.0, 34.0],
             obstacle_width_mm: [9.0, 15.0],
-            neighbour_distance_mm: [24.0, 32.0],
+            neighbour_distance_mm: [19.0, 27.0],
         }
     }
 }

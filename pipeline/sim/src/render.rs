@@ -412,3 +412,81 @@ pub fn render(
         data,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::SimParams;
+    use crate::scenario::setup_episode;
+    use crate::world::Obstacle;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// Pixels that differ between two renders made with the same noise stream.
+    fn changed_pixels(a: &RgbImage, b: &RgbImage, threshold: i32) -> Vec<(f64, f64)> {
+        let w = a.width as usize;
+        (0..a.data.len() / 3)
+            .filter(|&i| {
+                (0..3).map(|c| (i32::from(a.data[i * 3 + c]) - i32::from(b.data[i * 3 + c])).abs()).sum::<i32>() > threshold
+            })
+            .map(|i| ((i % w) as f64, (i / w) as f64))
+            .collect()
+    }
+
+    fn centroid(points: &[(f64, f64)]) -> (f64, f64) {
+        let n = points.len() as f64;
+        (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(|p| p.1).sum::<f64>() / n)
+    }
+
+    fn render_seeded(world: &World, scene: &Scene, params: &SimParams) -> RgbImage {
+        render(world, scene, params, &mut ChaCha8Rng::seed_from_u64(99))
+    }
+
+    #[test]
+    fn the_bolt_appears_where_its_offset_puts_it() {
+        let mut params = SimParams::default();
+        params.world.neighbour_distance_mm = [60.0, 60.0];
+        let setup = setup_episode(&params, 1, 0);
+        let px_per_mm = f64::from(params.camera.resolution_px) / params.camera.field_of_view_mm;
+        let half = f64::from(params.camera.resolution_px) / 2.0;
+        for offset in [[0.0, 0.0], [2.0, 0.0], [-3.0, 1.5], [0.5, -4.0]] {
+            let mut world = setup.world.clone();
+            world.obstacle = None;
+            world.tool_mm = crate::world::sub(world.bolt_true_mm, offset);
+            let with_bolt = render_seeded(&world, &setup.scene, &params);
+            world.bolt_removed = true;
+            let without = render_seeded(&world, &setup.scene, &params);
+            let (cx, cy) = centroid(&changed_pixels(&with_bolt, &without, 30));
+            let (ex, ey) = (half - 0.5 + offset[0] * px_per_mm, half - 0.5 + offset[1] * px_per_mm);
+            assert!((cx - ex).abs() < 1.0 && (cy - ey).abs() < 1.0, "offset {offset:?}: centroid ({cx:.2}, {cy:.2}), expected ({ex:.2}, {ey:.2})");
+        }
+    }
+
+    #[test]
+    fn an_obstacle_is_visible_on_its_side() {
+        let params = SimParams::default();
+        let setup = setup_episode(&params, 2, 0);
+        let mut world = setup.world.clone();
+        world.tool_mm = world.bolt_true_mm;
+        world.obstacle = None;
+        let clear = render_seeded(&world, &setup.scene, &params);
+        let block = Obstacle { center_mm: crate::world::add(world.bolt_true_mm, [16.0, 0.0]), length_mm: 12.0, width_mm: 20.0, yaw_rad: 0.0 };
+        world.obstacle = Some(block);
+        let blocked = render_seeded(&world, &setup.scene, &params);
+        let changed = changed_pixels(&clear, &blocked, 30);
+        assert!(changed.len() > 200, "only {} pixels changed", changed.len());
+        let (cx, _) = centroid(&changed);
+        assert!(cx > 48.0, "block is on the right, centroid x {cx:.1}");
+    }
+
+    #[test]
+    fn images_have_the_configured_size_and_encode_as_png() {
+        let mut params = SimParams::default();
+        params.camera.resolution_px = 256;
+        let setup = setup_episode(&params, 3, 0);
+        let img = render_seeded(&setup.world, &setup.scene, &params);
+        assert_eq!((img.width, img.height, img.data.len()), (256, 256, 256 * 256 * 3));
+        let png = img.to_png().unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+}

@@ -117,7 +117,7 @@ pub fn run_simulate(
                 if recorder.is_none() {
                     let name = format!("demos-{:04}.mcap", summary.files.len());
                     let path = ctx.output(PathBuf::from(RAW_DIR).join(&name))?;
-                    let file = std::fs::File::create(&path).map_err(|e| SimError::Io {
+                    let file = std::fs::File::options().read(true).write(true).create_new(true).open(&path).map_err(|e| SimError::Io {
                         path: path.clone(),
                         source: e,
                     })?;
@@ -173,10 +173,59 @@ pub fn run_simulate(
 }
 
 fn finish_file(recorder: McapRecorder<BufWriter<std::fs::File>>) -> Result<(), SimError> {
-    let mut out = recorder.finish()?;
-    std::io::Write::flush(&mut out).map_err(|e| SimError::Io {
-        path: PathBuf::from("<mcap output>"),
-        source: e,
-    })?;
-    Ok(())
+    let io = |source| SimError::Io { path: PathBuf::from("<mcap output>"), source };
+    let out = recorder.finish()?;
+    let mut file = out.into_inner().map_err(|e| io(e.into_error()))?;
+    crate::record::canonicalise_summary(&mut file)?;
+    file.sync_all().map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn simulate_into(dir: &std::path::Path, sim: &SimParams, episodes: u64) -> SimulateSummary {
+        let run = RunDir::new(dir);
+        let params = SimulateParams { episodes, seed: 5 };
+        run_simulate(&run, sim, &params, &Topics::default(), false, "test", &ProgressBar::hidden()).unwrap().1
+    }
+
+    #[test]
+    fn the_same_seed_and_config_give_byte_identical_files() {
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let mut sim = SimParams::default();
+        sim.recorder.episodes_per_file = 7;
+        let summary = simulate_into(a.path(), &sim, 20);
+        simulate_into(b.path(), &sim, 20);
+        assert_eq!(summary.files.len(), 3, "20 episodes at 7 per file");
+        for file in &summary.files {
+            let (fa, fb) = (std::fs::read(a.path().join(file)).unwrap(), std::fs::read(b.path().join(file)).unwrap());
+            assert!(fa == fb, "{file} differs between two runs");
+        }
+    }
+
+    #[test]
+    fn dropping_repeated_episodes_is_counted() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sim = SimParams::default();
+        sim.recorder.keep_repeated = false;
+        sim.primitives.mate_failure_rate = 0.5;
+        let summary = simulate_into(dir.path(), &sim, 40);
+        assert!(summary.episodes_dropped_repeated > 0);
+        assert_eq!(summary.episodes_written + summary.episodes_dropped_repeated, 40);
+        assert!(summary.sequence_types.keys().all(|t| !t.parse::<unbolt_schemas::SequenceType>().unwrap().has_repeats()));
+    }
+
+    #[test]
+    fn bad_parameters_fail_before_anything_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sim = SimParams::default();
+        sim.camera.difficulty = 2.0;
+        let run = RunDir::new(dir.path());
+        let err = run_simulate(&run, &sim, &SimulateParams::default(), &Topics::default(), false, "t", &ProgressBar::hidden())
+            .unwrap_err();
+        let text = format!("{err}: {}", std::error::Error::source(&err).map(|s| s.to_string()).unwrap_or_default());
+        assert!(text.contains("camera.difficulty"), "{text}");
+        assert!(!dir.path().join(RAW_DIR).exists());
+    }
 }

@@ -1,0 +1,75 @@
+//! Each stage's command: turn flags into params over the config, run the stage, report.
+
+use anyhow::Context;
+use unbolt_run::{Outcome, RunDir};
+use unbolt_sim::{ImageEncoding, run_simulate};
+
+use crate::args::{EncodingArg, GlobalArgs, SimulateArgs};
+use crate::config::Config;
+use crate::progress;
+
+/// The version recorded in manifests.
+pub const UNBOLT_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Applies `unbolt simulate`'s flags to the config.
+pub fn apply_simulate_args(config: &mut Config, args: &SimulateArgs) {
+    if let Some(n) = args.episodes {
+        config.simulate.episodes = n;
+    }
+    if let Some(seed) = args.seed {
+        config.simulate.seed = seed;
+    }
+    if let Some(kind) = args.scenario {
+        config.sim.scenario.kind = kind;
+    }
+    if let Some(ty) = args.static_type {
+        config.sim.scenario.static_type = Some(ty);
+    }
+    if let Some(sigma) = args.sigma_mm {
+        config.sim.scenario.sigma_mm = sigma;
+    }
+    if let Some(px) = args.resolution_px {
+        config.sim.camera.resolution_px = px;
+    }
+    if let Some(encoding) = args.encoding {
+        config.sim.camera.encoding = match encoding {
+            EncodingArg::Rgb8 => ImageEncoding::Rgb8,
+            EncodingArg::Png => ImageEncoding::Png,
+        };
+    }
+}
+
+/// `unbolt simulate`.
+pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let bar = progress::bar(global.quiet, "simulate");
+    let (outcome, summary) =
+        run_simulate(&run, &config.sim, &config.simulate, &config.topics, global.force, UNBOLT_VERSION, &bar)
+            .with_context(|| format!("simulating into {}", run.path(unbolt_sim::RAW_DIR).display()))?;
+    let verb = match outcome {
+        Outcome::Ran(_) => "recorded",
+        Outcome::Skipped(_) => "up to date (use --force to record again):",
+    };
+    let types: Vec<String> = summary.sequence_types.iter().map(|(t, n)| format!("{t} {n}")).collect();
+    tracing::info!(
+        "simulate: {verb} {} episodes ({} images) in {} file(s) under {}; types: {}",
+        summary.episodes_written,
+        summary.images,
+        summary.files.len(),
+        run.path(unbolt_sim::RAW_DIR).display(),
+        types.join(", ")
+    );
+    if summary.episodes_dropped_repeated > 0 {
+        tracing::warn!(
+            "simulate: dropped {} episodes that retried a primitive (sim.recorder.keep_repeated = false)",
+            summary.episodes_dropped_repeated
+        );
+    }
+    if summary.episodes_incomplete > 0 {
+        tracing::warn!(
+            "simulate: {} episodes ran out of actions before the bolt came out; they are recorded with their final symbol",
+            summary.episodes_incomplete
+        );
+    }
+    Ok(())
+}
