@@ -1,3 +1,7 @@
 //! End-to-end tests: each runs the built `unbolt` binary the way a user would.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
 mod cli;
+mod simulate;
+mod support;

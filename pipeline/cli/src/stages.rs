@@ -43,14 +43,30 @@ pub fn apply_simulate_args(config: &mut Config, args: &SimulateArgs) {
 pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, "simulate");
-    let (outcome, summary) =
-        run_simulate(&run, &config.sim, &config.simulate, &config.topics, global.force, UNBOLT_VERSION, &bar)
-            .with_context(|| format!("simulating into {}", run.path(unbolt_sim::RAW_DIR).display()))?;
+    let (outcome, summary) = run_simulate(
+        &run,
+        &config.sim,
+        &config.simulate,
+        &config.topics,
+        global.force,
+        UNBOLT_VERSION,
+        &bar,
+    )
+    .with_context(|| {
+        format!(
+            "simulating into {}",
+            run.path(unbolt_sim::RAW_DIR).display()
+        )
+    })?;
     let verb = match outcome {
         Outcome::Ran(_) => "recorded",
         Outcome::Skipped(_) => "up to date (use --force to record again):",
     };
-    let types: Vec<String> = summary.sequence_types.iter().map(|(t, n)| format!("{t} {n}")).collect();
+    let types: Vec<String> = summary
+        .sequence_types
+        .iter()
+        .map(|(t, n)| format!("{t} {n}"))
+        .collect();
     tracing::info!(
         "simulate: {verb} {} episodes ({} images) in {} file(s) under {}; types: {}",
         summary.episodes_written,

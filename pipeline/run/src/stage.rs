@@ -151,13 +151,12 @@ where
     E: Into<Box<dyn std::error::Error + Send + Sync>>,
 {
     let inputs = hash_inputs(run, spec)?;
-    if !spec.force {
-        if let Some(previous) = run.manifest(&spec.name)? {
-            if is_up_to_date(run, spec, &inputs, &previous)? {
-                tracing::info!(stage = %spec.name, "up to date, skipped (use --force to run it again)");
-                return Ok(Outcome::Skipped(previous));
-            }
-        }
+    if !spec.force
+        && let Some(previous) = run.manifest(&spec.name)?
+        && is_up_to_date(run, spec, &inputs, &previous)?
+    {
+        tracing::info!(stage = %spec.name, "up to date, skipped (use --force to run it again)");
+        return Ok(Outcome::Skipped(previous));
     }
 
     let started = Instant::now();

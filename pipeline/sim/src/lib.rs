@@ -14,6 +14,7 @@ mod record;
 mod render;
 mod scenario;
 mod stage;
+mod summary_order;
 mod world;
 
 pub use episode::{
@@ -24,10 +25,11 @@ pub use params::{
     CameraParams, ImageEncoding, PrimitiveParams, RecorderParams, ScenarioKind, ScenarioParams,
     SimParams, StaticType, WorldParams,
 };
-pub use record::{CAMERA_FRAME, McapRecorder, canonicalise_summary};
+pub use record::{CAMERA_FRAME, McapRecorder};
 pub use render::RgbImage;
 pub use scenario::{EpisodeSetup, Scene, Streak, setup_episode};
 pub use stage::{RAW_DIR, STAGE, STAGE_VERSION, SimulateParams, SimulateSummary, run_simulate};
+pub use summary_order::canonicalise_summary;
 pub use world::{Obstacle, Vec2, World};
 
 use std::path::PathBuf;

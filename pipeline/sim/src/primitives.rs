@@ -51,35 +51,30 @@ pub(crate) fn apply(
             }
         }
         Primitive::Push => {
-            if let Some(obstacle) = world.obstacle.as_mut() {
-                if obstacle.distance_to(world.bolt_true_mm) < clearance {
-                    let away = sub(obstacle.center_mm, world.bolt_true_mm);
-                    let direction = if norm(away) > 1e-9 {
-                        [away[0] / norm(away), away[1] / norm(away)]
-                    } else {
-                        polar(rng, 1.0)
-                    };
-                    let margin =
-                        rng.gen_range(p.push_clear_margin_mm[0]..=p.push_clear_margin_mm[1]);
-                    let full = distance_to_clear(
-                        obstacle,
-                        world.bolt_true_mm,
-                        direction,
-                        clearance + margin,
-                    );
-                    let moved = if rng.gen_bool(p.push_success_rate) {
-                        full
-                    } else {
-                        // A partial push: the block moves, but not out of the zone.
-                        let needed =
-                            distance_to_clear(obstacle, world.bolt_true_mm, direction, clearance);
-                        needed * rng.gen_range(0.2..0.7)
-                    };
-                    obstacle.center_mm = add(
-                        obstacle.center_mm,
-                        [direction[0] * moved, direction[1] * moved],
-                    );
-                }
+            if let Some(obstacle) = world.obstacle.as_mut()
+                && obstacle.distance_to(world.bolt_true_mm) < clearance
+            {
+                let away = sub(obstacle.center_mm, world.bolt_true_mm);
+                let direction = if norm(away) > 1e-9 {
+                    [away[0] / norm(away), away[1] / norm(away)]
+                } else {
+                    polar(rng, 1.0)
+                };
+                let margin = rng.gen_range(p.push_clear_margin_mm[0]..=p.push_clear_margin_mm[1]);
+                let full =
+                    distance_to_clear(obstacle, world.bolt_true_mm, direction, clearance + margin);
+                let moved = if rng.gen_bool(p.push_success_rate) {
+                    full
+                } else {
+                    // A partial push: the block moves, but not out of the zone.
+                    let needed =
+                        distance_to_clear(obstacle, world.bolt_true_mm, direction, clearance);
+                    needed * rng.gen_range(0.2..0.7)
+                };
+                obstacle.center_mm = add(
+                    obstacle.center_mm,
+                    [direction[0] * moved, direction[1] * moved],
+                );
             }
             if rng.gen_bool(p.push_disturb_rate) {
                 world.tool_mm = add(world.tool_mm, gaussian2(rng, p.push_disturb_sigma_mm));

@@ -245,14 +245,24 @@ mod tests {
     use super::*;
     use crate::episode::demonstrate;
     use crate::params::SimParams;
+    use crate::summary_order::canonicalise_summary;
     use std::collections::BTreeMap;
     use std::io::Cursor;
 
     fn record(params: &SimParams, episodes: u64) -> (Vec<u8>, Vec<EpisodeLog>) {
-        let logs: Vec<EpisodeLog> = (0..episodes).map(|i| demonstrate(params, 8, i).unwrap()).collect();
-        let mut rec = McapRecorder::new(Cursor::new(Vec::new()), &Topics::default(), params.camera.encoding, 1 << 16).unwrap();
+        let logs: Vec<EpisodeLog> = (0..episodes)
+            .map(|i| demonstrate(params, 8, i).unwrap())
+            .collect();
+        let mut rec = McapRecorder::new(
+            Cursor::new(Vec::new()),
+            &Topics::default(),
+            params.camera.encoding,
+            1 << 16,
+        )
+        .unwrap();
         for (i, log) in logs.iter().enumerate() {
-            rec.write_episode(log, 1_000_000_000_000 + i as u64 * 100_000_000_000).unwrap();
+            rec.write_episode(log, 1_000_000_000_000 + i as u64 * 100_000_000_000)
+                .unwrap();
         }
         let mut out = rec.finish().unwrap();
         canonicalise_summary(&mut out).unwrap();
@@ -279,7 +289,10 @@ mod tests {
                 }
                 "sensor_msgs/msg/Image" => {
                     let msg: ImageMsg = cdr::deserialize(&message.data).unwrap();
-                    assert_eq!((msg.width, msg.height, msg.step, msg.encoding.as_str()), (64, 64, 192, "rgb8"));
+                    assert_eq!(
+                        (msg.width, msg.height, msg.step, msg.encoding.as_str()),
+                        (64, 64, 192, "rgb8")
+                    );
                     assert_eq!(msg.data.len(), 64 * 64 * 3);
                     assert_eq!(msg.header.frame_id, CAMERA_FRAME);
                     images += 1;
@@ -288,8 +301,15 @@ mod tests {
             }
         }
         let steps: usize = logs.iter().map(|l| l.steps.len()).sum();
-        let n_actions: usize = logs.iter().map(|l| l.sequence_type().primitives().len()).sum();
-        let n_images: usize = logs.iter().flat_map(|l| &l.steps).filter(|s| matches!(s.observation, Observation::Image(_))).count();
+        let n_actions: usize = logs
+            .iter()
+            .map(|l| l.sequence_type().primitives().len())
+            .sum();
+        let n_images: usize = logs
+            .iter()
+            .flat_map(|l| &l.steps)
+            .filter(|s| matches!(s.observation, Observation::Image(_)))
+            .count();
         let t = Topics::default();
         assert_eq!(per_topic[&t.episode_start], 12);
         assert_eq!(per_topic[&t.episode_end], 12);
@@ -299,7 +319,12 @@ mod tests {
         assert_eq!(images, n_images);
         let expected: Vec<_> = logs
             .iter()
-            .flat_map(|l| l.steps.iter().filter_map(|s| s.action.map(|a| (l.info.episode_id.clone(), s.step, a.name().to_owned()))))
+            .flat_map(|l| {
+                l.steps.iter().filter_map(|s| {
+                    s.action
+                        .map(|a| (l.info.episode_id.clone(), s.step, a.name().to_owned()))
+                })
+            })
             .collect();
         assert_eq!(actions, expected);
     }
@@ -309,7 +334,12 @@ mod tests {
         let params = SimParams::default();
         let (bytes, _) = record(&params, 2);
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-        assert!(summary.chunk_indexes.iter().all(|c| c.compression == "zstd"));
+        assert!(
+            summary
+                .chunk_indexes
+                .iter()
+                .all(|c| c.compression == "zstd")
+        );
         assert_eq!(summary.channels.len(), 6);
         for channel in summary.channels.values() {
             assert!(channel.metadata["offered_qos_profiles"].contains("reliability: 1"));
@@ -325,7 +355,13 @@ mod tests {
         assert!(a == b, "two recordings differ");
         // The reader checks the summary CRC.
         let summary = mcap::Summary::read(&a).unwrap().unwrap();
-        let ids: Vec<u16> = summary.channels.keys().copied().collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+        let ids: Vec<u16> = summary
+            .channels
+            .keys()
+            .copied()
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
         assert_eq!(ids.len(), 6);
     }
 
@@ -346,78 +382,4 @@ mod tests {
         }
         assert!(found > 0);
     }
-}
-
-/// MCAP opcodes used below (MCAP specification, "Records").
-const OP_FOOTER: u8 = 0x02;
-const OP_SCHEMA: u8 = 0x03;
-const OP_CHANNEL: u8 = 0x04;
-/// Footer record: opcode, length, summary_start, summary_offset_start, summary_crc.
-const FOOTER_LEN: u64 = 1 + 8 + 8 + 8 + 4;
-const MAGIC_LEN: u64 = 8;
-
-/// Puts the schema and channel records of a finished file's summary section in id
-/// order and updates the summary CRC.
-///
-/// The mcap writer repeats schemas and channels in the summary in hash-map order, which
-/// changes from run to run; the same seed must give the same bytes. Reordering records
-/// within their groups keeps every group's start and length, so only the CRC changes.
-pub fn canonicalise_summary<F: std::io::Read + Write + Seek>(file: &mut F) -> Result<(), SimError> {
-    use std::io::SeekFrom;
-    let io = |e: std::io::Error| SimError::Io { path: "<mcap summary>".into(), source: e };
-    let end = file.seek(SeekFrom::End(0)).map_err(io)?;
-    let footer_at = end.checked_sub(MAGIC_LEN + FOOTER_LEN).ok_or_else(|| SimError::Cdr("MCAP file too short".into()))?;
-    let mut footer = [0u8; FOOTER_LEN as usize];
-    file.seek(SeekFrom::Start(footer_at)).map_err(io)?;
-    file.read_exact(&mut footer).map_err(io)?;
-    let read_u64 = |b: &[u8]| u64::from_le_bytes(b.try_into().unwrap_or([0; 8]));
-    if footer[0] != OP_FOOTER {
-        return Err(SimError::Cdr("MCAP footer not found".into()));
-    }
-    let summary_start = read_u64(&footer[9..17]);
-    if summary_start == 0 {
-        return Ok(());
-    }
-    let mut summary = vec![0u8; (footer_at - summary_start) as usize];
-    file.seek(SeekFrom::Start(summary_start)).map_err(io)?;
-    file.read_exact(&mut summary).map_err(io)?;
-
-    // Split into records; sort each run of schema or channel records by their id.
-    let mut records: Vec<&[u8]> = Vec::new();
-    let mut at = 0usize;
-    while at + 9 <= summary.len() {
-        let len = read_u64(&summary[at + 1..at + 9]) as usize;
-        let next = at + 9 + len;
-        if next > summary.len() {
-            return Err(SimError::Cdr("MCAP summary record overruns the section".into()));
-        }
-        records.push(&summary[at..next]);
-        at = next;
-    }
-    let mut sorted: Vec<u8> = Vec::with_capacity(summary.len());
-    let mut i = 0;
-    while i < records.len() {
-        let op = records[i][0];
-        let mut j = i;
-        while j < records.len() && records[j][0] == op {
-            j += 1;
-        }
-        let mut group = records[i..j].to_vec();
-        if op == OP_SCHEMA || op == OP_CHANNEL {
-            group.sort_by_key(|r| u16::from_le_bytes([r[9], r[10]]));
-        }
-        group.iter().for_each(|r| sorted.extend_from_slice(r));
-        i = j;
-    }
-    sorted.extend_from_slice(&summary[at..]);
-
-    let mut crc = crc32fast::Hasher::new();
-    crc.update(&sorted);
-    crc.update(&footer[..FOOTER_LEN as usize - 4]);
-    footer[FOOTER_LEN as usize - 4..].copy_from_slice(&crc.finalize().to_le_bytes());
-    file.seek(SeekFrom::Start(summary_start)).map_err(io)?;
-    file.write_all(&sorted).map_err(io)?;
-    file.write_all(&footer).map_err(io)?;
-    file.flush().map_err(io)?;
-    Ok(())
 }

@@ -427,7 +427,10 @@ mod tests {
         let w = a.width as usize;
         (0..a.data.len() / 3)
             .filter(|&i| {
-                (0..3).map(|c| (i32::from(a.data[i * 3 + c]) - i32::from(b.data[i * 3 + c])).abs()).sum::<i32>() > threshold
+                (0..3)
+                    .map(|c| (i32::from(a.data[i * 3 + c]) - i32::from(b.data[i * 3 + c])).abs())
+                    .sum::<i32>()
+                    > threshold
             })
             .map(|i| ((i % w) as f64, (i / w) as f64))
             .collect()
@@ -435,7 +438,10 @@ mod tests {
 
     fn centroid(points: &[(f64, f64)]) -> (f64, f64) {
         let n = points.len() as f64;
-        (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(|p| p.1).sum::<f64>() / n)
+        (
+            points.iter().map(|p| p.0).sum::<f64>() / n,
+            points.iter().map(|p| p.1).sum::<f64>() / n,
+        )
     }
 
     fn render_seeded(world: &World, scene: &Scene, params: &SimParams) -> RgbImage {
@@ -457,8 +463,14 @@ mod tests {
             world.bolt_removed = true;
             let without = render_seeded(&world, &setup.scene, &params);
             let (cx, cy) = centroid(&changed_pixels(&with_bolt, &without, 30));
-            let (ex, ey) = (half - 0.5 + offset[0] * px_per_mm, half - 0.5 + offset[1] * px_per_mm);
-            assert!((cx - ex).abs() < 1.0 && (cy - ey).abs() < 1.0, "offset {offset:?}: centroid ({cx:.2}, {cy:.2}), expected ({ex:.2}, {ey:.2})");
+            let (ex, ey) = (
+                half - 0.5 + offset[0] * px_per_mm,
+                half - 0.5 + offset[1] * px_per_mm,
+            );
+            assert!(
+                (cx - ex).abs() < 1.0 && (cy - ey).abs() < 1.0,
+                "offset {offset:?}: centroid ({cx:.2}, {cy:.2}), expected ({ex:.2}, {ey:.2})"
+            );
         }
     }
 
@@ -470,7 +482,12 @@ mod tests {
         world.tool_mm = world.bolt_true_mm;
         world.obstacle = None;
         let clear = render_seeded(&world, &setup.scene, &params);
-        let block = Obstacle { center_mm: crate::world::add(world.bolt_true_mm, [16.0, 0.0]), length_mm: 12.0, width_mm: 20.0, yaw_rad: 0.0 };
+        let block = Obstacle {
+            center_mm: crate::world::add(world.bolt_true_mm, [16.0, 0.0]),
+            length_mm: 12.0,
+            width_mm: 20.0,
+            yaw_rad: 0.0,
+        };
         world.obstacle = Some(block);
         let blocked = render_seeded(&world, &setup.scene, &params);
         let changed = changed_pixels(&clear, &blocked, 30);
@@ -485,7 +502,10 @@ mod tests {
         params.camera.resolution_px = 256;
         let setup = setup_episode(&params, 3, 0);
         let img = render_seeded(&setup.world, &setup.scene, &params);
-        assert_eq!((img.width, img.height, img.data.len()), (256, 256, 256 * 256 * 3));
+        assert_eq!(
+            (img.width, img.height, img.data.len()),
+            (256, 256, 256 * 256 * 3)
+        );
         let png = img.to_png().unwrap();
         assert_eq!(&png[1..4], b"PNG");
     }

@@ -117,10 +117,15 @@ pub fn run_simulate(
                 if recorder.is_none() {
                     let name = format!("demos-{:04}.mcap", summary.files.len());
                     let path = ctx.output(PathBuf::from(RAW_DIR).join(&name))?;
-                    let file = std::fs::File::options().read(true).write(true).create_new(true).open(&path).map_err(|e| SimError::Io {
-                        path: path.clone(),
-                        source: e,
-                    })?;
+                    let file = std::fs::File::options()
+                        .read(true)
+                        .write(true)
+                        .create_new(true)
+                        .open(&path)
+                        .map_err(|e| SimError::Io {
+                            path: path.clone(),
+                            source: e,
+                        })?;
                     recorder = Some(McapRecorder::new(
                         BufWriter::new(file),
                         topics,
@@ -173,10 +178,13 @@ pub fn run_simulate(
 }
 
 fn finish_file(recorder: McapRecorder<BufWriter<std::fs::File>>) -> Result<(), SimError> {
-    let io = |source| SimError::Io { path: PathBuf::from("<mcap output>"), source };
+    let io = |source| SimError::Io {
+        path: PathBuf::from("<mcap output>"),
+        source,
+    };
     let out = recorder.finish()?;
     let mut file = out.into_inner().map_err(|e| io(e.into_error()))?;
-    crate::record::canonicalise_summary(&mut file)?;
+    crate::summary_order::canonicalise_summary(&mut file)?;
     file.sync_all().map_err(io)
 }
 
@@ -187,7 +195,17 @@ mod tests {
     fn simulate_into(dir: &std::path::Path, sim: &SimParams, episodes: u64) -> SimulateSummary {
         let run = RunDir::new(dir);
         let params = SimulateParams { episodes, seed: 5 };
-        run_simulate(&run, sim, &params, &Topics::default(), false, "test", &ProgressBar::hidden()).unwrap().1
+        run_simulate(
+            &run,
+            sim,
+            &params,
+            &Topics::default(),
+            false,
+            "test",
+            &ProgressBar::hidden(),
+        )
+        .unwrap()
+        .1
     }
 
     #[test]
@@ -199,7 +217,10 @@ mod tests {
         simulate_into(b.path(), &sim, 20);
         assert_eq!(summary.files.len(), 3, "20 episodes at 7 per file");
         for file in &summary.files {
-            let (fa, fb) = (std::fs::read(a.path().join(file)).unwrap(), std::fs::read(b.path().join(file)).unwrap());
+            let (fa, fb) = (
+                std::fs::read(a.path().join(file)).unwrap(),
+                std::fs::read(b.path().join(file)).unwrap(),
+            );
             assert!(fa == fb, "{file} differs between two runs");
         }
     }
@@ -212,8 +233,15 @@ mod tests {
         sim.primitives.mate_failure_rate = 0.5;
         let summary = simulate_into(dir.path(), &sim, 40);
         assert!(summary.episodes_dropped_repeated > 0);
-        assert_eq!(summary.episodes_written + summary.episodes_dropped_repeated, 40);
-        assert!(summary.sequence_types.keys().all(|t| !t.parse::<unbolt_schemas::SequenceType>().unwrap().has_repeats()));
+        assert_eq!(
+            summary.episodes_written + summary.episodes_dropped_repeated,
+            40
+        );
+        assert!(summary.sequence_types.keys().all(|t| {
+            !t.parse::<unbolt_schemas::SequenceType>()
+                .unwrap()
+                .has_repeats()
+        }));
     }
 
     #[test]
@@ -222,9 +250,22 @@ mod tests {
         let mut sim = SimParams::default();
         sim.camera.difficulty = 2.0;
         let run = RunDir::new(dir.path());
-        let err = run_simulate(&run, &sim, &SimulateParams::default(), &Topics::default(), false, "t", &ProgressBar::hidden())
-            .unwrap_err();
-        let text = format!("{err}: {}", std::error::Error::source(&err).map(|s| s.to_string()).unwrap_or_default());
+        let err = run_simulate(
+            &run,
+            &sim,
+            &SimulateParams::default(),
+            &Topics::default(),
+            false,
+            "t",
+            &ProgressBar::hidden(),
+        )
+        .unwrap_err();
+        let text = format!(
+            "{err}: {}",
+            std::error::Error::source(&err)
+                .map(|s| s.to_string())
+                .unwrap_or_default()
+        );
         assert!(text.contains("camera.difficulty"), "{text}");
         assert!(!dir.path().join(RAW_DIR).exists());
     }
