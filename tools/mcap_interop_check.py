@@ -9,9 +9,13 @@ primitive is followed by exactly one observation, and that image sizes match the
 headers. It prints a JSON report (message counts per topic, episodes, images) on stdout
 and exits non-zero on the first problem.
 
-  usage: tools/mcap_interop_check.py FILE_OR_DIR... [--contact-sheet OUT.png]
+With --rerun BIN it also runs Rerun's own MCAP import on every file (`rerun mcap check`,
+then `rerun mcap convert` to an .rrd) and checks that every topic became an entity.
 
-Needs: pip install mcap mcap-ros2-support (and numpy pillow for --contact-sheet).
+  usage: tools/mcap_interop_check.py FILE_OR_DIR... [--rerun BIN] [--contact-sheet OUT.png]
+
+Needs: pip install mcap mcap-ros2-support (numpy pillow for --contact-sheet,
+rerun-sdk==0.36.3 for --rerun).
 """
 import argparse
 import json
@@ -36,10 +40,27 @@ def files_of(paths):
             yield p
 
 
+def check_with_rerun(rerun, path, topics):
+    import subprocess
+    import tempfile
+    check = subprocess.run([rerun, "mcap", "check", str(path)], capture_output=True, text=True)
+    if check.returncode != 0:
+        fail(f"rerun mcap check {path}: {check.stdout}{check.stderr}")
+    with tempfile.TemporaryDirectory() as tmp:
+        rrd = Path(tmp) / "out.rrd"
+        conv = subprocess.run([rerun, "mcap", "convert", str(path), "-o", str(rrd)], capture_output=True, text=True)
+        if conv.returncode != 0 or not rrd.exists() or rrd.stat().st_size == 0:
+            fail(f"rerun mcap convert {path}: {conv.stderr}")
+        for topic in topics:
+            if topic not in conv.stderr + conv.stdout:
+                fail(f"rerun mcap convert {path}: topic {topic} did not become an entity")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("paths", nargs="+")
     ap.add_argument("--contact-sheet", help="write a PNG grid of the first images")
+    ap.add_argument("--rerun", help="the rerun binary, to check Rerun's MCAP import too")
     args = ap.parse_args()
 
     counts = Counter()
@@ -103,9 +124,12 @@ def main():
                         images.append(("png", 0, 0, bytes(ros.data)))
             if open_episode is not None:
                 fail(f"{path}: episode {open_episode} never ends")
+            if args.rerun:
+                check_with_rerun(args.rerun, path, [c.topic for c in summary.channels.values()])
     if episodes == 0:
         fail("no episodes found")
-    report = {"episodes": episodes, "messages_per_topic": dict(sorted(counts.items()))}
+    report = {"episodes": episodes, "messages_per_topic": dict(sorted(counts.items())),
+              "rerun_import_checked": bool(args.rerun)}
     print(json.dumps(report, indent=2))
     if args.contact_sheet:
         import io

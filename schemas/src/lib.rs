@@ -6,12 +6,17 @@
 //! default topic names.
 
 mod ros;
+mod tables;
 mod task;
 mod topics;
 
 pub use ros::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
     HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,
+};
+pub use tables::{
+    EpisodeRow, GroundTruthRow, ImageRow, META_SCHEMA_VERSION, META_TABLE, StepRow,
+    TABLE_SCHEMA_VERSION, TableError, col,
 };
 pub use task::{ParseError, Primitive, SequenceType, Symbol};
 pub use topics::Topics;

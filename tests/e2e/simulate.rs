@@ -3,7 +3,7 @@
 
 use predicates::prelude::*;
 
-use crate::support::{interop_python, repo_root, unbolt_in};
+use crate::support::{interop_python, repo_root, rerun_binary, unbolt_in};
 
 #[test]
 fn simulate_records_mcap_with_a_manifest_and_skips_when_unchanged() {
@@ -104,11 +104,14 @@ fn an_independent_ros2_mcap_reader_decodes_every_message() {
             .args(["-q", "simulate", "--episodes", "12", "--encoding", encoding])
             .assert()
             .success();
-        let out = std::process::Command::new(&python)
+        let mut check = std::process::Command::new(&python);
+        check
             .arg(repo_root().join("tools/mcap_interop_check.py"))
-            .arg(run.join("raw"))
-            .output()
-            .unwrap();
+            .arg(run.join("raw"));
+        if let Some(rerun) = rerun_binary() {
+            check.arg("--rerun").arg(rerun);
+        }
+        let out = check.output().unwrap();
         assert!(
             out.status.success(),
             "interop check failed: {}",
@@ -117,5 +120,8 @@ fn an_independent_ros2_mcap_reader_decodes_every_message() {
         let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(report["episodes"], 12);
         assert_eq!(report["messages_per_topic"]["/unbolt/episode_start"], 12);
+        if std::env::var_os("UNBOLT_RERUN").is_some() {
+            assert_eq!(report["rerun_import_checked"], true);
+        }
     }
 }

@@ -36,3 +36,16 @@ pub fn interop_python() -> Option<String> {
         .is_ok_and(|o| o.status.success());
     ok.then(|| "python3".to_owned())
 }
+
+/// The `rerun` binary (from the PyPI rerun-sdk 0.36.3 wheel) for checking Rerun's MCAP
+/// import: `$UNBOLT_RERUN` when set (CI), else `rerun` on PATH, else none.
+pub fn rerun_binary() -> Option<String> {
+    if let Ok(rerun) = std::env::var("UNBOLT_RERUN") {
+        return Some(rerun);
+    }
+    let ok = std::process::Command::new("rerun")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    ok.then(|| "rerun".to_owned())
+}

@@ -70,7 +70,7 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Read MCAP bags (from the simulator or a real robot) into Parquet tables
     /// (raw/ → dataset/).
-    Ingest(StageArgs),
+    Ingest(IngestArgs),
     /// Derive each image's class and group and the inclusive / exclusive / independent
     /// pair relations (dataset/ → relations/).
     Relate(StageArgs),
@@ -133,6 +133,27 @@ pub struct SimulateArgs {
     /// [config: sim.camera.encoding].
     #[arg(long, value_enum)]
     pub encoding: Option<EncodingArg>,
+}
+
+/// `unbolt ingest`: flags override the `[ingest]` config table.
+#[derive(Debug, Args)]
+pub struct IngestArgs {
+    /// MCAP files or directories of them (default: the run directory's raw/). Bags from
+    /// other ROS 2 tooling with the same message types work as they are.
+    #[arg(value_name = "FILES|DIRS")]
+    pub inputs: Vec<std::path::PathBuf>,
+    /// Leave out incomplete or inconsistent episodes instead of failing; each skip is
+    /// reported [config: ingest.skip_bad_episodes].
+    #[arg(long)]
+    pub skip_bad_episodes: bool,
+    /// Crop a centred square of this many pixels from every image
+    /// [config: ingest.image.crop_px; the paper crops 180].
+    #[arg(long, value_name = "PX")]
+    pub crop_px: Option<u32>,
+    /// Resize every image to this square size after the crop
+    /// [config: ingest.image.resize_px; the paper resizes to 256].
+    #[arg(long, value_name = "PX")]
+    pub resize_px: Option<u32>,
 }
 
 /// `--encoding` values.

@@ -18,6 +18,8 @@ pub struct Config {
     pub sim: unbolt_sim::SimParams,
     /// The simulate stage (`[simulate]`).
     pub simulate: unbolt_sim::SimulateParams,
+    /// The ingest stage (`[ingest]`, `[ingest.image]`).
+    pub ingest: unbolt_dataset::IngestParams,
 }
 
 impl Config {

@@ -39,8 +39,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Demo => {
             stages::simulate(&cli.global, &config)?;
+            stages::ingest(&cli.global, &config, &[])?;
             tracing::info!(
-                "demo: ran every stage built so far (simulate); ingest, relate, train, embed, cluster, operators and evaluate are not built yet"
+                "demo: ran every stage built so far (simulate, ingest); relate, train, embed, cluster, operators and evaluate are not built yet"
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -49,7 +50,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::simulate(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Ingest(_) => Ok(not_built("ingest", 4)),
+        Command::Ingest(args) => {
+            stages::apply_ingest_args(&mut config, &args);
+            stages::ingest(&cli.global, &config, &args.inputs)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Relate(_) => Ok(not_built("relate", 4)),
         Command::Audit(_) => Ok(not_built("audit", 4)),
         Command::Train(_) => Ok(not_built("train", 5)),

@@ -4,7 +4,7 @@ use anyhow::Context;
 use unbolt_run::{Outcome, RunDir};
 use unbolt_sim::{ImageEncoding, run_simulate};
 
-use crate::args::{EncodingArg, GlobalArgs, SimulateArgs};
+use crate::args::{EncodingArg, GlobalArgs, IngestArgs, SimulateArgs};
 use crate::config::Config;
 use crate::progress;
 
@@ -86,6 +86,69 @@ pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
             "simulate: {} episodes ran out of actions before the bolt came out; they are recorded with their final symbol",
             summary.episodes_incomplete
         );
+    }
+    Ok(())
+}
+
+/// Applies `unbolt ingest`'s flags to the config.
+pub fn apply_ingest_args(config: &mut Config, args: &IngestArgs) {
+    if args.skip_bad_episodes {
+        config.ingest.skip_bad_episodes = true;
+    }
+    if let Some(px) = args.crop_px {
+        config.ingest.image.crop_px = Some(px);
+    }
+    if let Some(px) = args.resize_px {
+        config.ingest.image.resize_px = Some(px);
+    }
+}
+
+/// `unbolt ingest`.
+pub fn ingest(
+    global: &GlobalArgs,
+    config: &Config,
+    inputs: &[std::path::PathBuf],
+) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let bar = progress::bar(global.quiet, "ingest");
+    let (outcome, summary) = unbolt_dataset::run_ingest(
+        &run,
+        inputs,
+        &config.ingest,
+        &config.topics,
+        global.force,
+        UNBOLT_VERSION,
+        &bar,
+    )
+    .with_context(|| {
+        format!(
+            "ingesting into {}",
+            run.path(unbolt_dataset::DATASET_DIR).display()
+        )
+    })?;
+    let verb = match outcome {
+        Outcome::Ran(_) => "wrote",
+        Outcome::Skipped(_) => "up to date (use --force to ingest again):",
+    };
+    tracing::info!(
+        "ingest: {verb} {} episodes, {} steps, {} images from {} file(s) ({:.1} MB) into {}",
+        summary.episodes,
+        summary.steps,
+        summary.images,
+        summary.files.len(),
+        summary.bytes_read as f64 / 1e6,
+        run.path(unbolt_dataset::DATASET_DIR).display()
+    );
+    for skip in &summary.skipped {
+        tracing::warn!(
+            "ingest: skipped episode {} of {}: {}",
+            skip.episode,
+            skip.file,
+            skip.reason
+        );
+    }
+    for (topic, n) in &summary.ignored_topics {
+        tracing::warn!("ingest: ignored {n} messages on {topic}, a topic ingest does not read");
     }
     Ok(())
 }
