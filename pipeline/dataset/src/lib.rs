@@ -9,6 +9,9 @@ mod parquet_io;
 mod reader;
 mod stage;
 
+#[cfg(test)]
+mod ingest_tests;
+
 pub use images::{ImagePrep, decode_compressed, decode_raw, prepare};
 pub use parquet_io::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 pub use reader::mcap_files;

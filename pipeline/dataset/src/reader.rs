@@ -161,7 +161,10 @@ impl<'a> FileIngest<'a> {
         let mut image_ordinal: u32 = 0;
         let mut message_index: u64 = 0;
 
-        let mut reader = LinearReader::new();
+        // A corrupt length field must not turn into a huge allocation.
+        let options = mcap::sans_io::linear_reader::LinearReaderOptions::default()
+            .with_record_length_limit(MAX_RECORD_BYTES);
+        let mut reader = LinearReader::new_with_options(options);
         loop {
             let event = match reader.next_event() {
                 None => break,
@@ -389,7 +392,7 @@ impl<'a> FileIngest<'a> {
         data: &[u8],
         episode: Option<&str>,
     ) -> Result<T, DatasetError> {
-        cdr::deserialize(data).map_err(|e| DatasetError::Message {
+        decode_cdr(data).map_err(|e| DatasetError::Message {
             path: self.path.to_path_buf(),
             episode: episode.map(str::to_owned),
             index: ctx.index,
@@ -417,7 +420,7 @@ impl<'a> FileIngest<'a> {
         match kind {
             Kind::Start => Ok(None),
             Kind::End => {
-                let end: EpisodeEndMsg = cdr::deserialize(data).map_err(decode_err)?;
+                let end: EpisodeEndMsg = decode_cdr(data).map_err(decode_err)?;
                 if end.episode_id != id {
                     return Err(format!(
                         "EpisodeEnd of {} inside episode {id}",
@@ -430,7 +433,7 @@ impl<'a> FileIngest<'a> {
                 Ok(Some(end))
             }
             Kind::Action => {
-                let msg: ActionPrimitiveMsg = cdr::deserialize(data).map_err(decode_err)?;
+                let msg: ActionPrimitiveMsg = decode_cdr(data).map_err(decode_err)?;
                 let primitive: Primitive = msg
                     .primitive
                     .parse()
@@ -449,7 +452,7 @@ impl<'a> FileIngest<'a> {
                 Ok(None)
             }
             Kind::Symbol => {
-                let msg: SymbolicReadingMsg = cdr::deserialize(data).map_err(decode_err)?;
+                let msg: SymbolicReadingMsg = decode_cdr(data).map_err(decode_err)?;
                 let symbol: Symbol = msg
                     .symbol
                     .parse()
@@ -459,11 +462,9 @@ impl<'a> FileIngest<'a> {
             }
             Kind::Image | Kind::CompressedImage => {
                 let decoded = if kind == Kind::Image {
-                    decode_raw(&cdr::deserialize::<ImageMsg>(data).map_err(decode_err)?)
+                    decode_raw(&decode_cdr::<ImageMsg>(data).map_err(decode_err)?)
                 } else {
-                    decode_compressed(
-                        &cdr::deserialize::<CompressedImageMsg>(data).map_err(decode_err)?,
-                    )
+                    decode_compressed(&decode_cdr::<CompressedImageMsg>(data).map_err(decode_err)?)
                 }
                 .and_then(|img| prepare(img, self.prep))
                 .map_err(|e| format!("message {} on {}: {e}", ctx.index, ctx.topic))?;
@@ -482,7 +483,7 @@ impl<'a> FileIngest<'a> {
                 Ok(None)
             }
             Kind::Truth => {
-                let msg: GroundTruthMsg = cdr::deserialize(data).map_err(decode_err)?;
+                let msg: GroundTruthMsg = decode_cdr(data).map_err(decode_err)?;
                 ep.truth.push(GroundTruthRow {
                     episode_id: id,
                     step: msg.step,
@@ -592,6 +593,15 @@ impl<'a> FileIngest<'a> {
         };
         Ok((episode, ep.steps, ep.truth, ep.images))
     }
+}
+
+/// The largest MCAP record ingest accepts (a chunk of a 4K camera stream fits).
+const MAX_RECORD_BYTES: usize = 1 << 30;
+
+/// CDR decoding bounded by the message's own size, so that a corrupt length field is an
+/// error, not an allocation of that length.
+fn decode_cdr<T: DeserializeOwned>(data: &[u8]) -> Result<T, cdr::Error> {
+    cdr::deserialize_from(data, cdr::Bounded(data.len() as u64))
 }
 
 struct MsgCtx<'a> {

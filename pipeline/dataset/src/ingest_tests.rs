@@ -1,0 +1,530 @@
+//! Ingest against hand-made bags: the round trip from the simulator, a bag written with
+//! another writer's layout, and every bad-input case of the issue: each must fail with
+//! the file (and episode or message) named and leave no Parquet file behind, or, under
+//! --skip-bad-episodes, be skipped and reported.
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use serde::Serialize;
+use unbolt_run::{Outcome, RunDir};
+use unbolt_schemas::{
+    ActionPrimitiveMsg, EpisodeEndMsg, EpisodeRow, EpisodeStartMsg, HeaderMsg, ImageMsg, ImageRow,
+    MessageType, StepRow, SymbolicReadingMsg, TimeMsg, Topics, schema_text,
+};
+
+use crate::{DatasetError, IngestParams, read_rows, run_ingest};
+
+/// Writes bags message by message, with rosbag2's layout but none of unbolt's recorder
+/// code, so tests can make broken ones.
+struct Bag {
+    writer: mcap::Writer<Cursor<Vec<u8>>>,
+    channels: BTreeMap<String, u16>,
+    t: u64,
+    seq: u32,
+}
+
+impl Bag {
+    fn new() -> Self {
+        let writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        Self {
+            writer,
+            channels: BTreeMap::new(),
+            t: 1_000_000_000,
+            seq: 0,
+        }
+    }
+
+    fn channel(&mut self, topic: &str, ty: MessageType) -> u16 {
+        if let Some(id) = self.channels.get(topic) {
+            return *id;
+        }
+        let schema = self
+            .writer
+            .add_schema(ty.name, "ros2msg", schema_text(ty).unwrap().as_bytes())
+            .unwrap();
+        let id = self
+            .writer
+            .add_channel(schema, topic, "cdr", &BTreeMap::new())
+            .unwrap();
+        self.channels.insert(topic.to_owned(), id);
+        id
+    }
+
+    fn put<T: Serialize>(&mut self, topic: &str, ty: MessageType, msg: &T) -> &mut Self {
+        let channel_id = self.channel(topic, ty);
+        let data = cdr::serialize::<_, _, cdr::CdrLe>(msg, cdr::Infinite).unwrap();
+        self.t += 1_000_000;
+        self.seq += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.seq,
+            log_time: self.t,
+            publish_time: self.t,
+        };
+        self.writer.write_to_known_channel(&header, &data).unwrap();
+        self
+    }
+
+    fn start(&mut self, id: &str) -> &mut Self {
+        let msg = EpisodeStartMsg {
+            stamp: TimeMsg::default(),
+            episode_id: id.into(),
+            scenario: "robot".into(),
+            seed: 0,
+            episode_index: 0,
+            sigma_mm: 0.0,
+            requested_type: String::new(),
+        };
+        self.put("/unbolt/episode_start", MessageType::EPISODE_START, &msg)
+    }
+
+    fn symbol(&mut self, id: &str, step: u32, symbol: &str) -> &mut Self {
+        let msg = SymbolicReadingMsg {
+            stamp: TimeMsg::default(),
+            episode_id: id.into(),
+            step,
+            symbol: symbol.into(),
+        };
+        self.put("/unbolt/symbol", MessageType::SYMBOLIC_READING, &msg)
+    }
+
+    fn action(&mut self, id: &str, step: u32, primitive: &str) -> &mut Self {
+        let msg = ActionPrimitiveMsg {
+            stamp: TimeMsg::default(),
+            episode_id: id.into(),
+            step,
+            primitive: primitive.into(),
+        };
+        self.put("/unbolt/action", MessageType::ACTION_PRIMITIVE, &msg)
+    }
+
+    fn image_with(
+        &mut self,
+        encoding: &str,
+        width: u32,
+        height: u32,
+        step: u32,
+        data: Vec<u8>,
+    ) -> &mut Self {
+        let msg = ImageMsg {
+            header: HeaderMsg::default(),
+            height,
+            width,
+            encoding: encoding.into(),
+            is_bigendian: 0,
+            step,
+            data,
+        };
+        self.put("/camera/image_raw", MessageType::IMAGE, &msg)
+    }
+
+    fn image(&mut self) -> &mut Self {
+        self.image_with("bgr8", 4, 3, 12, (0..36).collect())
+    }
+
+    fn end(&mut self, id: &str, sequence_type: &str) -> &mut Self {
+        let msg = EpisodeEndMsg {
+            stamp: TimeMsg::default(),
+            episode_id: id.into(),
+            sequence_type: sequence_type.into(),
+            num_actions: sequence_type.len() as u32,
+            final_symbol: "s2".into(),
+        };
+        self.put("/unbolt/episode_end", MessageType::EPISODE_END, &msg)
+    }
+
+    /// A whole AID episode.
+    fn episode(&mut self, id: &str) -> &mut Self {
+        self.start(id)
+            .symbol(id, 0, "s0")
+            .action(id, 1, "Approach")
+            .image()
+            .action(id, 2, "Insert")
+            .symbol(id, 2, "s1")
+            .action(id, 3, "Disassemble")
+            .symbol(id, 3, "s2")
+            .end(id, "AID")
+    }
+
+    fn save(&mut self, path: &Path) -> PathBuf {
+        self.writer.finish().unwrap();
+        let bytes = std::mem::replace(
+            &mut self.writer,
+            mcap::Writer::new(Cursor::new(Vec::new())).unwrap(),
+        )
+        .into_inner()
+        .into_inner();
+        std::fs::write(path, bytes).unwrap();
+        path.to_path_buf()
+    }
+}
+
+fn ingest(
+    run_dir: &Path,
+    inputs: &[PathBuf],
+    skip: bool,
+) -> Result<crate::IngestSummary, unbolt_run::RunError> {
+    let params = IngestParams {
+        skip_bad_episodes: skip,
+        ..IngestParams::default()
+    };
+    run_ingest(
+        &RunDir::new(run_dir),
+        inputs,
+        &params,
+        &Topics::default(),
+        true,
+        "test",
+        &ProgressBar::hidden(),
+    )
+    .map(|(_, summary)| summary)
+}
+
+/// The whole error chain as one string.
+fn chain(err: &unbolt_run::RunError) -> String {
+    let mut text = err.to_string();
+    let mut source = std::error::Error::source(err);
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
+}
+
+/// Ingest of `inputs` fails with all of `needles` in the message and no dataset left.
+fn fails_with(inputs: &[PathBuf], needles: &[&str]) {
+    let run = tempfile::tempdir().unwrap();
+    let err = ingest(run.path(), inputs, false).unwrap_err();
+    let text = chain(&err);
+    for needle in needles {
+        assert!(text.contains(needle), "error lacks `{needle}`: {text}");
+    }
+    assert!(
+        !run.path().join("dataset").exists(),
+        "a dataset was left behind after: {text}"
+    );
+    assert!(!run.path().join(".staging").exists());
+}
+
+#[test]
+fn simulated_bags_round_trip_into_the_tables() {
+    let run = tempfile::tempdir().unwrap();
+    let rd = RunDir::new(run.path());
+    let sim = unbolt_sim::SimParams {
+        recorder: unbolt_sim::RecorderParams {
+            episodes_per_file: 5,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let sim_params = unbolt_sim::SimulateParams {
+        episodes: 12,
+        seed: 4,
+    };
+    unbolt_sim::run_simulate(
+        &rd,
+        &sim,
+        &sim_params,
+        &Topics::default(),
+        false,
+        "t",
+        &ProgressBar::hidden(),
+    )
+    .unwrap();
+    let (outcome, summary) = run_ingest(
+        &rd,
+        &[],
+        &IngestParams::default(),
+        &Topics::default(),
+        false,
+        "t",
+        &ProgressBar::hidden(),
+    )
+    .unwrap();
+    assert!(matches!(outcome, Outcome::Ran(_)));
+    assert_eq!(summary.files.len(), 3);
+
+    let episodes = read_rows(
+        &run.path().join("dataset/episodes.parquet"),
+        EpisodeRow::from_batch,
+    )
+    .unwrap();
+    let steps = read_rows(
+        &run.path().join("dataset/steps.parquet"),
+        StepRow::from_batch,
+    )
+    .unwrap();
+    let images = read_rows(&run.path().join("dataset/images"), ImageRow::from_batch).unwrap();
+    assert_eq!(episodes.len(), 12);
+    for (i, e) in episodes.iter().enumerate() {
+        let log = unbolt_sim::demonstrate(&sim, 4, i as u64).unwrap();
+        assert_eq!(e.episode_id, log.info.episode_id);
+        assert_eq!(e.sequence_type, log.sequence_type().to_string());
+        assert_eq!(e.num_steps as usize, log.steps.len());
+        assert_eq!(e.final_symbol, "s2");
+        let ep_steps: Vec<&StepRow> = steps
+            .iter()
+            .filter(|s| s.episode_id == e.episode_id)
+            .collect();
+        assert_eq!(ep_steps.len(), log.steps.len());
+        for (row, step) in ep_steps.iter().zip(&log.steps) {
+            assert_eq!(row.action.as_deref(), step.action.map(|a| a.name()));
+            match &step.observation {
+                unbolt_sim::Observation::Image(img) => {
+                    let stored = images
+                        .iter()
+                        .find(|i| Some(i.image_id) == row.image_id)
+                        .unwrap();
+                    assert_eq!(
+                        stored.data, img.data,
+                        "pixels of {} step {}",
+                        e.episode_id, row.step
+                    );
+                    assert_eq!(
+                        (stored.width, stored.height, stored.encoding.as_str()),
+                        (64, 64, "rgb8")
+                    );
+                }
+                unbolt_sim::Observation::Symbol(s) => {
+                    assert_eq!(row.symbol.as_deref(), Some(s.name()))
+                }
+            }
+        }
+    }
+    assert_eq!(images.len() as u64, summary.images);
+    let truth = read_rows(
+        &run.path().join("dataset/ground_truth.parquet"),
+        unbolt_schemas::GroundTruthRow::from_batch,
+    )
+    .unwrap();
+    assert_eq!(truth.len(), steps.len());
+}
+
+#[test]
+fn a_bag_from_another_writer_ingests_with_converted_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = Bag::new()
+        .episode("robot-1")
+        .episode("robot-2")
+        .save(&dir.path().join("robot.mcap"));
+    let run = tempfile::tempdir().unwrap();
+    let summary = ingest(run.path(), &[bag], false).unwrap();
+    assert_eq!(summary.episodes, 2);
+    let images = read_rows(&run.path().join("dataset/images"), ImageRow::from_batch).unwrap();
+    assert_eq!(images.len(), 2);
+    // bgr8 0,1,2 → rgb8 2,1,0
+    assert_eq!(&images[0].data[..3], &[2, 1, 0]);
+    assert!(
+        !run.path().join("dataset/ground_truth.parquet").exists(),
+        "no ground truth logged, no table"
+    );
+}
+
+#[test]
+fn no_input_at_all() {
+    let dir = tempfile::tempdir().unwrap();
+    fails_with(&[dir.path().to_path_buf()], &["no MCAP files"]);
+    fails_with(&[dir.path().join("missing.mcap")], &["missing.mcap"]);
+}
+
+#[test]
+fn empty_random_truncated_and_corrupt_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    fails_with(&[empty], &["empty.mcap", "empty"]);
+
+    let random = dir.path().join("random.mcap");
+    std::fs::write(
+        &random,
+        (0..4000u32)
+            .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    fails_with(&[random], &["random.mcap", "not an MCAP file"]);
+
+    let good = Bag::new()
+        .episode("a")
+        .episode("b")
+        .save(&dir.path().join("good.mcap"));
+    let bytes = std::fs::read(&good).unwrap();
+    let truncated = dir.path().join("truncated.mcap");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    fails_with(
+        &[truncated],
+        &["truncated.mcap", "not a readable MCAP file"],
+    );
+
+    let mut corrupt = bytes.clone();
+    for b in &mut corrupt[40..80] {
+        *b ^= 0x5a;
+    }
+    let corrupt_path = dir.path().join("corrupt.mcap");
+    std::fs::write(&corrupt_path, corrupt).unwrap();
+    fails_with(&[corrupt_path], &["corrupt.mcap"]);
+}
+
+#[test]
+fn a_topic_with_another_message_type() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bag = Bag::new();
+    bag.episode("a");
+    // Symbolic readings published on the action topic.
+    let msg = SymbolicReadingMsg {
+        stamp: TimeMsg::default(),
+        episode_id: "a".into(),
+        step: 0,
+        symbol: "s0".into(),
+    };
+    let mut other = Bag::new();
+    other.put("/unbolt/action", MessageType::SYMBOLIC_READING, &msg);
+    let path = other.save(&dir.path().join("mismatch.mcap"));
+    fails_with(
+        &[path],
+        &[
+            "mismatch.mcap",
+            "/unbolt/action",
+            "unbolt_msgs/msg/SymbolicReading",
+            "expected `unbolt_msgs/msg/ActionPrimitive`",
+        ],
+    );
+}
+
+#[test]
+fn an_image_with_a_wrong_size_or_encoding() {
+    let dir = tempfile::tempdir().unwrap();
+    let id = "bad-image";
+    let mut bag = Bag::new();
+    bag.start(id)
+        .symbol(id, 0, "s0")
+        .action(id, 1, "Approach")
+        .image_with("rgb8", 4, 4, 12, vec![0; 40]);
+    bag.action(id, 2, "Insert")
+        .symbol(id, 2, "s1")
+        .end(id, "AI");
+    let path = bag.save(&dir.path().join("size.mcap"));
+    fails_with(
+        &[path],
+        &["size.mcap", "episode bad-image", "needs 48 bytes, has 40"],
+    );
+
+    let mut bag = Bag::new();
+    bag.start(id)
+        .symbol(id, 0, "s0")
+        .action(id, 1, "Approach")
+        .image_with("16UC1", 2, 2, 4, vec![0; 8]);
+    bag.action(id, 2, "Insert")
+        .symbol(id, 2, "s1")
+        .end(id, "AI");
+    let path = bag.save(&dir.path().join("encoding.mcap"));
+    fails_with(&[path], &["encoding.mcap", "16UC1"]);
+}
+
+#[test]
+fn missing_topics() {
+    let dir = tempfile::tempdir().unwrap();
+    let id = "no-images";
+    let mut bag = Bag::new();
+    bag.start(id)
+        .symbol(id, 0, "s0")
+        .action(id, 1, "Insert")
+        .symbol(id, 1, "s1")
+        .end(id, "I");
+    let path = bag.save(&dir.path().join("noimg.mcap"));
+    fails_with(&[path], &["noimg.mcap"]);
+}
+
+#[test]
+fn episodes_without_end_or_without_images_and_skipping_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bag = Bag::new();
+    bag.episode("good-1");
+    bag.start("no-images")
+        .symbol("no-images", 0, "s0")
+        .action("no-images", 1, "Insert")
+        .symbol("no-images", 1, "s1")
+        .end("no-images", "I");
+    bag.episode("good-2");
+    bag.start("no-end")
+        .symbol("no-end", 0, "s0")
+        .action("no-end", 1, "Approach")
+        .image();
+    let path = bag.save(&dir.path().join("mixed.mcap"));
+    fails_with(
+        std::slice::from_ref(&path),
+        &[
+            "mixed.mcap",
+            "episode no-images",
+            "no camera images",
+            "--skip-bad-episodes",
+        ],
+    );
+
+    let run = tempfile::tempdir().unwrap();
+    let summary = ingest(run.path(), &[path], true).unwrap();
+    assert_eq!(summary.episodes, 2);
+    let skipped: Vec<(&str, &str)> = summary
+        .skipped
+        .iter()
+        .map(|s| (s.episode.as_str(), s.reason.as_str()))
+        .collect();
+    assert_eq!(skipped.len(), 2, "{skipped:?}");
+    assert!(skipped[0].0 == "no-images" && skipped[0].1.contains("no camera images"));
+    assert!(skipped[1].0 == "no-end" && skipped[1].1.contains("no EpisodeEnd"));
+    let images = read_rows(&run.path().join("dataset/images"), ImageRow::from_batch).unwrap();
+    assert_eq!(images.len(), 2, "the skipped episodes' images are not kept");
+}
+
+#[test]
+fn a_primitive_without_an_observation() {
+    let dir = tempfile::tempdir().unwrap();
+    let id = "double";
+    let mut bag = Bag::new();
+    bag.start(id)
+        .symbol(id, 0, "s0")
+        .action(id, 1, "Approach")
+        .action(id, 2, "Mate")
+        .image()
+        .end(id, "AM");
+    let path = bag.save(&dir.path().join("double.mcap"));
+    fails_with(
+        &[path],
+        &["double.mcap", "episode double", "Mate follows Approach"],
+    );
+}
+
+#[test]
+fn duplicate_episode_ids_across_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = Bag::new().episode("same").save(&dir.path().join("a.mcap"));
+    let b = Bag::new().episode("same").save(&dir.path().join("b.mcap"));
+    fails_with(&[a, b], &["episode same appears twice", "a.mcap", "b.mcap"]);
+}
+
+#[test]
+fn failing_again_keeps_the_previous_dataset() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = Bag::new().episode("g").save(&dir.path().join("good.mcap"));
+    let run = tempfile::tempdir().unwrap();
+    ingest(run.path(), std::slice::from_ref(&good), false).unwrap();
+    let before = std::fs::read(run.path().join("dataset/episodes.parquet")).unwrap();
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    assert!(matches!(
+        ingest(run.path(), &[good, empty], false).unwrap_err(),
+        unbolt_run::RunError::Stage { .. }
+    ));
+    assert_eq!(
+        std::fs::read(run.path().join("dataset/episodes.parquet")).unwrap(),
+        before
+    );
+    let _ = DatasetError::NoInput { searched: vec![] };
+}
