@@ -5,11 +5,13 @@
 //! raw logs (with the `.msg` files under `schemas/ros/` they are generated from), and the
 //! default topic names.
 
+mod relation_tables;
 mod ros;
 mod tables;
 mod task;
 mod topics;
 
+pub use relation_tables::{ClassRelationRow, ClassRow, PairRow, Relation};
 pub use ros::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
     HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,

@@ -81,6 +81,30 @@ pub mod col {
     pub const BOLT_REMOVED: &str = "bolt_removed";
     /// Ground truth.
     pub const OBSTACLE_PRESENT: &str = "obstacle_present";
+    /// An image's subsequent action sequence (its class name).
+    pub const SUFFIX: &str = "suffix";
+    /// Class id.
+    pub const CLASS_ID: &str = "class_id";
+    /// Position of the image in its demonstration (its step).
+    pub const POSITION: &str = "position";
+    /// Group id: (sequence type, position).
+    pub const GROUP_ID: &str = "group_id";
+    /// First class of a class pair.
+    pub const CLASS_A: &str = "class_a";
+    /// Second class of a class pair.
+    pub const CLASS_B: &str = "class_b";
+    /// Suffix of class_a.
+    pub const SUFFIX_A: &str = "suffix_a";
+    /// Suffix of class_b.
+    pub const SUFFIX_B: &str = "suffix_b";
+    /// inclusive | exclusive | independent.
+    pub const RELATION: &str = "relation";
+    /// Number of unordered image pairs a class pair stands for.
+    pub const IMAGE_PAIRS: &str = "image_pairs";
+    /// First image of a pair.
+    pub const IMAGE_A: &str = "image_a";
+    /// Second image of a pair.
+    pub const IMAGE_B: &str = "image_b";
 }
 
 /// A table's layout problem when reading a batch back.
@@ -116,7 +140,7 @@ pub enum TableError {
     },
 }
 
-fn schema(table: &'static str, fields: Vec<Field>) -> SchemaRef {
+pub(crate) fn schema(table: &'static str, fields: Vec<Field>) -> SchemaRef {
     let metadata = HashMap::from([
         (
             META_SCHEMA_VERSION.to_owned(),
@@ -127,7 +151,7 @@ fn schema(table: &'static str, fields: Vec<Field>) -> SchemaRef {
     Arc::new(Schema::new_with_metadata(fields, metadata))
 }
 
-fn batch(
+pub(crate) fn batch(
     table: &'static str,
     schema: SchemaRef,
     columns: Vec<ArrayRef>,
@@ -140,7 +164,7 @@ fn batch(
 
 macro_rules! column_getter {
     ($name:ident, $array:ty, $expected:literal) => {
-        fn $name<'a>(
+        pub(crate) fn $name<'a>(
             batch: &'a RecordBatch,
             table: &'static str,
             column: &'static str,
@@ -164,7 +188,7 @@ column_getter!(f64s, Float64Array, "Float64");
 column_getter!(bools, BooleanArray, "Boolean");
 column_getter!(binaries, BinaryArray, "Binary");
 
-fn required<T>(
+pub(crate) fn required<T>(
     value: Option<T>,
     table: &'static str,
     column: &'static str,
@@ -173,7 +197,7 @@ fn required<T>(
     value.ok_or(TableError::Null { table, column, row })
 }
 
-fn opt_str(a: &StringArray, i: usize) -> Option<String> {
+pub(crate) fn opt_str(a: &StringArray, i: usize) -> Option<String> {
     a.is_valid(i).then(|| a.value(i).to_owned())
 }
 

@@ -73,7 +73,7 @@ pub enum Command {
     Ingest(IngestArgs),
     /// Derive each image's class and group and the inclusive / exclusive / independent
     /// pair relations (dataset/ → relations/).
-    Relate(StageArgs),
+    Relate(RelateArgs),
     /// Report a dataset's sequence types, classes, relations and anomalies, in the
     /// terminal and as Markdown.
     Audit(StageArgs),
@@ -154,6 +154,15 @@ pub struct IngestArgs {
     /// [config: ingest.image.resize_px; the paper resizes to 256].
     #[arg(long, value_name = "PX")]
     pub resize_px: Option<u32>,
+}
+
+/// `unbolt relate`: flags override the `[relate]` config table.
+#[derive(Debug, Args)]
+pub struct RelateArgs {
+    /// Materialise every image pair up to this many; above it write a stratified sample
+    /// of cap/3 per relation [config: relate.pairs_cap, default 1000000].
+    #[arg(long, value_name = "N")]
+    pub pairs_cap: Option<u64>,
 }
 
 /// `--encoding` values.

@@ -20,6 +20,8 @@ pub struct Config {
     pub simulate: unbolt_sim::SimulateParams,
     /// The ingest stage (`[ingest]`, `[ingest.image]`).
     pub ingest: unbolt_dataset::IngestParams,
+    /// The relate stage (`[relate]`).
+    pub relate: unbolt_dataset::RelateParams,
 }
 
 impl Config {

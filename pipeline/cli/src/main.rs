@@ -40,8 +40,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Demo => {
             stages::simulate(&cli.global, &config)?;
             stages::ingest(&cli.global, &config, &[])?;
+            stages::relate(&cli.global, &config)?;
             tracing::info!(
-                "demo: ran every stage built so far (simulate, ingest); relate, train, embed, cluster, operators and evaluate are not built yet"
+                "demo: ran every stage built so far (simulate, ingest, relate); train, embed, cluster, operators and evaluate are not built yet"
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -55,7 +56,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::ingest(&cli.global, &config, &args.inputs)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Relate(_) => Ok(not_built("relate", 4)),
+        Command::Relate(args) => {
+            stages::apply_relate_args(&mut config, &args);
+            stages::relate(&cli.global, &config)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Audit(_) => Ok(not_built("audit", 4)),
         Command::Train(_) => Ok(not_built("train", 5)),
         Command::Embed(_) => Ok(not_built("embed", 5)),

@@ -4,7 +4,7 @@ use anyhow::Context;
 use unbolt_run::{Outcome, RunDir};
 use unbolt_sim::{ImageEncoding, run_simulate};
 
-use crate::args::{EncodingArg, GlobalArgs, IngestArgs, SimulateArgs};
+use crate::args::{EncodingArg, GlobalArgs, IngestArgs, RelateArgs, SimulateArgs};
 use crate::config::Config;
 use crate::progress;
 
@@ -150,5 +150,48 @@ pub fn ingest(
     for (topic, n) in &summary.ignored_topics {
         tracing::warn!("ingest: ignored {n} messages on {topic}, a topic ingest does not read");
     }
+    Ok(())
+}
+
+/// Applies `unbolt relate`'s flags to the config.
+pub fn apply_relate_args(config: &mut Config, args: &RelateArgs) {
+    if let Some(cap) = args.pairs_cap {
+        config.relate.pairs_cap = cap;
+    }
+}
+
+/// `unbolt relate`.
+pub fn relate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let (outcome, s) =
+        unbolt_dataset::run_relate(&run, &config.relate, global.force, UNBOLT_VERSION)
+            .with_context(|| {
+                format!(
+                    "relating into {}",
+                    run.path(unbolt_dataset::RELATIONS_DIR).display()
+                )
+            })?;
+    let verb = match outcome {
+        Outcome::Ran(_) => "wrote",
+        Outcome::Skipped(_) => "up to date (use --force to relate again):",
+    };
+    let counts: Vec<String> = s
+        .pairs_total
+        .iter()
+        .map(|(r, n)| format!("{r} {n}"))
+        .collect();
+    tracing::info!(
+        "relate: {verb} {} images in {} classes and {} groups; image pairs: {}; pairs table: {} ({})",
+        s.images,
+        s.classes,
+        s.groups,
+        counts.join(", "),
+        s.pairs_written.values().sum::<u64>(),
+        if s.pairs_sampled {
+            "a stratified sample"
+        } else {
+            "every pair"
+        }
+    );
     Ok(())
 }

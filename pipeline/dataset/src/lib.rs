@@ -7,6 +7,8 @@
 mod images;
 mod parquet_io;
 mod reader;
+mod relate_stage;
+mod relations;
 mod stage;
 
 #[cfg(test)]
@@ -15,6 +17,10 @@ mod ingest_tests;
 pub use images::{ImagePrep, decode_compressed, decode_raw, prepare};
 pub use parquet_io::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 pub use reader::mcap_files;
+pub use relate_stage::{
+    META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, RelateParams, RelateSummary, run_relate,
+};
+pub use relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
 pub use stage::{DATASET_DIR, IngestParams, IngestSummary, STAGE, run_ingest};
 
 use std::path::{Path, PathBuf};
