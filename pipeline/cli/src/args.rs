@@ -75,8 +75,8 @@ pub enum Command {
     /// pair relations (dataset/ → relations/).
     Relate(RelateArgs),
     /// Report a dataset's sequence types, classes, relations and anomalies, in the
-    /// terminal and as Markdown.
-    Audit(StageArgs),
+    /// terminal and as Markdown (dataset/ + relations/ → audit/report.md, report.json).
+    Audit,
     /// Train the augmented VAE on image pairs from the relation tables
     /// (relations/ → model/).
     Train(StageArgs),

@@ -41,8 +41,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::simulate(&cli.global, &config)?;
             stages::ingest(&cli.global, &config, &[])?;
             stages::relate(&cli.global, &config)?;
+            stages::audit(&cli.global, false)?;
             tracing::info!(
-                "demo: ran every stage built so far (simulate, ingest, relate); train, embed, cluster, operators and evaluate are not built yet"
+                "demo: ran every stage built so far (simulate, ingest, relate, audit); train, embed, cluster, operators and evaluate are not built yet"
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -61,7 +62,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::relate(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Audit(_) => Ok(not_built("audit", 4)),
+        Command::Audit => {
+            stages::audit(&cli.global, true)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Train(_) => Ok(not_built("train", 5)),
         Command::Embed(_) => Ok(not_built("embed", 5)),
         Command::Cluster(_) => Ok(not_built("cluster", 6)),

@@ -195,3 +195,23 @@ pub fn relate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     );
     Ok(())
 }
+
+/// `unbolt audit`: prints the report and says where it was written.
+pub fn audit(global: &GlobalArgs, print: bool) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let (_, report, markdown) = unbolt_dataset::run_audit(&run, global.force, UNBOLT_VERSION)
+        .with_context(|| format!("auditing the dataset in {}", run.root().display()))?;
+    if print && !global.quiet {
+        println!("{markdown}");
+    }
+    tracing::info!(
+        "audit: {} episodes, {} images, {} classes; report in {}",
+        report.episodes,
+        report.images,
+        report.images_per_class.len(),
+        run.path(unbolt_dataset::AUDIT_DIR)
+            .join("report.md")
+            .display()
+    );
+    Ok(())
+}

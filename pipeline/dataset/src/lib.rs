@@ -4,6 +4,7 @@
 //! types) into the `dataset/` tables of DESIGN.md §3; later modules derive the relation
 //! tables and the audit from them.
 
+mod audit;
 mod images;
 mod parquet_io;
 mod reader;
@@ -14,6 +15,9 @@ mod stage;
 #[cfg(test)]
 mod ingest_tests;
 
+pub use audit::{
+    AUDIT_DIR, AUDIT_STAGE, AuditReport, build as build_audit, render as render_audit, run_audit,
+};
 pub use images::{ImagePrep, decode_compressed, decode_raw, prepare};
 pub use parquet_io::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 pub use reader::mcap_files;

@@ -1,0 +1,473 @@
+//! The `audit` stage: a report of a dataset's relationships a user can check by hand —
+//! sequence types, classes and groups, the class relation matrix, pair counts, conflicts,
+//! anomalies, and (where the simulator logged it) how classes line up with true states.
+//! Written as Markdown and JSON under `audit/`, and printed.
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, run_stage, write_atomic};
+use unbolt_schemas::{
+    ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, Primitive, SequenceType, StepRow, col,
+};
+
+use crate::relations::pair_counts;
+use crate::{DATASET_DIR, DatasetError, RELATIONS_DIR, for_each_batch, read_rows};
+
+/// The stage's name.
+pub const AUDIT_STAGE: &str = "audit";
+/// Where the report goes, relative to the run directory.
+pub const AUDIT_DIR: &str = "audit";
+
+/// The audit's findings (also `audit/report.json`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AuditReport {
+    /// Episodes.
+    pub episodes: u64,
+    /// Images.
+    pub images: u64,
+    /// Episodes per sequence type.
+    pub sequence_types: BTreeMap<String, u64>,
+    /// Images per class (suffix).
+    pub images_per_class: BTreeMap<String, u64>,
+    /// Images per group ("TYPE@position").
+    pub images_per_group: BTreeMap<String, u64>,
+    /// Class pair → relation (suffix_a, suffix_b, relation).
+    pub class_relations: Vec<(String, String, String)>,
+    /// Image pairs per relation.
+    pub pair_counts: BTreeMap<String, u64>,
+    /// Class pairs that would be both inclusive and exclusive.
+    pub conflicts: Vec<(String, String)>,
+    /// Episodes that retried a primitive, per sequence type.
+    pub repeated_primitives: BTreeMap<String, u64>,
+    /// Actions in the steps table that are not one of the five primitives.
+    pub unknown_primitives: BTreeMap<String, u64>,
+    /// Image steps whose image is not in the images table.
+    pub missing_images: u64,
+    /// Episodes that did not reach s2.
+    pub incomplete_episodes: u64,
+    /// Per class: true state ("aligned+clear", …) → images; empty without ground truth.
+    pub truth_by_class: BTreeMap<String, BTreeMap<String, u64>>,
+    /// Images whose class's majority true state is theirs, over all images with truth.
+    pub class_purity: Option<f64>,
+}
+
+/// Runs the stage; returns the report and its Markdown.
+pub fn run_audit(
+    run: &RunDir,
+    force: bool,
+    unbolt_version: &str,
+) -> Result<(Outcome, AuditReport, String), RunError> {
+    let dataset = PathBuf::from(DATASET_DIR);
+    let relations = PathBuf::from(RELATIONS_DIR);
+    let spec = StageSpec {
+        name: AUDIT_STAGE.into(),
+        version: 1,
+        unbolt_version: unbolt_version.into(),
+        inputs: vec![
+            Input::from_stage(&dataset, "ingest"),
+            Input::from_stage(&relations, "relate"),
+        ],
+        outputs: vec![PathBuf::from(AUDIT_DIR)],
+        config: serde_json::json!({}),
+        force,
+    };
+    let mut report = AuditReport::default();
+    let mut markdown = String::new();
+    let outcome = run_stage(run, &spec, |ctx| -> Result<(), DatasetError> {
+        let episodes = read_rows(
+            &ctx.input(dataset.join("episodes.parquet")),
+            EpisodeRow::from_batch,
+        )?;
+        let steps = read_rows(
+            &ctx.input(dataset.join("steps.parquet")),
+            StepRow::from_batch,
+        )?;
+        let classes = read_rows(
+            &ctx.input(relations.join("classes.parquet")),
+            ClassRow::from_batch,
+        )?;
+        let class_rel = read_rows(
+            &ctx.input(relations.join("class_relations.parquet")),
+            ClassRelationRow::from_batch,
+        )?;
+        let truth_path = ctx.input(dataset.join("ground_truth.parquet"));
+        let truth = if truth_path.exists() {
+            Some(read_rows(&truth_path, GroundTruthRow::from_batch)?)
+        } else {
+            None
+        };
+        // Only the ids of the images table: the pixels are not needed.
+        let mut image_ids: HashSet<u64> = HashSet::new();
+        for_each_batch(&ctx.input(dataset.join("images")), |b| {
+            let ids = b
+                .column_by_name(col::IMAGE_ID)
+                .and_then(|c| c.as_any().downcast_ref::<arrow::array::UInt64Array>())
+                .ok_or_else(|| DatasetError::File {
+                    path: ctx.input(dataset.join("images")),
+                    problem: "no image_id column".into(),
+                })?;
+            image_ids.extend(ids.values().iter().copied());
+            Ok(())
+        })?;
+        report = build(
+            &episodes,
+            &steps,
+            &classes,
+            &class_rel,
+            truth.as_deref(),
+            &image_ids,
+        );
+        markdown = render(&report);
+        let md = ctx
+            .output(PathBuf::from(AUDIT_DIR).join("report.md"))
+            .map_err(|e| DatasetError::File {
+                path: run.path(AUDIT_DIR),
+                problem: e.to_string(),
+            })?;
+        write_atomic(&md, markdown.as_bytes()).map_err(|e| DatasetError::File {
+            path: md.clone(),
+            problem: e.to_string(),
+        })?;
+        let json = ctx
+            .output(PathBuf::from(AUDIT_DIR).join("report.json"))
+            .map_err(|e| DatasetError::File {
+                path: run.path(AUDIT_DIR),
+                problem: e.to_string(),
+            })?;
+        let bytes = serde_json::to_vec_pretty(&report).unwrap_or_default();
+        write_atomic(&json, &bytes).map_err(|e| DatasetError::File {
+            path: json.clone(),
+            problem: e.to_string(),
+        })?;
+        Ok(())
+    })?;
+    if let Outcome::Skipped(_) = &outcome {
+        let read = |name: &str| {
+            std::fs::read(run.path(AUDIT_DIR).join(name)).map_err(|e| RunError::Stage {
+                stage: AUDIT_STAGE.into(),
+                source: Box::new(e),
+            })
+        };
+        markdown = String::from_utf8_lossy(&read("report.md")?).into_owned();
+        report = serde_json::from_slice(&read("report.json")?).unwrap_or_default();
+    }
+    Ok((outcome, report, markdown))
+}
+
+fn truth_label(t: &GroundTruthRow) -> String {
+    format!(
+        "{}+{}",
+        if t.aligned { "aligned" } else { "misaligned" },
+        if t.blocked { "blocked" } else { "clear" }
+    )
+}
+
+/// Computes the report from the tables.
+pub fn build(
+    episodes: &[EpisodeRow],
+    steps: &[StepRow],
+    classes: &[ClassRow],
+    class_rel: &[ClassRelationRow],
+    truth: Option<&[GroundTruthRow]>,
+    image_ids: &HashSet<u64>,
+) -> AuditReport {
+    let mut r = AuditReport {
+        episodes: episodes.len() as u64,
+        images: classes.len() as u64,
+        ..AuditReport::default()
+    };
+    for e in episodes {
+        *r.sequence_types.entry(e.sequence_type.clone()).or_default() += 1;
+        if e.sequence_type
+            .parse::<SequenceType>()
+            .is_ok_and(|t| t.has_repeats())
+        {
+            *r.repeated_primitives
+                .entry(e.sequence_type.clone())
+                .or_default() += 1;
+        }
+        if e.final_symbol != "s2" {
+            r.incomplete_episodes += 1;
+        }
+    }
+    for c in classes {
+        *r.images_per_class.entry(c.suffix.clone()).or_default() += 1;
+        *r.images_per_group
+            .entry(format!("{}@{}", c.sequence_type, c.position))
+            .or_default() += 1;
+    }
+    for rel in class_rel {
+        r.class_relations.push((
+            rel.suffix_a.clone(),
+            rel.suffix_b.clone(),
+            rel.relation.clone(),
+        ));
+        if rel.class_a == rel.class_b && rel.relation == "exclusive" {
+            r.conflicts
+                .push((rel.suffix_a.clone(), rel.suffix_b.clone()));
+        }
+    }
+    r.pair_counts = pair_counts(class_rel);
+    for s in steps {
+        if let Some(a) = &s.action
+            && a.parse::<Primitive>().is_err()
+        {
+            *r.unknown_primitives.entry(a.clone()).or_default() += 1;
+        }
+        if s.observation == StepRow::OBSERVATION_IMAGE
+            && !s.image_id.is_some_and(|id| image_ids.contains(&id))
+        {
+            r.missing_images += 1;
+        }
+    }
+    if let Some(truth) = truth {
+        let by_step: HashMap<(&str, u32), &GroundTruthRow> = truth
+            .iter()
+            .map(|t| ((t.episode_id.as_str(), t.step), t))
+            .collect();
+        for c in classes {
+            if let Some(t) = by_step.get(&(c.episode_id.as_str(), c.step)) {
+                *r.truth_by_class
+                    .entry(c.suffix.clone())
+                    .or_default()
+                    .entry(truth_label(t))
+                    .or_default() += 1;
+            }
+        }
+        let total: u64 = r.truth_by_class.values().flat_map(|m| m.values()).sum();
+        let majority: u64 = r
+            .truth_by_class
+            .values()
+            .map(|m| m.values().copied().max().unwrap_or(0))
+            .sum();
+        r.class_purity = (total > 0).then(|| majority as f64 / total as f64);
+    }
+    r
+}
+
+fn table(out: &mut String, header: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
+    let _ = writeln!(out, "| {} |", header.join(" | "));
+    let _ = writeln!(out, "|{}", " --- |".repeat(header.len()));
+    for row in rows {
+        let _ = writeln!(out, "| {} |", row.join(" | "));
+    }
+    out.push('\n');
+}
+
+fn name(suffix: &str) -> String {
+    if suffix.is_empty() {
+        "∅".to_owned()
+    } else {
+        suffix.to_owned()
+    }
+}
+
+/// The report as Markdown.
+pub fn render(r: &AuditReport) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Dataset audit\n\n{} episodes, {} images.\n",
+        r.episodes, r.images
+    );
+    md.push_str("## Episodes per sequence type\n\n");
+    table(
+        &mut md,
+        &["sequence type", "episodes"],
+        r.sequence_types
+            .iter()
+            .map(|(t, n)| vec![t.clone(), n.to_string()]),
+    );
+    md.push_str("## Images per class\n\nAn image's class is the action sequence that follows it in its demonstration.\n\n");
+    table(
+        &mut md,
+        &["class", "images"],
+        r.images_per_class
+            .iter()
+            .map(|(c, n)| vec![name(c), n.to_string()]),
+    );
+    md.push_str("## Images per group\n\nA group is (sequence type, position); the position is the image's step.\n\n");
+    table(
+        &mut md,
+        &["group", "images"],
+        r.images_per_group
+            .iter()
+            .map(|(g, n)| vec![g.clone(), n.to_string()]),
+    );
+    md.push_str("## Class relation matrix\n\nI inclusive (same class), E exclusive (seen at different positions of one demonstration), · independent.\n\n");
+    let names: Vec<&String> = r.images_per_class.keys().collect();
+    let rel: HashMap<(&str, &str), &str> = r
+        .class_relations
+        .iter()
+        .flat_map(|(a, b, x)| {
+            [
+                ((a.as_str(), b.as_str()), x.as_str()),
+                ((b.as_str(), a.as_str()), x.as_str()),
+            ]
+        })
+        .collect();
+    let mut header = vec!["".to_owned()];
+    header.extend(names.iter().map(|n| name(n)));
+    let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
+    table(
+        &mut md,
+        &header_refs,
+        names.iter().map(|a| {
+            let mut row = vec![name(a)];
+            row.extend(names.iter().map(|b| {
+                match rel.get(&(a.as_str(), b.as_str())).copied() {
+                    Some("inclusive") => "I",
+                    Some("exclusive") => "E",
+                    _ => "·",
+                }
+                .to_owned()
+            }));
+            row
+        }),
+    );
+    md.push_str("## Image pairs per relation\n\nExact counts, from class sizes (no pair is enumerated).\n\n");
+    table(
+        &mut md,
+        &["relation", "image pairs"],
+        r.pair_counts
+            .iter()
+            .map(|(k, n)| vec![k.clone(), n.to_string()]),
+    );
+    md.push_str("## Inclusive and exclusive at once\n\n");
+    if r.conflicts.is_empty() {
+        md.push_str(
+            "None. Classes are suffixes, and the suffixes of two positions of one demonstration differ in length, so no class \
+             is exclusive with itself; had one been, exclusive would have won over inclusive.\n\n",
+        );
+    } else {
+        table(
+            &mut md,
+            &["class", "class", "resolved as"],
+            r.conflicts
+                .iter()
+                .map(|(a, b)| vec![name(a), name(b), "exclusive".into()]),
+        );
+    }
+    md.push_str("## Anomalies\n\n");
+    let repeated: u64 = r.repeated_primitives.values().sum();
+    let unknown: u64 = r.unknown_primitives.values().sum();
+    table(
+        &mut md,
+        &["anomaly", "count", "detail"],
+        [
+            vec![
+                "episodes with a retried primitive".into(),
+                repeated.to_string(),
+                fmt_map(&r.repeated_primitives),
+            ],
+            vec![
+                "unknown primitives".into(),
+                unknown.to_string(),
+                fmt_map(&r.unknown_primitives),
+            ],
+            vec![
+                "image steps without their image".into(),
+                r.missing_images.to_string(),
+                String::new(),
+            ],
+            vec![
+                "episodes that did not reach s2".into(),
+                r.incomplete_episodes.to_string(),
+                String::new(),
+            ],
+        ],
+    );
+    md.push_str("## Classes against the simulator's true states\n\n");
+    match r.class_purity {
+        None => md.push_str("No ground truth in this dataset.\n"),
+        Some(purity) => {
+            let states = [
+                "aligned+clear",
+                "aligned+blocked",
+                "misaligned+clear",
+                "misaligned+blocked",
+            ];
+            let mut header = vec!["class"];
+            header.extend(states);
+            table(
+                &mut md,
+                &header,
+                r.truth_by_class.iter().map(|(c, m)| {
+                    let mut row = vec![name(c)];
+                    row.extend(
+                        states
+                            .iter()
+                            .map(|s| m.get(*s).copied().unwrap_or(0).to_string()),
+                    );
+                    row
+                }),
+            );
+            let _ = writeln!(
+                md,
+                "Class purity (images in their class's majority true state): {:.3}",
+                purity
+            );
+        }
+    }
+    md
+}
+
+fn fmt_map(m: &BTreeMap<String, u64>) -> String {
+    m.iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(ep: &str, step: u32, action: Option<&str>, image: Option<u64>) -> StepRow {
+        StepRow {
+            episode_id: ep.into(),
+            step,
+            action: action.map(str::to_owned),
+            observation: if image.is_some() { "image" } else { "symbol" }.into(),
+            symbol: None,
+            image_id: image,
+            log_time_ns: 0,
+        }
+    }
+
+    #[test]
+    fn anomalies_are_counted() {
+        let episodes = vec![EpisodeRow {
+            episode_id: "e".into(),
+            source_file: "f".into(),
+            scenario: "robot".into(),
+            seed: None,
+            episode_index: None,
+            sigma_mm: None,
+            requested_type: None,
+            sequence_type: "AMMI".into(),
+            num_steps: 5,
+            num_images: 3,
+            final_symbol: "s1".into(),
+            start_time_ns: 0,
+        }];
+        let steps = vec![
+            step("e", 0, None, None),
+            step("e", 1, Some("Approach"), Some(1)),
+            step("e", 2, Some("Wiggle"), Some(2)),
+            step("e", 3, Some("Mate"), Some(3)),
+        ];
+        let ids: HashSet<u64> = [1, 2].into_iter().collect();
+        let r = build(&episodes, &steps, &[], &[], None, &ids);
+        assert_eq!(r.repeated_primitives["AMMI"], 1);
+        assert_eq!(r.unknown_primitives["Wiggle"], 1);
+        assert_eq!(r.missing_images, 1);
+        assert_eq!(r.incomplete_episodes, 1);
+        assert!(r.class_purity.is_none());
+        let md = render(&r);
+        assert!(md.contains("| unknown primitives | 1 | Wiggle 1 |"), "{md}");
+    }
+}
