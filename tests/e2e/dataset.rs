@@ -152,14 +152,37 @@ fn duckdb_and_polars_reproduce_the_audit_counts() {
 fn ingest_reads_a_bag_from_the_python_ros2_writer() {
     let dir = tempfile::tempdir().unwrap();
     let fixture = repo_root().join("data/fixtures/ros2_writer_fixture.mcap");
-    unbolt_in(dir.path()).arg("ingest").arg(&fixture).assert().success().stderr(predicate::str::contains("wrote 2 episodes, 9 steps, 3 images"));
+    unbolt_in(dir.path())
+        .arg("ingest")
+        .arg(&fixture)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "wrote 2 episodes, 9 steps, 3 images",
+        ));
     unbolt_in(dir.path()).arg("relate").assert().success();
     let report = dir.path().join("audit/report.json");
-    unbolt_in(dir.path()).args(["-q", "audit"]).assert().success();
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(report).unwrap()).unwrap();
-    assert_eq!(report["sequence_types"], serde_json::json!({"AID": 1, "AMID": 1}));
-    assert_eq!(report["images_per_class"], serde_json::json!({"ID": 2, "MID": 1}));
+    unbolt_in(dir.path())
+        .args(["-q", "audit"])
+        .assert()
+        .success();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(report).unwrap()).unwrap();
+    assert_eq!(
+        report["sequence_types"],
+        serde_json::json!({"AID": 1, "AMID": 1})
+    );
+    assert_eq!(
+        report["images_per_class"],
+        serde_json::json!({"ID": 2, "MID": 1})
+    );
     // Two ID images in different episodes: inclusive; MID and ID in one episode: exclusive.
-    assert_eq!(report["pair_counts"], serde_json::json!({"exclusive": 2, "inclusive": 1, "independent": 0}));
-    assert!(report["class_purity"].is_null(), "no ground truth in that bag");
+    assert_eq!(
+        report["pair_counts"],
+        serde_json::json!({"exclusive": 2, "inclusive": 1, "independent": 0})
+    );
+    assert!(
+        report["class_purity"].is_null(),
+        "no ground truth in that bag"
+    );
 }

@@ -13,8 +13,13 @@ use parquet::file::properties::WriterProperties;
 
 use crate::DatasetError;
 
-fn properties() -> WriterProperties {
+/// Rows per row group of the images table: a row group is buffered whole before it is
+/// written, so this bounds ingest's memory (64 images of 256×256 are 12.6 MB).
+pub const IMAGE_ROWS_PER_GROUP: usize = 64;
+
+fn properties(max_row_group_rows: usize) -> WriterProperties {
     WriterProperties::builder()
+        .set_max_row_group_row_count(Some(max_row_group_rows.max(1)))
         .set_compression(Compression::ZSTD(ZstdLevel::default()))
         .set_created_by(concat!("unbolt ", env!("CARGO_PKG_VERSION")).to_owned())
         .build()
@@ -27,10 +32,15 @@ pub struct TableWriter {
 }
 
 impl TableWriter {
-    /// Creates `path` for tables of `schema`.
-    pub fn create(path: &Path, schema: SchemaRef) -> Result<Self, DatasetError> {
+    /// Creates `path` for tables of `schema`, with row groups of at most
+    /// `max_row_group_rows` rows.
+    pub fn create(
+        path: &Path,
+        schema: SchemaRef,
+        max_row_group_rows: usize,
+    ) -> Result<Self, DatasetError> {
         let file = File::create(path).map_err(|e| DatasetError::io(path, e))?;
-        let writer = ArrowWriter::try_new(file, schema, Some(properties()))
+        let writer = ArrowWriter::try_new(file, schema, Some(properties(max_row_group_rows)))
             .map_err(|e| DatasetError::parquet(path, e))?;
         Ok(Self {
             path: path.to_path_buf(),
@@ -56,7 +66,7 @@ impl TableWriter {
 
 /// Writes one batch as a whole file.
 pub fn write_table(path: &Path, batch: &RecordBatch) -> Result<(), DatasetError> {
-    let mut w = TableWriter::create(path, batch.schema())?;
+    let mut w = TableWriter::create(path, batch.schema(), 1 << 20)?;
     w.write(batch)?;
     w.finish()
 }

@@ -116,7 +116,7 @@ impl<'a> FileIngest<'a> {
             prep,
             skip_bad,
             kinds: kinds_by_topic(topics),
-            image_batch: 256,
+            image_batch: crate::parquet_io::IMAGE_ROWS_PER_GROUP,
         }
     }
 
@@ -152,7 +152,11 @@ impl<'a> FileIngest<'a> {
             bytes: len,
             ..FileRows::default()
         };
-        let mut writer = TableWriter::create(images_out, ImageRow::schema())?;
+        let mut writer = TableWriter::create(
+            images_out,
+            ImageRow::schema(),
+            crate::parquet_io::IMAGE_ROWS_PER_GROUP,
+        )?;
         let mut pending_images: Vec<ImageRow> = Vec::new();
         let mut channels: HashMap<u16, (String, Option<Kind>)> = HashMap::new();
         let mut schemas: HashMap<u16, String> = HashMap::new();

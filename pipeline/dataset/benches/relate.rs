@@ -1,0 +1,75 @@
+//! `relate` at scale: classes, class relations and the closed-form pair counts for one
+//! million images (430 000 synthetic episodes of the paper's four types plus retries),
+//! and the pairs sample at the default cap.
+//!
+//! `cargo bench -p unbolt-dataset --bench relate`
+
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use std::collections::HashMap;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use unbolt_dataset::{class_relations, classify, pair_counts, pairs};
+use unbolt_schemas::{Primitive, StepRow};
+
+/// Steps of `episodes` demonstrations cycling through typical sequence types.
+fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, String>) {
+    let kinds = ["AID", "AMID", "APID", "APMID", "AMMID", "APPID"];
+    let mut steps = Vec::new();
+    let mut types = HashMap::new();
+    let mut image = 0u64;
+    for e in 0..episodes {
+        let ty = kinds[e % kinds.len()];
+        let id = format!("ep-{e:07}");
+        let n = ty.len();
+        steps.push(StepRow {
+            episode_id: id.clone(),
+            step: 0,
+            action: None,
+            observation: "symbol".into(),
+            symbol: Some("s0".into()),
+            image_id: None,
+            log_time_ns: 0,
+        });
+        for (i, c) in ty.chars().enumerate() {
+            let is_image = i + 2 < n;
+            steps.push(StepRow {
+                episode_id: id.clone(),
+                step: i as u32 + 1,
+                action: Some(Primitive::from_letter(c).unwrap().name().to_owned()),
+                observation: if is_image { "image" } else { "symbol" }.into(),
+                symbol: None,
+                image_id: is_image.then(|| {
+                    image += 1;
+                    image
+                }),
+                log_time_ns: 0,
+            });
+        }
+        types.insert(id, ty.to_owned());
+    }
+    (steps, types)
+}
+
+fn bench(c: &mut Criterion) {
+    let (steps, types) = synthetic(430_000);
+    let images = steps.iter().filter(|s| s.image_id.is_some()).count();
+    eprintln!("relate bench: {images} images");
+    let mut group = c.benchmark_group("relate");
+    group.sample_size(10);
+    group.bench_function("classify+class_relations 1M images", |b| {
+        b.iter(|| {
+            let classes = classify(&steps, &types);
+            pair_counts(&class_relations(&classes))
+        })
+    });
+    let classes = classify(&steps, &types);
+    let relations = class_relations(&classes);
+    group.bench_function("pairs sample, cap 1M", |b| {
+        b.iter(|| pairs(&classes, &relations, 1_000_000, 0).0.len())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
