@@ -2,15 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Errors of the learning stages.
-#[derive(Debug, thiserror::Error)]
-pub enum LearnError {
-    /// CUDA was asked for and libtorch sees no CUDA device.
-    #[error(
-        "--device cuda was asked for, but libtorch sees no CUDA device (is this a GPU machine, and is libtorch's CUDA build in use?)"
-    )]
-    NoCuda,
-}
+use crate::LearnError;
 
 /// Which device to run on.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -43,6 +35,7 @@ mod tests {
     /// A small conv + linear network: one forward and backward pass and an Adam step
     /// change the weights and lower the loss on a fixed batch.
     fn forward_backward(device: tch::Device) {
+        let _rng = crate::tch_rng_lock();
         tch::manual_seed(7);
         let vs = nn::VarStore::new(device);
         let root = vs.root();
