@@ -125,3 +125,17 @@ fn an_independent_ros2_mcap_reader_decodes_every_message() {
         }
     }
 }
+
+#[test]
+fn a_static_type_can_be_named_by_its_full_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    unbolt_in(dir.path())
+        .args(["simulate", "--episodes", "5", "--type", "AMID"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("AMID"));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("manifests/simulate.json")).unwrap())
+            .unwrap();
+    assert_eq!(manifest["config"]["sim"]["scenario"]["static_type"], "AMI");
+}

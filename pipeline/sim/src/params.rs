@@ -170,22 +170,23 @@ impl ScenarioKind {
 }
 
 /// The four static episode types: the minimal sequence up to Insert (paper Table 2).
+/// On the command line the full sequence is accepted too (`--type AMID` = `AMI`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 pub enum StaticType {
     /// Aligned and clear after Approach.
-    #[value(name = "AI")]
+    #[value(name = "AI", alias = "AID")]
     #[serde(rename = "AI")]
     Ai,
     /// Aligned but blocked.
-    #[value(name = "API")]
+    #[value(name = "API", alias = "APID")]
     #[serde(rename = "API")]
     Api,
     /// Misaligned and clear.
-    #[value(name = "AMI")]
+    #[value(name = "AMI", alias = "AMID")]
     #[serde(rename = "AMI")]
     Ami,
     /// Misaligned and blocked.
-    #[value(name = "APMI")]
+    #[value(name = "APMI", alias = "APMID")]
     #[serde(rename = "APMI")]
     Apmi,
 }
