@@ -1,5 +1,8 @@
 //! Table schemas, record types and ROS 2 message definitions shared by every stage.
 //!
+//! It also reads and writes the tables as Parquet (`table_io`), so that every stage
+//! uses one implementation of that.
+//!
 //! This crate is the single source of truth for what crosses a stage boundary: the task's
 //! vocabulary (primitives, symbolic states, sequence types), the ROS 2 messages of the
 //! raw logs (with the `.msg` files under `schemas/ros/` they are generated from), and the
@@ -7,6 +10,7 @@
 
 mod relation_tables;
 mod ros;
+mod table_io;
 mod tables;
 mod task;
 mod topics;
@@ -15,6 +19,10 @@ pub use relation_tables::{ClassRelationRow, ClassRow, PairRow, Relation};
 pub use ros::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
     HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,
+};
+pub use table_io::{
+    IMAGE_ROWS_PER_GROUP, TableIoError, TableWriter, for_each_batch, read_rows, table_files,
+    write_table,
 };
 pub use tables::{
     EpisodeRow, GroundTruthRow, ImageRow, META_SCHEMA_VERSION, META_TABLE, StepRow,

@@ -101,17 +101,20 @@ pub fn run_audit(
         };
         // Only the ids of the images table: the pixels are not needed.
         let mut image_ids: HashSet<u64> = HashSet::new();
-        for_each_batch(&ctx.input(dataset.join("images")), |b| {
-            let ids = b
-                .column_by_name(col::IMAGE_ID)
-                .and_then(|c| c.as_any().downcast_ref::<arrow::array::UInt64Array>())
-                .ok_or_else(|| DatasetError::File {
-                    path: ctx.input(dataset.join("images")),
-                    problem: "no image_id column".into(),
-                })?;
-            image_ids.extend(ids.values().iter().copied());
-            Ok(())
-        })?;
+        for_each_batch(
+            &ctx.input(dataset.join("images")),
+            |b| -> Result<(), DatasetError> {
+                let ids = b
+                    .column_by_name(col::IMAGE_ID)
+                    .and_then(|c| c.as_any().downcast_ref::<arrow::array::UInt64Array>())
+                    .ok_or_else(|| DatasetError::File {
+                        path: ctx.input(dataset.join("images")),
+                        problem: "no image_id column".into(),
+                    })?;
+                image_ids.extend(ids.values().iter().copied());
+                Ok(())
+            },
+        )?;
         report = build(
             &episodes,
             &steps,

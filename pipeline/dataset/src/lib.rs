@@ -6,7 +6,6 @@
 
 mod audit;
 mod images;
-mod parquet_io;
 mod reader;
 mod relate_stage;
 mod relations;
@@ -19,13 +18,13 @@ pub use audit::{
     AUDIT_DIR, AUDIT_STAGE, AuditReport, build as build_audit, render as render_audit, run_audit,
 };
 pub use images::{ImagePrep, decode_compressed, decode_raw, prepare};
-pub use parquet_io::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 pub use reader::mcap_files;
 pub use relate_stage::{
     META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, RelateParams, RelateSummary, run_relate,
 };
 pub use relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
 pub use stage::{DATASET_DIR, IngestParams, IngestSummary, STAGE, run_ingest};
+pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 
 use std::path::{Path, PathBuf};
 
@@ -109,15 +108,6 @@ pub enum DatasetError {
         /// Where it was again.
         second: PathBuf,
     },
-    /// Parquet failed.
-    #[error("{}: {source}", .path.display())]
-    Parquet {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: parquet::errors::ParquetError,
-    },
     /// Arrow failed.
     #[error("{}: {source}", .path.display())]
     Arrow {
@@ -136,6 +126,9 @@ pub enum DatasetError {
         #[source]
         source: unbolt_schemas::TableError,
     },
+    /// A table could not be read or written.
+    #[error(transparent)]
+    TableIo(#[from] unbolt_schemas::TableIoError),
     /// Every episode was skipped.
     #[error("no usable episode in the input: all {skipped} were skipped (see the warnings above)")]
     NothingLeft {
@@ -162,13 +155,6 @@ fn episode_hint(episode: &Option<String>) -> String {
 impl DatasetError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         Self::Io {
-            path: path.to_path_buf(),
-            source,
-        }
-    }
-
-    pub(crate) fn parquet(path: &Path, source: parquet::errors::ParquetError) -> Self {
-        Self::Parquet {
             path: path.to_path_buf(),
             source,
         }

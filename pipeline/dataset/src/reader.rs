@@ -17,8 +17,8 @@ use unbolt_schemas::{
 };
 
 use crate::images::{ImagePrep, decode_compressed, decode_raw, prepare};
-use crate::parquet_io::TableWriter;
 use crate::{DatasetError, Skip};
+use unbolt_schemas::TableWriter;
 
 /// The kinds of message ingest understands, by topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,7 +116,7 @@ impl<'a> FileIngest<'a> {
             prep,
             skip_bad,
             kinds: kinds_by_topic(topics),
-            image_batch: crate::parquet_io::IMAGE_ROWS_PER_GROUP,
+            image_batch: unbolt_schemas::IMAGE_ROWS_PER_GROUP,
         }
     }
 
@@ -155,7 +155,7 @@ impl<'a> FileIngest<'a> {
         let mut writer = TableWriter::create(
             images_out,
             ImageRow::schema(),
-            crate::parquet_io::IMAGE_ROWS_PER_GROUP,
+            unbolt_schemas::IMAGE_ROWS_PER_GROUP,
         )?;
         let mut pending_images: Vec<ImageRow> = Vec::new();
         let mut channels: HashMap<u16, (String, Option<Kind>)> = HashMap::new();

@@ -10,9 +10,9 @@ use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, run_stage};
 use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Topics};
 
 use crate::images::ImagePrep;
-use crate::parquet_io::write_table;
 use crate::reader::{FileIngest, FileRows, mcap_files};
 use crate::{DatasetError, Skip};
+use unbolt_schemas::write_table;
 
 /// The stage's name.
 pub const STAGE: &str = "ingest";

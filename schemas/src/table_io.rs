@@ -1,5 +1,5 @@
-//! Writing and reading the Parquet tables (zstd-compressed; one file, or a directory of
-//! part files for the large images table).
+//! Writing and reading the tables as Parquet (zstd-compressed; one file, or a directory
+//! of part files for the large images table), for every stage that reads or writes them.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -11,7 +11,62 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 
-use crate::DatasetError;
+use crate::TableError;
+
+/// A table could not be read or written; names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum TableIoError {
+    /// The file could not be opened, read or written.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Parquet failed.
+    #[error("{}: {source}", .path.display())]
+    Parquet {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: parquet::errors::ParquetError,
+    },
+    /// Arrow failed.
+    #[error("{}: {source}", .path.display())]
+    Arrow {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: arrow::error::ArrowError,
+    },
+    /// The table's layout is not the expected one.
+    #[error("{}: {source}", .path.display())]
+    Table {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: TableError,
+    },
+}
+
+fn io_err(path: &Path, source: std::io::Error) -> TableIoError {
+    TableIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn parquet_err(path: &Path, source: parquet::errors::ParquetError) -> TableIoError {
+    TableIoError::Parquet {
+        path: path.to_path_buf(),
+        source,
+    }
+}
 
 /// Rows per row group of the images table: a row group is buffered whole before it is
 /// written, so this bounds ingest's memory (64 images of 256×256 are 12.6 MB).
@@ -38,10 +93,10 @@ impl TableWriter {
         path: &Path,
         schema: SchemaRef,
         max_row_group_rows: usize,
-    ) -> Result<Self, DatasetError> {
-        let file = File::create(path).map_err(|e| DatasetError::io(path, e))?;
+    ) -> Result<Self, TableIoError> {
+        let file = File::create(path).map_err(|e| io_err(path, e))?;
         let writer = ArrowWriter::try_new(file, schema, Some(properties(max_row_group_rows)))
-            .map_err(|e| DatasetError::parquet(path, e))?;
+            .map_err(|e| parquet_err(path, e))?;
         Ok(Self {
             path: path.to_path_buf(),
             writer,
@@ -49,23 +104,23 @@ impl TableWriter {
     }
 
     /// Appends a batch.
-    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), DatasetError> {
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), TableIoError> {
         self.writer
             .write(batch)
-            .map_err(|e| DatasetError::parquet(&self.path, e))
+            .map_err(|e| parquet_err(&self.path, e))
     }
 
     /// Finishes the file.
-    pub fn finish(self) -> Result<(), DatasetError> {
+    pub fn finish(self) -> Result<(), TableIoError> {
         self.writer
             .close()
             .map(|_| ())
-            .map_err(|e| DatasetError::parquet(&self.path, e))
+            .map_err(|e| parquet_err(&self.path, e))
     }
 }
 
 /// Writes one batch as a whole file.
-pub fn write_table(path: &Path, batch: &RecordBatch) -> Result<(), DatasetError> {
+pub fn write_table(path: &Path, batch: &RecordBatch) -> Result<(), TableIoError> {
     let mut w = TableWriter::create(path, batch.schema(), 1 << 20)?;
     w.write(batch)?;
     w.finish()
@@ -73,10 +128,10 @@ pub fn write_table(path: &Path, batch: &RecordBatch) -> Result<(), DatasetError>
 
 /// The Parquet files of a table: the file itself, or the sorted `*.parquet` files of a
 /// directory.
-pub fn table_files(path: &Path) -> Result<Vec<PathBuf>, DatasetError> {
+pub fn table_files(path: &Path) -> Result<Vec<PathBuf>, TableIoError> {
     if path.is_dir() {
         let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-            .map_err(|e| DatasetError::io(path, e))?
+            .map_err(|e| io_err(path, e))?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
             .collect();
@@ -85,7 +140,7 @@ pub fn table_files(path: &Path) -> Result<Vec<PathBuf>, DatasetError> {
     } else if path.exists() {
         Ok(vec![path.to_path_buf()])
     } else {
-        Err(DatasetError::io(
+        Err(io_err(
             path,
             std::io::Error::new(std::io::ErrorKind::NotFound, "no such table"),
         ))
@@ -93,20 +148,21 @@ pub fn table_files(path: &Path) -> Result<Vec<PathBuf>, DatasetError> {
 }
 
 /// Reads every batch of a table (file or directory of parts), calling `each` on each.
-pub fn for_each_batch(
+pub fn for_each_batch<E: From<TableIoError>>(
     path: &Path,
-    mut each: impl FnMut(RecordBatch) -> Result<(), DatasetError>,
-) -> Result<(), DatasetError> {
+    mut each: impl FnMut(RecordBatch) -> Result<(), E>,
+) -> Result<(), E> {
     for file in table_files(path)? {
-        let f = File::open(&file).map_err(|e| DatasetError::io(&file, e))?;
+        let f = File::open(&file).map_err(|e| io_err(&file, e))?;
         let reader = ParquetRecordBatchReaderBuilder::try_new(f)
             .and_then(|b| b.with_batch_size(4096).build())
-            .map_err(|e| DatasetError::parquet(&file, e))?;
+            .map_err(|e| parquet_err(&file, e))?;
         for batch in reader {
-            each(batch.map_err(|e| DatasetError::Arrow {
+            let batch = batch.map_err(|e| TableIoError::Arrow {
                 path: file.clone(),
                 source: e,
-            })?)?;
+            })?;
+            each(batch)?;
         }
     }
     Ok(())
@@ -115,11 +171,11 @@ pub fn for_each_batch(
 /// Reads a whole table into rows with `from_batch`.
 pub fn read_rows<T>(
     path: &Path,
-    from_batch: impl Fn(&RecordBatch) -> Result<Vec<T>, unbolt_schemas::TableError>,
-) -> Result<Vec<T>, DatasetError> {
+    from_batch: impl Fn(&RecordBatch) -> Result<Vec<T>, TableError>,
+) -> Result<Vec<T>, TableIoError> {
     let mut rows = Vec::new();
-    for_each_batch(path, |b| {
-        rows.extend(from_batch(&b).map_err(|e| DatasetError::Table {
+    for_each_batch(path, |b| -> Result<(), TableIoError> {
+        rows.extend(from_batch(&b).map_err(|e| TableIoError::Table {
             path: path.to_path_buf(),
             source: e,
         })?);
