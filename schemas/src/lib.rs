@@ -8,6 +8,7 @@
 //! raw logs (with the `.msg` files under `schemas/ros/` they are generated from), and the
 //! default topic names.
 
+mod learn_tables;
 mod relation_tables;
 mod ros;
 mod table_io;
@@ -15,6 +16,7 @@ mod tables;
 mod task;
 mod topics;
 
+pub use learn_tables::{LatentRow, TRAIN_LOG_COLUMNS, TrainLogRow};
 pub use relation_tables::{ClassRelationRow, ClassRow, PairRow, Relation};
 pub use ros::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,

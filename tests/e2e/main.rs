@@ -6,3 +6,4 @@ mod cli;
 mod dataset;
 mod simulate;
 mod support;
+mod train;

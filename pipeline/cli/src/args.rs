@@ -79,7 +79,7 @@ pub enum Command {
     Audit,
     /// Train the augmented VAE on image pairs from the relation tables
     /// (relations/ → model/).
-    Train(StageArgs),
+    Train(TrainArgs),
     /// Encode every image into a latent vector with the trained VAE
     /// (model/ → latents.parquet).
     Embed(StageArgs),
@@ -163,6 +163,49 @@ pub struct RelateArgs {
     /// of cap/3 per relation [config: relate.pairs_cap, default 1000000].
     #[arg(long, value_name = "N")]
     pub pairs_cap: Option<u64>,
+}
+
+/// `unbolt train`: flags override the `[train]` config table.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Epochs [config: train.epochs, default 15; the paper trains 75].
+    #[arg(long, value_name = "N")]
+    pub epochs: Option<u32>,
+    /// Where to train: auto picks CUDA when libtorch sees a device [config: train.device].
+    #[arg(long, value_enum)]
+    pub device: Option<DeviceArg>,
+    /// Architecture preset: small (64×64, CPU) or paper (256×256); replaces any
+    /// [train.arch] values [config: train.preset].
+    #[arg(long, value_enum)]
+    pub preset: Option<PresetArg>,
+    /// Weight of the relation loss; 0 trains a plain β-VAE, the ablation
+    /// [config: train.loss.alpha, default 1].
+    #[arg(long, value_name = "X")]
+    pub alpha: Option<f64>,
+    /// Continue from the last checkpoint in checkpoints/train/ (it must have been made
+    /// with the same config, apart from the number of epochs).
+    #[arg(long)]
+    pub resume: bool,
+}
+
+/// `--device` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum DeviceArg {
+    /// CUDA when available, else the CPU.
+    Auto,
+    /// The CPU.
+    Cpu,
+    /// The first CUDA device (an error when there is none).
+    Cuda,
+}
+
+/// `--preset` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum PresetArg {
+    /// 64×64 input, for the CPU.
+    Small,
+    /// The paper's 256×256 network.
+    Paper,
 }
 
 /// `--encoding` values.

@@ -22,6 +22,8 @@ pub struct Config {
     pub ingest: unbolt_dataset::IngestParams,
     /// The relate stage (`[relate]`).
     pub relate: unbolt_dataset::RelateParams,
+    /// The train stage (`[train]`, `[train.loss]`, `[train.jitter]`, `[train.arch]`).
+    pub train: unbolt_learn::TrainParams,
 }
 
 impl Config {

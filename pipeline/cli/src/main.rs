@@ -66,7 +66,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::audit(&cli.global, true)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Train(_) => Ok(not_built("train", 5)),
+        Command::Train(args) => {
+            stages::apply_train_args(&mut config, &args);
+            stages::train(&cli.global, &config, args.resume)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Embed(_) => Ok(not_built("embed", 5)),
         Command::Cluster(_) => Ok(not_built("cluster", 6)),
         Command::Operators(_) => Ok(not_built("operators", 6)),

@@ -4,7 +4,9 @@ use anyhow::Context;
 use unbolt_run::{Outcome, RunDir};
 use unbolt_sim::{ImageEncoding, run_simulate};
 
-use crate::args::{EncodingArg, GlobalArgs, IngestArgs, RelateArgs, SimulateArgs};
+use crate::args::{
+    DeviceArg, EncodingArg, GlobalArgs, IngestArgs, PresetArg, RelateArgs, SimulateArgs, TrainArgs,
+};
 use crate::config::Config;
 use crate::progress;
 
@@ -212,6 +214,70 @@ pub fn audit(global: &GlobalArgs, print: bool) -> anyhow::Result<()> {
         run.path(unbolt_dataset::AUDIT_DIR)
             .join("report.md")
             .display()
+    );
+    Ok(())
+}
+
+/// Applies `unbolt train`'s flags to the config.
+pub fn apply_train_args(config: &mut Config, args: &TrainArgs) {
+    if let Some(n) = args.epochs {
+        config.train.epochs = n;
+    }
+    if let Some(d) = args.device {
+        config.train.device = match d {
+            DeviceArg::Auto => unbolt_learn::DeviceChoice::Auto,
+            DeviceArg::Cpu => unbolt_learn::DeviceChoice::Cpu,
+            DeviceArg::Cuda => unbolt_learn::DeviceChoice::Cuda,
+        };
+    }
+    if let Some(p) = args.preset {
+        // An explicit preset replaces any [train.arch] values of the config file.
+        config.train.arch = None;
+        config.train.preset = match p {
+            PresetArg::Small => unbolt_learn::Preset::Small,
+            PresetArg::Paper => unbolt_learn::Preset::Paper,
+        };
+    }
+    if let Some(a) = args.alpha {
+        config.train.loss.alpha = a;
+    }
+}
+
+/// `unbolt train`.
+pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let bar = progress::bar(global.quiet, "train");
+    let (outcome, s) = unbolt_learn::run_train(
+        &run,
+        &config.train,
+        resume,
+        global.force,
+        UNBOLT_VERSION,
+        &bar,
+    )
+    .with_context(|| {
+        format!(
+            "training into {}",
+            run.path(unbolt_learn::MODEL_DIR).display()
+        )
+    })?;
+    let verb = match outcome {
+        Outcome::Ran(_) => "trained",
+        Outcome::Skipped(_) => "up to date (use --force to train again):",
+    };
+    tracing::info!(
+        "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ inclusive {:.2} → {:.2}, exclusive {:.2} → {:.2}, independent {:.2} → {:.2}",
+        s.epochs,
+        s.device,
+        s.train_images,
+        s.val_images,
+        s.images_per_sec,
+        s.l1_before[0],
+        s.l1_after[0],
+        s.l1_before[1],
+        s.l1_after[1],
+        s.l1_before[2],
+        s.l1_after[2]
     );
     Ok(())
 }

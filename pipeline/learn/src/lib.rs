@@ -1,17 +1,25 @@
 //! The augmented VAE: network, training and embedding (the only crate that links libtorch).
 //!
-//! Built so far: the architecture config with its shape check (`arch`), the network
-//! (`model`) and the loss (`loss`); the train and embed stages come next (issue #5).
+//! `arch` (architecture values and their shape check), `model` (the network), `loss`
+//! (the pair loss), `data` (images, split, pair sampling, jitter, loader thread) and
+//! `train` (the stage).
 
 mod arch;
+mod data;
 mod device;
 mod loss;
 mod model;
+mod train;
 
 pub use arch::{ArchParams, Preset, Shapes};
+pub use data::{ImageSet, JitterParams, PairSampler, is_validation};
 pub use device::{DeviceChoice, select_device};
 pub use loss::{LossParams, LossTerms, Side, pair_loss, relation_code, relation_loss, vae_terms};
 pub use model::{Vae, VaeOutput};
+pub use train::{
+    CHECKPOINT_DIR, CONFIG_FILE, LOG_FILE, MODEL_DIR, TRAIN_STAGE, TrainParams, TrainSummary,
+    WEIGHTS_FILE, run_train,
+};
 
 /// Errors of the learning stages.
 #[derive(Debug, thiserror::Error)]
@@ -21,6 +29,25 @@ pub enum LearnError {
         "--device cuda was asked for, but libtorch sees no CUDA device (is this a GPU machine, and is libtorch's CUDA build in use?)"
     )]
     NoCuda,
+    /// Training data is missing or does not fit the network.
+    #[error("{}: {problem}", .path.display())]
+    Data {
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A checkpoint cannot be written, read, or used.
+    #[error("checkpoint {}: {problem}", .path.display())]
+    Checkpoint {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A table could not be read or written.
+    #[error(transparent)]
+    TableIo(#[from] unbolt_schemas::TableIoError),
     /// An architecture or loss value does not fit.
     #[error("network parameter {name} {reason}")]
     Arch {

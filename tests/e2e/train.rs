@@ -1,0 +1,137 @@
+//! `unbolt train` on tiny data: the model directory and its manifest, resuming from the
+//! last checkpoint, a damaged checkpoint, and a network that does not fit the images.
+
+use std::path::Path;
+
+use predicates::prelude::*;
+
+use crate::support::unbolt_in;
+
+/// A run directory with 12 simulated episodes ingested and related, and a config for a
+/// very small training run.
+fn prepared() -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("unbolt.toml");
+    std::fs::write(
+        &config,
+        "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 8\ncbam_reduction = 4\n",
+    )
+    .unwrap();
+    let run = dir.path().join("run");
+    unbolt_in(&run)
+        .args(["-q", "simulate", "--episodes", "12"])
+        .assert()
+        .success();
+    for stage in ["ingest", "relate"] {
+        unbolt_in(&run).args(["-q", stage]).assert().success();
+    }
+    (dir, config)
+}
+
+fn train(run: &Path, config: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
+    unbolt_in(run)
+        .arg("--config")
+        .arg(config)
+        .arg("train")
+        .args(extra)
+        .assert()
+}
+
+fn log_epochs(run: &Path) -> usize {
+    // The training log has one row per epoch plus the row before training.
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("manifests/train.json")).unwrap()).unwrap();
+    manifest["summary"]["epochs"].as_u64().unwrap() as usize
+}
+
+#[test]
+fn train_writes_a_model_and_resumes_from_its_checkpoint() {
+    let (dir, config) = prepared();
+    let run = dir.path().join("run");
+    train(&run, &config, &["--device", "cpu"])
+        .success()
+        .stderr(predicate::str::contains("trained 1 epochs"));
+    for file in [
+        "model/vae.safetensors",
+        "model/config.json",
+        "model/training_log.parquet",
+        "checkpoints/train/latest.json",
+    ] {
+        assert!(run.join(file).exists(), "{file}");
+    }
+    assert_eq!(log_epochs(&run), 1);
+    train(&run, &config, &["--device", "cpu"])
+        .success()
+        .stderr(predicate::str::contains("up to date"));
+    // Two more epochs from the checkpoint of epoch 1.
+    train(
+        &run,
+        &config,
+        &["--device", "cpu", "--epochs", "3", "--resume"],
+    )
+    .success()
+    .stderr(predicate::str::contains("epoch 3/3"));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("manifests/train.json")).unwrap()).unwrap();
+    assert_eq!(manifest["summary"]["resumed_from_epoch"], 1);
+    assert_eq!(manifest["summary"]["epochs"], 3);
+    assert!(
+        !run.join("checkpoints/train/epoch-0001").exists(),
+        "only the last two checkpoints are kept"
+    );
+}
+
+#[test]
+fn a_damaged_checkpoint_is_a_clear_error() {
+    let (dir, config) = prepared();
+    let run = dir.path().join("run");
+    train(&run, &config, &["--device", "cpu"]).success();
+    std::fs::write(
+        run.join("checkpoints/train/epoch-0001/vae.safetensors"),
+        b"not weights",
+    )
+    .unwrap();
+    train(
+        &run,
+        &config,
+        &["--device", "cpu", "--epochs", "2", "--resume"],
+    )
+    .code(1)
+    .stderr(
+        predicate::str::contains("checkpoint").and(predicate::str::contains("vae.safetensors")),
+    );
+    // A checkpoint from another config is refused, not silently reused.
+    train(
+        &run,
+        &config,
+        &[
+            "--device", "cpu", "--epochs", "2", "--resume", "--alpha", "0.5",
+        ],
+    )
+    .code(1)
+    .stderr(predicate::str::contains("another config"));
+}
+
+#[test]
+fn a_network_that_does_not_fit_the_images_is_named_before_training() {
+    let (dir, config) = prepared();
+    let run = dir.path().join("run");
+    train(&run, &config, &["--preset", "paper"])
+        .code(1)
+        .stderr(predicate::str::contains("64"));
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[train.arch]\ninput_px = 48\n").unwrap();
+    unbolt_in(&run)
+        .arg("--config")
+        .arg(&bad)
+        .arg("train")
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("arch.input_px"));
+    let no_cuda_here = !std::path::Path::new("/dev/nvidia0").exists();
+    if no_cuda_here {
+        train(&run, &config, &["--device", "cuda"])
+            .code(1)
+            .stderr(predicate::str::contains("no CUDA device"));
+    }
+}
