@@ -60,6 +60,20 @@ fn train_writes_a_model_and_resumes_from_its_checkpoint() {
         assert!(run.join(file).exists(), "{file}");
     }
     assert_eq!(log_epochs(&run), 1);
+    unbolt_in(&run)
+        .args(["embed", "--device", "cpu"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("latents of 8 dimensions"));
+    let embed: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("manifests/embed.json")).unwrap()).unwrap();
+    let ingest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("manifests/ingest.json")).unwrap()).unwrap();
+    assert_eq!(
+        embed["summary"]["images"], ingest["summary"]["images"],
+        "one latent per image"
+    );
+    assert_eq!(embed["summary"]["model_hash"].as_str().unwrap().len(), 64);
     train(&run, &config, &["--device", "cpu"])
         .success()
         .stderr(predicate::str::contains("up to date"));

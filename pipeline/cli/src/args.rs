@@ -82,7 +82,7 @@ pub enum Command {
     Train(TrainArgs),
     /// Encode every image into a latent vector with the trained VAE
     /// (model/ → latents.parquet).
-    Embed(StageArgs),
+    Embed(EmbedArgs),
     /// Choose the number of symbolic states with K-means and fit the GMM that grounds
     /// images into them (latents.parquet → clusters/).
     Cluster(StageArgs),
@@ -186,6 +186,14 @@ pub struct TrainArgs {
     /// with the same config, apart from the number of epochs).
     #[arg(long)]
     pub resume: bool,
+}
+
+/// `unbolt embed`: flags override the `[embed]` config table.
+#[derive(Debug, Args)]
+pub struct EmbedArgs {
+    /// Where to run the encoder [config: embed.device, default auto].
+    #[arg(long, value_enum)]
+    pub device: Option<DeviceArg>,
 }
 
 /// `--device` values.

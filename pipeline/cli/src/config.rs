@@ -24,6 +24,8 @@ pub struct Config {
     pub relate: unbolt_dataset::RelateParams,
     /// The train stage (`[train]`, `[train.loss]`, `[train.jitter]`, `[train.arch]`).
     pub train: unbolt_learn::TrainParams,
+    /// The embed stage (`[embed]`).
+    pub embed: unbolt_learn::EmbedParams,
 }
 
 impl Config {

@@ -42,8 +42,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::ingest(&cli.global, &config, &[])?;
             stages::relate(&cli.global, &config)?;
             stages::audit(&cli.global, false)?;
+            stages::train(&cli.global, &config, false)?;
+            stages::embed(&cli.global, &config)?;
             tracing::info!(
-                "demo: ran every stage built so far (simulate, ingest, relate, audit); train, embed, cluster, operators and evaluate are not built yet"
+                "demo: ran every stage built so far (simulate, ingest, relate, audit, train, embed); cluster, operators and evaluate are not built yet"
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -71,7 +73,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::train(&cli.global, &config, args.resume)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Embed(_) => Ok(not_built("embed", 5)),
+        Command::Embed(args) => {
+            stages::apply_embed_args(&mut config, &args);
+            stages::embed(&cli.global, &config)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Cluster(_) => Ok(not_built("cluster", 6)),
         Command::Operators(_) => Ok(not_built("operators", 6)),
         Command::Plan(_) => Ok(not_built("plan", 7)),

@@ -5,7 +5,8 @@ use unbolt_run::{Outcome, RunDir};
 use unbolt_sim::{ImageEncoding, run_simulate};
 
 use crate::args::{
-    DeviceArg, EncodingArg, GlobalArgs, IngestArgs, PresetArg, RelateArgs, SimulateArgs, TrainArgs,
+    DeviceArg, EmbedArgs, EncodingArg, GlobalArgs, IngestArgs, PresetArg, RelateArgs, SimulateArgs,
+    TrainArgs,
 };
 use crate::config::Config;
 use crate::progress;
@@ -224,11 +225,7 @@ pub fn apply_train_args(config: &mut Config, args: &TrainArgs) {
         config.train.epochs = n;
     }
     if let Some(d) = args.device {
-        config.train.device = match d {
-            DeviceArg::Auto => unbolt_learn::DeviceChoice::Auto,
-            DeviceArg::Cpu => unbolt_learn::DeviceChoice::Cpu,
-            DeviceArg::Cuda => unbolt_learn::DeviceChoice::Cuda,
-        };
+        config.train.device = device_choice(d);
     }
     if let Some(p) = args.preset {
         // An explicit preset replaces any [train.arch] values of the config file.
@@ -278,6 +275,48 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
         s.l1_after[1],
         s.l1_before[2],
         s.l1_after[2]
+    );
+    Ok(())
+}
+
+fn device_choice(d: DeviceArg) -> unbolt_learn::DeviceChoice {
+    match d {
+        DeviceArg::Auto => unbolt_learn::DeviceChoice::Auto,
+        DeviceArg::Cpu => unbolt_learn::DeviceChoice::Cpu,
+        DeviceArg::Cuda => unbolt_learn::DeviceChoice::Cuda,
+    }
+}
+
+/// Applies `unbolt embed`'s flags to the config.
+pub fn apply_embed_args(config: &mut Config, args: &EmbedArgs) {
+    if let Some(d) = args.device {
+        config.embed.device = device_choice(d);
+    }
+}
+
+/// `unbolt embed`.
+pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let bar = progress::bar(global.quiet, "embed");
+    let (outcome, s) =
+        unbolt_learn::run_embed(&run, &config.embed, global.force, UNBOLT_VERSION, &bar)
+            .with_context(|| {
+                format!(
+                    "embedding into {}",
+                    run.path(unbolt_learn::LATENTS_FILE).display()
+                )
+            })?;
+    let verb = match outcome {
+        Outcome::Ran(_) => "wrote",
+        Outcome::Skipped(_) => "up to date (use --force to embed again):",
+    };
+    tracing::info!(
+        "embed: {verb} {} latents of {} dimensions on {} into {} (model {})",
+        s.images,
+        s.latent_dim,
+        s.device,
+        run.path(unbolt_learn::LATENTS_FILE).display(),
+        &s.model_hash.get(..12).unwrap_or("")
     );
     Ok(())
 }

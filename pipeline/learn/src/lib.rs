@@ -1,12 +1,13 @@
 //! The augmented VAE: network, training and embedding (the only crate that links libtorch).
 //!
 //! `arch` (architecture values and their shape check), `model` (the network), `loss`
-//! (the pair loss), `data` (images, split, pair sampling, jitter, loader thread) and
-//! `train` (the stage).
+//! (the pair loss), `data` (images, split, pair sampling, jitter, loader thread),
+//! `train` and `embed` (the stages).
 
 mod arch;
 mod data;
 mod device;
+mod embed;
 mod loss;
 mod model;
 mod train;
@@ -14,6 +15,9 @@ mod train;
 pub use arch::{ArchParams, Preset, Shapes};
 pub use data::{ImageSet, JitterParams, PairSampler, is_validation};
 pub use device::{DeviceChoice, select_device};
+pub use embed::{
+    EMBED_STAGE, EmbedParams, EmbedSummary, LATENTS_FILE, LoadedModel, load_model, run_embed,
+};
 pub use loss::{LossParams, LossTerms, Side, pair_loss, relation_code, relation_loss, vae_terms};
 pub use model::{Vae, VaeOutput};
 pub use train::{
