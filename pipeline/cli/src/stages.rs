@@ -61,10 +61,7 @@ pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
             run.path(unbolt_sim::RAW_DIR).display()
         )
     })?;
-    let verb = match outcome {
-        Outcome::Ran(_) => "recorded",
-        Outcome::Skipped(_) => "up to date (use --force to record again):",
-    };
+    let verb = verb(&outcome, "recorded", "record");
     let types: Vec<String> = summary
         .sequence_types
         .iter()
@@ -129,10 +126,7 @@ pub fn ingest(
             run.path(unbolt_dataset::DATASET_DIR).display()
         )
     })?;
-    let verb = match outcome {
-        Outcome::Ran(_) => "wrote",
-        Outcome::Skipped(_) => "up to date (use --force to ingest again):",
-    };
+    let verb = verb(&outcome, "wrote", "ingest");
     tracing::info!(
         "ingest: {verb} {} episodes, {} steps, {} images from {} file(s) ({:.1} MB) into {}",
         summary.episodes,
@@ -174,10 +168,7 @@ pub fn relate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
                     run.path(unbolt_dataset::RELATIONS_DIR).display()
                 )
             })?;
-    let verb = match outcome {
-        Outcome::Ran(_) => "wrote",
-        Outcome::Skipped(_) => "up to date (use --force to relate again):",
-    };
+    let verb = verb(&outcome, "wrote", "relate");
     let counts: Vec<String> = s
         .pairs_total
         .iter()
@@ -258,10 +249,7 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
             run.path(unbolt_learn::MODEL_DIR).display()
         )
     })?;
-    let verb = match outcome {
-        Outcome::Ran(_) => "trained",
-        Outcome::Skipped(_) => "up to date (use --force to train again):",
-    };
+    let verb = verb(&outcome, "trained", "train");
     tracing::info!(
         "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ inclusive {:.2} → {:.2}, exclusive {:.2} → {:.2}, independent {:.2} → {:.2}",
         s.epochs,
@@ -306,10 +294,7 @@ pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
                     run.path(unbolt_learn::LATENTS_FILE).display()
                 )
             })?;
-    let verb = match outcome {
-        Outcome::Ran(_) => "wrote",
-        Outcome::Skipped(_) => "up to date (use --force to embed again):",
-    };
+    let verb = verb(&outcome, "wrote", "embed");
     tracing::info!(
         "embed: {verb} {} latents of {} dimensions on {} into {} (model {})",
         s.images,
@@ -319,4 +304,12 @@ pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         &s.model_hash.get(..12).unwrap_or("")
     );
     Ok(())
+}
+
+/// How a stage's report line starts: what it did, or that it was up to date.
+fn verb(outcome: &Outcome, ran: &str, again: &str) -> String {
+    match outcome {
+        Outcome::Ran(_) => ran.to_owned(),
+        Outcome::Skipped(_) => format!("up to date (use --force to {again} again):"),
+    }
 }

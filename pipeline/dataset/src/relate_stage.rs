@@ -145,8 +145,6 @@ pub fn run_relate(
         ctx.set_summary(serde_json::to_value(&summary).unwrap_or_default());
         Ok(())
     })?;
-    if let Outcome::Skipped(manifest) = &outcome {
-        summary = serde_json::from_value(manifest.summary.clone()).unwrap_or_default();
-    }
+    let summary = outcome.summary_or(summary);
     Ok((outcome, summary))
 }

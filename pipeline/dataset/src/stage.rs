@@ -185,8 +185,6 @@ pub fn run_ingest(
         Ok(())
     })?;
     progress.finish_and_clear();
-    if let Outcome::Skipped(manifest) = &outcome {
-        summary = serde_json::from_value(manifest.summary.clone()).unwrap_or_default();
-    }
+    let summary = outcome.summary_or(summary);
     Ok((outcome, summary))
 }

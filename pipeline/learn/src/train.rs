@@ -592,8 +592,6 @@ pub fn run_train(
         Ok(())
     })?;
     progress.finish_and_clear();
-    if let Outcome::Skipped(m) = &outcome {
-        summary = serde_json::from_value(m.summary.clone()).unwrap_or_default();
-    }
+    let summary = outcome.summary_or(summary);
     Ok((outcome, summary))
 }

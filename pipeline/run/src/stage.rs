@@ -131,6 +131,15 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// The stage's own summary: `ran` when it ran, the one its manifest recorded when it
+    /// was skipped.
+    pub fn summary_or<T: serde::de::DeserializeOwned + Default>(&self, ran: T) -> T {
+        match self {
+            Self::Ran(_) => ran,
+            Self::Skipped(m) => serde_json::from_value(m.summary.clone()).unwrap_or_default(),
+        }
+    }
+
     /// The manifest, whichever way it ended.
     pub fn manifest(&self) -> &Manifest {
         match self {
