@@ -9,8 +9,7 @@ use arrow::array::{
 };
 use arrow::datatypes::{DataType, Field, SchemaRef};
 
-use crate::TableError;
-use crate::tables::{batch, col, opt_str, required, schema, strings, u32s, u64s};
+use crate::columns::{TableError, batch, col, opt_str, required, schema, strings, u32s, u64s};
 
 /// The training log's float columns, in order.
 pub const TRAIN_LOG_COLUMNS: [&str; 12] = [

@@ -8,6 +8,7 @@
 //! raw logs (with the `.msg` files under `schemas/ros/` they are generated from), and the
 //! default topic names.
 
+mod columns;
 mod learn_tables;
 mod relation_tables;
 mod ros;
@@ -16,6 +17,7 @@ mod tables;
 mod task;
 mod topics;
 
+pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError, col};
 pub use learn_tables::{LatentRow, TRAIN_LOG_COLUMNS, TrainLogRow};
 pub use relation_tables::{ClassRelationRow, ClassRow, PairRow, Relation};
 pub use ros::{
@@ -26,9 +28,6 @@ pub use table_io::{
     IMAGE_ROWS_PER_GROUP, TableIoError, TableWriter, for_each_batch, read_rows, table_files,
     write_table,
 };
-pub use tables::{
-    EpisodeRow, GroundTruthRow, ImageRow, META_SCHEMA_VERSION, META_TABLE, StepRow,
-    TABLE_SCHEMA_VERSION, TableError, col,
-};
+pub use tables::{EpisodeRow, GroundTruthRow, ImageRow, StepRow};
 pub use task::{ParseError, Primitive, SequenceType, Symbol};
 pub use topics::Topics;

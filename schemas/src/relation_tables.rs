@@ -6,8 +6,7 @@ use std::sync::Arc;
 use arrow::array::{ArrayRef, RecordBatch, StringBuilder, UInt32Builder, UInt64Builder};
 use arrow::datatypes::{DataType, Field, SchemaRef};
 
-use crate::TableError;
-use crate::tables::{batch, col, opt_str, required, schema, strings, u32s, u64s};
+use crate::columns::{TableError, batch, col, opt_str, required, schema, strings, u32s, u64s};
 
 /// How two images relate (paper §4.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -23,7 +23,10 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("train_step");
     group.sample_size(10);
     let device = device();
-    eprintln!("train_step bench on {device:?}, {} libtorch threads", tch::get_num_threads());
+    eprintln!(
+        "train_step bench on {device:?}, {} libtorch threads",
+        tch::get_num_threads()
+    );
     for (preset, pairs) in [(Preset::Small, 24i64), (Preset::Paper, 2)] {
         tch::manual_seed(0);
         let arch = ArchParams::preset(preset);
@@ -33,22 +36,39 @@ fn bench(c: &mut Criterion) {
         let px = arch.input_px;
         let x1 = Tensor::rand([pairs, 3, px, px], (Kind::Float, device));
         let x2 = Tensor::rand([pairs, 3, px, px], (Kind::Float, device));
-        let rel = Tensor::from_slice(&(0..pairs).map(|i| i % 3).collect::<Vec<i64>>()).to_device(device);
+        let rel =
+            Tensor::from_slice(&(0..pairs).map(|i| i % 3).collect::<Vec<i64>>()).to_device(device);
         let loss = LossParams::default();
         group.throughput(Throughput::Elements(2 * pairs as u64));
-        group.bench_function(BenchmarkId::new(format!("{preset:?}").to_lowercase(), format!("{pairs} pairs")), |b| {
-            b.iter(|| {
-                let (o1, o2) = (vae.forward_t(&x1, true), vae.forward_t(&x2, true));
-                let t = pair_loss(
-                    &Side { x: &x1, recon: &o1.recon, mu: &o1.mu, logvar: &o1.logvar },
-                    &Side { x: &x2, recon: &o2.recon, mu: &o2.mu, logvar: &o2.logvar },
-                    &rel,
-                    &loss,
-                );
-                opt.backward_step(&t.total);
-                t.total.double_value(&[])
-            })
-        });
+        group.bench_function(
+            BenchmarkId::new(
+                format!("{preset:?}").to_lowercase(),
+                format!("{pairs} pairs"),
+            ),
+            |b| {
+                b.iter(|| {
+                    let (o1, o2) = (vae.forward_t(&x1, true), vae.forward_t(&x2, true));
+                    let t = pair_loss(
+                        &Side {
+                            x: &x1,
+                            recon: &o1.recon,
+                            mu: &o1.mu,
+                            logvar: &o1.logvar,
+                        },
+                        &Side {
+                            x: &x2,
+                            recon: &o2.recon,
+                            mu: &o2.mu,
+                            logvar: &o2.logvar,
+                        },
+                        &rel,
+                        &loss,
+                    );
+                    opt.backward_step(&t.total);
+                    t.total.double_value(&[])
+                })
+            },
+        );
     }
     group.finish();
 }
