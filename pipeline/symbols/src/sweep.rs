@@ -1,0 +1,311 @@
+//! Choosing the number of symbolic states: K-means (linfa, seeded) for each k, scored by
+//!
+//! - the paper's rule: the number of *incorrect sequences*, demonstrations with two of
+//!   their images in one cluster (images of one demonstration are pairwise exclusive);
+//! - the rule DESIGN.md §4 adds: the conditional entropy H(S_{t+1} | S_t, a) of the
+//!   demonstrated transitions that start from an image, which merging two true states
+//!   raises (mixed successors) and splitting one raises too (transitions into it split).
+
+use std::collections::{BTreeMap, HashSet};
+
+use linfa::prelude::*;
+use linfa_clustering::KMeans;
+use ndarray::{Array1, Array2};
+use rand_xoshiro::Xoshiro256Plus;
+use rand_xoshiro::rand_core::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::SymbolsError;
+
+/// A fitted K-means.
+#[derive(Debug, Clone)]
+pub struct KMeansFit {
+    /// The cluster of each point.
+    pub labels: Array1<usize>,
+    /// The centroids (k × D).
+    pub centroids: Array2<f64>,
+    /// Sum of squared distances to the nearest centroid.
+    pub inertia: f64,
+}
+
+/// K-means with `k` clusters, seeded (k-means++ init, 10 runs, linfa's defaults otherwise).
+pub fn kmeans(points: &Array2<f64>, k: usize, seed: u64) -> Result<KMeansFit, SymbolsError> {
+    if k == 0 || points.nrows() < k {
+        return Err(SymbolsError::TooFewPoints {
+            points: points.nrows(),
+            k,
+        });
+    }
+    let data = DatasetBase::from(points.clone());
+    let model = KMeans::params_with_rng(k, Xoshiro256Plus::seed_from_u64(seed))
+        .n_runs(10)
+        .max_n_iterations(300)
+        .tolerance(1e-6)
+        .fit(&data)
+        .map_err(|e| SymbolsError::KMeans {
+            k,
+            message: e.to_string(),
+        })?;
+    let labels = model.predict(points);
+    Ok(KMeansFit {
+        labels,
+        centroids: model.centroids().clone(),
+        inertia: model.inertia(),
+    })
+}
+
+/// Demonstrations with two of their images in one cluster; `episodes[i]` is the
+/// demonstration of point i.
+pub fn incorrect_sequences(labels: &Array1<usize>, episodes: &[usize]) -> usize {
+    let mut seen: HashSet<(usize, usize)> = HashSet::new();
+    let mut incorrect: HashSet<usize> = HashSet::new();
+    for (&label, &episode) in labels.iter().zip(episodes) {
+        if !seen.insert((episode, label)) {
+            incorrect.insert(episode);
+        }
+    }
+    incorrect.len()
+}
+
+/// Where a demonstrated transition led: another image (a point) or a symbolic reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Successor {
+    /// The point (image) observed next.
+    Image(usize),
+    /// A symbolic reading (its index: 0 = s0, 1 = s1, 2 = s2).
+    Symbol(u8),
+}
+
+/// One demonstrated transition that starts from an image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transition {
+    /// The point (image) it starts from.
+    pub from: usize,
+    /// The primitive applied (any stable code).
+    pub action: u8,
+    /// What followed.
+    pub to: Successor,
+}
+
+/// H(S_{t+1} | S_t, a) in bits over `transitions`, with states given by `labels`.
+pub fn transition_entropy(labels: &Array1<usize>, transitions: &[Transition]) -> f64 {
+    // (from state, action) → successor state → count; BTreeMaps keep the sums ordered.
+    let mut counts: BTreeMap<(usize, u8), BTreeMap<(u8, usize), usize>> = BTreeMap::new();
+    for t in transitions {
+        let to = match t.to {
+            Successor::Image(p) => (0u8, labels[p]),
+            Successor::Symbol(s) => (1u8, usize::from(s)),
+        };
+        *counts
+            .entry((labels[t.from], t.action))
+            .or_default()
+            .entry(to)
+            .or_default() += 1;
+    }
+    let total = transitions.len() as f64;
+    if total == 0.0 {
+        return 0.0;
+    }
+    counts
+        .values()
+        .map(|succ| {
+            let n: usize = succ.values().sum();
+            let h: f64 = succ
+                .values()
+                .map(|&c| c as f64 / n as f64)
+                .map(|p| -p * p.log2())
+                .sum();
+            n as f64 / total * h
+        })
+        .sum()
+}
+
+/// The scores of one k.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepRow {
+    /// Number of clusters.
+    pub k: usize,
+    /// K-means inertia.
+    pub inertia: f64,
+    /// Demonstrations with two images in one cluster.
+    pub incorrect: usize,
+    /// The same as a share of the demonstrations that have images.
+    pub incorrect_rate: f64,
+    /// H(S_{t+1} | S_t, a) in bits.
+    pub transition_entropy: f64,
+}
+
+/// Runs K-means for every k in `ks` and scores each.
+pub fn sweep(
+    points: &Array2<f64>,
+    episodes: &[usize],
+    transitions: &[Transition],
+    ks: impl IntoIterator<Item = usize>,
+    seed: u64,
+) -> Result<Vec<SweepRow>, SymbolsError> {
+    let demonstrations = episodes.iter().collect::<HashSet<_>>().len().max(1);
+    ks.into_iter()
+        .map(|k| {
+            let fit = kmeans(points, k, seed)?;
+            let incorrect = incorrect_sequences(&fit.labels, episodes);
+            Ok(SweepRow {
+                k,
+                inertia: fit.inertia,
+                incorrect,
+                incorrect_rate: incorrect as f64 / demonstrations as f64,
+                transition_entropy: transition_entropy(&fit.labels, transitions),
+            })
+        })
+        .collect()
+}
+
+/// The paper's rule: the smallest k whose incorrect-sequence rate is at most `threshold`.
+pub fn choose_k_by_incorrect(rows: &[SweepRow], threshold: f64) -> Option<usize> {
+    rows.iter()
+        .filter(|r| r.incorrect_rate <= threshold)
+        .map(|r| r.k)
+        .min()
+}
+
+/// The entropy rule: among the k that pass the incorrect-sequence threshold, the one
+/// with the lowest transition entropy (the smallest such k on ties).
+pub fn choose_k_by_entropy(rows: &[SweepRow], threshold: f64) -> Option<usize> {
+    rows.iter()
+        .filter(|r| r.incorrect_rate <= threshold)
+        .min_by(|a, b| {
+            a.transition_entropy
+                .total_cmp(&b.transition_entropy)
+                .then(a.k.cmp(&b.k))
+        })
+        .map(|r| r.k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Four blobs (the "true states") and two kinds of demonstration, like APID and
+    /// APMID after Approach: blob 1 →Push→ blob 2 →Insert→ s1, and blob 3 →Push→ blob 0
+    /// →Mate→ blob 2 →Insert→ s1. Blobs 1 and 3 ("aligned but blocked", "misaligned and
+    /// blocked") lie close together and never share a demonstration. Returns points,
+    /// their demonstration and true state, and the transitions.
+    fn blobs(demos: usize) -> (Array2<f64>, Vec<usize>, Vec<usize>, Vec<Transition>) {
+        let centres = [[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 3.0]];
+        let (mate, push, insert) = (1u8, 2u8, 3u8);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (mut pts, mut eps, mut truth, mut trans) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for d in 0..demos {
+            let (path, actions): (&[usize], &[u8]) = if d % 2 == 0 {
+                (&[1, 2], &[push, insert])
+            } else {
+                (&[3, 0, 2], &[push, mate, insert])
+            };
+            let first = truth.len();
+            for &s in path {
+                pts.push([
+                    centres[s][0] + rng.gen_range(-0.5..0.5),
+                    centres[s][1] + rng.gen_range(-0.5..0.5),
+                ]);
+                eps.push(d);
+                truth.push(s);
+            }
+            for (i, &a) in actions.iter().enumerate() {
+                let to = if i + 1 < path.len() {
+                    Successor::Image(first + i + 1)
+                } else {
+                    Successor::Symbol(1)
+                };
+                trans.push(Transition {
+                    from: first + i,
+                    action: a,
+                    to,
+                });
+            }
+        }
+        let flat: Vec<f64> = pts.iter().flatten().copied().collect();
+        (
+            Array2::from_shape_vec((pts.len(), 2), flat).unwrap(),
+            eps,
+            truth,
+            trans,
+        )
+    }
+
+    #[test]
+    fn incorrect_sequences_count_demonstrations_not_pairs() {
+        let labels = Array1::from(vec![0, 0, 1, 2, 2, 2, 0, 1]);
+        let episodes = [0, 0, 0, 1, 1, 1, 2, 2];
+        assert_eq!(incorrect_sequences(&labels, &episodes), 2);
+    }
+
+    #[test]
+    fn entropy_is_zero_for_deterministic_transitions_and_one_bit_for_a_coin() {
+        let labels = Array1::from(vec![0, 1, 0, 2]);
+        let det = [
+            Transition {
+                from: 0,
+                action: 0,
+                to: Successor::Image(1),
+            },
+            Transition {
+                from: 2,
+                action: 0,
+                to: Successor::Image(1),
+            },
+        ];
+        assert_eq!(transition_entropy(&labels, &det), 0.0);
+        let coin = [
+            Transition {
+                from: 0,
+                action: 0,
+                to: Successor::Image(1),
+            },
+            Transition {
+                from: 2,
+                action: 0,
+                to: Successor::Image(3),
+            },
+        ];
+        assert!((transition_entropy(&labels, &coin) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn both_rules_find_the_four_blobs() {
+        let (points, episodes, truth, transitions) = blobs(60);
+        let rows = sweep(&points, &episodes, &transitions, 2..=7, 0).unwrap();
+        // Blobs 1 and 3 never share a demonstration, so k = 3 (merging them) already has
+        // no incorrect sequence: the paper's rule stops one k early, as DESIGN.md §4 warns.
+        assert_eq!(choose_k_by_incorrect(&rows, 0.02), Some(3));
+        // Merged, 1 and 3 make one state whose successor under Push is mixed (blob 2 or
+        // blob 0): the entropy rule sees it, and splitting a blob (k = 5) raises it again.
+        assert_eq!(choose_k_by_entropy(&rows, 0.02), Some(4), "{rows:?}");
+        let fit = kmeans(&points, 4, 0).unwrap();
+        // Every cluster is one true state.
+        for c in 0..4 {
+            let states: HashSet<usize> = fit
+                .labels
+                .iter()
+                .zip(&truth)
+                .filter(|(l, _)| **l == c)
+                .map(|(_, t)| *t)
+                .collect();
+            assert_eq!(states.len(), 1);
+        }
+    }
+
+    #[test]
+    fn kmeans_is_seeded() {
+        let (points, ..) = blobs(20);
+        assert_eq!(
+            kmeans(&points, 5, 7).unwrap().labels,
+            kmeans(&points, 5, 7).unwrap().labels
+        );
+        assert!(matches!(
+            kmeans(&points, 1000, 0),
+            Err(SymbolsError::TooFewPoints { .. })
+        ));
+    }
+}
