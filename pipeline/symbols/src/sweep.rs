@@ -24,7 +24,7 @@ pub struct KMeansFit {
     pub labels: Array1<usize>,
     /// The centroids (k × D).
     pub centroids: Array2<f64>,
-    /// Sum of squared distances to the nearest centroid.
+    /// linfa's inertia: the mean squared distance of a point to its nearest centroid.
     pub inertia: f64,
 }
 
@@ -125,7 +125,7 @@ pub fn transition_entropy(labels: &Array1<usize>, transitions: &[Transition]) ->
 pub struct SweepRow {
     /// Number of clusters.
     pub k: usize,
-    /// K-means inertia.
+    /// K-means inertia (mean squared distance to the nearest centroid).
     pub inertia: f64,
     /// Demonstrations with two images in one cluster.
     pub incorrect: usize,
