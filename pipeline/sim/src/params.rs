@@ -132,6 +132,10 @@ pub struct CameraParams {
     pub difficulty: f64,
     /// How images are logged. Default rgb8.
     pub encoding: ImageEncoding,
+    /// Every episode sees the same cover, brushing, neighbouring features and light
+    /// direction (only the state, the exposure jitter and the noise change), like one
+    /// battery pack in one cell. Default false: each episode has a look of its own.
+    pub fixed_scene: bool,
 }
 
 impl Default for CameraParams {
@@ -141,6 +145,7 @@ impl Default for CameraParams {
             field_of_view_mm: 28.0,
             difficulty: 0.5,
             encoding: ImageEncoding::Rgb8,
+            fixed_scene: false,
         }
     }
 }

@@ -455,20 +455,27 @@ mod tests {
         let setup = setup_episode(&params, 1, 0);
         let px_per_mm = f64::from(params.camera.resolution_px) / params.camera.field_of_view_mm;
         let half = f64::from(params.camera.resolution_px) / 2.0;
-        for offset in [[0.0, 0.0], [2.0, 0.0], [-3.0, 1.5], [0.5, -4.0]] {
+        // The washer's shadow shifts the centroid a little towards the shadow side, the
+        // same at every offset, so the test compares centroids with the one at offset 0.
+        let centroid_at = |offset: [f64; 2]| {
             let mut world = setup.world.clone();
             world.obstacle = None;
             world.tool_mm = crate::world::sub(world.bolt_true_mm, offset);
             let with_bolt = render_seeded(&world, &setup.scene, &params);
             world.bolt_removed = true;
             let without = render_seeded(&world, &setup.scene, &params);
-            let (cx, cy) = centroid(&changed_pixels(&with_bolt, &without, 30));
-            let (ex, ey) = (
-                half - 0.5 + offset[0] * px_per_mm,
-                half - 0.5 + offset[1] * px_per_mm,
-            );
+            centroid(&changed_pixels(&with_bolt, &without, 30))
+        };
+        let (c0x, c0y) = centroid_at([0.0, 0.0]);
+        assert!(
+            (c0x - (half - 0.5)).abs() < 2.5 && (c0y - (half - 0.5)).abs() < 2.5,
+            "centred bolt at ({c0x:.2}, {c0y:.2})"
+        );
+        for offset in [[2.0, 0.0], [-3.0, 1.5], [0.5, -4.0]] {
+            let (cx, cy) = centroid_at(offset);
+            let (ex, ey) = (c0x + offset[0] * px_per_mm, c0y + offset[1] * px_per_mm);
             assert!(
-                (cx - ex).abs() < 1.0 && (cy - ey).abs() < 1.0,
+                (cx - ex).abs() < 0.75 && (cy - ey).abs() < 0.75,
                 "offset {offset:?}: centroid ({cx:.2}, {cy:.2}), expected ({ex:.2}, {ey:.2})"
             );
         }

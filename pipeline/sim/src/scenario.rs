@@ -21,6 +21,8 @@ pub(crate) enum Stream {
     Dynamics,
     /// Per-image lighting and sensor noise.
     Camera,
+    /// The episode's look: cover, brushing, neighbours, light direction, wood.
+    Scene,
 }
 
 /// The random stream `stream` of episode `index` under `seed`.
@@ -29,6 +31,7 @@ pub(crate) fn episode_rng(seed: u64, index: u64, stream: Stream) -> ChaCha8Rng {
         Stream::Setup => 0x5eed_0001_u64,
         Stream::Dynamics => 0x5eed_0002,
         Stream::Camera => 0x5eed_0003,
+        Stream::Scene => 0x5eed_0004,
     };
     let mut rng =
         ChaCha8Rng::seed_from_u64(seed.rotate_left(17) ^ salt.wrapping_mul(0x9e37_79b9_7f4a_7c15));
@@ -130,7 +133,16 @@ pub fn setup_episode(params: &SimParams, seed: u64, index: u64) -> EpisodeSetup 
             (nominal, Some(block), None, None)
         }
     };
-    let scene = draw_scene(params, bolt_true, &mut rng);
+    let scene = if params.camera.fixed_scene {
+        // One look for every episode: the scene stream of episode 0, around this bolt.
+        draw_scene(params, bolt_true, &mut episode_rng(seed, 0, Stream::Scene))
+    } else {
+        draw_scene(
+            params,
+            bolt_true,
+            &mut episode_rng(seed, index, Stream::Scene),
+        )
+    };
     EpisodeSetup {
         world: World {
             bolt_nominal_mm: nominal,
@@ -303,6 +315,24 @@ mod tests {
         assert_ne!(
             setup_episode(&params, 3, 17).scene,
             setup_episode(&params, 4, 17).scene
+        );
+    }
+
+    #[test]
+    fn a_fixed_scene_is_the_same_look_in_every_episode() {
+        let mut params = SimParams::default();
+        params.camera.fixed_scene = true;
+        let (a, b) = (
+            setup_episode(&params, 3, 1).scene,
+            setup_episode(&params, 3, 2).scene,
+        );
+        assert_eq!(
+            (a.cover_level, a.bolt_yaw_rad, a.light_angle_rad),
+            (b.cover_level, b.bolt_yaw_rad, b.light_angle_rad)
+        );
+        assert_ne!(
+            setup_episode(&params, 3, 1).first_approach_error_mm,
+            setup_episode(&params, 3, 2).first_approach_error_mm
         );
     }
 

@@ -19,7 +19,7 @@ use crate::record::McapRecorder;
 /// The stage's name.
 pub const STAGE: &str = "simulate";
 /// Bumped when the recorded content changes for the same parameters.
-pub const STAGE_VERSION: u32 = 1;
+pub const STAGE_VERSION: u32 = 2;
 /// Where the stage writes, relative to the run directory.
 pub const RAW_DIR: &str = "raw";
 
