@@ -10,7 +10,7 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor, nn};
-use unbolt_learn::{ArchParams, LossParams, Preset, Side, Vae, pair_loss};
+use unbolt_learn::{ArchParams, LossParams, Preset, Vae, pair_pass};
 
 fn device() -> Device {
     match std::env::var("UNBOLT_BENCH_DEVICE").as_deref() {
@@ -47,23 +47,7 @@ fn bench(c: &mut Criterion) {
             ),
             |b| {
                 b.iter(|| {
-                    let (o1, o2) = (vae.forward_t(&x1, true), vae.forward_t(&x2, true));
-                    let t = pair_loss(
-                        &Side {
-                            x: &x1,
-                            recon: &o1.recon,
-                            mu: &o1.mu,
-                            logvar: &o1.logvar,
-                        },
-                        &Side {
-                            x: &x2,
-                            recon: &o2.recon,
-                            mu: &o2.mu,
-                            logvar: &o2.logvar,
-                        },
-                        &rel,
-                        &loss,
-                    );
+                    let (t, _, _) = pair_pass(&vae, &x1, &x2, &rel, &loss, true);
                     opt.backward_step(&t.total);
                     t.total.double_value(&[])
                 })

@@ -19,7 +19,7 @@ pub use embed::{
     EMBED_STAGE, EmbedParams, EmbedSummary, LATENTS_FILE, LoadedModel, load_model, run_embed,
 };
 pub use loss::{LossParams, LossTerms, Side, pair_loss, relation_code, relation_loss, vae_terms};
-pub use model::{Vae, VaeOutput};
+pub use model::{Vae, VaeOutput, pair_pass};
 pub use train::{
     CHECKPOINT_DIR, CONFIG_FILE, LOG_FILE, MODEL_DIR, TRAIN_STAGE, TrainParams, TrainSummary,
     WEIGHTS_FILE, run_train,

@@ -336,6 +336,36 @@ impl Vae {
     }
 }
 
+/// Both images of a batch of pairs through the network, and their pair loss.
+pub fn pair_pass(
+    vae: &Vae,
+    x1: &Tensor,
+    x2: &Tensor,
+    relation: &Tensor,
+    loss: &crate::loss::LossParams,
+    train: bool,
+) -> (crate::loss::LossTerms, VaeOutput, VaeOutput) {
+    use crate::loss::{Side, pair_loss};
+    let (o1, o2) = (vae.forward_t(x1, train), vae.forward_t(x2, train));
+    let terms = pair_loss(
+        &Side {
+            x: x1,
+            recon: &o1.recon,
+            mu: &o1.mu,
+            logvar: &o1.logvar,
+        },
+        &Side {
+            x: x2,
+            recon: &o2.recon,
+            mu: &o2.mu,
+            logvar: &o2.logvar,
+        },
+        relation,
+        loss,
+    );
+    (terms, o1, o2)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

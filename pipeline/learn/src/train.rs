@@ -20,8 +20,8 @@ use crate::LearnError;
 use crate::arch::{ArchParams, Preset};
 use crate::data::{ImageSet, JitterParams, PairSampler, is_validation, spawn_loader};
 use crate::device::{DeviceChoice, select_device};
-use crate::loss::{LossParams, Side, pair_loss};
-use crate::model::Vae;
+use crate::loss::LossParams;
+use crate::model::{Vae, pair_pass};
 
 /// The stage's name.
 pub const TRAIN_STAGE: &str = "train";
@@ -263,23 +263,7 @@ fn val_pairs(images: &ImageSet, sampler: &PairSampler, seed: u64, device: Device
 /// Mean loss terms and per-relation L1 distances of μ on the validation pairs.
 fn evaluate(vae: &Vae, v: &ValPairs, loss: &LossParams) -> ([f64; 4], [f64; 3]) {
     tch::no_grad(|| {
-        let (o1, o2) = (vae.forward_t(&v.x1, false), vae.forward_t(&v.x2, false));
-        let t = pair_loss(
-            &Side {
-                x: &v.x1,
-                recon: &o1.recon,
-                mu: &o1.mu,
-                logvar: &o1.logvar,
-            },
-            &Side {
-                x: &v.x2,
-                recon: &o2.recon,
-                mu: &o2.mu,
-                logvar: &o2.logvar,
-            },
-            &v.relation,
-            loss,
-        );
+        let (t, o1, o2) = pair_pass(vae, &v.x1, &v.x2, &v.relation, loss, false);
         let d = (&o1.mu - &o2.mu)
             .abs()
             .sum_dim_intlist(&[1i64][..], false, Kind::Float);
@@ -506,23 +490,7 @@ pub fn run_train(
                     .view([n, 3, px, px])
                     .to_device(device);
                 let rel = Tensor::from_slice(&b.relation).to_device(device);
-                let (o1, o2) = (vae.forward_t(&x1, true), vae.forward_t(&x2, true));
-                let t = pair_loss(
-                    &Side {
-                        x: &x1,
-                        recon: &o1.recon,
-                        mu: &o1.mu,
-                        logvar: &o1.logvar,
-                    },
-                    &Side {
-                        x: &x2,
-                        recon: &o2.recon,
-                        mu: &o2.mu,
-                        logvar: &o2.logvar,
-                    },
-                    &rel,
-                    &params.loss,
-                );
+                let (t, _, _) = pair_pass(&vae, &x1, &x2, &rel, &params.loss, true);
                 opt.backward_step(&t.total);
                 for (s, v) in sums
                     .iter_mut()
