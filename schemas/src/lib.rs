@@ -12,6 +12,7 @@ mod columns;
 mod learn_tables;
 mod relation_tables;
 mod ros;
+mod symbol_tables;
 mod table_io;
 mod tables;
 mod task;
@@ -24,6 +25,7 @@ pub use ros::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
     HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,
 };
+pub use symbol_tables::{ClusterLabelRow, PsgRow, SweepTableRow};
 pub use table_io::{
     IMAGE_ROWS_PER_GROUP, TableIoError, TableWriter, for_each_batch, read_rows, table_files,
     write_table,

@@ -85,10 +85,10 @@ pub enum Command {
     Embed(EmbedArgs),
     /// Choose the number of symbolic states with K-means and fit the GMM that grounds
     /// images into them (latents.parquet → clusters/).
-    Cluster(StageArgs),
+    Cluster(ClusterArgs),
     /// Learn the symbolic operators: per-primitive state-transition matrices
     /// (clusters/ → operators.json).
-    Operators(StageArgs),
+    Operators,
     /// Plan a primitive sequence from one image or dataset step with the learned
     /// operators.
     Plan(StageArgs),
@@ -194,6 +194,37 @@ pub struct EmbedArgs {
     /// Where to run the encoder [config: embed.device, default auto].
     #[arg(long, value_enum)]
     pub device: Option<DeviceArg>,
+}
+
+/// `unbolt cluster`'s flags.
+#[derive(Debug, Args)]
+pub struct ClusterArgs {
+    /// Use this number of clusters instead of the rule's choice [config: cluster.k].
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// The rule that chooses k [config: cluster.rule, default incorrect-sequences].
+    #[arg(long, value_enum)]
+    pub rule: Option<RuleArg>,
+    /// Smallest k of the sweep [config: cluster.k_min, default 2].
+    #[arg(long)]
+    pub k_min: Option<usize>,
+    /// Largest k of the sweep [config: cluster.k_max, default 8].
+    #[arg(long)]
+    pub k_max: Option<usize>,
+    /// Highest incorrect-sequence rate (0–1) a chosen k may have
+    /// [config: cluster.incorrect_threshold, default 0.2].
+    #[arg(long)]
+    pub threshold: Option<f64>,
+}
+
+/// `--rule` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum RuleArg {
+    /// The paper's: the smallest k whose incorrect-sequence rate is under the threshold.
+    IncorrectSequences,
+    /// Among the k under the threshold, the one whose demonstrated transitions are most
+    /// predictable (lowest conditional entropy).
+    TransitionEntropy,
 }
 
 /// `--device` values.

@@ -26,6 +26,8 @@ pub struct Config {
     pub train: unbolt_learn::TrainParams,
     /// The embed stage (`[embed]`).
     pub embed: unbolt_learn::EmbedParams,
+    /// The cluster stage (`[cluster]`, `[cluster.gmm]`).
+    pub cluster: unbolt_symbols::ClusterParams,
 }
 
 impl Config {

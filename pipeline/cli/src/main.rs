@@ -44,8 +44,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::audit(&cli.global, false)?;
             stages::train(&cli.global, &config, false)?;
             stages::embed(&cli.global, &config)?;
+            stages::cluster(&cli.global, &config)?;
+            stages::operators(&cli.global, &config)?;
             tracing::info!(
-                "demo: ran every stage built so far (simulate, ingest, relate, audit, train, embed); cluster, operators and evaluate are not built yet"
+                "demo: ran every stage built so far (simulate, ingest, relate, audit, train, embed, cluster, operators); evaluate is not built yet"
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -78,8 +80,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::embed(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Cluster(_) => Ok(not_built("cluster", 6)),
-        Command::Operators(_) => Ok(not_built("operators", 6)),
+        Command::Cluster(args) => {
+            stages::apply_cluster_args(&mut config, &args);
+            stages::cluster(&cli.global, &config)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Operators => {
+            stages::operators(&cli.global, &config)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Plan(_) => Ok(not_built("plan", 7)),
         Command::Execute(_) => Ok(not_built("execute", 7)),
         Command::Evaluate(_) => Ok(not_built("evaluate", 7)),

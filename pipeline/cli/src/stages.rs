@@ -5,8 +5,8 @@ use unbolt_run::{Outcome, RunDir};
 use unbolt_sim::{ImageEncoding, run_simulate};
 
 use crate::args::{
-    DeviceArg, EmbedArgs, EncodingArg, GlobalArgs, IngestArgs, PresetArg, RelateArgs, SimulateArgs,
-    TrainArgs,
+    ClusterArgs, DeviceArg, EmbedArgs, EncodingArg, GlobalArgs, IngestArgs, PresetArg, RelateArgs,
+    RuleArg, SimulateArgs, TrainArgs,
 };
 use crate::config::Config;
 use crate::progress;
@@ -302,6 +302,117 @@ pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         s.device,
         run.path(unbolt_learn::LATENTS_FILE).display(),
         &s.model_hash.get(..12).unwrap_or("")
+    );
+    Ok(())
+}
+
+/// Applies `unbolt cluster`'s flags to the config.
+pub fn apply_cluster_args(config: &mut Config, args: &ClusterArgs) {
+    if let Some(k) = args.k {
+        config.cluster.k = Some(k);
+    }
+    if let Some(rule) = args.rule {
+        config.cluster.rule = match rule {
+            RuleArg::IncorrectSequences => unbolt_symbols::KRule::IncorrectSequences,
+            RuleArg::TransitionEntropy => unbolt_symbols::KRule::TransitionEntropy,
+        };
+    }
+    if let Some(k) = args.k_min {
+        config.cluster.k_min = k;
+    }
+    if let Some(k) = args.k_max {
+        config.cluster.k_max = k;
+    }
+    if let Some(t) = args.threshold {
+        config.cluster.incorrect_threshold = t;
+    }
+}
+
+/// `unbolt cluster`: the sweep as a table, the k chosen and how.
+pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let bar = progress::bar(global.quiet, "cluster");
+    let (outcome, s) =
+        unbolt_symbols::run_cluster(&run, &config.cluster, global.force, UNBOLT_VERSION, &bar)
+            .with_context(|| {
+                format!(
+                    "clustering into {}",
+                    run.path(unbolt_symbols::CLUSTERS_DIR).display()
+                )
+            })?;
+    let verb = verb(&outcome, "clustered", "cluster");
+    let mut table = String::from("   k   incorrect   rate   entropy (bits)   inertia");
+    for r in &s.sweep {
+        table.push_str(&format!(
+            "\n  {:>2} {:>10} {:>6.1}% {:>12.3} {:>12.3}{}",
+            r.k,
+            r.incorrect,
+            100.0 * r.incorrect_rate,
+            r.transition_entropy,
+            r.inertia,
+            if r.k == s.k { "   ← chosen" } else { "" }
+        ));
+    }
+    tracing::info!(
+        "cluster: {verb} {} latents of {} demonstrations; k = {} ({}; incorrect-sequence rule: {}, entropy rule: {}); GMM cluster sizes {:?}, mean top PSG {:.3}; sweep plot {}\n{table}",
+        s.latents,
+        s.demonstrations,
+        s.k,
+        s.chosen_by,
+        s.k_by_incorrect
+            .map_or("none under the threshold".into(), |k| k.to_string()),
+        s.k_by_entropy
+            .map_or("none under the threshold".into(), |k| k.to_string()),
+        s.cluster_sizes,
+        s.mean_max_psg,
+        run.path(unbolt_symbols::CLUSTERS_DIR)
+            .join("sweep.png")
+            .display()
+    );
+    if s.chosen_by == "lowest-incorrect-rate" {
+        tracing::warn!(
+            "cluster: no k in {}..={} has an incorrect-sequence rate under {:.0} %; took the k with the lowest rate. The latent space does not separate the demonstrations' states well: train longer or tune [train.loss]",
+            config.cluster.k_min,
+            config.cluster.k_max,
+            100.0 * config.cluster.incorrect_threshold
+        );
+    }
+    Ok(())
+}
+
+/// `unbolt operators`.
+pub fn operators(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let encoder = std::path::Path::new(unbolt_learn::MODEL_DIR).join(unbolt_learn::WEIGHTS_FILE);
+    let recorded = serde_json::json!({
+        "train": config.train,
+        "embed": config.embed,
+        "cluster": config.cluster,
+    });
+    let (outcome, s) =
+        unbolt_symbols::run_operators(&run, &encoder, &recorded, global.force, UNBOLT_VERSION)
+            .with_context(|| {
+                format!(
+                    "learning operators into {}",
+                    run.path(unbolt_symbols::OPERATORS_DIR).display()
+                )
+            })?;
+    let verb = verb(&outcome, "wrote", "learn operators");
+    let transitions: Vec<String> = s
+        .transitions
+        .iter()
+        .map(|(a, n)| format!("{a} {n}"))
+        .collect();
+    tracing::info!(
+        "operators: {verb} {} states ({} clusters + s0, s1, s2, ⊥) over {} groups from {} demonstrations; group transitions: {}; {} and P^a heatmaps beside it",
+        s.states,
+        s.k,
+        s.groups,
+        s.demonstrations,
+        transitions.join(", "),
+        run.path(unbolt_symbols::OPERATORS_DIR)
+            .join(unbolt_symbols::OPERATORS_FILE)
+            .display()
     );
     Ok(())
 }

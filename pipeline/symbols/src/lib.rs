@@ -1,12 +1,39 @@
-//! Symbolic states and operators: clustering, PSG, transition matrices, KL and the planner.
+//! Symbolic states and operators (paper §4.2–4.3, DESIGN.md §4).
 //!
-//! Built so far: the choice of the number of states (`sweep`): K-means over a range of
-//! k, scored by the paper's incorrect-sequence rule and by the conditional entropy of
-//! demonstrated transitions (DESIGN.md §4). The GMM, the operators and the planner come
-//! with issues #6 and #7.
+//! - `sweep`: K-means over a range of k, scored by the paper's incorrect-sequence rule
+//!   and by the conditional entropy of the demonstrated transitions;
+//! - `gmm`: the Gaussian mixture of probabilistic symbol grounding (PSG);
+//! - `matrices`: N_cs, Q, K, T^a and P^a of state transition prediction;
+//! - `operators`: the operators artifact and the planning API (ground, predict);
+//! - `cluster_stage`, `operators_stage`: the `cluster` and `operators` stages, with
+//!   their plots (`plots`).
 
+mod cluster_stage;
+mod demos;
+mod gmm;
+mod matrices;
+mod operators;
+mod operators_stage;
+mod plots;
 mod sweep;
 
+use std::path::PathBuf;
+
+pub use cluster_stage::{
+    CLUSTER_STAGE, CLUSTERS_DIR, ClusterParams, ClusterSummary, GMM_FILE, KRule, run_cluster,
+};
+pub use gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
+pub use matrices::{
+    ActionMatrices, BOTTOM, DemoStep, Demonstration, Group, Matrices, Observed, StateSpace,
+    build_matrices, predict, sequence_type,
+};
+pub use operators::{
+    ActionEntry, EncoderRef, OPERATOR_PARAMETER, OPERATORS_FORMAT, OPERATORS_FORMAT_VERSION,
+    OperatorEntry, Operators, OperatorsFile,
+};
+pub use operators_stage::{
+    OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsSummary, run_operators,
+};
 pub use sweep::{
     KMeansFit, Successor, SweepRow, Transition, choose_k_by_entropy, choose_k_by_incorrect,
     incorrect_sequences, kmeans, sweep, transition_entropy,
@@ -23,6 +50,22 @@ pub enum SymbolsError {
         /// linfa's message.
         message: String,
     },
+    /// The GMM could not be fitted.
+    #[error(
+        "the GMM with k = {k} failed: {message} (try a larger cluster.gmm.reg_covariance or another k)"
+    )]
+    Gmm {
+        /// The number of components.
+        k: usize,
+        /// linfa's message.
+        message: String,
+    },
+    /// Stored GMM numbers that cannot be used.
+    #[error("unusable GMM: {reason}")]
+    BadGmm {
+        /// What is wrong.
+        reason: String,
+    },
     /// Fewer points than clusters, or none.
     #[error("cannot cluster {points} latents into {k} clusters")]
     TooFewPoints {
@@ -31,4 +74,47 @@ pub enum SymbolsError {
         /// Clusters asked for.
         k: usize,
     },
+    /// A latent of the wrong size.
+    #[error("a latent has {got} dimensions; the GMM expects {expected}")]
+    Dimension {
+        /// The GMM's dimension.
+        expected: usize,
+        /// The latent's.
+        got: usize,
+    },
+    /// A config value out of range.
+    #[error("{name}: {reason}")]
+    Param {
+        /// The value's name.
+        name: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Nothing to learn from.
+    #[error("there are no demonstrations to learn operators from")]
+    NoDemonstrations,
+    /// A file that cannot be read or used.
+    #[error("{}: {problem}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// An encoder that is not the one the operators (or latents) were made with.
+    #[error(
+        "the encoder {} (hash {found}) is not the one these operators were learned with (hash {expected}); re-run `unbolt embed`, `unbolt cluster` and `unbolt operators`",
+        encoder.display()
+    )]
+    EncoderMismatch {
+        /// The encoder found.
+        encoder: PathBuf,
+        /// Its hash.
+        found: String,
+        /// The hash the operators expect.
+        expected: String,
+    },
+    /// A table could not be read or written.
+    #[error(transparent)]
+    Table(#[from] unbolt_schemas::TableIoError),
 }

@@ -1,0 +1,383 @@
+//! The operators artifact: one human-readable JSON file with the symbolic operators
+//! o = (name, primitive, parameter, PSG, STP) of the paper, every matrix, the GMM, the
+//! encoder's path and hash and the config (DESIGN.md §4). Loading checks it, and the
+//! loaded [`Operators`] is the planning API: ground a latent into a distribution over
+//! states, and predict S·P^a.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use ndarray::{Array1, Array2, ArrayView1};
+use serde::{Deserialize, Serialize};
+use unbolt_schemas::Primitive;
+
+use crate::SymbolsError;
+use crate::gmm::{GmmModel, Psg};
+use crate::matrices::{Group, Matrices, StateSpace};
+
+/// The `format` field of an operators file.
+pub const OPERATORS_FORMAT: &str = "unbolt.operators";
+/// The layout version of an operators file.
+pub const OPERATORS_FORMAT_VERSION: u32 = 1;
+/// The sensory data every operator's PSG reads (the paper's "parameter").
+pub const OPERATOR_PARAMETER: &str = "eye-in-hand RGB image";
+
+/// One symbolic operator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OperatorEntry {
+    /// The operator's name.
+    pub name: String,
+    /// The action primitive it executes.
+    pub primitive: Primitive,
+    /// The sensory data its PSG grounds.
+    pub parameter: String,
+    /// Where its PSG is in this file.
+    pub psg: String,
+    /// Where its STP (P^a) is in this file.
+    pub stp: String,
+}
+
+/// T^a and P^a as nested lists.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActionEntry {
+    /// T^a (groups × groups).
+    #[serde(rename = "T")]
+    pub t: Vec<Vec<f64>>,
+    /// P^a (states × states).
+    #[serde(rename = "P")]
+    pub p: Vec<Vec<f64>>,
+}
+
+/// The encoder that made the latents.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EncoderRef {
+    /// The model directory, relative to the run directory.
+    pub path: PathBuf,
+    /// BLAKE3 of its weights file.
+    pub hash: String,
+}
+
+/// The operators file, as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorsFile {
+    /// Always [`OPERATORS_FORMAT`].
+    pub format: String,
+    /// Always [`OPERATORS_FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The number of image clusters.
+    pub k: usize,
+    /// State names: c0…c{k−1}, s0, s1, s2, ⊥.
+    pub states: Vec<String>,
+    /// The operators, one per primitive.
+    pub operators: Vec<OperatorEntry>,
+    /// The groups (sequence type, position), in matrix order.
+    pub groups: Vec<Group>,
+    /// N_cs (states × groups).
+    #[serde(rename = "N_cs")]
+    pub n_cs: Vec<Vec<f64>>,
+    /// Q (states × groups).
+    #[serde(rename = "Q")]
+    pub q: Vec<Vec<f64>>,
+    /// K (groups × states).
+    #[serde(rename = "K")]
+    pub k_matrix: Vec<Vec<f64>>,
+    /// T^a and P^a per primitive.
+    pub actions: BTreeMap<Primitive, ActionEntry>,
+    /// The GMM of the PSG.
+    pub gmm: GmmModel,
+    /// The encoder whose latents the GMM was fitted on.
+    pub encoder: EncoderRef,
+    /// The resolved config of the stages that made it.
+    pub config: serde_json::Value,
+}
+
+fn to_rows(m: &Array2<f64>) -> Vec<Vec<f64>> {
+    m.rows().into_iter().map(|r| r.to_vec()).collect()
+}
+
+impl OperatorsFile {
+    /// Assembles the file from the learned parts.
+    pub fn new(
+        matrices: &Matrices,
+        gmm: GmmModel,
+        encoder: EncoderRef,
+        config: serde_json::Value,
+    ) -> Self {
+        let operators = Primitive::ALL
+            .iter()
+            .map(|p| OperatorEntry {
+                name: p.name().to_lowercase(),
+                primitive: *p,
+                parameter: OPERATOR_PARAMETER.into(),
+                psg: "gmm".into(),
+                stp: format!("actions.{}.P", p.name()),
+            })
+            .collect();
+        Self {
+            format: OPERATORS_FORMAT.into(),
+            format_version: OPERATORS_FORMAT_VERSION,
+            k: matrices.space.k,
+            states: matrices.space.names(),
+            operators,
+            groups: matrices.groups.clone(),
+            n_cs: to_rows(&matrices.n_cs),
+            q: to_rows(&matrices.q),
+            k_matrix: to_rows(&matrices.k),
+            actions: matrices
+                .actions
+                .iter()
+                .map(|(a, m)| {
+                    (
+                        *a,
+                        ActionEntry {
+                            t: to_rows(&m.t),
+                            p: to_rows(&m.p),
+                        },
+                    )
+                })
+                .collect(),
+            gmm,
+            encoder,
+            config,
+        }
+    }
+}
+
+/// Loaded and checked operators: the planning API.
+#[derive(Debug, Clone)]
+pub struct Operators {
+    file: OperatorsFile,
+    space: StateSpace,
+    psg: Psg,
+    p: BTreeMap<Primitive, Array2<f64>>,
+}
+
+/// Rows of a stored matrix, checked for shape.
+fn matrix(rows: &[Vec<f64>], shape: (usize, usize), what: &str) -> Result<Array2<f64>, String> {
+    if rows.len() != shape.0 || rows.iter().any(|r| r.len() != shape.1) {
+        return Err(format!("{what} is not {} × {}", shape.0, shape.1));
+    }
+    Ok(Array2::from_shape_fn(shape, |(i, j)| rows[i][j]))
+}
+
+impl Operators {
+    /// Checks a file's contents: format, shapes, every P^a row a distribution, and a
+    /// usable GMM over k components.
+    pub fn from_file(file: OperatorsFile) -> Result<Self, String> {
+        if file.format != OPERATORS_FORMAT || file.format_version != OPERATORS_FORMAT_VERSION {
+            return Err(format!(
+                "format {} version {} is not {OPERATORS_FORMAT} version {OPERATORS_FORMAT_VERSION}",
+                file.format, file.format_version
+            ));
+        }
+        let space = StateSpace { k: file.k };
+        if file.states != space.names() {
+            return Err(format!(
+                "states {:?} are not those of k = {}",
+                file.states, file.k
+            ));
+        }
+        let (s, g) = (space.len(), file.groups.len());
+        matrix(&file.n_cs, (s, g), "N_cs")?;
+        matrix(&file.q, (s, g), "Q")?;
+        matrix(&file.k_matrix, (g, s), "K")?;
+        let mut p = BTreeMap::new();
+        for primitive in Primitive::ALL {
+            let entry = file
+                .actions
+                .get(&primitive)
+                .ok_or_else(|| format!("actions has no {primitive}"))?;
+            matrix(&entry.t, (g, g), &format!("actions.{primitive}.T"))?;
+            let pa = matrix(&entry.p, (s, s), &format!("actions.{primitive}.P"))?;
+            for (i, row) in pa.rows().into_iter().enumerate() {
+                if row.iter().any(|v| !(v.is_finite() && *v >= 0.0))
+                    || (row.sum() - 1.0).abs() > 1e-6
+                {
+                    return Err(format!(
+                        "row {} of actions.{primitive}.P is not a distribution (sum {})",
+                        file.states[i],
+                        row.sum()
+                    ));
+                }
+            }
+            p.insert(primitive, pa);
+        }
+        let psg = Psg::new(&file.gmm).map_err(|e| format!("gmm: {e}"))?;
+        if psg.k() != file.k {
+            return Err(format!(
+                "the GMM has {} components, not k = {}",
+                psg.k(),
+                file.k
+            ));
+        }
+        Ok(Self {
+            file,
+            space,
+            psg,
+            p,
+        })
+    }
+
+    /// Reads and checks an operators file.
+    pub fn load(path: &Path) -> Result<Self, SymbolsError> {
+        let bad = |problem: String| SymbolsError::File {
+            path: path.to_path_buf(),
+            problem,
+        };
+        let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
+        let file: OperatorsFile = serde_json::from_slice(&bytes)
+            .map_err(|e| bad(format!("not an operators file: {e}")))?;
+        Self::from_file(file).map_err(bad)
+    }
+
+    /// The stored file.
+    pub fn file(&self) -> &OperatorsFile {
+        &self.file
+    }
+
+    /// The state indices.
+    pub fn space(&self) -> StateSpace {
+        self.space
+    }
+
+    /// The state names.
+    pub fn state_names(&self) -> &[String] {
+        &self.file.states
+    }
+
+    /// The encoder the operators were learned with.
+    pub fn encoder(&self) -> &EncoderRef {
+        &self.file.encoder
+    }
+
+    /// Errors unless `hash` is the hash of the encoder the operators were learned with.
+    pub fn check_encoder(&self, hash: &str, encoder_path: &Path) -> Result<(), SymbolsError> {
+        if hash != self.file.encoder.hash {
+            return Err(SymbolsError::EncoderMismatch {
+                encoder: encoder_path.to_path_buf(),
+                found: hash.to_owned(),
+                expected: self.file.encoder.hash.clone(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The GMM posterior over the k clusters of a latent μ.
+    pub fn psg(&self, mu: &[f32]) -> Result<Array1<f64>, SymbolsError> {
+        let z: Array1<f64> = mu.iter().map(|v| f64::from(*v)).collect();
+        self.psg.posterior(z.view())
+    }
+
+    /// A latent μ grounded into a distribution over every state (the PSG on the clusters,
+    /// zero on s0, s1, s2 and ⊥).
+    pub fn ground(&self, mu: &[f32]) -> Result<Array1<f64>, SymbolsError> {
+        let psg = self.psg(mu)?;
+        let mut s = Array1::zeros(self.space.len());
+        for (c, p) in psg.iter().enumerate() {
+            s[c] = *p;
+        }
+        Ok(s)
+    }
+
+    /// P^a of a primitive.
+    pub fn transition(&self, primitive: Primitive) -> &Array2<f64> {
+        &self.p[&primitive]
+    }
+
+    /// S·P^a: the predicted distribution after `primitive` from `s`.
+    pub fn predict(&self, s: ArrayView1<f64>, primitive: Primitive) -> Array1<f64> {
+        s.dot(self.transition(primitive))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gmm::{GmmParams, fit_gmm};
+    use crate::matrices::{DemoStep, Observed, build_matrices};
+    use unbolt_schemas::Symbol;
+
+    fn sample() -> OperatorsFile {
+        let step = |a: Option<Primitive>, o| DemoStep {
+            action: a,
+            observed: o,
+        };
+        let demos = vec![
+            vec![
+                step(None, Observed::Symbol(Symbol::S0)),
+                step(Some(Primitive::Approach), Observed::Image(1)),
+                step(Some(Primitive::Insert), Observed::Symbol(Symbol::S1)),
+            ],
+            vec![
+                step(None, Observed::Symbol(Symbol::S0)),
+                step(Some(Primitive::Approach), Observed::Image(0)),
+                step(Some(Primitive::Mate), Observed::Image(1)),
+                step(Some(Primitive::Insert), Observed::Symbol(Symbol::S1)),
+            ],
+        ];
+        let m = build_matrices(2, &demos).unwrap();
+        let points = Array2::from_shape_fn((40, 2), |(i, j)| {
+            (i % 2) as f64 * 5.0 + ((i * 7 + j * 3) % 11) as f64 * 0.1
+        });
+        let gmm = fit_gmm(&points, 2, &GmmParams::default(), 0).unwrap();
+        OperatorsFile::new(
+            &m,
+            gmm,
+            EncoderRef {
+                path: "model".into(),
+                hash: "abc".into(),
+            },
+            serde_json::json!({}),
+        )
+    }
+
+    #[test]
+    fn save_load_ground_predict() {
+        let file = sample();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("operators.json");
+        std::fs::write(&path, serde_json::to_vec_pretty(&file).unwrap()).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(json["k"], 2);
+        assert!(json["actions"]["Mate"]["P"].is_array());
+        assert!(json["actions"]["Insert"]["T"].is_array());
+        let ops = Operators::load(&path).unwrap();
+        let s = ops.ground(&[5.2, 5.3]).unwrap();
+        assert_eq!(s.len(), 6);
+        assert!((s.sum() - 1.0).abs() < 1e-9);
+        let after = ops.predict(s.view(), Primitive::Insert);
+        assert!((after.sum() - 1.0).abs() < 1e-9);
+        assert!(ops.check_encoder("abc", Path::new("model")).is_ok());
+        assert!(matches!(
+            ops.check_encoder("other", Path::new("model")),
+            Err(SymbolsError::EncoderMismatch { .. })
+        ));
+    }
+
+    #[test]
+    fn damaged_files_are_clear_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("operators.json");
+        let mut file = sample();
+        file.actions.get_mut(&Primitive::Mate).unwrap().p[0][0] += 0.5;
+        std::fs::write(&path, serde_json::to_vec(&file).unwrap()).unwrap();
+        let err = Operators::load(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("operators.json") && err.contains("Mate"),
+            "{err}"
+        );
+        std::fs::write(&path, b"{\"format\": 1}").unwrap();
+        assert!(
+            Operators::load(&path)
+                .unwrap_err()
+                .to_string()
+                .contains("not an operators file")
+        );
+        let mut file = sample();
+        file.k = 3;
+        std::fs::write(&path, serde_json::to_vec(&file).unwrap()).unwrap();
+        assert!(Operators::load(&path).is_err());
+    }
+}

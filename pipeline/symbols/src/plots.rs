@@ -1,0 +1,271 @@
+//! PNG plots of the symbolic stages, drawn with plotters into an RGB buffer and encoded
+//! with `image`: the k sweep (the paper's Fig. 5a, with the transition entropy beside
+//! it) and a heatmap of each primitive's P^a.
+
+use std::path::Path;
+use std::sync::Once;
+
+use ndarray::Array2;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use unbolt_schemas::Primitive;
+
+use crate::SymbolsError;
+use crate::sweep::SweepRow;
+
+/// DejaVu Sans, shipped with the repository (licence beside it), so plots have text on
+/// a machine with no fonts installed.
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is compiled in; a failure here is a broken build, and plots would
+        // only lose their text.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+fn plot_error(path: &Path, e: impl std::fmt::Display) -> SymbolsError {
+    SymbolsError::File {
+        path: path.to_path_buf(),
+        problem: format!("drawing the plot: {e}"),
+    }
+}
+
+/// Draws into a `width`×`height` RGB buffer with `draw` and writes it as PNG.
+fn render(
+    path: &Path,
+    (width, height): (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), SymbolsError> {
+    register_font();
+    let mut buffer = vec![255u8; (width * height * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (width, height)).into_drawing_area();
+        draw(&root).map_err(|e| plot_error(path, e))?;
+        root.present().map_err(|e| plot_error(path, e))?;
+    }
+    image::save_buffer_with_format(
+        path,
+        &buffer,
+        width,
+        height,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| plot_error(path, e))
+}
+
+/// The sweep: incorrect sequences (share of demonstrations) and transition entropy vs
+/// k, the threshold as a dashed line and the chosen k marked.
+pub(crate) fn plot_sweep(
+    path: &Path,
+    rows: &[SweepRow],
+    chosen_k: usize,
+    threshold: f64,
+) -> Result<(), SymbolsError> {
+    let (k_lo, k_hi) = rows
+        .iter()
+        .fold((usize::MAX, 0), |(lo, hi), r| (lo.min(r.k), hi.max(r.k)));
+    let (k_lo, k_hi) = (
+        k_lo.min(chosen_k) as f64 - 0.5,
+        k_hi.max(chosen_k) as f64 + 0.5,
+    );
+    render(path, (1000, 420), |root| {
+        let s = |e: &dyn std::fmt::Display| e.to_string();
+        let panels = root.split_evenly((1, 2));
+        let series = [
+            (
+                "Incorrect sequences vs k",
+                "incorrect sequences (% of demonstrations)",
+                rows.iter()
+                    .map(|r| (r.k as f64, 100.0 * r.incorrect_rate))
+                    .collect::<Vec<_>>(),
+                Some(100.0 * threshold),
+                RED,
+            ),
+            (
+                "Transition entropy vs k",
+                "H(S' | S, a) (bits)",
+                rows.iter()
+                    .map(|r| (r.k as f64, r.transition_entropy))
+                    .collect(),
+                None,
+                BLUE,
+            ),
+        ];
+        for (panel, (title, y_label, points, line, colour)) in panels.iter().zip(series) {
+            let y_max = points
+                .iter()
+                .map(|p| p.1)
+                .chain(line)
+                .fold(0.0f64, f64::max)
+                .max(1e-3)
+                * 1.15;
+            let mut chart = ChartBuilder::on(panel)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(k_lo..k_hi, 0.0..y_max)
+                .map_err(|e| s(&e))?;
+            chart
+                .configure_mesh()
+                .x_desc("k (clusters)")
+                .y_desc(y_label)
+                .x_labels(rows.len() + 1)
+                .x_label_formatter(&|x| format!("{x:.0}"))
+                .draw()
+                .map_err(|e| s(&e))?;
+            chart
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+                .map_err(|e| s(&e))?;
+            chart
+                .draw_series(points.iter().map(|p| Circle::new(*p, 4, colour.filled())))
+                .map_err(|e| s(&e))?;
+            if let Some(y) = line {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(k_lo, y), (k_hi, y)],
+                        6,
+                        4,
+                        BLACK.stroke_width(1),
+                    ))
+                    .map_err(|e| s(&e))?
+                    .label(format!("threshold {y:.0} %"))
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+            }
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(chosen_k as f64, 0.0), (chosen_k as f64, y_max)],
+                    GREEN.stroke_width(2),
+                )))
+                .map_err(|e| s(&e))?
+                .label(format!("chosen k = {chosen_k}"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| s(&e))?;
+        }
+        Ok(())
+    })
+}
+
+/// A heatmap of P^a with the states on both axes and each probability printed.
+pub(crate) fn plot_transition(
+    path: &Path,
+    primitive: Primitive,
+    p: &Array2<f64>,
+    names: &[String],
+) -> Result<(), SymbolsError> {
+    let n = names.len();
+    let cell_px = 56u32;
+    let size = (cell_px * n as u32 + 140, cell_px * n as u32 + 120);
+    render(path, size, |root| {
+        let s = |e: &dyn std::fmt::Display| e.to_string();
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "P^{} (row: state before, column: state after)",
+                    primitive.name()
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d((0..n - 1).into_segmented(), (0..n - 1).into_segmented())
+            .map_err(|e| s(&e))?;
+        // Row i of P is drawn at y = n − 1 − i so that the first state is on top.
+        let name = |v: &SegmentValue<usize>, flip: bool| match v {
+            SegmentValue::CenterOf(i) | SegmentValue::Exact(i) if *i < n => {
+                names[if flip { n - 1 - *i } else { *i }].clone()
+            }
+            _ => String::new(),
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(n)
+            .y_labels(n)
+            .x_label_formatter(&|v| name(v, false))
+            .y_label_formatter(&|v| name(v, true))
+            .x_desc("after")
+            .y_desc("before")
+            .draw()
+            .map_err(|e| s(&e))?;
+        chart
+            .draw_series((0..n).flat_map(|i| {
+                (0..n).map(move |j| {
+                    let v = p[[i, j]].clamp(0.0, 1.0);
+                    let shade = (255.0 * (1.0 - v)) as u8;
+                    Rectangle::new(
+                        [
+                            (SegmentValue::Exact(j), SegmentValue::Exact(n - 1 - i)),
+                            (SegmentValue::Exact(j + 1), SegmentValue::Exact(n - i)),
+                        ],
+                        RGBColor(shade, shade, 255).filled(),
+                    )
+                })
+            }))
+            .map_err(|e| s(&e))?;
+        chart
+            .draw_series((0..n).flat_map(|i| {
+                (0..n).filter(move |j| p[[i, *j]] >= 0.005).map(move |j| {
+                    let v = p[[i, j]];
+                    let colour = if v > 0.5 { WHITE } else { BLACK };
+                    Text::new(
+                        format!("{v:.2}"),
+                        (SegmentValue::CenterOf(j), SegmentValue::CenterOf(n - 1 - i)),
+                        ("sans-serif", 14)
+                            .into_font()
+                            .color(&colour)
+                            .pos(Pos::new(HPos::Center, VPos::Center)),
+                    )
+                })
+            }))
+            .map_err(|e| s(&e))?;
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plots_are_pngs_with_ink() {
+        let dir = tempfile::tempdir().unwrap();
+        let rows: Vec<SweepRow> = (2..=6)
+            .map(|k| SweepRow {
+                k,
+                inertia: 1.0,
+                incorrect: 10 / k,
+                incorrect_rate: 0.5 / k as f64,
+                transition_entropy: 0.1 * k as f64,
+            })
+            .collect();
+        let sweep = dir.path().join("sweep.png");
+        plot_sweep(&sweep, &rows, 4, 0.1).unwrap();
+        let names: Vec<String> = ["c0", "c1", "s0", "s1", "s2", "⊥"]
+            .map(String::from)
+            .to_vec();
+        let p = Array2::from_shape_fn((6, 6), |(i, j)| if i == j { 1.0 } else { 0.0 });
+        let heat = dir.path().join("p.png");
+        plot_transition(&heat, Primitive::Mate, &p, &names).unwrap();
+        for path in [sweep, heat] {
+            let img = image::open(&path).unwrap().to_rgb8();
+            let dark = img
+                .pixels()
+                .filter(|px| px.0.iter().all(|c| *c < 100))
+                .count();
+            // Axes and text draw dark pixels; a blank image would have none.
+            assert!(dark > 500, "{}: {dark} dark pixels", path.display());
+        }
+    }
+}
