@@ -4,6 +4,7 @@
 
 mod cli;
 mod dataset;
+mod operators;
 mod simulate;
 mod support;
 mod train;

@@ -1,0 +1,138 @@
+//! `unbolt cluster` and `unbolt operators` on tiny data: the sweep table and plot, the
+//! GMM and PSG, the operators file's layout and invariants, bad config, and an encoder
+//! that no longer matches the latents.
+
+use std::path::Path;
+
+use predicates::prelude::*;
+
+use crate::support::unbolt_in;
+
+const CONFIG: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 4\ncbam_reduction = 4\n[cluster]\nk_min = 2\nk_max = 4\n[cluster.gmm]\nreg_covariance = 0.01\n";
+
+/// A run directory through simulate, ingest, relate, train (one tiny epoch) and embed.
+fn embedded() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("unbolt.toml");
+    std::fs::write(&config, CONFIG).unwrap();
+    let run = dir.path().join("run");
+    unbolt_in(&run)
+        .args(["-q", "simulate", "--episodes", "30"])
+        .assert()
+        .success();
+    for stage in ["ingest", "relate", "train", "embed"] {
+        unbolt_in(&run)
+            .arg("--config")
+            .arg(&config)
+            .args(["-q", stage])
+            .assert()
+            .success();
+    }
+    (dir, run, config)
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+fn stage(run: &Path, config: &Path, args: &[&str]) -> assert_cmd::assert::Assert {
+    unbolt_in(run)
+        .arg("--config")
+        .arg(config)
+        .args(args)
+        .assert()
+}
+
+#[test]
+fn cluster_and_operators_write_checked_artifacts() {
+    let (_dir, run, config) = embedded();
+    stage(&run, &config, &["cluster"])
+        .success()
+        .stderr(predicate::str::contains("k = ").and(predicate::str::contains("← chosen")));
+    for file in [
+        "sweep.parquet",
+        "labels.parquet",
+        "psg.parquet",
+        "gmm.json",
+        "sweep.png",
+    ] {
+        assert!(run.join("clusters").join(file).exists(), "{file}");
+    }
+    let summary = &json(&run.join("manifests/cluster.json"))["summary"];
+    assert_eq!(summary["sweep"].as_array().unwrap().len(), 3, "k = 2, 3, 4");
+    let k = summary["k"].as_u64().unwrap() as usize;
+    assert!((2..=4).contains(&k));
+
+    stage(&run, &config, &["operators"])
+        .success()
+        .stderr(predicate::str::contains("operators.json"));
+    let ops = json(&run.join("operators/operators.json"));
+    assert_eq!(ops["k"].as_u64().unwrap() as usize, k);
+    let states = ops["states"].as_array().unwrap();
+    assert_eq!(states.len(), k + 4);
+    assert_eq!(states.last().unwrap(), "⊥");
+    assert_eq!(ops["operators"].as_array().unwrap().len(), 5);
+    assert_eq!(
+        ops["encoder"]["hash"],
+        json(&run.join("manifests/embed.json"))["summary"]["model_hash"]
+    );
+    let s2 = k + 2;
+    for primitive in ["Approach", "Mate", "Push", "Insert", "Disassemble"] {
+        let p = ops["actions"][primitive]["P"].as_array().unwrap();
+        assert_eq!(p.len(), k + 4);
+        for row in p {
+            let sum: f64 = row
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .sum();
+            assert!((sum - 1.0).abs() < 1e-9, "{primitive}: row sums to {sum}");
+        }
+        // Nothing was ever done after the bolt came out: s2 goes to ⊥ under every action.
+        assert_eq!(p[s2][k + 3].as_f64().unwrap(), 1.0, "{primitive}");
+        assert!(run.join(format!("operators/P-{primitive}.png")).exists());
+    }
+    // Approach was only ever demonstrated from s0, and it always led to an image.
+    let approach = ops["actions"]["Approach"]["P"].as_array().unwrap();
+    let from_s0: f64 = approach[k].as_array().unwrap()[..k]
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .sum();
+    assert!((from_s0 - 1.0).abs() < 1e-9);
+    // Insert from s1 was never demonstrated either.
+    assert_eq!(
+        ops["actions"]["Insert"]["P"][k + 1][k + 3]
+            .as_f64()
+            .unwrap(),
+        1.0
+    );
+
+    // Retrain: the encoder changes, the latents are stale, and operators says so.
+    stage(&run, &config, &["-q", "--force", "train"]).success();
+    // Retraining with the same seed and config reproduces the same weights, so change
+    // the seed to get a different encoder.
+    let reseeded = config.with_file_name("reseeded.toml");
+    std::fs::write(
+        &reseeded,
+        CONFIG.replace("[train]\n", "[train]\nseed = 9\n"),
+    )
+    .unwrap();
+    stage(&run, &reseeded, &["-q", "train"]).success();
+    stage(&run, &reseeded, &["operators"]).failure().stderr(
+        predicate::str::contains("latents.parquet")
+            .and(predicate::str::contains("re-run `unbolt embed`")),
+    );
+}
+
+#[test]
+fn bad_cluster_config_is_an_error_that_writes_nothing() {
+    let (_dir, run, config) = embedded();
+    stage(&run, &config, &["cluster", "--k-min", "5", "--k-max", "3"])
+        .failure()
+        .stderr(predicate::str::contains("k_min"));
+    assert!(!run.join("clusters").exists());
+    stage(&run, &config, &["operators"])
+        .failure()
+        .stderr(predicate::str::contains("cluster"));
+}
