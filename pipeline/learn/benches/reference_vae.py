@@ -5,8 +5,10 @@ the same libtorch. Mirrors model.rs layer for layer (conv blocks without bias + 
 norm + ReLU, CBAM, residual modules, FC residual module, μ/logσ² heads, mirrored decoder)
 and loss.rs (summed squared error + β·KL + α·L_r on μ).
 
-  usage: PYTHONPATH=~/.cache/unbolt/torch-2.11.0 python3 reference_vae.py [small|paper] [PAIRS] [STEPS]
+  usage: PYTHONPATH=~/.cache/unbolt/torch-2.11.0 python3 reference_vae.py [small|paper] [PAIRS] [STEPS] [OPTION…]
 
+OPTION: threads=N (torch.set_num_threads), channels-last (memory format of model and
+input), bf16 (CPU autocast to bfloat16, which uses AMX where the CPU has it).
 Prints the images per second of the training step (two images per pair).
 """
 import sys
@@ -134,24 +136,38 @@ def main():
     preset = sys.argv[1] if len(sys.argv) > 1 else "small"
     pairs = int(sys.argv[2]) if len(sys.argv) > 2 else 24
     steps = int(sys.argv[3]) if len(sys.argv) > 3 else 10
+    options = sys.argv[4:]
+    for o in options:
+        if o.startswith("threads="):
+            torch.set_num_threads(int(o.split("=")[1]))
+    channels_last = "channels-last" in options
+    bf16 = "bf16" in options
     torch.manual_seed(0)
     p = PRESETS[preset]
     model = Vae(p)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
     px = p["input_px"]
     x1, x2 = torch.rand(pairs, 3, px, px), torch.rand(pairs, 3, px, px)
+    if channels_last:
+        model = model.to(memory_format=torch.channels_last)
+        x1, x2 = (x.contiguous(memory_format=torch.channels_last) for x in (x1, x2))
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
     rel = torch.arange(pairs) % 3
     model.train()
     for i in range(steps + 3):
         if i == 3:
             start = time.perf_counter()
         opt.zero_grad()
-        loss = pair_loss(x1, model(x1), x2, model(x2), rel)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            o1, o2 = model(x1), model(x2)
+        o1 = tuple(t.float() for t in o1)
+        o2 = tuple(t.float() for t in o2)
+        loss = pair_loss(x1, o1, x2, o2, rel)
         loss.backward()
         opt.step()
         loss.item()
     elapsed = time.perf_counter() - start
-    print(f"pytorch {torch.__version__} {preset} {pairs} pairs, {torch.get_num_threads()} threads: "
+    print(f"pytorch {torch.__version__} {preset} {pairs} pairs, {torch.get_num_threads()} threads"
+          f"{' channels-last' if channels_last else ''}{' bf16' if bf16 else ''}: "
           f"{2 * pairs * steps / elapsed:.1f} images/s ({elapsed / steps * 1000:.0f} ms/step)")
 
 

@@ -5,6 +5,7 @@
 //! - `gmm`: the Gaussian mixture of probabilistic symbol grounding (PSG);
 //! - `matrices`: N_cs, Q, K, T^a and P^a of state transition prediction;
 //! - `operators`: the operators artifact and the planning API (ground, predict);
+//! - `planner`: KL divergence, the goal and deviation tests, and Algorithm 1;
 //! - `cluster_stage`, `operators_stage`: the `cluster` and `operators` stages, with
 //!   their plots (`plots`).
 
@@ -14,6 +15,7 @@ mod gmm;
 mod matrices;
 mod operators;
 mod operators_stage;
+mod planner;
 mod plots;
 mod sweep;
 
@@ -34,6 +36,7 @@ pub use operators::{
 pub use operators_stage::{
     OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsSummary, run_operators,
 };
+pub use planner::{Plan, PlanOutcome, PlannerParams, SearchMode, kl_divergence, plan};
 pub use sweep::{
     KMeansFit, Successor, SweepRow, Transition, choose_k_by_entropy, choose_k_by_incorrect,
     incorrect_sequences, kmeans, sweep, transition_entropy,

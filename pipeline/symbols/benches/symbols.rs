@@ -1,0 +1,98 @@
+//! The symbolic stages at scale: the k sweep (K-means with 10 restarts and both scores
+//! for k = 2..=8) on 10 000 and 100 000 synthetic 64-D latents, and the per-call latency
+//! of PSG (GMM posterior of one latent) and of one prediction S·P^a.
+//!
+//! `cargo bench -p unbolt-symbols --bench symbols`
+
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use ndarray::{Array1, Array2};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use unbolt_schemas::{Primitive, Symbol};
+use unbolt_symbols::{
+    DemoStep, GmmParams, Observed, Psg, Successor, Transition, build_matrices, fit_gmm, predict,
+    sweep,
+};
+
+const DIM: usize = 64;
+
+/// `n` latents around four centres (two images per demonstration), with their
+/// demonstrations and transitions.
+fn latents(n: usize) -> (Array2<f64>, Vec<usize>, Vec<Transition>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let centres: Vec<Vec<f64>> = (0..4)
+        .map(|_| (0..DIM).map(|_| rng.gen_range(-3.0..3.0)).collect())
+        .collect();
+    let mut v = Vec::with_capacity(n * DIM);
+    for i in 0..n {
+        v.extend(centres[i % 4].iter().map(|c| c + rng.gen_range(-1.0..1.0)));
+    }
+    let episodes = (0..n).map(|i| i / 2).collect();
+    let transitions = (0..n / 2)
+        .map(|e| Transition {
+            from: 2 * e,
+            action: 1,
+            to: Successor::Image(2 * e + 1),
+        })
+        .collect();
+    (
+        Array2::from_shape_vec((n, DIM), v).unwrap(),
+        episodes,
+        transitions,
+    )
+}
+
+fn bench_sweep(c: &mut Criterion) {
+    let mut group = c.benchmark_group("k_sweep_2_to_8");
+    group.sample_size(10);
+    for n in [10_000, 100_000] {
+        let (points, episodes, transitions) = latents(n);
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap())
+        });
+    }
+    group.finish();
+}
+
+fn bench_psg_and_predict(c: &mut Criterion) {
+    let (points, ..) = latents(4_000);
+    let gmm = fit_gmm(&points, 4, &GmmParams::default(), 0).unwrap();
+    let psg = Psg::new(&gmm).unwrap();
+    let z = points.row(7).to_owned();
+    c.bench_function("psg_one_latent_k4_64d", |b| {
+        b.iter(|| psg.posterior(z.view()).unwrap())
+    });
+    // A small operator set: AID / AMID demonstrations over 4 clusters.
+    let step = |a: Option<Primitive>, o| DemoStep {
+        action: a,
+        observed: o,
+    };
+    let demos: Vec<_> = (0..200)
+        .map(|i| {
+            let mut d = vec![step(None, Observed::Symbol(Symbol::S0))];
+            if i % 2 == 0 {
+                d.push(step(Some(Primitive::Approach), Observed::Image(0)));
+                d.push(step(Some(Primitive::Mate), Observed::Image(1)));
+            } else {
+                d.push(step(Some(Primitive::Approach), Observed::Image(1 + i % 3)));
+            }
+            d.push(step(Some(Primitive::Insert), Observed::Symbol(Symbol::S1)));
+            d.push(step(
+                Some(Primitive::Disassemble),
+                Observed::Symbol(Symbol::S2),
+            ));
+            d
+        })
+        .collect();
+    let m = build_matrices(4, &demos).unwrap();
+    let p = &m.actions[&Primitive::Mate].p;
+    let s = Array1::from_elem(m.space.len(), 1.0 / m.space.len() as f64);
+    c.bench_function("predict_one_step_8_states", |b| {
+        b.iter(|| predict(s.view(), p))
+    });
+}
+
+criterion_group!(benches, bench_sweep, bench_psg_and_predict);
+criterion_main!(benches);

@@ -1,0 +1,408 @@
+//! Planning over distributions (paper §4.3, Algorithm 1; DESIGN.md §5).
+//!
+//! **KL**: D(p ‖ q) = Σ p_i · ln(p_i / q_i) in nats, after smoothing both sides as
+//! p' = (p + δ) / (1 + n·δ), so a one-hot or zero entry never makes it infinite. The
+//! goal test is D(goal ‖ predicted) ≤ ε_goal: with a one-hot goal this is about
+//! −ln(predicted goal probability), so ε_goal = 0.1 asks for roughly 90 % on the goal.
+//! The deviation test during execution is D(observed ‖ predicted) > ε_deviation.
+//!
+//! **Planner**: breadth-first over action sequences up to a maximum depth, each node's
+//! distribution predicted with P^a. A prediction is pruned when ⊥ holds at least
+//! `bottom_prune` of its mass (no demonstrated outcome) or when it repeats a
+//! distribution already reached at the same or a smaller depth (within an L1 distance
+//! of `repeat_tolerance`); the first sequence that passes the goal test is the
+//! shortest plan. When none does within the depth, the sequence with the highest goal
+//! probability is returned, flagged as below the threshold, so execution can act,
+//! observe and re-plan. `best-first` mode instead expands the most goal-probable
+//! prediction first (the comparison the issue asks for).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use ndarray::{Array1, Array2, ArrayView1};
+use serde::{Deserialize, Serialize};
+use unbolt_schemas::Primitive;
+
+use crate::SymbolsError;
+
+/// D(p ‖ q) in nats with both sides smoothed by `delta`.
+pub fn kl_divergence(p: ArrayView1<f64>, q: ArrayView1<f64>, delta: f64) -> f64 {
+    let n = p.len() as f64;
+    p.iter()
+        .zip(q.iter())
+        .map(|(pi, qi)| {
+            let ps = (pi + delta) / (1.0 + n * delta);
+            let qs = (qi + delta) / (1.0 + n * delta);
+            ps * (ps / qs).ln()
+        })
+        .sum::<f64>()
+        .max(0.0)
+}
+
+/// How the planner searches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SearchMode {
+    /// Algorithm 1: breadth-first, the shortest plan that meets the goal.
+    #[default]
+    BreadthFirst,
+    /// Expand the most goal-probable prediction first.
+    BestFirst,
+}
+
+/// The `[plan]` config table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerParams {
+    /// Longest plan considered. Default 6.
+    pub max_depth: usize,
+    /// Goal test: D(goal ‖ predicted) ≤ this (nats). Default 0.1.
+    pub goal_epsilon: f64,
+    /// Deviation test: D(observed ‖ predicted) > this (nats) triggers a re-plan. Default 1.0.
+    pub deviation_epsilon: f64,
+    /// KL smoothing δ added to every probability. Default 1e-3.
+    pub smoothing_delta: f64,
+    /// Predictions with at least this mass on ⊥ are pruned. Default 0.95 (a mixture
+    /// that only half leads somewhere demonstrated is still worth acting on and
+    /// re-planning).
+    pub bottom_prune: f64,
+    /// Predictions within this L1 distance of one already reached are pruned. Default 1e-6.
+    pub repeat_tolerance: f64,
+    /// Search mode. Default breadth-first.
+    pub mode: SearchMode,
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        Self {
+            max_depth: 6,
+            goal_epsilon: 0.1,
+            deviation_epsilon: 1.0,
+            smoothing_delta: 1e-3,
+            bottom_prune: 0.95,
+            repeat_tolerance: 1e-6,
+            mode: SearchMode::BreadthFirst,
+        }
+    }
+}
+
+impl PlannerParams {
+    /// Validates the values.
+    pub fn check(&self) -> Result<(), SymbolsError> {
+        let bad = |name, reason: String| Err(SymbolsError::Param { name, reason });
+        if self.max_depth == 0 || self.max_depth > 20 {
+            return bad(
+                "plan.max_depth",
+                format!("must lie in 1..=20, got {}", self.max_depth),
+            );
+        }
+        for (name, v) in [
+            ("plan.goal_epsilon", self.goal_epsilon),
+            ("plan.deviation_epsilon", self.deviation_epsilon),
+            ("plan.smoothing_delta", self.smoothing_delta),
+            ("plan.repeat_tolerance", self.repeat_tolerance),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(name, format!("must be a finite number > 0, got {v}"));
+            }
+        }
+        if !(self.bottom_prune > 0.0 && self.bottom_prune <= 1.0) {
+            return bad(
+                "plan.bottom_prune",
+                format!("must lie in (0, 1], got {}", self.bottom_prune),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// A plan: the primitives and the distribution predicted after each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The primitives, in order (empty when the start already meets the goal).
+    pub actions: Vec<Primitive>,
+    /// The predicted distribution after each primitive.
+    pub predicted: Vec<Array1<f64>>,
+    /// Whether the last prediction passes the goal test; false: the best sequence found
+    /// below the threshold.
+    pub meets_goal: bool,
+    /// Goal probability of the last prediction (of the start when there are no actions).
+    pub goal_probability: f64,
+    /// Predictions computed.
+    pub expanded: usize,
+}
+
+/// The planner's answer.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlanOutcome {
+    /// A plan (check `meets_goal`).
+    Plan(Plan),
+    /// Every prediction was pruned: nothing demonstrated leads anywhere from here.
+    NoPlan {
+        /// Predictions computed.
+        expanded: usize,
+    },
+}
+
+#[derive(Debug, Clone)]
+struct Node {
+    s: Array1<f64>,
+    actions: Vec<Primitive>,
+    predicted: Vec<Array1<f64>>,
+    goal_probability: f64,
+}
+
+/// Best-first order: higher goal probability, then shorter plans.
+struct Ranked(Node, usize);
+
+impl PartialEq for Ranked {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Ranked {}
+impl PartialOrd for Ranked {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Ranked {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.0
+            .goal_probability
+            .total_cmp(&other.0.goal_probability)
+            .then(other.0.actions.len().cmp(&self.0.actions.len()))
+            .then(other.1.cmp(&self.1))
+    }
+}
+
+/// Plans from `start` to the distribution `goal` with the transition matrices of
+/// `actions`; `bottom` is the index of ⊥.
+pub fn plan(
+    start: ArrayView1<f64>,
+    goal: ArrayView1<f64>,
+    actions: &[(Primitive, &Array2<f64>)],
+    bottom: usize,
+    params: &PlannerParams,
+) -> Result<PlanOutcome, SymbolsError> {
+    params.check()?;
+    let goal_state = goal
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i);
+    let meets =
+        |s: ArrayView1<f64>| kl_divergence(goal, s, params.smoothing_delta) <= params.goal_epsilon;
+    let root = Node {
+        s: start.to_owned(),
+        actions: Vec::new(),
+        predicted: Vec::new(),
+        goal_probability: start[goal_state],
+    };
+    let finish = |n: Node, meets_goal: bool, expanded: usize| {
+        PlanOutcome::Plan(Plan {
+            actions: n.actions,
+            predicted: n.predicted,
+            meets_goal,
+            goal_probability: n.goal_probability,
+            expanded,
+        })
+    };
+    if meets(start) {
+        return Ok(finish(root, true, 0));
+    }
+    let mut seen: Vec<Array1<f64>> = vec![root.s.clone()];
+    let mut best: Option<Node> = None;
+    let mut expanded = 0usize;
+    let mut frontier: std::collections::VecDeque<Node> = [root.clone()].into();
+    let mut heap: BinaryHeap<Ranked> = BinaryHeap::from([Ranked(root, 0)]);
+    let mut order = 1usize;
+    loop {
+        let node = match params.mode {
+            SearchMode::BreadthFirst => frontier.pop_front(),
+            SearchMode::BestFirst => heap.pop().map(|r| r.0),
+        };
+        let Some(node) = node else { break };
+        if node.actions.len() >= params.max_depth {
+            continue;
+        }
+        for (primitive, p) in actions {
+            let s = node.s.dot(*p);
+            expanded += 1;
+            if s[bottom] >= params.bottom_prune {
+                continue;
+            }
+            if seen
+                .iter()
+                .any(|o| (o - &s).mapv(f64::abs).sum() <= params.repeat_tolerance)
+            {
+                continue;
+            }
+            seen.push(s.clone());
+            let mut child = node.clone();
+            child.actions.push(*primitive);
+            child.predicted.push(s.clone());
+            child.goal_probability = s[goal_state];
+            child.s = s;
+            if meets(child.s.view()) {
+                return Ok(finish(child, true, expanded));
+            }
+            if best.as_ref().is_none_or(|b| {
+                child.goal_probability > b.goal_probability + 1e-12
+                    || (child.goal_probability > b.goal_probability - 1e-12
+                        && child.actions.len() < b.actions.len())
+            }) {
+                best = Some(child.clone());
+            }
+            match params.mode {
+                SearchMode::BreadthFirst => frontier.push_back(child),
+                SearchMode::BestFirst => {
+                    heap.push(Ranked(child, order));
+                    order += 1;
+                }
+            }
+        }
+    }
+    Ok(match best {
+        Some(b) if b.goal_probability > 0.0 => finish(b, false, expanded),
+        _ => PlanOutcome::NoPlan { expanded },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use Primitive::*;
+    use ndarray::array;
+
+    #[test]
+    fn kl_edge_cases() {
+        let one_hot = array![0.0, 1.0, 0.0];
+        let zeros = array![0.0, 0.0, 0.0];
+        assert!(kl_divergence(one_hot.view(), one_hot.view(), 1e-3) < 1e-12);
+        // Against a distribution with no mass there: large but finite.
+        let other = array![1.0, 0.0, 0.0];
+        let d = kl_divergence(one_hot.view(), other.view(), 1e-3);
+        assert!(d.is_finite() && d > 5.0, "{d}");
+        // All zeros (no distribution at all) still gives a finite number.
+        assert!(kl_divergence(zeros.view(), one_hot.view(), 1e-3).is_finite());
+        assert!(kl_divergence(one_hot.view(), zeros.view(), 1e-3).is_finite());
+        // With a one-hot goal, D ≈ −ln(goal probability).
+        let half = array![0.5, 0.5, 0.0];
+        let d = kl_divergence(one_hot.view(), half.view(), 1e-6);
+        assert!((d - 2f64.ln()).abs() < 1e-3, "{d}");
+    }
+
+    /// States: 0 misaligned, 1 aligned, 2 blocked, 3 s1, 4 ⊥.
+    fn matrices() -> Vec<(Primitive, Array2<f64>)> {
+        let eye_to_bottom = |rows: &[(usize, usize, f64)]| {
+            let mut p = Array2::zeros((5, 5));
+            for (i, j, v) in rows {
+                p[[*i, *j]] = *v;
+            }
+            for i in 0..5 {
+                let missing = 1.0 - p.row(i).sum();
+                p[[i, 4]] += missing;
+            }
+            p
+        };
+        vec![
+            (Mate, eye_to_bottom(&[(0, 1, 0.9), (0, 0, 0.1)])),
+            (Push, eye_to_bottom(&[(2, 0, 0.5), (2, 1, 0.5)])),
+            (Insert, eye_to_bottom(&[(1, 3, 1.0)])),
+        ]
+    }
+
+    fn run(start: Array1<f64>, mode: SearchMode, depth: usize) -> PlanOutcome {
+        let ms = matrices();
+        let refs: Vec<(Primitive, &Array2<f64>)> = ms.iter().map(|(a, p)| (*a, p)).collect();
+        let goal = array![0.0, 0.0, 0.0, 1.0, 0.0];
+        let params = PlannerParams {
+            max_depth: depth,
+            mode,
+            goal_epsilon: 0.2,
+            ..PlannerParams::default()
+        };
+        plan(start.view(), goal.view(), &refs, 4, &params).unwrap()
+    }
+
+    #[test]
+    fn shortest_plans() {
+        let PlanOutcome::Plan(p) =
+            run(array![0.0, 1.0, 0.0, 0.0, 0.0], SearchMode::BreadthFirst, 6)
+        else {
+            panic!()
+        };
+        assert_eq!(p.actions, [Insert]);
+        assert!(p.meets_goal);
+        // From "blocked", Push leaves a mixture (half misaligned, half aligned) from which
+        // no sequence reaches the goal test: the answer is the best below the threshold.
+        let PlanOutcome::Plan(p) =
+            run(array![0.0, 0.0, 1.0, 0.0, 0.0], SearchMode::BreadthFirst, 6)
+        else {
+            panic!()
+        };
+        assert!(!p.meets_goal);
+        assert_eq!(p.actions, [Push, Insert]);
+        assert!((p.goal_probability - 0.5).abs() < 1e-12);
+        // From misaligned: Mate → Insert reaches 0.9.
+        let PlanOutcome::Plan(p) =
+            run(array![1.0, 0.0, 0.0, 0.0, 0.0], SearchMode::BreadthFirst, 6)
+        else {
+            panic!()
+        };
+        assert_eq!(p.actions, [Mate, Insert]);
+        assert!(p.meets_goal);
+        assert_eq!(p.predicted.len(), 2);
+        assert!((p.predicted[1][3] - 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_plan_terminates_and_modes_agree() {
+        // From ⊥ nothing leads anywhere: everything is pruned, quickly.
+        let out = run(
+            array![0.0, 0.0, 0.0, 0.0, 1.0],
+            SearchMode::BreadthFirst,
+            20,
+        );
+        assert!(matches!(out, PlanOutcome::NoPlan { expanded } if expanded <= 3));
+        let out = run(array![0.0, 0.0, 0.0, 0.0, 1.0], SearchMode::BestFirst, 20);
+        assert!(matches!(out, PlanOutcome::NoPlan { .. }));
+        // Pruning repeated predictions does not change the answer; deep searches end.
+        for start in [
+            array![1.0, 0.0, 0.0, 0.0, 0.0],
+            array![0.0, 1.0, 0.0, 0.0, 0.0],
+        ] {
+            let (PlanOutcome::Plan(a), PlanOutcome::Plan(b)) = (
+                run(start.clone(), SearchMode::BreadthFirst, 20),
+                run(start, SearchMode::BestFirst, 20),
+            ) else {
+                panic!()
+            };
+            assert_eq!(a.actions, b.actions);
+        }
+        let no_prune = PlannerParams {
+            repeat_tolerance: 1e-300,
+            ..PlannerParams::default()
+        };
+        let ms = matrices();
+        let refs: Vec<(Primitive, &Array2<f64>)> = ms.iter().map(|(a, p)| (*a, p)).collect();
+        let goal = array![0.0, 0.0, 0.0, 1.0, 0.0];
+        let start = array![1.0, 0.0, 0.0, 0.0, 0.0];
+        let PlanOutcome::Plan(p) = plan(start.view(), goal.view(), &refs, 4, &no_prune).unwrap()
+        else {
+            panic!()
+        };
+        assert_eq!(p.actions, [Mate, Insert]);
+    }
+
+    #[test]
+    fn a_start_at_the_goal_needs_no_action() {
+        let PlanOutcome::Plan(p) =
+            run(array![0.0, 0.0, 0.0, 1.0, 0.0], SearchMode::BreadthFirst, 3)
+        else {
+            panic!()
+        };
+        assert!(p.actions.is_empty() && p.meets_goal);
+    }
+}
