@@ -9,6 +9,7 @@
 //! default topic names.
 
 mod columns;
+mod eval_tables;
 mod learn_tables;
 mod relation_tables;
 mod ros;
@@ -19,6 +20,7 @@ mod task;
 mod topics;
 
 pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError, col};
+pub use eval_tables::EvalEpisodeRow;
 pub use learn_tables::{LatentRow, TRAIN_LOG_COLUMNS, TrainLogRow};
 pub use relation_tables::{ClassRelationRow, ClassRow, PairRow, Relation};
 pub use ros::{

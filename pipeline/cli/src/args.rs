@@ -91,12 +91,12 @@ pub enum Command {
     Operators,
     /// Plan a primitive sequence from one image or dataset step with the learned
     /// operators.
-    Plan(StageArgs),
+    Plan(PlanArgs),
     /// Run one closed-loop episode in the simulator and print its trace.
-    Execute(StageArgs),
+    Execute(ExecuteArgs),
     /// Run the paper's experiments (static, k-sweep, dynamic) and write tables and plots
     /// (eval/).
-    Evaluate(StageArgs),
+    Evaluate(EvaluateArgs),
     /// Open a dataset episode or an execution trace in the Rerun viewer.
     View(StageArgs),
     /// Run every stage that exists, in order, on the configured defaults.
@@ -215,6 +215,66 @@ pub struct ClusterArgs {
     /// [config: cluster.incorrect_threshold, default 0.2].
     #[arg(long)]
     pub threshold: Option<f64>,
+}
+
+/// `unbolt execute`'s flags.
+#[derive(Debug, Args)]
+pub struct ExecuteArgs {
+    /// Scenario family [config: sim.scenario.kind, default static].
+    #[arg(long, value_enum)]
+    pub scenario: Option<unbolt_sim::ScenarioKind>,
+    /// Seed of the episode [config: evaluate.seed, default 1000, apart from the
+    /// training demonstrations' simulate.seed].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Episode index under the seed.
+    #[arg(long, value_name = "I", default_value_t = 0)]
+    pub index: u64,
+    /// For static episodes, this type instead of one drawn from the paper's mix.
+    #[arg(long = "type", value_enum, value_name = "TYPE")]
+    pub static_type: Option<unbolt_sim::StaticType>,
+    /// σ of the bolt shift or obstacle placement, millimetres [config: sim.scenario.sigma_mm].
+    #[arg(long, value_name = "X")]
+    pub sigma_mm: Option<f64>,
+    /// The goal [config: execute.goal, default s1].
+    #[arg(long, value_enum)]
+    pub goal: Option<unbolt_agent::Goal>,
+    /// Run the pre-programmed baseline (Approach, Insert, Disassemble; no image).
+    #[arg(long)]
+    pub baseline: bool,
+    /// Also write the trace as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+/// `unbolt evaluate`'s flags.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// The experiment.
+    #[arg(value_enum)]
+    pub experiment: unbolt_agent::Experiment,
+    /// Episodes: static in all, per k for k-sweep, per σ for dynamic
+    /// [config: evaluate.static_episodes / k_sweep_episodes / dynamic_episodes].
+    #[arg(long, value_name = "N")]
+    pub episodes: Option<usize>,
+}
+
+/// `unbolt plan`'s flags: one image, from a file or from the dataset.
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["image", "episode"])))]
+pub struct PlanArgs {
+    /// A PNG or JPEG camera image (prepared as ingest prepares images).
+    #[arg(long, value_name = "FILE")]
+    pub image: Option<PathBuf>,
+    /// A dataset episode id (with --step).
+    #[arg(long, value_name = "E", requires = "step")]
+    pub episode: Option<String>,
+    /// The step of that episode whose image to plan from.
+    #[arg(long, value_name = "T")]
+    pub step: Option<u32>,
+    /// The goal [config: execute.goal, default s1].
+    #[arg(long, value_enum)]
+    pub goal: Option<unbolt_agent::Goal>,
 }
 
 /// `--rule` values.

@@ -28,6 +28,12 @@ pub struct Config {
     pub embed: unbolt_learn::EmbedParams,
     /// The cluster stage (`[cluster]`, `[cluster.gmm]`).
     pub cluster: unbolt_symbols::ClusterParams,
+    /// The planner (`[plan]`): depth, KL smoothing, goal and deviation ε, pruning.
+    pub plan: unbolt_symbols::PlannerParams,
+    /// Execution (`[execute]`): goal and step budget.
+    pub execute: unbolt_agent::ExecParams,
+    /// The experiments (`[evaluate]`).
+    pub evaluate: unbolt_agent::EvalParams,
 }
 
 impl Config {

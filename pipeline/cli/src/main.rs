@@ -1,5 +1,6 @@
 //! The unbolt command line: one subcommand per pipeline stage, and demo.
 
+mod acting;
 mod args;
 mod config;
 mod logging;
@@ -46,8 +47,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::embed(&cli.global, &config)?;
             stages::cluster(&cli.global, &config)?;
             stages::operators(&cli.global, &config)?;
+            acting::evaluate(
+                &cli.global,
+                &mut config,
+                unbolt_agent::Experiment::Static,
+                None,
+            )?;
             tracing::info!(
-                "demo: ran every stage built so far (simulate, ingest, relate, audit, train, embed, cluster, operators); evaluate is not built yet"
+                "demo: ran simulate, ingest, relate, audit, train, embed, cluster, operators and evaluate static"
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -89,9 +96,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::operators(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Plan(_) => Ok(not_built("plan", 7)),
-        Command::Execute(_) => Ok(not_built("execute", 7)),
-        Command::Evaluate(_) => Ok(not_built("evaluate", 7)),
+        Command::Plan(args) => {
+            acting::plan(&cli.global, &config, &args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Execute(args) => {
+            acting::execute(&cli.global, &mut config, &args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Evaluate(args) => {
+            acting::evaluate(&cli.global, &mut config, args.experiment, args.episodes)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::View(_) => Ok(not_built("view", 8)),
     }
 }

@@ -99,6 +99,38 @@ pub fn load_model(
     })
 }
 
+impl LoadedModel {
+    /// μ of one `px`×`px` RGB image (row-major bytes), with the same scaling to [0, 1]
+    /// as training and embedding, through the encoder in evaluation mode.
+    pub fn encode_rgb(&self, rgb: &[u8], device: tch::Device) -> Result<Vec<f32>, LearnError> {
+        let px = self.arch.input_px;
+        let n = (px * px) as usize;
+        if rgb.len() != n * 3 {
+            return Err(LearnError::Data {
+                path: std::path::PathBuf::from("<camera image>"),
+                problem: format!(
+                    "{} bytes is not a {px}×{px} RGB image, the size the encoder expects",
+                    rgb.len()
+                ),
+            });
+        }
+        let mut x = Vec::with_capacity(n * 3);
+        for c in 0..3 {
+            x.extend(rgb.chunks_exact(3).map(|p| f32::from(p[c]) / 255.0));
+        }
+        let input = Tensor::from_slice(&x)
+            .view([1, 3, px, px])
+            .to_device(device);
+        let (mu, _) = tch::no_grad(|| self.vae.encode(&input, false));
+        Vec::<f32>::try_from(mu.to_device(tch::Device::Cpu).view([-1])).map_err(|e| {
+            LearnError::Data {
+                path: std::path::PathBuf::from("<camera image>"),
+                problem: e.to_string(),
+            }
+        })
+    }
+}
+
 /// Runs the stage.
 pub fn run_embed(
     run: &RunDir,

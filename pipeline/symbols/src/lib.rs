@@ -34,9 +34,11 @@ pub use operators::{
     OperatorEntry, Operators, OperatorsFile,
 };
 pub use operators_stage::{
-    OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsSummary, run_operators,
+    OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsSummary, operators_for_k,
+    run_operators,
 };
 pub use planner::{Plan, PlanOutcome, PlannerParams, SearchMode, kl_divergence, plan};
+pub use plots::{Series, plot_lines};
 pub use sweep::{
     KMeansFit, Successor, SweepRow, Transition, choose_k_by_entropy, choose_k_by_incorrect,
     incorrect_sequences, kmeans, sweep, transition_entropy,

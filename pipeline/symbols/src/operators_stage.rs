@@ -42,6 +42,43 @@ pub struct OperatorsSummary {
     pub encoder_hash: String,
 }
 
+/// Operators learned for `k` clusters from a run's latents and demonstrations (a GMM
+/// fitted at that k, each image in its most probable component): what the k-sweep
+/// experiment plans with. `encoder` is the weights file relative to the run directory.
+pub fn operators_for_k(
+    run: &RunDir,
+    k: usize,
+    gmm_params: &crate::gmm::GmmParams,
+    seed: u64,
+    encoder: &Path,
+) -> Result<Operators, SymbolsError> {
+    let latents = load_latents(&run.path(LATENTS))?;
+    let encoder_path = run.path(encoder);
+    let encoder_hash = hash_path(&encoder_path).map_err(|e| SymbolsError::File {
+        path: encoder_path.clone(),
+        problem: e.to_string(),
+    })?;
+    let gmm = crate::gmm::fit_gmm(&latents.points, k, gmm_params, seed)?;
+    let posteriors = crate::gmm::Psg::new(&gmm)?.posteriors(&latents.points)?;
+    let cluster_of = crate::gmm::argmax_rows(&posteriors);
+    let episodes = load_episodes(&run.path(STEPS))?;
+    let demos = demonstrations(&run.path(STEPS), &episodes, &latents, &cluster_of)?;
+    let matrices = build_matrices(k, &demos)?;
+    let file = OperatorsFile::new(
+        &matrices,
+        gmm,
+        EncoderRef {
+            path: encoder.to_path_buf(),
+            hash: encoder_hash,
+        },
+        serde_json::json!({ "k": k, "seed": seed }),
+    );
+    Operators::from_file(file).map_err(|problem| SymbolsError::File {
+        path: run.path(LATENTS),
+        problem,
+    })
+}
+
 /// Runs the stage. `encoder` is the encoder's weights file relative to the run
 /// directory (the latents and the GMM must come from it); `config` is recorded in the
 /// operators file (the resolved config of the stages that made them).

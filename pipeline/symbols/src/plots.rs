@@ -156,6 +156,86 @@ pub(crate) fn plot_sweep(
     })
 }
 
+/// One named line of a line chart.
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A line chart of several series (the evaluation's plots): y from 0 to `y_max`, and
+/// the x axis labelled by `x_labels` at 0, 1, … when given (categories), else numeric.
+pub fn plot_lines(
+    path: &Path,
+    title: &str,
+    (x_desc, y_desc): (&str, &str),
+    x_labels: Option<&[String]>,
+    y_max: f64,
+    series: &[Series],
+) -> Result<(), SymbolsError> {
+    let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+    let (x_lo, x_hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    let (x_lo, x_hi) = if x_lo.is_finite() {
+        (x_lo, x_hi)
+    } else {
+        (0.0, 1.0)
+    };
+    let pad = ((x_hi - x_lo) * 0.05).max(0.3);
+    render(path, (900, 480), |root| {
+        let s = |e: &dyn std::fmt::Display| e.to_string();
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 20))
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x_lo - pad..x_hi + pad, 0.0..y_max)
+            .map_err(|e| s(&e))?;
+        let label = |x: &f64| match x_labels {
+            Some(l) if (x - x.round()).abs() < 1e-9 && *x >= 0.0 => {
+                l.get(x.round() as usize).cloned().unwrap_or_default()
+            }
+            Some(_) => String::new(),
+            None => format!("{x}"),
+        };
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .x_labels(x_labels.map_or(10, |l| l.len() * 2 + 1))
+            .x_label_formatter(&label)
+            .draw()
+            .map_err(|e| s(&e))?;
+        for (i, line) in series.iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(line.points.clone(), colour.stroke_width(2)))
+                .map_err(|e| s(&e))?
+                .label(line.name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+            chart
+                .draw_series(
+                    line.points
+                        .iter()
+                        .map(|p| Circle::new(*p, 4, colour.filled())),
+                )
+                .map_err(|e| s(&e))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| s(&e))?;
+        Ok(())
+    })
+}
+
 /// A heatmap of P^a with the states on both axes and each probability printed.
 pub(crate) fn plot_transition(
     path: &Path,

@@ -1,0 +1,359 @@
+//! Closed-loop execution (paper Algorithm 2; DESIGN.md §5) and the pre-programmed
+//! baseline, against the simulator library, with every step recorded.
+//!
+//! Ours: from s0, Approach (the one primitive s0 allows); ground the image; plan to the
+//! goal (the *first plan*); execute its primitives one by one, grounding each
+//! observation and comparing it with the plan's prediction by KL; re-plan when it
+//! deviates or the plan is used up; stop at the goal, when no plan exists, or when the
+//! step budget is spent. The baseline: Approach, Insert (and Disassemble for s2) at the
+//! perceived position, with no look at the image.
+//!
+//! Metrics per episode: success (goal reached), first success (reached with the first
+//! plan, no re-plan), rectified success (reached after re-planning) and rigorous
+//! success (reached with as many primitives as the true minimal sequence: Approach,
+//! Push if blocked after it, Mate if misaligned after it, Insert, and Disassemble for
+//! s2).
+
+use ndarray::Array1;
+use serde::{Deserialize, Serialize};
+use unbolt_schemas::{Primitive, Symbol};
+use unbolt_sim::{Observation, Simulator};
+use unbolt_symbols::{PlanOutcome, PlannerParams, StateSpace, kl_divergence, plan};
+
+use crate::AgentError;
+use crate::grounding::Grounder;
+
+/// Which symbolic state ends an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Goal {
+    /// Socket fitted (the paper's experiments).
+    #[default]
+    S1,
+    /// Bolt removed.
+    S2,
+}
+
+impl Goal {
+    /// The symbol.
+    pub fn symbol(self) -> Symbol {
+        match self {
+            Self::S1 => Symbol::S1,
+            Self::S2 => Symbol::S2,
+        }
+    }
+}
+
+/// Who decides the primitives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Policy {
+    /// Learned operators, planning and re-planning.
+    Ours,
+    /// Approach, Insert (, Disassemble), blind.
+    Baseline,
+}
+
+impl Policy {
+    /// Its name in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ours => "ours",
+            Self::Baseline => "baseline",
+        }
+    }
+}
+
+/// The `[execute]` config table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExecParams {
+    /// The goal. Default s1.
+    pub goal: Goal,
+    /// Most primitives per episode, Approach included. Default 10.
+    pub step_budget: usize,
+}
+
+impl Default for ExecParams {
+    fn default() -> Self {
+        Self {
+            goal: Goal::S1,
+            step_budget: 10,
+        }
+    }
+}
+
+/// The true state after a step, for the record (never used to decide).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthRecord {
+    /// Tool-to-bolt distance (mm).
+    pub misalignment_mm: f64,
+    /// Within the Insert tolerance.
+    pub aligned: bool,
+    /// An obstacle blocks.
+    pub blocked: bool,
+}
+
+/// One executed primitive and what followed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// 1, 2, ….
+    pub step: usize,
+    /// The primitive executed.
+    pub action: Primitive,
+    /// "image", or the symbol observed.
+    pub observed: String,
+    /// The camera image (row-major RGB) when one was observed.
+    #[serde(skip)]
+    pub image: Option<unbolt_sim::RgbImage>,
+    /// μ of the image.
+    pub mu: Option<Vec<f32>>,
+    /// The observed distribution over states (PSG, or the one-hot symbol).
+    pub observed_distribution: Vec<f64>,
+    /// What the plan predicted for this step, if it came from a plan.
+    pub predicted: Option<Vec<f64>>,
+    /// D(observed ‖ predicted) in nats.
+    pub kl_deviation: Option<f64>,
+    /// Whether a new plan was made after this step.
+    pub replanned: bool,
+    /// The plan in force after this step (what remains to execute).
+    pub plan: Vec<Primitive>,
+    /// Whether that plan met the goal test.
+    pub plan_meets_goal: bool,
+    /// Goal probability that plan predicts.
+    pub plan_goal_probability: f64,
+    /// The true state after the step.
+    pub truth: TruthRecord,
+}
+
+/// A whole episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeTrace {
+    /// The simulator's episode id.
+    pub episode_id: String,
+    /// Who decided.
+    pub policy: Policy,
+    /// The goal.
+    pub goal: Goal,
+    /// Every step.
+    pub steps: Vec<StepRecord>,
+    /// The goal was reached.
+    pub success: bool,
+    /// Reached with the first plan.
+    pub first_success: bool,
+    /// Reached after at least one re-plan.
+    pub rectified_success: bool,
+    /// Reached with no redundant primitive.
+    pub rigorous_success: bool,
+    /// Primitives executed.
+    pub actions: usize,
+    /// The true minimal number of primitives.
+    pub minimal_actions: usize,
+    /// Re-plans.
+    pub replans: usize,
+    /// Plans that were below the goal threshold.
+    pub below_threshold_plans: usize,
+    /// The planner found nothing at some point (the episode stopped there).
+    pub no_plan: bool,
+}
+
+fn truth_record(sim: &Simulator) -> TruthRecord {
+    let t = sim.truth();
+    TruthRecord {
+        misalignment_mm: t.misalignment_mm,
+        aligned: t.aligned,
+        blocked: t.blocked,
+    }
+}
+
+/// Primitives the expert would need from the state right after Approach.
+fn minimal_actions(sim: &Simulator, goal: Goal) -> usize {
+    let t = sim.truth();
+    1 + usize::from(t.blocked) + usize::from(!t.aligned) + 1 + usize::from(goal == Goal::S2)
+}
+
+/// The plan being followed.
+struct Current {
+    actions: Vec<Primitive>,
+    predicted: Vec<Array1<f64>>,
+    meets_goal: bool,
+    goal_probability: f64,
+}
+
+/// Runs one episode with `policy` (the grounder is needed for `Ours`).
+pub fn run_episode(
+    sim: &mut Simulator,
+    policy: Policy,
+    grounder: Option<&Grounder>,
+    exec: &ExecParams,
+    planner: &PlannerParams,
+) -> Result<EpisodeTrace, AgentError> {
+    planner.check()?;
+    let goal_symbol = exec.goal.symbol();
+    let mut trace = EpisodeTrace {
+        episode_id: sim.info().episode_id.clone(),
+        policy,
+        goal: exec.goal,
+        steps: Vec::new(),
+        success: false,
+        first_success: false,
+        rectified_success: false,
+        rigorous_success: false,
+        actions: 0,
+        minimal_actions: 0,
+        replans: 0,
+        below_threshold_plans: 0,
+        no_plan: false,
+    };
+    let ops = match (policy, grounder) {
+        (Policy::Ours, Some(g)) => Some(g),
+        (Policy::Ours, None) => {
+            return Err(AgentError::Image(
+                "executing with the learned operators needs a grounder".into(),
+            ));
+        }
+        (Policy::Baseline, _) => None,
+    };
+    let space = ops.map_or(StateSpace { k: 0 }, |g| g.operators().space());
+    let goal = space.one_hot(space.symbol(goal_symbol));
+    let transitions: Vec<(Primitive, ndarray::Array2<f64>)> = ops
+        .map(|g| {
+            Primitive::ALL
+                .iter()
+                .map(|p| (*p, g.operators().transition(*p).clone()))
+                .collect()
+        })
+        .unwrap_or_default();
+    let refs: Vec<(Primitive, &ndarray::Array2<f64>)> =
+        transitions.iter().map(|(a, p)| (*a, p)).collect();
+    let make_plan = |s: &Array1<f64>| -> Result<Option<Current>, AgentError> {
+        Ok(
+            match plan(s.view(), goal.view(), &refs, space.bottom(), planner)? {
+                PlanOutcome::Plan(p) => Some(Current {
+                    actions: p.actions,
+                    predicted: p.predicted,
+                    meets_goal: p.meets_goal,
+                    goal_probability: p.goal_probability,
+                }),
+                PlanOutcome::NoPlan { .. } => None,
+            },
+        )
+    };
+
+    let mut current: Option<Current> = None;
+    let mut plans_made = 0usize;
+    let mut next_index = 0usize;
+    let baseline: Vec<Primitive> = match exec.goal {
+        Goal::S1 => vec![Primitive::Approach, Primitive::Insert],
+        Goal::S2 => vec![
+            Primitive::Approach,
+            Primitive::Insert,
+            Primitive::Disassemble,
+        ],
+    };
+    while trace.actions < exec.step_budget {
+        let action = match (policy, &current) {
+            (Policy::Baseline, _) => match baseline.get(trace.actions) {
+                Some(a) => *a,
+                None => break,
+            },
+            (Policy::Ours, _) if trace.actions == 0 => Primitive::Approach,
+            (Policy::Ours, Some(c)) => match c.actions.get(next_index) {
+                Some(a) => *a,
+                None => break,
+            },
+            (Policy::Ours, None) => break,
+        };
+        let predicted = match (&current, trace.actions) {
+            (Some(c), n) if n > 0 => c.predicted.get(next_index).cloned(),
+            _ => None,
+        };
+        let observation = sim.apply(action);
+        trace.actions += 1;
+        if action == Primitive::Approach && trace.actions == 1 {
+            trace.minimal_actions = minimal_actions(sim, exec.goal);
+        }
+        let (observed, image, mu, distribution, reached) = match observation {
+            Observation::Symbol(s) => (
+                s.name().to_owned(),
+                None,
+                None,
+                if space.k > 0 {
+                    space.one_hot(space.symbol(s))
+                } else {
+                    Array1::zeros(0)
+                },
+                s == goal_symbol,
+            ),
+            Observation::Image(img) => {
+                let (mu, distribution) = match ops {
+                    Some(g) => {
+                        let gr = g.ground(&img)?;
+                        (Some(gr.mu), gr.distribution)
+                    }
+                    None => (None, Array1::zeros(0)),
+                };
+                ("image".to_owned(), Some(img), mu, distribution, false)
+            }
+        };
+        let kl = predicted
+            .as_ref()
+            .map(|p| kl_divergence(distribution.view(), p.view(), planner.smoothing_delta));
+        let mut replanned = false;
+        if !reached && policy == Policy::Ours {
+            next_index += 1;
+            let used_up = current
+                .as_ref()
+                .is_none_or(|c| next_index >= c.actions.len());
+            let deviates = kl.is_some_and(|d| d > planner.deviation_epsilon);
+            if current.is_none() || used_up || deviates {
+                current = make_plan(&distribution)?;
+                next_index = 0;
+                plans_made += 1;
+                replanned = plans_made > 1;
+                if replanned {
+                    trace.replans += 1;
+                }
+                match &current {
+                    Some(c) if !c.meets_goal => trace.below_threshold_plans += 1,
+                    Some(_) => {}
+                    None => trace.no_plan = true,
+                }
+            }
+        }
+        let (plan_actions, plan_meets_goal, plan_goal_probability) = match &current {
+            Some(c) => (
+                c.actions.get(next_index..).unwrap_or_default().to_vec(),
+                c.meets_goal,
+                c.goal_probability,
+            ),
+            None => (Vec::new(), false, 0.0),
+        };
+        trace.steps.push(StepRecord {
+            step: trace.actions,
+            action,
+            observed,
+            image,
+            mu,
+            observed_distribution: distribution.to_vec(),
+            predicted: predicted.map(|p| p.to_vec()),
+            kl_deviation: kl,
+            replanned,
+            plan: plan_actions,
+            plan_meets_goal,
+            plan_goal_probability,
+            truth: truth_record(sim),
+        });
+        if reached {
+            trace.success = true;
+            break;
+        }
+        if trace.no_plan {
+            break;
+        }
+    }
+    trace.first_success = trace.success && trace.replans == 0;
+    trace.rectified_success = trace.success && trace.replans > 0;
+    trace.rigorous_success = trace.success && trace.actions <= trace.minimal_actions;
+    Ok(trace)
+}

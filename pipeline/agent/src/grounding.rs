@@ -1,0 +1,100 @@
+//! From a camera image to a distribution over symbolic states: the ingest stage's crop
+//! and resize (read from its manifest, so execution sees images exactly as training
+//! did), the trained encoder's μ, and the operators' PSG.
+
+use std::path::PathBuf;
+
+use ndarray::Array1;
+use unbolt_dataset::{ImagePrep, prepare};
+use unbolt_learn::{LoadedModel, MODEL_DIR, load_model};
+use unbolt_run::RunDir;
+use unbolt_sim::RgbImage;
+use unbolt_symbols::{OPERATORS_DIR, OPERATORS_FILE, Operators};
+
+use crate::AgentError;
+
+/// The encoder, the operators learned with it, and the image preparation.
+pub struct Grounder {
+    model: LoadedModel,
+    operators: Operators,
+    prep: ImagePrep,
+    device: tch::Device,
+}
+
+/// A grounded image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grounding {
+    /// The encoder's μ.
+    pub mu: Vec<f32>,
+    /// The distribution over every state (PSG on the clusters).
+    pub distribution: Array1<f64>,
+}
+
+impl Grounder {
+    /// Loads a run's operators and encoder and checks that they belong together.
+    pub fn load(run: &RunDir, device: tch::Device) -> Result<Self, AgentError> {
+        let operators = Operators::load(&run.path(OPERATORS_DIR).join(OPERATORS_FILE))?;
+        Self::with_operators(run, operators, device)
+    }
+
+    /// Uses `operators` (e.g. learned for another k) with the run's encoder.
+    pub fn with_operators(
+        run: &RunDir,
+        operators: Operators,
+        device: tch::Device,
+    ) -> Result<Self, AgentError> {
+        let model_dir = run.path(MODEL_DIR);
+        let model = load_model(&model_dir, device)?;
+        operators.check_encoder(&model.hash, &model_dir)?;
+        let manifest_path = run.manifest_path("ingest");
+        let manifest = run.manifest("ingest")?.ok_or_else(|| AgentError::Run {
+            path: manifest_path.clone(),
+            problem: "is missing: the image preparation comes from the ingest stage's record (run `unbolt ingest`)".into(),
+        })?;
+        let prep: ImagePrep = serde_json::from_value(manifest.config["ingest"]["image"].clone())
+            .map_err(|e| AgentError::Run {
+                path: manifest_path,
+                problem: format!("has no usable ingest.image: {e}"),
+            })?;
+        Ok(Self {
+            model,
+            operators,
+            prep,
+            device,
+        })
+    }
+
+    /// The operators.
+    pub fn operators(&self) -> &Operators {
+        &self.operators
+    }
+
+    /// Replaces the operators (same encoder), e.g. for another k.
+    pub fn set_operators(&mut self, operators: Operators) -> Result<(), AgentError> {
+        operators.check_encoder(&self.model.hash, &PathBuf::from(MODEL_DIR))?;
+        self.operators = operators;
+        Ok(())
+    }
+
+    /// The camera image prepared as ingest prepares images, its μ and its distribution.
+    pub fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
+        let img = image::RgbImage::from_raw(image.width, image.height, image.data.clone())
+            .ok_or_else(|| {
+                AgentError::Image("the camera image's buffer does not match its size".into())
+            })?;
+        self.ground_decoded(img)
+    }
+
+    /// A decoded image (any size), prepared as ingest prepares images, then grounded.
+    pub fn ground_decoded(&self, img: image::RgbImage) -> Result<Grounding, AgentError> {
+        let img = prepare(img, self.prep).map_err(AgentError::Image)?;
+        self.ground_prepared(img.as_raw())
+    }
+
+    /// An image already prepared (e.g. from the dataset's images table), as RGB bytes.
+    pub fn ground_prepared(&self, rgb: &[u8]) -> Result<Grounding, AgentError> {
+        let mu = self.model.encode_rgb(rgb, self.device)?;
+        let distribution = self.operators.ground(&mu)?;
+        Ok(Grounding { mu, distribution })
+    }
+}

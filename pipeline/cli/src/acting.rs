@@ -1,0 +1,273 @@
+//! The commands that act with the learned operators: plan, execute, evaluate.
+
+use anyhow::Context;
+use unbolt_agent::{EvalContext, Grounder, Policy, run_episode, run_evaluate};
+use unbolt_run::RunDir;
+use unbolt_schemas::{ImageRow, Primitive, for_each_batch};
+use unbolt_sim::Simulator;
+use unbolt_symbols::{PlanOutcome, plan as plan_search};
+
+use crate::args::{ExecuteArgs, GlobalArgs, PlanArgs};
+use crate::config::Config;
+use crate::progress;
+use crate::stages::UNBOLT_VERSION;
+
+fn device(config: &Config) -> anyhow::Result<tch::Device> {
+    Ok(unbolt_learn::select_device(config.embed.device)?)
+}
+
+/// "c1 0.93, c0 0.05": the states holding most of a distribution.
+fn top_states(names: &[String], s: &[f64]) -> String {
+    let mut idx: Vec<usize> = (0..s.len()).collect();
+    idx.sort_by(|a, b| s[*b].total_cmp(&s[*a]));
+    idx.iter()
+        .take(3)
+        .filter(|i| s[**i] >= 0.01)
+        .map(|i| format!("{} {:.2}", names[*i], s[*i]))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `unbolt plan`: grounds one image and prints the plan with each prediction.
+pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let grounder = Grounder::load(&run, device(config)?).with_context(|| {
+        format!(
+            "loading the operators and encoder of {}",
+            run.root().display()
+        )
+    })?;
+    let grounding = match (&args.image, &args.episode, args.step) {
+        (Some(file), _, _) => {
+            let img = image::open(file)
+                .with_context(|| format!("reading image {}", file.display()))?
+                .to_rgb8();
+            grounder
+                .ground_decoded(img)
+                .with_context(|| format!("grounding {}", file.display()))?
+        }
+        (None, Some(episode), Some(step)) => {
+            let images = run.path("dataset/images");
+            let mut found = None;
+            for_each_batch(&images, |b| -> anyhow::Result<()> {
+                for r in ImageRow::from_batch(&b)? {
+                    if &r.episode_id == episode && r.step == step {
+                        found = Some(r);
+                    }
+                }
+                Ok(())
+            })
+            .with_context(|| format!("reading {}", images.display()))?;
+            let row = found.with_context(|| {
+                format!(
+                    "{} has no image for episode {episode} step {step}",
+                    images.display()
+                )
+            })?;
+            grounder.ground_prepared(&row.data)?
+        }
+        _ => anyhow::bail!("give --image FILE, or --episode E with --step T"),
+    };
+    let ops = grounder.operators();
+    let space = ops.space();
+    let names = ops.state_names().to_vec();
+    let goal_symbol = args.goal.unwrap_or(config.execute.goal).symbol();
+    let goal = space.one_hot(space.symbol(goal_symbol));
+    let mats: Vec<(Primitive, &ndarray::Array2<f64>)> = Primitive::ALL
+        .iter()
+        .map(|p| (*p, ops.transition(*p)))
+        .collect();
+    println!(
+        "grounded: {}",
+        top_states(
+            &names,
+            grounding.distribution.as_slice().unwrap_or_default()
+        )
+    );
+    match plan_search(
+        grounding.distribution.view(),
+        goal.view(),
+        &mats,
+        space.bottom(),
+        &config.plan,
+    )? {
+        PlanOutcome::Plan(p) => {
+            println!(
+                "plan to {goal_symbol} ({}; goal probability {:.3}; {} predictions computed):",
+                if p.meets_goal {
+                    "meets the goal test"
+                } else {
+                    "BELOW the goal threshold: act, observe, re-plan"
+                },
+                p.goal_probability,
+                p.expanded
+            );
+            for (i, (a, s)) in p.actions.iter().zip(&p.predicted).enumerate() {
+                println!(
+                    "  {}. {a:<12} → {}",
+                    i + 1,
+                    top_states(&names, s.as_slice().unwrap_or_default())
+                );
+            }
+        }
+        PlanOutcome::NoPlan { expanded } => {
+            println!("no plan: every prediction from this state leads to ⊥ ({expanded} computed)");
+        }
+    }
+    Ok(())
+}
+
+/// `unbolt execute`: one closed-loop episode, its trace printed.
+pub fn execute(global: &GlobalArgs, config: &mut Config, args: &ExecuteArgs) -> anyhow::Result<()> {
+    if let Some(kind) = args.scenario {
+        config.sim.scenario.kind = kind;
+    }
+    if let Some(t) = args.static_type {
+        config.sim.scenario.static_type = Some(t);
+    }
+    if let Some(s) = args.sigma_mm {
+        config.sim.scenario.sigma_mm = s;
+    }
+    if let Some(g) = args.goal {
+        config.execute.goal = g;
+    }
+    let seed = args.seed.unwrap_or(config.evaluate.seed);
+    let run = RunDir::new(&global.run_dir);
+    let policy = if args.baseline {
+        Policy::Baseline
+    } else {
+        Policy::Ours
+    };
+    let grounder = match policy {
+        Policy::Ours => Some(Grounder::load(&run, device(config)?).with_context(|| {
+            format!(
+                "loading the operators and encoder of {}",
+                run.root().display()
+            )
+        })?),
+        Policy::Baseline => None,
+    };
+    let mut sim = Simulator::start(&config.sim, seed, args.index)?;
+    let trace = run_episode(
+        &mut sim,
+        policy,
+        grounder.as_ref(),
+        &config.execute,
+        &config.plan,
+    )?;
+    let names: Vec<String> = grounder
+        .as_ref()
+        .map(|g| g.operators().state_names().to_vec())
+        .unwrap_or_default();
+    println!(
+        "{} ({}, goal {:?})",
+        trace.episode_id,
+        policy.name(),
+        trace.goal
+    );
+    for s in &trace.steps {
+        let dist = |v: &[f64]| {
+            if names.is_empty() {
+                String::from("-")
+            } else {
+                top_states(&names, v)
+            }
+        };
+        println!(
+            "  {:>2}. {:<12} observed {:<5} [{}]{}{}  truth: {:.2} mm{}{}",
+            s.step,
+            s.action.name(),
+            s.observed,
+            dist(&s.observed_distribution),
+            s.kl_deviation
+                .map_or(String::new(), |d| format!("  KL {d:.2}")),
+            if s.replanned { "  RE-PLAN" } else { "" },
+            s.truth.misalignment_mm,
+            if s.truth.aligned {
+                " aligned"
+            } else {
+                " misaligned"
+            },
+            if s.truth.blocked { ", blocked" } else { "" },
+        );
+        if !s.plan.is_empty() {
+            let plan: Vec<&str> = s.plan.iter().map(|p| p.name()).collect();
+            println!(
+                "      plan: {}{}",
+                plan.join(" → "),
+                if s.plan_meets_goal {
+                    String::new()
+                } else {
+                    format!(" (below threshold, goal p {:.2})", s.plan_goal_probability)
+                }
+            );
+        }
+    }
+    println!(
+        "  {}: {} primitives (minimal {}), {} re-plans; first {}, rectified {}, rigorous {}",
+        if trace.success { "SUCCESS" } else { "FAILED" },
+        trace.actions,
+        trace.minimal_actions,
+        trace.replans,
+        trace.first_success,
+        trace.rectified_success,
+        trace.rigorous_success
+    );
+    if let Some(path) = &args.json {
+        let json = serde_json::to_vec_pretty(&trace)?;
+        unbolt_run::write_atomic(path, &json)
+            .with_context(|| format!("writing the trace to {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `unbolt evaluate <experiment>`: runs it (or finds it up to date) and prints its table.
+pub fn evaluate(
+    global: &GlobalArgs,
+    config: &mut Config,
+    experiment: unbolt_agent::Experiment,
+    episodes: Option<usize>,
+) -> anyhow::Result<()> {
+    if let Some(n) = episodes {
+        match experiment {
+            unbolt_agent::Experiment::Static => config.evaluate.static_episodes = n,
+            unbolt_agent::Experiment::KSweep => config.evaluate.k_sweep_episodes = n,
+            unbolt_agent::Experiment::Dynamic => config.evaluate.dynamic_episodes = n,
+        }
+    }
+    let run = RunDir::new(&global.run_dir);
+    let bar = progress::bar(global.quiet, &format!("evaluate {}", experiment.name()));
+    let cx = EvalContext {
+        run: &run,
+        sim: &config.sim,
+        eval: &config.evaluate,
+        exec: &config.execute,
+        planner: &config.plan,
+        gmm: (&config.cluster.gmm, config.cluster.seed),
+        device: device(config)?,
+    };
+    let started = std::time::Instant::now();
+    let (outcome, summary) = run_evaluate(&cx, experiment, global.force, UNBOLT_VERSION, &bar)
+        .with_context(|| {
+            format!(
+                "evaluating {} in {}",
+                experiment.name(),
+                run.root().display()
+            )
+        })?;
+    if !global.quiet {
+        println!("{}", summary.markdown);
+    }
+    let dir = run.path("eval").join(experiment.name());
+    tracing::info!(
+        "evaluate {}: {} in {:.1} s; table, plot and episodes in {}",
+        experiment.name(),
+        match outcome {
+            unbolt_run::Outcome::Ran(_) => "ran",
+            unbolt_run::Outcome::Skipped(_) => "up to date (use --force to run it again)",
+        },
+        started.elapsed().as_secs_f64(),
+        dir.display()
+    );
+    Ok(())
+}
