@@ -108,6 +108,72 @@ fn cluster_and_operators_write_checked_artifacts() {
         1.0
     );
 
+    // Acting with them: one episode, one plan from a dataset image, a small evaluation.
+    stage(&run, &config, &["execute", "--type", "AMI", "--json"])
+        .failure()
+        .stderr(predicate::str::contains("--json"));
+    let trace_path = run.join("trace.json");
+    stage(
+        &run,
+        &config,
+        &[
+            "execute",
+            "--type",
+            "AMI",
+            "--seed",
+            "5",
+            "--json",
+            trace_path.to_str().unwrap(),
+        ],
+    )
+    .success()
+    .stdout(
+        predicate::str::contains("1. Approach")
+            .and(predicate::str::contains("primitives (minimal")),
+    );
+    let trace = json(&trace_path);
+    assert_eq!(trace["steps"][0]["action"], "Approach");
+    assert!(
+        trace["minimal_actions"].as_u64().unwrap() >= 3,
+        "AMI needs A, M, I"
+    );
+    stage(&run, &config, &["execute", "--baseline", "--type", "AI"])
+        .success()
+        .stdout(
+            predicate::str::contains("(baseline").and(predicate::str::contains("2 primitives")),
+        );
+    stage(
+        &run,
+        &config,
+        &["plan", "--episode", "static-s0-e000000", "--step", "1"],
+    )
+    .success()
+    .stdout(
+        predicate::str::contains("grounded:")
+            .and(predicate::str::contains("plan").or(predicate::str::contains("no plan"))),
+    );
+    stage(
+        &run,
+        &config,
+        &["plan", "--episode", "static-s0-e000000", "--step", "99"],
+    )
+    .failure()
+    .stderr(predicate::str::contains(
+        "no image for episode static-s0-e000000 step 99",
+    ));
+    stage(&run, &config, &["evaluate", "static", "--episodes", "8"])
+        .success()
+        .stdout(predicate::str::contains("| summary | 8 |"));
+    for file in ["episodes.parquet", "summary.md", "summary.json", "plot.png"] {
+        assert!(run.join("eval/static").join(file).exists(), "{file}");
+    }
+    let eval = json(&run.join("eval/static/summary.json"));
+    assert_eq!(eval["rates"]["ours"]["summary"]["episodes"], 8);
+    assert_eq!(eval["rates"]["baseline"]["summary"]["episodes"], 8);
+    stage(&run, &config, &["evaluate", "static", "--episodes", "8"])
+        .success()
+        .stderr(predicate::str::contains("up to date"));
+
     // Retrain: the encoder changes, the latents are stale, and operators says so.
     stage(&run, &config, &["-q", "--force", "train"]).success();
     // Retraining with the same seed and config reproduces the same weights, so change

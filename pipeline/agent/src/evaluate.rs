@@ -225,7 +225,13 @@ fn episodes(
                     .requested_type
                     .map_or_else(String::new, |t| t.name().to_owned())
             });
-            let trace = run_episode(&mut s, policy, Some(grounder), cx.exec, cx.planner)?;
+            let trace = run_episode(
+                &mut s,
+                policy,
+                Some(grounder as &dyn crate::Ground),
+                cx.exec,
+                cx.planner,
+            )?;
             let kk = if policy == Policy::Ours { k } else { 0 };
             rows.push(row(experiment, &trace, &s, &condition, kk));
         }
@@ -568,4 +574,60 @@ pub fn run_evaluate(
     progress.finish_and_clear();
     let summary = outcome.summary_or(summary);
     Ok((outcome, summary))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ep(first: bool, rectified: bool, rigorous: bool, below: u32) -> EvalEpisodeRow {
+        EvalEpisodeRow {
+            experiment: "static".into(),
+            policy: "ours".into(),
+            scenario: "static".into(),
+            condition: "AI".into(),
+            sigma_mm: 0.0,
+            k: 4,
+            episode_id: "e".into(),
+            success: first || rectified,
+            first_success: first,
+            rectified_success: rectified,
+            rigorous_success: rigorous,
+            actions: 3,
+            minimal_actions: 3,
+            replans: u32::from(rectified),
+            below_threshold_plans: below,
+            no_plan: false,
+        }
+    }
+
+    #[test]
+    fn rates_of_hand_made_episodes() {
+        let rows = [
+            ep(true, false, true, 0),
+            ep(true, false, false, 1),
+            ep(false, true, false, 0),
+            ep(false, false, false, 2),
+        ];
+        let r = rates(&rows);
+        assert_eq!(r.episodes, 4);
+        assert_eq!(
+            (
+                r.first,
+                r.rectified,
+                r.overall,
+                r.rigorous,
+                r.below_threshold
+            ),
+            (50.0, 25.0, 75.0, 25.0, 50.0)
+        );
+        assert_eq!(rates(&[]).overall, 0.0);
+        let mut mixed = rows.to_vec();
+        mixed[3].condition = "AMI".into();
+        mixed[3].policy = "baseline".into();
+        let ours = by_condition(&mixed, "ours");
+        assert_eq!(ours["AI"].episodes, 3);
+        assert_eq!(ours["summary"].episodes, 3);
+        assert!(!ours.contains_key("AMI"));
+    }
 }

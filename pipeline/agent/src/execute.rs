@@ -21,7 +21,7 @@ use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{PlanOutcome, PlannerParams, StateSpace, kl_divergence, plan};
 
 use crate::AgentError;
-use crate::grounding::Grounder;
+use crate::grounding::Ground;
 
 /// Which symbolic state ends an episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -172,6 +172,26 @@ fn minimal_actions(sim: &Simulator, goal: Goal) -> usize {
     1 + usize::from(t.blocked) + usize::from(!t.aligned) + 1 + usize::from(goal == Goal::S2)
 }
 
+/// D(observed ‖ predicted | an outcome was demonstrated): an observation is never ⊥,
+/// so the prediction is compared with its mass on ⊥ removed and the rest renormalised.
+/// Without that, a plan through a mixture (after Push: aligned or not?) whose
+/// prediction carries ⊥ mass for the branch it cannot follow would "deviate" even when
+/// the hoped-for outcome is observed.
+pub fn deviation(
+    observed: &Array1<f64>,
+    predicted: &Array1<f64>,
+    bottom: usize,
+    delta: f64,
+) -> f64 {
+    let mut p = predicted.clone();
+    let lost = p[bottom];
+    p[bottom] = 0.0;
+    if lost < 1.0 {
+        p /= 1.0 - lost;
+    }
+    kl_divergence(observed.view(), p.view(), delta)
+}
+
 /// The plan being followed.
 struct Current {
     actions: Vec<Primitive>,
@@ -184,7 +204,7 @@ struct Current {
 pub fn run_episode(
     sim: &mut Simulator,
     policy: Policy,
-    grounder: Option<&Grounder>,
+    grounder: Option<&dyn Ground>,
     exec: &ExecParams,
     planner: &PlannerParams,
 ) -> Result<EpisodeTrace, AgentError> {
@@ -298,7 +318,7 @@ pub fn run_episode(
         };
         let kl = predicted
             .as_ref()
-            .map(|p| kl_divergence(distribution.view(), p.view(), planner.smoothing_delta));
+            .map(|p| deviation(&distribution, p, space.bottom(), planner.smoothing_delta));
         let mut replanned = false;
         if !reached && policy == Policy::Ours {
             next_index += 1;
@@ -322,12 +342,12 @@ pub fn run_episode(
             }
         }
         let (plan_actions, plan_meets_goal, plan_goal_probability) = match &current {
-            Some(c) => (
+            Some(c) if !reached => (
                 c.actions.get(next_index..).unwrap_or_default().to_vec(),
                 c.meets_goal,
                 c.goal_probability,
             ),
-            None => (Vec::new(), false, 0.0),
+            _ => (Vec::new(), false, 0.0),
         };
         trace.steps.push(StepRecord {
             step: trace.actions,
@@ -356,4 +376,181 @@ pub fn run_episode(
     trace.rectified_success = trace.success && trace.replans > 0;
     trace.rigorous_success = trace.success && trace.actions <= trace.minimal_actions;
     Ok(trace)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cell::RefCell;
+    use std::collections::VecDeque;
+
+    use ndarray::Array2;
+    use unbolt_sim::{RgbImage, SimParams, StaticType};
+    use unbolt_symbols::{
+        DemoStep, EncoderRef, GmmParams, Observed, Operators, OperatorsFile, build_matrices,
+        fit_gmm,
+    };
+
+    use super::*;
+    use crate::grounding::Grounding;
+
+    /// Operators over two clusters, c0 "misaligned" and c1 "aligned", from AID and AMID
+    /// demonstrations.
+    fn operators() -> Operators {
+        let step = |a: Option<Primitive>, o| DemoStep {
+            action: a,
+            observed: o,
+        };
+        let tail = |d: &mut Vec<DemoStep>| {
+            d.push(step(Some(Primitive::Insert), Observed::Symbol(Symbol::S1)));
+            d.push(step(
+                Some(Primitive::Disassemble),
+                Observed::Symbol(Symbol::S2),
+            ));
+        };
+        let mut aid = vec![
+            step(None, Observed::Symbol(Symbol::S0)),
+            step(Some(Primitive::Approach), Observed::Image(1)),
+        ];
+        tail(&mut aid);
+        let mut amid = vec![
+            step(None, Observed::Symbol(Symbol::S0)),
+            step(Some(Primitive::Approach), Observed::Image(0)),
+            step(Some(Primitive::Mate), Observed::Image(1)),
+        ];
+        tail(&mut amid);
+        let m = build_matrices(2, &[aid, amid]).unwrap();
+        let points = Array2::from_shape_fn((40, 2), |(i, j)| {
+            (i % 2) as f64 * 5.0 + ((i * 7 + j * 3) % 11) as f64 * 0.1
+        });
+        let gmm = fit_gmm(&points, 2, &GmmParams::default(), 0).unwrap();
+        let file = OperatorsFile::new(
+            &m,
+            gmm,
+            EncoderRef {
+                path: "model".into(),
+                hash: "test".into(),
+            },
+            serde_json::json!({}),
+        );
+        Operators::from_file(file).unwrap()
+    }
+
+    /// Returns the scripted distributions, one per image, in order.
+    struct Scripted {
+        operators: Operators,
+        queue: RefCell<VecDeque<usize>>,
+    }
+
+    impl Ground for Scripted {
+        fn operators(&self) -> &Operators {
+            &self.operators
+        }
+        fn ground(&self, _image: &RgbImage) -> Result<Grounding, AgentError> {
+            let cluster = self
+                .queue
+                .borrow_mut()
+                .pop_front()
+                .expect("script too short");
+            Ok(Grounding {
+                mu: vec![0.0, 0.0],
+                distribution: self.operators.space().one_hot(cluster),
+            })
+        }
+    }
+
+    fn sim(ty: StaticType, index: u64) -> Simulator {
+        let mut p = SimParams::default();
+        p.scenario.static_type = Some(ty);
+        Simulator::start(&p, 77, index).unwrap()
+    }
+
+    #[test]
+    fn an_observation_that_deviates_triggers_a_replan() {
+        let g = Scripted {
+            operators: operators(),
+            // After Approach: misaligned; after the first Mate: still misaligned (the plan
+            // predicted aligned); after the second Mate: aligned.
+            queue: RefCell::new(VecDeque::from([0, 0, 1])),
+        };
+        let params = PlannerParams::default();
+        let t = run_episode(
+            &mut sim(StaticType::Ami, 0),
+            Policy::Ours,
+            Some(&g),
+            &ExecParams::default(),
+            &params,
+        )
+        .unwrap();
+        let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
+        use Primitive::*;
+        assert_eq!(actions, [Approach, Mate, Mate, Insert], "{t:#?}");
+        assert!(t.steps[0].predicted.is_none() && !t.steps[0].replanned);
+        assert_eq!(t.steps[0].plan, [Mate, Insert]);
+        assert!(t.steps[0].plan_meets_goal);
+        // The first Mate's outcome deviates from the prediction: a re-plan.
+        assert!(t.steps[1].kl_deviation.unwrap() > params.deviation_epsilon);
+        assert!(t.steps[1].replanned);
+        assert!(!t.steps[2].replanned && t.steps[2].kl_deviation.unwrap() < 1e-6);
+        assert_eq!(t.replans, 1);
+        // The simulator's truth decides the end: AMI, aligned after two Mates here.
+        assert!(t.success && t.rectified_success && !t.first_success);
+        assert_eq!(t.minimal_actions, 3);
+        assert!(!t.rigorous_success, "4 primitives where 3 were enough");
+    }
+
+    #[test]
+    fn a_state_with_no_demonstrated_way_out_ends_with_no_plan() {
+        let g = Scripted {
+            operators: operators(),
+            queue: RefCell::new(VecDeque::from([0])),
+        };
+        // ⊥ as the goal of nothing: ground into ⊥ itself.
+        let bottom = g.operators.space().bottom();
+        let g = Scripted {
+            queue: RefCell::new(VecDeque::from([bottom])),
+            ..g
+        };
+        let t = run_episode(
+            &mut sim(StaticType::Ai, 1),
+            Policy::Ours,
+            Some(&g),
+            &ExecParams::default(),
+            &PlannerParams::default(),
+        )
+        .unwrap();
+        assert!(t.no_plan && !t.success);
+        assert_eq!(t.actions, 1);
+    }
+
+    #[test]
+    fn the_baseline_never_looks() {
+        let ai = run_episode(
+            &mut sim(StaticType::Ai, 2),
+            Policy::Baseline,
+            None,
+            &ExecParams::default(),
+            &PlannerParams::default(),
+        )
+        .unwrap();
+        assert!(ai.success && ai.rigorous_success && ai.actions == 2);
+        let ami = run_episode(
+            &mut sim(StaticType::Ami, 2),
+            Policy::Baseline,
+            None,
+            &ExecParams::default(),
+            &PlannerParams::default(),
+        )
+        .unwrap();
+        assert!(!ami.success && ami.actions == 2);
+        assert!(
+            run_episode(
+                &mut sim(StaticType::Ai, 2),
+                Policy::Ours,
+                None,
+                &ExecParams::default(),
+                &PlannerParams::default()
+            )
+            .is_err()
+        );
+    }
 }

@@ -13,6 +13,24 @@ use unbolt_symbols::{OPERATORS_DIR, OPERATORS_FILE, Operators};
 
 use crate::AgentError;
 
+/// What execution needs from perception: the operators, and an image grounded into a
+/// distribution over their states.
+pub trait Ground {
+    /// The operators.
+    fn operators(&self) -> &Operators;
+    /// A camera image's μ and distribution.
+    fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError>;
+}
+
+impl Ground for Grounder {
+    fn operators(&self) -> &Operators {
+        &self.operators
+    }
+    fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
+        Grounder::ground(self, image)
+    }
+}
+
 /// The encoder, the operators learned with it, and the image preparation.
 pub struct Grounder {
     model: LoadedModel,

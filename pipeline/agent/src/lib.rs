@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 pub use evaluate::{EvalContext, EvalParams, EvalSummary, Experiment, Rates, rates, run_evaluate};
 pub use execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord, run_episode};
-pub use grounding::{Grounder, Grounding};
+pub use grounding::{Ground, Grounder, Grounding};
 
 /// What can go wrong while acting.
 #[derive(Debug, thiserror::Error)]

@@ -151,7 +151,7 @@ pub fn execute(global: &GlobalArgs, config: &mut Config, args: &ExecuteArgs) -> 
     let trace = run_episode(
         &mut sim,
         policy,
-        grounder.as_ref(),
+        grounder.as_ref().map(|g| g as &dyn unbolt_agent::Ground),
         &config.execute,
         &config.plan,
     )?;
@@ -269,5 +269,108 @@ pub fn evaluate(
         started.elapsed().as_secs_f64(),
         dir.display()
     );
+    Ok(())
+}
+
+/// `unbolt evaluate ablation`: the static experiment with the configured loss and with a
+/// plain β-VAE (α = 0) trained, embedded, clustered and turned into operators in
+/// `<run-dir>/ablation-alpha0/` from a copy of this run's dataset and relations; both
+/// tables side by side in `eval/ablation/summary.md`.
+pub fn ablation(
+    global: &GlobalArgs,
+    config: &Config,
+    episodes: Option<usize>,
+) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let sub_dir = run.path("ablation-alpha0");
+    for rel in ["dataset", "relations"] {
+        let (from, to) = (run.path(rel), sub_dir.join(rel));
+        anyhow::ensure!(
+            from.exists(),
+            "{} is missing: run `unbolt ingest` and `unbolt relate` first",
+            from.display()
+        );
+        copy_tree(&from, &to)
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+    }
+    for stage in ["simulate", "ingest", "relate"] {
+        let (from, to) = (
+            run.manifest_path(stage),
+            RunDir::new(&sub_dir).manifest_path(stage),
+        );
+        if from.exists() {
+            std::fs::create_dir_all(to.parent().unwrap_or(&sub_dir))?;
+            std::fs::copy(&from, &to).with_context(|| format!("copying {}", from.display()))?;
+        }
+    }
+    let mut ours_config = config.clone();
+    evaluate(
+        global,
+        &mut ours_config,
+        unbolt_agent::Experiment::Static,
+        episodes,
+    )?;
+    let mut plain = config.clone();
+    plain.train.loss.alpha = 0.0;
+    let sub = GlobalArgs {
+        run_dir: sub_dir.clone(),
+        ..global.clone()
+    };
+    crate::stages::train(&sub, &plain, false)?;
+    crate::stages::embed(&sub, &plain)?;
+    crate::stages::cluster(&sub, &plain)?;
+    crate::stages::operators(&sub, &plain)?;
+    evaluate(&sub, &mut plain, unbolt_agent::Experiment::Static, episodes)?;
+    let read = |dir: &std::path::Path| -> anyhow::Result<serde_json::Value> {
+        let path = dir.join("eval/static/summary.json");
+        Ok(serde_json::from_slice(
+            &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
+        )?)
+    };
+    let (a, b) = (read(run.root())?, read(&sub_dir)?);
+    let mut md = format!(
+        "# Ablation: the relation loss (α = {}) against a plain β-VAE (α = 0), static environment\n\n| type | episodes | ours first % | ours overall % | plain VAE first % | plain VAE overall % | plain VAE k |\n|---|---|---|---|---|---|---|\n",
+        config.train.loss.alpha
+    );
+    let k_plain = RunDir::new(&sub_dir)
+        .manifest("cluster")?
+        .map_or(0, |m| m.summary["k"].as_u64().unwrap_or(0));
+    for t in ["AI", "API", "AMI", "APMI", "summary"] {
+        let (x, y) = (&a["rates"]["ours"][t], &b["rates"]["ours"][t]);
+        md.push_str(&format!(
+            "| {t} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {k_plain} |\n",
+            x["episodes"],
+            x["first"].as_f64().unwrap_or(0.0),
+            x["overall"].as_f64().unwrap_or(0.0),
+            y["first"].as_f64().unwrap_or(0.0),
+            y["overall"].as_f64().unwrap_or(0.0)
+        ));
+    }
+    let out = run.path("eval/ablation/summary.md");
+    std::fs::create_dir_all(out.parent().unwrap_or(run.root()))?;
+    unbolt_run::write_atomic(&out, md.as_bytes())
+        .with_context(|| format!("writing {}", out.display()))?;
+    if !global.quiet {
+        println!("{md}");
+    }
+    tracing::info!("evaluate ablation: table in {}", out.display());
+    Ok(())
+}
+
+/// Copies a directory tree (files only), replacing what is there.
+fn copy_tree(from: &std::path::Path, to: &std::path::Path) -> std::io::Result<()> {
+    if to.exists() {
+        std::fs::remove_dir_all(to)?;
+    }
+    std::fs::create_dir_all(to)?;
+    for entry in std::fs::read_dir(from)? {
+        let entry = entry?;
+        let target = to.join(entry.file_name());
+        if entry.file_type()?.is_dir() {
+            copy_tree(&entry.path(), &target)?;
+        } else {
+            std::fs::copy(entry.path(), target)?;
+        }
+    }
     Ok(())
 }

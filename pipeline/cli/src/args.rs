@@ -33,7 +33,7 @@ pub struct Cli {
 }
 
 /// Flags every subcommand takes.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct GlobalArgs {
     /// A TOML file with stage parameters ([simulate], …); anything it leaves out keeps
     /// its default. `unbolt config` prints the resolved configuration.
@@ -252,11 +252,25 @@ pub struct ExecuteArgs {
 pub struct EvaluateArgs {
     /// The experiment.
     #[arg(value_enum)]
-    pub experiment: unbolt_agent::Experiment,
+    pub experiment: ExperimentArg,
     /// Episodes: static in all, per k for k-sweep, per σ for dynamic
     /// [config: evaluate.static_episodes / k_sweep_episodes / dynamic_episodes].
     #[arg(long, value_name = "N")]
     pub episodes: Option<usize>,
+}
+
+/// `unbolt evaluate`'s experiments.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExperimentArg {
+    /// The paper's Table 2: first, rectified and overall success per sequence type.
+    Static,
+    /// Fig. 5b: first and overall success vs the number of clusters k.
+    KSweep,
+    /// Fig. 4: SSR and RSR vs σ for bolt shift and obstacles, ours vs the baseline.
+    Dynamic,
+    /// The static table with a plain β-VAE (α = 0) beside ours: trains, embeds,
+    /// clusters and learns operators again in <run-dir>/ablation-alpha0/.
+    Ablation,
 }
 
 /// `unbolt plan`'s flags: one image, from a file or from the dataset.

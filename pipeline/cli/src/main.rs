@@ -11,7 +11,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-use crate::args::{Cli, Command};
+use crate::args::{Cli, Command, ExperimentArg};
 use crate::config::Config;
 
 /// Exit code for a failed stage or bad input.
@@ -105,7 +105,16 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Evaluate(args) => {
-            acting::evaluate(&cli.global, &mut config, args.experiment, args.episodes)?;
+            let experiment = match args.experiment {
+                ExperimentArg::Static => unbolt_agent::Experiment::Static,
+                ExperimentArg::KSweep => unbolt_agent::Experiment::KSweep,
+                ExperimentArg::Dynamic => unbolt_agent::Experiment::Dynamic,
+                ExperimentArg::Ablation => {
+                    acting::ablation(&cli.global, &config, args.episodes)?;
+                    return Ok(ExitCode::SUCCESS);
+                }
+            };
+            acting::evaluate(&cli.global, &mut config, experiment, args.episodes)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::View(_) => Ok(not_built("view", 8)),

@@ -19,20 +19,22 @@ use crate::LearnError;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LossParams {
-    /// Weight of the relation loss; 0 gives a plain β-VAE (the ablation). Default 1.
+    /// Weight of the relation loss; 0 gives a plain β-VAE (the ablation). Default 10, so
+    /// that L_r is not drowned by a reconstruction term summed over 12 288 pixel values.
     pub alpha: f64,
     /// Weight of the KL term. Default 1.
     pub beta: f64,
-    /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 8.
+    /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 20, above
+    /// the L1 distance that independent pairs reach by reconstruction alone.
     pub margin_dm: f64,
 }
 
 impl Default for LossParams {
     fn default() -> Self {
         Self {
-            alpha: 1.0,
+            alpha: 10.0,
             beta: 1.0,
-            margin_dm: 8.0,
+            margin_dm: 20.0,
         }
     }
 }

@@ -57,7 +57,9 @@ pub struct TrainParams {
     pub epochs: u32,
     /// Pairs per batch. Default 24 (the paper's).
     pub batch_size: usize,
-    /// Adam's learning rate. Default 1e-4 (the paper's).
+    /// Adam's learning rate. Default 5e-4: the paper's 1e-4 is for 75 epochs on a GPU;
+    /// with the CPU default's 15 epochs, 5e-4 separates the states far better (cluster
+    /// purity 0.89 against 0.52 at k = 4 on the demo data).
     pub learning_rate: f64,
     /// Pairs per epoch; 0 means as many as there are training images. Default 0.
     pub pairs_per_epoch: usize,
@@ -81,7 +83,7 @@ impl Default for TrainParams {
             loss: LossParams::default(),
             epochs: 15,
             batch_size: 24,
-            learning_rate: 1e-4,
+            learning_rate: 5e-4,
             pairs_per_epoch: 0,
             validation_fraction: 0.1,
             relation_mix: [1.0, 1.0, 1.0],

@@ -1,6 +1,7 @@
 //! The symbolic stages at scale: the k sweep (K-means with 10 restarts and both scores
 //! for k = 2..=8) on 10 000 and 100 000 synthetic 64-D latents, and the per-call latency
-//! of PSG (GMM posterior of one latent) and of one prediction S·P^a.
+//! of PSG (GMM posterior of one latent), of one prediction S·P^a, and of planning by
+//! depth (goal set unreachable, so every depth is searched in full).
 //!
 //! `cargo bench -p unbolt-symbols --bench symbols`
 
@@ -12,8 +13,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_symbols::{
-    DemoStep, GmmParams, Observed, Psg, Successor, Transition, build_matrices, fit_gmm, predict,
-    sweep,
+    DemoStep, GmmParams, Observed, PlannerParams, Psg, Successor, Transition, build_matrices,
+    fit_gmm, plan, predict, sweep,
 };
 
 const DIM: usize = 64;
@@ -94,5 +95,47 @@ fn bench_psg_and_predict(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_sweep, bench_psg_and_predict);
+/// Plan latency by depth on the same operators: from "misaligned" (c0) to s1, and a
+/// search that cannot reach the goal within the depth (all of it explored).
+fn bench_plan(c: &mut Criterion) {
+    let step = |a: Option<Primitive>, o| DemoStep {
+        action: a,
+        observed: o,
+    };
+    let demos: Vec<_> = (0..200)
+        .map(|i| {
+            let mut d = vec![step(None, Observed::Symbol(Symbol::S0))];
+            d.push(step(Some(Primitive::Approach), Observed::Image(i % 4)));
+            if i % 4 != 1 {
+                d.push(step(Some(Primitive::Push), Observed::Image((i / 4) % 2)));
+                d.push(step(Some(Primitive::Mate), Observed::Image(1)));
+            }
+            d.push(step(Some(Primitive::Insert), Observed::Symbol(Symbol::S1)));
+            d.push(step(
+                Some(Primitive::Disassemble),
+                Observed::Symbol(Symbol::S2),
+            ));
+            d
+        })
+        .collect();
+    let m = build_matrices(4, &demos).unwrap();
+    let mats: Vec<(Primitive, &ndarray::Array2<f64>)> =
+        m.actions.iter().map(|(a, x)| (*a, &x.p)).collect();
+    let goal = m.space.one_hot(m.space.symbol(Symbol::S1));
+    let start = m.space.one_hot(2);
+    let mut group = c.benchmark_group("plan_by_depth");
+    for depth in [2, 4, 6, 8] {
+        let params = PlannerParams {
+            max_depth: depth,
+            goal_epsilon: 1e-9,
+            ..PlannerParams::default()
+        };
+        group.bench_with_input(BenchmarkId::from_parameter(depth), &depth, |b, _| {
+            b.iter(|| plan(start.view(), goal.view(), &mats, m.space.bottom(), &params).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_sweep, bench_psg_and_predict, bench_plan);
 criterion_main!(benches);
