@@ -1,4 +1,4 @@
-//! The command line itself: help texts, the stages not built yet, configuration.
+//! The command line itself: help texts, usage errors, configuration.
 
 use assert_cmd::Command;
 use predicates::prelude::*;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use predicates::prelude::*;
 
-use crate::support::unbolt_in;
+use crate::support::{read_rrd, unbolt_in};
 
 const CONFIG: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 4\ncbam_reduction = 4\n[cluster]\nk_min = 2\nk_max = 4\n[cluster.gmm]\nreg_covariance = 0.01\n";
 
@@ -173,6 +173,73 @@ fn cluster_and_operators_write_checked_artifacts() {
     stage(&run, &config, &["evaluate", "static", "--episodes", "8"])
         .success()
         .stderr(predicate::str::contains("up to date"));
+
+    // The same in Rerun: a dataset episode and an execution trace saved as .rrd files
+    // and read back with the dataframe API.
+    let episode_rrd = run.join("episode.rrd");
+    stage(
+        &run,
+        &config,
+        &[
+            "view",
+            "episode",
+            "static-s0-e000000",
+            "--save",
+            episode_rrd.to_str().unwrap(),
+        ],
+    )
+    .success();
+    let rrd = read_rrd(&episode_rrd);
+    assert!(rrd.timelines.contains("step"), "{:?}", rrd.timelines);
+    for entity in ["/actions", "/camera/image", "/truth/misalignment_mm"] {
+        assert!(
+            rrd.entities.contains(entity),
+            "{entity} in {:?}",
+            rrd.entities
+        );
+    }
+    // One state change per step; one image per image step (AID: 1, AMID: 2, …).
+    let n_actions = rrd.steps["/actions"];
+    assert!(n_actions >= 4, "{n_actions}");
+    assert!(rrd.steps["/camera/image"] >= 1 && rrd.steps["/camera/image"] <= n_actions - 3);
+    assert_eq!(rrd.steps["/truth/misalignment_mm"], n_actions);
+    let trace_rrd = run.join("trace.rrd");
+    stage(
+        &run,
+        &config,
+        &[
+            "execute",
+            "--type",
+            "AMI",
+            "--seed",
+            "5",
+            "--save",
+            trace_rrd.to_str().unwrap(),
+        ],
+    )
+    .success();
+    let rrd = read_rrd(&trace_rrd);
+    let executed = trace["steps"].as_array().unwrap().len() as u64;
+    for entity in [
+        "/camera/image",
+        "/latent/mu",
+        "/distribution/observed",
+        "/plan",
+        "/events",
+        "/truth/aligned",
+        "/latent_space/training",
+        "/latent_space/current",
+    ] {
+        assert!(
+            rrd.entities.contains(entity),
+            "{entity} in {:?}",
+            rrd.entities
+        );
+    }
+    // Step 0 (start) plus every executed primitive on the state timeline; one event per step.
+    assert_eq!(rrd.steps["/actions"], executed + 1);
+    assert_eq!(rrd.steps["/events"], executed);
+    assert_eq!(rrd.steps["/distribution/observed"], executed);
 
     // Retrain: the encoder changes, the latents are stale, and operators says so.
     stage(&run, &config, &["-q", "--force", "train"]).success();

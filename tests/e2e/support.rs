@@ -49,3 +49,49 @@ pub fn rerun_binary() -> Option<String> {
         .is_ok_and(|o| o.status.success());
     ok.then(|| "rerun".to_owned())
 }
+
+/// What an .rrd holds, read back with rerun's dataframe API: the recording's entity
+/// paths, its timelines, and per entity the number of distinct `step` values it has
+/// data at.
+pub struct RrdSummary {
+    /// Entity paths.
+    pub entities: std::collections::BTreeSet<String>,
+    /// Timeline names.
+    pub timelines: std::collections::BTreeSet<String>,
+    /// Entity path → distinct `step` values with data.
+    pub steps: std::collections::BTreeMap<String, u64>,
+}
+
+/// Reads an .rrd's recording store.
+pub fn read_rrd(path: &Path) -> RrdSummary {
+    use rerun::dataframe::{ChunkStoreConfig, EntityPathFilter, QueryEngine, QueryExpression};
+    let engines = QueryEngine::from_rrd_filepath(&ChunkStoreConfig::DEFAULT, path).unwrap();
+    let (_, engine) = engines
+        .into_iter()
+        .find(|(id, _)| id.is_recording())
+        .expect("a recording store");
+    let filter = EntityPathFilter::parse_forgiving("+ /**");
+    let entities: Vec<rerun::EntityPath> = engine.iter_entity_paths_sorted(&filter).collect();
+    let timelines = engine
+        .schema()
+        .indices
+        .iter()
+        .map(|i| i.timeline_name().as_str().to_owned())
+        .collect();
+    let steps = entities
+        .iter()
+        .map(|e| {
+            let q = QueryExpression {
+                view_contents: Some([(e.clone(), None)].into_iter().collect()),
+                filtered_index: Some("step".into()),
+                ..Default::default()
+            };
+            (e.to_string(), engine.query(q).num_rows())
+        })
+        .collect();
+    RrdSummary {
+        entities: entities.iter().map(|e| e.to_string()).collect(),
+        timelines,
+        steps,
+    }
+}

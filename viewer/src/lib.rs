@@ -1,1 +1,43 @@
 //! Everything Rerun: entity paths, timelines, blueprints and loggers.
+//!
+//! - `paths`: every entity path and timeline;
+//! - `sink`: `--spawn`, `--save FILE.rrd`, `--serve` (gRPC + web viewer on 127.0.0.1);
+//! - `episode`: a dataset episode; `trace`: an execution trace; `projection`: the 2-D
+//!   view of the latent space; `blueprint`: the layouts.
+
+mod blueprint;
+mod episode;
+pub mod paths;
+mod projection;
+mod sink;
+mod trace;
+
+use std::path::PathBuf;
+
+pub use blueprint::{episode as episode_blueprint, trace as trace_blueprint};
+pub use episode::{EpisodeView, log_episode};
+pub use projection::Projection;
+pub use sink::{RERUN_VERSION, Recording, Sink, open};
+pub use trace::{LatentSpace, TraceFrame, TraceView, log_trace};
+
+/// What can go wrong while logging.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewerError {
+    /// The native viewer is not on PATH.
+    #[error("cannot spawn the Rerun viewer: {0}")]
+    NoViewer(String),
+    /// The SDK refused.
+    #[error("rerun: {0}")]
+    Rerun(String),
+    /// A file that cannot be written.
+    #[error("{}: {problem}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// Data that cannot be shown.
+    #[error("{0}")]
+    Data(String),
+}

@@ -213,6 +213,9 @@ pub fn execute(global: &GlobalArgs, config: &mut Config, args: &ExecuteArgs) -> 
         trace.rectified_success,
         trace.rigorous_success
     );
+    if let Some(sink) = crate::view::sink(&args.sink, 9876, 9090) {
+        crate::view::trace(&run, &trace, grounder.as_ref(), &sink)?;
+    }
     if let Some(path) = &args.json {
         let json = serde_json::to_vec_pretty(&trace)?;
         unbolt_run::write_atomic(path, &json)

@@ -98,7 +98,7 @@ pub enum Command {
     /// (eval/).
     Evaluate(EvaluateArgs),
     /// Open a dataset episode or an execution trace in the Rerun viewer.
-    View(StageArgs),
+    View(ViewArgs),
     /// Run every stage that exists, in order, on the configured defaults.
     Demo,
     /// Print the resolved configuration (defaults merged with --config) as TOML.
@@ -245,6 +245,49 @@ pub struct ExecuteArgs {
     /// Also write the trace as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub sink: SinkArgs,
+}
+
+/// Where a Rerun recording goes (at most one).
+#[derive(Debug, Clone, Args)]
+#[group(multiple = false)]
+pub struct SinkArgs {
+    /// Show it in the native Rerun viewer (`rerun` on PATH, version 0.36.3).
+    #[arg(long)]
+    pub spawn: bool,
+    /// Write it to an .rrd file.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub save: Option<PathBuf>,
+    /// Serve it over gRPC with the web viewer, on 127.0.0.1 (until Ctrl-C).
+    #[arg(long)]
+    pub serve: bool,
+}
+
+/// `unbolt view`.
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// What to show.
+    #[command(subcommand)]
+    pub what: ViewWhat,
+}
+
+/// What `unbolt view` shows.
+#[derive(Debug, Subcommand)]
+pub enum ViewWhat {
+    /// A dataset episode: images per step, primitives, readings, ground truth.
+    Episode {
+        /// The episode id (see dataset/episodes.parquet or the audit report).
+        id: String,
+        #[command(flatten)]
+        sink: SinkArgs,
+        /// gRPC port for --serve.
+        #[arg(long, default_value_t = 9876)]
+        grpc_port: u16,
+        /// Web viewer port for --serve.
+        #[arg(long, default_value_t = 9090)]
+        web_port: u16,
+    },
 }
 
 /// `unbolt evaluate`'s flags.
@@ -328,13 +371,4 @@ pub enum EncodingArg {
     Rgb8,
     /// sensor_msgs/msg/CompressedImage, png.
     Png,
-}
-
-/// Arguments of a stage that is not built yet: accepted so that `--help` works, and
-/// reported plainly.
-#[derive(Debug, Args)]
-pub struct StageArgs {
-    /// The stage's arguments.
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
-    pub rest: Vec<String>,
 }

@@ -6,6 +6,7 @@ mod config;
 mod logging;
 mod progress;
 mod stages;
+mod view;
 
 use std::process::ExitCode;
 
@@ -16,8 +17,6 @@ use crate::config::Config;
 
 /// Exit code for a failed stage or bad input.
 const EXIT_FAILURE: u8 = 1;
-/// Exit code for a stage that is not built yet.
-const EXIT_NOT_BUILT: u8 = 3;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -117,14 +116,16 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             acting::evaluate(&cli.global, &mut config, experiment, args.episodes)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::View(_) => Ok(not_built("view", 8)),
+        Command::View(args) => {
+            match &args.what {
+                args::ViewWhat::Episode {
+                    id,
+                    sink,
+                    grpc_port,
+                    web_port,
+                } => view::episode(&cli.global, id, view::sink(sink, *grpc_port, *web_port))?,
+            }
+            Ok(ExitCode::SUCCESS)
+        }
     }
-}
-
-/// Reports a stage that does not exist yet, and which issue builds it.
-fn not_built(stage: &str, issue: u32) -> ExitCode {
-    eprintln!(
-        "unbolt {stage}: this stage is not built yet (issue #{issue} builds it); nothing was run"
-    );
-    ExitCode::from(EXIT_NOT_BUILT)
 }

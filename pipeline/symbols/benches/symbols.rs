@@ -48,13 +48,20 @@ fn latents(n: usize) -> (Array2<f64>, Vec<usize>, Vec<Transition>) {
 fn bench_sweep(c: &mut Criterion) {
     let mut group = c.benchmark_group("k_sweep_2_to_8");
     group.sample_size(10);
-    for n in [10_000, 100_000] {
-        let (points, episodes, transitions) = latents(n);
-        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap())
-        });
-    }
+    let (points, episodes, transitions) = latents(10_000);
+    group.bench_function(BenchmarkId::from_parameter(10_000), |b| {
+        b.iter(|| sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap())
+    });
     group.finish();
+    // At 100 000 latents one sweep takes minutes on two cores, so criterion's ten
+    // samples would take half an hour: timed once instead.
+    let (points, episodes, transitions) = latents(100_000);
+    let t = std::time::Instant::now();
+    std::hint::black_box(sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap());
+    eprintln!(
+        "k_sweep_2_to_8/100000: one run {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
 }
 
 fn bench_psg_and_predict(c: &mut Criterion) {
@@ -130,6 +137,23 @@ fn bench_plan(c: &mut Criterion) {
             goal_epsilon: 1e-9,
             ..PlannerParams::default()
         };
+        // Median and p99 of single calls, which criterion's mean does not give.
+        let mut times: Vec<f64> = (0..2000)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                std::hint::black_box(
+                    plan(start.view(), goal.view(), &mats, m.space.bottom(), &params).unwrap(),
+                );
+                t.elapsed().as_secs_f64() * 1e6
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        eprintln!(
+            "plan depth {depth}: median {:.1} µs, p99 {:.1} µs over {} calls",
+            times[times.len() / 2],
+            times[times.len() * 99 / 100],
+            times.len()
+        );
         group.bench_with_input(BenchmarkId::from_parameter(depth), &depth, |b, _| {
             b.iter(|| plan(start.view(), goal.view(), &mats, m.space.bottom(), &params).unwrap())
         });

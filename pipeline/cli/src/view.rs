@@ -1,0 +1,164 @@
+//! The Rerun side of the command line: `unbolt view episode`, and the recording of
+//! `unbolt execute --spawn | --save | --serve`.
+
+use anyhow::Context;
+use unbolt_agent::{EpisodeTrace, Grounder};
+use unbolt_run::RunDir;
+use unbolt_schemas::{
+    GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, for_each_batch, read_rows,
+};
+use unbolt_viewer::{
+    EpisodeView, LatentSpace, Projection, Sink, TraceFrame, TraceView, episode_blueprint,
+    log_episode, log_trace, open, trace_blueprint,
+};
+
+use crate::args::{GlobalArgs, SinkArgs};
+
+/// The sink the flags ask for, if any.
+pub fn sink(args: &SinkArgs, grpc_port: u16, web_port: u16) -> Option<Sink> {
+    if args.spawn {
+        Some(Sink::Spawn)
+    } else if let Some(path) = &args.save {
+        Some(Sink::Save(path.clone()))
+    } else if args.serve {
+        Some(Sink::Serve {
+            grpc_port,
+            web_port,
+        })
+    } else {
+        None
+    }
+}
+
+/// `unbolt view episode E`.
+pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Result<()> {
+    let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
+    let run = RunDir::new(&global.run_dir);
+    let steps_path = run.path("dataset/steps.parquet");
+    let mut steps: Vec<StepRow> = read_rows(&steps_path, StepRow::from_batch)
+        .with_context(|| format!("reading {}", steps_path.display()))?
+        .into_iter()
+        .filter(|s| s.episode_id == id)
+        .collect();
+    anyhow::ensure!(
+        !steps.is_empty(),
+        "{} has no episode {id}",
+        steps_path.display()
+    );
+    steps.sort_by_key(|s| s.step);
+    let images_path = run.path("dataset/images");
+    let mut images = Vec::new();
+    for_each_batch(&images_path, |b| -> anyhow::Result<()> {
+        images.extend(
+            ImageRow::from_batch(&b)?
+                .into_iter()
+                .filter(|r| r.episode_id == id),
+        );
+        Ok(())
+    })
+    .with_context(|| format!("reading {}", images_path.display()))?;
+    let truth_path = run.path("dataset/ground_truth.parquet");
+    let truth: Vec<GroundTruthRow> = if truth_path.exists() {
+        read_rows(&truth_path, GroundTruthRow::from_batch)
+            .with_context(|| format!("reading {}", truth_path.display()))?
+            .into_iter()
+            .filter(|t| t.episode_id == id)
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let recording = open("unbolt", id, episode_blueprint(), &sink)?;
+    log_episode(
+        &recording.rec,
+        &EpisodeView {
+            steps: &steps,
+            images: &images,
+            truth: &truth,
+        },
+    )?;
+    tracing::info!(
+        "view: episode {id}: {} steps, {} images",
+        steps.len(),
+        images.len()
+    );
+    recording.finish()?;
+    Ok(())
+}
+
+/// The training latents in the PCA plane, coloured by their GMM cluster, with the
+/// cluster centres; None when the run lacks them.
+fn latent_space(run: &RunDir, grounder: &Grounder) -> Option<LatentSpace> {
+    let latents = read_rows(&run.path(unbolt_learn::LATENTS_FILE), LatentRow::from_batch).ok()?;
+    let psg = read_rows(&run.path("clusters/psg.parquet"), PsgRow::from_batch).ok()?;
+    let cluster: std::collections::HashMap<u64, u32> =
+        psg.iter().map(|r| (r.image_id, r.cluster)).collect();
+    let mus: Vec<Vec<f32>> = latents.iter().map(|l| l.mu.clone()).collect();
+    let projection = Projection::fit(&mus)?;
+    let points = mus.iter().map(|m| projection.project(m)).collect();
+    let clusters = latents
+        .iter()
+        .map(|l| cluster.get(&l.image_id).copied().unwrap_or(0))
+        .collect();
+    let centres = grounder
+        .operators()
+        .file()
+        .gmm
+        .means
+        .iter()
+        .map(|m| projection.project_f64(m))
+        .collect();
+    Some(LatentSpace {
+        projection,
+        points,
+        clusters,
+        centres,
+    })
+}
+
+/// Records an executed episode to `sink`.
+pub fn trace(
+    run: &RunDir,
+    trace: &EpisodeTrace,
+    grounder: Option<&Grounder>,
+    sink: &Sink,
+) -> anyhow::Result<()> {
+    let frames: Vec<TraceFrame> = trace
+        .steps
+        .iter()
+        .map(|s| TraceFrame {
+            step: s.step as u32,
+            action: s.action.name().to_owned(),
+            observed: s.observed.clone(),
+            image: s
+                .image
+                .as_ref()
+                .map(|i| (i.width, i.height, i.data.clone())),
+            mu: s.mu.clone(),
+            observed_distribution: s.observed_distribution.clone(),
+            predicted: s.predicted.clone(),
+            kl_deviation: s.kl_deviation,
+            replanned: s.replanned,
+            plan: s.plan.iter().map(|p| p.name().to_owned()).collect(),
+            plan_meets_goal: s.plan_meets_goal,
+            misalignment_mm: s.truth.misalignment_mm,
+            aligned: s.truth.aligned,
+            blocked: s.truth.blocked,
+        })
+        .collect();
+    let names: Vec<String> = grounder
+        .map(|g| g.operators().state_names().to_vec())
+        .unwrap_or_default();
+    let space = grounder.and_then(|g| latent_space(run, g));
+    let recording = open("unbolt", &trace.episode_id, trace_blueprint(), sink)?;
+    log_trace(
+        &recording.rec,
+        &TraceView {
+            episode_id: &trace.episode_id,
+            state_names: &names,
+            frames: &frames,
+            space: space.as_ref(),
+        },
+    )?;
+    recording.finish()?;
+    Ok(())
+}

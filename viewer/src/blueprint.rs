@@ -1,0 +1,80 @@
+//! The layouts each kind of recording opens in.
+
+use rerun::blueprint::{
+    BarChartView, Blueprint, Horizontal, Spatial2DView, StateTimelineView, TextDocumentView,
+    TextLogView, TimePanel, TimeSeriesView, Vertical,
+};
+
+use crate::paths::{
+    ACTIONS, CAMERA, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_OBSERVED, PSG_PREDICTED, READINGS,
+    STEP,
+};
+
+/// A dataset episode: the camera beside the primitives, readings and ground truth.
+pub fn episode() -> Blueprint {
+    Blueprint::new(Horizontal::new([
+        Spatial2DView::new("camera")
+            .with_origin(format!("/{CAMERA}"))
+            .into(),
+        Vertical::new([
+            StateTimelineView::new("primitives")
+                .with_origin(format!("/{ACTIONS}"))
+                .into(),
+            TimeSeriesView::new("ground truth")
+                .with_origin("/truth")
+                .into(),
+            TextLogView::new("readings")
+                .with_origin(format!("/{READINGS}"))
+                .into(),
+        ])
+        .into(),
+    ]))
+    .with_time_panel(TimePanel::new().with_timeline(STEP))
+}
+
+/// An execution trace: camera and latent space on the left; distributions, KL, plan
+/// and events on the right.
+pub fn trace() -> Blueprint {
+    Blueprint::new(Horizontal::new([
+        Vertical::new([
+            Spatial2DView::new("camera")
+                .with_origin(format!("/{CAMERA}"))
+                .into(),
+            Spatial2DView::new("latent space (PCA of the training latents)")
+                .with_origin("/latent_space")
+                .into(),
+        ])
+        .into(),
+        Vertical::new([
+            Horizontal::new([
+                BarChartView::new("observed distribution")
+                    .with_origin(format!("/{PSG_OBSERVED}"))
+                    .into(),
+                BarChartView::new("predicted distribution")
+                    .with_origin(format!("/{PSG_PREDICTED}"))
+                    .into(),
+            ])
+            .into(),
+            BarChartView::new("latent μ")
+                .with_origin(format!("/{LATENT_MU}"))
+                .into(),
+            TimeSeriesView::new("KL deviation and ground truth")
+                .with_contents([format!("/{KL_DEVIATION}"), "/truth/**".to_owned()])
+                .into(),
+            StateTimelineView::new("primitives")
+                .with_origin(format!("/{ACTIONS}"))
+                .into(),
+            Horizontal::new([
+                TextDocumentView::new("plan")
+                    .with_origin(format!("/{PLAN}"))
+                    .into(),
+                TextLogView::new("events")
+                    .with_origin(format!("/{EVENTS}"))
+                    .into(),
+            ])
+            .into(),
+        ])
+        .into(),
+    ]))
+    .with_time_panel(TimePanel::new().with_timeline(STEP))
+}

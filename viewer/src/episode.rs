@@ -1,0 +1,82 @@
+//! A dataset episode in Rerun: its images per step, its primitives on a state timeline,
+//! its symbolic readings and its ground truth, on the `step` timeline (and log time
+//! from the recording).
+
+use rerun::RecordingStream;
+use unbolt_schemas::{GroundTruthRow, ImageRow, StepRow};
+
+use crate::ViewerError;
+use crate::paths::{
+    ACTIONS, CAMERA, READINGS, STEP, TRUTH_ALIGNED, TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
+};
+
+/// What is logged of one dataset episode.
+pub struct EpisodeView<'a> {
+    /// Its steps, in order.
+    pub steps: &'a [StepRow],
+    /// Its images (rgb8, as the dataset stores them).
+    pub images: &'a [ImageRow],
+    /// Its ground truth, if the dataset has it.
+    pub truth: &'a [GroundTruthRow],
+}
+
+fn err(e: impl std::fmt::Display) -> ViewerError {
+    ViewerError::Rerun(e.to_string())
+}
+
+/// Logs an episode.
+pub fn log_episode(rec: &RecordingStream, view: &EpisodeView<'_>) -> Result<(), ViewerError> {
+    for step in view.steps {
+        rec.set_time_sequence(STEP, i64::from(step.step));
+        rec.set_timestamp_nanos_since_epoch("log_time_ns", step.log_time_ns);
+        let action = step.action.as_deref().unwrap_or("start");
+        rec.log(ACTIONS, &rerun::StateChange::single(action))
+            .map_err(err)?;
+        if let Some(symbol) = &step.symbol {
+            rec.log(
+                READINGS,
+                &rerun::TextLog::new(format!("step {}: {action} → {symbol}", step.step))
+                    .with_level(rerun::TextLogLevel::INFO),
+            )
+            .map_err(err)?;
+        }
+        if let Some(id) = step.image_id {
+            let image = view
+                .images
+                .iter()
+                .find(|i| i.image_id == id)
+                .ok_or_else(|| {
+                    ViewerError::Data(format!("image {id} of step {} is missing", step.step))
+                })?;
+            if image.encoding != "rgb8" {
+                return Err(ViewerError::Data(format!(
+                    "image {id} is {}, the viewer shows rgb8",
+                    image.encoding
+                )));
+            }
+            rec.log(
+                CAMERA,
+                &rerun::Image::from_rgb24(image.data.clone(), [image.width, image.height]),
+            )
+            .map_err(err)?;
+        }
+        if let Some(t) = view.truth.iter().find(|t| t.step == step.step) {
+            rec.log(
+                TRUTH_MISALIGNMENT,
+                &rerun::Scalars::single(t.misalignment_mm),
+            )
+            .map_err(err)?;
+            rec.log(
+                TRUTH_BLOCKED,
+                &rerun::Scalars::single(f64::from(u8::from(t.blocked))),
+            )
+            .map_err(err)?;
+            rec.log(
+                TRUTH_ALIGNED,
+                &rerun::Scalars::single(f64::from(u8::from(t.aligned))),
+            )
+            .map_err(err)?;
+        }
+    }
+    Ok(())
+}

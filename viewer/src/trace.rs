@@ -1,0 +1,215 @@
+//! An execution trace in Rerun: per step the camera image, μ as a bar chart, the
+//! observed and predicted distributions as bar charts over named states, the KL
+//! deviation as a time series, the plan as Markdown, re-plans in a text log, the
+//! primitive on a state timeline, the ground truth, and the latent in a 2-D projection
+//! of the training latents (coloured by cluster, with the cluster centres and the path
+//! so far).
+
+use rerun::RecordingStream;
+
+use crate::ViewerError;
+use crate::paths::{
+    ACTIONS, CAMERA, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_OBSERVED, PSG_PREDICTED,
+    SPACE_CENTRES, SPACE_CURRENT, SPACE_PATH, SPACE_TRAINING, STATE_NAMES, STEP, TRUTH_ALIGNED,
+    TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
+};
+use crate::projection::Projection;
+
+/// One executed step, as plain data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TraceFrame {
+    /// 1, 2, ….
+    pub step: u32,
+    /// The primitive executed.
+    pub action: String,
+    /// What was observed: "image" or a symbol.
+    pub observed: String,
+    /// The camera image (width, height, rgb8 bytes) when one was observed.
+    pub image: Option<(u32, u32, Vec<u8>)>,
+    /// μ of that image.
+    pub mu: Option<Vec<f32>>,
+    /// The observed distribution over states.
+    pub observed_distribution: Vec<f64>,
+    /// The distribution the plan predicted for this step.
+    pub predicted: Option<Vec<f64>>,
+    /// D(observed ‖ predicted).
+    pub kl_deviation: Option<f64>,
+    /// A new plan was made after this step.
+    pub replanned: bool,
+    /// The remaining plan.
+    pub plan: Vec<String>,
+    /// It met the goal test.
+    pub plan_meets_goal: bool,
+    /// True tool-to-bolt distance (mm).
+    pub misalignment_mm: f64,
+    /// True: within tolerance.
+    pub aligned: bool,
+    /// True: blocked.
+    pub blocked: bool,
+}
+
+/// What is logged of one execution.
+pub struct TraceView<'a> {
+    /// The episode.
+    pub episode_id: &'a str,
+    /// Names of the distribution's states.
+    pub state_names: &'a [String],
+    /// The steps.
+    pub frames: &'a [TraceFrame],
+    /// The latent-space projection with the training latents and their clusters.
+    pub space: Option<&'a LatentSpace>,
+}
+
+/// The training latents in 2-D.
+pub struct LatentSpace {
+    /// The fitted projection.
+    pub projection: Projection,
+    /// Projected training latents.
+    pub points: Vec<[f32; 2]>,
+    /// Their clusters.
+    pub clusters: Vec<u32>,
+    /// Projected cluster centres.
+    pub centres: Vec<[f32; 2]>,
+}
+
+const PALETTE: [u32; 8] = [
+    0x1f77b4ff, 0xff7f0eff, 0x2ca02cff, 0xd62728ff, 0x9467bdff, 0x8c564bff, 0xe377c2ff, 0x7f7f7fff,
+];
+
+fn err(e: impl std::fmt::Display) -> ViewerError {
+    ViewerError::Rerun(e.to_string())
+}
+
+/// Logs an execution trace.
+pub fn log_trace(rec: &RecordingStream, view: &TraceView<'_>) -> Result<(), ViewerError> {
+    rec.log_static(
+        STATE_NAMES,
+        &rerun::TextDocument::new(format!(
+            "Bars of the distributions, left to right: {}",
+            view.state_names.join(", ")
+        )),
+    )
+    .map_err(err)?;
+    if let Some(space) = view.space {
+        let colours: Vec<u32> = space
+            .clusters
+            .iter()
+            .map(|c| PALETTE[*c as usize % PALETTE.len()])
+            .collect();
+        rec.log_static(
+            SPACE_TRAINING,
+            &rerun::Points2D::new(space.points.clone())
+                .with_colors(colours)
+                .with_radii([0.02f32]),
+        )
+        .map_err(err)?;
+        let labels: Vec<String> = (0..space.centres.len()).map(|c| format!("c{c}")).collect();
+        rec.log_static(
+            SPACE_CENTRES,
+            &rerun::Points2D::new(space.centres.clone())
+                .with_radii([0.08f32])
+                .with_colors([0x000000ffu32])
+                .with_labels(labels),
+        )
+        .map_err(err)?;
+    }
+    rec.set_time_sequence(STEP, 0);
+    rec.log(ACTIONS, &rerun::StateChange::single("start"))
+        .map_err(err)?;
+    let mut path: Vec<[f32; 2]> = Vec::new();
+    for f in view.frames {
+        rec.set_time_sequence(STEP, i64::from(f.step));
+        rec.log(ACTIONS, &rerun::StateChange::single(f.action.as_str()))
+            .map_err(err)?;
+        if let Some((w, h, data)) = &f.image {
+            rec.log(CAMERA, &rerun::Image::from_rgb24(data.clone(), [*w, *h]))
+                .map_err(err)?;
+        }
+        if let Some(mu) = &f.mu {
+            rec.log(LATENT_MU, &rerun::BarChart::new(mu.clone()))
+                .map_err(err)?;
+            if let Some(space) = view.space {
+                let p = space.projection.project(mu);
+                path.push(p);
+                rec.log(
+                    SPACE_CURRENT,
+                    &rerun::Points2D::new([p])
+                        .with_radii([0.1f32])
+                        .with_colors([0xff0000ffu32]),
+                )
+                .map_err(err)?;
+                rec.log(
+                    SPACE_PATH,
+                    &rerun::LineStrips2D::new([path.clone()]).with_colors([0xff000080u32]),
+                )
+                .map_err(err)?;
+            }
+        }
+        rec.log(
+            PSG_OBSERVED,
+            &rerun::BarChart::new(f.observed_distribution.clone()),
+        )
+        .map_err(err)?;
+        if let Some(p) = &f.predicted {
+            rec.log(PSG_PREDICTED, &rerun::BarChart::new(p.clone()))
+                .map_err(err)?;
+        }
+        if let Some(kl) = f.kl_deviation {
+            rec.log(KL_DEVIATION, &rerun::Scalars::single(kl))
+                .map_err(err)?;
+        }
+        let plan = if f.plan.is_empty() {
+            "(nothing left to execute)".to_owned()
+        } else {
+            format!(
+                "{}{}",
+                f.plan.join(" → "),
+                if f.plan_meets_goal {
+                    ""
+                } else {
+                    "  (below the goal threshold)"
+                }
+            )
+        };
+        rec.log(
+            PLAN,
+            &rerun::TextDocument::from_markdown(format!(
+                "**{}** step {}: plan {plan}",
+                view.episode_id, f.step
+            )),
+        )
+        .map_err(err)?;
+        let (level, text) = if f.replanned {
+            (
+                rerun::TextLogLevel::WARN,
+                format!(
+                    "step {}: {} observed {}, deviates: re-plan → {plan}",
+                    f.step, f.action, f.observed
+                ),
+            )
+        } else {
+            (
+                rerun::TextLogLevel::INFO,
+                format!("step {}: {} observed {}", f.step, f.action, f.observed),
+            )
+        };
+        rec.log(EVENTS, &rerun::TextLog::new(text).with_level(level))
+            .map_err(err)?;
+        rec.log(
+            TRUTH_MISALIGNMENT,
+            &rerun::Scalars::single(f.misalignment_mm),
+        )
+        .map_err(err)?;
+        rec.log(
+            TRUTH_BLOCKED,
+            &rerun::Scalars::single(f64::from(u8::from(f.blocked))),
+        )
+        .map_err(err)?;
+        rec.log(
+            TRUTH_ALIGNED,
+            &rerun::Scalars::single(f64::from(u8::from(f.aligned))),
+        )
+        .map_err(err)?;
+    }
+    Ok(())
+}
