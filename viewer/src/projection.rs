@@ -100,8 +100,10 @@ mod tests {
         let p = Projection::fit(&points).unwrap();
         assert!(p.axes[0][0].abs() > 0.99, "{:?}", p.axes[0]);
         assert!(p.axes[1][1].abs() > 0.99, "{:?}", p.axes[1]);
-        let q = p.project(&[5.0, 0.0, 0.0]);
-        assert!((q[0].abs() - 5.0).abs() < 0.1 && q[1].abs() < 0.1, "{q:?}");
+        // A step of 5 along x moves the projection by 5 along its first axis only.
+        let (a, b) = (p.project(&[5.0, 0.0, 0.0]), p.project(&[0.0, 0.0, 0.0]));
+        let q = [a[0] - b[0], a[1] - b[1]];
+        assert!((q[0].abs() - 5.0).abs() < 0.05 && q[1].abs() < 0.05, "{q:?}");
         assert!(Projection::fit(&[]).is_none());
     }
 }
