@@ -97,9 +97,11 @@ pub enum Command {
     /// Run the paper's experiments (static, k-sweep, dynamic) and write tables and plots
     /// (eval/).
     Evaluate(EvaluateArgs),
-    /// Open a dataset episode or an execution trace in the Rerun viewer.
+    /// Show a dataset episode in Rerun (execution traces: `unbolt execute` with --spawn,
+    /// --save or --serve).
     View(ViewArgs),
-    /// Run every stage that exists, in order, on the configured defaults.
+    /// Run the whole chain on the configured defaults: simulate, ingest, relate, audit,
+    /// train, embed, cluster, operators, evaluate static.
     Demo,
     /// Print the resolved configuration (defaults merged with --config) as TOML.
     Config,
