@@ -6,7 +6,7 @@ use std::path::Path;
 
 use predicates::prelude::*;
 
-use crate::support::{read_rrd, unbolt_in};
+use crate::support::{read_rrd, read_rrd_on, unbolt_in};
 
 const CONFIG: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 4\ncbam_reduction = 4\n[cluster]\nk_min = 2\nk_max = 4\n[cluster.gmm]\nreg_covariance = 0.01\n";
 
@@ -240,6 +240,24 @@ fn cluster_and_operators_write_checked_artifacts() {
     assert_eq!(rrd.steps["/actions"], executed + 1);
     assert_eq!(rrd.steps["/events"], executed);
     assert_eq!(rrd.steps["/distribution/observed"], executed);
+
+    let training_rrd = run.join("training.rrd");
+    stage(
+        &run,
+        &config,
+        &["view", "training", "--save", training_rrd.to_str().unwrap()],
+    )
+    .success();
+    let rrd = read_rrd_on(&training_rrd, "epoch");
+    assert!(rrd.timelines.contains("epoch"));
+    // One epoch: the L1 distances are measured before and after it, the losses after.
+    assert_eq!(rrd.steps["/training/l1_exclusive"], 2);
+    assert_eq!(rrd.steps["/training/train_total"], 1);
+    assert!(
+        rrd.entities
+            .iter()
+            .any(|e| e.starts_with("/training/reconstruction/"))
+    );
 
     // Retrain: the encoder changes, the latents are stale, and operators says so.
     stage(&run, &config, &["-q", "--force", "train"]).success();

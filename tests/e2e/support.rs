@@ -58,12 +58,17 @@ pub struct RrdSummary {
     pub entities: std::collections::BTreeSet<String>,
     /// Timeline names.
     pub timelines: std::collections::BTreeSet<String>,
-    /// Entity path → distinct `step` values with data.
+    /// Entity path → distinct values of the counted timeline with data.
     pub steps: std::collections::BTreeMap<String, u64>,
 }
 
-/// Reads an .rrd's recording store.
+/// Reads an .rrd's recording store, counting rows on the `step` timeline.
 pub fn read_rrd(path: &Path) -> RrdSummary {
+    read_rrd_on(path, "step")
+}
+
+/// Reads an .rrd's recording store, counting rows on `timeline`.
+pub fn read_rrd_on(path: &Path, timeline: &'static str) -> RrdSummary {
     use rerun::dataframe::{ChunkStoreConfig, EntityPathFilter, QueryEngine, QueryExpression};
     let engines = QueryEngine::from_rrd_filepath(&ChunkStoreConfig::DEFAULT, path).unwrap();
     let (_, engine) = engines
@@ -83,7 +88,7 @@ pub fn read_rrd(path: &Path) -> RrdSummary {
         .map(|e| {
             let q = QueryExpression {
                 view_contents: Some([(e.clone(), None)].into_iter().collect()),
-                filtered_index: Some("step".into()),
+                filtered_index: Some(timeline.into()),
                 ..Default::default()
             };
             (e.to_string(), engine.query(q).num_rows())

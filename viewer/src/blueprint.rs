@@ -6,8 +6,8 @@ use rerun::blueprint::{
 };
 
 use crate::paths::{
-    ACTIONS, CAMERA, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_OBSERVED, PSG_PREDICTED, READINGS,
-    STEP,
+    ACTIONS, CAMERA, EPOCH, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_OBSERVED, PSG_PREDICTED,
+    READINGS, STEP, TRAINING,
 };
 
 /// A dataset episode: the camera beside the primitives, readings and ground truth.
@@ -77,4 +77,26 @@ pub fn trace() -> Blueprint {
         .into(),
     ]))
     .with_time_panel(TimePanel::new().with_timeline(STEP))
+}
+
+/// Training: the loss terms, the L1 distances per relation, and the reconstructions.
+pub fn training() -> Blueprint {
+    Blueprint::new(Horizontal::new([
+        Vertical::new([
+            TimeSeriesView::new("training loss")
+                .with_contents([format!("/{TRAINING}/train_*")])
+                .into(),
+            TimeSeriesView::new("validation loss")
+                .with_contents([format!("/{TRAINING}/val_*")])
+                .into(),
+            TimeSeriesView::new("mean L1 of μ per relation")
+                .with_contents([format!("/{TRAINING}/l1_*")])
+                .into(),
+        ])
+        .into(),
+        Spatial2DView::new("images and reconstructions")
+            .with_origin(format!("/{TRAINING}/reconstruction"))
+            .into(),
+    ]))
+    .with_time_panel(TimePanel::new().with_timeline(EPOCH))
 }

@@ -2,7 +2,8 @@
 //!
 //! - `paths`: every entity path and timeline;
 //! - `sink`: `--spawn`, `--save FILE.rrd`, `--serve` (gRPC + web viewer on 127.0.0.1);
-//! - `episode`: a dataset episode; `trace`: an execution trace; `projection`: the 2-D
+//! - `episode`: a dataset episode; `trace`: an execution trace; `training`: loss curves
+//!   and reconstructions; `projection`: the 2-D
 //!   view of the latent space; `blueprint`: the layouts.
 
 mod blueprint;
@@ -11,14 +12,18 @@ pub mod paths;
 mod projection;
 mod sink;
 mod trace;
+mod training;
 
 use std::path::PathBuf;
 
-pub use blueprint::{episode as episode_blueprint, trace as trace_blueprint};
+pub use blueprint::{
+    episode as episode_blueprint, trace as trace_blueprint, training as training_blueprint,
+};
 pub use episode::{EpisodeView, log_episode};
 pub use projection::Projection;
 pub use sink::{RERUN_VERSION, Recording, Sink, open};
 pub use trace::{LatentSpace, TraceFrame, TraceView, log_trace};
+pub use training::{TrainingView, log_training};
 
 /// What can go wrong while logging.
 #[derive(Debug, thiserror::Error)]

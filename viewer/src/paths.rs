@@ -4,6 +4,12 @@
 /// The step of an episode (0 = the initial reading).
 pub const STEP: &str = "step";
 
+/// The training epoch (0 = before training).
+pub const EPOCH: &str = "epoch";
+/// Training: loss terms and L1 distances under `training/<name>`, reconstructions under
+/// `training/reconstruction/<i>/{input,output}`.
+pub const TRAINING: &str = "training";
+
 /// A recorded or executed episode's camera image.
 pub const CAMERA: &str = "camera/image";
 /// The primitives on a state timeline.

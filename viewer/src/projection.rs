@@ -103,7 +103,10 @@ mod tests {
         // A step of 5 along x moves the projection by 5 along its first axis only.
         let (a, b) = (p.project(&[5.0, 0.0, 0.0]), p.project(&[0.0, 0.0, 0.0]));
         let q = [a[0] - b[0], a[1] - b[1]];
-        assert!((q[0].abs() - 5.0).abs() < 0.05 && q[1].abs() < 0.05, "{q:?}");
+        assert!(
+            (q[0].abs() - 5.0).abs() < 0.05 && q[1].abs() < 0.05,
+            "{q:?}"
+        );
         assert!(Projection::fit(&[]).is_none());
     }
 }

@@ -290,6 +290,18 @@ pub enum ViewWhat {
         #[arg(long, default_value_t = 9090)]
         web_port: u16,
     },
+    /// The training log: loss terms and L1 per relation over epochs, and a few
+    /// validation images beside the trained network's reconstructions.
+    Training {
+        #[command(flatten)]
+        sink: SinkArgs,
+        /// gRPC port for --serve.
+        #[arg(long, default_value_t = 9876)]
+        grpc_port: u16,
+        /// Web viewer port for --serve.
+        #[arg(long, default_value_t = 9090)]
+        web_port: u16,
+    },
 }
 
 /// `unbolt evaluate`'s flags.

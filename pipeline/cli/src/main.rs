@@ -124,6 +124,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     grpc_port,
                     web_port,
                 } => view::episode(&cli.global, id, view::sink(sink, *grpc_port, *web_port))?,
+                args::ViewWhat::Training {
+                    sink,
+                    grpc_port,
+                    web_port,
+                } => view::training(
+                    &cli.global,
+                    &config,
+                    view::sink(sink, *grpc_port, *web_port),
+                )?,
             }
             Ok(ExitCode::SUCCESS)
         }

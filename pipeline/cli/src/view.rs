@@ -5,11 +5,13 @@ use anyhow::Context;
 use unbolt_agent::{EpisodeTrace, Grounder};
 use unbolt_run::RunDir;
 use unbolt_schemas::{
-    GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, for_each_batch, read_rows,
+    GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, TRAIN_LOG_COLUMNS, TrainLogRow,
+    for_each_batch, read_rows,
 };
 use unbolt_viewer::{
-    EpisodeView, LatentSpace, Projection, Sink, TraceFrame, TraceView, episode_blueprint,
-    log_episode, log_trace, open, trace_blueprint,
+    EpisodeView, LatentSpace, Projection, Sink, TraceFrame, TraceView, TrainingView,
+    episode_blueprint, log_episode, log_trace, log_training, open, trace_blueprint,
+    training_blueprint,
 };
 
 use crate::args::{GlobalArgs, SinkArgs};
@@ -159,6 +161,85 @@ pub fn trace(
             space: space.as_ref(),
         },
     )?;
+    recording.finish()?;
+    Ok(())
+}
+
+/// Images per `view training` reconstruction panel.
+const RECONSTRUCTIONS: usize = 4;
+
+/// `unbolt view training`.
+pub fn training(
+    global: &GlobalArgs,
+    config: &crate::config::Config,
+    sink: Option<Sink>,
+) -> anyhow::Result<()> {
+    let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
+    let run = RunDir::new(&global.run_dir);
+    let model_dir = run.path(unbolt_learn::MODEL_DIR);
+    let log_path = model_dir.join(unbolt_learn::LOG_FILE);
+    let log = read_rows(&log_path, TrainLogRow::from_batch)
+        .with_context(|| format!("reading {} (run `unbolt train`)", log_path.display()))?;
+    let epochs: Vec<u32> = log.iter().map(|r| r.epoch).collect();
+    let series: Vec<(String, Vec<f64>)> = TRAIN_LOG_COLUMNS
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            (
+                (*name).to_owned(),
+                log.iter().map(|r| r.values[i]).collect(),
+            )
+        })
+        .collect();
+    let device = unbolt_learn::select_device(config.embed.device)?;
+    let model = unbolt_learn::load_model(&model_dir, device)?;
+    let px = model.arch.input_px as u32;
+    let images_path = run.path("dataset/images");
+    let mut picked: Vec<ImageRow> = Vec::new();
+    for_each_batch(&images_path, |b| -> anyhow::Result<()> {
+        for r in ImageRow::from_batch(&b)? {
+            let is_val = unbolt_learn::is_validation(
+                &r.episode_id,
+                config.train.seed,
+                config.train.validation_fraction,
+            );
+            if picked.len() < RECONSTRUCTIONS
+                && is_val
+                && r.width == px
+                && r.height == px
+                && r.encoding == "rgb8"
+            {
+                picked.push(r);
+            }
+        }
+        Ok(())
+    })
+    .with_context(|| format!("reading {}", images_path.display()))?;
+    let reconstructions = picked
+        .iter()
+        .map(|r| {
+            Ok((
+                px,
+                px,
+                r.data.clone(),
+                model.reconstruct_rgb(&r.data, device)?,
+            ))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let recording = open("unbolt", "training", training_blueprint(), &sink)?;
+    log_training(
+        &recording.rec,
+        &TrainingView {
+            epochs: &epochs,
+            series: &series,
+            reconstructions: &reconstructions,
+        },
+    )?;
+    tracing::info!(
+        "view: training log of {} epochs, {} reconstructions",
+        epochs.len().saturating_sub(1),
+        reconstructions.len()
+    );
     recording.finish()?;
     Ok(())
 }

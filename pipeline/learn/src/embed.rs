@@ -100,6 +100,46 @@ pub fn load_model(
 }
 
 impl LoadedModel {
+    /// One `px`×`px` RGB image (row-major bytes, already checked for size) as a 1×3×px×px
+    /// tensor in [0, 1] on `device`.
+    fn input_tensor(&self, rgb: &[u8], device: tch::Device) -> Tensor {
+        let px = self.arch.input_px;
+        let mut x = Vec::with_capacity(rgb.len());
+        for c in 0..3 {
+            x.extend(rgb.chunks_exact(3).map(|p| f32::from(p[c]) / 255.0));
+        }
+        Tensor::from_slice(&x)
+            .view([1, 3, px, px])
+            .to_device(device)
+    }
+
+    /// The network's reconstruction of one `px`×`px` RGB image (from μ, evaluation
+    /// mode), as RGB bytes of the same size.
+    pub fn reconstruct_rgb(&self, rgb: &[u8], device: tch::Device) -> Result<Vec<u8>, LearnError> {
+        let px = self.arch.input_px;
+        if rgb.len() != (px * px * 3) as usize {
+            return Err(LearnError::Data {
+                path: std::path::PathBuf::from("<image>"),
+                problem: format!("{} bytes is not a {px}×{px} RGB image", rgb.len()),
+            });
+        }
+        let input = self.input_tensor(rgb, device);
+        let out = tch::no_grad(|| self.vae.forward_t(&input, false)).recon;
+        // CHW floats in [0, 1] → HWC bytes.
+        let chw =
+            Vec::<f32>::try_from(out.to_device(tch::Device::Cpu).view([-1])).map_err(|e| {
+                LearnError::Data {
+                    path: std::path::PathBuf::from("<image>"),
+                    problem: e.to_string(),
+                }
+            })?;
+        let n = (px * px) as usize;
+        Ok((0..n)
+            .flat_map(|i| (0..3).map(move |c| (i, c)))
+            .map(|(i, c)| (chw[c * n + i].clamp(0.0, 1.0) * 255.0).round() as u8)
+            .collect())
+    }
+
     /// μ of one `px`×`px` RGB image (row-major bytes), with the same scaling to [0, 1]
     /// as training and embedding, through the encoder in evaluation mode.
     pub fn encode_rgb(&self, rgb: &[u8], device: tch::Device) -> Result<Vec<f32>, LearnError> {
@@ -114,13 +154,7 @@ impl LoadedModel {
                 ),
             });
         }
-        let mut x = Vec::with_capacity(n * 3);
-        for c in 0..3 {
-            x.extend(rgb.chunks_exact(3).map(|p| f32::from(p[c]) / 255.0));
-        }
-        let input = Tensor::from_slice(&x)
-            .view([1, 3, px, px])
-            .to_device(device);
+        let input = self.input_tensor(rgb, device);
         let (mu, _) = tch::no_grad(|| self.vae.encode(&input, false));
         Vec::<f32>::try_from(mu.to_device(tch::Device::Cpu).view([-1])).map_err(|e| {
             LearnError::Data {
