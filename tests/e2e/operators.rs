@@ -259,6 +259,44 @@ fn cluster_and_operators_write_checked_artifacts() {
             .any(|e| e.starts_with("/training/reconstruction/"))
     );
 
+    let latents_rrd = run.join("latents.rrd");
+    stage(
+        &run,
+        &config,
+        &["view", "latents", "--save", latents_rrd.to_str().unwrap()],
+    )
+    .success();
+    let rrd = read_rrd(&latents_rrd);
+    assert!(
+        rrd.entities.contains("/latents/by_class") && rrd.entities.contains("/latents/by_cluster")
+    );
+    let traces = run.join("traces");
+    stage(
+        &run,
+        &config,
+        &[
+            "evaluate",
+            "static",
+            "--episodes",
+            "4",
+            "--trace",
+            traces.to_str().unwrap(),
+            "--trace-episodes",
+            "2",
+        ],
+    )
+    .success()
+    .stderr(predicate::str::contains("2 traces in"));
+    let saved: Vec<_> = std::fs::read_dir(&traces)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(saved.len(), 2, "{saved:?}");
+    for path in saved {
+        let rrd = read_rrd(&path);
+        assert!(rrd.steps["/actions"] >= 2, "{}", path.display());
+    }
+
     // Retrain: the encoder changes, the latents are stale, and operators says so.
     stage(&run, &config, &["-q", "--force", "train"]).success();
     // Retraining with the same seed and config reproduces the same weights, so change

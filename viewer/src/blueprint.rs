@@ -6,8 +6,8 @@ use rerun::blueprint::{
 };
 
 use crate::paths::{
-    ACTIONS, CAMERA, EPOCH, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_OBSERVED, PSG_PREDICTED,
-    READINGS, STEP, TRAINING,
+    ACTIONS, CAMERA, EPOCH, EVENTS, KL_DEVIATION, LATENT_MU, LATENTS_BY_CLASS, LATENTS_BY_CLUSTER,
+    PLAN, PSG_OBSERVED, PSG_PREDICTED, READINGS, STEP, TRAINING,
 };
 
 /// A dataset episode: the camera beside the primitives, readings and ground truth.
@@ -99,4 +99,16 @@ pub fn training() -> Blueprint {
             .into(),
     ]))
     .with_time_panel(TimePanel::new().with_timeline(EPOCH))
+}
+
+/// The audit's latents: by relation class beside by GMM cluster.
+pub fn latents() -> Blueprint {
+    Blueprint::new(Horizontal::new([
+        Spatial2DView::new("latents by relation class")
+            .with_origin(format!("/{LATENTS_BY_CLASS}"))
+            .into(),
+        Spatial2DView::new("latents by GMM cluster")
+            .with_origin(format!("/{LATENTS_BY_CLUSTER}"))
+            .into(),
+    ]))
 }

@@ -8,6 +8,7 @@
 
 mod blueprint;
 mod episode;
+mod latents;
 pub mod paths;
 mod projection;
 mod sink;
@@ -17,9 +18,11 @@ mod training;
 use std::path::PathBuf;
 
 pub use blueprint::{
-    episode as episode_blueprint, trace as trace_blueprint, training as training_blueprint,
+    episode as episode_blueprint, latents as latents_blueprint, trace as trace_blueprint,
+    training as training_blueprint,
 };
 pub use episode::{EpisodeView, log_episode};
+pub use latents::{LatentPoint, log_latents};
 pub use projection::Projection;
 pub use sink::{RERUN_VERSION, Recording, Sink, open};
 pub use trace::{LatentSpace, TraceFrame, TraceView, log_trace};

@@ -44,3 +44,7 @@ pub const SPACE_CENTRES: &str = "latent_space/centres";
 pub const SPACE_CURRENT: &str = "latent_space/current";
 /// The path of the latents so far.
 pub const SPACE_PATH: &str = "latent_space/path";
+/// The audit's latents in the PCA plane, coloured by relation class.
+pub const LATENTS_BY_CLASS: &str = "latents/by_class";
+/// The same, coloured by GMM cluster.
+pub const LATENTS_BY_CLUSTER: &str = "latents/by_cluster";

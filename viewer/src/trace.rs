@@ -72,7 +72,8 @@ pub struct LatentSpace {
     pub centres: Vec<[f32; 2]>,
 }
 
-const PALETTE: [u32; 8] = [
+/// Colours of classes and clusters, in order.
+pub(crate) const PALETTE: [u32; 8] = [
     0x1f77b4ff, 0xff7f0eff, 0x2ca02cff, 0xd62728ff, 0x9467bdff, 0x8c564bff, 0xe377c2ff, 0x7f7f7fff,
 ];
 

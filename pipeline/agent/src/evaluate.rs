@@ -112,6 +112,9 @@ impl EvalParams {
     }
 }
 
+/// What `EvalContext::on_trace` is: called with each of our episodes and the grounder.
+pub type TraceHook<'a> = dyn Fn(&EpisodeTrace, &Grounder) -> Result<(), String> + 'a;
+
 /// Everything an experiment runs with.
 pub struct EvalContext<'a> {
     /// The run directory.
@@ -128,6 +131,9 @@ pub struct EvalContext<'a> {
     pub gmm: (&'a GmmParams, u64),
     /// Where the encoder runs.
     pub device: tch::Device,
+    /// Called with every episode our policy runs (e.g. to record traces in Rerun); an
+    /// error stops the experiment.
+    pub on_trace: Option<&'a TraceHook<'a>>,
 }
 
 /// Success rates of a set of episodes.
@@ -232,6 +238,12 @@ fn episodes(
                 cx.exec,
                 cx.planner,
             )?;
+            if let (Policy::Ours, Some(hook)) = (policy, cx.on_trace) {
+                hook(&trace, grounder).map_err(|problem| AgentError::Run {
+                    path: cx.run.path("eval"),
+                    problem: format!("recording the trace of {}: {problem}", trace.episode_id),
+                })?;
+            }
             let kk = if policy == Policy::Ours { k } else { 0 };
             rows.push(row(experiment, &trace, &s, &condition, kk));
         }

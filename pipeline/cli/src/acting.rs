@@ -231,6 +231,18 @@ pub fn evaluate(
     experiment: unbolt_agent::Experiment,
     episodes: Option<usize>,
 ) -> anyhow::Result<()> {
+    evaluate_traced(global, config, experiment, episodes, None)
+}
+
+/// The same, saving the Rerun traces of the first `trace.1` episodes of our policy into
+/// the directory `trace.0` (the experiment then runs even when up to date).
+pub fn evaluate_traced(
+    global: &GlobalArgs,
+    config: &mut Config,
+    experiment: unbolt_agent::Experiment,
+    episodes: Option<usize>,
+    trace: Option<(&std::path::Path, usize)>,
+) -> anyhow::Result<()> {
     if let Some(n) = episodes {
         match experiment {
             unbolt_agent::Experiment::Static => config.evaluate.static_episodes = n,
@@ -240,6 +252,26 @@ pub fn evaluate(
     }
     let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, &format!("evaluate {}", experiment.name()));
+    if let Some((dir, _)) = trace {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let recorded = std::cell::Cell::new(0usize);
+    let hook = |t: &unbolt_agent::EpisodeTrace, g: &Grounder| -> Result<(), String> {
+        let Some((dir, limit)) = trace else {
+            return Ok(());
+        };
+        if recorded.get() >= limit {
+            return Ok(());
+        }
+        recorded.set(recorded.get() + 1);
+        let sink = unbolt_viewer::Sink::Save(dir.join(format!(
+            "{}-k{}.rrd",
+            t.episode_id,
+            g.operators().space().k
+        )));
+        crate::view::trace(&run, t, Some(g), &sink).map_err(|e| format!("{e:#}"))
+    };
+    let force = global.force || trace.is_some();
     let cx = EvalContext {
         run: &run,
         sim: &config.sim,
@@ -248,9 +280,12 @@ pub fn evaluate(
         planner: &config.plan,
         gmm: (&config.cluster.gmm, config.cluster.seed),
         device: device(config)?,
+        on_trace: trace.map(|_| {
+            &hook as &dyn Fn(&unbolt_agent::EpisodeTrace, &Grounder) -> Result<(), String>
+        }),
     };
     let started = std::time::Instant::now();
-    let (outcome, summary) = run_evaluate(&cx, experiment, global.force, UNBOLT_VERSION, &bar)
+    let (outcome, summary) = run_evaluate(&cx, experiment, force, UNBOLT_VERSION, &bar)
         .with_context(|| {
             format!(
                 "evaluating {} in {}",
@@ -260,6 +295,9 @@ pub fn evaluate(
         })?;
     if !global.quiet {
         println!("{}", summary.markdown);
+    }
+    if let Some((dir, _)) = trace {
+        tracing::info!("evaluate: {} traces in {}", recorded.get(), dir.display());
     }
     let dir = run.path("eval").join(experiment.name());
     tracing::info!(

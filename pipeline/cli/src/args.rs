@@ -290,6 +290,18 @@ pub enum ViewWhat {
         #[arg(long, default_value_t = 9090)]
         web_port: u16,
     },
+    /// The audit's latents: every image's μ in a 2-D PCA, coloured by relation class and
+    /// by GMM cluster.
+    Latents {
+        #[command(flatten)]
+        sink: SinkArgs,
+        /// gRPC port for --serve.
+        #[arg(long, default_value_t = 9876)]
+        grpc_port: u16,
+        /// Web viewer port for --serve.
+        #[arg(long, default_value_t = 9090)]
+        web_port: u16,
+    },
     /// The training log: loss terms and L1 per relation over epochs, and a few
     /// validation images beside the trained network's reconstructions.
     Training {
@@ -314,6 +326,13 @@ pub struct EvaluateArgs {
     /// [config: evaluate.static_episodes / k_sweep_episodes / dynamic_episodes].
     #[arg(long, value_name = "N")]
     pub episodes: Option<usize>,
+    /// Save the Rerun traces of the first --trace-episodes episodes of our policy as
+    /// DIR/<episode>.rrd (runs the experiment even when it is up to date).
+    #[arg(long, value_name = "DIR")]
+    pub trace: Option<PathBuf>,
+    /// How many episodes --trace records.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub trace_episodes: usize,
 }
 
 /// `unbolt evaluate`'s experiments.

@@ -46,10 +46,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             stages::embed(&cli.global, &config)?;
             stages::cluster(&cli.global, &config)?;
             stages::operators(&cli.global, &config)?;
-            acting::evaluate(
+            acting::evaluate_traced(
                 &cli.global,
                 &mut config,
                 unbolt_agent::Experiment::Static,
+                None,
                 None,
             )?;
             tracing::info!(
@@ -113,7 +114,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     return Ok(ExitCode::SUCCESS);
                 }
             };
-            acting::evaluate(&cli.global, &mut config, experiment, args.episodes)?;
+            let trace = args.trace.as_deref().map(|dir| (dir, args.trace_episodes));
+            acting::evaluate_traced(&cli.global, &mut config, experiment, args.episodes, trace)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::View(args) => {
@@ -124,6 +126,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     grpc_port,
                     web_port,
                 } => view::episode(&cli.global, id, view::sink(sink, *grpc_port, *web_port))?,
+                args::ViewWhat::Latents {
+                    sink,
+                    grpc_port,
+                    web_port,
+                } => view::latents(&cli.global, view::sink(sink, *grpc_port, *web_port))?,
                 args::ViewWhat::Training {
                     sink,
                     grpc_port,

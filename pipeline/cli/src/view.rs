@@ -5,13 +5,13 @@ use anyhow::Context;
 use unbolt_agent::{EpisodeTrace, Grounder};
 use unbolt_run::RunDir;
 use unbolt_schemas::{
-    GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, TRAIN_LOG_COLUMNS, TrainLogRow,
+    ClassRow, GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, TRAIN_LOG_COLUMNS, TrainLogRow,
     for_each_batch, read_rows,
 };
 use unbolt_viewer::{
-    EpisodeView, LatentSpace, Projection, Sink, TraceFrame, TraceView, TrainingView,
-    episode_blueprint, log_episode, log_trace, log_training, open, trace_blueprint,
-    training_blueprint,
+    EpisodeView, LatentPoint, LatentSpace, Projection, Sink, TraceFrame, TraceView, TrainingView,
+    episode_blueprint, latents_blueprint, log_episode, log_latents, log_trace, log_training, open,
+    trace_blueprint, training_blueprint,
 };
 
 use crate::args::{GlobalArgs, SinkArgs};
@@ -240,6 +240,69 @@ pub fn training(
         epochs.len().saturating_sub(1),
         reconstructions.len()
     );
+    recording.finish()?;
+    Ok(())
+}
+
+/// `unbolt view latents`.
+pub fn latents(global: &GlobalArgs, sink: Option<Sink>) -> anyhow::Result<()> {
+    let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
+    let run = RunDir::new(&global.run_dir);
+    let read = |rel: &str| run.path(rel);
+    let latents = read_rows(&read(unbolt_learn::LATENTS_FILE), LatentRow::from_batch)
+        .with_context(|| {
+            format!(
+                "reading {} (run `unbolt embed`)",
+                read(unbolt_learn::LATENTS_FILE).display()
+            )
+        })?;
+    let classes: std::collections::HashMap<u64, String> =
+        read_rows(&read("relations/classes.parquet"), ClassRow::from_batch)
+            .with_context(|| {
+                format!(
+                    "reading {} (run `unbolt relate`)",
+                    read("relations/classes.parquet").display()
+                )
+            })?
+            .into_iter()
+            .map(|c| (c.image_id, c.suffix))
+            .collect();
+    let clusters: std::collections::HashMap<u64, u32> =
+        read_rows(&read("clusters/psg.parquet"), PsgRow::from_batch)
+            .with_context(|| {
+                format!(
+                    "reading {} (run `unbolt cluster`)",
+                    read("clusters/psg.parquet").display()
+                )
+            })?
+            .into_iter()
+            .map(|r| (r.image_id, r.cluster))
+            .collect();
+    let mus: Vec<Vec<f32>> = latents.iter().map(|l| l.mu.clone()).collect();
+    let projection = Projection::fit(&mus).context("there are no latents")?;
+    let points = latents
+        .iter()
+        .map(|l| {
+            Ok(LatentPoint {
+                xy: projection.project(&l.mu),
+                class: classes.get(&l.image_id).cloned().with_context(|| {
+                    format!(
+                        "image {} has no relation class; re-run `unbolt relate`",
+                        l.image_id
+                    )
+                })?,
+                cluster: *clusters.get(&l.image_id).with_context(|| {
+                    format!(
+                        "image {} has no cluster; re-run `unbolt cluster`",
+                        l.image_id
+                    )
+                })?,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let recording = open("unbolt", "latents", latents_blueprint(), &sink)?;
+    log_latents(&recording.rec, &points)?;
+    tracing::info!("view: {} latents by class and by cluster", points.len());
     recording.finish()?;
     Ok(())
 }
