@@ -1,6 +1,6 @@
 //! A dataset episode in Rerun: its images per step, its primitives on a state timeline,
-//! its symbolic readings and its ground truth, on the `step` timeline (and log time
-//! from the recording).
+//! its symbolic readings and its ground truth (sent as columns), on the `step` timeline
+//! and the recording's own `log_time_ns`.
 
 use rerun::RecordingStream;
 use unbolt_schemas::{GroundTruthRow, ImageRow, StepRow};
@@ -60,20 +60,38 @@ pub fn log_episode(rec: &RecordingStream, view: &EpisodeView<'_>) -> Result<(), 
             )
             .map_err(err)?;
         }
-        if let Some(t) = view.truth.iter().find(|t| t.step == step.step) {
-            rec.log(
+    }
+    // The ground truth as three series, sent as columns in one batch each.
+    let mut truth: Vec<&GroundTruthRow> = view.truth.iter().collect();
+    truth.sort_by_key(|t| t.step);
+    if !truth.is_empty() {
+        let steps: Vec<i64> = truth.iter().map(|t| i64::from(t.step)).collect();
+        for (path, values) in [
+            (
                 TRUTH_MISALIGNMENT,
-                &rerun::Scalars::single(t.misalignment_mm),
-            )
-            .map_err(err)?;
-            rec.log(
+                truth.iter().map(|t| t.misalignment_mm).collect::<Vec<_>>(),
+            ),
+            (
                 TRUTH_BLOCKED,
-                &rerun::Scalars::single(f64::from(u8::from(t.blocked))),
-            )
-            .map_err(err)?;
-            rec.log(
+                truth
+                    .iter()
+                    .map(|t| f64::from(u8::from(t.blocked)))
+                    .collect(),
+            ),
+            (
                 TRUTH_ALIGNED,
-                &rerun::Scalars::single(f64::from(u8::from(t.aligned))),
+                truth
+                    .iter()
+                    .map(|t| f64::from(u8::from(t.aligned)))
+                    .collect(),
+            ),
+        ] {
+            rec.send_columns(
+                path,
+                [rerun::TimeColumn::new_sequence(STEP, steps.clone())],
+                rerun::Scalars::new(values)
+                    .columns_of_unit_batches()
+                    .map_err(err)?,
             )
             .map_err(err)?;
         }
