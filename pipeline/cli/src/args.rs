@@ -266,6 +266,19 @@ pub struct SinkArgs {
     pub serve: bool,
 }
 
+/// Where `unbolt view` sends its recording.
+#[derive(Debug, Args)]
+pub struct ViewSinkArgs {
+    #[command(flatten)]
+    pub sink: SinkArgs,
+    /// gRPC port for --serve.
+    #[arg(long, default_value_t = 9876)]
+    pub grpc_port: u16,
+    /// Web viewer port for --serve.
+    #[arg(long, default_value_t = 9090)]
+    pub web_port: u16,
+}
+
 /// `unbolt view`.
 #[derive(Debug, Args)]
 pub struct ViewArgs {
@@ -282,37 +295,19 @@ pub enum ViewWhat {
         /// The episode id (see dataset/episodes.parquet or the audit report).
         id: String,
         #[command(flatten)]
-        sink: SinkArgs,
-        /// gRPC port for --serve.
-        #[arg(long, default_value_t = 9876)]
-        grpc_port: u16,
-        /// Web viewer port for --serve.
-        #[arg(long, default_value_t = 9090)]
-        web_port: u16,
+        out: ViewSinkArgs,
     },
     /// The audit's latents: every image's μ in a 2-D PCA, coloured by relation class and
     /// by GMM cluster.
     Latents {
         #[command(flatten)]
-        sink: SinkArgs,
-        /// gRPC port for --serve.
-        #[arg(long, default_value_t = 9876)]
-        grpc_port: u16,
-        /// Web viewer port for --serve.
-        #[arg(long, default_value_t = 9090)]
-        web_port: u16,
+        out: ViewSinkArgs,
     },
     /// The training log: loss terms and L1 per relation over epochs, and a few
     /// validation images beside the trained network's reconstructions.
     Training {
         #[command(flatten)]
-        sink: SinkArgs,
-        /// gRPC port for --serve.
-        #[arg(long, default_value_t = 9876)]
-        grpc_port: u16,
-        /// Web viewer port for --serve.
-        #[arg(long, default_value_t = 9090)]
-        web_port: u16,
+        out: ViewSinkArgs,
     },
 }
 

@@ -120,26 +120,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::View(args) => {
             match &args.what {
-                args::ViewWhat::Episode {
-                    id,
-                    sink,
-                    grpc_port,
-                    web_port,
-                } => view::episode(&cli.global, id, view::sink(sink, *grpc_port, *web_port))?,
-                args::ViewWhat::Latents {
-                    sink,
-                    grpc_port,
-                    web_port,
-                } => view::latents(&cli.global, view::sink(sink, *grpc_port, *web_port))?,
-                args::ViewWhat::Training {
-                    sink,
-                    grpc_port,
-                    web_port,
-                } => view::training(
-                    &cli.global,
-                    &config,
-                    view::sink(sink, *grpc_port, *web_port),
-                )?,
+                args::ViewWhat::Episode { id, out } => {
+                    view::episode(&cli.global, id, view::sink_of(out))?
+                }
+                args::ViewWhat::Latents { out } => view::latents(&cli.global, view::sink_of(out))?,
+                args::ViewWhat::Training { out } => {
+                    view::training(&cli.global, &config, view::sink_of(out))?
+                }
             }
             Ok(ExitCode::SUCCESS)
         }

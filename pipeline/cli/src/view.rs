@@ -14,7 +14,7 @@ use unbolt_viewer::{
     trace_blueprint, training_blueprint,
 };
 
-use crate::args::{GlobalArgs, SinkArgs};
+use crate::args::{GlobalArgs, SinkArgs, ViewSinkArgs};
 
 /// The sink the flags ask for, if any.
 pub fn sink(args: &SinkArgs, grpc_port: u16, web_port: u16) -> Option<Sink> {
@@ -30,6 +30,11 @@ pub fn sink(args: &SinkArgs, grpc_port: u16, web_port: u16) -> Option<Sink> {
     } else {
         None
     }
+}
+
+/// The sink of `unbolt view`'s flags, if any.
+pub fn sink_of(args: &ViewSinkArgs) -> Option<Sink> {
+    sink(&args.sink, args.grpc_port, args.web_port)
 }
 
 /// `unbolt view episode E`.
