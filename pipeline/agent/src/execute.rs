@@ -18,7 +18,7 @@ use ndarray::Array1;
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
-use unbolt_symbols::{PlanOutcome, PlannerParams, StateSpace, kl_divergence, plan};
+use unbolt_symbols::{PlanOutcome, PlannerParams, StateSpace, deviation, plan};
 
 use crate::AgentError;
 use crate::grounding::Ground;
@@ -172,26 +172,6 @@ fn minimal_actions(sim: &Simulator, goal: Goal) -> usize {
     1 + usize::from(t.blocked) + usize::from(!t.aligned) + 1 + usize::from(goal == Goal::S2)
 }
 
-/// D(observed ‖ predicted | an outcome was demonstrated): an observation is never ⊥,
-/// so the prediction is compared with its mass on ⊥ removed and the rest renormalised.
-/// Without that, a plan through a mixture (after Push: aligned or not?) whose
-/// prediction carries ⊥ mass for the branch it cannot follow would "deviate" even when
-/// the hoped-for outcome is observed.
-pub fn deviation(
-    observed: &Array1<f64>,
-    predicted: &Array1<f64>,
-    bottom: usize,
-    delta: f64,
-) -> f64 {
-    let mut p = predicted.clone();
-    let lost = p[bottom];
-    p[bottom] = 0.0;
-    if lost < 1.0 {
-        p /= 1.0 - lost;
-    }
-    kl_divergence(observed.view(), p.view(), delta)
-}
-
 /// The plan being followed.
 struct Current {
     actions: Vec<Primitive>,
@@ -236,16 +216,8 @@ pub fn run_episode(
     };
     let space = ops.map_or(StateSpace { k: 0 }, |g| g.operators().space());
     let goal = space.one_hot(space.symbol(goal_symbol));
-    let transitions: Vec<(Primitive, ndarray::Array2<f64>)> = ops
-        .map(|g| {
-            Primitive::ALL
-                .iter()
-                .map(|p| (*p, g.operators().transition(*p).clone()))
-                .collect()
-        })
-        .unwrap_or_default();
     let refs: Vec<(Primitive, &ndarray::Array2<f64>)> =
-        transitions.iter().map(|(a, p)| (*a, p)).collect();
+        ops.map(|g| g.operators().transitions()).unwrap_or_default();
     let make_plan = |s: &Array1<f64>| -> Result<Option<Current>, AgentError> {
         Ok(
             match plan(s.view(), goal.view(), &refs, space.bottom(), planner)? {
@@ -316,9 +288,14 @@ pub fn run_episode(
                 ("image".to_owned(), Some(img), mu, distribution, false)
             }
         };
-        let kl = predicted
-            .as_ref()
-            .map(|p| deviation(&distribution, p, space.bottom(), planner.smoothing_delta));
+        let kl = predicted.as_ref().map(|p| {
+            deviation(
+                distribution.view(),
+                p.view(),
+                space.bottom(),
+                planner.smoothing_delta,
+            )
+        });
         let mut replanned = false;
         if !reached && policy == Policy::Ours {
             next_index += 1;

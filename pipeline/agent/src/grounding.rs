@@ -96,6 +96,15 @@ impl Grounder {
 
     /// The camera image prepared as ingest prepares images, its μ and its distribution.
     pub fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
+        let unchanged = self.prep.crop_px.is_none()
+            && self
+                .prep
+                .resize_px
+                .is_none_or(|r| r == image.width && r == image.height);
+        if unchanged {
+            // Nothing to prepare (the CPU default): no copy of the image on the loop's path.
+            return self.ground_prepared(&image.data);
+        }
         let img = image::RgbImage::from_raw(image.width, image.height, image.data.clone())
             .ok_or_else(|| {
                 AgentError::Image("the camera image's buffer does not match its size".into())

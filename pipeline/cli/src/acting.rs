@@ -3,7 +3,7 @@
 use anyhow::Context;
 use unbolt_agent::{EvalContext, Grounder, Policy, run_episode, run_evaluate};
 use unbolt_run::RunDir;
-use unbolt_schemas::{ImageRow, Primitive, for_each_batch};
+use unbolt_schemas::{ImageRow, for_each_batch};
 use unbolt_sim::Simulator;
 use unbolt_symbols::{PlanOutcome, plan as plan_search};
 
@@ -73,10 +73,7 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
     let names = ops.state_names().to_vec();
     let goal_symbol = args.goal.unwrap_or(config.execute.goal).symbol();
     let goal = space.one_hot(space.symbol(goal_symbol));
-    let mats: Vec<(Primitive, &ndarray::Array2<f64>)> = Primitive::ALL
-        .iter()
-        .map(|p| (*p, ops.transition(*p)))
-        .collect();
+    let mats = ops.transitions();
     println!(
         "grounded: {}",
         top_states(
@@ -214,7 +211,10 @@ pub fn execute(global: &GlobalArgs, config: &mut Config, args: &ExecuteArgs) -> 
         trace.rigorous_success
     );
     if let Some(sink) = crate::view::sink(&args.sink, 9876, 9090) {
-        crate::view::trace(&run, &trace, grounder.as_ref(), &sink)?;
+        let space = grounder
+            .as_ref()
+            .and_then(|g| crate::view::latent_space(&run, g));
+        crate::view::trace(&trace, grounder.as_ref(), space.as_ref(), &sink)?;
     }
     if let Some(path) = &args.json {
         let json = serde_json::to_vec_pretty(&trace)?;
@@ -256,6 +256,9 @@ pub fn evaluate_traced(
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let recorded = std::cell::Cell::new(0usize);
+    // The latent-space view of the operators in use (one per k in the k sweep).
+    let space: std::cell::RefCell<Option<(usize, Option<unbolt_viewer::LatentSpace>)>> =
+        std::cell::RefCell::new(None);
     let hook = |t: &unbolt_agent::EpisodeTrace, g: &Grounder| -> Result<(), String> {
         let Some((dir, limit)) = trace else {
             return Ok(());
@@ -269,7 +272,13 @@ pub fn evaluate_traced(
             t.episode_id,
             g.operators().space().k
         )));
-        crate::view::trace(&run, t, Some(g), &sink).map_err(|e| format!("{e:#}"))
+        let k = g.operators().space().k;
+        let mut cached = space.borrow_mut();
+        if cached.as_ref().is_none_or(|(ck, _)| *ck != k) {
+            *cached = Some((k, crate::view::latent_space(&run, g)));
+        }
+        let latent = cached.as_ref().and_then(|(_, s)| s.as_ref());
+        crate::view::trace(t, Some(g), latent, &sink).map_err(|e| format!("{e:#}"))
     };
     let force = global.force || trace.is_some();
     let cx = EvalContext {

@@ -92,22 +92,27 @@ pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Res
     Ok(())
 }
 
-/// The training latents in the PCA plane, coloured by their GMM cluster, with the
-/// cluster centres; None when the run lacks them.
-fn latent_space(run: &RunDir, grounder: &Grounder) -> Option<LatentSpace> {
+/// The training latents in the PCA plane, coloured by the grounder's own GMM (so the
+/// colours match the centres for any k), with the cluster centres; None when the run
+/// has no latents. Computed once per run and k, not per trace.
+pub fn latent_space(run: &RunDir, grounder: &Grounder) -> Option<LatentSpace> {
     let latents = read_rows(&run.path(unbolt_learn::LATENTS_FILE), LatentRow::from_batch).ok()?;
-    let psg = read_rows(&run.path("clusters/psg.parquet"), PsgRow::from_batch).ok()?;
-    let cluster: std::collections::HashMap<u64, u32> =
-        psg.iter().map(|r| (r.image_id, r.cluster)).collect();
-    let mus: Vec<Vec<f32>> = latents.iter().map(|l| l.mu.clone()).collect();
+    let mus: Vec<Vec<f32>> = latents.into_iter().map(|l| l.mu).collect();
     let projection = Projection::fit(&mus)?;
     let points = mus.iter().map(|m| projection.project(m)).collect();
-    let clusters = latents
+    let ops = grounder.operators();
+    let clusters = mus
         .iter()
-        .map(|l| cluster.get(&l.image_id).copied().unwrap_or(0))
+        .map(|m| {
+            ops.psg(m).ok().map_or(0, |p| {
+                p.iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map_or(0, |(c, _)| c as u32)
+            })
+        })
         .collect();
-    let centres = grounder
-        .operators()
+    let centres = ops
         .file()
         .gmm
         .means
@@ -122,11 +127,11 @@ fn latent_space(run: &RunDir, grounder: &Grounder) -> Option<LatentSpace> {
     })
 }
 
-/// Records an executed episode to `sink`.
+/// Records an executed episode to `sink`; `space` is [`latent_space`] of the run.
 pub fn trace(
-    run: &RunDir,
     trace: &EpisodeTrace,
     grounder: Option<&Grounder>,
+    space: Option<&LatentSpace>,
     sink: &Sink,
 ) -> anyhow::Result<()> {
     let frames: Vec<TraceFrame> = trace
@@ -155,7 +160,6 @@ pub fn trace(
     let names: Vec<String> = grounder
         .map(|g| g.operators().state_names().to_vec())
         .unwrap_or_default();
-    let space = grounder.and_then(|g| latent_space(run, g));
     let recording = open("unbolt", &trace.episode_id, trace_blueprint(), sink)?;
     log_trace(
         &recording.rec,
@@ -163,7 +167,7 @@ pub fn trace(
             episode_id: &trace.episode_id,
             state_names: &names,
             frames: &frames,
-            space: space.as_ref(),
+            space,
         },
     )?;
     recording.finish()?;

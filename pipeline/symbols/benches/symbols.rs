@@ -13,8 +13,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_symbols::{
-    DemoStep, GmmParams, Observed, PlannerParams, Psg, Successor, Transition, build_matrices,
-    fit_gmm, plan, predict, sweep,
+    DemoStep, GmmParams, Matrices, Observed, PlannerParams, Psg, Successor, Transition,
+    build_matrices, fit_gmm, plan, predict, sweep,
 };
 
 const DIM: usize = 64;
@@ -72,29 +72,7 @@ fn bench_psg_and_predict(c: &mut Criterion) {
     c.bench_function("psg_one_latent_k4_64d", |b| {
         b.iter(|| psg.posterior(z.view()).unwrap())
     });
-    // A small operator set: AID / AMID demonstrations over 4 clusters.
-    let step = |a: Option<Primitive>, o| DemoStep {
-        action: a,
-        observed: o,
-    };
-    let demos: Vec<_> = (0..200)
-        .map(|i| {
-            let mut d = vec![step(None, Observed::Symbol(Symbol::S0))];
-            if i % 2 == 0 {
-                d.push(step(Some(Primitive::Approach), Observed::Image(0)));
-                d.push(step(Some(Primitive::Mate), Observed::Image(1)));
-            } else {
-                d.push(step(Some(Primitive::Approach), Observed::Image(1 + i % 3)));
-            }
-            d.push(step(Some(Primitive::Insert), Observed::Symbol(Symbol::S1)));
-            d.push(step(
-                Some(Primitive::Disassemble),
-                Observed::Symbol(Symbol::S2),
-            ));
-            d
-        })
-        .collect();
-    let m = build_matrices(4, &demos).unwrap();
+    let m = matrices();
     let p = &m.actions[&Primitive::Mate].p;
     let s = Array1::from_elem(m.space.len(), 1.0 / m.space.len() as f64);
     c.bench_function("predict_one_step_8_states", |b| {
@@ -102,9 +80,9 @@ fn bench_psg_and_predict(c: &mut Criterion) {
     });
 }
 
-/// Plan latency by depth on the same operators: from "misaligned" (c0) to s1, and a
-/// search that cannot reach the goal within the depth (all of it explored).
-fn bench_plan(c: &mut Criterion) {
+/// Operators over 4 clusters (8 states) from synthetic demonstrations: an Approach to
+/// any cluster, then either Insert, or Push, Mate and Insert.
+fn matrices() -> Matrices {
     let step = |a: Option<Primitive>, o| DemoStep {
         action: a,
         observed: o,
@@ -125,7 +103,13 @@ fn bench_plan(c: &mut Criterion) {
             d
         })
         .collect();
-    let m = build_matrices(4, &demos).unwrap();
+    build_matrices(4, &demos).unwrap()
+}
+
+/// Plan latency by depth on those operators: from cluster 2 to s1, with a goal test
+/// that cannot be met, so every depth is searched in full.
+fn bench_plan(c: &mut Criterion) {
+    let m = matrices();
     let mats: Vec<(Primitive, &ndarray::Array2<f64>)> =
         m.actions.iter().map(|(a, x)| (*a, &x.p)).collect();
     let goal = m.space.one_hot(m.space.symbol(Symbol::S1));

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use ndarray::Array2;
 use unbolt_schemas::{GroundTruthRow, LatentRow, Primitive, StepRow, Symbol, read_rows};
 use unbolt_symbols::{
-    Successor, Transition, choose_k_by_entropy, choose_k_by_incorrect, kmeans, sweep,
+    Successor, Transition, choose_k_by_entropy, choose_k_by_incorrect, sweep_with,
 };
 
 fn main() {
@@ -95,13 +95,12 @@ fn main() {
         v
     };
 
-    let rows = sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap();
     println!(
         "{:>3} {:>12} {:>10} {:>10} {:>9}",
         "k", "inertia", "incorrect", "entropy", "purity"
     );
-    for r in &rows {
-        let fit = kmeans(&points, r.k, 0).unwrap();
+    // One K-means per k: the sweep hands each fit over for the purity.
+    let rows = sweep_with(&points, &episodes, &transitions, 2..=8, 0, |r, fit| {
         let mut counts: HashMap<(usize, &str), usize> = HashMap::new();
         for (label, state) in fit.labels.iter().zip(&state_of) {
             if let Some(s) = state {
@@ -123,7 +122,8 @@ fn main() {
             r.transition_entropy,
             purity
         );
-    }
+    })
+    .unwrap();
     for threshold in [0.05, 0.1, 0.2, 0.4] {
         println!(
             "threshold {threshold}: incorrect-sequence rule k = {:?}, entropy rule k = {:?}",

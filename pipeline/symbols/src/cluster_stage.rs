@@ -6,14 +6,16 @@
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, run_stage, write_atomic};
+use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, run_stage};
 use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, write_table};
 
 use crate::SymbolsError;
-use crate::demos::{load_episodes, load_latents, sweep_inputs};
+use crate::demos::{LATENTS, STEPS, load_episodes, load_latents, sweep_inputs};
 use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 use crate::plots::plot_sweep;
-use crate::sweep::{SweepRow, choose_k_by_entropy, choose_k_by_incorrect, kmeans};
+use crate::sweep::{
+    SweepRow, choose_k_by_entropy, choose_k_by_incorrect, demonstrations, sweep_with,
+};
 
 /// The stage's name.
 pub const CLUSTER_STAGE: &str = "cluster";
@@ -22,8 +24,6 @@ pub const CLUSTERS_DIR: &str = "clusters";
 /// The GMM file inside it.
 pub const GMM_FILE: &str = "gmm.json";
 const STAGE_VERSION: u32 = 1;
-const LATENTS: &str = "latents.parquet";
-const STEPS: &str = "dataset/steps.parquet";
 
 /// How k is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -192,37 +192,26 @@ pub fn run_cluster(
         let (episode_of, transitions) = sweep_inputs(&ctx.input(STEPS), &episodes, &latents)?;
         let ks: Vec<usize> = (params.k_min..=params.k_max).collect();
         progress.set_length(ks.len() as u64 + 1);
-        let demonstrations = {
-            let mut e = episode_of.clone();
-            e.sort_unstable();
-            e.dedup();
-            e.len()
-        };
-        let mut rows = Vec::with_capacity(ks.len());
+        let demonstrations = demonstrations(&episode_of);
         let mut labels = Vec::with_capacity(ks.len() * latents.ids.len());
-        for &k in &ks {
-            let fit = kmeans(&latents.points, k, params.seed)?;
-            let incorrect = crate::sweep::incorrect_sequences(&fit.labels, &episode_of);
-            rows.push(SweepRow {
-                k,
-                inertia: fit.inertia,
-                incorrect,
-                incorrect_rate: incorrect as f64 / demonstrations.max(1) as f64,
-                transition_entropy: crate::sweep::transition_entropy(&fit.labels, &transitions),
-            });
-            labels.extend(
-                latents
-                    .ids
-                    .iter()
-                    .zip(&fit.labels)
-                    .map(|(id, c)| ClusterLabelRow {
-                        k: k as u32,
-                        image_id: *id,
-                        cluster: *c as u32,
-                    }),
-            );
-            progress.inc(1);
-        }
+        let rows =
+            sweep_with(
+                &latents.points,
+                &episode_of,
+                &transitions,
+                ks.iter().copied(),
+                params.seed,
+                |row, fit| {
+                    labels.extend(latents.ids.iter().zip(&fit.labels).map(|(id, c)| {
+                        ClusterLabelRow {
+                            k: row.k as u32,
+                            image_id: *id,
+                            cluster: *c as u32,
+                        }
+                    }));
+                    progress.inc(1);
+                },
+            )?;
         let (k, chosen_by, k_by_incorrect, k_by_entropy) = choose_k(params, &rows);
         let gmm = fit_gmm(&latents.points, k, &params.gmm, params.seed)?;
         let posteriors = Psg::new(&gmm)?.posteriors(&latents.points)?;
@@ -291,7 +280,7 @@ pub fn run_cluster(
             path: path.clone(),
             problem: e.to_string(),
         })?;
-        write_atomic(&path, &json).map_err(|e| SymbolsError::File {
+        std::fs::write(&path, json).map_err(|e| SymbolsError::File {
             path: path.clone(),
             problem: e.to_string(),
         })?;

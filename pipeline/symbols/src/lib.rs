@@ -37,11 +37,11 @@ pub use operators_stage::{
     OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsSummary, operators_for_k,
     run_operators,
 };
-pub use planner::{Plan, PlanOutcome, PlannerParams, SearchMode, kl_divergence, plan};
+pub use planner::{Plan, PlanOutcome, PlannerParams, SearchMode, deviation, kl_divergence, plan};
 pub use plots::{Series, plot_lines};
 pub use sweep::{
     KMeansFit, Successor, SweepRow, Transition, choose_k_by_entropy, choose_k_by_incorrect,
-    incorrect_sequences, kmeans, sweep, transition_entropy,
+    demonstrations, incorrect_sequences, kmeans, sweep, sweep_with, transition_entropy,
 };
 
 /// What can go wrong in the symbolic stages.

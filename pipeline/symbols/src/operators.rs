@@ -285,6 +285,11 @@ impl Operators {
         &self.p[&primitive]
     }
 
+    /// Every primitive with its P^a, in [`Primitive::ALL`] order: what the planner takes.
+    pub fn transitions(&self) -> Vec<(Primitive, &Array2<f64>)> {
+        self.p.iter().map(|(a, p)| (*a, p)).collect()
+    }
+
     /// S·P^a: the predicted distribution after `primitive` from `s`.
     pub fn predict(&self, s: ArrayView1<f64>, primitive: Primitive) -> Array1<f64> {
         s.dot(self.transition(primitive))

@@ -10,7 +10,8 @@ use unbolt_schemas::{Primitive, PsgRow, read_rows};
 
 use crate::SymbolsError;
 use crate::cluster_stage::{CLUSTERS_DIR, GMM_FILE, load_gmm_file};
-use crate::demos::{demonstrations, load_episodes, load_latents};
+use crate::demos::{LATENTS, LatentSet, STEPS, demonstrations, load_episodes, load_latents};
+use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 use crate::matrices::build_matrices;
 use crate::operators::{EncoderRef, Operators, OperatorsFile};
 use crate::plots::plot_transition;
@@ -22,8 +23,6 @@ pub const OPERATORS_DIR: &str = "operators";
 /// The operators file inside it.
 pub const OPERATORS_FILE: &str = "operators.json";
 const STAGE_VERSION: u32 = 1;
-const LATENTS: &str = "latents.parquet";
-const STEPS: &str = "dataset/steps.parquet";
 
 /// What operators did.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -42,41 +41,95 @@ pub struct OperatorsSummary {
     pub encoder_hash: String,
 }
 
+/// The encoder's hash, checked against the hash the latents (and, when given, the GMM)
+/// were made with.
+fn checked_encoder_hash(
+    encoder_path: &Path,
+    made_with: &[(PathBuf, &str)],
+) -> Result<String, SymbolsError> {
+    let encoder_hash = hash_path(encoder_path).map_err(|e| SymbolsError::File {
+        path: encoder_path.to_path_buf(),
+        problem: e.to_string(),
+    })?;
+    for (what, hash) in made_with {
+        if *hash != encoder_hash {
+            return Err(SymbolsError::File {
+                path: what.clone(),
+                problem: format!(
+                    "was made with encoder {hash}, but {} is {encoder_hash}; re-run `unbolt embed` and `unbolt cluster`",
+                    encoder_path.display()
+                ),
+            });
+        }
+    }
+    Ok(encoder_hash)
+}
+
+/// What learning operators produced: the checked operators and how many demonstrations
+/// they came from.
+struct Learned {
+    operators: Operators,
+    demonstrations: usize,
+}
+
+/// The demonstrations (images replaced by `cluster_of`) → matrices → the operators file,
+/// checked the way a planner's load checks it.
+#[allow(clippy::too_many_arguments)]
+fn learn(
+    steps_path: &Path,
+    latents: &LatentSet,
+    cluster_of: &[usize],
+    gmm: GmmModel,
+    encoder: EncoderRef,
+    config: serde_json::Value,
+    file_path: &Path,
+) -> Result<Learned, SymbolsError> {
+    let episodes = load_episodes(steps_path)?;
+    let demos = demonstrations(steps_path, &episodes, latents, cluster_of)?;
+    let matrices = build_matrices(gmm.weights.len(), &demos)?;
+    let file = OperatorsFile::new(&matrices, gmm, encoder, config);
+    let operators = Operators::from_file(file).map_err(|problem| SymbolsError::File {
+        path: file_path.to_path_buf(),
+        problem,
+    })?;
+    Ok(Learned {
+        operators,
+        demonstrations: demos.len(),
+    })
+}
+
 /// Operators learned for `k` clusters from a run's latents and demonstrations (a GMM
 /// fitted at that k, each image in its most probable component): what the k-sweep
 /// experiment plans with. `encoder` is the weights file relative to the run directory.
 pub fn operators_for_k(
     run: &RunDir,
     k: usize,
-    gmm_params: &crate::gmm::GmmParams,
+    gmm_params: &GmmParams,
     seed: u64,
     encoder: &Path,
 ) -> Result<Operators, SymbolsError> {
     let latents = load_latents(&run.path(LATENTS))?;
-    let encoder_path = run.path(encoder);
-    let encoder_hash = hash_path(&encoder_path).map_err(|e| SymbolsError::File {
-        path: encoder_path.clone(),
-        problem: e.to_string(),
-    })?;
-    let gmm = crate::gmm::fit_gmm(&latents.points, k, gmm_params, seed)?;
-    let posteriors = crate::gmm::Psg::new(&gmm)?.posteriors(&latents.points)?;
-    let cluster_of = crate::gmm::argmax_rows(&posteriors);
-    let episodes = load_episodes(&run.path(STEPS))?;
-    let demos = demonstrations(&run.path(STEPS), &episodes, &latents, &cluster_of)?;
-    let matrices = build_matrices(k, &demos)?;
-    let file = OperatorsFile::new(
-        &matrices,
+    let hash = checked_encoder_hash(
+        &run.path(encoder),
+        &[(run.path(LATENTS), latents.model_hash.as_str())],
+    )?;
+    let gmm = fit_gmm(&latents.points, k, gmm_params, seed)?;
+    let cluster_of = argmax_rows(&Psg::new(&gmm)?.posteriors(&latents.points)?);
+    let encoder = EncoderRef {
+        path: encoder.to_path_buf(),
+        hash,
+    };
+    let config = serde_json::json!({ "k": k, "seed": seed });
+    Ok(learn(
+        &run.path(STEPS),
+        &latents,
+        &cluster_of,
         gmm,
-        EncoderRef {
-            path: encoder.to_path_buf(),
-            hash: encoder_hash,
-        },
-        serde_json::json!({ "k": k, "seed": seed }),
-    );
-    Operators::from_file(file).map_err(|problem| SymbolsError::File {
-        path: run.path(LATENTS),
-        problem,
-    })
+        encoder,
+        config,
+        &run.path(LATENTS),
+    )?
+    .operators)
 }
 
 /// Runs the stage. `encoder` is the encoder's weights file relative to the run
@@ -109,25 +162,13 @@ pub fn run_operators(
         let gmm_path = ctx.input(clusters.join(GMM_FILE));
         let gmm = load_gmm_file(&gmm_path)?;
         let latents = load_latents(&ctx.input(LATENTS))?;
-        let encoder_path = ctx.input(encoder);
-        let encoder_hash = hash_path(&encoder_path).map_err(|e| SymbolsError::File {
-            path: encoder_path.clone(),
-            problem: e.to_string(),
-        })?;
-        for (what, hash) in [
-            ("latents.parquet", &latents.model_hash),
-            ("clusters/gmm.json", &gmm.model_hash),
-        ] {
-            if *hash != encoder_hash {
-                return Err(SymbolsError::File {
-                    path: ctx.input(what),
-                    problem: format!(
-                        "was made with encoder {hash}, but {} is {encoder_hash}; re-run `unbolt embed` and `unbolt cluster`",
-                        encoder_path.display()
-                    ),
-                });
-            }
-        }
+        let encoder_hash = checked_encoder_hash(
+            &ctx.input(encoder),
+            &[
+                (ctx.input(LATENTS), latents.model_hash.as_str()),
+                (gmm_path.clone(), gmm.model_hash.as_str()),
+            ],
+        )?;
         let psg_path = ctx.input(clusters.join("psg.parquet"));
         let mut cluster_of = vec![usize::MAX; latents.ids.len()];
         for r in read_rows(&psg_path, PsgRow::from_batch)? {
@@ -161,24 +202,22 @@ pub fn run_operators(
                 ),
             });
         }
-        let episodes = load_episodes(&ctx.input(STEPS))?;
-        let demos = demonstrations(&ctx.input(STEPS), &episodes, &latents, &cluster_of)?;
-        let matrices = build_matrices(gmm.k, &demos)?;
-        let file = OperatorsFile::new(
-            &matrices,
+        let file_path = run.path(OPERATORS_DIR).join(OPERATORS_FILE);
+        let k = gmm.k;
+        let encoder_ref = EncoderRef {
+            path: encoder.to_path_buf(),
+            hash: encoder_hash.clone(),
+        };
+        let learned = learn(
+            &ctx.input(STEPS),
+            &latents,
+            &cluster_of,
             gmm.gmm,
-            EncoderRef {
-                path: encoder.to_path_buf(),
-                hash: encoder_hash.clone(),
-            },
+            encoder_ref,
             config.clone(),
-        );
-        // What is written must load: the same checks a planner's load makes.
-        let operators =
-            Operators::from_file(file.clone()).map_err(|problem| SymbolsError::File {
-                path: run.path(OPERATORS_DIR).join(OPERATORS_FILE),
-                problem,
-            })?;
+            &file_path,
+        )?;
+        let operators = &learned.operators;
         let out = |name: &str| -> Result<PathBuf, SymbolsError> {
             ctx.output(PathBuf::from(OPERATORS_DIR).join(name))
                 .map_err(|e| SymbolsError::File {
@@ -187,7 +226,7 @@ pub fn run_operators(
                 })
         };
         let path = out(OPERATORS_FILE)?;
-        let json = serde_json::to_vec_pretty(&file).map_err(|e| SymbolsError::File {
+        let json = serde_json::to_vec_pretty(operators.file()).map_err(|e| SymbolsError::File {
             path: path.clone(),
             problem: e.to_string(),
         })?;
@@ -204,15 +243,16 @@ pub fn run_operators(
                 operators.state_names(),
             )?;
         }
+        let file = operators.file();
         summary = OperatorsSummary {
-            k: gmm.k,
-            states: matrices.space.len(),
-            groups: matrices.groups.len(),
-            demonstrations: demos.len(),
-            transitions: matrices
+            k,
+            states: file.states.len(),
+            groups: file.groups.len(),
+            demonstrations: learned.demonstrations,
+            transitions: file
                 .actions
                 .iter()
-                .map(|(a, m)| (*a, m.t.sum() as usize))
+                .map(|(a, m)| (*a, m.t.iter().flatten().sum::<f64>() as usize))
                 .collect(),
             encoder_hash,
         };

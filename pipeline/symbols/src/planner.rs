@@ -4,7 +4,8 @@
 //! p' = (p + δ) / (1 + n·δ), so a one-hot or zero entry never makes it infinite. The
 //! goal test is D(goal ‖ predicted) ≤ ε_goal: with a one-hot goal this is about
 //! −ln(predicted goal probability), so ε_goal = 0.1 asks for roughly 90 % on the goal.
-//! The deviation test during execution is D(observed ‖ predicted) > ε_deviation.
+//! The deviation test during execution is D(observed ‖ predicted given an outcome that
+//! was demonstrated) > ε_deviation ([`deviation`]).
 //!
 //! **Planner**: breadth-first over action sequences up to a maximum depth, each node's
 //! distribution predicted with P^a. A prediction is pruned when ⊥ holds at least
@@ -37,6 +38,27 @@ pub fn kl_divergence(p: ArrayView1<f64>, q: ArrayView1<f64>, delta: f64) -> f64 
         })
         .sum::<f64>()
         .max(0.0)
+}
+
+/// The deviation measure of execution: D(observed ‖ predicted) with the prediction's
+/// mass on ⊥ (index `bottom`) removed and the rest renormalised. An observation is never
+/// ⊥, so it is compared with the prediction given that the outcome was one the
+/// demonstrations know; without that, a plan through a mixture (after Push: aligned or
+/// not?) whose prediction carries ⊥ mass for the branch it cannot follow would
+/// "deviate" even when the hoped-for outcome is observed.
+pub fn deviation(
+    observed: ArrayView1<f64>,
+    predicted: ArrayView1<f64>,
+    bottom: usize,
+    delta: f64,
+) -> f64 {
+    let mut p = predicted.to_owned();
+    let lost = p[bottom];
+    p[bottom] = 0.0;
+    if lost < 1.0 {
+        p /= 1.0 - lost;
+    }
+    kl_divergence(observed, p.view(), delta)
 }
 
 /// How the planner searches.

@@ -143,18 +143,39 @@ pub fn sweep(
     ks: impl IntoIterator<Item = usize>,
     seed: u64,
 ) -> Result<Vec<SweepRow>, SymbolsError> {
-    let demonstrations = episodes.iter().collect::<HashSet<_>>().len().max(1);
+    sweep_with(points, episodes, transitions, ks, seed, |_, _| {})
+}
+
+/// The number of distinct demonstrations in `episodes` (at least 1, the divisor of the
+/// incorrect-sequence rate).
+pub fn demonstrations(episodes: &[usize]) -> usize {
+    episodes.iter().collect::<HashSet<_>>().len().max(1)
+}
+
+/// [`sweep`], handing each k's fit to `on_fit` as well (the cluster stage keeps the
+/// labels of every k).
+pub fn sweep_with(
+    points: &Array2<f64>,
+    episodes: &[usize],
+    transitions: &[Transition],
+    ks: impl IntoIterator<Item = usize>,
+    seed: u64,
+    mut on_fit: impl FnMut(&SweepRow, &KMeansFit),
+) -> Result<Vec<SweepRow>, SymbolsError> {
+    let demonstrations = demonstrations(episodes);
     ks.into_iter()
         .map(|k| {
             let fit = kmeans(points, k, seed)?;
             let incorrect = incorrect_sequences(&fit.labels, episodes);
-            Ok(SweepRow {
+            let row = SweepRow {
                 k,
                 inertia: fit.inertia,
                 incorrect,
                 incorrect_rate: incorrect as f64 / demonstrations as f64,
                 transition_entropy: transition_entropy(&fit.labels, transitions),
-            })
+            };
+            on_fit(&row, &fit);
+            Ok(row)
         })
         .collect()
 }
