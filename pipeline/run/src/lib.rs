@@ -1,21 +1,27 @@
 //! The run directory: layout, atomic writes, stage manifests and up-to-date checks.
 //!
 //! Every stage reads its inputs from a run directory and writes its outputs there. This
-//! crate is the one mechanism they share: a stage declares its inputs (each with the
-//! stage that makes it) and outputs, writes its outputs into a staging area, and
-//! [`run_stage`] moves them into place only when the whole stage succeeded, then writes
-//! the stage's manifest. A stage whose inputs, config and outputs are unchanged since
-//! its manifest was written is skipped unless forced.
+//! crate is the one mechanism they share: a [`Stage`] declares its checked parameters,
+//! its inputs (outputs of other stages, from [`layout`]) and outputs, writes its outputs
+//! into a staging area, and [`run`] moves them into place only when the whole stage
+//! succeeded, then writes the stage's manifest. A stage whose build, inputs, parameters
+//! and outputs are unchanged since its manifest was written is skipped unless forced.
 
 mod atomic;
 mod hash;
+pub mod layout;
 mod manifest;
+mod protocol;
 mod stage;
 
 pub use atomic::{AtomicFile, write_atomic};
 pub use hash::hash_path;
+pub use layout::Artifact;
 pub use manifest::Manifest;
-pub use stage::{Input, Outcome, RunDir, StageContext, StageSpec, run_stage};
+pub use protocol::{
+    Classify, Done, Failure, Input, ParamError, Params, RunOptions, Stage, StageError, ensure, run,
+};
+pub use stage::{Outcome, RunDir, StageContext, StageSpec, run_stage};
 
 use std::path::PathBuf;
 

@@ -17,6 +17,10 @@ pub struct Manifest {
     pub stage_version: u32,
     /// The version of unbolt that ran it.
     pub unbolt_version: String,
+    /// The identity of the code that ran it (a hash of the build's sources); a stage is
+    /// up to date only for the same build. Empty in manifests of older versions.
+    #[serde(default)]
+    pub build: String,
     /// The stage's resolved configuration (defaults filled in).
     pub config: serde_json::Value,
     /// Input path → content hash.

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
+use crate::protocol::{Input, RunOptions, StageError};
 use crate::{Manifest, RunError, hash_path};
 
 /// A run directory: the root under which every stage reads and writes.
@@ -44,35 +45,8 @@ impl RunDir {
     }
 }
 
-/// One input of a stage.
-#[derive(Debug, Clone)]
-pub struct Input {
-    /// Relative to the run directory, or absolute for files from outside it.
-    pub path: PathBuf,
-    /// The stage that makes it, named in the error when it is missing.
-    pub made_by: Option<String>,
-}
-
-impl Input {
-    /// An input that another stage writes into the run directory.
-    pub fn from_stage(rel: impl Into<PathBuf>, stage: &str) -> Self {
-        Self {
-            path: rel.into(),
-            made_by: Some(stage.to_owned()),
-        }
-    }
-
-    /// An input from outside the pipeline (a user's file or directory).
-    pub fn external(path: impl Into<PathBuf>) -> Self {
-        Self {
-            path: path.into(),
-            made_by: None,
-        }
-    }
-}
-
-/// What a stage is: its name and version, what it reads, what it writes, and the
-/// resolved config that decides its outputs.
+/// What the old closure API declares about a stage (kept while stages move to
+/// [`crate::Stage`]).
 #[derive(Debug, Clone)]
 pub struct StageSpec {
     /// The stage's name (the subcommand).
@@ -89,6 +63,16 @@ pub struct StageSpec {
     pub config: serde_json::Value,
     /// Run even when up to date.
     pub force: bool,
+}
+
+/// Everything the runner needs to know about one run of a stage.
+pub(crate) struct Plan {
+    pub(crate) name: String,
+    pub(crate) version: u32,
+    pub(crate) inputs: Vec<Input>,
+    pub(crate) outputs: Vec<PathBuf>,
+    pub(crate) config: serde_json::Value,
+    pub(crate) options: RunOptions,
 }
 
 /// What the stage's body sees: where to write each output, and where its inputs are.
@@ -148,9 +132,8 @@ impl Outcome {
     }
 }
 
-/// Runs a stage: checks its inputs, skips it when up to date, gives `body` a staging
-/// area, and moves the outputs into place and writes the manifest only when `body`
-/// succeeded and wrote every declared output. On failure nothing new is left behind.
+/// Runs a stage with the old closure API: `body` writes the outputs and may set a
+/// summary with [`StageContext::set_summary`].
 pub fn run_stage<E>(
     run: &RunDir,
     spec: &StageSpec,
@@ -159,13 +142,50 @@ pub fn run_stage<E>(
 where
     E: Into<Box<dyn std::error::Error + Send + Sync>>,
 {
-    let inputs = hash_inputs(run, spec)?;
-    if !spec.force
-        && let Some(previous) = run.manifest(&spec.name)?
-        && is_up_to_date(run, spec, &inputs, &previous)?
+    let plan = Plan {
+        name: spec.name.clone(),
+        version: spec.version,
+        inputs: spec.inputs.clone(),
+        outputs: spec.outputs.clone(),
+        config: spec.config.clone(),
+        options: RunOptions::new(spec.unbolt_version.clone(), String::new()).forced(spec.force),
+    };
+    let result = execute::<std::io::Error>(run, &plan, |ctx| {
+        body(ctx).map_err(|e| {
+            StageError::Run(RunError::Stage {
+                stage: spec.name.clone(),
+                source: e.into(),
+            })
+        })?;
+        Ok(std::mem::take(&mut ctx.summary))
+    });
+    match result {
+        Ok((true, m)) => Ok(Outcome::Ran(m)),
+        Ok((false, m)) => Ok(Outcome::Skipped(m)),
+        Err(StageError::Run(e)) => Err(e),
+        Err(other) => Err(RunError::Stage {
+            stage: spec.name.clone(),
+            source: Box::new(std::io::Error::other(other.to_string())),
+        }),
+    }
+}
+
+/// The protocol itself: checks the inputs, skips when up to date, gives `body` a staging
+/// area, and moves the outputs into place and writes the manifest only when `body`
+/// succeeded and wrote every declared output. On failure nothing new is left behind.
+/// Returns whether it ran, and the manifest.
+pub(crate) fn execute<E: std::error::Error + 'static>(
+    run: &RunDir,
+    plan: &Plan,
+    body: impl FnOnce(&mut StageContext) -> Result<serde_json::Value, StageError<E>>,
+) -> Result<(bool, Manifest), StageError<E>> {
+    let inputs = hash_inputs(run, plan)?;
+    if !plan.options.force
+        && let Some(previous) = run.manifest(&plan.name)?
+        && is_up_to_date(run, plan, &inputs, &previous)?
     {
-        tracing::info!(stage = %spec.name, "up to date, skipped (use --force to run it again)");
-        return Ok(Outcome::Skipped(previous));
+        tracing::info!(stage = %plan.name, "up to date, skipped (use --force to run it again)");
+        return Ok((false, previous));
     }
 
     let started = Instant::now();
@@ -175,7 +195,7 @@ where
         .unwrap_or(0);
     let staging = run
         .staging_root()
-        .join(format!("{}-{}", spec.name, std::process::id()));
+        .join(format!("{}-{}", plan.name, std::process::id()));
     remove_if_exists(&staging)?;
     std::fs::create_dir_all(&staging)
         .map_err(|e| RunError::io("creating directory", &staging, e))?;
@@ -185,63 +205,68 @@ where
         summary: serde_json::Value::Null,
     };
 
-    let result = body(&mut ctx).map_err(|e| RunError::Stage {
-        stage: spec.name.clone(),
-        source: e.into(),
-    });
-    let committed = result.and_then(|()| commit_outputs(run, spec, &staging));
+    let result = body(&mut ctx);
+    let committed = match result {
+        Ok(summary) => commit_outputs(run, plan, &staging)
+            .map(|outputs| (summary, outputs))
+            .map_err(StageError::Run),
+        Err(e) => Err(e),
+    };
     let cleanup = remove_if_exists(&staging);
     let _ = std::fs::remove_dir(run.staging_root());
-    let outputs = committed?;
+    let (summary, outputs) = committed?;
     cleanup?;
 
     let manifest = Manifest {
-        stage: spec.name.clone(),
-        stage_version: spec.version,
-        unbolt_version: spec.unbolt_version.clone(),
-        config: spec.config.clone(),
+        stage: plan.name.clone(),
+        stage_version: plan.version,
+        unbolt_version: plan.options.unbolt_version.clone(),
+        build: plan.options.build.clone(),
+        config: plan.config.clone(),
         inputs,
         outputs,
         started_unix_secs,
         duration_secs: started.elapsed().as_secs_f64(),
-        summary: ctx.summary,
+        summary,
     };
-    manifest.save(&run.manifest_path(&spec.name))?;
-    Ok(Outcome::Ran(manifest))
+    manifest.save(&run.manifest_path(&plan.name))?;
+    Ok((true, manifest))
 }
 
-fn hash_inputs(run: &RunDir, spec: &StageSpec) -> Result<BTreeMap<String, String>, RunError> {
+fn hash_inputs(run: &RunDir, plan: &Plan) -> Result<BTreeMap<String, String>, RunError> {
     let mut inputs = BTreeMap::new();
-    for input in &spec.inputs {
-        let path = run.path(&input.path);
+    for input in &plan.inputs {
+        let rel = input.path();
+        let path = run.path(&rel);
         if !path.exists() {
             return Err(RunError::MissingInput {
-                stage: spec.name.clone(),
+                stage: plan.name.clone(),
                 path,
-                made_by: input.made_by.clone(),
+                made_by: input.made_by().map(str::to_owned),
             });
         }
-        inputs.insert(input.path.to_string_lossy().into_owned(), hash_path(&path)?);
+        inputs.insert(rel.to_string_lossy().into_owned(), hash_path(&path)?);
     }
     Ok(inputs)
 }
 
 fn is_up_to_date(
     run: &RunDir,
-    spec: &StageSpec,
+    plan: &Plan,
     inputs: &BTreeMap<String, String>,
     previous: &Manifest,
 ) -> Result<bool, RunError> {
-    if previous.stage_version != spec.version
-        || previous.config != spec.config
+    if previous.stage_version != plan.version
+        || previous.build != plan.options.build
+        || previous.config != plan.config
         || &previous.inputs != inputs
     {
         return Ok(false);
     }
-    if previous.outputs.len() != spec.outputs.len() {
+    if previous.outputs.len() != plan.outputs.len() {
         return Ok(false);
     }
-    for rel in &spec.outputs {
+    for rel in &plan.outputs {
         let key = rel.to_string_lossy();
         let path = run.path(rel);
         match previous.outputs.get(key.as_ref()) {
@@ -255,13 +280,13 @@ fn is_up_to_date(
 /// Moves each staged output over its destination; returns the outputs' hashes.
 fn commit_outputs(
     run: &RunDir,
-    spec: &StageSpec,
+    plan: &Plan,
     staging: &Path,
 ) -> Result<BTreeMap<String, String>, RunError> {
-    for rel in &spec.outputs {
+    for rel in &plan.outputs {
         if !staging.join(rel).exists() {
             return Err(RunError::OutputNotWritten {
-                stage: spec.name.clone(),
+                stage: plan.name.clone(),
                 path: rel.clone(),
             });
         }
@@ -269,7 +294,7 @@ fn commit_outputs(
     let old = staging.with_extension("old");
     remove_if_exists(&old)?;
     let mut hashes = BTreeMap::new();
-    for rel in &spec.outputs {
+    for rel in &plan.outputs {
         let staged = staging.join(rel);
         let dest = run.path(rel);
         if let Some(parent) = dest.parent() {
@@ -307,107 +332,169 @@ fn remove_if_exists(path: &Path) -> Result<(), RunError> {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use serde::Serialize;
 
-    fn spec(inputs: Vec<Input>, outputs: &[&str], config: serde_json::Value) -> StageSpec {
-        StageSpec {
-            name: "make".into(),
-            version: 1,
-            unbolt_version: "test".into(),
-            inputs,
-            outputs: outputs.iter().map(PathBuf::from).collect(),
-            config,
-            force: false,
+    use super::*;
+    use crate::layout::Artifact;
+    use crate::protocol::{Done, ParamError, Params, Stage, run};
+
+    #[derive(Debug, Clone, Serialize)]
+    struct MakeParams {
+        k: u32,
+    }
+
+    impl Params for MakeParams {
+        fn check(&self) -> Result<(), ParamError> {
+            crate::ensure(self.k < 100, "make.k", || {
+                format!("must be < 100, got {}", self.k)
+            })
         }
     }
 
-    fn write_out(ctx: &mut StageContext, content: &str) -> Result<(), std::io::Error> {
-        std::fs::write(
-            ctx.output("out/a.txt").map_err(std::io::Error::other)?,
-            content,
-        )
+    /// A stage that writes `out/a.txt` with `content`, or fails after writing it.
+    struct Make {
+        params: MakeParams,
+        inputs: Vec<Input>,
+        outputs: Vec<&'static str>,
+        content: &'static str,
+        fail: bool,
+    }
+
+    impl Make {
+        fn new(k: u32, content: &'static str) -> Self {
+            Self {
+                params: MakeParams { k },
+                inputs: vec![],
+                outputs: vec!["out"],
+                content,
+                fail: false,
+            }
+        }
+    }
+
+    impl Stage for Make {
+        type Params = MakeParams;
+        type Summary = String;
+        type Error = std::io::Error;
+        const NAME: &'static str = "make";
+        const VERSION: u32 = 1;
+
+        fn params(&self) -> &MakeParams {
+            &self.params
+        }
+        fn inputs(&self) -> Vec<Input> {
+            self.inputs.clone()
+        }
+        fn outputs(&self) -> Vec<PathBuf> {
+            self.outputs.iter().map(PathBuf::from).collect()
+        }
+        fn run(&self, ctx: &mut StageContext) -> Result<String, std::io::Error> {
+            let path = ctx.output("out/a.txt").map_err(std::io::Error::other)?;
+            std::fs::write(path, self.content)?;
+            if self.fail {
+                return Err(std::io::Error::other("boom"));
+            }
+            Ok(format!("wrote {}", self.content))
+        }
+    }
+
+    fn opts() -> RunOptions {
+        RunOptions::new("test", "build-1")
+    }
+
+    fn ran(done: &Done<String>) -> bool {
+        done.ran
     }
 
     #[test]
     fn missing_input_names_the_stage_that_makes_it() {
         let dir = tempfile::tempdir().unwrap();
-        let run = RunDir::new(dir.path());
-        let s = spec(
-            vec![Input::from_stage("raw", "simulate")],
-            &["out"],
-            serde_json::json!({}),
-        );
-        let err = run_stage(&run, &s, |ctx| write_out(ctx, "x")).unwrap_err();
-        let text = err.to_string();
+        let run_dir = RunDir::new(dir.path());
+        let mut s = Make::new(1, "x");
+        s.inputs = vec![Artifact::new("simulate", "raw").into()];
+        let err = run(&run_dir, &s, &opts()).unwrap_err();
         assert!(
-            text.contains("raw") && text.contains("unbolt simulate"),
-            "{text}"
+            matches!(&err, StageError::Run(RunError::MissingInput { made_by: Some(m), .. }) if m == "simulate"),
+            "{err}"
         );
+        assert!(format!("{err}").contains("unbolt simulate"), "{err}");
+    }
+
+    #[test]
+    fn a_bad_parameter_stops_before_anything_runs() {
+        let dir = tempfile::tempdir().unwrap();
+        let run_dir = RunDir::new(dir.path());
+        let err = run(&run_dir, &Make::new(500, "x"), &opts()).unwrap_err();
+        assert!(
+            matches!(&err, StageError::Params { source, .. } if source.key == "make.k"),
+            "{err}"
+        );
+        assert!(!dir.path().join("out").exists());
+        assert!(!dir.path().join("manifests").exists());
     }
 
     #[test]
     fn skips_when_unchanged_and_reruns_on_change() {
         let dir = tempfile::tempdir().unwrap();
-        let run = RunDir::new(dir.path());
+        let run_dir = RunDir::new(dir.path());
         std::fs::write(dir.path().join("in.txt"), "1").unwrap();
-        let inputs = vec![Input::external("in.txt")];
-        let s = spec(inputs.clone(), &["out"], serde_json::json!({"k": 1}));
-        assert!(matches!(
-            run_stage(&run, &s, |ctx| write_out(ctx, "a")).unwrap(),
-            Outcome::Ran(_)
-        ));
-        assert!(matches!(
-            run_stage(&run, &s, |ctx| write_out(ctx, "a")).unwrap(),
-            Outcome::Skipped(_)
-        ));
+        let with_input = |k, content| {
+            let mut s = Make::new(k, content);
+            s.inputs = vec![Input::external("in.txt")];
+            s
+        };
+        assert!(ran(&run(&run_dir, &with_input(1, "a"), &opts()).unwrap()));
+        let again = run(&run_dir, &with_input(1, "a"), &opts()).unwrap();
+        assert!(!again.ran);
+        assert_eq!(
+            again.summary, "wrote a",
+            "a skipped stage reports its summary"
+        );
 
-        let changed_config = spec(inputs.clone(), &["out"], serde_json::json!({"k": 2}));
-        assert!(matches!(
-            run_stage(&run, &changed_config, |ctx| write_out(ctx, "b")).unwrap(),
-            Outcome::Ran(_)
-        ));
+        assert!(ran(&run(&run_dir, &with_input(2, "b"), &opts()).unwrap()));
         assert_eq!(
             std::fs::read_to_string(dir.path().join("out/a.txt")).unwrap(),
             "b"
         );
 
         std::fs::write(dir.path().join("in.txt"), "2").unwrap();
-        assert!(matches!(
-            run_stage(&run, &changed_config, |ctx| write_out(ctx, "c")).unwrap(),
-            Outcome::Ran(_)
-        ));
+        assert!(ran(&run(&run_dir, &with_input(2, "c"), &opts()).unwrap()));
 
         std::fs::write(dir.path().join("out/a.txt"), "tampered").unwrap();
-        assert!(matches!(
-            run_stage(&run, &changed_config, |ctx| write_out(ctx, "d")).unwrap(),
-            Outcome::Ran(_)
-        ));
+        assert!(ran(&run(&run_dir, &with_input(2, "d"), &opts()).unwrap()));
 
-        let mut forced = changed_config.clone();
-        forced.force = true;
-        assert!(matches!(
-            run_stage(&run, &forced, |ctx| write_out(ctx, "e")).unwrap(),
-            Outcome::Ran(_)
-        ));
-        let manifest = run.manifest("make").unwrap().unwrap();
+        let forced = opts().forced(true);
+        assert!(ran(&run(&run_dir, &with_input(2, "e"), &forced).unwrap()));
+        let manifest = run_dir.manifest("make").unwrap().unwrap();
         assert_eq!(manifest.config, serde_json::json!({"k": 2}));
         assert_eq!(manifest.outputs.len(), 1);
+        assert_eq!(manifest.summary, serde_json::json!("wrote e"));
+    }
+
+    #[test]
+    fn regression_stale_skip_another_build_is_never_up_to_date() {
+        let dir = tempfile::tempdir().unwrap();
+        let run_dir = RunDir::new(dir.path());
+        assert!(run(&run_dir, &Make::new(1, "a"), &opts()).unwrap().ran);
+        assert!(!run(&run_dir, &Make::new(1, "a"), &opts()).unwrap().ran);
+        let other_build = RunOptions::new("test", "build-2");
+        let done = run(&run_dir, &Make::new(1, "a"), &other_build).unwrap();
+        assert!(
+            done.ran,
+            "a changed binary must not reuse results of the old one"
+        );
+        assert_eq!(done.manifest.build, "build-2");
     }
 
     #[test]
     fn failure_keeps_the_previous_outputs_and_leaves_no_staging() {
         let dir = tempfile::tempdir().unwrap();
-        let run = RunDir::new(dir.path());
-        let s = spec(vec![], &["out"], serde_json::json!({}));
-        run_stage(&run, &s, |ctx| write_out(ctx, "good")).unwrap();
-        let mut again = s.clone();
-        again.force = true;
-        let err = run_stage(&run, &again, |ctx| {
-            write_out(ctx, "half")?;
-            Err(std::io::Error::other("boom"))
-        })
-        .unwrap_err();
-        assert!(matches!(err, RunError::Stage { .. }));
+        let run_dir = RunDir::new(dir.path());
+        run(&run_dir, &Make::new(1, "good"), &opts()).unwrap();
+        let mut failing = Make::new(1, "half");
+        failing.fail = true;
+        let err = run(&run_dir, &failing, &opts().forced(true)).unwrap_err();
+        assert!(matches!(err, StageError::Failed { .. }), "{err}");
         assert_eq!(
             std::fs::read_to_string(dir.path().join("out/a.txt")).unwrap(),
             "good"
@@ -418,11 +505,15 @@ mod tests {
     #[test]
     fn an_output_not_written_is_an_error() {
         let dir = tempfile::tempdir().unwrap();
-        let run = RunDir::new(dir.path());
-        let s = spec(vec![], &["out", "other"], serde_json::json!({}));
-        let err = run_stage(&run, &s, |ctx| write_out(ctx, "x")).unwrap_err();
-        assert!(matches!(err, RunError::OutputNotWritten { .. }), "{err}");
+        let run_dir = RunDir::new(dir.path());
+        let mut s = Make::new(1, "x");
+        s.outputs = vec!["out", "other"];
+        let err = run(&run_dir, &s, &opts()).unwrap_err();
+        assert!(
+            matches!(err, StageError::Run(RunError::OutputNotWritten { .. })),
+            "{err}"
+        );
         assert!(!dir.path().join("out").exists());
-        assert!(run.manifest("make").unwrap().is_none());
+        assert!(run_dir.manifest("make").unwrap().is_none());
     }
 }

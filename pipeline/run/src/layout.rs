@@ -1,0 +1,93 @@
+//! The run directory's layout: every artifact a stage writes, with the stage that writes
+//! it. Stages declare their inputs as these artifacts ("output X of stage Y") and their
+//! outputs as the artifacts they own, so a path is spelled once.
+
+use std::path::{Path, PathBuf};
+
+/// A file or directory of the run directory, and the stage that writes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Artifact {
+    /// The stage that writes it (its subcommand).
+    pub made_by: &'static str,
+    /// Relative to the run directory.
+    pub path: &'static str,
+}
+
+impl Artifact {
+    /// The artifact at `path`, written by `made_by`.
+    pub const fn new(made_by: &'static str, path: &'static str) -> Self {
+        Self { made_by, path }
+    }
+
+    /// Its path relative to the run directory.
+    pub fn rel(&self) -> &'static Path {
+        Path::new(self.path)
+    }
+
+    /// A file inside the artifact (a directory), relative to the run directory.
+    pub fn join(&self, name: impl AsRef<Path>) -> PathBuf {
+        Path::new(self.path).join(name)
+    }
+}
+
+/// The stages' names, as subcommands and manifest names.
+pub mod stage {
+    /// Records demonstrations.
+    pub const SIMULATE: &str = "simulate";
+    /// MCAP → Parquet.
+    pub const INGEST: &str = "ingest";
+    /// Pair relations.
+    pub const RELATE: &str = "relate";
+    /// The dataset report.
+    pub const AUDIT: &str = "audit";
+    /// The augmented VAE.
+    pub const TRAIN: &str = "train";
+    /// Latents of every image.
+    pub const EMBED: &str = "embed";
+    /// k and the GMM.
+    pub const CLUSTER: &str = "cluster";
+    /// The transition matrices and the operators file.
+    pub const OPERATORS: &str = "operators";
+    /// The experiments.
+    pub const EVALUATE: &str = "evaluate";
+}
+
+/// `raw/`: demonstrations as ROS 2 MCAP bags.
+pub const RAW: Artifact = Artifact::new(stage::SIMULATE, "raw");
+/// `dataset/`: the ingested tables.
+pub const DATASET: Artifact = Artifact::new(stage::INGEST, "dataset");
+/// `dataset/episodes.parquet`.
+pub const EPISODES: Artifact = Artifact::new(stage::INGEST, "dataset/episodes.parquet");
+/// `dataset/steps.parquet`.
+pub const STEPS: Artifact = Artifact::new(stage::INGEST, "dataset/steps.parquet");
+/// `dataset/images/`: the images, in parts.
+pub const IMAGES: Artifact = Artifact::new(stage::INGEST, "dataset/images");
+/// `dataset/ground_truth.parquet` (when the logs have it; audit and evaluation only).
+pub const GROUND_TRUTH: Artifact = Artifact::new(stage::INGEST, "dataset/ground_truth.parquet");
+/// `relations/`: classes, class relations, pairs.
+pub const RELATIONS: Artifact = Artifact::new(stage::RELATE, "relations");
+/// `relations/classes.parquet`.
+pub const CLASSES: Artifact = Artifact::new(stage::RELATE, "relations/classes.parquet");
+/// `relations/class_relations.parquet`.
+pub const CLASS_RELATIONS: Artifact =
+    Artifact::new(stage::RELATE, "relations/class_relations.parquet");
+/// `relations/pairs.parquet`.
+pub const PAIRS: Artifact = Artifact::new(stage::RELATE, "relations/pairs.parquet");
+/// `audit/`: report.md and report.json.
+pub const AUDIT: Artifact = Artifact::new(stage::AUDIT, "audit");
+/// `model/`: the trained network, its config and training log.
+pub const MODEL: Artifact = Artifact::new(stage::TRAIN, "model");
+/// `model/vae.safetensors`: the encoder (and decoder) weights.
+pub const WEIGHTS: Artifact = Artifact::new(stage::TRAIN, "model/vae.safetensors");
+/// `checkpoints/train/`: per-epoch checkpoints (not a stage output: kept across runs).
+pub const CHECKPOINTS: Artifact = Artifact::new(stage::TRAIN, "checkpoints/train");
+/// `latents.parquet`.
+pub const LATENTS: Artifact = Artifact::new(stage::EMBED, "latents.parquet");
+/// `clusters/`: sweep, labels, PSG, GMM.
+pub const CLUSTERS: Artifact = Artifact::new(stage::CLUSTER, "clusters");
+/// `operators/`: operators.json and the P^a heatmaps.
+pub const OPERATORS: Artifact = Artifact::new(stage::OPERATORS, "operators");
+/// `operators/operators.json`.
+pub const OPERATORS_FILE: Artifact = Artifact::new(stage::OPERATORS, "operators/operators.json");
+/// `eval/`: one directory per experiment.
+pub const EVAL: Artifact = Artifact::new(stage::EVALUATE, "eval");
