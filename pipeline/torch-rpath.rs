@@ -1,21 +1,8 @@
-//! Gives this package's binaries and tests an rpath to libtorch, so that they run
-//! without LD_LIBRARY_PATH. torch-sys (a direct dependency for this reason alone)
-//! publishes the lib directory it linked against as DEP_TCH_LIBTORCH_LIB.
-//!
-//! It also keeps libtorch_cuda as a needed library when the libtorch has one: nothing
-//! calls into it directly, so the linker's --as-needed would drop it, and then libtorch
-//! never registers its CUDA backend and `tch::Cuda::is_available()` is false even on a
-//! GPU machine.
+//! The build script of the library packages that link libtorch: an rpath to libtorch and
+//! libtorch_cuda kept as a needed library (see build/torch_rpath.rs).
+
+include!("build/torch_rpath.rs");
+
 fn main() {
-    println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
-    if let Ok(lib_dir) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
-        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib_dir}");
-        let cuda = std::path::Path::new(&lib_dir).join("libtorch_cuda.so");
-        if cuda.exists() {
-            println!(
-                "cargo:rustc-link-arg=-Wl,--no-as-needed,{},--as-needed",
-                cuda.display()
-            );
-        }
-    }
+    link_libtorch();
 }

@@ -18,6 +18,7 @@ mod table_io;
 mod tables;
 mod task;
 mod topics;
+mod vocabulary;
 
 pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError, col};
 pub use eval_tables::EvalEpisodeRow;
@@ -35,3 +36,4 @@ pub use table_io::{
 pub use tables::{EpisodeRow, GroundTruthRow, ImageRow, StepRow};
 pub use task::{ParseError, Primitive, SequenceType, Symbol};
 pub use topics::Topics;
+pub use vocabulary::{Vocabulary, assert_serde_names};

@@ -84,7 +84,7 @@ fn a_config_with_an_unknown_key_names_the_file_and_the_key() {
         .arg(&path)
         .arg("config")
         .assert()
-        .code(1)
+        .code(2)
         .stderr(
             predicate::str::contains("bad.toml").and(predicate::str::contains("no_such_stage")),
         );
@@ -95,6 +95,107 @@ fn a_missing_config_file_is_an_error_naming_it() {
     unbolt()
         .args(["--config", "/nonexistent/unbolt.toml", "config"])
         .assert()
-        .code(1)
+        .code(2)
         .stderr(predicate::str::contains("/nonexistent/unbolt.toml"));
+}
+
+/// `unbolt config` as a TOML table.
+fn resolved_config(args: &[&str]) -> toml::Table {
+    let out = unbolt().args(args).arg("config").assert().success();
+    toml::from_str(&String::from_utf8(out.get_output().stdout.clone()).unwrap()).unwrap()
+}
+
+fn at<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let (first, rest) = key
+        .split_once('.')
+        .map_or((key, None), |(a, b)| (a, Some(b)));
+    let v = table.get(first)?;
+    match rest {
+        None => Some(v),
+        Some(rest) => at(v.as_table()?, rest),
+    }
+}
+
+#[test]
+fn every_default_printed_by_help_is_the_configs_default() {
+    let defaults = resolved_config(&[]);
+    let mut checked = 0;
+    for sub in SUBCOMMANDS {
+        let out = unbolt().args([sub, "--help"]).assert().success();
+        // Help lines are wrapped: join them before looking for the brackets.
+        let text = String::from_utf8(out.get_output().stdout.clone())
+            .unwrap()
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ");
+        for part in text.split("[config: ").skip(1) {
+            let inner = &part[..part.find(']').expect("a closing bracket")];
+            let (key, default) = inner.split_once(", default: ").expect("key and default");
+            let expected = match at(&defaults, key) {
+                Some(toml::Value::String(s)) => s.clone(),
+                Some(v) => v.to_string(),
+                None => "none".to_owned(),
+            };
+            assert_eq!(default, expected, "`unbolt {sub} --help` on {key}");
+            checked += 1;
+        }
+    }
+    assert!(checked >= 20, "only {checked} flags name their config key");
+}
+
+#[test]
+fn flags_and_set_are_shortcuts_for_the_same_keys() {
+    let by_flag = resolved_config(&["--set", "simulate.episodes=7"]);
+    assert_eq!(
+        at(&by_flag, "simulate.episodes").unwrap().as_integer(),
+        Some(7)
+    );
+    let set = resolved_config(&["--set", "train.loss.alpha=0", "--set", "cluster.k=4"]);
+    assert_eq!(at(&set, "train.loss.alpha").unwrap().as_float(), Some(0.0));
+    assert_eq!(at(&set, "cluster.k").unwrap().as_integer(), Some(4));
+    unbolt()
+        .args(["--set", "train.epochz=3", "config"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("epochz"));
+    unbolt()
+        .args(["--set", "train.epochs=many", "config"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("train.epochs"));
+}
+
+#[test]
+fn a_bad_flag_value_names_the_flag_and_exits_2() {
+    let dir = tempfile::tempdir().unwrap();
+    unbolt()
+        .arg("--run-dir")
+        .arg(dir.path())
+        .args(["simulate", "--episodes=-3"])
+        .assert()
+        .code(2)
+        .stderr(
+            predicate::str::contains("--episodes")
+                .and(predicate::str::contains("simulate.episodes")),
+        );
+    unbolt()
+        .arg("--run-dir")
+        .arg(dir.path())
+        .args(["simulate", "--episodes", "0"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("simulate.episodes"));
+    assert!(!dir.path().join("raw").exists());
+}
+
+#[test]
+fn a_missing_input_is_bad_input_and_exits_3() {
+    let dir = tempfile::tempdir().unwrap();
+    unbolt()
+        .arg("--run-dir")
+        .arg(dir.path())
+        .arg("relate")
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("unbolt ingest"));
 }

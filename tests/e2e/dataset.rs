@@ -64,19 +64,19 @@ fn stages_name_the_stage_that_makes_a_missing_input() {
     unbolt_in(dir.path())
         .arg("ingest")
         .assert()
-        .code(1)
+        .code(3)
         .stderr(predicate::str::contains("unbolt simulate"));
     unbolt_in(dir.path())
         .arg("relate")
         .assert()
-        .code(1)
+        .code(3)
         .stderr(predicate::str::contains("unbolt ingest"));
     simulate(dir.path(), "3");
     unbolt_in(dir.path()).arg("ingest").assert().success();
     unbolt_in(dir.path())
         .arg("audit")
         .assert()
-        .code(1)
+        .code(3)
         .stderr(predicate::str::contains("unbolt relate"));
 }
 
@@ -90,7 +90,7 @@ fn a_bad_input_file_is_named_and_no_table_is_left() {
         .arg("ingest")
         .arg(&junk)
         .assert()
-        .code(1)
+        .code(3)
         .stderr(
             predicate::str::contains("junk.mcap").and(predicate::str::contains("not an MCAP file")),
         );

@@ -5,6 +5,7 @@
 mod cli;
 mod dataset;
 mod operators;
+mod regressions;
 mod simulate;
 mod support;
 mod train;

@@ -74,7 +74,7 @@ fn a_bad_config_value_is_named_and_nothing_is_written() {
         .arg(&config)
         .args(["simulate", "--episodes", "2"])
         .assert()
-        .code(1)
+        .code(2)
         .stderr(predicate::str::contains("camera.difficulty"));
     assert!(!dir.path().join("run/raw").exists());
 }

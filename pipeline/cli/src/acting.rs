@@ -71,7 +71,7 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
     let ops = grounder.operators();
     let space = ops.space();
     let names = ops.state_names().to_vec();
-    let goal_symbol = args.goal.unwrap_or(config.execute.goal).symbol();
+    let goal_symbol = config.execute.goal.symbol();
     let goal = space.one_hot(space.symbol(goal_symbol));
     let mats = ops.transitions();
     println!(
@@ -115,20 +115,8 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
 }
 
 /// `unbolt execute`: one closed-loop episode, its trace printed.
-pub fn execute(global: &GlobalArgs, config: &mut Config, args: &ExecuteArgs) -> anyhow::Result<()> {
-    if let Some(kind) = args.scenario {
-        config.sim.scenario.kind = kind;
-    }
-    if let Some(t) = args.static_type {
-        config.sim.scenario.static_type = Some(t);
-    }
-    if let Some(s) = args.sigma_mm {
-        config.sim.scenario.sigma_mm = s;
-    }
-    if let Some(g) = args.goal {
-        config.execute.goal = g;
-    }
-    let seed = args.seed.unwrap_or(config.evaluate.seed);
+pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyhow::Result<()> {
+    let seed = config.evaluate.seed;
     let run = RunDir::new(&global.run_dir);
     let policy = if args.baseline {
         Policy::Baseline

@@ -49,6 +49,12 @@ pub struct GlobalArgs {
     )]
     pub run_dir: PathBuf,
 
+    /// Set any config key for this run, e.g. `--set train.loss.alpha=0` or
+    /// `--set cluster.k=` (empty: back to the default). Repeatable; applied after
+    /// --config and before the subcommand's own flags, which are shortcuts for keys.
+    #[arg(long = "set", global = true, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+
     /// Run stages even when their inputs and config are unchanged.
     #[arg(long, global = true)]
     pub force: bool,
@@ -67,13 +73,13 @@ pub struct GlobalArgs {
 pub enum Command {
     /// Record expert demonstrations in the bolt-removal simulator as ROS 2 MCAP bags
     /// (writes raw/).
-    Simulate(SimulateArgs),
+    Simulate,
     /// Read MCAP bags (from the simulator or a real robot) into Parquet tables
     /// (raw/ → dataset/).
     Ingest(IngestArgs),
     /// Derive each image's class and group and the inclusive / exclusive / independent
     /// pair relations (dataset/ → relations/).
-    Relate(RelateArgs),
+    Relate,
     /// Report a dataset's sequence types, classes, relations and anomalies, in the
     /// terminal and as Markdown (dataset/ + relations/ → audit/report.md, report.json).
     Audit,
@@ -82,10 +88,10 @@ pub enum Command {
     Train(TrainArgs),
     /// Encode every image into a latent vector with the trained VAE
     /// (model/ → latents.parquet).
-    Embed(EmbedArgs),
+    Embed,
     /// Choose the number of symbolic states with K-means and fit the GMM that grounds
     /// images into them (latents.parquet → clusters/).
-    Cluster(ClusterArgs),
+    Cluster,
     /// Learn the symbolic operators: per-primitive state-transition matrices
     /// (clusters/ → operators.json).
     Operators,
@@ -107,140 +113,31 @@ pub enum Command {
     Config,
 }
 
-/// `unbolt simulate`: flags override the `[simulate]` and `[sim.*]` config tables.
-#[derive(Debug, Args)]
-pub struct SimulateArgs {
-    /// Demonstrations to generate [config: simulate.episodes, default 600].
-    #[arg(long, value_name = "N")]
-    pub episodes: Option<u64>,
-    /// Global seed; episode i is made from (seed, i) alone [config: simulate.seed, default 0].
-    #[arg(long, value_name = "S")]
-    pub seed: Option<u64>,
-    /// Scenario family [config: sim.scenario.kind, default static].
-    #[arg(long, value_enum)]
-    pub scenario: Option<unbolt_sim::ScenarioKind>,
-    /// For static episodes, make every episode this type instead of the paper's mix
-    /// [config: sim.scenario.static_type].
-    #[arg(long = "type", value_enum, value_name = "TYPE")]
-    pub static_type: Option<unbolt_sim::StaticType>,
-    /// σ of the bolt shift or obstacle placement, millimetres [config: sim.scenario.sigma_mm,
-    /// default 3].
-    #[arg(long, value_name = "X")]
-    pub sigma_mm: Option<f64>,
-    /// Camera resolution, pixels (square): 64 for CPU, 256 is the paper's
-    /// [config: sim.camera.resolution_px].
-    #[arg(long, value_name = "PX")]
-    pub resolution_px: Option<u32>,
-    /// How images are logged: rgb8 (sensor_msgs/Image) or png (CompressedImage)
-    /// [config: sim.camera.encoding].
-    #[arg(long, value_enum)]
-    pub encoding: Option<EncodingArg>,
-}
-
-/// `unbolt ingest`: flags override the `[ingest]` config table.
+/// `unbolt ingest`: the inputs; its other flags are shortcuts for `[ingest]` keys.
 #[derive(Debug, Args)]
 pub struct IngestArgs {
     /// MCAP files or directories of them (default: the run directory's raw/). Bags from
     /// other ROS 2 tooling with the same message types work as they are.
     #[arg(value_name = "FILES|DIRS")]
     pub inputs: Vec<std::path::PathBuf>,
-    /// Leave out incomplete or inconsistent episodes instead of failing; each skip is
-    /// reported [config: ingest.skip_bad_episodes].
-    #[arg(long)]
-    pub skip_bad_episodes: bool,
-    /// Crop a centred square of this many pixels from every image
-    /// [config: ingest.image.crop_px; the paper crops 180].
-    #[arg(long, value_name = "PX")]
-    pub crop_px: Option<u32>,
-    /// Resize every image to this square size after the crop
-    /// [config: ingest.image.resize_px; the paper resizes to 256].
-    #[arg(long, value_name = "PX")]
-    pub resize_px: Option<u32>,
 }
 
-/// `unbolt relate`: flags override the `[relate]` config table.
-#[derive(Debug, Args)]
-pub struct RelateArgs {
-    /// Materialise every image pair up to this many; above it write a stratified sample
-    /// of cap/3 per relation [config: relate.pairs_cap, default 1000000].
-    #[arg(long, value_name = "N")]
-    pub pairs_cap: Option<u64>,
-}
-
-/// `unbolt train`: flags override the `[train]` config table.
+/// `unbolt train`: --resume; its other flags are shortcuts for `[train]` keys.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// Epochs [config: train.epochs, default 15; the paper trains 75].
-    #[arg(long, value_name = "N")]
-    pub epochs: Option<u32>,
-    /// Where to train: auto picks CUDA when libtorch sees a device [config: train.device].
-    #[arg(long, value_enum)]
-    pub device: Option<DeviceArg>,
-    /// Architecture preset: small (64×64, CPU) or paper (256×256); replaces any
-    /// [train.arch] values [config: train.preset].
-    #[arg(long, value_enum)]
-    pub preset: Option<PresetArg>,
-    /// Weight of the relation loss; 0 trains a plain β-VAE, the ablation
-    /// [config: train.loss.alpha, default 1].
-    #[arg(long, value_name = "X")]
-    pub alpha: Option<f64>,
     /// Continue from the last checkpoint in checkpoints/train/ (it must have been made
     /// with the same config, apart from the number of epochs).
     #[arg(long)]
     pub resume: bool,
 }
 
-/// `unbolt embed`: flags override the `[embed]` config table.
-#[derive(Debug, Args)]
-pub struct EmbedArgs {
-    /// Where to run the encoder [config: embed.device, default auto].
-    #[arg(long, value_enum)]
-    pub device: Option<DeviceArg>,
-}
-
-/// `unbolt cluster`'s flags.
-#[derive(Debug, Args)]
-pub struct ClusterArgs {
-    /// Use this number of clusters instead of the rule's choice [config: cluster.k].
-    #[arg(long)]
-    pub k: Option<usize>,
-    /// The rule that chooses k [config: cluster.rule, default incorrect-sequences].
-    #[arg(long, value_enum)]
-    pub rule: Option<RuleArg>,
-    /// Smallest k of the sweep [config: cluster.k_min, default 2].
-    #[arg(long)]
-    pub k_min: Option<usize>,
-    /// Largest k of the sweep [config: cluster.k_max, default 8].
-    #[arg(long)]
-    pub k_max: Option<usize>,
-    /// Highest incorrect-sequence rate (0–1) a chosen k may have
-    /// [config: cluster.incorrect_threshold, default 0.2].
-    #[arg(long)]
-    pub threshold: Option<f64>,
-}
-
-/// `unbolt execute`'s flags.
+/// `unbolt execute`: the episode and where its trace goes; --scenario, --seed, --type,
+/// --sigma-mm and --goal are shortcuts for config keys.
 #[derive(Debug, Args)]
 pub struct ExecuteArgs {
-    /// Scenario family [config: sim.scenario.kind, default static].
-    #[arg(long, value_enum)]
-    pub scenario: Option<unbolt_sim::ScenarioKind>,
-    /// Seed of the episode [config: evaluate.seed, default 1000, apart from the
-    /// training demonstrations' simulate.seed].
-    #[arg(long, value_name = "S")]
-    pub seed: Option<u64>,
     /// Episode index under the seed.
     #[arg(long, value_name = "I", default_value_t = 0)]
     pub index: u64,
-    /// For static episodes, this type instead of one drawn from the paper's mix.
-    #[arg(long = "type", value_enum, value_name = "TYPE")]
-    pub static_type: Option<unbolt_sim::StaticType>,
-    /// σ of the bolt shift or obstacle placement, millimetres [config: sim.scenario.sigma_mm].
-    #[arg(long, value_name = "X")]
-    pub sigma_mm: Option<f64>,
-    /// The goal [config: execute.goal, default s1].
-    #[arg(long, value_enum)]
-    pub goal: Option<unbolt_agent::Goal>,
     /// Run the pre-programmed baseline (Approach, Insert, Disassemble; no image).
     #[arg(long)]
     pub baseline: bool,
@@ -317,8 +214,8 @@ pub struct EvaluateArgs {
     /// The experiment.
     #[arg(value_enum)]
     pub experiment: ExperimentArg,
-    /// Episodes: static in all, per k for k-sweep, per σ for dynamic
-    /// [config: evaluate.static_episodes / k_sweep_episodes / dynamic_episodes].
+    /// Episodes: static in all, per k for k-sweep, per σ for dynamic (sets
+    /// evaluate.static_episodes, k_sweep_episodes or dynamic_episodes).
     #[arg(long, value_name = "N")]
     pub episodes: Option<usize>,
     /// Save the Rerun traces of the first --trace-episodes episodes of our policy as
@@ -357,46 +254,4 @@ pub struct PlanArgs {
     /// The step of that episode whose image to plan from.
     #[arg(long, value_name = "T")]
     pub step: Option<u32>,
-    /// The goal [config: execute.goal, default s1].
-    #[arg(long, value_enum)]
-    pub goal: Option<unbolt_agent::Goal>,
-}
-
-/// `--rule` values.
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum RuleArg {
-    /// The paper's: the smallest k whose incorrect-sequence rate is under the threshold.
-    IncorrectSequences,
-    /// Among the k under the threshold, the one whose demonstrated transitions are most
-    /// predictable (lowest conditional entropy).
-    TransitionEntropy,
-}
-
-/// `--device` values.
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum DeviceArg {
-    /// CUDA when available, else the CPU.
-    Auto,
-    /// The CPU.
-    Cpu,
-    /// The first CUDA device (an error when there is none).
-    Cuda,
-}
-
-/// `--preset` values.
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum PresetArg {
-    /// 64×64 input, for the CPU.
-    Small,
-    /// The paper's 256×256 network.
-    Paper,
-}
-
-/// `--encoding` values.
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum EncodingArg {
-    /// sensor_msgs/msg/Image, rgb8.
-    Rgb8,
-    /// sensor_msgs/msg/CompressedImage, png.
-    Png,
 }

@@ -51,4 +51,104 @@ impl Config {
     pub fn to_toml(&self) -> anyhow::Result<String> {
         toml::to_string_pretty(self).context("rendering the configuration as TOML")
     }
+
+    /// The value at a dotted key (`train.loss.alpha`); `None` when the key is unset (an
+    /// optional value without a default) or not a key of the configuration.
+    pub fn get(&self, key: &str) -> anyhow::Result<Option<toml::Value>> {
+        let mut value = toml::Value::try_from(self).context("rendering the configuration")?;
+        for part in key.split('.') {
+            match value.get(part) {
+                Some(v) => value = v.clone(),
+                None => return Ok(None),
+            }
+        }
+        Ok(Some(value))
+    }
+
+    /// Sets the value at a dotted key from its text on the command line: a TOML value
+    /// (`600`, `0.5`, `true`, `[1, 2]`, `"text"`), a bare word as a string (`static`,
+    /// `AMID`), or nothing to unset the key (back to its default). The result must still
+    /// be a valid configuration: an unknown key or a value of the wrong type is an error
+    /// naming the key.
+    pub fn set(&mut self, key: &str, raw: &str) -> anyhow::Result<()> {
+        let mut root = toml::Value::try_from(&*self).context("rendering the configuration")?;
+        let parts: Vec<&str> = key.split('.').collect();
+        anyhow::ensure!(
+            !key.is_empty() && parts.iter().all(|p| !p.is_empty()),
+            "`{key}` is not a config key (keys look like train.loss.alpha)"
+        );
+        let (last, parents) = parts.split_last().context("an empty key")?;
+        let mut table = root
+            .as_table_mut()
+            .context("the configuration is not a table")?;
+        for (i, part) in parents.iter().enumerate() {
+            let entry = table
+                .entry((*part).to_owned())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = entry.as_table_mut().with_context(|| {
+                format!(
+                    "`{}` is a value, not a table of keys",
+                    parts[..=i].join(".")
+                )
+            })?;
+        }
+        if raw.is_empty() {
+            table.remove(*last);
+        } else {
+            table.insert((*last).to_owned(), parse_value(raw));
+        }
+        *self = root
+            .try_into()
+            .with_context(|| format!("`{key} = {raw}` does not fit the configuration"))?;
+        Ok(())
+    }
+}
+
+/// A command-line value as TOML: what parses as a TOML value is one, anything else is a
+/// string.
+fn parse_value(raw: &str) -> toml::Value {
+    toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_owned()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_reaches_nested_keys_and_checks_types() {
+        let mut c = Config::default();
+        c.set("train.loss.alpha", "2.5").unwrap();
+        c.set("simulate.episodes", "12").unwrap();
+        c.set("sim.scenario.kind", "bolt-shift").unwrap();
+        c.set("sim.scenario.static_type", "APMI").unwrap();
+        c.set("cluster.k", "4").unwrap();
+        assert_eq!(c.train.loss.alpha, 2.5);
+        assert_eq!(c.simulate.episodes, 12);
+        assert_eq!(c.sim.scenario.kind, unbolt_sim::ScenarioKind::BoltShift);
+        assert_eq!(c.cluster.k, Some(4));
+        c.set("cluster.k", "").unwrap();
+        assert_eq!(c.cluster.k, None, "an empty value unsets the key");
+
+        let err = format!("{:#}", c.set("simulate.episodes", "many").unwrap_err());
+        assert!(err.contains("simulate.episodes"), "{err}");
+        let err = format!("{:#}", c.set("simulate.episodez", "1").unwrap_err());
+        assert!(err.contains("episodez"), "{err}");
+        let err = format!("{:#}", c.set("simulate.episodes.x", "1").unwrap_err());
+        assert!(err.contains("not a table"), "{err}");
+        assert_eq!(c.simulate.episodes, 12, "a failed set changes nothing");
+    }
+
+    #[test]
+    fn get_renders_defaults() {
+        let c = Config::default();
+        assert_eq!(
+            c.get("train.loss.alpha").unwrap(),
+            Some(toml::Value::Float(c.train.loss.alpha))
+        );
+        assert_eq!(c.get("cluster.k").unwrap(), None);
+        assert_eq!(c.get("no.such.key").unwrap(), None);
+    }
 }

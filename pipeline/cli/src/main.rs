@@ -3,6 +3,8 @@
 mod acting;
 mod args;
 mod config;
+mod exit;
+mod flags;
 mod logging;
 mod progress;
 mod stages;
@@ -10,28 +12,35 @@ mod view;
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 
 use crate::args::{Cli, Command, ExperimentArg};
 use crate::config::Config;
 
-/// Exit code for a failed stage or bad input.
-const EXIT_FAILURE: u8 = 1;
-
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // Usage errors exit with clap's code 2, --help and --version with 0.
+    let matches = flags::command(Cli::command()).get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
     logging::init(cli.global.quiet, cli.global.verbose);
-    match run(cli) {
+    let config = Config::load(cli.global.config.as_deref())
+        .and_then(|mut config| {
+            flags::apply(&mut config, &cli.global.set, &matches)?;
+            Ok(config)
+        })
+        .map_err(exit::bad_config);
+    match config.and_then(|config| run(cli, config)) {
         Ok(code) => code,
         Err(err) => {
             eprintln!("error: {err:#}");
-            ExitCode::from(EXIT_FAILURE)
+            exit::code(&err)
         }
     }
 }
 
-fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    let mut config = Config::load(cli.global.config.as_deref())?;
+fn run(cli: Cli, mut config: Config) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Config => {
             print!("{}", config.to_toml()?);
@@ -58,18 +67,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Command::Simulate(args) => {
-            stages::apply_simulate_args(&mut config, &args);
+        Command::Simulate => {
             stages::simulate(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Ingest(args) => {
-            stages::apply_ingest_args(&mut config, &args);
             stages::ingest(&cli.global, &config, &args.inputs)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Relate(args) => {
-            stages::apply_relate_args(&mut config, &args);
+        Command::Relate => {
             stages::relate(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -78,17 +84,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Train(args) => {
-            stages::apply_train_args(&mut config, &args);
             stages::train(&cli.global, &config, args.resume)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Embed(args) => {
-            stages::apply_embed_args(&mut config, &args);
+        Command::Embed => {
             stages::embed(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
-        Command::Cluster(args) => {
-            stages::apply_cluster_args(&mut config, &args);
+        Command::Cluster => {
             stages::cluster(&cli.global, &config)?;
             Ok(ExitCode::SUCCESS)
         }
@@ -101,7 +104,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Execute(args) => {
-            acting::execute(&cli.global, &mut config, &args)?;
+            acting::execute(&cli.global, &config, &args)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Evaluate(args) => {

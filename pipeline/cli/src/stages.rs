@@ -1,67 +1,58 @@
 //! Each stage's command: turn flags into params over the config, run the stage, report.
 
 use anyhow::Context;
-use unbolt_run::{Outcome, RunDir};
-use unbolt_sim::{ImageEncoding, run_simulate};
+use unbolt_run::{Classify, Done, Outcome, RunDir, RunOptions, Stage};
+use unbolt_sim::{Simulate, SimulateConfig};
 
-use crate::args::{
-    ClusterArgs, DeviceArg, EmbedArgs, EncodingArg, GlobalArgs, IngestArgs, PresetArg, RelateArgs,
-    RuleArg, SimulateArgs, TrainArgs,
-};
+use crate::args::GlobalArgs;
 use crate::config::Config;
+use crate::exit::classified;
 use crate::progress;
 
 /// The version recorded in manifests.
 pub const UNBOLT_VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The identity of this build's code (a hash of the workspace's sources, from build.rs).
+pub const BUILD: &str = env!("UNBOLT_BUILD");
 
-/// Applies `unbolt simulate`'s flags to the config.
-pub fn apply_simulate_args(config: &mut Config, args: &SimulateArgs) {
-    if let Some(n) = args.episodes {
-        config.simulate.episodes = n;
-    }
-    if let Some(seed) = args.seed {
-        config.simulate.seed = seed;
-    }
-    if let Some(kind) = args.scenario {
-        config.sim.scenario.kind = kind;
-    }
-    if let Some(ty) = args.static_type {
-        config.sim.scenario.static_type = Some(ty);
-    }
-    if let Some(sigma) = args.sigma_mm {
-        config.sim.scenario.sigma_mm = sigma;
-    }
-    if let Some(px) = args.resolution_px {
-        config.sim.camera.resolution_px = px;
-    }
-    if let Some(encoding) = args.encoding {
-        config.sim.camera.encoding = match encoding {
-            EncodingArg::Rgb8 => ImageEncoding::Rgb8,
-            EncodingArg::Png => ImageEncoding::Png,
-        };
-    }
+/// How stages run under these global flags.
+pub fn options(global: &GlobalArgs) -> RunOptions {
+    RunOptions::new(UNBOLT_VERSION, BUILD).forced(global.force)
+}
+
+/// Runs one stage in the run directory of `global`; a failure carries its class (the
+/// exit code) and says which stage failed where.
+pub fn run<S: Stage>(global: &GlobalArgs, stage: &S) -> anyhow::Result<Done<S::Summary>>
+where
+    S::Error: Classify,
+{
+    let run = RunDir::new(&global.run_dir);
+    unbolt_run::run(&run, stage, &options(global)).map_err(|e| {
+        classified(
+            e,
+            format!(
+                "running {} in {}",
+                stage.manifest_name(),
+                run.root().display()
+            ),
+        )
+    })
 }
 
 /// `unbolt simulate`.
 pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, "simulate");
-    let (outcome, summary) = run_simulate(
-        &run,
-        &config.sim,
-        &config.simulate,
-        &config.topics,
-        global.force,
-        UNBOLT_VERSION,
+    let stage = Simulate::new(
+        SimulateConfig {
+            simulate: config.simulate.clone(),
+            sim: config.sim.clone(),
+            topics: config.topics.clone(),
+        },
         &bar,
-    )
-    .with_context(|| {
-        format!(
-            "simulating into {}",
-            run.path(unbolt_sim::RAW_DIR).display()
-        )
-    })?;
-    let verb = verb(&outcome, "recorded", "record");
+    );
+    let done = self::run(global, &stage)?;
+    let summary = done.summary;
+    let verb = done_verb(done.ran, "recorded", "record");
     let types: Vec<String> = summary
         .sequence_types
         .iter()
@@ -88,19 +79,6 @@ pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// Applies `unbolt ingest`'s flags to the config.
-pub fn apply_ingest_args(config: &mut Config, args: &IngestArgs) {
-    if args.skip_bad_episodes {
-        config.ingest.skip_bad_episodes = true;
-    }
-    if let Some(px) = args.crop_px {
-        config.ingest.image.crop_px = Some(px);
-    }
-    if let Some(px) = args.resize_px {
-        config.ingest.image.resize_px = Some(px);
-    }
 }
 
 /// `unbolt ingest`.
@@ -148,13 +126,6 @@ pub fn ingest(
         tracing::warn!("ingest: ignored {n} messages on {topic}, a topic ingest does not read");
     }
     Ok(())
-}
-
-/// Applies `unbolt relate`'s flags to the config.
-pub fn apply_relate_args(config: &mut Config, args: &RelateArgs) {
-    if let Some(cap) = args.pairs_cap {
-        config.relate.pairs_cap = cap;
-    }
 }
 
 /// `unbolt relate`.
@@ -210,27 +181,6 @@ pub fn audit(global: &GlobalArgs, print: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Applies `unbolt train`'s flags to the config.
-pub fn apply_train_args(config: &mut Config, args: &TrainArgs) {
-    if let Some(n) = args.epochs {
-        config.train.epochs = n;
-    }
-    if let Some(d) = args.device {
-        config.train.device = device_choice(d);
-    }
-    if let Some(p) = args.preset {
-        // An explicit preset replaces any [train.arch] values of the config file.
-        config.train.arch = None;
-        config.train.preset = match p {
-            PresetArg::Small => unbolt_learn::Preset::Small,
-            PresetArg::Paper => unbolt_learn::Preset::Paper,
-        };
-    }
-    if let Some(a) = args.alpha {
-        config.train.loss.alpha = a;
-    }
-}
-
 /// `unbolt train`.
 pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Result<()> {
     let run = RunDir::new(&global.run_dir);
@@ -267,21 +217,6 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
     Ok(())
 }
 
-fn device_choice(d: DeviceArg) -> unbolt_learn::DeviceChoice {
-    match d {
-        DeviceArg::Auto => unbolt_learn::DeviceChoice::Auto,
-        DeviceArg::Cpu => unbolt_learn::DeviceChoice::Cpu,
-        DeviceArg::Cuda => unbolt_learn::DeviceChoice::Cuda,
-    }
-}
-
-/// Applies `unbolt embed`'s flags to the config.
-pub fn apply_embed_args(config: &mut Config, args: &EmbedArgs) {
-    if let Some(d) = args.device {
-        config.embed.device = device_choice(d);
-    }
-}
-
 /// `unbolt embed`.
 pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     let run = RunDir::new(&global.run_dir);
@@ -304,28 +239,6 @@ pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         &s.model_hash.get(..12).unwrap_or("")
     );
     Ok(())
-}
-
-/// Applies `unbolt cluster`'s flags to the config.
-pub fn apply_cluster_args(config: &mut Config, args: &ClusterArgs) {
-    if let Some(k) = args.k {
-        config.cluster.k = Some(k);
-    }
-    if let Some(rule) = args.rule {
-        config.cluster.rule = match rule {
-            RuleArg::IncorrectSequences => unbolt_symbols::KRule::IncorrectSequences,
-            RuleArg::TransitionEntropy => unbolt_symbols::KRule::TransitionEntropy,
-        };
-    }
-    if let Some(k) = args.k_min {
-        config.cluster.k_min = k;
-    }
-    if let Some(k) = args.k_max {
-        config.cluster.k_max = k;
-    }
-    if let Some(t) = args.threshold {
-        config.cluster.incorrect_threshold = t;
-    }
 }
 
 /// `unbolt cluster`: the sweep as a table, the k chosen and how.
@@ -419,8 +332,14 @@ pub fn operators(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
 
 /// How a stage's report line starts: what it did, or that it was up to date.
 fn verb(outcome: &Outcome, ran: &str, again: &str) -> String {
-    match outcome {
-        Outcome::Ran(_) => ran.to_owned(),
-        Outcome::Skipped(_) => format!("up to date (use --force to {again} again):"),
+    done_verb(matches!(outcome, Outcome::Ran(_)), ran, again)
+}
+
+/// The same for a stage that ran (or not).
+fn done_verb(ran: bool, did: &str, again: &str) -> String {
+    if ran {
+        did.to_owned()
+    } else {
+        format!("up to date (use --force to {again} again):")
     }
 }

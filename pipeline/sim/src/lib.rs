@@ -28,7 +28,10 @@ pub use params::{
 pub use record::{CAMERA_FRAME, McapRecorder};
 pub use render::RgbImage;
 pub use scenario::{EpisodeSetup, Scene, Streak, setup_episode};
-pub use stage::{RAW_DIR, STAGE, STAGE_VERSION, SimulateParams, SimulateSummary, run_simulate};
+pub use stage::{
+    RAW_DIR, STAGE, STAGE_VERSION, Simulate, SimulateConfig, SimulateParams, SimulateSummary,
+    run_simulate,
+};
 pub use summary_order::canonicalise_summary;
 pub use world::{Obstacle, Vec2, World};
 
@@ -77,4 +80,17 @@ pub enum SimError {
         /// How many were generated.
         generated: u64,
     },
+}
+
+impl unbolt_run::Classify for SimError {
+    fn failure(&self) -> unbolt_run::Failure {
+        use unbolt_run::Failure;
+        match self {
+            Self::Param { .. } | Self::NothingWritten { .. } => Failure::BadConfig,
+            Self::Run(e) => e.failure(),
+            Self::Mcap(_) | Self::Cdr(_) | Self::Png(_) | Self::Schema(_) | Self::Io { .. } => {
+                Failure::Internal
+            }
+        }
+    }
 }

@@ -3,6 +3,7 @@
 //! them all before anything runs.
 
 use serde::{Deserialize, Serialize};
+use unbolt_schemas::Vocabulary;
 
 use crate::SimError;
 
@@ -118,6 +119,11 @@ pub enum ImageEncoding {
     Png,
 }
 
+unbolt_schemas::vocabulary!(ImageEncoding {
+    Rgb8 => "rgb8": "sensor_msgs/msg/Image, rgb8",
+    Png => "png": "sensor_msgs/msg/CompressedImage, png",
+});
+
 /// The eye-in-hand camera, looking down the tool axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -151,7 +157,7 @@ impl Default for CameraParams {
 }
 
 /// The scenario families of DESIGN.md §1.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ScenarioKind {
     /// Episodes of a requested type (AI, API, AMI, APMI), no bolt shift.
@@ -163,38 +169,43 @@ pub enum ScenarioKind {
     Obstacle,
 }
 
+unbolt_schemas::vocabulary!(ScenarioKind {
+    Static => "static": "episodes of a requested type (AI, API, AMI, APMI), no bolt shift",
+    BoltShift => "bolt-shift": "the true bolt is shifted from its nominal position by N(0, σ²)",
+    Obstacle => "obstacle": "an obstacle is placed at N(0, σ²) from the bolt",
+});
+
 impl ScenarioKind {
     /// The name logged in EpisodeStart.
     pub fn name(self) -> &'static str {
-        match self {
-            Self::Static => "static",
-            Self::BoltShift => "bolt-shift",
-            Self::Obstacle => "obstacle",
-        }
+        Vocabulary::name(self)
     }
 }
 
 /// The four static episode types: the minimal sequence up to Insert (paper Table 2).
 /// On the command line the full sequence is accepted too (`--type AMID` = `AMI`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum StaticType {
     /// Aligned and clear after Approach.
-    #[value(name = "AI", alias = "AID")]
     #[serde(rename = "AI")]
     Ai,
     /// Aligned but blocked.
-    #[value(name = "API", alias = "APID")]
     #[serde(rename = "API")]
     Api,
     /// Misaligned and clear.
-    #[value(name = "AMI", alias = "AMID")]
     #[serde(rename = "AMI")]
     Ami,
     /// Misaligned and blocked.
-    #[value(name = "APMI", alias = "APMID")]
     #[serde(rename = "APMI")]
     Apmi,
 }
+
+unbolt_schemas::vocabulary!(StaticType {
+    Ai => "AI" | "AID": "aligned and clear after Approach",
+    Api => "API" | "APID": "aligned but blocked",
+    Ami => "AMI" | "AMID": "misaligned and clear",
+    Apmi => "APMI" | "APMID": "misaligned and blocked",
+});
 
 impl StaticType {
     /// All four, in the paper's order.
@@ -202,12 +213,7 @@ impl StaticType {
 
     /// Its name (AI, …).
     pub fn name(self) -> &'static str {
-        match self {
-            Self::Ai => "AI",
-            Self::Api => "API",
-            Self::Ami => "AMI",
-            Self::Apmi => "APMI",
-        }
+        Vocabulary::name(self)
     }
 
     /// Whether the tool is within tolerance after Approach.
@@ -431,6 +437,14 @@ impl SimParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn choice_names_are_the_config_names() {
+        unbolt_schemas::assert_serde_names::<ScenarioKind>();
+        unbolt_schemas::assert_serde_names::<StaticType>();
+        unbolt_schemas::assert_serde_names::<ImageEncoding>();
+        assert_eq!(StaticType::from_name("AMID"), Some(StaticType::Ami));
+    }
 
     #[test]
     fn defaults_are_valid() {

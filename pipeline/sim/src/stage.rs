@@ -8,7 +8,10 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Outcome, RunDir, RunError, StageSpec, run_stage};
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext,
+    StageError, layout,
+};
 use unbolt_schemas::Topics;
 
 use crate::SimError;
@@ -17,11 +20,11 @@ use crate::params::SimParams;
 use crate::record::McapRecorder;
 
 /// The stage's name.
-pub const STAGE: &str = "simulate";
+pub const STAGE: &str = layout::stage::SIMULATE;
 /// Bumped when the recorded content changes for the same parameters.
 pub const STAGE_VERSION: u32 = 2;
 /// Where the stage writes, relative to the run directory.
-pub const RAW_DIR: &str = "raw";
+pub const RAW_DIR: &str = layout::RAW.path;
 
 /// The `[simulate]` config table.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -64,41 +67,66 @@ pub struct SimulateSummary {
 /// Episodes generated together before being written in order.
 const BATCH: u64 = 64;
 
-/// Runs the stage: validates the parameters, then generates and records.
-pub fn run_simulate(
-    run: &RunDir,
-    sim: &SimParams,
-    params: &SimulateParams,
-    topics: &Topics,
-    force: bool,
-    unbolt_version: &str,
-    progress: &ProgressBar,
-) -> Result<(Outcome, SimulateSummary), RunError> {
-    let stage_err = |e: SimError| RunError::Stage {
-        stage: STAGE.into(),
-        source: Box::new(e),
-    };
-    sim.check().map_err(stage_err)?;
-    if params.episodes == 0 {
-        return Err(stage_err(SimError::Param {
-            name: "simulate.episodes",
-            reason: "must be at least 1".into(),
-        }));
+/// What decides the recorded demonstrations, as recorded in the manifest.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimulateConfig {
+    /// `[simulate]`.
+    pub simulate: SimulateParams,
+    /// The simulator.
+    pub sim: SimParams,
+    /// The topics the recorder writes.
+    pub topics: Topics,
+}
+
+impl Params for SimulateConfig {
+    fn check(&self) -> Result<(), ParamError> {
+        self.sim.check().map_err(|e| match e {
+            SimError::Param { name, reason } => ParamError::new(format!("sim.{name}"), reason),
+            other => ParamError::new("sim", other.to_string()),
+        })?;
+        unbolt_run::ensure(self.simulate.episodes > 0, "simulate.episodes", || {
+            "must be at least 1".into()
+        })
     }
-    let spec = StageSpec {
-        name: STAGE.into(),
-        version: STAGE_VERSION,
-        unbolt_version: unbolt_version.into(),
-        inputs: vec![],
-        outputs: vec![PathBuf::from(RAW_DIR)],
-        config: serde_json::json!({ "simulate": params, "sim": sim, "topics": topics }),
-        force,
-    };
-    let mut summary = SimulateSummary::default();
-    let outcome = run_stage(run, &spec, |ctx| -> Result<(), SimError> {
-        progress.set_length(params.episodes);
-        let mut recorder = None;
-        let mut written_in_file = 0u32;
+}
+
+/// The `simulate` stage.
+pub struct Simulate<'a> {
+    params: SimulateConfig,
+    progress: &'a ProgressBar,
+}
+
+impl<'a> Simulate<'a> {
+    /// The stage with these parameters, reporting progress on `progress`.
+    pub fn new(params: SimulateConfig, progress: &'a ProgressBar) -> Self {
+        Self { params, progress }
+    }
+}
+
+impl Stage for Simulate<'_> {
+    type Params = SimulateConfig;
+    type Summary = SimulateSummary;
+    type Error = SimError;
+    const NAME: &'static str = STAGE;
+    const VERSION: u32 = STAGE_VERSION;
+
+    fn params(&self) -> &SimulateConfig {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        vec![]
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![PathBuf::from(RAW_DIR)]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<SimulateSummary, SimError> {
+        let (sim, params) = (&self.params.sim, &self.params.simulate);
+        self.progress.set_length(params.episodes);
+        let mut files = Files::new(ctx, &self.params);
+        let mut summary = SimulateSummary::default();
         let mut start = 0;
         while start < params.episodes {
             let end = (start + BATCH).min(params.episodes);
@@ -108,71 +136,140 @@ pub fn run_simulate(
                 .collect::<Result<_, _>>()?;
             for log in logs {
                 summary.episodes_generated += 1;
-                progress.inc(1);
+                self.progress.inc(1);
                 let ty = log.sequence_type();
                 if ty.has_repeats() && !sim.recorder.keep_repeated {
                     summary.episodes_dropped_repeated += 1;
                     continue;
                 }
-                if recorder.is_none() {
-                    let name = format!("demos-{:04}.mcap", summary.files.len());
-                    let path = ctx.output(PathBuf::from(RAW_DIR).join(&name))?;
-                    let file = std::fs::File::options()
-                        .read(true)
-                        .write(true)
-                        .create_new(true)
-                        .open(&path)
-                        .map_err(|e| SimError::Io {
-                            path: path.clone(),
-                            source: e,
-                        })?;
-                    recorder = Some(McapRecorder::new(
-                        BufWriter::new(file),
-                        topics,
-                        sim.camera.encoding,
-                        sim.recorder.chunk_size_bytes,
-                    )?);
-                    summary.files.push(format!("{RAW_DIR}/{name}"));
-                }
-                if let Some(rec) = recorder.as_mut() {
-                    let start_nanos = sim.recorder.start_time_nanos
-                        + log.info.index * sim.recorder.episode_spacing_secs * 1_000_000_000;
-                    rec.write_episode(&log, start_nanos)?;
-                }
-                summary.episodes_written += 1;
-                summary.images += log
-                    .steps
-                    .iter()
-                    .filter(|s| matches!(s.observation, crate::episode::Observation::Image(_)))
-                    .count() as u64;
-                if !log.completed() {
-                    summary.episodes_incomplete += 1;
-                }
-                *summary.sequence_types.entry(ty.to_string()).or_default() += 1;
-                written_in_file += 1;
-                if written_in_file == sim.recorder.episodes_per_file {
-                    if let Some(rec) = recorder.take() {
-                        finish_file(rec)?;
-                    }
-                    written_in_file = 0;
-                }
+                files.write(&log, &mut summary.files)?;
+                summary.count(&log);
             }
             start = end;
         }
-        if let Some(rec) = recorder.take() {
-            finish_file(rec)?;
-        }
+        files.finish()?;
+        self.progress.finish_and_clear();
         if summary.episodes_written == 0 {
             return Err(SimError::NothingWritten {
                 generated: summary.episodes_generated,
             });
         }
-        ctx.set_summary(serde_json::to_value(&summary).unwrap_or_default());
+        Ok(summary)
+    }
+}
+
+impl SimulateSummary {
+    fn count(&mut self, log: &EpisodeLog) {
+        self.episodes_written += 1;
+        self.images += log
+            .steps
+            .iter()
+            .filter(|s| matches!(s.observation, crate::episode::Observation::Image(_)))
+            .count() as u64;
+        if !log.completed() {
+            self.episodes_incomplete += 1;
+        }
+        *self
+            .sequence_types
+            .entry(log.sequence_type().to_string())
+            .or_default() += 1;
+    }
+}
+
+/// The MCAP files of one run: a new one every `episodes_per_file` episodes.
+struct Files<'c> {
+    ctx: &'c StageContext,
+    config: &'c SimulateConfig,
+    recorder: Option<McapRecorder<BufWriter<std::fs::File>>>,
+    written_in_file: u32,
+}
+
+impl<'c> Files<'c> {
+    fn new(ctx: &'c StageContext, config: &'c SimulateConfig) -> Self {
+        Self {
+            ctx,
+            config,
+            recorder: None,
+            written_in_file: 0,
+        }
+    }
+
+    /// Writes one episode, opening a new file (its name pushed to `files`) when needed.
+    fn write(&mut self, log: &EpisodeLog, files: &mut Vec<String>) -> Result<(), SimError> {
+        let sim = &self.config.sim;
+        let rec = match self.recorder.take() {
+            Some(rec) => rec,
+            None => {
+                let name = format!("demos-{:04}.mcap", files.len());
+                let path = self.ctx.output(PathBuf::from(RAW_DIR).join(&name))?;
+                let file = std::fs::File::options()
+                    .read(true)
+                    .write(true)
+                    .create_new(true)
+                    .open(&path)
+                    .map_err(|e| SimError::Io {
+                        path: path.clone(),
+                        source: e,
+                    })?;
+                files.push(format!("{RAW_DIR}/{name}"));
+                McapRecorder::new(
+                    BufWriter::new(file),
+                    &self.config.topics,
+                    sim.camera.encoding,
+                    sim.recorder.chunk_size_bytes,
+                )?
+            }
+        };
+        let rec = self.recorder.insert(rec);
+        let start_nanos = sim.recorder.start_time_nanos
+            + log.info.index * sim.recorder.episode_spacing_secs * 1_000_000_000;
+        rec.write_episode(log, start_nanos)?;
+        self.written_in_file += 1;
+        if self.written_in_file == sim.recorder.episodes_per_file {
+            self.finish()?;
+        }
         Ok(())
-    })?;
-    progress.finish_and_clear();
-    let summary = outcome.summary_or(summary);
-    Ok((outcome, summary))
+    }
+
+    fn finish(&mut self) -> Result<(), SimError> {
+        self.written_in_file = 0;
+        match self.recorder.take() {
+            Some(rec) => finish_file(rec),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Runs the stage (kept for callers of the closure-era API; use [`Simulate`]).
+pub fn run_simulate(
+    run: &RunDir,
+    sim: &SimParams,
+    params: &SimulateParams,
+    topics: &Topics,
+    force: bool,
+    unbolt_version: &str,
+    progress: &ProgressBar,
+) -> Result<(Outcome, SimulateSummary), RunError> {
+    let config = SimulateConfig {
+        simulate: params.clone(),
+        sim: sim.clone(),
+        topics: topics.clone(),
+    };
+    let options = RunOptions::new(unbolt_version, "").forced(force);
+    let done =
+        unbolt_run::run(run, &Simulate::new(config, progress), &options).map_err(|e| match e {
+            StageError::Run(e) => e,
+            other => RunError::Stage {
+                stage: STAGE.into(),
+                source: Box::new(other),
+            },
+        })?;
+    let outcome = if done.ran {
+        Outcome::Ran(done.manifest)
+    } else {
+        Outcome::Skipped(done.manifest)
+    };
+    Ok((outcome, done.summary))
 }
 
 fn finish_file(recorder: McapRecorder<BufWriter<std::fs::File>>) -> Result<(), SimError> {

@@ -1,0 +1,62 @@
+//! Exit codes: what kind of failure ended the command, for scripts and schedulers.
+//!
+//! | code | meaning |
+//! | --- | --- |
+//! | 0 | success |
+//! | 1 | internal failure (file system, libtorch, a bug) |
+//! | 2 | bad usage or configuration (an unknown flag, a bad config file or value) |
+//! | 3 | bad input (a missing, corrupt or inconsistent input file or artifact) |
+
+use std::fmt;
+use std::process::ExitCode;
+
+use unbolt_run::{Classify, Failure};
+
+/// A context on an error that says what kind of failure it is; the message is the
+/// context's own ("running ingest in data/runs/default").
+#[derive(Debug)]
+pub struct Classified {
+    /// The kind of failure.
+    pub failure: Failure,
+    /// What was being done.
+    pub doing: String,
+}
+
+impl fmt::Display for Classified {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.doing)
+    }
+}
+
+/// `error` with its failure class and what was being done.
+pub fn classified<E>(error: E, doing: impl Into<String>) -> anyhow::Error
+where
+    E: Classify + std::error::Error + Send + Sync + 'static,
+{
+    let failure = error.failure();
+    anyhow::Error::new(error).context(Classified {
+        failure,
+        doing: doing.into(),
+    })
+}
+
+/// Marks an error as bad usage or configuration.
+pub fn bad_config(error: anyhow::Error) -> anyhow::Error {
+    error.context(Classified {
+        failure: Failure::BadConfig,
+        doing: "reading the configuration".into(),
+    })
+}
+
+/// The exit code of a failed command: the class of its innermost classified context,
+/// internal failure when none says.
+pub fn code(error: &anyhow::Error) -> ExitCode {
+    let failure = error
+        .downcast_ref::<Classified>()
+        .map_or(Failure::Internal, |c| c.failure);
+    ExitCode::from(match failure {
+        Failure::Internal => 1,
+        Failure::BadConfig => 2,
+        Failure::BadInput => 3,
+    })
+}

@@ -1,0 +1,430 @@
+//! Flags that are shortcuts for config keys, declared once: each names the subcommand
+//! that takes it, its long name and the config key it sets. Its help ends with the key
+//! and the key's default, taken from `Config::default()`, so the help cannot disagree
+//! with the code; its value is applied through [`Config::set`], so its type is the
+//! config's own. `--set KEY=VALUE` reaches every other key the same way.
+
+use clap::builder::{PossibleValue, PossibleValuesParser};
+use clap::{Arg, ArgAction, ArgMatches, Command};
+use unbolt_schemas::Vocabulary;
+
+use crate::config::Config;
+
+/// One flag that sets a config key.
+pub struct Flag {
+    /// The subcommand that takes it.
+    pub command: &'static str,
+    /// Its long name (`--episodes`).
+    pub long: &'static str,
+    /// The config key it sets.
+    pub key: &'static str,
+    /// The value's placeholder in the help (empty for a switch).
+    pub value_name: &'static str,
+    /// What it does.
+    pub help: &'static str,
+    /// The values it accepts, when they are a fixed set.
+    pub choices: Option<fn() -> Vec<PossibleValue>>,
+    /// A config key its use unsets (the preset replaces `[train.arch]`).
+    pub unsets: Option<&'static str>,
+}
+
+impl Flag {
+    const fn value(
+        command: &'static str,
+        long: &'static str,
+        key: &'static str,
+        value_name: &'static str,
+        help: &'static str,
+    ) -> Self {
+        Self {
+            command,
+            long,
+            key,
+            value_name,
+            help,
+            choices: None,
+            unsets: None,
+        }
+    }
+
+    const fn choice(
+        command: &'static str,
+        long: &'static str,
+        key: &'static str,
+        value_name: &'static str,
+        help: &'static str,
+        choices: fn() -> Vec<PossibleValue>,
+    ) -> Self {
+        Self {
+            choices: Some(choices),
+            ..Self::value(command, long, key, value_name, help)
+        }
+    }
+
+    const fn switch(
+        command: &'static str,
+        long: &'static str,
+        key: &'static str,
+        help: &'static str,
+    ) -> Self {
+        Self::value(command, long, key, "", help)
+    }
+
+    /// The value's own name when `raw` is an alias of one of the choices (AMID → AMI).
+    fn canonical(&self, raw: &str) -> String {
+        self.choices
+            .and_then(|choices| {
+                choices()
+                    .into_iter()
+                    .find(|v| v.matches(raw, false))
+                    .map(|v| v.get_name().to_owned())
+            })
+            .unwrap_or_else(|| raw.to_owned())
+    }
+
+    fn is_switch(&self) -> bool {
+        self.value_name.is_empty() && self.choices.is_none()
+    }
+
+    /// The clap argument, its help ending with `[config: KEY, default: VALUE]`.
+    fn arg(&self, defaults: &Config) -> Arg {
+        let default = match defaults.get(self.key) {
+            Ok(Some(v)) => render(&v),
+            _ => "none".to_owned(),
+        };
+        let help = format!("{} [config: {}, default: {default}]", self.help, self.key);
+        let arg = Arg::new(self.long)
+            .long(self.long)
+            .help(help)
+            .help_heading("Config shortcuts (each sets the key named; see also --set)");
+        if self.is_switch() {
+            return arg.action(ArgAction::SetTrue);
+        }
+        let arg = arg.action(ArgAction::Set);
+        match self.choices {
+            Some(choices) => arg
+                .value_name(self.value_name)
+                .value_parser(PossibleValuesParser::new(choices())),
+            None => arg.value_name(self.value_name),
+        }
+    }
+}
+
+/// A config value as the help shows it: `600`, `0.5`, `static`, `[0.5, 1.0]`.
+fn render(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// The possible values of a library enum, with their help.
+pub fn choices<T: Vocabulary>() -> Vec<PossibleValue> {
+    T::ALL
+        .iter()
+        .map(|v| {
+            PossibleValue::new(v.name())
+                .help(v.help())
+                .aliases(v.aliases().iter().copied())
+        })
+        .collect()
+}
+
+use unbolt_sim::{ImageEncoding, ScenarioKind, StaticType};
+
+/// Every flag that is a config shortcut.
+pub const FLAGS: &[Flag] = &[
+    Flag::value(
+        "simulate",
+        "episodes",
+        "simulate.episodes",
+        "N",
+        "Demonstrations to generate.",
+    ),
+    Flag::value(
+        "simulate",
+        "seed",
+        "simulate.seed",
+        "S",
+        "Global seed; episode i is made from (seed, i) alone.",
+    ),
+    Flag::choice(
+        "simulate",
+        "scenario",
+        "sim.scenario.kind",
+        "KIND",
+        "Scenario family.",
+        choices::<ScenarioKind>,
+    ),
+    Flag::choice(
+        "simulate",
+        "type",
+        "sim.scenario.static_type",
+        "TYPE",
+        "For static episodes, make every episode this type instead of the paper's mix (the full sequence is accepted too: AMID = AMI).",
+        choices::<StaticType>,
+    ),
+    Flag::value(
+        "simulate",
+        "sigma-mm",
+        "sim.scenario.sigma_mm",
+        "X",
+        "σ of the bolt shift or obstacle placement, millimetres.",
+    ),
+    Flag::value(
+        "simulate",
+        "resolution-px",
+        "sim.camera.resolution_px",
+        "PX",
+        "Camera resolution, pixels (square): 64 for the CPU, 256 is the paper's.",
+    ),
+    Flag::choice(
+        "simulate",
+        "encoding",
+        "sim.camera.encoding",
+        "ENCODING",
+        "How images are logged.",
+        choices::<ImageEncoding>,
+    ),
+    Flag::switch(
+        "ingest",
+        "skip-bad-episodes",
+        "ingest.skip_bad_episodes",
+        "Leave out incomplete or inconsistent episodes instead of failing; each skip is reported.",
+    ),
+    Flag::value(
+        "ingest",
+        "crop-px",
+        "ingest.image.crop_px",
+        "PX",
+        "Crop a centred square of this many pixels from every image (the paper crops 180).",
+    ),
+    Flag::value(
+        "ingest",
+        "resize-px",
+        "ingest.image.resize_px",
+        "PX",
+        "Resize every image to this square size after the crop (the paper resizes to 256).",
+    ),
+    Flag::value(
+        "relate",
+        "pairs-cap",
+        "relate.pairs_cap",
+        "N",
+        "Materialise every image pair up to this many; above it write a stratified sample of cap/3 per relation.",
+    ),
+    Flag::value(
+        "train",
+        "epochs",
+        "train.epochs",
+        "N",
+        "Epochs (the paper trains 75).",
+    ),
+    Flag::choice(
+        "train",
+        "device",
+        "train.device",
+        "DEVICE",
+        "Where to train: auto picks CUDA when libtorch sees a device.",
+        device_choices,
+    ),
+    Flag {
+        unsets: Some("train.arch"),
+        ..Flag::choice(
+            "train",
+            "preset",
+            "train.preset",
+            "PRESET",
+            "Architecture preset; replaces any [train.arch] values.",
+            preset_choices,
+        )
+    },
+    Flag::value(
+        "train",
+        "alpha",
+        "train.loss.alpha",
+        "X",
+        "Weight of the relation loss; 0 trains a plain β-VAE, the ablation.",
+    ),
+    Flag::choice(
+        "embed",
+        "device",
+        "embed.device",
+        "DEVICE",
+        "Where to run the encoder.",
+        device_choices,
+    ),
+    Flag::value(
+        "cluster",
+        "k",
+        "cluster.k",
+        "K",
+        "Use this number of clusters instead of the rule's choice.",
+    ),
+    Flag::choice(
+        "cluster",
+        "rule",
+        "cluster.rule",
+        "RULE",
+        "The rule that chooses k.",
+        rule_choices,
+    ),
+    Flag::value(
+        "cluster",
+        "k-min",
+        "cluster.k_min",
+        "K",
+        "Smallest k of the sweep.",
+    ),
+    Flag::value(
+        "cluster",
+        "k-max",
+        "cluster.k_max",
+        "K",
+        "Largest k of the sweep.",
+    ),
+    Flag::value(
+        "cluster",
+        "threshold",
+        "cluster.incorrect_threshold",
+        "X",
+        "Highest incorrect-sequence rate (0–1) a chosen k may have.",
+    ),
+    Flag::choice(
+        "execute",
+        "scenario",
+        "sim.scenario.kind",
+        "KIND",
+        "Scenario family.",
+        choices::<ScenarioKind>,
+    ),
+    Flag::value(
+        "execute",
+        "seed",
+        "evaluate.seed",
+        "S",
+        "Seed of the episode (the evaluation seed, apart from the training demonstrations' simulate.seed).",
+    ),
+    Flag::choice(
+        "execute",
+        "type",
+        "sim.scenario.static_type",
+        "TYPE",
+        "For static episodes, this type instead of one drawn from the paper's mix.",
+        choices::<StaticType>,
+    ),
+    Flag::value(
+        "execute",
+        "sigma-mm",
+        "sim.scenario.sigma_mm",
+        "X",
+        "σ of the bolt shift or obstacle placement, millimetres.",
+    ),
+    Flag::choice(
+        "execute",
+        "goal",
+        "execute.goal",
+        "GOAL",
+        "The goal.",
+        goal_choices,
+    ),
+    Flag::choice(
+        "plan",
+        "goal",
+        "execute.goal",
+        "GOAL",
+        "The goal.",
+        goal_choices,
+    ),
+];
+
+fn device_choices() -> Vec<PossibleValue> {
+    vec![
+        PossibleValue::new("auto").help("CUDA when available, else the CPU"),
+        PossibleValue::new("cpu").help("the CPU"),
+        PossibleValue::new("cuda").help("the first CUDA device (an error when there is none)"),
+    ]
+}
+
+fn preset_choices() -> Vec<PossibleValue> {
+    vec![
+        PossibleValue::new("small").help("64×64 input, for the CPU"),
+        PossibleValue::new("paper").help("the paper's 256×256 network"),
+    ]
+}
+
+fn rule_choices() -> Vec<PossibleValue> {
+    vec![
+        PossibleValue::new("incorrect-sequences").help(
+            "the paper's: the smallest k whose incorrect-sequence rate is under the threshold",
+        ),
+        PossibleValue::new("transition-entropy")
+            .help("among the k under the threshold, the most predictable transitions"),
+    ]
+}
+
+fn goal_choices() -> Vec<PossibleValue> {
+    vec![
+        PossibleValue::new("s1").help("socket fitted (the paper's experiments)"),
+        PossibleValue::new("s2").help("bolt removed"),
+    ]
+}
+
+/// The command line with every config flag added to its subcommand.
+pub fn command(base: Command) -> Command {
+    let defaults = Config::default();
+    FLAGS.iter().fold(base, |cmd, flag| {
+        cmd.mut_subcommand(flag.command, |sub| sub.arg(flag.arg(&defaults)))
+    })
+}
+
+/// Applies `--set KEY=VALUE` (in order), then the flags of the subcommand that ran.
+pub fn apply(config: &mut Config, sets: &[String], matches: &ArgMatches) -> anyhow::Result<()> {
+    for set in sets {
+        let (key, raw) = set
+            .split_once('=')
+            .ok_or_else(|| anyhow::anyhow!("--set {set}: expected KEY=VALUE"))?;
+        config.set(key.trim(), raw.trim())?;
+    }
+    let Some((name, sub)) = matches.subcommand() else {
+        return Ok(());
+    };
+    for flag in FLAGS.iter().filter(|f| f.command == name) {
+        let raw = if flag.is_switch() {
+            sub.get_flag(flag.long).then(|| "true".to_owned())
+        } else {
+            sub.get_one::<String>(flag.long)
+                .map(|raw| flag.canonical(raw))
+        };
+        if let Some(raw) = raw {
+            if let Some(key) = flag.unsets {
+                config.set(key, "")?;
+            }
+            config
+                .set(flag.key, &raw)
+                .map_err(|e| e.context(format!("--{} {raw}", flag.long)))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_flag_names_a_key_of_the_config() {
+        let defaults = Config::default();
+        for flag in FLAGS {
+            let mut c = defaults.clone();
+            // Setting the key to its own default (or any accepted value) must work.
+            let raw = match (defaults.get(flag.key).unwrap(), flag.choices) {
+                (_, Some(choices)) => choices()[0].get_name().to_owned(),
+                (Some(v), None) => render(&v),
+                (None, None) => "1".to_owned(),
+            };
+            c.set(flag.key, &raw)
+                .unwrap_or_else(|e| panic!("--{} ({}): {e:#}", flag.long, flag.key));
+        }
+    }
+}
