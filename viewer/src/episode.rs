@@ -20,25 +20,19 @@ pub struct EpisodeView<'a> {
     pub truth: &'a [GroundTruthRow],
 }
 
-fn err(e: impl std::fmt::Display) -> ViewerError {
-    ViewerError::Rerun(e.to_string())
-}
-
 /// Logs an episode.
 pub fn log_episode(rec: &RecordingStream, view: &EpisodeView<'_>) -> Result<(), ViewerError> {
     for step in view.steps {
         rec.set_time_sequence(STEP, i64::from(step.step));
         rec.set_timestamp_nanos_since_epoch("log_time_ns", step.log_time_ns);
         let action = step.action.as_deref().unwrap_or("start");
-        rec.log(ACTIONS, &rerun::StateChange::single(action))
-            .map_err(err)?;
+        rec.log(ACTIONS, &rerun::StateChange::single(action))?;
         if let Some(symbol) = &step.symbol {
             rec.log(
                 READINGS,
                 &rerun::TextLog::new(format!("step {}: {action} → {symbol}", step.step))
                     .with_level(rerun::TextLogLevel::INFO),
-            )
-            .map_err(err)?;
+            )?;
         }
         if let Some(id) = step.image_id {
             let image = view
@@ -57,8 +51,7 @@ pub fn log_episode(rec: &RecordingStream, view: &EpisodeView<'_>) -> Result<(), 
             rec.log(
                 CAMERA,
                 &rerun::Image::from_rgb24(image.data.clone(), [image.width, image.height]),
-            )
-            .map_err(err)?;
+            )?;
         }
     }
     // The ground truth as three series, sent as columns in one batch each.
@@ -89,11 +82,8 @@ pub fn log_episode(rec: &RecordingStream, view: &EpisodeView<'_>) -> Result<(), 
             rec.send_columns(
                 path,
                 [rerun::TimeColumn::new_sequence(STEP, steps.clone())],
-                rerun::Scalars::new(values)
-                    .columns_of_unit_batches()
-                    .map_err(err)?,
-            )
-            .map_err(err)?;
+                rerun::Scalars::new(values).columns_of_unit_batches()?,
+            )?;
         }
     }
     Ok(())

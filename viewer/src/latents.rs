@@ -29,22 +29,19 @@ pub fn log_latents(rec: &RecordingStream, points: &[LatentPoint]) -> Result<(), 
         .iter()
         .map(|p| colour(classes.binary_search(&p.class.as_str()).unwrap_or(0)))
         .collect();
-    let err = |e: rerun::RecordingStreamError| ViewerError::Rerun(e.to_string());
     rec.log_static(
         LATENTS_BY_CLASS,
         &rerun::Points2D::new(xy.clone())
             .with_colors(class_colours)
             .with_radii([0.03f32])
             .with_labels(points.iter().map(|p| p.class.clone())),
-    )
-    .map_err(err)?;
+    )?;
     rec.log_static(
         LATENTS_BY_CLUSTER,
         &rerun::Points2D::new(xy)
             .with_colors(points.iter().map(|p| colour(p.cluster as usize)))
             .with_radii([0.03f32])
             .with_labels(points.iter().map(|p| format!("c{}", p.cluster))),
-    )
-    .map_err(err)?;
+    )?;
     Ok(())
 }

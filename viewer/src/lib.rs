@@ -35,8 +35,17 @@ pub enum ViewerError {
     #[error("cannot spawn the Rerun viewer: {0}")]
     NoViewer(String),
     /// The SDK refused.
-    #[error("rerun: {0}")]
-    Rerun(String),
+    #[error("rerun")]
+    Rerun(#[from] rerun::RecordingStreamError),
+    /// Data could not be turned into Rerun's columns.
+    #[error("rerun: serialising columns")]
+    Serialize(#[from] rerun::SerializationError),
+    /// The recording could not be flushed to its sink.
+    #[error("rerun: flushing the recording")]
+    Flush(#[from] rerun::sink::SinkFlushError),
+    /// The web viewer could not be served.
+    #[error("serving the web viewer")]
+    WebViewer(#[source] Box<dyn std::error::Error + Send + Sync>),
     /// A file that cannot be written.
     #[error("{}: {problem}", path.display())]
     File {

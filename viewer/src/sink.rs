@@ -50,15 +50,14 @@ pub fn open(
             rerun::RecordingStreamError::SpawnViewer(_) => ViewerError::NoViewer(format!(
                 "{e}\nInstall the matching viewer with `pip install rerun-sdk=={RERUN_VERSION}` (it puts `rerun` on PATH), or use --save FILE.rrd / --serve"
             )),
-            other => ViewerError::Rerun(other.to_string()),
+            other => ViewerError::Rerun(other),
         })?,
         Sink::Save(path) => builder.save(path).map_err(|e| ViewerError::File {
             path: path.clone(),
             problem: e.to_string(),
         })?,
         Sink::Serve { grpc_port, .. } => builder
-            .serve_grpc_opts("127.0.0.1", *grpc_port, rerun::ServerOptions::default())
-            .map_err(|e| ViewerError::Rerun(e.to_string()))?,
+            .serve_grpc_opts("127.0.0.1", *grpc_port, rerun::ServerOptions::default())?,
     };
     Ok(Recording {
         rec,
@@ -70,9 +69,7 @@ impl Recording {
     /// Flushes the recording. A saved file is closed (its footer written); a served
     /// recording keeps serving, with the web viewer, until the process is stopped.
     pub fn finish(self) -> Result<(), ViewerError> {
-        self.rec
-            .flush_blocking()
-            .map_err(|e| ViewerError::Rerun(e.to_string()))?;
+        self.rec.flush_blocking()?;
         match self.sink {
             Sink::Serve {
                 grpc_port,
@@ -85,7 +82,7 @@ impl Recording {
                     open_browser: false,
                     ..Default::default()
                 })
-                .map_err(|e| ViewerError::Rerun(e.to_string()))?;
+                .map_err(|e| ViewerError::WebViewer(Box::new(e)))?;
                 eprintln!(
                     "serving: open {}?url=rerun%2Bhttp://127.0.0.1:{grpc_port}/proxy in a browser, or `rerun --connect rerun+http://127.0.0.1:{grpc_port}/proxy`; stop with Ctrl-C",
                     server.server_url()

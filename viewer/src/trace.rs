@@ -77,10 +77,6 @@ pub(crate) const PALETTE: [u32; 8] = [
     0x1f77b4ff, 0xff7f0eff, 0x2ca02cff, 0xd62728ff, 0x9467bdff, 0x8c564bff, 0xe377c2ff, 0x7f7f7fff,
 ];
 
-fn err(e: impl std::fmt::Display) -> ViewerError {
-    ViewerError::Rerun(e.to_string())
-}
-
 /// Logs an execution trace.
 pub fn log_trace(rec: &RecordingStream, view: &TraceView<'_>) -> Result<(), ViewerError> {
     rec.log_static(
@@ -89,128 +85,142 @@ pub fn log_trace(rec: &RecordingStream, view: &TraceView<'_>) -> Result<(), View
             "Bars of the distributions, left to right: {}",
             view.state_names.join(", ")
         )),
-    )
-    .map_err(err)?;
+    )?;
     if let Some(space) = view.space {
-        let colours: Vec<u32> = space
-            .clusters
-            .iter()
-            .map(|c| PALETTE[*c as usize % PALETTE.len()])
-            .collect();
-        rec.log_static(
-            SPACE_TRAINING,
-            &rerun::Points2D::new(space.points.clone())
-                .with_colors(colours)
-                .with_radii([0.02f32]),
-        )
-        .map_err(err)?;
-        let labels: Vec<String> = (0..space.centres.len()).map(|c| format!("c{c}")).collect();
-        rec.log_static(
-            SPACE_CENTRES,
-            &rerun::Points2D::new(space.centres.clone())
-                .with_radii([0.08f32])
-                .with_colors([0x000000ffu32])
-                .with_labels(labels),
-        )
-        .map_err(err)?;
+        log_space(rec, space)?;
     }
     rec.set_time_sequence(STEP, 0);
-    rec.log(ACTIONS, &rerun::StateChange::single("start"))
-        .map_err(err)?;
+    rec.log(ACTIONS, &rerun::StateChange::single("start"))?;
     let mut path: Vec<[f32; 2]> = Vec::new();
     for f in view.frames {
         rec.set_time_sequence(STEP, i64::from(f.step));
-        rec.log(ACTIONS, &rerun::StateChange::single(f.action.as_str()))
-            .map_err(err)?;
+        rec.log(ACTIONS, &rerun::StateChange::single(f.action.as_str()))?;
         if let Some((w, h, data)) = &f.image {
-            rec.log(CAMERA, &rerun::Image::from_rgb24(data.clone(), [*w, *h]))
-                .map_err(err)?;
+            rec.log(CAMERA, &rerun::Image::from_rgb24(data.clone(), [*w, *h]))?;
         }
         if let Some(mu) = &f.mu {
-            rec.log(LATENT_MU, &rerun::BarChart::new(mu.clone()))
-                .map_err(err)?;
+            rec.log(LATENT_MU, &rerun::BarChart::new(mu.clone()))?;
             if let Some(space) = view.space {
-                let p = space.projection.project(mu);
-                path.push(p);
-                rec.log(
-                    SPACE_CURRENT,
-                    &rerun::Points2D::new([p])
-                        .with_radii([0.1f32])
-                        .with_colors([0xff0000ffu32]),
-                )
-                .map_err(err)?;
-                rec.log(
-                    SPACE_PATH,
-                    &rerun::LineStrips2D::new([path.clone()]).with_colors([0xff000080u32]),
-                )
-                .map_err(err)?;
+                path.push(space.projection.project(mu));
+                log_path(rec, &path)?;
             }
         }
-        rec.log(
-            PSG_OBSERVED,
-            &rerun::BarChart::new(f.observed_distribution.clone()),
-        )
-        .map_err(err)?;
-        if let Some(p) = &f.predicted {
-            rec.log(PSG_PREDICTED, &rerun::BarChart::new(p.clone()))
-                .map_err(err)?;
-        }
-        if let Some(kl) = f.kl_deviation {
-            rec.log(KL_DEVIATION, &rerun::Scalars::single(kl))
-                .map_err(err)?;
-        }
-        let plan = if f.plan.is_empty() {
-            "(nothing left to execute)".to_owned()
-        } else {
-            format!(
-                "{}{}",
-                f.plan.join(" → "),
-                if f.plan_meets_goal {
-                    ""
-                } else {
-                    "  (below the goal threshold)"
-                }
-            )
-        };
-        rec.log(
-            PLAN,
-            &rerun::TextDocument::from_markdown(format!(
-                "**{}** step {}: plan {plan}",
-                view.episode_id, f.step
-            )),
-        )
-        .map_err(err)?;
-        let (level, text) = if f.replanned {
-            (
-                rerun::TextLogLevel::WARN,
-                format!(
-                    "step {}: {} observed {}, deviates: re-plan → {plan}",
-                    f.step, f.action, f.observed
-                ),
-            )
-        } else {
-            (
-                rerun::TextLogLevel::INFO,
-                format!("step {}: {} observed {}", f.step, f.action, f.observed),
-            )
-        };
-        rec.log(EVENTS, &rerun::TextLog::new(text).with_level(level))
-            .map_err(err)?;
-        rec.log(
-            TRUTH_MISALIGNMENT,
-            &rerun::Scalars::single(f.misalignment_mm),
-        )
-        .map_err(err)?;
-        rec.log(
-            TRUTH_BLOCKED,
-            &rerun::Scalars::single(f64::from(u8::from(f.blocked))),
-        )
-        .map_err(err)?;
-        rec.log(
-            TRUTH_ALIGNED,
-            &rerun::Scalars::single(f64::from(u8::from(f.aligned))),
-        )
-        .map_err(err)?;
+        log_distributions(rec, f)?;
+        log_plan(rec, view.episode_id, f)?;
+        log_truth(rec, f)?;
     }
+    Ok(())
+}
+
+/// The training latents and the cluster centres, once per recording.
+fn log_space(rec: &RecordingStream, space: &LatentSpace) -> Result<(), ViewerError> {
+    let colours: Vec<u32> = space
+        .clusters
+        .iter()
+        .map(|c| PALETTE[*c as usize % PALETTE.len()])
+        .collect();
+    rec.log_static(
+        SPACE_TRAINING,
+        &rerun::Points2D::new(space.points.clone())
+            .with_colors(colours)
+            .with_radii([0.02f32]),
+    )?;
+    let labels: Vec<String> = (0..space.centres.len()).map(|c| format!("c{c}")).collect();
+    rec.log_static(
+        SPACE_CENTRES,
+        &rerun::Points2D::new(space.centres.clone())
+            .with_radii([0.08f32])
+            .with_colors([0x000000ffu32])
+            .with_labels(labels),
+    )?;
+    Ok(())
+}
+
+/// The current latent and the path so far in the projected latent space.
+fn log_path(rec: &RecordingStream, path: &[[f32; 2]]) -> Result<(), ViewerError> {
+    if let Some(p) = path.last() {
+        rec.log(
+            SPACE_CURRENT,
+            &rerun::Points2D::new([*p])
+                .with_radii([0.1f32])
+                .with_colors([0xff0000ffu32]),
+        )?;
+    }
+    rec.log(
+        SPACE_PATH,
+        &rerun::LineStrips2D::new([path.to_vec()]).with_colors([0xff000080u32]),
+    )?;
+    Ok(())
+}
+
+/// The observed and predicted distributions and the KL deviation between them.
+fn log_distributions(rec: &RecordingStream, f: &TraceFrame) -> Result<(), ViewerError> {
+    rec.log(
+        PSG_OBSERVED,
+        &rerun::BarChart::new(f.observed_distribution.clone()),
+    )?;
+    if let Some(p) = &f.predicted {
+        rec.log(PSG_PREDICTED, &rerun::BarChart::new(p.clone()))?;
+    }
+    if let Some(kl) = f.kl_deviation {
+        rec.log(KL_DEVIATION, &rerun::Scalars::single(kl))?;
+    }
+    Ok(())
+}
+
+/// The remaining plan, and the step as an event (a warning when it re-planned).
+fn log_plan(rec: &RecordingStream, episode_id: &str, f: &TraceFrame) -> Result<(), ViewerError> {
+    let plan = if f.plan.is_empty() {
+        "(nothing left to execute)".to_owned()
+    } else {
+        format!(
+            "{}{}",
+            f.plan.join(" → "),
+            if f.plan_meets_goal {
+                ""
+            } else {
+                "  (below the goal threshold)"
+            }
+        )
+    };
+    rec.log(
+        PLAN,
+        &rerun::TextDocument::from_markdown(format!(
+            "**{episode_id}** step {}: plan {plan}",
+            f.step
+        )),
+    )?;
+    let (level, text) = if f.replanned {
+        (
+            rerun::TextLogLevel::WARN,
+            format!(
+                "step {}: {} observed {}, deviates: re-plan → {plan}",
+                f.step, f.action, f.observed
+            ),
+        )
+    } else {
+        (
+            rerun::TextLogLevel::INFO,
+            format!("step {}: {} observed {}", f.step, f.action, f.observed),
+        )
+    };
+    rec.log(EVENTS, &rerun::TextLog::new(text).with_level(level))?;
+    Ok(())
+}
+
+/// The simulator's ground truth at the step.
+fn log_truth(rec: &RecordingStream, f: &TraceFrame) -> Result<(), ViewerError> {
+    rec.log(
+        TRUTH_MISALIGNMENT,
+        &rerun::Scalars::single(f.misalignment_mm),
+    )?;
+    rec.log(
+        TRUTH_BLOCKED,
+        &rerun::Scalars::single(f64::from(u8::from(f.blocked))),
+    )?;
+    rec.log(
+        TRUTH_ALIGNED,
+        &rerun::Scalars::single(f64::from(u8::from(f.aligned))),
+    )?;
     Ok(())
 }

@@ -17,10 +17,6 @@ pub struct TrainingView<'a> {
     pub reconstructions: &'a [(u32, u32, Vec<u8>, Vec<u8>)],
 }
 
-fn err(e: impl std::fmt::Display) -> ViewerError {
-    ViewerError::Rerun(e.to_string())
-}
-
 /// Logs a training run.
 pub fn log_training(rec: &RecordingStream, view: &TrainingView<'_>) -> Result<(), ViewerError> {
     for (name, values) in view.series {
@@ -38,23 +34,18 @@ pub fn log_training(rec: &RecordingStream, view: &TrainingView<'_>) -> Result<()
         rec.send_columns(
             format!("{TRAINING}/{name}"),
             [times],
-            rerun::Scalars::new(values)
-                .columns_of_unit_batches()
-                .map_err(err)?,
-        )
-        .map_err(err)?;
+            rerun::Scalars::new(values).columns_of_unit_batches()?,
+        )?;
     }
     for (i, (w, h, input, output)) in view.reconstructions.iter().enumerate() {
         rec.log_static(
             format!("{TRAINING}/reconstruction/{i}/input"),
             &rerun::Image::from_rgb24(input.clone(), [*w, *h]),
-        )
-        .map_err(err)?;
+        )?;
         rec.log_static(
             format!("{TRAINING}/reconstruction/{i}/output"),
             &rerun::Image::from_rgb24(output.clone(), [*w, *h]),
-        )
-        .map_err(err)?;
+        )?;
     }
     Ok(())
 }

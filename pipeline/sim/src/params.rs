@@ -323,35 +323,61 @@ fn range(name: &'static str, [lo, hi]: [f64; 2]) -> Result<(), SimError> {
     }
 }
 
+/// `Err` for `name` unless `ok`.
+fn ensure(ok: bool, name: &'static str, reason: impl FnOnce() -> String) -> Result<(), SimError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(SimError::Param {
+            name,
+            reason: reason(),
+        })
+    }
+}
+
 impl SimParams {
     /// Validates every value; the error names the parameter and the problem.
     pub fn check(&self) -> Result<(), SimError> {
-        let w = &self.world;
-        if !w.bolt_nominal_mm.iter().all(|v| v.is_finite()) {
-            return Err(SimError::Param {
-                name: "world.bolt_nominal_mm",
-                reason: "must be finite".into(),
-            });
-        }
+        self.world.check()?;
+        self.primitives.check()?;
+        self.camera.check()?;
+        self.scenario.check()?;
+        self.recorder.check()
+    }
+}
+
+impl WorldParams {
+    fn check(&self) -> Result<(), SimError> {
+        let w = self;
+        ensure(
+            w.bolt_nominal_mm.iter().all(|v| v.is_finite()),
+            "world.bolt_nominal_mm",
+            || "must be finite".into(),
+        )?;
         positive("world.bolt_across_flats_mm", w.bolt_across_flats_mm)?;
         positive("world.washer_diameter_mm", w.washer_diameter_mm)?;
         positive("world.clearance_radius_mm", w.clearance_radius_mm)?;
-        if w.clearance_radius_mm <= w.washer_diameter_mm / 2.0 {
-            return Err(SimError::Param {
-                name: "world.clearance_radius_mm",
-                reason: format!(
+        ensure(
+            w.clearance_radius_mm > w.washer_diameter_mm / 2.0,
+            "world.clearance_radius_mm",
+            || {
+                format!(
                     "must exceed the washer radius ({} mm)",
                     w.washer_diameter_mm / 2.0
-                ),
-            });
-        }
+                )
+            },
+        )?;
         range("world.obstacle_length_mm", w.obstacle_length_mm)?;
         range("world.obstacle_width_mm", w.obstacle_width_mm)?;
         range("world.neighbour_distance_mm", w.neighbour_distance_mm)?;
         positive("world.obstacle_length_mm[0]", w.obstacle_length_mm[0])?;
-        positive("world.obstacle_width_mm[0]", w.obstacle_width_mm[0])?;
+        positive("world.obstacle_width_mm[0]", w.obstacle_width_mm[0])
+    }
+}
 
-        let p = &self.primitives;
+impl PrimitiveParams {
+    fn check(&self) -> Result<(), SimError> {
+        let p = self;
         positive("primitives.approach_sigma_mm", p.approach_sigma_mm)?;
         positive("primitives.insert_tolerance_mm", p.insert_tolerance_mm)?;
         positive(
@@ -360,77 +386,81 @@ impl SimParams {
         )?;
         probability("primitives.mate_failure_rate", p.mate_failure_rate)?;
         positive("primitives.mate_view_radius_mm", p.mate_view_radius_mm)?;
-        if p.mate_view_radius_mm <= 2.0 * p.insert_tolerance_mm {
-            return Err(SimError::Param {
-                name: "primitives.mate_view_radius_mm",
-                reason: "must exceed twice the Insert tolerance, or misaligned static episodes cannot be made".into(),
-            });
-        }
+        ensure(
+            p.mate_view_radius_mm > 2.0 * p.insert_tolerance_mm,
+            "primitives.mate_view_radius_mm",
+            || {
+                "must exceed twice the Insert tolerance, or misaligned static episodes cannot be made".into()
+            },
+        )?;
         probability("primitives.push_success_rate", p.push_success_rate)?;
         range("primitives.push_clear_margin_mm", p.push_clear_margin_mm)?;
         probability("primitives.push_disturb_rate", p.push_disturb_rate)?;
         positive("primitives.push_disturb_sigma_mm", p.push_disturb_sigma_mm)?;
-        if p.max_actions < 2 {
-            return Err(SimError::Param {
-                name: "primitives.max_actions",
-                reason: "must be at least 2".into(),
-            });
-        }
+        ensure(p.max_actions >= 2, "primitives.max_actions", || {
+            "must be at least 2".into()
+        })
+    }
+}
 
-        let c = &self.camera;
-        if !(16..=1024).contains(&c.resolution_px) {
-            return Err(SimError::Param {
-                name: "camera.resolution_px",
-                reason: format!("must be between 16 and 1024, got {}", c.resolution_px),
-            });
-        }
+impl CameraParams {
+    fn check(&self) -> Result<(), SimError> {
+        let c = self;
+        ensure(
+            (16..=1024).contains(&c.resolution_px),
+            "camera.resolution_px",
+            || format!("must be between 16 and 1024, got {}", c.resolution_px),
+        )?;
         positive("camera.field_of_view_mm", c.field_of_view_mm)?;
-        probability("camera.difficulty", c.difficulty)?;
+        probability("camera.difficulty", c.difficulty)
+    }
+}
 
-        let s = &self.scenario;
-        if s.static_mix.iter().any(|w| !w.is_finite() || *w < 0.0)
-            || s.static_mix.iter().sum::<f64>() <= 0.0
-        {
-            return Err(SimError::Param {
-                name: "scenario.static_mix",
-                reason: format!(
+impl ScenarioParams {
+    fn check(&self) -> Result<(), SimError> {
+        let s = self;
+        ensure(
+            s.static_mix.iter().all(|w| w.is_finite() && *w >= 0.0)
+                && s.static_mix.iter().sum::<f64>() > 0.0,
+            "scenario.static_mix",
+            || {
+                format!(
                     "must be four non-negative weights with a positive sum, got {:?}",
                     s.static_mix
-                ),
-            });
-        }
-        if !(s.sigma_mm.is_finite() && s.sigma_mm >= 0.0) {
-            return Err(SimError::Param {
-                name: "scenario.sigma_mm",
-                reason: format!("must be >= 0, got {}", s.sigma_mm),
-            });
-        }
+                )
+            },
+        )?;
+        ensure(
+            s.sigma_mm.is_finite() && s.sigma_mm >= 0.0,
+            "scenario.sigma_mm",
+            || format!("must be >= 0, got {}", s.sigma_mm),
+        )?;
         probability("scenario.near_tolerance_share", s.near_tolerance_share)?;
         probability(
             "scenario.distractor_obstacle_rate",
             s.distractor_obstacle_rate,
-        )?;
+        )
+    }
+}
 
-        let r = &self.recorder;
-        if r.episodes_per_file == 0 {
-            return Err(SimError::Param {
-                name: "recorder.episodes_per_file",
-                reason: "must be at least 1".into(),
-            });
-        }
-        if r.chunk_size_bytes < 1024 {
-            return Err(SimError::Param {
-                name: "recorder.chunk_size_bytes",
-                reason: "must be at least 1024".into(),
-            });
-        }
-        if r.episode_spacing_secs == 0 {
-            return Err(SimError::Param {
-                name: "recorder.episode_spacing_secs",
-                reason: "must be at least 1".into(),
-            });
-        }
-        Ok(())
+impl RecorderParams {
+    fn check(&self) -> Result<(), SimError> {
+        let r = self;
+        ensure(
+            r.episodes_per_file > 0,
+            "recorder.episodes_per_file",
+            || "must be at least 1".into(),
+        )?;
+        ensure(
+            r.chunk_size_bytes >= 1024,
+            "recorder.chunk_size_bytes",
+            || "must be at least 1024".into(),
+        )?;
+        ensure(
+            r.episode_spacing_secs > 0,
+            "recorder.episode_spacing_secs",
+            || "must be at least 1".into(),
+        )
     }
 }
 

@@ -98,43 +98,62 @@ fn draw_bolt(
     washer_d_mm: f64,
 ) {
     let light = [scene.light_angle_rad.cos(), scene.light_angle_rad.sin()];
-    let washer_r = washer_d_mm / 2.0;
-    if let Some(washer) =
+    draw_washer(pixmap, t, center, light, washer_d_mm / 2.0);
+    draw_hex_head(pixmap, t, center, yaw, light, across_flats_mm);
+}
+
+/// The washer with its shadow on the cover, lit from `light`.
+fn draw_washer(pixmap: &mut Pixmap, t: Transform, center: Vec2, light: Vec2, washer_r: f64) {
+    let Some(washer) =
         PathBuilder::from_circle(center[0] as f32, center[1] as f32, washer_r as f32)
-    {
-        // Shadow of the washer on the cover, away from the light.
-        let shadow_t = t.pre_translate(-(light[0] * 0.8) as f32, -(light[1] * 0.8) as f32);
-        pixmap.fill_path(
-            &washer,
-            &paint_solid(grey(20.0), 0.35),
-            FillRule::Winding,
-            shadow_t,
-            None,
-        );
-        let mut paint = paint_solid(grey(190.0), 1.0);
-        if let Some(shader) = RadialGradient::new(
-            pt([
-                center[0] + light[0] * washer_r * 0.4,
-                center[1] + light[1] * washer_r * 0.4,
-            ]),
-            pt(center),
-            washer_r as f32 * 1.3,
-            vec![
-                GradientStop::new(0.0, rgba(grey(215.0), 1.0)),
-                GradientStop::new(1.0, rgba(grey(120.0), 1.0)),
-            ],
-            SpreadMode::Pad,
-            Transform::identity(),
-        ) {
-            paint.shader = shader;
-        }
-        pixmap.fill_path(&washer, &paint, FillRule::Winding, t, None);
-        let stroke = Stroke {
-            width: 0.35,
-            ..Stroke::default()
-        };
-        pixmap.stroke_path(&washer, &paint_solid(grey(70.0), 0.9), &stroke, t, None);
+    else {
+        return;
+    };
+    // Shadow of the washer on the cover, away from the light.
+    let shadow_t = t.pre_translate(-(light[0] * 0.8) as f32, -(light[1] * 0.8) as f32);
+    pixmap.fill_path(
+        &washer,
+        &paint_solid(grey(20.0), 0.35),
+        FillRule::Winding,
+        shadow_t,
+        None,
+    );
+    let mut paint = paint_solid(grey(190.0), 1.0);
+    if let Some(shader) = RadialGradient::new(
+        pt([
+            center[0] + light[0] * washer_r * 0.4,
+            center[1] + light[1] * washer_r * 0.4,
+        ]),
+        pt(center),
+        washer_r as f32 * 1.3,
+        vec![
+            GradientStop::new(0.0, rgba(grey(215.0), 1.0)),
+            GradientStop::new(1.0, rgba(grey(120.0), 1.0)),
+        ],
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        paint.shader = shader;
     }
+    pixmap.fill_path(&washer, &paint, FillRule::Winding, t, None);
+    pixmap.stroke_path(
+        &washer,
+        &paint_solid(grey(70.0), 0.9),
+        &stroke(0.35),
+        t,
+        None,
+    );
+}
+
+/// The hex head with a lit and a shaded side, and the chamfer ring.
+fn draw_hex_head(
+    pixmap: &mut Pixmap,
+    t: Transform,
+    center: Vec2,
+    yaw: f64,
+    light: Vec2,
+    across_flats_mm: f64,
+) {
     let hex_r = across_flats_mm / 3f64.sqrt();
     if let Some(hex) = hexagon(center, hex_r, yaw) {
         let mut paint = paint_solid(grey(110.0), 1.0);
@@ -151,22 +170,28 @@ fn draw_bolt(
             paint.shader = shader;
         }
         pixmap.fill_path(&hex, &paint, FillRule::Winding, t, None);
-        let stroke = Stroke {
-            width: 0.45,
-            ..Stroke::default()
-        };
-        pixmap.stroke_path(&hex, &paint_solid(grey(30.0), 0.95), &stroke, t, None);
+        pixmap.stroke_path(&hex, &paint_solid(grey(30.0), 0.95), &stroke(0.45), t, None);
     }
     if let Some(chamfer) = PathBuilder::from_circle(
         center[0] as f32,
         center[1] as f32,
         (across_flats_mm * 0.42) as f32,
     ) {
-        let stroke = Stroke {
-            width: 0.3,
-            ..Stroke::default()
-        };
-        pixmap.stroke_path(&chamfer, &paint_solid(grey(200.0), 0.6), &stroke, t, None);
+        pixmap.stroke_path(
+            &chamfer,
+            &paint_solid(grey(200.0), 0.6),
+            &stroke(0.3),
+            t,
+            None,
+        );
+    }
+}
+
+/// A plain stroke of `width` (mm).
+fn stroke(width: f32) -> Stroke {
+    Stroke {
+        width,
+        ..Stroke::default()
     }
 }
 
@@ -227,18 +252,10 @@ fn draw_block(pixmap: &mut Pixmap, t: Transform, block: &crate::world::Obstacle,
             }
         }
         if let Some(grain) = pb.finish() {
-            let stroke = Stroke {
-                width: 0.35,
-                ..Stroke::default()
-            };
-            pixmap.stroke_path(&grain, &paint_solid(dark, 0.55), &stroke, t, None);
+            pixmap.stroke_path(&grain, &paint_solid(dark, 0.55), &stroke(0.35), t, None);
         }
     }
-    let stroke = Stroke {
-        width: 0.4,
-        ..Stroke::default()
-    };
-    pixmap.stroke_path(&path, &paint_solid(dark, 0.8), &stroke, t, None);
+    pixmap.stroke_path(&path, &paint_solid(dark, 0.8), &stroke(0.4), t, None);
 }
 
 /// Renders the camera image for `world` and `scene`; `rng` supplies this image's
@@ -251,7 +268,6 @@ pub fn render(
 ) -> RgbImage {
     let camera: &CameraParams = &params.camera;
     let size = camera.resolution_px;
-    let difficulty = camera.difficulty;
     // Resolution is validated to 16..=1024, so the pixmap can always be made.
     let (Some(mut pixmap), Some(full)) = (
         Pixmap::new(size, size),
@@ -274,7 +290,32 @@ pub fn render(
         (half - px_per_mm * world.tool_mm[0]) as f32,
         (half - px_per_mm * world.tool_mm[1]) as f32,
     );
+    draw_cover(&mut pixmap, t, scene);
+    let w = &params.world;
+    if let Some(neighbour) = scene.neighbour_mm {
+        let yaw = scene.neighbour_yaw_rad;
+        let (af, wd) = (w.bolt_across_flats_mm, w.washer_diameter_mm);
+        draw_bolt(&mut pixmap, t, neighbour, yaw, scene, af, wd);
+    }
+    if !world.bolt_removed {
+        let yaw = scene.bolt_yaw_rad;
+        let (af, wd) = (w.bolt_across_flats_mm, w.washer_diameter_mm);
+        draw_bolt(&mut pixmap, t, world.bolt_true_mm, yaw, scene, af, wd);
+    }
+    if let Some(block) = &world.obstacle {
+        draw_block(&mut pixmap, t, block, scene);
+    }
+    draw_lighting(&mut pixmap, full, scene, half, camera.difficulty, rng);
+    draw_vignette(&mut pixmap, full, half);
+    RgbImage {
+        width: size,
+        height: size,
+        data: sensor(&pixmap, camera.difficulty, rng),
+    }
+}
 
+/// The brushed cover: base colour, brushing streaks and the stamped rib.
+fn draw_cover(pixmap: &mut Pixmap, t: Transform, scene: &Scene) {
     let base = [
         scene.cover_level + scene.cover_tint[0],
         scene.cover_level + scene.cover_tint[1],
@@ -291,66 +332,48 @@ pub fn render(
         pb.line_to(end[0] as f32, end[1] as f32);
         if let Some(path) = pb.finish() {
             let shade = grey(scene.cover_level + streak.shade);
-            let stroke = Stroke {
-                width: 0.25,
-                ..Stroke::default()
-            };
-            pixmap.stroke_path(&path, &paint_solid(shade, 0.5), &stroke, t, None);
+            pixmap.stroke_path(&path, &paint_solid(shade, 0.5), &stroke(0.25), t, None);
         }
     }
-    if let Some((at, along)) = scene.rib {
-        // A stamped rib: a dark groove with a lit edge beside it.
-        let d = [along.cos() * 80.0, along.sin() * 80.0];
-        let normal = [-along.sin(), along.cos()];
-        for (offset, level, alpha, width) in [(0.0, 60.0, 0.7, 0.9), (0.8, 215.0, 0.6, 0.5)] {
-            let mut pb = PathBuilder::new();
-            let a = [
-                at[0] - d[0] + normal[0] * offset,
-                at[1] - d[1] + normal[1] * offset,
-            ];
-            let b = [
-                at[0] + d[0] + normal[0] * offset,
-                at[1] + d[1] + normal[1] * offset,
-            ];
-            pb.move_to(a[0] as f32, a[1] as f32);
-            pb.line_to(b[0] as f32, b[1] as f32);
-            if let Some(path) = pb.finish() {
-                let stroke = Stroke {
-                    width,
-                    ..Stroke::default()
-                };
-                pixmap.stroke_path(&path, &paint_solid(grey(level), alpha), &stroke, t, None);
-            }
+    let Some((at, along)) = scene.rib else {
+        return;
+    };
+    // A stamped rib: a dark groove with a lit edge beside it.
+    let d = [along.cos() * 80.0, along.sin() * 80.0];
+    let normal = [-along.sin(), along.cos()];
+    for (offset, level, alpha, width) in [(0.0, 60.0, 0.7, 0.9), (0.8, 215.0, 0.6, 0.5)] {
+        let mut pb = PathBuilder::new();
+        let a = [
+            at[0] - d[0] + normal[0] * offset,
+            at[1] - d[1] + normal[1] * offset,
+        ];
+        let b = [
+            at[0] + d[0] + normal[0] * offset,
+            at[1] + d[1] + normal[1] * offset,
+        ];
+        pb.move_to(a[0] as f32, a[1] as f32);
+        pb.line_to(b[0] as f32, b[1] as f32);
+        if let Some(path) = pb.finish() {
+            pixmap.stroke_path(
+                &path,
+                &paint_solid(grey(level), alpha),
+                &stroke(width),
+                t,
+                None,
+            );
         }
     }
-    let w = &params.world;
-    if let Some(neighbour) = scene.neighbour_mm {
-        draw_bolt(
-            &mut pixmap,
-            t,
-            neighbour,
-            scene.neighbour_yaw_rad,
-            scene,
-            w.bolt_across_flats_mm,
-            w.washer_diameter_mm,
-        );
-    }
-    if !world.bolt_removed {
-        draw_bolt(
-            &mut pixmap,
-            t,
-            world.bolt_true_mm,
-            scene.bolt_yaw_rad,
-            scene,
-            w.bolt_across_flats_mm,
-            w.washer_diameter_mm,
-        );
-    }
-    if let Some(block) = &world.obstacle {
-        draw_block(&mut pixmap, t, block, scene);
-    }
+}
 
-    // Uneven lighting across the view, stronger with difficulty.
+/// Uneven lighting across the view, stronger with difficulty (one draw from `rng`).
+fn draw_lighting(
+    pixmap: &mut Pixmap,
+    full: tiny_skia::Rect,
+    scene: &Scene,
+    half: f64,
+    difficulty: f64,
+    rng: &mut impl Rng,
+) {
     let strength = (0.12 + 0.35 * difficulty) * rng.gen_range(0.5..1.0);
     let light = [
         scene.light_angle_rad.cos() * half,
@@ -366,14 +389,12 @@ pub fn render(
         SpreadMode::Pad,
         Transform::identity(),
     ) {
-        let paint = Paint {
-            shader,
-            anti_alias: true,
-            ..Paint::default()
-        };
-        pixmap.fill_rect(full, &paint, Transform::identity(), None);
+        fill_shaded(pixmap, full, shader);
     }
-    // Vignette of the lens and the socket rim around the view.
+}
+
+/// Vignette of the lens and the socket rim around the view.
+fn draw_vignette(pixmap: &mut Pixmap, full: tiny_skia::Rect, half: f64) {
     if let Some(shader) = RadialGradient::new(
         Point::from_xy(half as f32, half as f32),
         Point::from_xy(half as f32, half as f32),
@@ -385,19 +406,25 @@ pub fn render(
         SpreadMode::Pad,
         Transform::identity(),
     ) {
-        let paint = Paint {
-            shader,
-            anti_alias: true,
-            ..Paint::default()
-        };
-        pixmap.fill_rect(full, &paint, Transform::identity(), None);
+        fill_shaded(pixmap, full, shader);
     }
+}
 
-    // The sensor: exposure and contrast jitter, then per-pixel noise.
+fn fill_shaded(pixmap: &mut Pixmap, full: tiny_skia::Rect, shader: tiny_skia::Shader<'_>) {
+    let paint = Paint {
+        shader,
+        anti_alias: true,
+        ..Paint::default()
+    };
+    pixmap.fill_rect(full, &paint, Transform::identity(), None);
+}
+
+/// The sensor: exposure and contrast jitter, then per-pixel noise; rgb8 bytes.
+fn sensor(pixmap: &Pixmap, difficulty: f64, rng: &mut impl Rng) -> Vec<u8> {
     let exposure: f64 = rng.gen_range(-1.0..1.0) * 18.0 * difficulty;
     let contrast: f64 = 1.0 + rng.gen_range(-1.0..1.0) * 0.25 * difficulty;
     let noise_sigma = 1.5 + 9.0 * difficulty;
-    let mut data = Vec::with_capacity((size * size * 3) as usize);
+    let mut data = Vec::with_capacity(pixmap.pixels().len() * 3);
     for px in pixmap.pixels() {
         // Opaque background: premultiplied equals straight colour.
         for v in [px.red(), px.green(), px.blue()] {
@@ -406,11 +433,7 @@ pub fn render(
             data.push(value.round().clamp(0.0, 255.0) as u8);
         }
     }
-    RgbImage {
-        width: size,
-        height: size,
-        data,
-    }
+    data
 }
 
 #[cfg(test)]
