@@ -18,7 +18,7 @@
 //! prediction first (the comparison the issue asks for).
 
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, VecDeque};
 
 use ndarray::{Array1, Array2, ArrayView1};
 use serde::{Deserialize, Serialize};
@@ -198,6 +198,50 @@ impl Ord for Ranked {
     }
 }
 
+/// The nodes still to expand, in the order of the search mode.
+enum Frontier {
+    /// Breadth-first: first in, first out.
+    Queue(VecDeque<Node>),
+    /// Best-first: the most goal-probable first, then the shorter, then the older.
+    Heap(BinaryHeap<Ranked>, usize),
+}
+
+impl Frontier {
+    fn new(mode: SearchMode, root: Node) -> Self {
+        match mode {
+            SearchMode::BreadthFirst => Self::Queue([root].into()),
+            SearchMode::BestFirst => Self::Heap(BinaryHeap::from([Ranked(root, 0)]), 1),
+        }
+    }
+
+    fn pop(&mut self) -> Option<Node> {
+        match self {
+            Self::Queue(q) => q.pop_front(),
+            Self::Heap(h, _) => h.pop().map(|r| r.0),
+        }
+    }
+
+    fn push(&mut self, node: Node) {
+        match self {
+            Self::Queue(q) => q.push_back(node),
+            Self::Heap(h, order) => {
+                h.push(Ranked(node, *order));
+                *order += 1;
+            }
+        }
+    }
+}
+
+/// Whether `child` beats the best sequence so far: more goal-probable, or as probable
+/// and shorter.
+fn better(child: &Node, best: Option<&Node>) -> bool {
+    best.is_none_or(|b| {
+        child.goal_probability > b.goal_probability + 1e-12
+            || (child.goal_probability > b.goal_probability - 1e-12
+                && child.actions.len() < b.actions.len())
+    })
+}
+
 /// Plans from `start` to the distribution `goal` with the transition matrices of
 /// `actions`; `bottom` is the index of ⊥.
 pub fn plan(
@@ -221,74 +265,64 @@ pub fn plan(
         predicted: Vec::new(),
         goal_probability: start[goal_state],
     };
-    let finish = |n: Node, meets_goal: bool, expanded: usize| {
-        PlanOutcome::Plan(Plan {
-            actions: n.actions,
-            predicted: n.predicted,
-            meets_goal,
-            goal_probability: n.goal_probability,
-            expanded,
-        })
-    };
     if meets(start) {
-        return Ok(finish(root, true, 0));
+        return Ok(root.into_plan(true, 0));
     }
     let mut seen: Vec<Array1<f64>> = vec![root.s.clone()];
     let mut best: Option<Node> = None;
     let mut expanded = 0usize;
-    let mut frontier: std::collections::VecDeque<Node> = [root.clone()].into();
-    let mut heap: BinaryHeap<Ranked> = BinaryHeap::from([Ranked(root, 0)]);
-    let mut order = 1usize;
-    loop {
-        let node = match params.mode {
-            SearchMode::BreadthFirst => frontier.pop_front(),
-            SearchMode::BestFirst => heap.pop().map(|r| r.0),
-        };
-        let Some(node) = node else { break };
+    let mut frontier = Frontier::new(params.mode, root);
+    while let Some(node) = frontier.pop() {
         if node.actions.len() >= params.max_depth {
             continue;
         }
         for (primitive, p) in actions {
             let s = node.s.dot(*p);
             expanded += 1;
-            if s[bottom] >= params.bottom_prune {
-                continue;
-            }
-            if seen
-                .iter()
-                .any(|o| (o - &s).mapv(f64::abs).sum() <= params.repeat_tolerance)
-            {
+            let repeated = || {
+                seen.iter()
+                    .any(|o| (o - &s).mapv(f64::abs).sum() <= params.repeat_tolerance)
+            };
+            if s[bottom] >= params.bottom_prune || repeated() {
                 continue;
             }
             seen.push(s.clone());
-            let mut child = node.clone();
-            child.actions.push(*primitive);
-            child.predicted.push(s.clone());
-            child.goal_probability = s[goal_state];
-            child.s = s;
+            let child = node.child(*primitive, s, goal_state);
             if meets(child.s.view()) {
-                return Ok(finish(child, true, expanded));
+                return Ok(child.into_plan(true, expanded));
             }
-            if best.as_ref().is_none_or(|b| {
-                child.goal_probability > b.goal_probability + 1e-12
-                    || (child.goal_probability > b.goal_probability - 1e-12
-                        && child.actions.len() < b.actions.len())
-            }) {
+            if better(&child, best.as_ref()) {
                 best = Some(child.clone());
             }
-            match params.mode {
-                SearchMode::BreadthFirst => frontier.push_back(child),
-                SearchMode::BestFirst => {
-                    heap.push(Ranked(child, order));
-                    order += 1;
-                }
-            }
+            frontier.push(child);
         }
     }
     Ok(match best {
-        Some(b) if b.goal_probability > 0.0 => finish(b, false, expanded),
+        Some(b) if b.goal_probability > 0.0 => b.into_plan(false, expanded),
         _ => PlanOutcome::NoPlan { expanded },
     })
+}
+
+impl Node {
+    /// This node followed by `primitive`, which predicts `s`.
+    fn child(&self, primitive: Primitive, s: Array1<f64>, goal_state: usize) -> Self {
+        let mut child = self.clone();
+        child.actions.push(primitive);
+        child.predicted.push(s.clone());
+        child.goal_probability = s[goal_state];
+        child.s = s;
+        child
+    }
+
+    fn into_plan(self, meets_goal: bool, expanded: usize) -> PlanOutcome {
+        PlanOutcome::Plan(Plan {
+            actions: self.actions,
+            predicted: self.predicted,
+            meets_goal,
+            goal_probability: self.goal_probability,
+            expanded,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -69,91 +69,121 @@ pub(crate) fn plot_sweep(
     let (k_lo, k_hi) = rows
         .iter()
         .fold((usize::MAX, 0), |(lo, hi), r| (lo.min(r.k), hi.max(r.k)));
-    let (k_lo, k_hi) = (
-        k_lo.min(chosen_k) as f64 - 0.5,
-        k_hi.max(chosen_k) as f64 + 0.5,
-    );
+    let x = SweepAxis {
+        k_lo: k_lo.min(chosen_k) as f64 - 0.5,
+        k_hi: k_hi.max(chosen_k) as f64 + 0.5,
+        labels: rows.len() + 1,
+        chosen_k,
+    };
     render(path, (1000, 420), |root| {
-        let s = |e: &dyn std::fmt::Display| e.to_string();
         let panels = root.split_evenly((1, 2));
         let series = [
-            (
-                "Incorrect sequences vs k",
-                "incorrect sequences (% of demonstrations)",
-                rows.iter()
+            SweepPanel {
+                title: "Incorrect sequences vs k",
+                y_label: "incorrect sequences (% of demonstrations)",
+                points: rows
+                    .iter()
                     .map(|r| (r.k as f64, 100.0 * r.incorrect_rate))
-                    .collect::<Vec<_>>(),
-                Some(100.0 * threshold),
-                RED,
-            ),
-            (
-                "Transition entropy vs k",
-                "H(S' | S, a) (bits)",
-                rows.iter()
+                    .collect(),
+                threshold: Some(100.0 * threshold),
+                colour: RED,
+            },
+            SweepPanel {
+                title: "Transition entropy vs k",
+                y_label: "H(S' | S, a) (bits)",
+                points: rows
+                    .iter()
                     .map(|r| (r.k as f64, r.transition_entropy))
                     .collect(),
-                None,
-                BLUE,
-            ),
+                threshold: None,
+                colour: BLUE,
+            },
         ];
-        for (panel, (title, y_label, points, line, colour)) in panels.iter().zip(series) {
-            let y_max = points
-                .iter()
-                .map(|p| p.1)
-                .chain(line)
-                .fold(0.0f64, f64::max)
-                .max(1e-3)
-                * 1.15;
-            let mut chart = ChartBuilder::on(panel)
-                .caption(title, ("sans-serif", 20))
-                .margin(12)
-                .x_label_area_size(40)
-                .y_label_area_size(60)
-                .build_cartesian_2d(k_lo..k_hi, 0.0..y_max)
-                .map_err(|e| s(&e))?;
-            chart
-                .configure_mesh()
-                .x_desc("k (clusters)")
-                .y_desc(y_label)
-                .x_labels(rows.len() + 1)
-                .x_label_formatter(&|x| format!("{x:.0}"))
-                .draw()
-                .map_err(|e| s(&e))?;
-            chart
-                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
-                .map_err(|e| s(&e))?;
-            chart
-                .draw_series(points.iter().map(|p| Circle::new(*p, 4, colour.filled())))
-                .map_err(|e| s(&e))?;
-            if let Some(y) = line {
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        vec![(k_lo, y), (k_hi, y)],
-                        6,
-                        4,
-                        BLACK.stroke_width(1),
-                    ))
-                    .map_err(|e| s(&e))?
-                    .label(format!("threshold {y:.0} %"))
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-            }
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(chosen_k as f64, 0.0), (chosen_k as f64, y_max)],
-                    GREEN.stroke_width(2),
-                )))
-                .map_err(|e| s(&e))?
-                .label(format!("chosen k = {chosen_k}"))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| s(&e))?;
+        for (panel, spec) in panels.iter().zip(series) {
+            draw_sweep_panel(panel, &spec, &x).map_err(|e| e.to_string())?;
         }
         Ok(())
     })
+}
+
+/// The k axis shared by the sweep's panels.
+struct SweepAxis {
+    k_lo: f64,
+    k_hi: f64,
+    labels: usize,
+    chosen_k: usize,
+}
+
+/// One panel of the sweep: a score vs k.
+struct SweepPanel {
+    title: &'static str,
+    y_label: &'static str,
+    points: Vec<(f64, f64)>,
+    threshold: Option<f64>,
+    colour: RGBColor,
+}
+
+type PanelResult =
+    Result<(), DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>>;
+
+fn draw_sweep_panel(
+    panel: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    spec: &SweepPanel,
+    x: &SweepAxis,
+) -> PanelResult {
+    let y_max = spec
+        .points
+        .iter()
+        .map(|p| p.1)
+        .chain(spec.threshold)
+        .fold(0.0f64, f64::max)
+        .max(1e-3)
+        * 1.15;
+    let mut chart = ChartBuilder::on(panel)
+        .caption(spec.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x.k_lo..x.k_hi, 0.0..y_max)?;
+    chart
+        .configure_mesh()
+        .x_desc("k (clusters)")
+        .y_desc(spec.y_label)
+        .x_labels(x.labels)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .draw()?;
+    let colour = spec.colour;
+    chart.draw_series(LineSeries::new(spec.points.clone(), colour.stroke_width(2)))?;
+    chart.draw_series(
+        spec.points
+            .iter()
+            .map(|p| Circle::new(*p, 4, colour.filled())),
+    )?;
+    if let Some(y) = spec.threshold {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x.k_lo, y), (x.k_hi, y)],
+                6,
+                4,
+                BLACK.stroke_width(1),
+            ))?
+            .label(format!("threshold {y:.0} %"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    }
+    let k = x.chosen_k as f64;
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(k, 0.0), (k, y_max)],
+            GREEN.stroke_width(2),
+        )))?
+        .label(format!("chosen k = {}", x.chosen_k))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
 }
 
 /// One named line of a line chart.
