@@ -5,21 +5,24 @@
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, run_stage, write_atomic};
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
+    write_atomic,
+};
 use unbolt_schemas::{
     ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, Primitive, SequenceType, StepRow, col,
 };
 
 use crate::relations::pair_counts;
-use crate::{DATASET_DIR, DatasetError, RELATIONS_DIR, for_each_batch, read_rows};
+use crate::{DatasetError, for_each_batch, into_run_error, read_rows};
 
 /// The stage's name.
-pub const AUDIT_STAGE: &str = "audit";
+pub const AUDIT_STAGE: &str = layout::stage::AUDIT;
 /// Where the report goes, relative to the run directory.
-pub const AUDIT_DIR: &str = "audit";
+pub const AUDIT_DIR: &str = layout::AUDIT.path;
 
 /// The audit's findings (also `audit/report.json`).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -54,68 +57,70 @@ pub struct AuditReport {
     pub class_purity: Option<f64>,
 }
 
-/// Runs the stage; returns the report and its Markdown.
-pub fn run_audit(
-    run: &RunDir,
-    force: bool,
-    unbolt_version: &str,
-) -> Result<(Outcome, AuditReport, String), RunError> {
-    let dataset = PathBuf::from(DATASET_DIR);
-    let relations = PathBuf::from(RELATIONS_DIR);
-    let spec = StageSpec {
-        name: AUDIT_STAGE.into(),
-        version: 1,
-        unbolt_version: unbolt_version.into(),
-        inputs: vec![
-            Input::from_stage(&dataset, "ingest"),
-            Input::from_stage(&relations, "relate"),
-        ],
-        outputs: vec![PathBuf::from(AUDIT_DIR)],
-        config: serde_json::json!({}),
-        force,
-    };
-    let mut report = AuditReport::default();
-    let mut markdown = String::new();
-    let outcome = run_stage(run, &spec, |ctx| -> Result<(), DatasetError> {
-        let episodes = read_rows(
-            &ctx.input(dataset.join("episodes.parquet")),
-            EpisodeRow::from_batch,
-        )?;
-        let steps = read_rows(
-            &ctx.input(dataset.join("steps.parquet")),
-            StepRow::from_batch,
-        )?;
-        let classes = read_rows(
-            &ctx.input(relations.join("classes.parquet")),
-            ClassRow::from_batch,
-        )?;
+/// The audit has no parameters; its manifest records `{}`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct AuditParams {}
+
+impl Params for AuditParams {
+    fn check(&self) -> Result<(), ParamError> {
+        Ok(())
+    }
+}
+
+/// The `audit` stage: `dataset/` and `relations/` → `audit/report.md` and
+/// `audit/report.json`. Its manifest's summary is empty: the report is its output (read
+/// it back with [`read_report`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Audit {
+    params: AuditParams,
+}
+
+impl Audit {
+    /// The stage.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Stage for Audit {
+    type Params = AuditParams;
+    type Summary = ();
+    type Error = DatasetError;
+    const NAME: &'static str = AUDIT_STAGE;
+    const VERSION: u32 = 1;
+
+    fn params(&self) -> &AuditParams {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        vec![
+            Input::Artifact(layout::DATASET),
+            Input::Artifact(layout::RELATIONS),
+        ]
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![PathBuf::from(AUDIT_DIR)]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<(), DatasetError> {
+        let input = |a: layout::Artifact| ctx.input(a.path);
+        let episodes = read_rows(&input(layout::EPISODES), EpisodeRow::from_batch)?;
+        let steps = read_rows(&input(layout::STEPS), StepRow::from_batch)?;
+        let classes = read_rows(&input(layout::CLASSES), ClassRow::from_batch)?;
         let class_rel = read_rows(
-            &ctx.input(relations.join("class_relations.parquet")),
+            &input(layout::CLASS_RELATIONS),
             ClassRelationRow::from_batch,
         )?;
-        let truth_path = ctx.input(dataset.join("ground_truth.parquet"));
+        let truth_path = input(layout::GROUND_TRUTH);
         let truth = if truth_path.exists() {
             Some(read_rows(&truth_path, GroundTruthRow::from_batch)?)
         } else {
             None
         };
-        // Only the ids of the images table: the pixels are not needed.
-        let mut image_ids: HashSet<u64> = HashSet::new();
-        for_each_batch(
-            &ctx.input(dataset.join("images")),
-            |b| -> Result<(), DatasetError> {
-                let ids = b
-                    .column_by_name(col::IMAGE_ID)
-                    .and_then(|c| c.as_any().downcast_ref::<arrow::array::UInt64Array>())
-                    .ok_or_else(|| DatasetError::File {
-                        path: ctx.input(dataset.join("images")),
-                        problem: "no image_id column".into(),
-                    })?;
-                image_ids.extend(ids.values().iter().copied());
-                Ok(())
-            },
-        )?;
-        report = build(
+        let image_ids = image_ids(&input(layout::IMAGES))?;
+        let report = build(
             &episodes,
             &steps,
             &classes,
@@ -123,40 +128,72 @@ pub fn run_audit(
             truth.as_deref(),
             &image_ids,
         );
-        markdown = render(&report);
-        let md = ctx
-            .output(PathBuf::from(AUDIT_DIR).join("report.md"))
-            .map_err(|e| DatasetError::File {
-                path: run.path(AUDIT_DIR),
-                problem: e.to_string(),
+        let json = serde_json::to_vec_pretty(&report).map_err(DatasetError::EncodeReport)?;
+        write_atomic(
+            ctx.output(layout::AUDIT.join(REPORT_MD))?,
+            render(&report).as_bytes(),
+        )?;
+        write_atomic(ctx.output(layout::AUDIT.join(REPORT_JSON))?, &json)?;
+        Ok(())
+    }
+}
+
+/// The report's Markdown, in `audit/`.
+const REPORT_MD: &str = "report.md";
+/// The report's JSON, in `audit/`.
+const REPORT_JSON: &str = "report.json";
+
+/// Only the ids of the images table: the pixels are not needed.
+fn image_ids(images: &Path) -> Result<HashSet<u64>, DatasetError> {
+    let mut ids: HashSet<u64> = HashSet::new();
+    for_each_batch(images, |b| -> Result<(), DatasetError> {
+        let column = b
+            .column_by_name(col::IMAGE_ID)
+            .and_then(|c| c.as_any().downcast_ref::<arrow::array::UInt64Array>())
+            .ok_or_else(|| DatasetError::File {
+                path: images.to_path_buf(),
+                problem: "no image_id column".into(),
             })?;
-        write_atomic(&md, markdown.as_bytes()).map_err(|e| DatasetError::File {
-            path: md.clone(),
-            problem: e.to_string(),
-        })?;
-        let json = ctx
-            .output(PathBuf::from(AUDIT_DIR).join("report.json"))
-            .map_err(|e| DatasetError::File {
-                path: run.path(AUDIT_DIR),
-                problem: e.to_string(),
-            })?;
-        let bytes = serde_json::to_vec_pretty(&report).unwrap_or_default();
-        write_atomic(&json, &bytes).map_err(|e| DatasetError::File {
-            path: json.clone(),
-            problem: e.to_string(),
-        })?;
+        ids.extend(column.values().iter().copied());
         Ok(())
     })?;
-    if let Outcome::Skipped(_) = &outcome {
-        let read = |name: &str| {
-            std::fs::read(run.path(AUDIT_DIR).join(name)).map_err(|e| RunError::Stage {
-                stage: AUDIT_STAGE.into(),
-                source: Box::new(e),
-            })
-        };
-        markdown = String::from_utf8_lossy(&read("report.md")?).into_owned();
-        report = serde_json::from_slice(&read("report.json")?).unwrap_or_default();
-    }
+    Ok(ids)
+}
+
+/// The report the audit wrote in `run`, and its Markdown.
+pub fn read_report(run: &RunDir) -> Result<(AuditReport, String), DatasetError> {
+    let read = |name: &str| {
+        let path = run.path(layout::AUDIT.join(name));
+        std::fs::read(&path)
+            .map_err(|e| DatasetError::io(&path, e))
+            .map(|bytes| (path, bytes))
+    };
+    let (_, md) = read(REPORT_MD)?;
+    let (path, json) = read(REPORT_JSON)?;
+    let report = serde_json::from_slice(&json)
+        .map_err(|source| DatasetError::DecodeReport { path, source })?;
+    Ok((report, String::from_utf8_lossy(&md).into_owned()))
+}
+
+/// Runs the stage; returns the outcome, the report and its Markdown (kept for callers
+/// of the closure-era API; use [`Audit`] and [`read_report`]).
+pub fn run_audit(
+    run: &RunDir,
+    force: bool,
+    unbolt_version: &str,
+) -> Result<(Outcome, AuditReport, String), RunError> {
+    let options = RunOptions::new(unbolt_version, "").forced(force);
+    let done = unbolt_run::run(run, &Audit::new(), &options)
+        .map_err(|e| into_run_error(AUDIT_STAGE, e))?;
+    let (report, markdown) = read_report(run).map_err(|e| RunError::Stage {
+        stage: AUDIT_STAGE.into(),
+        source: Box::new(e),
+    })?;
+    let outcome = if done.ran {
+        Outcome::Ran(done.manifest)
+    } else {
+        Outcome::Skipped(done.manifest)
+    };
     Ok((outcome, report, markdown))
 }
 
@@ -439,6 +476,15 @@ mod tests {
             image_id: image,
             log_time_ns: 0,
         }
+    }
+
+    #[test]
+    fn the_manifest_records_an_empty_config_and_no_summary_as_before() {
+        assert_eq!(
+            serde_json::to_value(AuditParams::default()).unwrap(),
+            serde_json::json!({})
+        );
+        assert_eq!(serde_json::to_value(()).unwrap(), serde_json::Value::Null);
     }
 
     #[test]

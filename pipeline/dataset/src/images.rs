@@ -16,35 +16,102 @@ pub struct ImagePrep {
     pub resize_px: Option<u32>,
 }
 
+/// Why a camera message is not a usable image.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    /// A side of zero pixels.
+    #[error("image is {width}x{height}")]
+    Empty {
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+    },
+    /// An encoding of `sensor_msgs/msg/Image` that ingest does not read.
+    #[error("image encoding `{0}` is not supported (rgb8, bgr8, mono8)")]
+    RawEncoding(String),
+    /// The row stride is shorter than a row.
+    #[error("image step {step} is shorter than a row of {width} {encoding} pixels ({row} bytes)")]
+    ShortStep {
+        /// The stride in bytes.
+        step: usize,
+        /// Width in pixels.
+        width: u32,
+        /// The encoding.
+        encoding: String,
+        /// Bytes in one row.
+        row: usize,
+    },
+    /// The buffer's length does not match the header.
+    #[error("image of {width}x{height} with step {step} needs {needed} bytes, has {has}")]
+    Size {
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+        /// The stride in bytes.
+        step: usize,
+        /// Bytes the header implies.
+        needed: usize,
+        /// Bytes in the buffer.
+        has: usize,
+    },
+    /// A `CompressedImage` format other than png and jpeg.
+    #[error("compressed image format `{0}` is not supported (png, jpeg)")]
+    CompressedFormat(String),
+    /// The compressed bytes do not decode.
+    #[error("compressed {format} image does not decode: {source}")]
+    Compressed {
+        /// The format (png or jpeg).
+        format: String,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+    /// The crop is larger than the image.
+    #[error("cannot crop {crop_px}x{crop_px} from a {width}x{height} image")]
+    Crop {
+        /// The configured crop.
+        crop_px: u32,
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+    },
+}
+
 /// Decodes an uncompressed image, checking that its buffer matches its header.
-pub fn decode_raw(msg: &ImageMsg) -> Result<RgbImage, String> {
+pub fn decode_raw(msg: &ImageMsg) -> Result<RgbImage, ImageError> {
     let (w, h) = (msg.width, msg.height);
     if w == 0 || h == 0 {
-        return Err(format!("image is {w}x{h}"));
+        return Err(ImageError::Empty {
+            width: w,
+            height: h,
+        });
     }
     let channels: u32 = match msg.encoding.as_str() {
         "rgb8" | "bgr8" => 3,
         "mono8" => 1,
-        other => {
-            return Err(format!(
-                "image encoding `{other}` is not supported (rgb8, bgr8, mono8)"
-            ));
-        }
+        other => return Err(ImageError::RawEncoding(other.to_owned())),
     };
     let row = w as usize * channels as usize;
     let step = msg.step as usize;
     if step < row {
-        return Err(format!(
-            "image step {step} is shorter than a row of {w} {} pixels ({row} bytes)",
-            msg.encoding
-        ));
+        return Err(ImageError::ShortStep {
+            step,
+            width: w,
+            encoding: msg.encoding.clone(),
+            row,
+        });
     }
     if msg.data.len() != step * h as usize {
-        return Err(format!(
-            "image of {w}x{h} with step {step} needs {} bytes, has {}",
-            step * h as usize,
-            msg.data.len()
-        ));
+        return Err(ImageError::Size {
+            width: w,
+            height: h,
+            step,
+            needed: step * h as usize,
+            has: msg.data.len(),
+        });
     }
     let mut out = RgbImage::new(w, h);
     for (y, line) in msg.data.chunks_exact(step).enumerate() {
@@ -61,7 +128,7 @@ pub fn decode_raw(msg: &ImageMsg) -> Result<RgbImage, String> {
 }
 
 /// Decodes a compressed image (png or jpeg).
-pub fn decode_compressed(msg: &CompressedImageMsg) -> Result<RgbImage, String> {
+pub fn decode_compressed(msg: &CompressedImageMsg) -> Result<RgbImage, ImageError> {
     let format = msg
         .format
         .split(';')
@@ -72,26 +139,28 @@ pub fn decode_compressed(msg: &CompressedImageMsg) -> Result<RgbImage, String> {
     let kind = match format.as_str() {
         "png" => image::ImageFormat::Png,
         "jpeg" | "jpg" => image::ImageFormat::Jpeg,
-        other => {
-            return Err(format!(
-                "compressed image format `{other}` is not supported (png, jpeg)"
-            ));
-        }
+        other => return Err(ImageError::CompressedFormat(other.to_owned())),
     };
     image::load_from_memory_with_format(&msg.data, kind)
         .map(|img| img.to_rgb8())
-        .map_err(|e| format!("compressed {format} image does not decode: {e}"))
+        .map_err(|source| ImageError::Compressed { format, source })
 }
 
-/// Applies the crop and resize.
+/// Applies the crop and resize (for callers that report problems as text: the agent's
+/// grounding; [`ImageError::Crop`] has no cause to lose).
 pub fn prepare(img: RgbImage, prep: ImagePrep) -> Result<RgbImage, String> {
+    crop_and_resize(img, prep).map_err(|e| e.to_string())
+}
+
+/// Applies the crop and resize; fails only when the crop does not fit.
+pub fn crop_and_resize(img: RgbImage, prep: ImagePrep) -> Result<RgbImage, ImageError> {
     let img = match prep.crop_px {
         Some(c) if c > img.width() || c > img.height() => {
-            return Err(format!(
-                "cannot crop {c}x{c} from a {}x{} image",
-                img.width(),
-                img.height()
-            ));
+            return Err(ImageError::Crop {
+                crop_px: c,
+                width: img.width(),
+                height: img.height(),
+            });
         }
         Some(c) => {
             imageops::crop_imm(&img, (img.width() - c) / 2, (img.height() - c) / 2, c, c).to_image()
@@ -136,16 +205,19 @@ mod tests {
         assert!(
             decode_raw(&raw("rgb8", 2, 2, 6, vec![0; 11]))
                 .unwrap_err()
+                .to_string()
                 .contains("needs 12 bytes")
         );
         assert!(
             decode_raw(&raw("rgb8", 2, 2, 5, vec![0; 10]))
                 .unwrap_err()
+                .to_string()
                 .contains("shorter than a row")
         );
         assert!(
             decode_raw(&raw("yuv422", 2, 2, 4, vec![0; 8]))
                 .unwrap_err()
+                .to_string()
                 .contains("yuv422")
         );
         let bad_png = CompressedImageMsg {
@@ -156,6 +228,7 @@ mod tests {
         assert!(
             decode_compressed(&bad_png)
                 .unwrap_err()
+                .to_string()
                 .contains("does not decode")
         );
     }

@@ -2,33 +2,51 @@
 //!
 //! `ingest` turns ROS 2 MCAP bags (the simulator's, or a robot's with the same message
 //! types) into the `dataset/` tables of DESIGN.md §3; later modules derive the relation
-//! tables and the audit from them.
+//! tables and the audit from them. Each stage is an [`unbolt_run::Stage`]: [`Ingest`],
+//! [`Relate`] and [`Audit`].
+//!
+//! Ingest reads a file in three layers: the MCAP messages in file order (`messages`),
+//! the episodes they make (`assemble`, no file I/O) and the file's part of the images
+//! table (`image_part`); `reader` joins them for one file and `ingest_stage` runs the
+//! files in parallel and writes the tables.
 
+mod assemble;
 mod audit;
+mod image_part;
 mod images;
+mod ingest_stage;
+mod messages;
 mod reader;
 mod relate_stage;
 mod relations;
-mod stage;
 
+#[cfg(test)]
+mod assemble_tests;
 #[cfg(test)]
 mod ingest_tests;
 
+pub use assemble::EpisodeProblem;
 pub use audit::{
-    AUDIT_DIR, AUDIT_STAGE, AuditReport, build as build_audit, render as render_audit, run_audit,
+    AUDIT_DIR, AUDIT_STAGE, Audit, AuditParams, AuditReport, build as build_audit, read_report,
+    render as render_audit, run_audit,
 };
-pub use images::{ImagePrep, decode_compressed, decode_raw, prepare};
+pub use images::{ImageError, ImagePrep, crop_and_resize, decode_compressed, decode_raw, prepare};
+pub use ingest_stage::{
+    DATASET_DIR, Ingest, IngestConfig, IngestParams, IngestSummary, STAGE, run_ingest,
+};
 pub use reader::mcap_files;
 pub use relate_stage::{
-    META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, RelateParams, RelateSummary, run_relate,
+    META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, Relate, RelateConfig, RelateParams,
+    RelateSummary, run_relate,
 };
 pub use relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
-pub use stage::{DATASET_DIR, IngestParams, IngestSummary, STAGE, run_ingest};
 pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 
 use std::path::{Path, PathBuf};
 
+use arrow::record_batch::RecordBatch;
 use serde::{Deserialize, Serialize};
+use unbolt_run::{Classify, Failure, RunError, StageContext, StageError};
 
 /// An episode left out under `--skip-bad-episodes`, and why.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -76,17 +94,28 @@ pub enum DatasetError {
         /// What is wrong.
         problem: String,
     },
-    /// A message cannot be used.
-    #[error("{}: message {index}{}: {problem}", .path.display(), episode_hint(.episode))]
+    /// An EpisodeStart does not decode, so no episode of the file can be placed.
+    #[error("{}: message {index}: message on {topic} does not decode as CDR: {source}", .path.display())]
     Message {
         /// The file.
         path: PathBuf,
-        /// The episode it belongs to, if any.
-        episode: Option<String>,
         /// Its position in the file (1-based).
         index: u64,
-        /// What is wrong.
-        problem: String,
+        /// Its topic.
+        topic: String,
+        /// The decoder's error.
+        #[source]
+        source: cdr::Error,
+    },
+    /// A message of an episode's topics with no episode open.
+    #[error("{}: message {index} on {topic} lies outside any episode (no EpisodeStart before it)", .path.display())]
+    OutsideEpisode {
+        /// The file.
+        path: PathBuf,
+        /// Its position in the file (1-based).
+        index: u64,
+        /// Its topic.
+        topic: String,
     },
     /// An episode is incomplete or inconsistent (skippable with --skip-bad-episodes).
     #[error("{}: episode {episode}: {problem} (use --skip-bad-episodes to leave such episodes out)", .path.display())]
@@ -95,8 +124,9 @@ pub enum DatasetError {
         path: PathBuf,
         /// The episode.
         episode: String,
-        /// What is wrong.
-        problem: String,
+        /// What is wrong: part of this message (and the reason a skip records), so it
+        /// is not repeated as the source; its own source is the cause.
+        problem: Box<EpisodeProblem>,
     },
     /// Two inputs hold the same episode id.
     #[error("episode {episode} appears twice: in {} and in {}", .first.display(), .second.display())]
@@ -126,9 +156,27 @@ pub enum DatasetError {
         #[source]
         source: unbolt_schemas::TableError,
     },
-    /// A table could not be read or written.
+    /// An input table could not be read (`?` on a read converts to this).
     #[error(transparent)]
-    TableIo(#[from] unbolt_schemas::TableIoError),
+    ReadTable(#[from] unbolt_schemas::TableIoError),
+    /// An output table could not be written.
+    #[error(transparent)]
+    WriteTable(unbolt_schemas::TableIoError),
+    /// The run directory: a staging path could not be made, or a report not written.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// The audit report could not be encoded as JSON.
+    #[error("encoding the audit report as JSON")]
+    EncodeReport(#[source] serde_json::Error),
+    /// An audit report on disk is not the report's JSON.
+    #[error("{}: not an audit report", .path.display())]
+    DecodeReport {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
     /// Every episode was skipped.
     #[error("no usable episode in the input: all {skipped} were skipped (see the warnings above)")]
     NothingLeft {
@@ -145,13 +193,6 @@ fn display_paths(paths: &[PathBuf]) -> String {
         .join(", ")
 }
 
-fn episode_hint(episode: &Option<String>) -> String {
-    episode
-        .as_ref()
-        .map(|e| format!(" (episode {e})"))
-        .unwrap_or_default()
-}
-
 impl DatasetError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
         Self::Io {
@@ -165,5 +206,56 @@ impl DatasetError {
             path: path.to_path_buf(),
             source,
         }
+    }
+}
+
+impl Classify for DatasetError {
+    fn failure(&self) -> Failure {
+        match self {
+            Self::NoInput { .. }
+            | Self::Mcap { .. }
+            | Self::File { .. }
+            | Self::Message { .. }
+            | Self::OutsideEpisode { .. }
+            | Self::Episode { .. }
+            | Self::DuplicateEpisode { .. }
+            | Self::ReadTable(_)
+            | Self::DecodeReport { .. }
+            | Self::NothingLeft { .. } => Failure::BadInput,
+            Self::Run(e) => e.failure(),
+            Self::Io { .. }
+            | Self::Arrow { .. }
+            | Self::Table { .. }
+            | Self::WriteTable(_)
+            | Self::EncodeReport(_) => Failure::Internal,
+        }
+    }
+}
+
+/// Writes a table to the stage's output `rel` (relative to the run directory); `batch`
+/// is its rows converted, and a conversion error names the file.
+pub(crate) fn write_rows(
+    ctx: &StageContext,
+    rel: PathBuf,
+    batch: Result<RecordBatch, unbolt_schemas::TableError>,
+) -> Result<(), DatasetError> {
+    let path = ctx.output(rel)?;
+    let batch = batch.map_err(|e| DatasetError::table(&path, e))?;
+    write_table(&path, &batch).map_err(DatasetError::WriteTable)
+}
+
+/// A stage's failure as the closure-era [`RunError`] the `run_*` wrappers return: the
+/// stage's own error becomes the source of [`RunError::Stage`], as before.
+pub(crate) fn into_run_error(stage: &str, e: StageError<DatasetError>) -> RunError {
+    match e {
+        StageError::Run(e) => e,
+        StageError::Failed { source, .. } => RunError::Stage {
+            stage: stage.to_owned(),
+            source: Box::new(source),
+        },
+        other => RunError::Stage {
+            stage: stage.to_owned(),
+            source: Box::new(other),
+        },
     }
 }

@@ -5,18 +5,20 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, run_stage};
-use unbolt_schemas::{ClassRelationRow, ClassRow, EpisodeRow, PairRow, StepRow};
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
+};
+use unbolt_schemas::{ClassRelationRow, ClassRow, EpisodeRow, PairRow, Relation, StepRow};
 
-use crate::relations::{PairsInfo, class_relations, classify, pair_counts, pairs};
-use crate::{DATASET_DIR, DatasetError, read_rows, write_table};
+use crate::relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
+use crate::{DatasetError, into_run_error, read_rows, write_rows, write_table};
 
 /// The stage's name.
-pub const RELATE_STAGE: &str = "relate";
+pub const RELATE_STAGE: &str = layout::stage::RELATE;
 /// Bumped when the relation tables change for the same dataset.
 pub const RELATE_STAGE_VERSION: u32 = 1;
 /// Where the stage writes, relative to the run directory.
-pub const RELATIONS_DIR: &str = "relations";
+pub const RELATIONS_DIR: &str = layout::RELATIONS.path;
 /// Metadata key on `relations/pairs`: "true" when the table is a stratified sample.
 pub const META_PAIRS_SAMPLED: &str = "unbolt.pairs_sampled";
 
@@ -57,36 +59,68 @@ pub struct RelateSummary {
     pub pairs_sampled: bool,
 }
 
-/// Runs the stage.
-pub fn run_relate(
-    run: &RunDir,
-    params: &RelateParams,
-    force: bool,
-    unbolt_version: &str,
-) -> Result<(Outcome, RelateSummary), RunError> {
-    let dataset = PathBuf::from(DATASET_DIR);
-    let spec = StageSpec {
-        name: RELATE_STAGE.into(),
-        version: RELATE_STAGE_VERSION,
-        unbolt_version: unbolt_version.into(),
-        inputs: vec![
-            Input::from_stage(dataset.join("steps.parquet"), "ingest"),
-            Input::from_stage(dataset.join("episodes.parquet"), "ingest"),
-        ],
-        outputs: vec![PathBuf::from(RELATIONS_DIR)],
-        config: serde_json::json!({ "relate": params }),
-        force,
-    };
-    let mut summary = RelateSummary::default();
-    let outcome = run_stage(run, &spec, |ctx| -> Result<(), DatasetError> {
-        let steps = read_rows(
-            &ctx.input(dataset.join("steps.parquet")),
-            StepRow::from_batch,
-        )?;
-        let episodes = read_rows(
-            &ctx.input(dataset.join("episodes.parquet")),
-            EpisodeRow::from_batch,
-        )?;
+/// What decides the relation tables, as recorded in the manifest: `{"relate": {…}}`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct RelateConfig {
+    /// `[relate]`.
+    pub relate: RelateParams,
+}
+
+impl Params for RelateConfig {
+    fn check(&self) -> Result<(), ParamError> {
+        let per_relation = Relation::ALL.len() as u64;
+        unbolt_run::ensure(
+            self.relate.pairs_cap >= per_relation,
+            "relate.pairs_cap",
+            || {
+                format!(
+                    "must be at least {per_relation} (a sample holds cap/{per_relation} pairs per relation), got {}",
+                    self.relate.pairs_cap
+                )
+            },
+        )
+    }
+}
+
+/// The `relate` stage: `dataset/` steps and episodes → `relations/`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Relate {
+    params: RelateConfig,
+}
+
+impl Relate {
+    /// The stage with these parameters.
+    pub fn new(params: RelateConfig) -> Self {
+        Self { params }
+    }
+}
+
+impl Stage for Relate {
+    type Params = RelateConfig;
+    type Summary = RelateSummary;
+    type Error = DatasetError;
+    const NAME: &'static str = RELATE_STAGE;
+    const VERSION: u32 = RELATE_STAGE_VERSION;
+
+    fn params(&self) -> &RelateConfig {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        vec![
+            Input::Artifact(layout::STEPS),
+            Input::Artifact(layout::EPISODES),
+        ]
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![PathBuf::from(RELATIONS_DIR)]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<RelateSummary, DatasetError> {
+        let steps_path = ctx.input(layout::STEPS.path);
+        let steps = read_rows(&steps_path, StepRow::from_batch)?;
+        let episodes = read_rows(&ctx.input(layout::EPISODES.path), EpisodeRow::from_batch)?;
         let types: HashMap<String, String> = episodes
             .into_iter()
             .map(|e| (e.episode_id, e.sequence_type))
@@ -94,57 +128,113 @@ pub fn run_relate(
         let classes = classify(&steps, &types);
         if classes.rows.is_empty() {
             return Err(DatasetError::File {
-                path: ctx.input(dataset.join("steps.parquet")),
+                path: steps_path,
                 problem: "the dataset has no images to relate".into(),
             });
         }
         let relations = class_relations(&classes);
+        let params = &self.params.relate;
         let (pair_rows, info) = pairs(&classes, &relations, params.pairs_cap, params.seed);
-        let out = |name: &str| {
-            ctx.output(PathBuf::from(RELATIONS_DIR).join(name))
-                .map_err(|e| DatasetError::File {
-                    path: run.path(RELATIONS_DIR),
-                    problem: e.to_string(),
-                })
-        };
-        let path = out("classes.parquet")?;
-        write_table(
-            &path,
-            &ClassRow::to_batch(&classes.rows).map_err(|e| DatasetError::table(&path, e))?,
-        )?;
-        let path = out("class_relations.parquet")?;
-        write_table(
-            &path,
-            &ClassRelationRow::to_batch(&relations).map_err(|e| DatasetError::table(&path, e))?,
-        )?;
-        let path = out("pairs.parquet")?;
-        let batch = PairRow::to_batch(&pair_rows).map_err(|e| DatasetError::table(&path, e))?;
-        let mut metadata = batch.schema().metadata().clone();
-        metadata.insert(META_PAIRS_SAMPLED.to_owned(), info.sampled.to_string());
-        let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(metadata));
-        let batch = batch.with_schema(schema).map_err(|e| DatasetError::Arrow {
-            path: path.clone(),
-            source: e,
-        })?;
-        write_table(&path, &batch)?;
-
+        write_tables(ctx, &classes, &relations, &pair_rows, info.sampled)?;
+        debug_assert_eq!(info.total, pair_counts(&relations));
         let PairsInfo {
             sampled,
             written,
             total,
         } = info;
-        summary = RelateSummary {
+        Ok(RelateSummary {
             images: classes.rows.len() as u64,
             classes: classes.names.len() as u64,
             groups: classes.groups.len() as u64,
             pairs_total: total,
             pairs_written: written,
             pairs_sampled: sampled,
-        };
-        debug_assert_eq!(summary.pairs_total, pair_counts(&relations));
-        ctx.set_summary(serde_json::to_value(&summary).unwrap_or_default());
-        Ok(())
-    })?;
-    let summary = outcome.summary_or(summary);
-    Ok((outcome, summary))
+        })
+    }
+}
+
+/// Writes classes, class relations and pairs (marked as a sample or not).
+fn write_tables(
+    ctx: &StageContext,
+    classes: &Classes,
+    relations: &[ClassRelationRow],
+    pair_rows: &[PairRow],
+    sampled: bool,
+) -> Result<(), DatasetError> {
+    let rel = |name: &str| layout::RELATIONS.join(name);
+    write_rows(
+        ctx,
+        rel("classes.parquet"),
+        ClassRow::to_batch(&classes.rows),
+    )?;
+    write_rows(
+        ctx,
+        rel("class_relations.parquet"),
+        ClassRelationRow::to_batch(relations),
+    )?;
+    let path = ctx.output(layout::PAIRS.path)?;
+    let batch = PairRow::to_batch(pair_rows).map_err(|e| DatasetError::table(&path, e))?;
+    let mut metadata = batch.schema().metadata().clone();
+    metadata.insert(META_PAIRS_SAMPLED.to_owned(), sampled.to_string());
+    let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(metadata));
+    let batch = batch
+        .with_schema(schema)
+        .map_err(|source| DatasetError::Arrow {
+            path: path.clone(),
+            source,
+        })?;
+    write_table(&path, &batch).map_err(DatasetError::WriteTable)
+}
+
+/// Runs the stage (kept for callers of the closure-era API; use [`Relate`]).
+pub fn run_relate(
+    run: &RunDir,
+    params: &RelateParams,
+    force: bool,
+    unbolt_version: &str,
+) -> Result<(Outcome, RelateSummary), RunError> {
+    let stage = Relate::new(RelateConfig { relate: *params });
+    let options = RunOptions::new(unbolt_version, "").forced(force);
+    let done =
+        unbolt_run::run(run, &stage, &options).map_err(|e| into_run_error(RELATE_STAGE, e))?;
+    let outcome = if done.ran {
+        Outcome::Ran(done.manifest)
+    } else {
+        Outcome::Skipped(done.manifest)
+    };
+    Ok((outcome, done.summary))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_manifest_records_the_config_as_before() {
+        let before: serde_json::Value =
+            serde_json::from_str(r#"{"relate": {"pairs_cap": 1000000, "seed": 0}}"#).unwrap();
+        assert_eq!(
+            serde_json::to_value(RelateConfig::default()).unwrap(),
+            before
+        );
+    }
+
+    #[test]
+    fn a_cap_below_one_pair_per_relation_is_refused() {
+        for (cap, ok) in [(0, false), (2, false), (3, true), (1_000_000, true)] {
+            let config = RelateConfig {
+                relate: RelateParams {
+                    pairs_cap: cap,
+                    seed: 0,
+                },
+            };
+            match config.check() {
+                Ok(()) => assert!(ok, "cap {cap} accepted"),
+                Err(e) => {
+                    assert!(!ok, "cap {cap} refused: {e}");
+                    assert_eq!(e.key, "relate.pairs_cap");
+                }
+            }
+        }
+    }
 }

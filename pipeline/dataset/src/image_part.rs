@@ -1,0 +1,55 @@
+//! One file's part of `dataset/images`: images are written a row group at a time, so at
+//! most [`IMAGE_ROWS_PER_GROUP`] of them wait in memory.
+
+use std::path::{Path, PathBuf};
+
+use unbolt_schemas::{IMAGE_ROWS_PER_GROUP, ImageRow, TableWriter};
+
+use crate::DatasetError;
+
+/// Writes `dataset/images/part-NNNN.parquet`.
+pub(crate) struct ImagePart {
+    path: PathBuf,
+    writer: TableWriter,
+    pending: Vec<ImageRow>,
+}
+
+impl ImagePart {
+    /// Creates the part at `path`.
+    pub(crate) fn create(path: &Path) -> Result<Self, DatasetError> {
+        let writer = TableWriter::create(path, ImageRow::schema(), IMAGE_ROWS_PER_GROUP)
+            .map_err(DatasetError::WriteTable)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer,
+            pending: Vec::new(),
+        })
+    }
+
+    /// Adds an episode's images; writes a row group once enough are waiting.
+    pub(crate) fn push(&mut self, images: Vec<ImageRow>) -> Result<(), DatasetError> {
+        self.pending.extend(images);
+        if self.pending.len() >= IMAGE_ROWS_PER_GROUP {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes what is waiting and closes the file.
+    pub(crate) fn finish(mut self) -> Result<(), DatasetError> {
+        if !self.pending.is_empty() {
+            self.flush()?;
+        }
+        self.writer.finish().map_err(DatasetError::WriteTable)
+    }
+
+    fn flush(&mut self) -> Result<(), DatasetError> {
+        let batch =
+            ImageRow::to_batch(&self.pending).map_err(|e| DatasetError::table(&self.path, e))?;
+        self.writer
+            .write(&batch)
+            .map_err(DatasetError::WriteTable)?;
+        self.pending.clear();
+        Ok(())
+    }
+}

@@ -1,0 +1,453 @@
+//! The `ingest` stage: MCAP bags → `dataset/` Parquet tables, several files in parallel.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
+};
+use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Topics};
+
+use crate::images::ImagePrep;
+use crate::reader::{FileIngest, FileRows, mcap_files};
+use crate::{DatasetError, Skip, into_run_error, write_rows};
+
+/// The stage's name.
+pub const STAGE: &str = layout::stage::INGEST;
+/// Bumped when the tables change for the same input.
+pub const STAGE_VERSION: u32 = 1;
+/// Where the stage writes, relative to the run directory.
+pub const DATASET_DIR: &str = layout::DATASET.path;
+
+/// The `[ingest]` config table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IngestParams {
+    /// Centre crop and resize applied to every image (`[ingest.image]`).
+    pub image: ImagePrep,
+    /// Leave out episodes that are incomplete or inconsistent instead of failing;
+    /// every skip is reported. Default false.
+    pub skip_bad_episodes: bool,
+}
+
+/// What decides the dataset, as recorded in the manifest:
+/// `{"ingest": {…}, "topics": {…}}`.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize)]
+pub struct IngestConfig {
+    /// `[ingest]`.
+    pub ingest: IngestParams,
+    /// `[topics]`: where each kind of message is.
+    pub topics: Topics,
+}
+
+impl Params for IngestConfig {
+    fn check(&self) -> Result<(), ParamError> {
+        let image = &self.ingest.image;
+        for (key, px) in [
+            ("ingest.image.crop_px", image.crop_px),
+            ("ingest.image.resize_px", image.resize_px),
+        ] {
+            unbolt_run::ensure(px != Some(0), key, || "must be at least 1 px".into())?;
+        }
+        check_topics(&self.topics)
+    }
+}
+
+/// One topic carries one message type: no two kinds may share a (non-empty) topic.
+fn check_topics(topics: &Topics) -> Result<(), ParamError> {
+    let named = [
+        ("topics.image", &topics.image),
+        ("topics.compressed_image", &topics.compressed_image),
+        ("topics.action", &topics.action),
+        ("topics.symbol", &topics.symbol),
+        ("topics.episode_start", &topics.episode_start),
+        ("topics.episode_end", &topics.episode_end),
+        ("topics.ground_truth", &topics.ground_truth),
+    ];
+    for (i, (key, topic)) in named.iter().enumerate() {
+        if let Some((other, _)) = named[..i].iter().find(|(_, t)| !t.is_empty() && t == topic) {
+            return Err(ParamError::new(
+                *key,
+                format!("`{topic}` is already {other}: one topic carries one message type"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// What ingest read, as recorded in its manifest.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct IngestSummary {
+    /// The MCAP files read.
+    pub files: Vec<String>,
+    /// Bytes read.
+    pub bytes_read: u64,
+    /// Episodes written.
+    pub episodes: u64,
+    /// Steps written.
+    pub steps: u64,
+    /// Images written.
+    pub images: u64,
+    /// Ground-truth rows written.
+    pub ground_truth_rows: u64,
+    /// Episodes per sequence type.
+    pub sequence_types: BTreeMap<String, u64>,
+    /// Episodes left out, with the reason.
+    pub skipped: Vec<Skip>,
+    /// Messages on topics ingest does not read, per topic.
+    pub ignored_topics: BTreeMap<String, u64>,
+}
+
+/// The `ingest` stage: reads the given MCAP files and directories, or the run
+/// directory's `raw/` when none are given.
+pub struct Ingest<'a> {
+    params: IngestConfig,
+    inputs: Vec<PathBuf>,
+    progress: &'a ProgressBar,
+}
+
+impl<'a> Ingest<'a> {
+    /// The stage reading `inputs` (none: `raw/`), counting files on `progress`.
+    pub fn new(params: IngestConfig, inputs: Vec<PathBuf>, progress: &'a ProgressBar) -> Self {
+        Self {
+            params,
+            inputs,
+            progress,
+        }
+    }
+}
+
+impl Stage for Ingest<'_> {
+    type Params = IngestConfig;
+    type Summary = IngestSummary;
+    type Error = DatasetError;
+    const NAME: &'static str = STAGE;
+    const VERSION: u32 = STAGE_VERSION;
+
+    fn params(&self) -> &IngestConfig {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        if self.inputs.is_empty() {
+            vec![Input::Artifact(layout::RAW)]
+        } else {
+            self.inputs.iter().map(Input::external).collect()
+        }
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![PathBuf::from(DATASET_DIR)]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<IngestSummary, DatasetError> {
+        let search = if self.inputs.is_empty() {
+            vec![ctx.input(layout::RAW.path)]
+        } else {
+            self.inputs.clone()
+        };
+        let files = mcap_files(&search)?;
+        let results = self.read_files(ctx, &files)?;
+        // File names are recorded relative to the run directory when inside it.
+        let root = ctx.input("");
+        let (dataset, summary) = Dataset::merge(&root, &files, results)?;
+        dataset.write(ctx)?;
+        self.progress.finish_and_clear();
+        Ok(summary)
+    }
+}
+
+impl Ingest<'_> {
+    /// Reads every file (in parallel), each writing its own part of `dataset/images`.
+    fn read_files(
+        &self,
+        ctx: &StageContext,
+        files: &[PathBuf],
+    ) -> Result<Vec<FileRows>, DatasetError> {
+        self.progress.set_length(files.len() as u64);
+        let parts: Vec<PathBuf> = (0..files.len())
+            .map(|i| ctx.output(layout::IMAGES.join(format!("part-{i:04}.parquet"))))
+            .collect::<Result<_, _>>()?;
+        let (ingest, topics) = (&self.params.ingest, &self.params.topics);
+        files
+            .par_iter()
+            .zip(parts.par_iter())
+            .enumerate()
+            .map(|(i, (file, part))| {
+                let rows = FileIngest::new(
+                    file,
+                    i as u32,
+                    topics,
+                    ingest.image,
+                    ingest.skip_bad_episodes,
+                )
+                .run(part);
+                self.progress.inc(1);
+                rows
+            })
+            .collect()
+    }
+}
+
+/// The rows of every file, in input order.
+struct Dataset {
+    episodes: Vec<EpisodeRow>,
+    steps: Vec<StepRow>,
+    truth: Vec<GroundTruthRow>,
+}
+
+impl Dataset {
+    /// Joins the files' rows and counts them; fails on an episode id in two files, or
+    /// when nothing is left.
+    fn merge(
+        root: &Path,
+        files: &[PathBuf],
+        results: Vec<FileRows>,
+    ) -> Result<(Self, IngestSummary), DatasetError> {
+        let display = |f: &Path| f.strip_prefix(root).unwrap_or(f).display().to_string();
+        let mut summary = IngestSummary::default();
+        let mut dataset = Self {
+            episodes: Vec::new(),
+            steps: Vec::new(),
+            truth: Vec::new(),
+        };
+        let mut seen: HashMap<String, PathBuf> = HashMap::new();
+        for (file, rows) in files.iter().zip(results) {
+            for episode in &rows.episodes {
+                if let Some(first) = seen.insert(episode.episode_id.clone(), file.clone()) {
+                    return Err(DatasetError::DuplicateEpisode {
+                        episode: episode.episode_id.clone(),
+                        first,
+                        second: file.clone(),
+                    });
+                }
+            }
+            summary.files.push(display(file));
+            summary.bytes_read += rows.bytes;
+            summary.images += rows.images;
+            summary.skipped.extend(rows.skipped);
+            for (topic, n) in rows.ignored {
+                *summary.ignored_topics.entry(topic).or_default() += n;
+            }
+            dataset
+                .episodes
+                .extend(rows.episodes.into_iter().map(|mut e| {
+                    e.source_file = display(Path::new(&e.source_file));
+                    e
+                }));
+            dataset.steps.extend(rows.steps);
+            dataset.truth.extend(rows.truth);
+        }
+        if dataset.episodes.is_empty() {
+            return Err(DatasetError::NothingLeft {
+                skipped: summary.skipped.len(),
+            });
+        }
+        for e in &dataset.episodes {
+            *summary
+                .sequence_types
+                .entry(e.sequence_type.clone())
+                .or_default() += 1;
+        }
+        summary.episodes = dataset.episodes.len() as u64;
+        summary.steps = dataset.steps.len() as u64;
+        summary.ground_truth_rows = dataset.truth.len() as u64;
+        Ok((dataset, summary))
+    }
+
+    /// Writes the episodes, steps and (when logged) ground-truth tables.
+    fn write(&self, ctx: &StageContext) -> Result<(), DatasetError> {
+        let rel = |name: &str| layout::DATASET.join(name);
+        write_rows(
+            ctx,
+            rel("episodes.parquet"),
+            EpisodeRow::to_batch(&self.episodes),
+        )?;
+        write_rows(ctx, rel("steps.parquet"), StepRow::to_batch(&self.steps))?;
+        if !self.truth.is_empty() {
+            write_rows(
+                ctx,
+                rel("ground_truth.parquet"),
+                GroundTruthRow::to_batch(&self.truth),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs the stage on `inputs` (files or directories), or on the run directory's `raw/`
+/// (kept for callers of the closure-era API; use [`Ingest`]).
+pub fn run_ingest(
+    run: &RunDir,
+    inputs: &[PathBuf],
+    params: &IngestParams,
+    topics: &Topics,
+    force: bool,
+    unbolt_version: &str,
+    progress: &ProgressBar,
+) -> Result<(Outcome, IngestSummary), RunError> {
+    let config = IngestConfig {
+        ingest: *params,
+        topics: topics.clone(),
+    };
+    let stage = Ingest::new(config, inputs.to_vec(), progress);
+    let options = RunOptions::new(unbolt_version, "").forced(force);
+    let done = unbolt_run::run(run, &stage, &options).map_err(|e| into_run_error(STAGE, e))?;
+    let outcome = if done.ran {
+        Outcome::Ran(done.manifest)
+    } else {
+        Outcome::Skipped(done.manifest)
+    };
+    Ok((outcome, done.summary))
+}
+
+#[cfg(test)]
+mod tests {
+    use unbolt_run::{Classify, Failure, StageError};
+
+    use super::*;
+
+    #[test]
+    fn the_manifest_records_the_config_as_before() {
+        // As the closure-era stage recorded it for default parameters.
+        let before: serde_json::Value = serde_json::from_str(
+            r#"{"ingest": {"image": {"crop_px": null, "resize_px": null}, "skip_bad_episodes": false},
+                "topics": {"action": "/unbolt/action", "compressed_image": "/camera/image_raw/compressed",
+                           "episode_end": "/unbolt/episode_end", "episode_start": "/unbolt/episode_start",
+                           "ground_truth": "/unbolt/ground_truth", "image": "/camera/image_raw",
+                           "symbol": "/unbolt/symbol"}}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            serde_json::to_value(IngestConfig::default()).unwrap(),
+            before
+        );
+        assert_eq!(IngestConfig::default().check(), Ok(()));
+    }
+
+    #[test]
+    fn nonsense_parameters_are_named_before_anything_runs() {
+        let mut zero_crop = IngestConfig::default();
+        zero_crop.ingest.image.crop_px = Some(0);
+        let mut zero_resize = IngestConfig::default();
+        zero_resize.ingest.image.resize_px = Some(0);
+        let mut shared = IngestConfig::default();
+        shared.topics.symbol = shared.topics.action.clone();
+        for (config, key) in [
+            (zero_crop, "ingest.image.crop_px"),
+            (zero_resize, "ingest.image.resize_px"),
+            (shared, "topics.symbol"),
+        ] {
+            let dir = tempfile::tempdir().unwrap();
+            let bar = ProgressBar::hidden();
+            let stage = Ingest::new(config, vec![dir.path().join("missing.mcap")], &bar);
+            let err = unbolt_run::run(&RunDir::new(dir.path()), &stage, &RunOptions::new("t", ""))
+                .unwrap_err();
+            assert!(
+                matches!(&err, StageError::Params { source, .. } if source.key == key),
+                "{key}: {err:?}"
+            );
+            assert_eq!(err.failure(), Failure::BadConfig);
+        }
+    }
+
+    #[test]
+    fn a_file_that_is_not_mcap_is_bad_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("x.mcap");
+        std::fs::write(&file, b"not an mcap file").unwrap();
+        let bar = ProgressBar::hidden();
+        let stage = Ingest::new(IngestConfig::default(), vec![file], &bar);
+        let err = unbolt_run::run(&RunDir::new(dir.path()), &stage, &RunOptions::new("t", ""))
+            .unwrap_err();
+        assert!(matches!(
+            &err,
+            StageError::Failed {
+                source: DatasetError::File { .. },
+                ..
+            }
+        ));
+        assert_eq!(err.failure(), Failure::BadInput);
+    }
+
+    fn rows_of(ids: &[&str]) -> FileRows {
+        FileRows {
+            episodes: ids
+                .iter()
+                .map(|id| EpisodeRow {
+                    episode_id: (*id).into(),
+                    source_file: "/run/raw/a.mcap".into(),
+                    scenario: "static".into(),
+                    seed: None,
+                    episode_index: None,
+                    sigma_mm: None,
+                    requested_type: None,
+                    sequence_type: "AID".into(),
+                    num_steps: 4,
+                    num_images: 1,
+                    final_symbol: "s2".into(),
+                    start_time_ns: 0,
+                })
+                .collect(),
+            bytes: 10,
+            ..FileRows::default()
+        }
+    }
+
+    #[test]
+    fn merging_names_files_from_the_run_directory_and_counts() {
+        let files = [
+            PathBuf::from("/run/raw/a.mcap"),
+            PathBuf::from("/elsewhere/b.mcap"),
+        ];
+        let (dataset, summary) = Dataset::merge(
+            Path::new("/run/"),
+            &files,
+            vec![rows_of(&["e1", "e2"]), rows_of(&["e3"])],
+        )
+        .unwrap();
+        assert_eq!(summary.files, ["raw/a.mcap", "/elsewhere/b.mcap"]);
+        assert_eq!(dataset.episodes[0].source_file, "raw/a.mcap");
+        assert_eq!((summary.episodes, summary.bytes_read), (3, 20));
+        assert_eq!(summary.sequence_types["AID"], 3);
+    }
+
+    #[test]
+    fn duplicate_episode_ids_in_one_file_or_two() {
+        let a = PathBuf::from("/run/raw/a.mcap");
+        let b = PathBuf::from("/run/raw/b.mcap");
+        let one = Dataset::merge(
+            Path::new("/run"),
+            std::slice::from_ref(&a),
+            vec![rows_of(&["x", "x"])],
+        );
+        assert!(matches!(
+            one,
+            Err(DatasetError::DuplicateEpisode { first, second, .. }) if first == a && second == a
+        ));
+        let two = Dataset::merge(
+            Path::new("/run"),
+            &[a.clone(), b.clone()],
+            vec![rows_of(&["x"]), rows_of(&["x"])],
+        );
+        assert!(matches!(
+            two,
+            Err(DatasetError::DuplicateEpisode { first, second, .. }) if first == a && second == b
+        ));
+    }
+
+    #[test]
+    fn nothing_left_after_skipping_is_an_error() {
+        let mut rows = rows_of(&[]);
+        rows.skipped.push(Skip {
+            file: "a".into(),
+            episode: "e".into(),
+            reason: "r".into(),
+        });
+        let err = Dataset::merge(Path::new("/run"), &[PathBuf::from("a")], vec![rows]);
+        assert!(matches!(err, Err(DatasetError::NothingLeft { skipped: 1 })));
+    }
+}
