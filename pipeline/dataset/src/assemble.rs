@@ -3,6 +3,7 @@
 //! and images — or the problem that makes it unusable. Within an episode each primitive
 //! is followed by exactly one observation (an image or a symbolic reading).
 
+use image::RgbImage;
 use serde::de::DeserializeOwned;
 use unbolt_schemas::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeRow, EpisodeStartMsg,
@@ -210,18 +211,33 @@ pub(crate) enum Fatal {
     OutsideEpisode { index: u64, topic: String },
 }
 
-/// Image ids: the file's ordinal in the high 32 bits, the image's in the low.
+/// Decodes a file's images and numbers them: the file's ordinal in the high 32 bits of
+/// an id, the image's in the low.
 #[derive(Debug)]
-struct ImageIds {
+struct Images {
+    prep: ImagePrep,
     file_ordinal: u32,
     next: u32,
 }
 
-impl ImageIds {
-    fn take(&mut self) -> u64 {
+impl Images {
+    /// The camera message decoded and prepared, and its id: taken once the image
+    /// decodes, whether or not its step turns out valid.
+    fn decode(&mut self, msg: &Message<'_>) -> Result<(RgbImage, u64), EpisodeProblem> {
+        let decoded = if msg.kind == Kind::Image {
+            decode_raw(&decode::<ImageMsg>(msg)?)
+        } else {
+            decode_compressed(&decode::<CompressedImageMsg>(msg)?)
+        }
+        .and_then(|img| crop_and_resize(img, self.prep))
+        .map_err(|source| EpisodeProblem::Image {
+            index: msg.index,
+            topic: msg.topic.to_owned(),
+            source,
+        })?;
         let id = (u64::from(self.file_ordinal) << 32) | u64::from(self.next);
         self.next += 1;
-        id
+        Ok((decoded, id))
     }
 }
 
@@ -229,9 +245,8 @@ impl ImageIds {
 #[derive(Debug)]
 pub(crate) struct Assembler {
     source_file: String,
-    prep: ImagePrep,
     skip_bad: bool,
-    ids: ImageIds,
+    images: Images,
     open: Option<Open>,
 }
 
@@ -247,9 +262,9 @@ impl Assembler {
     ) -> Self {
         Self {
             source_file,
-            prep,
             skip_bad,
-            ids: ImageIds {
+            images: Images {
+                prep,
                 file_ordinal,
                 next: 0,
             },
@@ -275,7 +290,7 @@ impl Assembler {
         if ep.broken.is_some() {
             return Ok(None);
         }
-        match ep.add(msg, self.prep, &mut self.ids) {
+        match ep.add(msg, &mut self.images) {
             Ok(()) => Ok(None),
             Err(problem) if self.skip_bad => {
                 ep.broken = Some(problem);
@@ -352,12 +367,7 @@ impl Open {
     }
 
     /// Adds a message other than the start and end.
-    fn add(
-        &mut self,
-        msg: &Message<'_>,
-        prep: ImagePrep,
-        ids: &mut ImageIds,
-    ) -> Result<(), EpisodeProblem> {
+    fn add(&mut self, msg: &Message<'_>, images: &mut Images) -> Result<(), EpisodeProblem> {
         match msg.kind {
             Kind::Start | Kind::End => Ok(()),
             Kind::Action => {
@@ -370,7 +380,10 @@ impl Open {
                 self.push_step(msg.log_time_ns, Some(symbol), None)
                     .map(|_| ())
             }
-            Kind::Image | Kind::CompressedImage => self.add_image(msg, prep, ids),
+            Kind::Image | Kind::CompressedImage => {
+                let (image, image_id) = images.decode(msg)?;
+                self.add_image(msg.log_time_ns, image, image_id)
+            }
             Kind::Truth => {
                 let t: GroundTruthMsg = decode(msg)?;
                 self.truth.push(GroundTruthRow {
@@ -406,32 +419,19 @@ impl Open {
 
     fn add_image(
         &mut self,
-        msg: &Message<'_>,
-        prep: ImagePrep,
-        ids: &mut ImageIds,
+        log_time_ns: i64,
+        image: RgbImage,
+        image_id: u64,
     ) -> Result<(), EpisodeProblem> {
-        let decoded = if msg.kind == Kind::Image {
-            decode_raw(&decode::<ImageMsg>(msg)?)
-        } else {
-            decode_compressed(&decode::<CompressedImageMsg>(msg)?)
-        }
-        .and_then(|img| crop_and_resize(img, prep))
-        .map_err(|source| EpisodeProblem::Image {
-            index: msg.index,
-            topic: msg.topic.to_owned(),
-            source,
-        })?;
-        // The id is taken once the image decodes, whether or not the step is valid.
-        let image_id = ids.take();
-        let step = self.push_step(msg.log_time_ns, None, Some(image_id))?;
+        let step = self.push_step(log_time_ns, None, Some(image_id))?;
         self.images.push(ImageRow {
             image_id,
             episode_id: self.id(),
             step,
-            width: decoded.width(),
-            height: decoded.height(),
+            width: image.width(),
+            height: image.height(),
             encoding: "rgb8".into(),
-            data: decoded.into_raw(),
+            data: image.into_raw(),
         });
         Ok(())
     }

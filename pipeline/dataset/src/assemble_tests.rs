@@ -2,13 +2,11 @@
 //! episodes, and each way an episode goes wrong, strict and under --skip-bad-episodes.
 
 use serde::Serialize;
-use unbolt_schemas::{
-    ActionPrimitiveMsg, EpisodeEndMsg, EpisodeStartMsg, HeaderMsg, ImageMsg, SymbolicReadingMsg,
-    TimeMsg,
-};
+use unbolt_schemas::EpisodeStartMsg;
 
 use crate::assemble::{Assembled, Assembler, BadEpisode, Episode, Fatal, Kind, Message};
 use crate::images::ImagePrep;
+use crate::test_msgs as msgs;
 
 /// Feeds an assembler one message at a time, numbering them as a file would.
 struct Feed {
@@ -43,60 +41,33 @@ impl Feed {
 
     fn start(&mut self, id: &str) -> Option<Assembled> {
         let msg = EpisodeStartMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
             scenario: "static".into(),
             seed: 7,
             episode_index: 2,
-            sigma_mm: 0.0,
             requested_type: "AI".into(),
+            ..msgs::start(id)
         };
         self.put(Kind::Start, &msg)
     }
 
     fn symbol(&mut self, id: &str, symbol: &str) -> Option<Assembled> {
-        let msg = SymbolicReadingMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
-            step: 0,
-            symbol: symbol.into(),
-        };
-        self.put(Kind::Symbol, &msg)
+        self.put(Kind::Symbol, &msgs::symbol(id, 0, symbol))
     }
 
     fn action(&mut self, id: &str, primitive: &str) -> Option<Assembled> {
-        let msg = ActionPrimitiveMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
-            step: 0,
-            primitive: primitive.into(),
-        };
-        self.put(Kind::Action, &msg)
+        self.put(Kind::Action, &msgs::action(id, 0, primitive))
     }
 
     /// A 2×1 rgb8 image.
     fn image(&mut self) -> Option<Assembled> {
-        let msg = ImageMsg {
-            header: HeaderMsg::default(),
-            height: 1,
-            width: 2,
-            encoding: "rgb8".into(),
-            is_bigendian: 0,
-            step: 6,
-            data: vec![1, 2, 3, 4, 5, 6],
-        };
-        self.put(Kind::Image, &msg)
+        self.put(
+            Kind::Image,
+            &msgs::image("rgb8", 2, 1, 6, vec![1, 2, 3, 4, 5, 6]),
+        )
     }
 
     fn end(&mut self, id: &str, sequence_type: &str) -> Option<Assembled> {
-        let msg = EpisodeEndMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
-            sequence_type: sequence_type.into(),
-            num_actions: sequence_type.len() as u32,
-            final_symbol: "s1".into(),
-        };
-        self.put(Kind::End, &msg)
+        self.put(Kind::End, &msgs::end(id, sequence_type))
     }
 
     /// Start, s0, Approach, image, Insert, s1 — every step but the end.

@@ -9,15 +9,14 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
-    write_atomic,
+    Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout, write_atomic,
 };
 use unbolt_schemas::{
     ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, Primitive, SequenceType, StepRow, col,
 };
 
 use crate::relations::pair_counts;
-use crate::{DatasetError, for_each_batch, into_run_error, read_rows};
+use crate::{DatasetError, for_each_batch, read_rows, run_as_before};
 
 /// The stage's name.
 pub const AUDIT_STAGE: &str = layout::stage::AUDIT;
@@ -182,18 +181,11 @@ pub fn run_audit(
     force: bool,
     unbolt_version: &str,
 ) -> Result<(Outcome, AuditReport, String), RunError> {
-    let options = RunOptions::new(unbolt_version, "").forced(force);
-    let done = unbolt_run::run(run, &Audit::new(), &options)
-        .map_err(|e| into_run_error(AUDIT_STAGE, e))?;
+    let (outcome, ()) = run_as_before(run, &Audit::new(), force, unbolt_version)?;
     let (report, markdown) = read_report(run).map_err(|e| RunError::Stage {
         stage: AUDIT_STAGE.into(),
         source: Box::new(e),
     })?;
-    let outcome = if done.ran {
-        Outcome::Ran(done.manifest)
-    } else {
-        Outcome::Skipped(done.manifest)
-    };
     Ok((outcome, report, markdown))
 }
 
@@ -264,28 +256,42 @@ pub fn build(
         }
     }
     if let Some(truth) = truth {
-        let by_step: HashMap<(&str, u32), &GroundTruthRow> = truth
-            .iter()
-            .map(|t| ((t.episode_id.as_str(), t.step), t))
-            .collect();
-        for c in classes {
-            if let Some(t) = by_step.get(&(c.episode_id.as_str(), c.step)) {
-                *r.truth_by_class
-                    .entry(c.suffix.clone())
-                    .or_default()
-                    .entry(truth_label(t))
-                    .or_default() += 1;
-            }
-        }
-        let total: u64 = r.truth_by_class.values().flat_map(|m| m.values()).sum();
-        let majority: u64 = r
-            .truth_by_class
-            .values()
-            .map(|m| m.values().copied().max().unwrap_or(0))
-            .sum();
-        r.class_purity = (total > 0).then(|| majority as f64 / total as f64);
+        r.truth_by_class = truth_by_class(classes, truth);
+        r.class_purity = class_purity(&r.truth_by_class);
     }
     r
+}
+
+/// Per class: true state → images.
+fn truth_by_class(
+    classes: &[ClassRow],
+    truth: &[GroundTruthRow],
+) -> BTreeMap<String, BTreeMap<String, u64>> {
+    let by_step: HashMap<(&str, u32), &GroundTruthRow> = truth
+        .iter()
+        .map(|t| ((t.episode_id.as_str(), t.step), t))
+        .collect();
+    let mut by_class: BTreeMap<String, BTreeMap<String, u64>> = BTreeMap::new();
+    for c in classes {
+        if let Some(t) = by_step.get(&(c.episode_id.as_str(), c.step)) {
+            *by_class
+                .entry(c.suffix.clone())
+                .or_default()
+                .entry(truth_label(t))
+                .or_default() += 1;
+        }
+    }
+    by_class
+}
+
+/// Images in their class's majority true state, over all images with truth.
+fn class_purity(by_class: &BTreeMap<String, BTreeMap<String, u64>>) -> Option<f64> {
+    let total: u64 = by_class.values().flat_map(|m| m.values()).sum();
+    let majority: u64 = by_class
+        .values()
+        .map(|m| m.values().copied().max().unwrap_or(0))
+        .sum();
+    (total > 0).then(|| majority as f64 / total as f64)
 }
 
 fn table(out: &mut String, header: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
@@ -313,9 +319,18 @@ pub fn render(r: &AuditReport) -> String {
         "# Dataset audit\n\n{} episodes, {} images.\n",
         r.episodes, r.images
     );
+    render_counts(&mut md, r);
+    render_relations(&mut md, r);
+    render_anomalies(&mut md, r);
+    render_truth(&mut md, r);
+    md
+}
+
+/// Episodes per sequence type, images per class and per group.
+fn render_counts(md: &mut String, r: &AuditReport) {
     md.push_str("## Episodes per sequence type\n\n");
     table(
-        &mut md,
+        md,
         &["sequence type", "episodes"],
         r.sequence_types
             .iter()
@@ -323,7 +338,7 @@ pub fn render(r: &AuditReport) -> String {
     );
     md.push_str("## Images per class\n\nAn image's class is the action sequence that follows it in its demonstration.\n\n");
     table(
-        &mut md,
+        md,
         &["class", "images"],
         r.images_per_class
             .iter()
@@ -331,12 +346,16 @@ pub fn render(r: &AuditReport) -> String {
     );
     md.push_str("## Images per group\n\nA group is (sequence type, position); the position is the image's step.\n\n");
     table(
-        &mut md,
+        md,
         &["group", "images"],
         r.images_per_group
             .iter()
             .map(|(g, n)| vec![g.clone(), n.to_string()]),
     );
+}
+
+/// The class relation matrix, image pairs per relation, and conflicts.
+fn render_relations(md: &mut String, r: &AuditReport) {
     md.push_str("## Class relation matrix\n\nI inclusive (same class), E exclusive (seen at different positions of one demonstration), · independent.\n\n");
     let names: Vec<&String> = r.images_per_class.keys().collect();
     let rel: HashMap<(&str, &str), &str> = r
@@ -353,7 +372,7 @@ pub fn render(r: &AuditReport) -> String {
     header.extend(names.iter().map(|n| name(n)));
     let header_refs: Vec<&str> = header.iter().map(String::as_str).collect();
     table(
-        &mut md,
+        md,
         &header_refs,
         names.iter().map(|a| {
             let mut row = vec![name(a)];
@@ -370,7 +389,7 @@ pub fn render(r: &AuditReport) -> String {
     );
     md.push_str("## Image pairs per relation\n\nExact counts, from class sizes (no pair is enumerated).\n\n");
     table(
-        &mut md,
+        md,
         &["relation", "image pairs"],
         r.pair_counts
             .iter()
@@ -384,18 +403,22 @@ pub fn render(r: &AuditReport) -> String {
         );
     } else {
         table(
-            &mut md,
+            md,
             &["class", "class", "resolved as"],
             r.conflicts
                 .iter()
                 .map(|(a, b)| vec![name(a), name(b), "exclusive".into()]),
         );
     }
+}
+
+/// Retries, unknown primitives, missing images, incomplete episodes.
+fn render_anomalies(md: &mut String, r: &AuditReport) {
     md.push_str("## Anomalies\n\n");
     let repeated: u64 = r.repeated_primitives.values().sum();
     let unknown: u64 = r.unknown_primitives.values().sum();
     table(
-        &mut md,
+        md,
         &["anomaly", "count", "detail"],
         [
             vec![
@@ -420,39 +443,41 @@ pub fn render(r: &AuditReport) -> String {
             ],
         ],
     );
+}
+
+/// Classes against the simulator's true states, when it logged them.
+fn render_truth(md: &mut String, r: &AuditReport) {
     md.push_str("## Classes against the simulator's true states\n\n");
-    match r.class_purity {
-        None => md.push_str("No ground truth in this dataset.\n"),
-        Some(purity) => {
-            let states = [
-                "aligned+clear",
-                "aligned+blocked",
-                "misaligned+clear",
-                "misaligned+blocked",
-            ];
-            let mut header = vec!["class"];
-            header.extend(states);
-            table(
-                &mut md,
-                &header,
-                r.truth_by_class.iter().map(|(c, m)| {
-                    let mut row = vec![name(c)];
-                    row.extend(
-                        states
-                            .iter()
-                            .map(|s| m.get(*s).copied().unwrap_or(0).to_string()),
-                    );
-                    row
-                }),
+    let Some(purity) = r.class_purity else {
+        md.push_str("No ground truth in this dataset.\n");
+        return;
+    };
+    let states = [
+        "aligned+clear",
+        "aligned+blocked",
+        "misaligned+clear",
+        "misaligned+blocked",
+    ];
+    let mut header = vec!["class"];
+    header.extend(states);
+    table(
+        md,
+        &header,
+        r.truth_by_class.iter().map(|(c, m)| {
+            let mut row = vec![name(c)];
+            row.extend(
+                states
+                    .iter()
+                    .map(|s| m.get(*s).copied().unwrap_or(0).to_string()),
             );
-            let _ = writeln!(
-                md,
-                "Class purity (images in their class's majority true state): {:.3}",
-                purity
-            );
-        }
-    }
-    md
+            row
+        }),
+    );
+    let _ = writeln!(
+        md,
+        "Class purity (images in their class's majority true state): {:.3}",
+        purity
+    );
 }
 
 fn fmt_map(m: &BTreeMap<String, u64>) -> String {

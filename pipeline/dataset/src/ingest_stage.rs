@@ -7,13 +7,13 @@ use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
+    Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout,
 };
 use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Topics};
 
 use crate::images::ImagePrep;
 use crate::reader::{FileIngest, FileRows, mcap_files};
-use crate::{DatasetError, Skip, into_run_error, write_rows};
+use crate::{DatasetError, Skip, run_as_before, write_rows};
 
 /// The stage's name.
 pub const STAGE: &str = layout::stage::INGEST;
@@ -294,14 +294,7 @@ pub fn run_ingest(
         topics: topics.clone(),
     };
     let stage = Ingest::new(config, inputs.to_vec(), progress);
-    let options = RunOptions::new(unbolt_version, "").forced(force);
-    let done = unbolt_run::run(run, &stage, &options).map_err(|e| into_run_error(STAGE, e))?;
-    let outcome = if done.ran {
-        Outcome::Ran(done.manifest)
-    } else {
-        Outcome::Skipped(done.manifest)
-    };
-    Ok((outcome, done.summary))
+    run_as_before(run, &stage, force, unbolt_version)
 }
 
 #[cfg(test)]
@@ -344,8 +337,8 @@ mod tests {
             let dir = tempfile::tempdir().unwrap();
             let bar = ProgressBar::hidden();
             let stage = Ingest::new(config, vec![dir.path().join("missing.mcap")], &bar);
-            let err = unbolt_run::run(&RunDir::new(dir.path()), &stage, &RunOptions::new("t", ""))
-                .unwrap_err();
+            let options = unbolt_run::RunOptions::new("t", "");
+            let err = unbolt_run::run(&RunDir::new(dir.path()), &stage, &options).unwrap_err();
             assert!(
                 matches!(&err, StageError::Params { source, .. } if source.key == key),
                 "{key}: {err:?}"
@@ -361,8 +354,8 @@ mod tests {
         std::fs::write(&file, b"not an mcap file").unwrap();
         let bar = ProgressBar::hidden();
         let stage = Ingest::new(IngestConfig::default(), vec![file], &bar);
-        let err = unbolt_run::run(&RunDir::new(dir.path()), &stage, &RunOptions::new("t", ""))
-            .unwrap_err();
+        let options = unbolt_run::RunOptions::new("t", "");
+        let err = unbolt_run::run(&RunDir::new(dir.path()), &stage, &options).unwrap_err();
         assert!(matches!(
             &err,
             StageError::Failed {

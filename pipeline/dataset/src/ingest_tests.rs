@@ -11,10 +11,10 @@ use indicatif::ProgressBar;
 use serde::Serialize;
 use unbolt_run::{Outcome, RunDir};
 use unbolt_schemas::{
-    ActionPrimitiveMsg, EpisodeEndMsg, EpisodeRow, EpisodeStartMsg, HeaderMsg, ImageMsg, ImageRow,
-    MessageType, StepRow, SymbolicReadingMsg, TimeMsg, Topics, schema_text,
+    EpisodeRow, ImageRow, MessageType, StepRow, SymbolicReadingMsg, TimeMsg, Topics, schema_text,
 };
 
+use crate::test_msgs as msgs;
 use crate::{DatasetError, IngestParams, read_rows, run_ingest};
 
 /// Writes bags message by message, with rosbag2's layout but none of unbolt's recorder
@@ -72,35 +72,20 @@ impl Bag {
     }
 
     fn start(&mut self, id: &str) -> &mut Self {
-        let msg = EpisodeStartMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
-            scenario: "robot".into(),
-            seed: 0,
-            episode_index: 0,
-            sigma_mm: 0.0,
-            requested_type: String::new(),
-        };
-        self.put("/unbolt/episode_start", MessageType::EPISODE_START, &msg)
+        self.put(
+            "/unbolt/episode_start",
+            MessageType::EPISODE_START,
+            &msgs::start(id),
+        )
     }
 
     fn symbol(&mut self, id: &str, step: u32, symbol: &str) -> &mut Self {
-        let msg = SymbolicReadingMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
-            step,
-            symbol: symbol.into(),
-        };
+        let msg = msgs::symbol(id, step, symbol);
         self.put("/unbolt/symbol", MessageType::SYMBOLIC_READING, &msg)
     }
 
     fn action(&mut self, id: &str, step: u32, primitive: &str) -> &mut Self {
-        let msg = ActionPrimitiveMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
-            step,
-            primitive: primitive.into(),
-        };
+        let msg = msgs::action(id, step, primitive);
         self.put("/unbolt/action", MessageType::ACTION_PRIMITIVE, &msg)
     }
 
@@ -112,15 +97,7 @@ impl Bag {
         step: u32,
         data: Vec<u8>,
     ) -> &mut Self {
-        let msg = ImageMsg {
-            header: HeaderMsg::default(),
-            height,
-            width,
-            encoding: encoding.into(),
-            is_bigendian: 0,
-            step,
-            data,
-        };
+        let msg = msgs::image(encoding, width, height, step, data);
         self.put("/camera/image_raw", MessageType::IMAGE, &msg)
     }
 
@@ -129,13 +106,7 @@ impl Bag {
     }
 
     fn end(&mut self, id: &str, sequence_type: &str) -> &mut Self {
-        let msg = EpisodeEndMsg {
-            stamp: TimeMsg::default(),
-            episode_id: id.into(),
-            sequence_type: sequence_type.into(),
-            num_actions: sequence_type.len() as u32,
-            final_symbol: "s2".into(),
-        };
+        let msg = msgs::end(id, sequence_type);
         self.put("/unbolt/episode_end", MessageType::EPISODE_END, &msg)
     }
 

@@ -24,6 +24,8 @@ mod relations;
 mod assemble_tests;
 #[cfg(test)]
 mod ingest_tests;
+#[cfg(test)]
+mod test_msgs;
 
 pub use assemble::EpisodeProblem;
 pub use audit::{
@@ -46,7 +48,9 @@ use std::path::{Path, PathBuf};
 
 use arrow::record_batch::RecordBatch;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Classify, Failure, RunError, StageContext, StageError};
+use unbolt_run::{
+    Classify, Failure, Outcome, RunDir, RunError, RunOptions, Stage, StageContext, StageError,
+};
 
 /// An episode left out under `--skip-bad-episodes`, and why.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -244,9 +248,27 @@ pub(crate) fn write_rows(
     write_table(&path, &batch).map_err(DatasetError::WriteTable)
 }
 
+/// Runs `stage` for the closure-era `run_*` wrappers: with `force`, recording
+/// `unbolt_version` (and no build), its failure as a [`RunError`].
+pub(crate) fn run_as_before<S: Stage<Error = DatasetError>>(
+    run: &RunDir,
+    stage: &S,
+    force: bool,
+    unbolt_version: &str,
+) -> Result<(Outcome, S::Summary), RunError> {
+    let options = RunOptions::new(unbolt_version, "").forced(force);
+    let done = unbolt_run::run(run, stage, &options).map_err(|e| into_run_error(S::NAME, e))?;
+    let outcome = if done.ran {
+        Outcome::Ran(done.manifest)
+    } else {
+        Outcome::Skipped(done.manifest)
+    };
+    Ok((outcome, done.summary))
+}
+
 /// A stage's failure as the closure-era [`RunError`] the `run_*` wrappers return: the
 /// stage's own error becomes the source of [`RunError::Stage`], as before.
-pub(crate) fn into_run_error(stage: &str, e: StageError<DatasetError>) -> RunError {
+fn into_run_error(stage: &str, e: StageError<DatasetError>) -> RunError {
     match e {
         StageError::Run(e) => e,
         StageError::Failed { source, .. } => RunError::Stage {

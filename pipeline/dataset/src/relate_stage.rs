@@ -6,12 +6,12 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
+    Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout,
 };
 use unbolt_schemas::{ClassRelationRow, ClassRow, EpisodeRow, PairRow, Relation, StepRow};
 
 use crate::relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
-use crate::{DatasetError, into_run_error, read_rows, write_rows, write_table};
+use crate::{DatasetError, read_rows, run_as_before, write_rows, write_table};
 
 /// The stage's name.
 pub const RELATE_STAGE: &str = layout::stage::RELATE;
@@ -193,16 +193,12 @@ pub fn run_relate(
     force: bool,
     unbolt_version: &str,
 ) -> Result<(Outcome, RelateSummary), RunError> {
-    let stage = Relate::new(RelateConfig { relate: *params });
-    let options = RunOptions::new(unbolt_version, "").forced(force);
-    let done =
-        unbolt_run::run(run, &stage, &options).map_err(|e| into_run_error(RELATE_STAGE, e))?;
-    let outcome = if done.ran {
-        Outcome::Ran(done.manifest)
-    } else {
-        Outcome::Skipped(done.manifest)
-    };
-    Ok((outcome, done.summary))
+    run_as_before(
+        run,
+        &Relate::new(RelateConfig { relate: *params }),
+        force,
+        unbolt_version,
+    )
 }
 
 #[cfg(test)]

@@ -209,36 +209,61 @@ pub fn pairs(
 ) -> (Vec<PairRow>, PairsInfo) {
     let total = pair_counts(relations);
     let all: u64 = total.values().sum();
-    let relation_of: HashMap<(u32, u32), &str> = relations
-        .iter()
-        .map(|r| ((r.class_a, r.class_b), r.relation.as_str()))
-        .collect();
-    let rel = |a: u32, b: u32| relation_of[&(a.min(b), a.max(b))];
-    let mut out = Vec::new();
     if all <= cap {
-        let rows = &classes.rows;
-        for i in 0..rows.len() {
-            for j in i + 1..rows.len() {
-                out.push(PairRow {
-                    image_a: rows[i].image_id,
-                    image_b: rows[j].image_id,
-                    relation: rel(rows[i].class_id, rows[j].class_id).to_owned(),
-                });
-            }
-        }
         let info = PairsInfo {
             sampled: false,
             written: total.clone(),
             total,
         };
-        return (out, info);
+        return (every_pair(classes, relations), info);
     }
+    let (out, written) = sample_pairs(classes, relations, cap, seed);
+    (
+        out,
+        PairsInfo {
+            sampled: true,
+            written,
+            total,
+        },
+    )
+}
+
+/// Every image pair, in image order.
+fn every_pair(classes: &Classes, relations: &[ClassRelationRow]) -> Vec<PairRow> {
+    let relation_of: HashMap<(u32, u32), &str> = relations
+        .iter()
+        .map(|r| ((r.class_a, r.class_b), r.relation.as_str()))
+        .collect();
+    let rel = |a: u32, b: u32| relation_of[&(a.min(b), a.max(b))];
+    let rows = &classes.rows;
+    let mut out = Vec::new();
+    for i in 0..rows.len() {
+        for j in i + 1..rows.len() {
+            out.push(PairRow {
+                image_a: rows[i].image_id,
+                image_b: rows[j].image_id,
+                relation: rel(rows[i].class_id, rows[j].class_id).to_owned(),
+            });
+        }
+    }
+    out
+}
+
+/// Up to `cap / 3` distinct pairs per relation, drawn with one seeded RNG relation by
+/// relation; returns them and how many each relation got.
+fn sample_pairs(
+    classes: &Classes,
+    relations: &[ClassRelationRow],
+    cap: u64,
+    seed: u64,
+) -> (Vec<PairRow>, BTreeMap<String, u64>) {
     let mut members: Vec<Vec<u64>> = vec![Vec::new(); classes.names.len()];
     for r in &classes.rows {
         members[r.class_id as usize].push(r.image_id);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let per_relation = cap / Relation::ALL.len() as u64;
+    let mut out = Vec::new();
     let mut written = BTreeMap::new();
     for relation in Relation::ALL {
         let strata: Vec<&ClassRelationRow> = relations
@@ -273,14 +298,7 @@ pub fn pairs(
             }
         }
     }
-    (
-        out,
-        PairsInfo {
-            sampled: true,
-            written,
-            total,
-        },
-    )
+    (out, written)
 }
 
 #[cfg(test)]
