@@ -3,14 +3,19 @@
 //! (or given); a GMM with that k for PSG. Writes `clusters/`: the sweep table and plot,
 //! the K-means labels of every k, the chosen clustering's PSG per image and the GMM.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
+use indicatif::ProgressBar;
+use ndarray::Array2;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, run_stage};
+use unbolt_run::layout::{self, CLUSTERS, LATENTS, STEPS};
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
+};
 use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, write_table};
 
 use crate::SymbolsError;
-use crate::demos::{LATENTS, STEPS, load_episodes, load_latents, sweep_inputs};
+use crate::demos::{LatentSet, load_episodes, load_latents, sweep_inputs};
 use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 use crate::plots::plot_sweep;
 use crate::sweep::{
@@ -18,12 +23,11 @@ use crate::sweep::{
 };
 
 /// The stage's name.
-pub const CLUSTER_STAGE: &str = "cluster";
+pub const CLUSTER_STAGE: &str = layout::stage::CLUSTER;
 /// Its output directory, relative to the run directory.
-pub const CLUSTERS_DIR: &str = "clusters";
+pub const CLUSTERS_DIR: &str = CLUSTERS.path;
 /// The GMM file inside it.
 pub const GMM_FILE: &str = "gmm.json";
-const STAGE_VERSION: u32 = 1;
 
 /// How k is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -70,29 +74,42 @@ impl Default for ClusterParams {
     }
 }
 
-impl ClusterParams {
-    /// Validates the values before any work.
-    pub fn check(&self) -> Result<(), SymbolsError> {
-        let bad = |name, reason: String| Err(SymbolsError::Param { name, reason });
-        if self.k_min < 1 || self.k_max < self.k_min {
-            return bad(
-                "cluster.k_min/k_max",
+impl Params for ClusterParams {
+    fn check(&self) -> Result<(), ParamError> {
+        ensure(
+            self.k_min >= 1 && self.k_max >= self.k_min,
+            "cluster.k_min/k_max",
+            || {
                 format!(
                     "need 1 <= k_min <= k_max, got {}..={}",
                     self.k_min, self.k_max
-                ),
-            );
-        }
-        if self.k == Some(0) {
-            return bad("cluster.k", "must be at least 1".into());
-        }
-        if !(0.0..=1.0).contains(&self.incorrect_threshold) {
-            return bad(
-                "cluster.incorrect_threshold",
-                format!("must lie in [0, 1], got {}", self.incorrect_threshold),
-            );
-        }
-        self.gmm.check()
+                )
+            },
+        )?;
+        ensure(self.k != Some(0), "cluster.k", || {
+            "must be at least 1".into()
+        })?;
+        ensure(
+            (0.0..=1.0).contains(&self.incorrect_threshold),
+            "cluster.incorrect_threshold",
+            || format!("must lie in [0, 1], got {}", self.incorrect_threshold),
+        )?;
+        self.gmm
+            .check()
+            .map_err(|e| e.into_param_error("cluster.gmm"))
+    }
+}
+
+/// What the cluster stage records as its config: `{"cluster": {…}}`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ClusterConfig {
+    /// The `[cluster]` table.
+    pub cluster: ClusterParams,
+}
+
+impl Params for ClusterConfig {
+    fn check(&self) -> Result<(), ParamError> {
+        self.cluster.check()
     }
 }
 
@@ -135,16 +152,28 @@ pub struct ClusterSummary {
     pub mean_max_psg: f64,
 }
 
+/// The k chosen and how, with what each rule would pick.
+#[derive(Debug, Clone, PartialEq)]
+struct Choice {
+    k: usize,
+    chosen_by: String,
+    by_incorrect: Option<usize>,
+    by_entropy: Option<usize>,
+}
+
 /// Picks k: given, else the rule's choice, else (nothing under the threshold) the
 /// smallest k with the lowest incorrect rate.
-fn choose_k(
-    params: &ClusterParams,
-    rows: &[SweepRow],
-) -> (usize, String, Option<usize>, Option<usize>) {
+fn choose_k(params: &ClusterParams, rows: &[SweepRow]) -> Choice {
     let by_incorrect = choose_k_by_incorrect(rows, params.incorrect_threshold);
     let by_entropy = choose_k_by_entropy(rows, params.incorrect_threshold);
+    let choice = |k, how: &str| Choice {
+        k,
+        chosen_by: how.into(),
+        by_incorrect,
+        by_entropy,
+    };
     if let Some(k) = params.k {
-        return (k, "given".into(), by_incorrect, by_entropy);
+        return choice(k, "given");
     }
     let chosen = match params.rule {
         KRule::IncorrectSequences => by_incorrect.map(|k| (k, "incorrect-sequences")),
@@ -161,38 +190,50 @@ fn choose_k(
             .map_or(params.k_min, |r| r.k);
         (best, "lowest-incorrect-rate")
     });
-    (k, how.into(), by_incorrect, by_entropy)
+    choice(k, how)
 }
 
-/// Runs the stage.
-pub fn run_cluster(
-    run: &RunDir,
-    params: &ClusterParams,
-    force: bool,
-    unbolt_version: &str,
-    progress: &indicatif::ProgressBar,
-) -> Result<(Outcome, ClusterSummary), RunError> {
-    let spec = StageSpec {
-        name: CLUSTER_STAGE.into(),
-        version: STAGE_VERSION,
-        unbolt_version: unbolt_version.into(),
-        inputs: vec![
-            Input::from_stage(LATENTS, "embed"),
-            Input::from_stage(STEPS, "ingest"),
-        ],
-        outputs: vec![PathBuf::from(CLUSTERS_DIR)],
-        config: serde_json::json!({ "cluster": params }),
-        force,
-    };
-    let mut summary = ClusterSummary::default();
-    let outcome = run_stage(run, &spec, |ctx| -> Result<(), SymbolsError> {
-        params.check()?;
-        let latents = load_latents(&ctx.input(LATENTS))?;
-        let episodes = load_episodes(&ctx.input(STEPS))?;
-        let (episode_of, transitions) = sweep_inputs(&ctx.input(STEPS), &episodes, &latents)?;
-        let ks: Vec<usize> = (params.k_min..=params.k_max).collect();
-        progress.set_length(ks.len() as u64 + 1);
-        let demonstrations = demonstrations(&episode_of);
+/// The cluster stage: its parameters, and the bar it reports progress on (one step per
+/// k of the sweep and one for the GMM; the caller clears it).
+pub struct ClusterStage<'a> {
+    params: ClusterConfig,
+    progress: &'a ProgressBar,
+}
+
+impl<'a> ClusterStage<'a> {
+    /// The stage with `params`, reporting on `progress`.
+    pub fn new(params: ClusterParams, progress: &'a ProgressBar) -> Self {
+        Self {
+            params: ClusterConfig { cluster: params },
+            progress,
+        }
+    }
+}
+
+/// What the sweep produced: its rows and the K-means label of every image for every k.
+struct Swept {
+    rows: Vec<SweepRow>,
+    labels: Vec<ClusterLabelRow>,
+    demonstrations: usize,
+}
+
+/// The chosen clustering: the GMM and every image's PSG and most probable cluster.
+struct Clustering {
+    choice: Choice,
+    gmm: GmmModel,
+    posteriors: Array2<f64>,
+    clusters: Vec<usize>,
+}
+
+impl ClusterStage<'_> {
+    /// K-means for every k of the range, scored, keeping every k's labels.
+    fn sweep(&self, ctx: &StageContext, latents: &LatentSet) -> Result<Swept, SymbolsError> {
+        let p = &self.params.cluster;
+        let steps = ctx.input(STEPS.path);
+        let episodes = load_episodes(&steps)?;
+        let (episode_of, transitions) = sweep_inputs(&steps, &episodes, latents)?;
+        let ks: Vec<usize> = (p.k_min..=p.k_max).collect();
+        self.progress.set_length(ks.len() as u64 + 1);
         let mut labels = Vec::with_capacity(ks.len() * latents.ids.len());
         let rows =
             sweep_with(
@@ -200,7 +241,7 @@ pub fn run_cluster(
                 &episode_of,
                 &transitions,
                 ks.iter().copied(),
-                params.seed,
+                p.seed,
                 |row, fit| {
                     labels.extend(latents.ids.iter().zip(&fit.labels).map(|(id, c)| {
                         ClusterLabelRow {
@@ -209,125 +250,187 @@ pub fn run_cluster(
                             cluster: *c as u32,
                         }
                     }));
-                    progress.inc(1);
+                    self.progress.inc(1);
                 },
             )?;
-        let (k, chosen_by, k_by_incorrect, k_by_entropy) = choose_k(params, &rows);
-        let gmm = fit_gmm(&latents.points, k, &params.gmm, params.seed)?;
+        Ok(Swept {
+            rows,
+            labels,
+            demonstrations: demonstrations(&episode_of),
+        })
+    }
+
+    /// Chooses k and fits the GMM with it.
+    fn cluster(&self, latents: &LatentSet, rows: &[SweepRow]) -> Result<Clustering, SymbolsError> {
+        let p = &self.params.cluster;
+        let choice = choose_k(p, rows);
+        let gmm = fit_gmm(&latents.points, choice.k, &p.gmm, p.seed)?;
         let posteriors = Psg::new(&gmm)?.posteriors(&latents.points)?;
         let clusters = argmax_rows(&posteriors);
-        progress.inc(1);
-
-        let out = |name: &str| -> Result<PathBuf, SymbolsError> {
-            ctx.output(PathBuf::from(CLUSTERS_DIR).join(name))
-                .map_err(|e| SymbolsError::File {
-                    path: run.path(CLUSTERS_DIR),
-                    problem: e.to_string(),
-                })
-        };
-        let table_err = |path: &PathBuf| {
-            let path = path.clone();
-            move |e: unbolt_schemas::TableError| SymbolsError::File {
-                path,
-                problem: e.to_string(),
-            }
-        };
-        let path = out("sweep.parquet")?;
-        let sweep_rows: Vec<SweepTableRow> = rows
-            .iter()
-            .map(|r| SweepTableRow {
-                k: r.k as u32,
-                inertia: r.inertia,
-                incorrect: r.incorrect as u64,
-                incorrect_rate: r.incorrect_rate,
-                transition_entropy_bits: r.transition_entropy,
-            })
-            .collect();
-        write_table(
-            &path,
-            &SweepTableRow::to_batch(&sweep_rows).map_err(table_err(&path))?,
-        )?;
-        let path = out("labels.parquet")?;
-        write_table(
-            &path,
-            &ClusterLabelRow::to_batch(&labels).map_err(table_err(&path))?,
-        )?;
-        let path = out("psg.parquet")?;
-        let psg_rows: Vec<PsgRow> = latents
-            .ids
-            .iter()
-            .zip(posteriors.rows())
-            .zip(&clusters)
-            .map(|((id, p), c)| PsgRow {
-                image_id: *id,
-                cluster: *c as u32,
-                psg: p.to_vec(),
-            })
-            .collect();
-        write_table(
-            &path,
-            &PsgRow::to_batch(&psg_rows, k as i32).map_err(table_err(&path))?,
-        )?;
-        let path = out(GMM_FILE)?;
-        let file = GmmFile {
-            k,
-            chosen_by: chosen_by.clone(),
-            model_hash: latents.model_hash.clone(),
-            latent_dim: latents.points.ncols(),
+        self.progress.inc(1);
+        Ok(Clustering {
+            choice,
             gmm,
-        };
-        let json = serde_json::to_vec_pretty(&file).map_err(|e| SymbolsError::File {
-            path: path.clone(),
-            problem: e.to_string(),
-        })?;
-        std::fs::write(&path, json).map_err(|e| SymbolsError::File {
-            path: path.clone(),
-            problem: e.to_string(),
-        })?;
-        let path = out("sweep.png")?;
-        plot_sweep(&path, &rows, k, params.incorrect_threshold)?;
+            posteriors,
+            clusters,
+        })
+    }
+}
 
-        let mut cluster_sizes = vec![0; k];
-        for c in &clusters {
-            cluster_sizes[*c] += 1;
-        }
-        let mean_max_psg = posteriors
-            .rows()
-            .into_iter()
-            .map(|r| r.iter().copied().fold(0.0, f64::max))
-            .sum::<f64>()
-            / posteriors.nrows().max(1) as f64;
-        summary = ClusterSummary {
-            latents: latents.ids.len(),
-            demonstrations,
-            sweep: rows,
-            k_by_incorrect,
-            k_by_entropy,
-            k,
-            chosen_by,
-            cluster_sizes,
-            mean_max_psg,
-        };
-        ctx.set_summary(serde_json::to_value(&summary).unwrap_or_default());
-        Ok(())
-    })?;
+impl Stage for ClusterStage<'_> {
+    type Params = ClusterConfig;
+    type Summary = ClusterSummary;
+    type Error = SymbolsError;
+    const NAME: &'static str = CLUSTER_STAGE;
+    const VERSION: u32 = 1;
+
+    fn params(&self) -> &ClusterConfig {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        vec![LATENTS.into(), STEPS.into()]
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![CLUSTERS.rel().to_path_buf()]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<ClusterSummary, SymbolsError> {
+        let latents = load_latents(&ctx.input(LATENTS.path))?;
+        let swept = self.sweep(ctx, &latents)?;
+        let clustering = self.cluster(&latents, &swept.rows)?;
+        write_sweep(ctx, &swept)?;
+        write_psg(ctx, &latents, &clustering)?;
+        write_gmm_file(ctx, &latents, &clustering)?;
+        let path = ctx.output(CLUSTERS.join("sweep.png"))?;
+        plot_sweep(
+            &path,
+            &swept.rows,
+            clustering.choice.k,
+            self.params.cluster.incorrect_threshold,
+        )?;
+        Ok(summarise(&latents, swept, clustering))
+    }
+}
+
+/// The sweep table and every k's labels.
+fn write_sweep(ctx: &StageContext, swept: &Swept) -> Result<(), SymbolsError> {
+    let rows: Vec<SweepTableRow> = swept
+        .rows
+        .iter()
+        .map(|r| SweepTableRow {
+            k: r.k as u32,
+            inertia: r.inertia,
+            incorrect: r.incorrect as u64,
+            incorrect_rate: r.incorrect_rate,
+            transition_entropy_bits: r.transition_entropy,
+        })
+        .collect();
+    let path = ctx.output(CLUSTERS.join("sweep.parquet"))?;
+    let batch = SweepTableRow::to_batch(&rows).map_err(|e| SymbolsError::batch(&path, e))?;
+    write_table(&path, &batch).map_err(SymbolsError::WriteTable)?;
+    let path = ctx.output(CLUSTERS.join("labels.parquet"))?;
+    let batch =
+        ClusterLabelRow::to_batch(&swept.labels).map_err(|e| SymbolsError::batch(&path, e))?;
+    write_table(&path, &batch).map_err(SymbolsError::WriteTable)
+}
+
+/// Every image's PSG and most probable cluster.
+fn write_psg(
+    ctx: &StageContext,
+    latents: &LatentSet,
+    clustering: &Clustering,
+) -> Result<(), SymbolsError> {
+    let rows: Vec<PsgRow> = latents
+        .ids
+        .iter()
+        .zip(clustering.posteriors.rows())
+        .zip(&clustering.clusters)
+        .map(|((id, p), c)| PsgRow {
+            image_id: *id,
+            cluster: *c as u32,
+            psg: p.to_vec(),
+        })
+        .collect();
+    let path = ctx.output(CLUSTERS.join("psg.parquet"))?;
+    let batch = PsgRow::to_batch(&rows, clustering.choice.k as i32)
+        .map_err(|e| SymbolsError::batch(&path, e))?;
+    write_table(&path, &batch).map_err(SymbolsError::WriteTable)
+}
+
+/// The GMM, with the k, how it was chosen and the encoder it belongs to.
+fn write_gmm_file(
+    ctx: &StageContext,
+    latents: &LatentSet,
+    clustering: &Clustering,
+) -> Result<(), SymbolsError> {
+    let file = GmmFile {
+        k: clustering.choice.k,
+        chosen_by: clustering.choice.chosen_by.clone(),
+        model_hash: latents.model_hash.clone(),
+        latent_dim: latents.points.ncols(),
+        gmm: clustering.gmm.clone(),
+    };
+    let path = ctx.output(CLUSTERS.join(GMM_FILE))?;
+    crate::write_json(&path, &file)
+}
+
+fn summarise(latents: &LatentSet, swept: Swept, clustering: Clustering) -> ClusterSummary {
+    let Clustering {
+        choice,
+        posteriors,
+        clusters,
+        ..
+    } = clustering;
+    let mut cluster_sizes = vec![0; choice.k];
+    for c in &clusters {
+        cluster_sizes[*c] += 1;
+    }
+    let mean_max_psg = posteriors
+        .rows()
+        .into_iter()
+        .map(|r| r.iter().copied().fold(0.0, f64::max))
+        .sum::<f64>()
+        / posteriors.nrows().max(1) as f64;
+    ClusterSummary {
+        latents: latents.ids.len(),
+        demonstrations: swept.demonstrations,
+        sweep: swept.rows,
+        k_by_incorrect: choice.by_incorrect,
+        k_by_entropy: choice.by_entropy,
+        k: choice.k,
+        chosen_by: choice.chosen_by,
+        cluster_sizes,
+        mean_max_psg,
+    }
+}
+
+/// Runs the stage (the command line's entry until it runs stages itself; the caller's
+/// bar is cleared when it ends).
+pub fn run_cluster(
+    run: &RunDir,
+    params: &ClusterParams,
+    force: bool,
+    unbolt_version: &str,
+    progress: &ProgressBar,
+) -> Result<(Outcome, ClusterSummary), StageError<SymbolsError>> {
+    let stage = ClusterStage::new(params.clone(), progress);
+    let options = RunOptions::new(unbolt_version, String::new()).forced(force);
+    let done = unbolt_run::run(run, &stage, &options);
     progress.finish_and_clear();
-    let summary = outcome.summary_or(summary);
-    Ok((outcome, summary))
+    Ok(crate::into_outcome(done?))
 }
 
 /// Reads a run's GMM file.
-pub(crate) fn load_gmm_file(path: &std::path::Path) -> Result<GmmFile, SymbolsError> {
-    let bad = |problem: String| SymbolsError::File {
-        path: path.to_path_buf(),
-        problem,
-    };
-    let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
-    serde_json::from_slice(&bytes).map_err(|e| bad(format!("not a GMM file: {e}")))
+pub(crate) fn load_gmm_file(path: &Path) -> Result<GmmFile, SymbolsError> {
+    crate::read_json(path)
 }
 
 #[cfg(test)]
 mod tests {
+    use unbolt_run::Classify;
+
     use super::*;
 
     fn row(k: usize, rate: f64, entropy: f64) -> SweepRow {
@@ -352,30 +455,88 @@ mod tests {
             incorrect_threshold: 0.15,
             ..ClusterParams::default()
         };
-        assert_eq!(choose_k(&p, &rows).0, 3);
+        assert_eq!(choose_k(&p, &rows).k, 3);
         p.rule = KRule::TransitionEntropy;
-        assert_eq!(choose_k(&p, &rows).0, 4);
+        assert_eq!(choose_k(&p, &rows).k, 4);
         p.k = Some(7);
-        assert_eq!(choose_k(&p, &rows).0, 7);
+        assert_eq!(choose_k(&p, &rows).k, 7);
         p.k = None;
         p.incorrect_threshold = 0.01;
-        let (k, how, ..) = choose_k(&p, &rows);
-        assert_eq!((k, how.as_str()), (5, "lowest-incorrect-rate"));
+        let choice = choose_k(&p, &rows);
+        assert_eq!(
+            (choice.k, choice.chosen_by.as_str()),
+            (5, "lowest-incorrect-rate")
+        );
+        assert_eq!((choice.by_incorrect, choice.by_entropy), (None, None));
     }
 
     #[test]
-    fn params_are_checked() {
+    fn params_are_checked_and_name_their_key() {
         assert!(ClusterParams::default().check().is_ok());
+        let key = |p: ClusterParams| p.check().unwrap_err().key;
         let p = ClusterParams {
             k_min: 5,
             k_max: 3,
             ..ClusterParams::default()
         };
-        assert!(p.check().unwrap_err().to_string().contains("k_min"));
+        assert_eq!(key(p), "cluster.k_min/k_max");
         let p = ClusterParams {
             incorrect_threshold: 2.0,
             ..ClusterParams::default()
         };
-        assert!(p.check().is_err());
+        assert_eq!(key(p), "cluster.incorrect_threshold");
+        let mut p = ClusterParams::default();
+        p.gmm.reg_covariance = 0.0;
+        assert_eq!(key(p), "cluster.gmm.reg_covariance");
+    }
+
+    #[test]
+    fn a_bad_parameter_fails_before_the_inputs_are_looked_at() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunDir::new(dir.path());
+        let bar = ProgressBar::hidden();
+        let p = ClusterParams {
+            k: Some(0),
+            ..ClusterParams::default()
+        };
+        let options = RunOptions::new("test", "build");
+        let err = unbolt_run::run(&run, &ClusterStage::new(p, &bar), &options).unwrap_err();
+        assert!(
+            matches!(&err, StageError::Params { source, .. } if source.key == "cluster.k"),
+            "{err}"
+        );
+        assert_eq!(err.failure(), unbolt_run::Failure::BadConfig);
+        let err = unbolt_run::run(
+            &run,
+            &ClusterStage::new(ClusterParams::default(), &bar),
+            &options,
+        )
+        .unwrap_err();
+        assert_eq!(err.failure(), unbolt_run::Failure::BadInput, "{err}");
+    }
+
+    #[test]
+    fn regression_manifest_config_is_unchanged() {
+        let bar = ProgressBar::hidden();
+        let stage = ClusterStage::new(ClusterParams::default(), &bar);
+        // What the closure API recorded: `{"cluster": params}`.
+        assert_eq!(
+            serde_json::to_value(stage.params()).unwrap(),
+            serde_json::json!({
+                "cluster": {
+                    "gmm": { "max_iterations": 200, "reg_covariance": 0.001, "tolerance": 0.0001 },
+                    "incorrect_threshold": 0.2, "k": null, "k_max": 8, "k_min": 2,
+                    "rule": "incorrect-sequences", "seed": 0,
+                }
+            })
+        );
+        assert_eq!(
+            stage.inputs().iter().map(Input::path).collect::<Vec<_>>(),
+            [
+                PathBuf::from("latents.parquet"),
+                PathBuf::from("dataset/steps.parquet")
+            ]
+        );
+        assert_eq!(stage.outputs(), [PathBuf::from("clusters")]);
     }
 }

@@ -11,11 +11,6 @@ use crate::SymbolsError;
 use crate::matrices::{DemoStep, Demonstration, Observed};
 use crate::sweep::{Successor, Transition};
 
-/// The latents table (made by `embed`), relative to the run directory.
-pub(crate) const LATENTS: &str = "latents.parquet";
-/// The dataset's steps table (made by `ingest`), relative to the run directory.
-pub(crate) const STEPS: &str = "dataset/steps.parquet";
-
 /// Every image's μ, as clustering sees it.
 #[derive(Debug, Clone)]
 pub(crate) struct LatentSet {

@@ -19,10 +19,13 @@ mod planner;
 mod plots;
 mod sweep;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use unbolt_run::{Classify, Done, Failure, Outcome, ParamError};
 
 pub use cluster_stage::{
-    CLUSTER_STAGE, CLUSTERS_DIR, ClusterParams, ClusterSummary, GMM_FILE, KRule, run_cluster,
+    CLUSTER_STAGE, CLUSTERS_DIR, ClusterConfig, ClusterParams, ClusterStage, ClusterSummary,
+    GMM_FILE, GmmFile, KRule, run_cluster,
 };
 pub use gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 pub use matrices::{
@@ -34,8 +37,8 @@ pub use operators::{
     OperatorEntry, Operators, OperatorsFile,
 };
 pub use operators_stage::{
-    OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsSummary, operators_for_k,
-    run_operators,
+    OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsParams, OperatorsStage,
+    OperatorsSummary, operators_for_k, run_operators,
 };
 pub use planner::{Plan, PlanOutcome, PlannerParams, SearchMode, deviation, kl_divergence, plan};
 pub use plots::{Series, plot_lines};
@@ -119,7 +122,118 @@ pub enum SymbolsError {
         /// The hash the operators expect.
         expected: String,
     },
-    /// A table could not be read or written.
+    /// A table could not be read.
     #[error(transparent)]
     Table(#[from] unbolt_schemas::TableIoError),
+    /// A table could not be written.
+    #[error(transparent)]
+    WriteTable(unbolt_schemas::TableIoError),
+    /// Rows that do not fit their table's schema (a bug).
+    #[error("{}: the rows do not fit the table", path.display())]
+    Batch {
+        /// The table being written.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: unbolt_schemas::TableError,
+    },
+    /// A file could not be read or written.
+    #[error("{action} {}", path.display())]
+    Io {
+        /// What was being done: "reading", "writing".
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A JSON file that is not what it should be, or a value that cannot be written.
+    #[error("{}: not the expected JSON", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The run directory.
+    #[error(transparent)]
+    Run(#[from] unbolt_run::RunError),
+}
+
+impl SymbolsError {
+    /// The error for rows that do not fit the table at `path`.
+    pub(crate) fn batch(path: &Path, source: unbolt_schemas::TableError) -> Self {
+        Self::Batch {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// A parameter check's error as the stage protocol's [`ParamError`], named by its
+    /// config key (`key` when it names none: only [`SymbolsError::Param`] does).
+    pub fn into_param_error(self, key: &str) -> ParamError {
+        match self {
+            Self::Param { name, reason } => ParamError::new(name, reason),
+            other => ParamError::new(key, other.to_string()),
+        }
+    }
+}
+
+impl Classify for SymbolsError {
+    fn failure(&self) -> Failure {
+        match self {
+            Self::Param { .. } | Self::Gmm { .. } => Failure::BadConfig,
+            Self::BadGmm { .. }
+            | Self::TooFewPoints { .. }
+            | Self::Dimension { .. }
+            | Self::NoDemonstrations
+            | Self::File { .. }
+            | Self::EncoderMismatch { .. }
+            | Self::Table(_)
+            | Self::Json { .. } => Failure::BadInput,
+            Self::KMeans { .. } | Self::WriteTable(_) | Self::Batch { .. } | Self::Io { .. } => {
+                Failure::Internal
+            }
+            Self::Run(e) => e.failure(),
+        }
+    }
+}
+
+/// Reads a JSON file of the run.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SymbolsError> {
+    let bytes = std::fs::read(path).map_err(|source| SymbolsError::Io {
+        action: "reading",
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_slice(&bytes).map_err(|source| SymbolsError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Writes `value` as pretty JSON to `path` (a stage output in its staging area).
+pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SymbolsError> {
+    let json = serde_json::to_vec_pretty(value).map_err(|source| SymbolsError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    std::fs::write(path, json).map_err(|source| SymbolsError::Io {
+        action: "writing",
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// A finished stage as the old closure API reported it (ran or skipped, and the
+/// summary), for the command line until it takes [`Done`] itself.
+pub fn into_outcome<T>(done: Done<T>) -> (Outcome, T) {
+    let outcome = if done.ran {
+        Outcome::Ran(done.manifest)
+    } else {
+        Outcome::Skipped(done.manifest)
+    };
+    (outcome, done.summary)
 }

@@ -1,28 +1,50 @@
 //! The `operators` stage: the demonstrations with each image replaced by its GMM
 //! cluster, turned into N_cs, Q, K, T^a and P^a, and written with the GMM and the
 //! encoder's hash as `operators/operators.json`, with a heatmap of P^a per primitive.
+//! The file records, for provenance, the configs of the stages that made its inputs as
+//! those stages recorded them (train's `model/config.json`, embed's and cluster's
+//! manifests), not the config of the command that ran it.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, Outcome, RunDir, RunError, StageSpec, hash_path, run_stage};
+use unbolt_run::layout::{self, Artifact, CLUSTERS, LATENTS, OPERATORS, STEPS, WEIGHTS};
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError,
+    hash_path,
+};
 use unbolt_schemas::{Primitive, PsgRow, read_rows};
 
 use crate::SymbolsError;
-use crate::cluster_stage::{CLUSTERS_DIR, GMM_FILE, load_gmm_file};
-use crate::demos::{LATENTS, LatentSet, STEPS, demonstrations, load_episodes, load_latents};
+use crate::cluster_stage::{GMM_FILE, load_gmm_file};
+use crate::demos::{LatentSet, demonstrations, load_episodes, load_latents};
 use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 use crate::matrices::build_matrices;
 use crate::operators::{EncoderRef, Operators, OperatorsFile};
 use crate::plots::plot_transition;
 
 /// The stage's name.
-pub const OPERATORS_STAGE: &str = "operators";
+pub const OPERATORS_STAGE: &str = layout::stage::OPERATORS;
 /// Its output directory, relative to the run directory.
-pub const OPERATORS_DIR: &str = "operators";
+pub const OPERATORS_DIR: &str = OPERATORS.path;
 /// The operators file inside it.
 pub const OPERATORS_FILE: &str = "operators.json";
-const STAGE_VERSION: u32 = 1;
+/// The trained model's config (train writes it beside the weights): its `train` table
+/// is what operators.json records of training.
+const MODEL_CONFIG: Artifact = Artifact::new(layout::stage::TRAIN, "model/config.json");
+
+/// The operators stage's parameters: none. What the operators depend on (the
+/// clustering, the latents, the demonstrations, the encoder) are its inputs, whose hashes
+/// the manifest keeps; recorded as `{}`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorsParams {}
+
+impl Params for OperatorsParams {
+    fn check(&self) -> Result<(), ParamError> {
+        Ok(())
+    }
+}
 
 /// What operators did.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -47,10 +69,7 @@ fn checked_encoder_hash(
     encoder_path: &Path,
     made_with: &[(PathBuf, &str)],
 ) -> Result<String, SymbolsError> {
-    let encoder_hash = hash_path(encoder_path).map_err(|e| SymbolsError::File {
-        path: encoder_path.to_path_buf(),
-        problem: e.to_string(),
-    })?;
+    let encoder_hash = hash_path(encoder_path)?;
     for (what, hash) in made_with {
         if *hash != encoder_hash {
             return Err(SymbolsError::File {
@@ -65,6 +84,15 @@ fn checked_encoder_hash(
     Ok(encoder_hash)
 }
 
+/// What operators are learned from: the demonstrations' steps table, the latents, the
+/// cluster of every latent row, and the GMM whose components those clusters are.
+struct Sources<'a> {
+    steps: &'a Path,
+    latents: &'a LatentSet,
+    cluster_of: &'a [usize],
+    gmm: GmmModel,
+}
+
 /// What learning operators produced: the checked operators and how many demonstrations
 /// they came from.
 struct Learned {
@@ -72,22 +100,23 @@ struct Learned {
     demonstrations: usize,
 }
 
-/// The demonstrations (images replaced by `cluster_of`) → matrices → the operators file,
-/// checked the way a planner's load checks it.
-#[allow(clippy::too_many_arguments)]
+/// The demonstrations (images replaced by their clusters) → matrices → the operators
+/// file, checked the way a planner's load checks it (`file_path` names it in errors).
 fn learn(
-    steps_path: &Path,
-    latents: &LatentSet,
-    cluster_of: &[usize],
-    gmm: GmmModel,
+    sources: Sources<'_>,
     encoder: EncoderRef,
     config: serde_json::Value,
     file_path: &Path,
 ) -> Result<Learned, SymbolsError> {
-    let episodes = load_episodes(steps_path)?;
-    let demos = demonstrations(steps_path, &episodes, latents, cluster_of)?;
-    let matrices = build_matrices(gmm.weights.len(), &demos)?;
-    let file = OperatorsFile::new(&matrices, gmm, encoder, config);
+    let episodes = load_episodes(sources.steps)?;
+    let demos = demonstrations(
+        sources.steps,
+        &episodes,
+        sources.latents,
+        sources.cluster_of,
+    )?;
+    let matrices = build_matrices(sources.gmm.weights.len(), &demos)?;
+    let file = OperatorsFile::new(&matrices, sources.gmm, encoder, config);
     let operators = Operators::from_file(file).map_err(|problem| SymbolsError::File {
         path: file_path.to_path_buf(),
         problem,
@@ -108,10 +137,10 @@ pub fn operators_for_k(
     seed: u64,
     encoder: &Path,
 ) -> Result<Operators, SymbolsError> {
-    let latents = load_latents(&run.path(LATENTS))?;
+    let latents = load_latents(&run.path(LATENTS.path))?;
     let hash = checked_encoder_hash(
         &run.path(encoder),
-        &[(run.path(LATENTS), latents.model_hash.as_str())],
+        &[(run.path(LATENTS.path), latents.model_hash.as_str())],
     )?;
     let gmm = fit_gmm(&latents.points, k, gmm_params, seed)?;
     let cluster_of = argmax_rows(&Psg::new(&gmm)?.posteriors(&latents.points)?);
@@ -120,132 +149,157 @@ pub fn operators_for_k(
         hash,
     };
     let config = serde_json::json!({ "k": k, "seed": seed });
-    Ok(learn(
-        &run.path(STEPS),
-        &latents,
-        &cluster_of,
+    let sources = Sources {
+        steps: &run.path(STEPS.path),
+        latents: &latents,
+        cluster_of: &cluster_of,
         gmm,
-        encoder,
-        config,
-        &run.path(LATENTS),
-    )?
-    .operators)
+    };
+    Ok(learn(sources, encoder, config, &run.path(LATENTS.path))?.operators)
 }
 
-/// Runs the stage. `encoder` is the encoder's weights file relative to the run
-/// directory (the latents and the GMM must come from it); `config` is recorded in the
-/// operators file (the resolved config of the stages that made them).
-pub fn run_operators(
-    run: &RunDir,
-    encoder: &Path,
-    config: &serde_json::Value,
-    force: bool,
-    unbolt_version: &str,
-) -> Result<(Outcome, OperatorsSummary), RunError> {
-    let spec = StageSpec {
-        name: OPERATORS_STAGE.into(),
-        version: STAGE_VERSION,
-        unbolt_version: unbolt_version.into(),
-        inputs: vec![
-            Input::from_stage(CLUSTERS_DIR, "cluster"),
-            Input::from_stage(LATENTS, "embed"),
-            Input::from_stage(STEPS, "ingest"),
-            Input::from_stage(encoder, "train"),
-        ],
-        outputs: vec![PathBuf::from(OPERATORS_DIR)],
-        config: config.clone(),
-        force,
+/// The cluster of every latent row, from the cluster stage's PSG table: every image in
+/// exactly one of the `k` clusters.
+fn clusters_of(psg_path: &Path, latents: &LatentSet, k: usize) -> Result<Vec<usize>, SymbolsError> {
+    let bad = |problem: String| SymbolsError::File {
+        path: psg_path.to_path_buf(),
+        problem,
     };
-    let mut summary = OperatorsSummary::default();
-    let outcome = run_stage(run, &spec, |ctx| -> Result<(), SymbolsError> {
-        let clusters = PathBuf::from(CLUSTERS_DIR);
-        let gmm_path = ctx.input(clusters.join(GMM_FILE));
+    let mut cluster_of = vec![usize::MAX; latents.ids.len()];
+    for r in read_rows(psg_path, PsgRow::from_batch)? {
+        let row = latents.row_of.get(&r.image_id).ok_or_else(|| {
+            bad(format!(
+                "image {} has no latent; re-run `unbolt cluster`",
+                r.image_id
+            ))
+        })?;
+        if r.cluster as usize >= k {
+            return Err(bad(format!(
+                "image {} is in cluster {} of k = {k}",
+                r.image_id, r.cluster
+            )));
+        }
+        cluster_of[*row] = r.cluster as usize;
+    }
+    if let Some(row) = cluster_of.iter().position(|c| *c == usize::MAX) {
+        return Err(bad(format!(
+            "image {} has no cluster; re-run `unbolt cluster`",
+            latents.ids[row]
+        )));
+    }
+    Ok(cluster_of)
+}
+
+/// The `key` table of the config `stage` recorded in its manifest.
+fn recorded_config(
+    run: &RunDir,
+    stage: &str,
+    key: &str,
+) -> Result<serde_json::Value, SymbolsError> {
+    let path = run.manifest_path(stage);
+    let manifest = run.manifest(stage)?.ok_or_else(|| SymbolsError::File {
+        path: path.clone(),
+        problem: format!(
+            "is missing: operators.json records the {key} config from it (run `unbolt {stage}`)"
+        ),
+    })?;
+    manifest
+        .config
+        .get(key)
+        .cloned()
+        .ok_or_else(|| SymbolsError::File {
+            path,
+            problem: format!("records no `{key}` config"),
+        })
+}
+
+/// The configs of the stages that made the inputs, as they recorded them:
+/// `{"train": …, "embed": …, "cluster": …}`.
+fn provenance(run: &RunDir) -> Result<serde_json::Value, SymbolsError> {
+    let path = run.path(MODEL_CONFIG.path);
+    let model: serde_json::Value = crate::read_json(&path)?;
+    let train = model
+        .get("train")
+        .cloned()
+        .ok_or_else(|| SymbolsError::File {
+            path,
+            problem: "has no `train` config".into(),
+        })?;
+    Ok(serde_json::json!({
+        "train": train,
+        "embed": recorded_config(run, layout::stage::EMBED, "embed")?,
+        "cluster": recorded_config(run, layout::stage::CLUSTER, "cluster")?,
+    }))
+}
+
+/// The operators stage.
+#[derive(Debug, Clone, Default)]
+pub struct OperatorsStage {
+    params: OperatorsParams,
+}
+
+impl OperatorsStage {
+    /// The stage.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl Stage for OperatorsStage {
+    type Params = OperatorsParams;
+    type Summary = OperatorsSummary;
+    type Error = SymbolsError;
+    const NAME: &'static str = OPERATORS_STAGE;
+    const VERSION: u32 = 1;
+
+    fn params(&self) -> &OperatorsParams {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        vec![
+            CLUSTERS.into(),
+            LATENTS.into(),
+            STEPS.into(),
+            WEIGHTS.into(),
+            MODEL_CONFIG.into(),
+        ]
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![OPERATORS.rel().to_path_buf()]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<OperatorsSummary, SymbolsError> {
+        let gmm_path = ctx.input(CLUSTERS.join(GMM_FILE));
         let gmm = load_gmm_file(&gmm_path)?;
-        let latents = load_latents(&ctx.input(LATENTS))?;
+        let latents = load_latents(&ctx.input(LATENTS.path))?;
         let encoder_hash = checked_encoder_hash(
-            &ctx.input(encoder),
+            &ctx.input(WEIGHTS.path),
             &[
-                (ctx.input(LATENTS), latents.model_hash.as_str()),
-                (gmm_path.clone(), gmm.model_hash.as_str()),
+                (ctx.input(LATENTS.path), latents.model_hash.as_str()),
+                (gmm_path, gmm.model_hash.as_str()),
             ],
         )?;
-        let psg_path = ctx.input(clusters.join("psg.parquet"));
-        let mut cluster_of = vec![usize::MAX; latents.ids.len()];
-        for r in read_rows(&psg_path, PsgRow::from_batch)? {
-            let row = latents
-                .row_of
-                .get(&r.image_id)
-                .ok_or_else(|| SymbolsError::File {
-                    path: psg_path.clone(),
-                    problem: format!(
-                        "image {} has no latent; re-run `unbolt cluster`",
-                        r.image_id
-                    ),
-                })?;
-            if r.cluster as usize >= gmm.k {
-                return Err(SymbolsError::File {
-                    path: psg_path.clone(),
-                    problem: format!(
-                        "image {} is in cluster {} of k = {}",
-                        r.image_id, r.cluster, gmm.k
-                    ),
-                });
-            }
-            cluster_of[*row] = r.cluster as usize;
-        }
-        if let Some(row) = cluster_of.iter().position(|c| *c == usize::MAX) {
-            return Err(SymbolsError::File {
-                path: psg_path,
-                problem: format!(
-                    "image {} has no cluster; re-run `unbolt cluster`",
-                    latents.ids[row]
-                ),
-            });
-        }
-        let file_path = run.path(OPERATORS_DIR).join(OPERATORS_FILE);
-        let k = gmm.k;
-        let encoder_ref = EncoderRef {
-            path: encoder.to_path_buf(),
+        let cluster_of = clusters_of(&ctx.input(CLUSTERS.join("psg.parquet")), &latents, gmm.k)?;
+        let encoder = EncoderRef {
+            path: WEIGHTS.rel().to_path_buf(),
             hash: encoder_hash.clone(),
         };
-        let learned = learn(
-            &ctx.input(STEPS),
-            &latents,
-            &cluster_of,
-            gmm.gmm,
-            encoder_ref,
-            config.clone(),
-            &file_path,
-        )?;
-        let operators = &learned.operators;
-        let out = |name: &str| -> Result<PathBuf, SymbolsError> {
-            ctx.output(PathBuf::from(OPERATORS_DIR).join(name))
-                .map_err(|e| SymbolsError::File {
-                    path: run.path(OPERATORS_DIR),
-                    problem: e.to_string(),
-                })
+        let sources = Sources {
+            steps: &ctx.input(STEPS.path),
+            latents: &latents,
+            cluster_of: &cluster_of,
+            gmm: gmm.gmm,
         };
-        let path = out(OPERATORS_FILE)?;
-        let json = serde_json::to_vec_pretty(operators.file()).map_err(|e| SymbolsError::File {
-            path: path.clone(),
-            problem: e.to_string(),
-        })?;
-        std::fs::write(&path, json).map_err(|e| SymbolsError::File {
-            path: path.clone(),
-            problem: e.to_string(),
-        })?;
-        for primitive in Primitive::ALL {
-            let path = out(&format!("P-{}.png", primitive.name()))?;
-            plot_transition(
-                &path,
-                primitive,
-                operators.transition(primitive),
-                operators.state_names(),
-            )?;
-        }
-        let file = operators.file();
-        summary = OperatorsSummary {
-            k,
+        let file_path = ctx.input(layout::OPERATORS_FILE.path);
+        // The stage context lends no manifests: read them from the run directory it is in.
+        let config = provenance(&RunDir::new(ctx.input("")))?;
+        let learned = learn(sources, encoder, config, &file_path)?;
+        write_outputs(ctx, &learned.operators)?;
+        let file = learned.operators.file();
+        Ok(OperatorsSummary {
+            k: gmm.k,
             states: file.states.len(),
             groups: file.groups.len(),
             demonstrations: learned.demonstrations,
@@ -255,10 +309,104 @@ pub fn run_operators(
                 .map(|(a, m)| (*a, m.t.iter().flatten().sum::<f64>() as usize))
                 .collect(),
             encoder_hash,
-        };
-        ctx.set_summary(serde_json::to_value(&summary).unwrap_or_default());
-        Ok(())
-    })?;
-    let summary = outcome.summary_or(summary);
-    Ok((outcome, summary))
+        })
+    }
+}
+
+/// operators.json and a heatmap of P^a per primitive.
+fn write_outputs(ctx: &StageContext, operators: &Operators) -> Result<(), SymbolsError> {
+    crate::write_json(&ctx.output(layout::OPERATORS_FILE.path)?, operators.file())?;
+    for primitive in Primitive::ALL {
+        let path = ctx.output(OPERATORS.join(format!("P-{}.png", primitive.name())))?;
+        plot_transition(
+            &path,
+            primitive,
+            operators.transition(primitive),
+            operators.state_names(),
+        )?;
+    }
+    Ok(())
+}
+
+/// Runs the stage (the command line's entry until it runs stages itself). `_encoder`
+/// and `_config` are ignored: the encoder is the run's `model/vae.safetensors`, and what
+/// operators.json records of the config comes from the artifacts.
+pub fn run_operators(
+    run: &RunDir,
+    _encoder: &Path,
+    _config: &serde_json::Value,
+    force: bool,
+    unbolt_version: &str,
+) -> Result<(Outcome, OperatorsSummary), StageError<SymbolsError>> {
+    let options = RunOptions::new(unbolt_version, String::new()).forced(force);
+    Ok(crate::into_outcome(unbolt_run::run(
+        run,
+        &OperatorsStage::new(),
+        &options,
+    )?))
+}
+
+#[cfg(test)]
+mod tests {
+    use unbolt_run::Classify;
+
+    use super::*;
+
+    #[test]
+    fn the_operators_file_lies_in_the_operators_directory() {
+        assert_eq!(
+            Path::new(OPERATORS_DIR).join(OPERATORS_FILE),
+            layout::OPERATORS_FILE.rel()
+        );
+    }
+
+    fn write(path: PathBuf, value: serde_json::Value) {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, serde_json::to_vec(&value).unwrap()).unwrap();
+    }
+
+    fn manifest(stage: &str, config: serde_json::Value) -> serde_json::Value {
+        serde_json::json!({
+            "stage": stage, "stage_version": 1, "unbolt_version": "test", "build": "",
+            "config": config, "inputs": {}, "outputs": {}, "started_unix_secs": 0,
+            "duration_secs": 0.0, "summary": null,
+        })
+    }
+
+    #[test]
+    fn provenance_comes_from_what_the_stages_recorded() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunDir::new(dir.path());
+        write(
+            run.path(MODEL_CONFIG.path),
+            serde_json::json!({ "train": { "epochs": 2 }, "arch": {} }),
+        );
+        write(
+            run.manifest_path("cluster"),
+            manifest("cluster", serde_json::json!({ "cluster": { "k_min": 3 } })),
+        );
+        let err = provenance(&run).unwrap_err();
+        assert!(err.to_string().contains("unbolt embed"), "{err}");
+        assert_eq!(err.failure(), unbolt_run::Failure::BadInput);
+        write(
+            run.manifest_path("embed"),
+            manifest("embed", serde_json::json!({ "embed": { "batch_size": 7 } })),
+        );
+        assert_eq!(
+            provenance(&run).unwrap(),
+            serde_json::json!({
+                "train": { "epochs": 2 },
+                "embed": { "batch_size": 7 },
+                "cluster": { "k_min": 3 },
+            })
+        );
+    }
+
+    #[test]
+    fn operators_record_no_config_of_their_own() {
+        assert_eq!(
+            serde_json::to_value(OperatorsStage::new().params()).unwrap(),
+            serde_json::json!({})
+        );
+    }
 }
