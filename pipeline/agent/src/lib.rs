@@ -12,7 +12,12 @@ mod grounding;
 
 use std::path::PathBuf;
 
-pub use evaluate::{EvalContext, EvalParams, EvalSummary, Experiment, Rates, rates, run_evaluate};
+use unbolt_run::{Classify, Failure};
+
+pub use evaluate::{
+    Condition, EvalConfig, EvalContext, EvalParams, EvalSummary, EvaluateStage, Experiment, Label,
+    OperatorsFor, Rates, TraceHook, rates, run_evaluate,
+};
 pub use execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord, run_episode};
 pub use grounding::{Ground, Grounder, Grounding};
 
@@ -31,9 +36,41 @@ pub enum AgentError {
     /// The run directory.
     #[error(transparent)]
     RunDir(#[from] unbolt_run::RunError),
-    /// A table.
+    /// A table could not be read.
     #[error(transparent)]
     Table(#[from] unbolt_schemas::TableIoError),
+    /// A table could not be written.
+    #[error(transparent)]
+    WriteTable(unbolt_schemas::TableIoError),
+    /// Rows that do not fit their table's schema (a bug).
+    #[error("{}: the rows do not fit the table", path.display())]
+    Batch {
+        /// The table being written.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: unbolt_schemas::TableError,
+    },
+    /// A file could not be written.
+    #[error("{action} {}", path.display())]
+    Io {
+        /// What was being done.
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A value that could not be written as JSON.
+    #[error("{}: cannot be written as JSON", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
     /// A file of the run that cannot be used.
     #[error("{}: {problem}", path.display())]
     Run {
@@ -45,12 +82,31 @@ pub enum AgentError {
     /// A camera image that cannot be used.
     #[error("camera image: {0}")]
     Image(String),
-    /// A config value out of range.
-    #[error("{name}: {reason}")]
-    Param {
-        /// The value's name.
-        name: &'static str,
-        /// What is wrong.
-        reason: String,
+    /// An episode's trace could not be recorded (the evaluation's trace hook failed).
+    #[error("recording the trace of {episode}: {problem}")]
+    Trace {
+        /// The episode.
+        episode: String,
+        /// What the hook reported.
+        problem: String,
     },
+}
+
+impl Classify for AgentError {
+    fn failure(&self) -> Failure {
+        match self {
+            Self::Symbols(e) => e.failure(),
+            Self::RunDir(e) => e.failure(),
+            Self::Sim(unbolt_sim::SimError::Param { .. }) => Failure::BadConfig,
+            // The model's files (LearnError does not classify itself yet).
+            Self::Learn(_) | Self::Table(_) | Self::Run { .. } => Failure::BadInput,
+            Self::Sim(_)
+            | Self::WriteTable(_)
+            | Self::Batch { .. }
+            | Self::Io { .. }
+            | Self::Json { .. }
+            | Self::Image(_)
+            | Self::Trace { .. } => Failure::Internal,
+        }
+    }
 }

@@ -1,0 +1,326 @@
+//! What each experiment runs: its conditions (simulator parameters, episode indices,
+//! the label of their rows, the policies, the operators), and running them into rows of
+//! the episodes table in a fixed order (condition, episode, policy), every episode
+//! seeded by `evaluate.seed` and its index.
+
+use std::ops::Range;
+
+use serde::{Deserialize, Serialize};
+use unbolt_schemas::EvalEpisodeRow;
+use unbolt_sim::{ScenarioKind, SimParams, Simulator};
+use unbolt_symbols::{Operators, operators_for_k};
+
+use super::{EvalConfig, EvaluateStage};
+use crate::AgentError;
+use crate::execute::{EpisodeTrace, Policy, run_episode};
+use crate::grounding::Grounder;
+
+/// The experiments.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Experiment {
+    /// Table 2.
+    Static,
+    /// Fig. 5b.
+    KSweep,
+    /// Fig. 4.
+    Dynamic,
+}
+
+impl Experiment {
+    /// Its name (and directory under eval/).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Static => "static",
+            Self::KSweep => "k-sweep",
+            Self::Dynamic => "dynamic",
+        }
+    }
+}
+
+/// Both policies, ours first.
+const BOTH: &[Policy] = &[Policy::Ours, Policy::Baseline];
+/// Ours alone.
+const OURS: &[Policy] = &[Policy::Ours];
+
+/// The condition column of a condition's rows.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Label {
+    /// Each episode's requested static type (AI, …; empty when none).
+    RequestedType,
+    /// This text.
+    Fixed(String),
+}
+
+/// The operators a condition plans with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatorsFor {
+    /// The run's (operators/operators.json).
+    Run,
+    /// Learned again for this k from the run's latents.
+    K(usize),
+}
+
+/// One set of episodes of an experiment.
+#[derive(Debug, Clone)]
+pub struct Condition {
+    /// The simulator's parameters.
+    pub sim: SimParams,
+    /// The episode indices (with `evaluate.seed`, what each episode is).
+    pub episodes: Range<u64>,
+    /// The rows' condition.
+    pub label: Label,
+    /// The policies run on every episode, in this order.
+    pub policies: &'static [Policy],
+    /// The operators ours plans with.
+    pub operators: OperatorsFor,
+}
+
+impl EvalConfig {
+    /// The configured simulator with the scenario `kind` (static: types drawn with
+    /// sim.scenario.static_mix).
+    fn sim_for(&self, kind: ScenarioKind) -> SimParams {
+        let mut sim = self.sim.clone();
+        sim.scenario.kind = kind;
+        if kind == ScenarioKind::Static {
+            sim.scenario.static_type = None;
+        }
+        sim
+    }
+
+    /// What the experiment runs, in order.
+    pub fn conditions(&self) -> Vec<Condition> {
+        let e = &self.evaluate;
+        let static_condition = |n: usize, policies, operators| Condition {
+            sim: self.sim_for(ScenarioKind::Static),
+            episodes: 0..n as u64,
+            label: Label::RequestedType,
+            policies,
+            operators,
+        };
+        match self.experiment {
+            Experiment::Static => {
+                vec![static_condition(e.static_episodes, BOTH, OperatorsFor::Run)]
+            }
+            Experiment::KSweep => e
+                .k_sweep
+                .iter()
+                .map(|k| static_condition(e.k_sweep_episodes, OURS, OperatorsFor::K(*k)))
+                .collect(),
+            Experiment::Dynamic => {
+                let bolt_shift = e
+                    .bolt_shift_sigmas_mm
+                    .iter()
+                    .map(|s| (ScenarioKind::BoltShift, *s));
+                let obstacle = e
+                    .obstacle_sigmas_mm
+                    .iter()
+                    .map(|s| (ScenarioKind::Obstacle, *s));
+                let n = e.dynamic_episodes as u64;
+                (0u64..)
+                    .zip(bolt_shift.chain(obstacle))
+                    .map(|(i, (kind, sigma))| {
+                        let mut sim = self.sim_for(kind);
+                        sim.scenario.sigma_mm = sigma;
+                        Condition {
+                            sim,
+                            episodes: i * n..(i + 1) * n,
+                            label: Label::Fixed(format!("{sigma}")),
+                            policies: BOTH,
+                            operators: OperatorsFor::Run,
+                        }
+                    })
+                    .collect()
+            }
+        }
+    }
+}
+
+/// The episodes table's row of one episode.
+fn row(
+    experiment: Experiment,
+    trace: &EpisodeTrace,
+    sim: &Simulator,
+    condition: String,
+    k: usize,
+) -> EvalEpisodeRow {
+    let info = sim.info();
+    EvalEpisodeRow {
+        experiment: experiment.name().into(),
+        policy: trace.policy.name().into(),
+        scenario: info.scenario.name().into(),
+        condition,
+        sigma_mm: info.sigma_mm,
+        k: k as u32,
+        episode_id: trace.episode_id.clone(),
+        success: trace.success,
+        first_success: trace.first_success,
+        rectified_success: trace.rectified_success,
+        rigorous_success: trace.rigorous_success,
+        actions: trace.actions as u32,
+        minimal_actions: trace.minimal_actions as u32,
+        replans: trace.replans as u32,
+        below_threshold_plans: trace.below_threshold_plans as u32,
+        no_plan: trace.no_plan,
+    }
+}
+
+impl EvaluateStage<'_> {
+    /// Runs every condition: for each, every episode under each of its policies.
+    pub(super) fn run_conditions(
+        &self,
+        conditions: &[Condition],
+    ) -> Result<Vec<EvalEpisodeRow>, AgentError> {
+        let mut grounder = Grounder::load(self.run, self.device)?;
+        let total: u64 = conditions
+            .iter()
+            .map(|c| c.episodes.end - c.episodes.start)
+            .sum();
+        self.progress.set_length(total);
+        let mut rows = Vec::new();
+        // The grounder starts with the run's operators; those of a k are learned again
+        // for every condition that asks for them.
+        let mut current = OperatorsFor::Run;
+        for condition in conditions {
+            let wanted = condition.operators;
+            if matches!(wanted, OperatorsFor::K(_)) || wanted != current {
+                grounder.set_operators(self.operators(wanted)?)?;
+                current = wanted;
+            }
+            for index in condition.episodes.clone() {
+                for &policy in condition.policies {
+                    rows.push(self.episode(condition, index, policy, &grounder)?);
+                }
+                self.progress.inc(1);
+            }
+        }
+        Ok(rows)
+    }
+
+    /// The operators `which` names.
+    fn operators(&self, which: OperatorsFor) -> Result<Operators, AgentError> {
+        Ok(match which {
+            OperatorsFor::Run => {
+                Operators::load(&self.run.path(unbolt_run::layout::OPERATORS_FILE.path))?
+            }
+            OperatorsFor::K(k) => operators_for_k(
+                self.run,
+                k,
+                &self.params.gmm,
+                self.params.seed,
+                unbolt_run::layout::WEIGHTS.rel(),
+            )?,
+        })
+    }
+
+    /// One episode of `condition` under `policy`, handed to the trace hook when ours.
+    fn episode(
+        &self,
+        condition: &Condition,
+        index: u64,
+        policy: Policy,
+        grounder: &Grounder,
+    ) -> Result<EvalEpisodeRow, AgentError> {
+        let p = &self.params;
+        let mut sim = Simulator::start(&condition.sim, p.evaluate.seed, index)?;
+        let label = match &condition.label {
+            Label::RequestedType => sim
+                .info()
+                .requested_type
+                .map_or_else(String::new, |t| t.name().to_owned()),
+            Label::Fixed(label) => label.clone(),
+        };
+        let ground = Some(grounder as &dyn crate::Ground);
+        let trace = run_episode(&mut sim, policy, ground, &p.execute, &p.plan)?;
+        let k = match policy {
+            Policy::Ours => {
+                if let Some(hook) = self.on_trace {
+                    hook(&trace, grounder).map_err(|problem| AgentError::Trace {
+                        episode: trace.episode_id.clone(),
+                        problem,
+                    })?;
+                }
+                grounder.operators().space().k
+            }
+            Policy::Baseline => 0,
+        };
+        Ok(row(p.experiment, &trace, &sim, label, k))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluate::EvalParams;
+    use crate::execute::ExecParams;
+    use unbolt_symbols::{GmmParams, PlannerParams};
+
+    fn config(experiment: Experiment, evaluate: EvalParams) -> EvalConfig {
+        EvalConfig {
+            experiment,
+            evaluate,
+            execute: ExecParams::default(),
+            plan: PlannerParams::default(),
+            sim: SimParams::default(),
+            gmm: GmmParams::default(),
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn regression_conditions_keep_the_episode_order_and_indices() {
+        let e = EvalParams {
+            static_episodes: 5,
+            k_sweep_episodes: 3,
+            k_sweep: vec![4, 2],
+            dynamic_episodes: 2,
+            bolt_shift_sigmas_mm: vec![0.5, 1.0],
+            obstacle_sigmas_mm: vec![5.0],
+            ..EvalParams::default()
+        };
+        let c = config(Experiment::Static, e.clone()).conditions();
+        assert_eq!(c.len(), 1);
+        assert_eq!(c[0].episodes, 0..5);
+        assert_eq!(c[0].policies, [Policy::Ours, Policy::Baseline]);
+        assert_eq!(
+            (c[0].label.clone(), c[0].operators),
+            (Label::RequestedType, OperatorsFor::Run)
+        );
+        assert_eq!(c[0].sim.scenario.kind, ScenarioKind::Static);
+        assert_eq!(c[0].sim.scenario.static_type, None);
+
+        let c = config(Experiment::KSweep, e.clone()).conditions();
+        let ks: Vec<_> = c
+            .iter()
+            .map(|c| (c.operators, c.episodes.clone()))
+            .collect();
+        assert_eq!(ks, [(OperatorsFor::K(4), 0..3), (OperatorsFor::K(2), 0..3)]);
+        assert!(c.iter().all(|c| c.policies == [Policy::Ours]));
+
+        let c = config(Experiment::Dynamic, e).conditions();
+        let got: Vec<_> = c
+            .iter()
+            .map(|c| {
+                (
+                    c.sim.scenario.kind,
+                    c.sim.scenario.sigma_mm,
+                    c.episodes.clone(),
+                    c.label.clone(),
+                )
+            })
+            .collect();
+        let fixed = |s: &str| Label::Fixed(s.into());
+        assert_eq!(
+            got,
+            [
+                (ScenarioKind::BoltShift, 0.5, 0..2, fixed("0.5")),
+                (ScenarioKind::BoltShift, 1.0, 2..4, fixed("1")),
+                (ScenarioKind::Obstacle, 5.0, 4..6, fixed("5")),
+            ]
+        );
+        assert!(
+            c.iter()
+                .all(|c| c.policies == [Policy::Ours, Policy::Baseline])
+        );
+    }
+}

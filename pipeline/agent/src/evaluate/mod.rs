@@ -1,0 +1,382 @@
+//! The paper's experiments (§5; DESIGN.md §5) as one stage per experiment, each writing
+//! `eval/<experiment>/`: the episodes table, a Markdown and JSON summary with the
+//! paper's figures beside ours, and a PNG plot. Evaluation episodes use
+//! `evaluate.seed`, disjoint from the seed of the training demonstrations
+//! (`simulate.seed`).
+//!
+//! - static: Table 2 (AI, API, AMI, APMI and the summary; first, rectified, overall SR);
+//! - k-sweep: first and overall SR vs k (Fig. 5b), with the run's encoder and operators
+//!   learned again for every k;
+//! - dynamic: SSR and RSR vs σ for bolt shift and for obstacles, ours vs the baseline
+//!   (Fig. 4).
+//!
+//! `experiments` says what each experiment runs and runs it; `report` turns the rows
+//! into the summary and the plot.
+
+mod experiments;
+mod report;
+
+use std::borrow::Cow;
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use serde::{Deserialize, Serialize};
+use unbolt_run::layout::{self, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
+};
+use unbolt_schemas::{EvalEpisodeRow, write_table};
+use unbolt_sim::{SimError, SimParams};
+use unbolt_symbols::{GmmParams, PlannerParams};
+
+pub use experiments::{Condition, Experiment, Label, OperatorsFor};
+pub use report::{EvalSummary, Rates, rates};
+
+use crate::AgentError;
+use crate::execute::{EpisodeTrace, ExecParams};
+use crate::grounding::Grounder;
+
+/// The `[evaluate]` config table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalParams {
+    /// Seed of the evaluation episodes (keep it apart from simulate.seed). Default 1000.
+    pub seed: u64,
+    /// Episodes of the static experiment (types drawn with sim.scenario.static_mix).
+    /// Default 3000, about the paper's 3004.
+    pub static_episodes: usize,
+    /// Static episodes per k in the k sweep. Default 400.
+    pub k_sweep_episodes: usize,
+    /// k values of the k sweep. Default 2..=8.
+    pub k_sweep: Vec<usize>,
+    /// Episodes per σ in the dynamic experiment. Default 200.
+    pub dynamic_episodes: usize,
+    /// σ of the bolt shift (mm). Default 0.5, 1, 2, 3, 4.
+    pub bolt_shift_sigmas_mm: Vec<f64>,
+    /// σ of the obstacle position around the bolt (mm). Default 5, 10, 15, 20, 25.
+    pub obstacle_sigmas_mm: Vec<f64>,
+}
+
+impl Default for EvalParams {
+    fn default() -> Self {
+        Self {
+            seed: 1000,
+            static_episodes: 3000,
+            k_sweep_episodes: 400,
+            k_sweep: (2..=8).collect(),
+            dynamic_episodes: 200,
+            bolt_shift_sigmas_mm: vec![0.5, 1.0, 2.0, 3.0, 4.0],
+            obstacle_sigmas_mm: vec![5.0, 10.0, 15.0, 20.0, 25.0],
+        }
+    }
+}
+
+impl Params for EvalParams {
+    fn check(&self) -> Result<(), ParamError> {
+        for (key, n) in [
+            ("evaluate.static_episodes", self.static_episodes),
+            ("evaluate.k_sweep_episodes", self.k_sweep_episodes),
+            ("evaluate.dynamic_episodes", self.dynamic_episodes),
+        ] {
+            ensure(n > 0, key, || {
+                "every episode count must be at least 1".into()
+            })?;
+        }
+        ensure(
+            !(self.k_sweep.is_empty() || self.k_sweep.contains(&0)),
+            "evaluate.k_sweep",
+            || format!("needs k values >= 1, got {:?}", self.k_sweep),
+        )?;
+        for (key, sigmas) in [
+            ("evaluate.bolt_shift_sigmas_mm", &self.bolt_shift_sigmas_mm),
+            ("evaluate.obstacle_sigmas_mm", &self.obstacle_sigmas_mm),
+        ] {
+            for s in sigmas {
+                ensure(s.is_finite() && *s >= 0.0, key, || {
+                    format!("σ must be finite and >= 0, got {s}")
+                })?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What an experiment runs with, recorded in its manifest as `{"evaluate", "execute",
+/// "plan", "sim", "gmm", "seed"}` (the experiment itself names the manifest).
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalConfig {
+    /// The experiment.
+    #[serde(skip)]
+    pub experiment: Experiment,
+    /// The `[evaluate]` table.
+    pub evaluate: EvalParams,
+    /// Execution (`[execute]`).
+    pub execute: ExecParams,
+    /// Planning (`[plan]`).
+    pub plan: PlannerParams,
+    /// The simulator (`[sim]`), before each condition sets its scenario.
+    pub sim: SimParams,
+    /// The GMM settings used to learn operators for other k (`[cluster.gmm]`).
+    pub gmm: GmmParams,
+    /// The seed of those GMMs (`cluster.seed`).
+    pub seed: u64,
+}
+
+/// A simulator parameter's error, named by its config key.
+fn sim_param_error(e: SimError) -> ParamError {
+    match e {
+        SimError::Param { name, reason } => ParamError::new(format!("sim.{name}"), reason),
+        other => ParamError::new("sim", other.to_string()),
+    }
+}
+
+impl Params for EvalConfig {
+    fn check(&self) -> Result<(), ParamError> {
+        self.evaluate.check()?;
+        self.plan.check().map_err(|e| e.into_param_error("plan"))?;
+        self.gmm
+            .check()
+            .map_err(|e| e.into_param_error("cluster.gmm"))?;
+        for condition in self.conditions() {
+            condition.sim.check().map_err(sim_param_error)?;
+        }
+        Ok(())
+    }
+}
+
+/// What `EvaluateStage::with_trace` takes: called with each of our episodes and the
+/// grounder.
+pub type TraceHook<'a> = dyn Fn(&EpisodeTrace, &Grounder) -> Result<(), String> + 'a;
+
+/// One experiment as a stage: its config, the run whose encoder and operators it uses,
+/// where the encoder runs, a hook for our episodes, and the bar it reports progress on
+/// (one step per episode index; the caller clears it).
+pub struct EvaluateStage<'a> {
+    params: EvalConfig,
+    run: &'a RunDir,
+    device: tch::Device,
+    on_trace: Option<&'a TraceHook<'a>>,
+    progress: &'a ProgressBar,
+}
+
+impl<'a> EvaluateStage<'a> {
+    /// The experiment `params.experiment` on `run`'s encoder and operators.
+    pub fn new(
+        run: &'a RunDir,
+        params: EvalConfig,
+        device: tch::Device,
+        progress: &'a ProgressBar,
+    ) -> Self {
+        Self {
+            params,
+            run,
+            device,
+            on_trace: None,
+            progress,
+        }
+    }
+
+    /// Calls `hook` with every episode our policy runs (e.g. to record traces in
+    /// Rerun); an error stops the experiment.
+    pub fn with_trace(mut self, hook: &'a TraceHook<'a>) -> Self {
+        self.on_trace = Some(hook);
+        self
+    }
+
+    /// `eval/<experiment>/`.
+    fn dir(&self) -> PathBuf {
+        EVAL.join(self.params.experiment.name())
+    }
+}
+
+impl Stage for EvaluateStage<'_> {
+    type Params = EvalConfig;
+    type Summary = EvalSummary;
+    type Error = AgentError;
+    const NAME: &'static str = layout::stage::EVALUATE;
+    const VERSION: u32 = 1;
+
+    fn manifest_name(&self) -> Cow<'static, str> {
+        Cow::Owned(format!("{}-{}", Self::NAME, self.params.experiment.name()))
+    }
+
+    fn params(&self) -> &EvalConfig {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        let mut inputs = vec![OPERATORS.into(), MODEL.into(), LATENTS.into()];
+        if self.params.experiment == Experiment::KSweep {
+            // Operators for every k are learned from the demonstrations again.
+            inputs.push(STEPS.into());
+        }
+        inputs
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![self.dir()]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<EvalSummary, AgentError> {
+        let rows = self.run_conditions(&self.params.conditions())?;
+        let dir = self.dir();
+        let path = ctx.output(dir.join("episodes.parquet"))?;
+        let batch = EvalEpisodeRow::to_batch(&rows).map_err(|source| AgentError::Batch {
+            path: path.clone(),
+            source,
+        })?;
+        write_table(&path, &batch).map_err(AgentError::WriteTable)?;
+        let summary = self
+            .params
+            .experiment
+            .report(&rows, &ctx.output(dir.join("plot.png"))?)?;
+        write_file(
+            &ctx.output(dir.join("summary.md"))?,
+            summary.markdown.as_bytes(),
+        )?;
+        let path = ctx.output(dir.join("summary.json"))?;
+        let json = serde_json::to_vec_pretty(&summary).map_err(|source| AgentError::Json {
+            path: path.clone(),
+            source,
+        })?;
+        write_file(&path, &json)?;
+        Ok(summary)
+    }
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), AgentError> {
+    std::fs::write(path, bytes).map_err(|source| AgentError::Io {
+        action: "writing",
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Everything an experiment runs with, borrowed from the command line's config (the
+/// argument of [`run_evaluate`]).
+pub struct EvalContext<'a> {
+    /// The run directory.
+    pub run: &'a RunDir,
+    /// The simulator's parameters.
+    pub sim: &'a SimParams,
+    /// The experiment's parameters.
+    pub eval: &'a EvalParams,
+    /// Execution.
+    pub exec: &'a ExecParams,
+    /// Planning.
+    pub planner: &'a PlannerParams,
+    /// The GMM settings and seed used to learn operators for other k.
+    pub gmm: (&'a GmmParams, u64),
+    /// Where the encoder runs.
+    pub device: tch::Device,
+    /// Called with every episode our policy runs (e.g. to record traces in Rerun); an
+    /// error stops the experiment.
+    pub on_trace: Option<&'a TraceHook<'a>>,
+}
+
+/// Runs an experiment as a stage writing `eval/<experiment>/` (the command line's entry
+/// until it runs stages itself; the caller's bar is cleared when it ends).
+pub fn run_evaluate(
+    cx: &EvalContext<'_>,
+    experiment: Experiment,
+    force: bool,
+    unbolt_version: &str,
+    progress: &ProgressBar,
+) -> Result<(Outcome, EvalSummary), StageError<AgentError>> {
+    let params = EvalConfig {
+        experiment,
+        evaluate: cx.eval.clone(),
+        execute: *cx.exec,
+        plan: *cx.planner,
+        sim: cx.sim.clone(),
+        gmm: *cx.gmm.0,
+        seed: cx.gmm.1,
+    };
+    let mut stage = EvaluateStage::new(cx.run, params, cx.device, progress);
+    if let Some(hook) = cx.on_trace {
+        stage = stage.with_trace(hook);
+    }
+    let options = RunOptions::new(unbolt_version, String::new()).forced(force);
+    let done = unbolt_run::run(cx.run, &stage, &options);
+    progress.finish_and_clear();
+    Ok(unbolt_symbols::into_outcome(done?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(experiment: Experiment) -> EvalConfig {
+        EvalConfig {
+            experiment,
+            evaluate: EvalParams::default(),
+            execute: ExecParams::default(),
+            plan: PlannerParams::default(),
+            sim: SimParams::default(),
+            gmm: GmmParams::default(),
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn regression_manifest_config_is_unchanged() {
+        // What the closure API recorded, for every experiment.
+        let recorded = serde_json::json!({
+            "evaluate": EvalParams::default(), "execute": ExecParams::default(),
+            "plan": PlannerParams::default(), "sim": SimParams::default(),
+            "gmm": GmmParams::default(), "seed": 0,
+        });
+        for experiment in [Experiment::Static, Experiment::KSweep, Experiment::Dynamic] {
+            assert_eq!(serde_json::to_value(config(experiment)).unwrap(), recorded);
+        }
+        assert_eq!(
+            recorded["evaluate"],
+            serde_json::json!({
+                "seed": 1000, "static_episodes": 3000, "k_sweep_episodes": 400,
+                "k_sweep": [2, 3, 4, 5, 6, 7, 8], "dynamic_episodes": 200,
+                "bolt_shift_sigmas_mm": [0.5, 1.0, 2.0, 3.0, 4.0],
+                "obstacle_sigmas_mm": [5.0, 10.0, 15.0, 20.0, 25.0],
+            })
+        );
+    }
+
+    #[test]
+    fn params_are_checked_and_name_their_key() {
+        let key = |c: EvalConfig| c.check().unwrap_err().key;
+        for experiment in [Experiment::Static, Experiment::KSweep, Experiment::Dynamic] {
+            assert!(config(experiment).check().is_ok());
+        }
+        let mut c = config(Experiment::Static);
+        c.evaluate.k_sweep_episodes = 0;
+        assert_eq!(key(c), "evaluate.k_sweep_episodes");
+        let mut c = config(Experiment::KSweep);
+        c.evaluate.k_sweep = vec![3, 0];
+        assert_eq!(key(c), "evaluate.k_sweep");
+        let mut c = config(Experiment::Dynamic);
+        c.evaluate.obstacle_sigmas_mm = vec![f64::NAN];
+        assert_eq!(key(c), "evaluate.obstacle_sigmas_mm");
+        let mut c = config(Experiment::Static);
+        c.plan.max_depth = 0;
+        assert_eq!(key(c), "plan.max_depth");
+        let mut c = config(Experiment::Static);
+        c.sim.camera.resolution_px = 1;
+        assert_eq!(key(c), "sim.camera.resolution_px");
+    }
+
+    #[test]
+    fn manifests_are_named_by_experiment_and_the_k_sweep_reads_the_steps() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunDir::new(dir.path());
+        let bar = ProgressBar::hidden();
+        let stage = |e| EvaluateStage::new(&run, config(e), tch::Device::Cpu, &bar);
+        let s = stage(Experiment::KSweep);
+        assert_eq!(s.manifest_name(), "evaluate-k-sweep");
+        assert_eq!(s.outputs(), [PathBuf::from("eval/k-sweep")]);
+        assert!(s.inputs().contains(&Input::Artifact(STEPS)));
+        let s = stage(Experiment::Static);
+        assert_eq!(
+            s.inputs().iter().map(Input::path).collect::<Vec<_>>(),
+            ["operators", "model", "latents.parquet"].map(PathBuf::from)
+        );
+    }
+}
