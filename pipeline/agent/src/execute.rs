@@ -14,13 +14,13 @@
 //! Push if blocked after it, Mate if misaligned after it, Insert, and Disassemble for
 //! s2).
 
-use ndarray::Array1;
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::{Primitive, Symbol};
-use unbolt_sim::{Observation, Simulator};
-use unbolt_symbols::{PlanOutcome, PlannerParams, StateSpace, deviation, plan};
+use unbolt_sim::Simulator;
+use unbolt_symbols::PlannerParams;
 
 use crate::AgentError;
+use crate::episode::Episode;
 use crate::grounding::Ground;
 
 /// Which symbolic state ends an episode.
@@ -157,29 +157,6 @@ pub struct EpisodeTrace {
     pub no_plan: bool,
 }
 
-fn truth_record(sim: &Simulator) -> TruthRecord {
-    let t = sim.truth();
-    TruthRecord {
-        misalignment_mm: t.misalignment_mm,
-        aligned: t.aligned,
-        blocked: t.blocked,
-    }
-}
-
-/// Primitives the expert would need from the state right after Approach.
-fn minimal_actions(sim: &Simulator, goal: Goal) -> usize {
-    let t = sim.truth();
-    1 + usize::from(t.blocked) + usize::from(!t.aligned) + 1 + usize::from(goal == Goal::S2)
-}
-
-/// The plan being followed.
-struct Current {
-    actions: Vec<Primitive>,
-    predicted: Vec<Array1<f64>>,
-    meets_goal: bool,
-    goal_probability: f64,
-}
-
 /// Runs one episode with `policy` (the grounder is needed for `Ours`).
 pub fn run_episode(
     sim: &mut Simulator,
@@ -189,166 +166,20 @@ pub fn run_episode(
     planner: &PlannerParams,
 ) -> Result<EpisodeTrace, AgentError> {
     planner.check()?;
-    let goal_symbol = exec.goal.symbol();
-    let mut trace = EpisodeTrace {
-        episode_id: sim.info().episode_id.clone(),
-        policy,
-        goal: exec.goal,
-        steps: Vec::new(),
-        success: false,
-        first_success: false,
-        rectified_success: false,
-        rigorous_success: false,
-        actions: 0,
-        minimal_actions: 0,
-        replans: 0,
-        below_threshold_plans: 0,
-        no_plan: false,
-    };
-    let ops = match (policy, grounder) {
-        (Policy::Ours, Some(g)) => Some(g),
-        (Policy::Ours, None) => {
-            return Err(AgentError::Image(
-                "executing with the learned operators needs a grounder".into(),
-            ));
-        }
-        (Policy::Baseline, _) => None,
-    };
-    let space = ops.map_or(StateSpace { k: 0 }, |g| g.operators().space());
-    let goal = space.one_hot(space.symbol(goal_symbol));
-    let refs: Vec<(Primitive, &ndarray::Array2<f64>)> =
-        ops.map(|g| g.operators().transitions()).unwrap_or_default();
-    let make_plan = |s: &Array1<f64>| -> Result<Option<Current>, AgentError> {
-        Ok(
-            match plan(s.view(), goal.view(), &refs, space.bottom(), planner)? {
-                PlanOutcome::Plan(p) => Some(Current {
-                    actions: p.actions,
-                    predicted: p.predicted,
-                    meets_goal: p.meets_goal,
-                    goal_probability: p.goal_probability,
-                }),
-                PlanOutcome::NoPlan { .. } => None,
-            },
-        )
-    };
-
-    let mut current: Option<Current> = None;
-    let mut plans_made = 0usize;
-    let mut next_index = 0usize;
-    let baseline: Vec<Primitive> = match exec.goal {
-        Goal::S1 => vec![Primitive::Approach, Primitive::Insert],
-        Goal::S2 => vec![
-            Primitive::Approach,
-            Primitive::Insert,
-            Primitive::Disassemble,
-        ],
-    };
-    while trace.actions < exec.step_budget {
-        let action = match (policy, &current) {
-            (Policy::Baseline, _) => match baseline.get(trace.actions) {
-                Some(a) => *a,
-                None => break,
-            },
-            (Policy::Ours, _) if trace.actions == 0 => Primitive::Approach,
-            (Policy::Ours, Some(c)) => match c.actions.get(next_index) {
-                Some(a) => *a,
-                None => break,
-            },
-            (Policy::Ours, None) => break,
+    let mut episode = Episode::new(sim, policy, grounder, exec, planner)?;
+    while episode.trace.actions < exec.step_budget {
+        let Some(action) = episode.next_action() else {
+            break;
         };
-        let predicted = match (&current, trace.actions) {
-            (Some(c), n) if n > 0 => c.predicted.get(next_index).cloned(),
-            _ => None,
-        };
-        let observation = sim.apply(action);
-        trace.actions += 1;
-        if action == Primitive::Approach && trace.actions == 1 {
-            trace.minimal_actions = minimal_actions(sim, exec.goal);
-        }
-        let (observed, image, mu, distribution, reached) = match observation {
-            Observation::Symbol(s) => (
-                s.name().to_owned(),
-                None,
-                None,
-                if space.k > 0 {
-                    space.one_hot(space.symbol(s))
-                } else {
-                    Array1::zeros(0)
-                },
-                s == goal_symbol,
-            ),
-            Observation::Image(img) => {
-                let (mu, distribution) = match ops {
-                    Some(g) => {
-                        let gr = g.ground(&img)?;
-                        (Some(gr.mu), gr.distribution)
-                    }
-                    None => (None, Array1::zeros(0)),
-                };
-                ("image".to_owned(), Some(img), mu, distribution, false)
-            }
-        };
-        let kl = predicted.as_ref().map(|p| {
-            deviation(
-                distribution.view(),
-                p.view(),
-                space.bottom(),
-                planner.smoothing_delta,
-            )
-        });
-        let mut replanned = false;
-        if !reached && policy == Policy::Ours {
-            next_index += 1;
-            let used_up = current
-                .as_ref()
-                .is_none_or(|c| next_index >= c.actions.len());
-            let deviates = kl.is_some_and(|d| d > planner.deviation_epsilon);
-            if current.is_none() || used_up || deviates {
-                current = make_plan(&distribution)?;
-                next_index = 0;
-                plans_made += 1;
-                replanned = plans_made > 1;
-                if replanned {
-                    trace.replans += 1;
-                }
-                match &current {
-                    Some(c) if !c.meets_goal => trace.below_threshold_plans += 1,
-                    Some(_) => {}
-                    None => trace.no_plan = true,
-                }
-            }
-        }
-        let (plan_actions, plan_meets_goal, plan_goal_probability) = match &current {
-            Some(c) if !reached => (
-                c.actions.get(next_index..).unwrap_or_default().to_vec(),
-                c.meets_goal,
-                c.goal_probability,
-            ),
-            _ => (Vec::new(), false, 0.0),
-        };
-        trace.steps.push(StepRecord {
-            step: trace.actions,
-            action,
-            observed,
-            image,
-            mu,
-            observed_distribution: distribution.to_vec(),
-            predicted: predicted.map(|p| p.to_vec()),
-            kl_deviation: kl,
-            replanned,
-            plan: plan_actions,
-            plan_meets_goal,
-            plan_goal_probability,
-            truth: truth_record(sim),
-        });
-        if reached {
-            trace.success = true;
+        if episode.step(sim, action)? {
+            episode.trace.success = true;
             break;
         }
-        if trace.no_plan {
+        if episode.trace.no_plan {
             break;
         }
     }
+    let mut trace = episode.trace;
     trace.first_success = trace.success && trace.replans == 0;
     trace.rectified_success = trace.success && trace.replans > 0;
     trace.rigorous_success = trace.success && trace.actions <= trace.minimal_actions;

@@ -3,9 +3,11 @@
 //!
 //! - `grounding`: camera image → μ → distribution over states, with the run's encoder
 //!   and operators (checked to belong together);
-//! - `execute`: one episode in the simulator, ours or the baseline, every step recorded;
+//! - `execute`: one episode in the simulator, ours or the baseline, every step recorded
+//!   (`episode`: the episode in progress, step by step);
 //! - `evaluate`: the static, k-sweep and dynamic experiments as stages writing eval/.
 
+mod episode;
 mod evaluate;
 mod execute;
 mod grounding;
