@@ -332,33 +332,19 @@ mod tests {
 
     #[test]
     fn the_baseline_never_looks() {
-        let ai = run_episode(
-            &mut sim(StaticType::Ai, 2),
-            Policy::Baseline,
-            None,
-            &ExecParams::default(),
-            &PlannerParams::default(),
-        )
-        .unwrap();
-        assert!(ai.success && ai.rigorous_success && ai.actions == 2);
-        let ami = run_episode(
-            &mut sim(StaticType::Ami, 2),
-            Policy::Baseline,
-            None,
-            &ExecParams::default(),
-            &PlannerParams::default(),
-        )
-        .unwrap();
-        assert!(!ami.success && ami.actions == 2);
-        assert!(
+        let run = |t, policy| {
             run_episode(
-                &mut sim(StaticType::Ai, 2),
-                Policy::Ours,
+                &mut sim(t, 2),
+                policy,
                 None,
                 &ExecParams::default(),
-                &PlannerParams::default()
+                &PlannerParams::default(),
             )
-            .is_err()
-        );
+        };
+        let ai = run(StaticType::Ai, Policy::Baseline).unwrap();
+        assert!(ai.success && ai.rigorous_success && ai.actions == 2);
+        let ami = run(StaticType::Ami, Policy::Baseline).unwrap();
+        assert!(!ami.success && ami.actions == 2);
+        assert!(run(StaticType::Ai, Policy::Ours).is_err());
     }
 }

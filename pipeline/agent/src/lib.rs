@@ -44,6 +44,24 @@ pub enum AgentError {
     /// A table could not be written.
     #[error(transparent)]
     WriteTable(unbolt_schemas::TableIoError),
+    /// An output file could not be written.
+    #[error("writing {}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A summary that could not be written as JSON.
+    #[error("{}: cannot be written as JSON", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
     /// Rows that do not fit their table's schema (a bug).
     #[error("{}: the rows do not fit the table", path.display())]
     Batch {
@@ -52,26 +70,6 @@ pub enum AgentError {
         /// Why.
         #[source]
         source: unbolt_schemas::TableError,
-    },
-    /// A file could not be written.
-    #[error("{action} {}", path.display())]
-    Io {
-        /// What was being done.
-        action: &'static str,
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A value that could not be written as JSON.
-    #[error("{}: cannot be written as JSON", path.display())]
-    Json {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: serde_json::Error,
     },
     /// A file of the run that cannot be used.
     #[error("{}: {problem}", path.display())]
@@ -105,7 +103,7 @@ impl Classify for AgentError {
             Self::Sim(_)
             | Self::WriteTable(_)
             | Self::Batch { .. }
-            | Self::Io { .. }
+            | Self::Write { .. }
             | Self::Json { .. }
             | Self::Image(_)
             | Self::Trace { .. } => Failure::Internal,

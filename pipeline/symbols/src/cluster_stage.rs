@@ -5,6 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
+use arrow::array::RecordBatch;
 use indicatif::ProgressBar;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
@@ -12,7 +13,7 @@ use unbolt_run::layout::{self, CLUSTERS, LATENTS, STEPS};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
 };
-use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, write_table};
+use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, TableError, write_table};
 
 use crate::SymbolsError;
 use crate::demos::{LatentSet, load_episodes, load_latents, sweep_inputs};
@@ -327,13 +328,12 @@ fn write_sweep(ctx: &StageContext, swept: &Swept) -> Result<(), SymbolsError> {
             transition_entropy_bits: r.transition_entropy,
         })
         .collect();
-    let path = ctx.output(CLUSTERS.join("sweep.parquet"))?;
-    let batch = SweepTableRow::to_batch(&rows).map_err(|e| SymbolsError::batch(&path, e))?;
-    write_table(&path, &batch).map_err(SymbolsError::WriteTable)?;
-    let path = ctx.output(CLUSTERS.join("labels.parquet"))?;
-    let batch =
-        ClusterLabelRow::to_batch(&swept.labels).map_err(|e| SymbolsError::batch(&path, e))?;
-    write_table(&path, &batch).map_err(SymbolsError::WriteTable)
+    write_rows(ctx, "sweep.parquet", SweepTableRow::to_batch(&rows))?;
+    write_rows(
+        ctx,
+        "labels.parquet",
+        ClusterLabelRow::to_batch(&swept.labels),
+    )
 }
 
 /// Every image's PSG and most probable cluster.
@@ -353,9 +353,18 @@ fn write_psg(
             psg: p.to_vec(),
         })
         .collect();
-    let path = ctx.output(CLUSTERS.join("psg.parquet"))?;
-    let batch = PsgRow::to_batch(&rows, clustering.choice.k as i32)
-        .map_err(|e| SymbolsError::batch(&path, e))?;
+    let batch = PsgRow::to_batch(&rows, clustering.choice.k as i32);
+    write_rows(ctx, "psg.parquet", batch)
+}
+
+/// Writes the table `clusters/<name>` from its rows made into a batch.
+fn write_rows(
+    ctx: &StageContext,
+    name: &str,
+    batch: Result<RecordBatch, TableError>,
+) -> Result<(), SymbolsError> {
+    let path = ctx.output(CLUSTERS.join(name))?;
+    let batch = batch.map_err(|e| SymbolsError::batch(&path, e))?;
     write_table(&path, &batch).map_err(SymbolsError::WriteTable)
 }
 

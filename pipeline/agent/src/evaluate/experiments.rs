@@ -251,21 +251,7 @@ impl EvaluateStage<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::evaluate::EvalParams;
-    use crate::execute::ExecParams;
-    use unbolt_symbols::{GmmParams, PlannerParams};
-
-    fn config(experiment: Experiment, evaluate: EvalParams) -> EvalConfig {
-        EvalConfig {
-            experiment,
-            evaluate,
-            execute: ExecParams::default(),
-            plan: PlannerParams::default(),
-            sim: SimParams::default(),
-            gmm: GmmParams::default(),
-            seed: 0,
-        }
-    }
+    use crate::evaluate::{EvalParams, test_config as config};
 
     #[test]
     fn regression_conditions_keep_the_episode_order_and_indices() {

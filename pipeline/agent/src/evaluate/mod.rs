@@ -245,8 +245,7 @@ impl Stage for EvaluateStage<'_> {
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), AgentError> {
-    std::fs::write(path, bytes).map_err(|source| AgentError::Io {
-        action: "writing",
+    std::fs::write(path, bytes).map_err(|source| AgentError::Write {
         path: path.to_path_buf(),
         source,
     })
@@ -302,20 +301,26 @@ pub fn run_evaluate(
     Ok(unbolt_symbols::into_outcome(done?))
 }
 
+/// A config of `experiment` with `evaluate` and the defaults otherwise.
+#[cfg(test)]
+fn test_config(experiment: Experiment, evaluate: EvalParams) -> EvalConfig {
+    EvalConfig {
+        experiment,
+        evaluate,
+        execute: ExecParams::default(),
+        plan: PlannerParams::default(),
+        sim: SimParams::default(),
+        gmm: GmmParams::default(),
+        seed: 0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn config(experiment: Experiment) -> EvalConfig {
-        EvalConfig {
-            experiment,
-            evaluate: EvalParams::default(),
-            execute: ExecParams::default(),
-            plan: PlannerParams::default(),
-            sim: SimParams::default(),
-            gmm: GmmParams::default(),
-            seed: 0,
-        }
+        test_config(experiment, EvalParams::default())
     }
 
     #[test]
@@ -365,8 +370,7 @@ mod tests {
 
     #[test]
     fn manifests_are_named_by_experiment_and_the_k_sweep_reads_the_steps() {
-        let dir = tempfile::tempdir().unwrap();
-        let run = RunDir::new(dir.path());
+        let run = RunDir::new("run");
         let bar = ProgressBar::hidden();
         let stage = |e| EvaluateStage::new(&run, config(e), tch::Device::Cpu, &bar);
         let s = stage(Experiment::KSweep);
