@@ -3,8 +3,7 @@
 //! does not fit is a clear error rather than a libtorch shape panic.
 
 use serde::{Deserialize, Serialize};
-
-use crate::LearnError;
+use unbolt_run::ParamError;
 
 /// Named architecture presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -92,9 +91,10 @@ impl ArchParams {
         }
     }
 
-    /// Validates the values and works out every shape.
-    pub fn check(&self) -> Result<Shapes, LearnError> {
-        let bad = |name: &'static str, reason: String| Err(LearnError::Arch { name, reason });
+    /// Validates the values and works out every shape; the error names the key inside
+    /// `[train.arch]` (`arch.input_px`).
+    pub fn check(&self) -> Result<Shapes, ParamError> {
+        let bad = |name: &'static str, reason: String| Err(ParamError::new(name, reason));
         if self.header_channels < 1
             || self.latent_dim < 1
             || self.cbam_reduction < 1

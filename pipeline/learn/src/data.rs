@@ -11,7 +11,9 @@ use rand::distributions::{Distribution, WeightedIndex};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use unbolt_schemas::{ClassRelationRow, ClassRow, ImageRow, Relation, for_each_batch};
+use unbolt_schemas::{
+    ClassRelationRow, ClassRow, ImageRow, Relation, TableIoError, for_each_batch,
+};
 
 use crate::LearnError;
 use crate::loss::relation_code;
@@ -56,10 +58,11 @@ impl ImageSet {
             pixels: Vec::new(),
         };
         for_each_batch(images, |b| -> Result<(), LearnError> {
-            for row in ImageRow::from_batch(&b).map_err(|e| LearnError::Data {
+            let rows = ImageRow::from_batch(&b).map_err(|source| TableIoError::Table {
                 path: images.to_path_buf(),
-                problem: e.to_string(),
-            })? {
+                source,
+            })?;
+            for row in rows {
                 if i64::from(row.width) != px
                     || i64::from(row.height) != px
                     || row.encoding != "rgb8"

@@ -11,9 +11,8 @@
 
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
+use unbolt_run::ParamError;
 use unbolt_schemas::Relation;
-
-use crate::LearnError;
 
 /// The loss weights (the `[train.loss]` config table).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -40,18 +39,19 @@ impl Default for LossParams {
 }
 
 impl LossParams {
-    /// Validates the weights.
-    pub fn check(&self) -> Result<(), LearnError> {
+    /// Validates the weights; the error names the key inside `[train.loss]`
+    /// (`loss.alpha`).
+    pub fn check(&self) -> Result<(), ParamError> {
         for (name, v) in [
             ("loss.alpha", self.alpha),
             ("loss.beta", self.beta),
             ("loss.margin_dm", self.margin_dm),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(LearnError::Arch {
+                return Err(ParamError::new(
                     name,
-                    reason: format!("must be a finite number >= 0, got {v}"),
-                });
+                    format!("must be a finite number >= 0, got {v}"),
+                ));
             }
         }
         Ok(())

@@ -1,0 +1,111 @@
+//! A trained model loaded from its directory (weights and config), and single images
+//! through it: μ for grounding, the reconstruction for inspection.
+
+use std::path::Path;
+
+use tch::{Tensor, nn};
+use unbolt_run::hash_path;
+
+use crate::LearnError;
+use crate::arch::ArchParams;
+use crate::model::Vae;
+use crate::train::{CONFIG_FILE, WEIGHTS_FILE};
+
+/// A trained model loaded from a model directory.
+pub struct LoadedModel {
+    /// Keeps the weights alive.
+    pub vs: nn::VarStore,
+    /// The network.
+    pub vae: Vae,
+    /// Its architecture.
+    pub arch: ArchParams,
+    /// BLAKE3 of the weights file.
+    pub hash: String,
+}
+
+/// The architecture a model directory's config describes.
+fn read_arch(config_path: &Path) -> Result<ArchParams, LearnError> {
+    let bytes = std::fs::read(config_path).map_err(|source| LearnError::Unreadable {
+        path: config_path.to_path_buf(),
+        source,
+    })?;
+    let record = |what| {
+        move |source| LearnError::BadRecord {
+            path: config_path.to_path_buf(),
+            what,
+            source,
+        }
+    };
+    let config: serde_json::Value = serde_json::from_slice(&bytes).map_err(record("not JSON"))?;
+    let arch: ArchParams =
+        serde_json::from_value(config["arch"].clone()).map_err(record("no usable `arch`"))?;
+    arch.check().map_err(|source| LearnError::BadArch {
+        path: config_path.to_path_buf(),
+        source,
+    })?;
+    Ok(arch)
+}
+
+/// Loads `model_dir` (weights and config) onto `device`; a damaged or mismatched file
+/// is a clear error.
+pub fn load_model(model_dir: &Path, device: tch::Device) -> Result<LoadedModel, LearnError> {
+    let arch = read_arch(&model_dir.join(CONFIG_FILE))?;
+    let weights = model_dir.join(WEIGHTS_FILE);
+    let mut vs = nn::VarStore::new(device);
+    let vae = Vae::new(&vs.root(), &arch)?;
+    vs.load(&weights).map_err(|source| LearnError::BadWeights {
+        path: weights.clone(),
+        network: "the network its config describes",
+        source,
+    })?;
+    let hash = hash_path(&weights)?;
+    Ok(LoadedModel {
+        vs,
+        vae,
+        arch,
+        hash,
+    })
+}
+
+impl LoadedModel {
+    /// One `px`×`px` RGB image (row-major bytes) as a 1×3×px×px tensor in [0, 1] on
+    /// `device`; an image of another size is an error.
+    fn input_tensor(&self, rgb: &[u8], device: tch::Device) -> Result<Tensor, LearnError> {
+        let px = self.arch.input_px;
+        if rgb.len() != (px * px * 3) as usize {
+            return Err(LearnError::ImageSize { len: rgb.len(), px });
+        }
+        let mut x = Vec::with_capacity(rgb.len());
+        for c in 0..3 {
+            x.extend(rgb.chunks_exact(3).map(|p| f32::from(p[c]) / 255.0));
+        }
+        Ok(Tensor::from_slice(&x)
+            .view([1, 3, px, px])
+            .to_device(device))
+    }
+
+    /// The network's reconstruction of one `px`×`px` RGB image (from μ, evaluation
+    /// mode), as RGB bytes of the same size.
+    pub fn reconstruct_rgb(&self, rgb: &[u8], device: tch::Device) -> Result<Vec<u8>, LearnError> {
+        let input = self.input_tensor(rgb, device)?;
+        let out = tch::no_grad(|| self.vae.forward_t(&input, false)).recon;
+        // CHW floats in [0, 1] → HWC bytes.
+        let chw = Vec::<f32>::try_from(out.to_device(tch::Device::Cpu).view([-1]))
+            .map_err(LearnError::torch("copying the reconstruction to the host"))?;
+        let px = self.arch.input_px;
+        let n = (px * px) as usize;
+        Ok((0..n)
+            .flat_map(|i| (0..3).map(move |c| (i, c)))
+            .map(|(i, c)| (chw[c * n + i].clamp(0.0, 1.0) * 255.0).round() as u8)
+            .collect())
+    }
+
+    /// μ of one `px`×`px` RGB image (row-major bytes), with the same scaling to [0, 1]
+    /// as training and embedding, through the encoder in evaluation mode.
+    pub fn encode_rgb(&self, rgb: &[u8], device: tch::Device) -> Result<Vec<f32>, LearnError> {
+        let input = self.input_tensor(rgb, device)?;
+        let (mu, _) = tch::no_grad(|| self.vae.encode(&input, false));
+        Vec::<f32>::try_from(mu.to_device(tch::Device::Cpu).view([-1]))
+            .map_err(LearnError::torch("copying μ to the host"))
+    }
+}

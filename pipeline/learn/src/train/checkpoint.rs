@@ -1,0 +1,192 @@
+//! Model directories and per-epoch checkpoints: weights as safetensors with the config
+//! and the training log beside them, each checkpoint written whole into a temporary
+//! directory and renamed into place, the last few kept, and `latest.json` naming the one
+//! to resume from.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tch::nn;
+use unbolt_run::write_atomic;
+use unbolt_schemas::{TableIoError, TrainLogRow, read_rows, write_table};
+
+use crate::LearnError;
+use crate::train::TrainParams;
+
+/// The weights file inside a model or checkpoint directory.
+pub const WEIGHTS_FILE: &str = "vae.safetensors";
+/// The config file beside the weights.
+pub const CONFIG_FILE: &str = "config.json";
+/// The training log beside the weights.
+pub const LOG_FILE: &str = "training_log.parquet";
+/// The record of the latest checkpoint, in the checkpoint directory.
+const LATEST_FILE: &str = "latest.json";
+
+/// Checkpoints kept on disk: the latest, and one more in case it is damaged.
+pub const KEPT_CHECKPOINTS: u32 = 2;
+
+/// What a model directory holds: the weights, the config that made them, and the log of
+/// the epochs so far.
+pub(crate) struct ModelFiles<'a> {
+    /// The weights.
+    pub(crate) vs: &'a nn::VarStore,
+    /// The config.
+    pub(crate) params: &'a TrainParams,
+    /// One row before training and one per epoch.
+    pub(crate) log: &'a [TrainLogRow],
+}
+
+impl ModelFiles<'_> {
+    /// Writes weights, config and log into the existing directory `dir`.
+    pub(crate) fn write(&self, dir: &Path) -> Result<(), LearnError> {
+        let weights = dir.join(WEIGHTS_FILE);
+        self.vs
+            .save(&weights)
+            .map_err(|source| LearnError::SaveWeights {
+                path: weights.clone(),
+                source,
+            })?;
+        let path = dir.join(CONFIG_FILE);
+        let config = serde_json::json!({ "train": self.params, "arch": self.params.arch() });
+        let bytes = serde_json::to_vec_pretty(&config).map_err(|source| LearnError::Serialise {
+            path: path.clone(),
+            source,
+        })?;
+        std::fs::write(&path, bytes).map_err(LearnError::io("writing", &path))?;
+        let path = dir.join(LOG_FILE);
+        let batch = TrainLogRow::to_batch(self.log).map_err(|source| {
+            LearnError::WriteTable(TableIoError::Table {
+                path: path.clone(),
+                source,
+            })
+        })?;
+        write_table(&path, &batch).map_err(LearnError::WriteTable)
+    }
+}
+
+/// The checkpoint record `latest.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Latest {
+    epoch: u32,
+    dir: String,
+    resume_key: serde_json::Value,
+}
+
+/// Where training resumes: after `epoch`, with the log so far.
+#[derive(Debug)]
+pub(crate) struct Resumed {
+    /// The last epoch the checkpoint holds.
+    pub(crate) epoch: u32,
+    /// Its training log.
+    pub(crate) log: Vec<TrainLogRow>,
+}
+
+/// Writes a checkpoint after each epoch and finds the one to resume from.
+pub(crate) struct Checkpointer {
+    root: PathBuf,
+    keep: u32,
+    resume_key: serde_json::Value,
+}
+
+/// Removes a file or directory tree; one that is not there is fine.
+fn remove_if_exists(path: &Path) -> std::io::Result<()> {
+    let result = if path.is_dir() {
+        std::fs::remove_dir_all(path)
+    } else {
+        std::fs::remove_file(path)
+    };
+    match result {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
+    }
+}
+
+fn epoch_dir(epoch: u32) -> String {
+    format!("epoch-{epoch:04}")
+}
+
+impl Checkpointer {
+    /// Checkpoints of a run with `params` under `root`, keeping [`KEPT_CHECKPOINTS`].
+    pub(crate) fn new(root: PathBuf, params: &TrainParams) -> Result<Self, LearnError> {
+        let resume_key = params
+            .resume_key()
+            .map_err(|source| LearnError::Serialise {
+                path: root.join(LATEST_FILE),
+                source,
+            })?;
+        Ok(Self {
+            root,
+            keep: KEPT_CHECKPOINTS,
+            resume_key,
+        })
+    }
+
+    /// Writes the checkpoint of `epoch` (whole, or not at all), points `latest.json` at
+    /// it, and removes the one that falls out of the last [`KEPT_CHECKPOINTS`].
+    pub(crate) fn save(&self, files: &ModelFiles<'_>, epoch: u32) -> Result<(), LearnError> {
+        let name = epoch_dir(epoch);
+        let tmp = self
+            .root
+            .join(format!(".{name}.tmp-{}", std::process::id()));
+        let dir = self.root.join(&name);
+        remove_if_exists(&tmp).map_err(LearnError::io("removing", &tmp))?;
+        std::fs::create_dir_all(&tmp).map_err(LearnError::io("creating", &tmp))?;
+        files.write(&tmp)?;
+        remove_if_exists(&dir).map_err(LearnError::io("removing", &dir))?;
+        std::fs::rename(&tmp, &dir).map_err(LearnError::io("moving into place", &dir))?;
+        let latest = Latest {
+            epoch,
+            dir: name,
+            resume_key: self.resume_key.clone(),
+        };
+        let path = self.root.join(LATEST_FILE);
+        let bytes = serde_json::to_vec_pretty(&latest).map_err(|source| LearnError::Serialise {
+            path: path.clone(),
+            source,
+        })?;
+        write_atomic(&path, &bytes)?;
+        if let Some(old) = epoch.checked_sub(self.keep) {
+            let old = self.root.join(epoch_dir(old));
+            // A checkpoint that cannot be removed costs disk space, not correctness.
+            if let Err(e) = remove_if_exists(&old) {
+                tracing::warn!(
+                    "train: could not remove the old checkpoint {}: {e}",
+                    old.display()
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// Loads the latest checkpoint into `vs` when there is one; it must have been made
+    /// with the same config (all but the epochs).
+    pub(crate) fn resume(&self, vs: &mut nn::VarStore) -> Result<Option<Resumed>, LearnError> {
+        let path = self.root.join(LATEST_FILE);
+        let bytes = match std::fs::read(&path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(source) => return Err(LearnError::Unreadable { path, source }),
+        };
+        let latest: Latest =
+            serde_json::from_slice(&bytes).map_err(|source| LearnError::BadRecord {
+                path: path.clone(),
+                what: "not a checkpoint record",
+                source,
+            })?;
+        if latest.resume_key != self.resume_key {
+            return Err(LearnError::OtherConfig { path });
+        }
+        let dir = self.root.join(&latest.dir);
+        let weights = dir.join(WEIGHTS_FILE);
+        vs.load(&weights).map_err(|source| LearnError::BadWeights {
+            path: weights.clone(),
+            network: "this network",
+            source,
+        })?;
+        let log = read_rows(&dir.join(LOG_FILE), TrainLogRow::from_batch)?;
+        Ok(Some(Resumed {
+            epoch: latest.epoch,
+            log,
+        }))
+    }
+}

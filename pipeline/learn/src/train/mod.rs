@@ -1,0 +1,286 @@
+//! The `train` stage: the augmented VAE on image pairs from the relation tables, with a
+//! validation split by episode, a checkpoint after every epoch (weights as safetensors,
+//! the config and the training log beside them, written atomically), `--resume`, and
+//! the mean L1 distance of μ per relation before and after training.
+//!
+//! `params` (the `[train]` table), `split` (training and validation pairs), `trainer`
+//! (network, optimiser, loader: one epoch at a time), `checkpoint` (model directories,
+//! per-epoch checkpoints, resuming).
+
+mod checkpoint;
+mod params;
+mod split;
+mod summary;
+mod trainer;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use indicatif::ProgressBar;
+use serde::Serialize;
+use unbolt_run::{
+    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
+};
+use unbolt_schemas::{ClassRelationRow, ClassRow, TrainLogRow, read_rows};
+
+use crate::LearnError;
+use crate::arch::ArchParams;
+use crate::data::ImageSet;
+use crate::device::select_device;
+
+pub use checkpoint::{CONFIG_FILE, KEPT_CHECKPOINTS, LOG_FILE, WEIGHTS_FILE};
+pub use params::TrainParams;
+pub use summary::TrainSummary;
+
+use checkpoint::{Checkpointer, ModelFiles};
+use split::{Split, ValPairs};
+use trainer::{LossMeans, Trainer, Validation};
+
+/// The stage's name.
+pub const TRAIN_STAGE: &str = layout::stage::TRAIN;
+/// Where the final model goes, relative to the run directory.
+pub const MODEL_DIR: &str = layout::MODEL.path;
+/// Where per-epoch checkpoints go (kept outside the stage's outputs, so that they
+/// survive an interrupted run and `--resume` can continue from them).
+pub const CHECKPOINT_DIR: &str = layout::CHECKPOINTS.path;
+
+/// What the train stage records as its config: `{"train": {…}}`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrainStageParams {
+    /// The `[train]` table.
+    pub train: TrainParams,
+}
+
+impl Params for TrainStageParams {
+    fn check(&self) -> Result<(), ParamError> {
+        self.train.check()
+    }
+}
+
+/// The train stage: its parameters, whether it resumes from the latest checkpoint, and
+/// the progress bar it advances once per batch.
+pub struct TrainStage<'a> {
+    params: TrainStageParams,
+    resume: bool,
+    progress: &'a ProgressBar,
+}
+
+impl<'a> TrainStage<'a> {
+    /// The stage with `params`; `resume` continues from the latest checkpoint when there
+    /// is one made with the same config.
+    pub fn new(params: TrainParams, resume: bool, progress: &'a ProgressBar) -> Self {
+        Self {
+            params: TrainStageParams { train: params },
+            resume,
+            progress,
+        }
+    }
+
+    /// Whether the stage must run even when up to date: resuming always trains on from
+    /// the checkpoint, which the up-to-date check does not look at.
+    pub fn forces_run(&self) -> bool {
+        self.resume
+    }
+}
+
+/// The training log's row before training: only the L1 distances are measured.
+fn before_row(l1: [f64; 3]) -> TrainLogRow {
+    let nan = f64::NAN;
+    TrainLogRow {
+        epoch: 0,
+        values: [
+            nan, nan, nan, nan, nan, nan, nan, nan, l1[0], l1[1], l1[2], nan,
+        ],
+    }
+}
+
+/// The training log's row of one epoch.
+fn epoch_row(epoch: u32, train: LossMeans, val: &Validation, images_per_sec: f64) -> TrainLogRow {
+    let (v, d) = (val.losses, val.l1);
+    TrainLogRow {
+        epoch,
+        values: [
+            train[0],
+            train[1],
+            train[2],
+            train[3],
+            v[0],
+            v[1],
+            v[2],
+            v[3],
+            d[0],
+            d[1],
+            d[2],
+            images_per_sec,
+        ],
+    }
+}
+
+/// The images and their split, read from the stage's inputs.
+fn load_split(
+    ctx: &StageContext,
+    p: &TrainParams,
+    arch: &ArchParams,
+) -> Result<(Arc<ImageSet>, Split), LearnError> {
+    let images = ImageSet::load(&ctx.input(layout::IMAGES.path), arch.input_px)?;
+    let classes = read_rows(&ctx.input(layout::CLASSES.path), ClassRow::from_batch)?;
+    let relations = read_rows(
+        &ctx.input(layout::CLASS_RELATIONS.path),
+        ClassRelationRow::from_batch,
+    )?;
+    let split = Split::new(&images, &classes, &relations, p)?;
+    if split.val_is_train {
+        tracing::warn!(
+            "train: the validation split has no image pairs; validation figures use training pairs"
+        );
+    }
+    Ok((Arc::new(images), split))
+}
+
+impl TrainStage<'_> {
+    /// The epoch to start after and the log so far: the latest checkpoint's when
+    /// resuming from one, else epoch 0 with the L1 distances before training.
+    fn start(
+        &self,
+        trainer: &mut Trainer,
+        checkpoints: &Checkpointer,
+        val: &ValPairs,
+    ) -> Result<(u32, Vec<TrainLogRow>), LearnError> {
+        let resumed = if self.resume {
+            checkpoints.resume(trainer.vs_mut())?
+        } else {
+            None
+        };
+        Ok(match resumed {
+            Some(r) => (r.epoch, r.log),
+            None => (0, vec![before_row(trainer.validate(val).l1)]),
+        })
+    }
+
+    /// Trains the epochs after `start`, logging and checkpointing each.
+    fn train_epochs(
+        &self,
+        trainer: &mut Trainer,
+        checkpoints: &Checkpointer,
+        val: &ValPairs,
+        start: u32,
+        mut log: Vec<TrainLogRow>,
+    ) -> Result<Vec<TrainLogRow>, LearnError> {
+        let p = &self.params.train;
+        let epochs_to_run = p.epochs.saturating_sub(start);
+        self.progress
+            .set_length(u64::from(epochs_to_run) * trainer.batches() as u64);
+        let started = Instant::now();
+        for epoch in start + 1..=p.epochs {
+            let t = trainer.epoch(epoch, self.progress);
+            let v = trainer.validate(val);
+            let done = f64::from(epoch - start) * trainer.images_per_epoch() as f64;
+            log.push(epoch_row(
+                epoch,
+                t,
+                &v,
+                done / started.elapsed().as_secs_f64(),
+            ));
+            tracing::info!(
+                "train: epoch {epoch}/{}: loss {:.2} (recon {:.2}, kl {:.2}, relation {:.2}); val {:.2}; L1 inclusive {:.2} exclusive {:.2} independent {:.2}",
+                p.epochs,
+                t[0],
+                t[1],
+                t[2],
+                t[3],
+                v.losses[0],
+                v.l1[0],
+                v.l1[1],
+                v.l1[2]
+            );
+            let files = ModelFiles {
+                vs: trainer.vs(),
+                params: p,
+                log: &log,
+            };
+            checkpoints.save(&files, epoch)?;
+        }
+        Ok(log)
+    }
+}
+
+impl Stage for TrainStage<'_> {
+    type Params = TrainStageParams;
+    type Summary = TrainSummary;
+    type Error = LearnError;
+    const NAME: &'static str = layout::stage::TRAIN;
+    const VERSION: u32 = 1;
+
+    fn params(&self) -> &TrainStageParams {
+        &self.params
+    }
+
+    fn inputs(&self) -> Vec<Input> {
+        vec![
+            layout::IMAGES.into(),
+            layout::CLASSES.into(),
+            layout::CLASS_RELATIONS.into(),
+        ]
+    }
+
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![PathBuf::from(layout::MODEL.path)]
+    }
+
+    fn run(&self, ctx: &mut StageContext) -> Result<TrainSummary, LearnError> {
+        let p = &self.params.train;
+        let device = select_device(p.device)?;
+        let arch = p.arch();
+        let (images, split) = load_split(ctx, p, &arch)?;
+        let pairs = if p.pairs_per_epoch == 0 {
+            split.train_images
+        } else {
+            p.pairs_per_epoch
+        };
+        let batches = pairs.div_ceil(p.batch_size).max(1);
+        let mut trainer = Trainer::new(p, &arch, device, images.clone(), split.train, batches)?;
+        let val = ValPairs::new(&images, &split.val, p.seed, device);
+        let checkpoints = Checkpointer::new(ctx.input(layout::CHECKPOINTS.path), p)?;
+        let (start, log) = self.start(&mut trainer, &checkpoints, &val)?;
+        let log = self.train_epochs(&mut trainer, &checkpoints, &val, start, log)?;
+
+        let model_dir = ctx.output(layout::MODEL.path)?;
+        std::fs::create_dir_all(&model_dir).map_err(LearnError::io("creating", &model_dir))?;
+        let files = ModelFiles {
+            vs: trainer.vs(),
+            params: p,
+            log: &log,
+        };
+        files.write(&model_dir)?;
+        let l1 = |r: &TrainLogRow| [r.values[8], r.values[9], r.values[10]];
+        let last = log.last();
+        Ok(TrainSummary {
+            device: format!("{device:?}"),
+            train_images: split.train_images,
+            val_images: split.val_images,
+            resumed_from_epoch: start,
+            epochs: p.epochs,
+            images_per_sec: last.map_or(f64::NAN, |r| r.values[11]),
+            l1_before: log.first().map_or([f64::NAN; 3], l1),
+            l1_after: last.map_or([f64::NAN; 3], l1),
+            final_train_total: last.map_or(f64::NAN, |r| r.values[0]),
+        })
+    }
+}
+
+/// Runs the stage through the old entry point (the command line calls it until it runs
+/// [`TrainStage`] itself).
+pub fn run_train(
+    run: &RunDir,
+    params: &TrainParams,
+    resume_training: bool,
+    force: bool,
+    unbolt_version: &str,
+    progress: &ProgressBar,
+) -> Result<(Outcome, TrainSummary), RunError> {
+    let stage = TrainStage::new(params.clone(), resume_training, progress);
+    let options =
+        RunOptions::new(unbolt_version, String::new()).forced(force || stage.forces_run());
+    crate::legacy::run(run, &stage, &options, progress)
+}

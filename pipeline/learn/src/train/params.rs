@@ -1,0 +1,168 @@
+//! The `[train]` config table, its defaults and its check.
+
+use serde::{Deserialize, Serialize};
+use unbolt_run::{ParamError, ensure};
+
+use crate::arch::{ArchParams, Preset};
+use crate::data::JitterParams;
+use crate::device::DeviceChoice;
+use crate::loss::LossParams;
+
+/// The `[train]` config table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainParams {
+    /// Architecture preset: small (64×64, CPU) or paper (256×256). Default small.
+    pub preset: Preset,
+    /// Architecture values replacing the preset's (`[train.arch]`), if given.
+    pub arch: Option<ArchParams>,
+    /// Loss weights (`[train.loss]`).
+    pub loss: LossParams,
+    /// Epochs. Default 15 (the paper trains 75 on a GPU).
+    pub epochs: u32,
+    /// Pairs per batch. Default 24 (the paper's).
+    pub batch_size: usize,
+    /// Adam's learning rate. Default 5e-4: the paper's 1e-4 is for 75 epochs on a GPU;
+    /// with the CPU default's 15 epochs, 5e-4 separates the states far better (cluster
+    /// purity 0.89 against 0.52 at k = 4 on the demo data).
+    pub learning_rate: f64,
+    /// Pairs per epoch; 0 means as many as there are training images. Default 0.
+    pub pairs_per_epoch: usize,
+    /// Share of episodes held out for validation. Default 0.1.
+    pub validation_fraction: f64,
+    /// Weights of inclusive, exclusive and independent pairs in a batch. Default [1, 1, 1].
+    pub relation_mix: [f64; 3],
+    /// Colour jitter (`[train.jitter]`).
+    pub jitter: JitterParams,
+    /// Seed of initialisation, sampling and jitter. Default 0.
+    pub seed: u64,
+    /// auto, cpu or cuda. Default auto.
+    pub device: DeviceChoice,
+}
+
+impl Default for TrainParams {
+    fn default() -> Self {
+        Self {
+            preset: Preset::Small,
+            arch: None,
+            loss: LossParams::default(),
+            epochs: 15,
+            batch_size: 24,
+            learning_rate: 5e-4,
+            pairs_per_epoch: 0,
+            validation_fraction: 0.1,
+            relation_mix: [1.0, 1.0, 1.0],
+            jitter: JitterParams::default(),
+            seed: 0,
+            device: DeviceChoice::Auto,
+        }
+    }
+}
+
+/// Puts `prefix.` before the key of a nested table's error.
+fn under(prefix: &'static str) -> impl FnOnce(ParamError) -> ParamError {
+    move |e| ParamError::new(format!("{prefix}.{}", e.key), e.reason)
+}
+
+impl TrainParams {
+    /// The architecture in effect.
+    pub fn arch(&self) -> ArchParams {
+        self.arch
+            .clone()
+            .unwrap_or_else(|| ArchParams::preset(self.preset))
+    }
+
+    /// Validates everything before any work; the error names the config key.
+    pub fn check(&self) -> Result<(), ParamError> {
+        self.arch().check().map_err(under("train"))?;
+        self.loss.check().map_err(under("train"))?;
+        ensure(self.epochs > 0, "train.epochs", || {
+            "must be at least 1".into()
+        })?;
+        ensure(self.batch_size >= 2, "train.batch_size", || {
+            "must be at least 2 (batch norm needs more than one sample)".into()
+        })?;
+        ensure(
+            self.learning_rate.is_finite() && self.learning_rate > 0.0,
+            "train.learning_rate",
+            || "must be a positive number".into(),
+        )?;
+        ensure(
+            (0.0..1.0).contains(&self.validation_fraction),
+            "train.validation_fraction",
+            || "must be in [0, 1)".into(),
+        )?;
+        let mix = &self.relation_mix;
+        ensure(
+            mix.iter().all(|w| w.is_finite() && *w >= 0.0) && mix.iter().sum::<f64>() > 0.0,
+            "train.relation_mix",
+            || "must be three non-negative weights with a positive sum".into(),
+        )?;
+        let j = &self.jitter;
+        ensure(
+            (0.0..1.0).contains(&j.brightness) && (0.0..1.0).contains(&j.contrast),
+            "train.jitter",
+            || "brightness and contrast must be in [0, 1)".into(),
+        )
+    }
+
+    /// The part of the config a checkpoint must match to be resumed from (all but the
+    /// number of epochs).
+    pub(crate) fn resume_key(&self) -> Result<serde_json::Value, serde_json::Error> {
+        let mut key = self.clone();
+        key.epochs = 0;
+        serde_json::to_value(key)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_pass_the_check() {
+        TrainParams::default().check().unwrap();
+    }
+
+    #[test]
+    fn a_bad_value_is_named_by_its_config_key() {
+        let key = |f: fn(&mut TrainParams)| {
+            let mut p = TrainParams::default();
+            f(&mut p);
+            p.check().unwrap_err().key
+        };
+        assert_eq!(key(|p| p.epochs = 0), "train.epochs");
+        assert_eq!(key(|p| p.batch_size = 1), "train.batch_size");
+        assert_eq!(key(|p| p.learning_rate = f64::NAN), "train.learning_rate");
+        assert_eq!(
+            key(|p| p.validation_fraction = 1.0),
+            "train.validation_fraction"
+        );
+        assert_eq!(key(|p| p.relation_mix = [0.0; 3]), "train.relation_mix");
+        assert_eq!(
+            key(|p| p.relation_mix = [1.0, -1.0, 1.0]),
+            "train.relation_mix"
+        );
+        assert_eq!(key(|p| p.jitter.contrast = 1.0), "train.jitter");
+        assert_eq!(key(|p| p.loss.beta = -1.0), "train.loss.beta");
+        assert_eq!(
+            key(|p| {
+                p.arch = Some(ArchParams {
+                    input_px: 48,
+                    ..ArchParams::default()
+                });
+            }),
+            "train.arch.input_px"
+        );
+    }
+
+    #[test]
+    fn the_resume_key_ignores_only_the_epochs() {
+        let a = TrainParams::default();
+        let mut b = a.clone();
+        b.epochs = 99;
+        assert_eq!(a.resume_key().unwrap(), b.resume_key().unwrap());
+        b.seed = 1;
+        assert_ne!(a.resume_key().unwrap(), b.resume_key().unwrap());
+    }
+}
