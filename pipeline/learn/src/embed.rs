@@ -186,3 +186,90 @@ pub fn run_embed(
     crate::legacy::run(run, &stage, &options, progress)
 }
 
+#[cfg(test)]
+mod tests {
+    use unbolt_run::{Classify, Failure, RunDir, StageError};
+    use unbolt_schemas::read_rows;
+
+    use super::*;
+    use crate::fixture;
+
+    #[allow(clippy::result_large_err)]
+    fn embed(run: &RunDir, params: EmbedParams) -> Result<EmbedSummary, StageError<LearnError>> {
+        let bar = ProgressBar::hidden();
+        let options = RunOptions::new("test", "test").forced(true);
+        unbolt_run::run(run, &EmbedStage::new(params, &bar), &options).map(|d| d.summary)
+    }
+
+    fn trained() -> (tempfile::TempDir, RunDir) {
+        let (dir, run) = fixture::run_dir();
+        let _rng = crate::tch_rng_lock();
+        let bar = ProgressBar::hidden();
+        let stage = crate::TrainStage::new(fixture::train_params(1), false, &bar);
+        unbolt_run::run(&run, &stage, &RunOptions::new("test", "test")).unwrap();
+        (dir, run)
+    }
+
+    fn cpu() -> EmbedParams {
+        EmbedParams {
+            batch_size: 7,
+            device: DeviceChoice::Cpu,
+        }
+    }
+
+    #[test]
+    fn regression_the_recorded_config_keeps_its_shape() {
+        let bar = ProgressBar::hidden();
+        let stage = EmbedStage::new(EmbedParams::default(), &bar);
+        assert_eq!(
+            serde_json::to_value(stage.params()).unwrap(),
+            serde_json::json!({"embed": {"batch_size": 256, "device": "auto"}})
+        );
+    }
+
+    #[test]
+    fn every_image_gets_one_latent_of_the_model() {
+        let (_dir, run) = trained();
+        let s = embed(&run, cpu()).unwrap();
+        assert_eq!((s.images, s.latent_dim), (18, 4));
+        let rows = read_rows(&run.path(LATENTS_FILE), LatentRow::from_batch).unwrap();
+        assert_eq!(rows.len(), 18);
+        assert!(
+            rows.iter()
+                .all(|r| r.mu.len() == 4 && r.model_hash == s.model_hash)
+        );
+        let first = std::fs::read(run.path(LATENTS_FILE)).unwrap();
+        embed(&run, cpu()).unwrap();
+        assert_eq!(first, std::fs::read(run.path(LATENTS_FILE)).unwrap());
+    }
+
+    #[test]
+    fn a_zero_batch_size_is_named_before_anything_runs() {
+        let (_dir, run) = fixture::run_dir();
+        let err = embed(
+            &run,
+            EmbedParams {
+                batch_size: 0,
+                ..cpu()
+            },
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&err, StageError::Params { source, .. } if source.key == "embed.batch_size"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_damaged_model_is_a_bad_input_and_no_cuda_a_bad_config() {
+        let (_dir, run) = trained();
+        std::fs::write(run.path("model/config.json"), b"{\"arch\": 3}").unwrap();
+        let err = embed(&run, cpu()).unwrap_err();
+        assert!(
+            matches!(fixture::stage_failure(&err), LearnError::BadRecord { .. }),
+            "{err}"
+        );
+        assert_eq!(err.failure(), Failure::BadInput);
+        assert_eq!(LearnError::NoCuda.failure(), Failure::BadConfig);
+    }
+}

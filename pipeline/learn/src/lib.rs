@@ -10,6 +10,8 @@ mod data;
 mod device;
 mod embed;
 mod error;
+#[cfg(test)]
+mod fixture;
 mod legacy;
 mod loaded;
 mod loss;

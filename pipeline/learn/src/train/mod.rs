@@ -284,3 +284,6 @@ pub fn run_train(
         RunOptions::new(unbolt_version, String::new()).forced(force || stage.forces_run());
     crate::legacy::run(run, &stage, &options, progress)
 }
+
+#[cfg(test)]
+mod tests;

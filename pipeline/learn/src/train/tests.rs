@@ -1,0 +1,191 @@
+//! The train stage on the fixture run directory: same seed, same bytes; resuming; the
+//! recorded config; refused and damaged checkpoints.
+
+use indicatif::ProgressBar;
+use unbolt_run::{Classify, Failure, RunDir, RunOptions, StageError, layout};
+use unbolt_schemas::{TrainLogRow, read_rows};
+
+use super::*;
+use crate::fixture;
+
+fn options() -> RunOptions {
+    RunOptions::new("test", "test").forced(true)
+}
+
+#[allow(clippy::result_large_err)]
+fn train(
+    run: &RunDir,
+    params: TrainParams,
+    resume: bool,
+) -> Result<TrainSummary, StageError<LearnError>> {
+    let _rng = crate::tch_rng_lock();
+    let bar = ProgressBar::hidden();
+    unbolt_run::run(run, &TrainStage::new(params, resume, &bar), &options()).map(|d| d.summary)
+}
+
+fn bytes(run: &RunDir, rel: &str) -> Vec<u8> {
+    std::fs::read(run.path(rel)).unwrap()
+}
+
+/// The log without its timing column.
+fn log_values(run: &RunDir, rel: &str) -> Vec<(u32, Vec<u64>)> {
+    read_rows(&run.path(rel), TrainLogRow::from_batch)
+        .unwrap()
+        .into_iter()
+        .map(|r| {
+            (
+                r.epoch,
+                r.values[..11].iter().map(|v| v.to_bits()).collect(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn regression_training_is_bit_identical_for_one_seed() {
+    let (_a, run_a) = fixture::run_dir();
+    let (_b, run_b) = fixture::run_dir();
+    let sa = train(&run_a, fixture::train_params(2), false).unwrap();
+    let sb = train(&run_b, fixture::train_params(2), false).unwrap();
+    assert_eq!(
+        sa.final_train_total.to_bits(),
+        sb.final_train_total.to_bits()
+    );
+    assert!(sa.final_train_total.is_finite());
+    for rel in [
+        "model/vae.safetensors",
+        "model/config.json",
+        "checkpoints/train/latest.json",
+        "checkpoints/train/epoch-0001/vae.safetensors",
+    ] {
+        assert_eq!(bytes(&run_a, rel), bytes(&run_b, rel), "{rel}");
+    }
+    let log = log_values(&run_a, "model/training_log.parquet");
+    assert_eq!(log, log_values(&run_b, "model/training_log.parquet"));
+    assert_eq!(log.len(), 3, "the row before training and one per epoch");
+    let mut other = fixture::train_params(2);
+    other.seed = 1;
+    let (_c, run_c) = fixture::run_dir();
+    train(&run_c, other, false).unwrap();
+    assert_ne!(
+        bytes(&run_a, "model/vae.safetensors"),
+        bytes(&run_c, "model/vae.safetensors"),
+        "another seed trains another network"
+    );
+}
+
+#[test]
+fn resuming_continues_after_the_latest_checkpoint_and_keeps_the_last_two() {
+    let (_dir, run) = fixture::run_dir();
+    train(&run, fixture::train_params(2), false).unwrap();
+    let s = train(&run, fixture::train_params(4), true).unwrap();
+    assert_eq!((s.resumed_from_epoch, s.epochs), (2, 4));
+    let root = run.path(layout::CHECKPOINTS.path);
+    let mut kept: Vec<String> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    assert_eq!(kept, ["epoch-0003", "epoch-0004", "latest.json"]);
+    let latest: serde_json::Value =
+        serde_json::from_slice(&bytes(&run, "checkpoints/train/latest.json")).unwrap();
+    assert_eq!(latest["epoch"], 4);
+    assert_eq!(latest["dir"], "epoch-0004");
+    let epochs: Vec<u32> = log_values(&run, "model/training_log.parquet")
+        .into_iter()
+        .map(|r| r.0)
+        .collect();
+    assert_eq!(
+        epochs,
+        [0, 1, 2, 3, 4],
+        "the resumed log goes on from the old one"
+    );
+}
+
+#[test]
+fn regression_the_recorded_config_keeps_its_shape() {
+    // The manifest's config as the closure-API stage recorded it for default parameters.
+    let expected = serde_json::json!({"train": {
+        "arch": null, "batch_size": 24, "device": "auto", "epochs": 15,
+        "jitter": {"brightness": 0.04, "contrast": 0.08}, "learning_rate": 0.0005,
+        "loss": {"alpha": 10.0, "beta": 1.0, "margin_dm": 20.0}, "pairs_per_epoch": 0,
+        "preset": "small", "relation_mix": [1.0, 1.0, 1.0], "seed": 0,
+        "validation_fraction": 0.1
+    }});
+    let bar = ProgressBar::hidden();
+    let stage = TrainStage::new(TrainParams::default(), false, &bar);
+    assert_eq!(serde_json::to_value(stage.params()).unwrap(), expected);
+    let (_dir, run) = fixture::run_dir();
+    train(&run, fixture::train_params(1), false).unwrap();
+    let manifest = run.manifest(TRAIN_STAGE).unwrap().unwrap();
+    assert_eq!(
+        manifest.config,
+        serde_json::json!({ "train": fixture::train_params(1) })
+    );
+}
+
+#[test]
+fn a_bad_parameter_is_named_before_anything_runs() {
+    let (_dir, run) = fixture::run_dir();
+    let mut p = fixture::train_params(1);
+    p.batch_size = 1;
+    let err = train(&run, p, false).unwrap_err();
+    assert!(
+        matches!(&err, StageError::Params { source, .. } if source.key == "train.batch_size"),
+        "{err}"
+    );
+    assert_eq!(err.failure(), Failure::BadConfig);
+    assert!(!run.path(layout::CHECKPOINTS.path).exists());
+}
+
+#[test]
+fn a_checkpoint_of_another_config_or_with_damaged_weights_is_refused() {
+    let (_dir, run) = fixture::run_dir();
+    train(&run, fixture::train_params(1), false).unwrap();
+    let mut other = fixture::train_params(2);
+    other.loss.alpha = 0.5;
+    let err = train(&run, other, true).unwrap_err();
+    assert!(
+        matches!(fixture::stage_failure(&err), LearnError::OtherConfig { .. }),
+        "{err}"
+    );
+    assert_eq!(err.failure(), Failure::BadInput);
+
+    std::fs::write(
+        run.path("checkpoints/train/epoch-0001/vae.safetensors"),
+        b"not weights",
+    )
+    .unwrap();
+    let err = train(&run, fixture::train_params(2), true).unwrap_err();
+    let source = fixture::stage_failure(&err);
+    assert!(matches!(source, LearnError::BadWeights { .. }), "{source}");
+    assert!(
+        std::error::Error::source(source).is_some(),
+        "libtorch's reason is kept"
+    );
+    assert_eq!(err.failure(), Failure::BadInput);
+
+    std::fs::write(run.path("checkpoints/train/latest.json"), b"{").unwrap();
+    let err = train(&run, fixture::train_params(2), true).unwrap_err();
+    assert!(
+        matches!(fixture::stage_failure(&err), LearnError::BadRecord { .. }),
+        "{err}"
+    );
+}
+
+#[test]
+fn regression_a_skipped_stage_reports_the_summary_it_ran_with() {
+    // The fixture has no independent pairs: their L1 distances are NaN, null in JSON.
+    let (_dir, run) = fixture::run_dir();
+    let ran = train(&run, fixture::train_params(1), false).unwrap();
+    assert!(ran.l1_after[2].is_nan());
+    let _rng = crate::tch_rng_lock();
+    let bar = ProgressBar::hidden();
+    let stage = TrainStage::new(fixture::train_params(1), false, &bar);
+    let skipped = unbolt_run::run(&run, &stage, &RunOptions::new("test", "test")).unwrap();
+    assert!(!skipped.ran);
+    assert_eq!(
+        serde_json::to_value(&skipped.summary).unwrap(),
+        serde_json::to_value(&ran).unwrap()
+    );
+}
