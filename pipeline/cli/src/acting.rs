@@ -1,8 +1,13 @@
 //! The commands that act with the learned operators: plan, execute, evaluate.
 
+use std::cell::{Cell, RefCell};
+use std::path::Path;
+
 use anyhow::Context;
-use unbolt_agent::{EvalContext, Grounder, Policy, run_episode, run_evaluate};
-use unbolt_run::RunDir;
+use unbolt_agent::{
+    EpisodeTrace, EvalConfig, EvalSummary, EvaluateStage, Experiment, Grounder, Policy, run_episode,
+};
+use unbolt_run::{RunDir, layout};
 use unbolt_schemas::{ImageRow, for_each_batch};
 use unbolt_sim::Simulator;
 use unbolt_symbols::{PlanOutcome, plan as plan_search};
@@ -10,7 +15,6 @@ use unbolt_symbols::{PlanOutcome, plan as plan_search};
 use crate::args::{ExecuteArgs, GlobalArgs, PlanArgs};
 use crate::config::Config;
 use crate::progress;
-use crate::stages::UNBOLT_VERSION;
 
 fn device(config: &Config) -> anyhow::Result<tch::Device> {
     Ok(unbolt_learn::select_device(config.embed.device)?)
@@ -212,186 +216,199 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
     Ok(())
 }
 
-/// `unbolt evaluate <experiment>`: runs it (or finds it up to date) and prints its table.
-pub fn evaluate(
-    global: &GlobalArgs,
-    config: &mut Config,
-    experiment: unbolt_agent::Experiment,
-    episodes: Option<usize>,
-) -> anyhow::Result<()> {
-    evaluate_traced(global, config, experiment, episodes, None)
+/// The config key of an experiment's episode count (what `evaluate --episodes` sets).
+pub fn episodes_key(experiment: Experiment) -> &'static str {
+    match experiment {
+        Experiment::Static => "evaluate.static_episodes",
+        Experiment::KSweep => "evaluate.k_sweep_episodes",
+        Experiment::Dynamic => "evaluate.dynamic_episodes",
+    }
 }
 
-/// The same, saving the Rerun traces of the first `trace.1` episodes of our policy into
-/// the directory `trace.0` (the experiment then runs even when up to date).
-pub fn evaluate_traced(
+/// `unbolt evaluate <experiment>`: runs it (or finds it up to date) and prints its table;
+/// with `trace` = (dir, n) it also saves the Rerun traces of our first n episodes into
+/// dir (and then runs even when up to date).
+pub fn evaluate(
     global: &GlobalArgs,
-    config: &mut Config,
-    experiment: unbolt_agent::Experiment,
-    episodes: Option<usize>,
-    trace: Option<(&std::path::Path, usize)>,
+    config: &Config,
+    experiment: Experiment,
+    trace: Option<(&Path, usize)>,
 ) -> anyhow::Result<()> {
-    if let Some(n) = episodes {
-        match experiment {
-            unbolt_agent::Experiment::Static => config.evaluate.static_episodes = n,
-            unbolt_agent::Experiment::KSweep => config.evaluate.k_sweep_episodes = n,
-            unbolt_agent::Experiment::Dynamic => config.evaluate.dynamic_episodes = n,
-        }
-    }
     let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, &format!("evaluate {}", experiment.name()));
     if let Some((dir, _)) = trace {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let recorded = std::cell::Cell::new(0usize);
-    // The latent-space view of the operators in use (one per k in the k sweep).
-    let space: std::cell::RefCell<Option<(usize, Option<unbolt_viewer::LatentSpace>)>> =
-        std::cell::RefCell::new(None);
-    let hook = |t: &unbolt_agent::EpisodeTrace, g: &Grounder| -> Result<(), String> {
-        let Some((dir, limit)) = trace else {
-            return Ok(());
-        };
-        if recorded.get() >= limit {
-            return Ok(());
-        }
-        recorded.set(recorded.get() + 1);
-        let sink = unbolt_viewer::Sink::Save(dir.join(format!(
-            "{}-k{}.rrd",
-            t.episode_id,
-            g.operators().space().k
-        )));
-        let k = g.operators().space().k;
-        let mut cached = space.borrow_mut();
-        if cached.as_ref().is_none_or(|(ck, _)| *ck != k) {
-            *cached = Some((k, crate::view::latent_space(&run, g)));
-        }
-        let latent = cached.as_ref().and_then(|(_, s)| s.as_ref());
-        crate::view::trace(t, Some(g), latent, &sink).map_err(|e| format!("{e:#}"))
+    let recorder = TraceRecorder::new(&run, trace);
+    let hook = |t: &EpisodeTrace, g: &Grounder| recorder.record(t, g);
+    let params = EvalConfig {
+        experiment,
+        evaluate: config.evaluate.clone(),
+        execute: config.execute,
+        plan: config.plan,
+        sim: config.sim.clone(),
+        gmm: config.cluster.gmm,
+        seed: config.cluster.seed,
     };
-    let force = global.force || trace.is_some();
-    let cx = EvalContext {
-        run: &run,
-        sim: &config.sim,
-        eval: &config.evaluate,
-        exec: &config.execute,
-        planner: &config.plan,
-        gmm: (&config.cluster.gmm, config.cluster.seed),
-        device: device(config)?,
-        on_trace: trace.map(|_| {
-            &hook as &dyn Fn(&unbolt_agent::EpisodeTrace, &Grounder) -> Result<(), String>
-        }),
+    let mut stage = EvaluateStage::new(&run, params, device(config)?, &bar);
+    if trace.is_some() {
+        stage = stage.with_trace(&hook);
+    }
+    let forced = GlobalArgs {
+        force: global.force || trace.is_some(),
+        ..global.clone()
     };
     let started = std::time::Instant::now();
-    let (outcome, summary) = run_evaluate(&cx, experiment, force, UNBOLT_VERSION, &bar)
-        .with_context(|| {
-            format!(
-                "evaluating {} in {}",
-                experiment.name(),
-                run.root().display()
-            )
-        })?;
+    let done = crate::stages::run(&forced, &stage)?;
+    bar.finish_and_clear();
     if !global.quiet {
-        println!("{}", summary.markdown);
+        println!("{}", done.summary.markdown);
     }
     if let Some((dir, _)) = trace {
-        tracing::info!("evaluate: {} traces in {}", recorded.get(), dir.display());
+        tracing::info!("evaluate: {} traces in {}", recorder.count(), dir.display());
     }
-    let dir = run.path("eval").join(experiment.name());
     tracing::info!(
         "evaluate {}: {} in {:.1} s; table, plot and episodes in {}",
         experiment.name(),
-        match outcome {
-            unbolt_run::Outcome::Ran(_) => "ran",
-            unbolt_run::Outcome::Skipped(_) => "up to date (use --force to run it again)",
+        if done.ran {
+            "ran"
+        } else {
+            "up to date (use --force to run it again)"
         },
         started.elapsed().as_secs_f64(),
-        dir.display()
+        run.path(layout::EVAL.join(experiment.name())).display()
     );
     Ok(())
+}
+
+/// Saves the Rerun traces of the first episodes of our policy, with the latent-space
+/// view of the operators in use (one per k in the k sweep).
+struct TraceRecorder<'a> {
+    run: &'a RunDir,
+    trace: Option<(&'a Path, usize)>,
+    recorded: Cell<usize>,
+    space: RefCell<Option<(usize, Option<unbolt_viewer::LatentSpace>)>>,
+}
+
+impl<'a> TraceRecorder<'a> {
+    fn new(run: &'a RunDir, trace: Option<(&'a Path, usize)>) -> Self {
+        Self {
+            run,
+            trace,
+            recorded: Cell::new(0),
+            space: RefCell::new(None),
+        }
+    }
+
+    fn count(&self) -> usize {
+        self.recorded.get()
+    }
+
+    fn record(&self, t: &EpisodeTrace, g: &Grounder) -> Result<(), String> {
+        let Some((dir, limit)) = self.trace else {
+            return Ok(());
+        };
+        if self.recorded.get() >= limit {
+            return Ok(());
+        }
+        self.recorded.set(self.recorded.get() + 1);
+        let k = g.operators().space().k;
+        let sink = unbolt_viewer::Sink::Save(dir.join(format!("{}-k{k}.rrd", t.episode_id)));
+        let mut cached = self.space.borrow_mut();
+        if cached.as_ref().is_none_or(|(ck, _)| *ck != k) {
+            *cached = Some((k, crate::view::latent_space(self.run, g)));
+        }
+        let latent = cached.as_ref().and_then(|(_, s)| s.as_ref());
+        crate::view::trace(t, Some(g), latent, &sink).map_err(|e| format!("{e:#}"))
+    }
 }
 
 /// `unbolt evaluate ablation`: the static experiment with the configured loss and with a
 /// plain β-VAE (α = 0) trained, embedded, clustered and turned into operators in
 /// `<run-dir>/ablation-alpha0/` from a copy of this run's dataset and relations; both
 /// tables side by side in `eval/ablation/summary.md`.
-pub fn ablation(
-    global: &GlobalArgs,
-    config: &Config,
-    episodes: Option<usize>,
-) -> anyhow::Result<()> {
+pub fn ablation(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     let run = RunDir::new(&global.run_dir);
     let sub_dir = run.path("ablation-alpha0");
-    for rel in ["dataset", "relations"] {
-        let (from, to) = (run.path(rel), sub_dir.join(rel));
-        anyhow::ensure!(
-            from.exists(),
-            "{} is missing: run `unbolt ingest` and `unbolt relate` first",
-            from.display()
-        );
-        copy_tree(&from, &to)
-            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
-    }
-    for stage in ["simulate", "ingest", "relate"] {
-        let (from, to) = (
-            run.manifest_path(stage),
-            RunDir::new(&sub_dir).manifest_path(stage),
-        );
-        if from.exists() {
-            std::fs::create_dir_all(to.parent().unwrap_or(&sub_dir))?;
-            std::fs::copy(&from, &to).with_context(|| format!("copying {}", from.display()))?;
-        }
-    }
-    let mut ours_config = config.clone();
-    evaluate(
-        global,
-        &mut ours_config,
-        unbolt_agent::Experiment::Static,
-        episodes,
-    )?;
+    copy_dataset(&run, &sub_dir)?;
+    evaluate(global, config, Experiment::Static, None)?;
     let mut plain = config.clone();
     plain.train.loss.alpha = 0.0;
     let sub = GlobalArgs {
         run_dir: sub_dir.clone(),
         ..global.clone()
     };
-    crate::stages::train(&sub, &plain, false)?;
-    crate::stages::embed(&sub, &plain)?;
-    crate::stages::cluster(&sub, &plain)?;
-    crate::stages::operators(&sub, &plain)?;
-    evaluate(&sub, &mut plain, unbolt_agent::Experiment::Static, episodes)?;
-    let read = |dir: &std::path::Path| -> anyhow::Result<serde_json::Value> {
-        let path = dir.join("eval/static/summary.json");
-        Ok(serde_json::from_slice(
-            &std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
-        )?)
+    crate::pipeline::run_steps(crate::pipeline::LEARN_AND_EVALUATE, &sub, &plain)?;
+    let read = |dir: &Path| -> anyhow::Result<EvalSummary> {
+        let path = dir.join(layout::EVAL.join("static/summary.json"));
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        serde_json::from_slice(&bytes).with_context(|| format!("{} is not valid", path.display()))
     };
-    let (a, b) = (read(run.root())?, read(&sub_dir)?);
-    let mut md = format!(
-        "# Ablation: the relation loss (α = {}) against a plain β-VAE (α = 0), static environment\n\n| type | episodes | ours first % | ours overall % | plain VAE first % | plain VAE overall % | plain VAE k |\n|---|---|---|---|---|---|---|\n",
-        config.train.loss.alpha
-    );
+    let (ours, plain_summary) = (read(run.root())?, read(&sub_dir)?);
     let k_plain = RunDir::new(&sub_dir)
-        .manifest("cluster")?
-        .map_or(0, |m| m.summary["k"].as_u64().unwrap_or(0));
-    for t in ["AI", "API", "AMI", "APMI", "summary"] {
-        let (x, y) = (&a["rates"]["ours"][t], &b["rates"]["ours"][t]);
-        md.push_str(&format!(
-            "| {t} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {k_plain} |\n",
-            x["episodes"],
-            x["first"].as_f64().unwrap_or(0.0),
-            x["overall"].as_f64().unwrap_or(0.0),
-            y["first"].as_f64().unwrap_or(0.0),
-            y["overall"].as_f64().unwrap_or(0.0)
-        ));
-    }
-    let out = run.path("eval/ablation/summary.md");
-    std::fs::create_dir_all(out.parent().unwrap_or(run.root()))?;
+        .manifest(layout::stage::CLUSTER)?
+        .and_then(|m| m.summary["k"].as_u64())
+        .context("the ablation's cluster manifest has no k")?;
+    let md = ablation_table(config.train.loss.alpha, &ours, &plain_summary, k_plain);
+    let out = run.path(layout::EVAL.join("ablation/summary.md"));
     unbolt_run::write_atomic(&out, md.as_bytes())
         .with_context(|| format!("writing {}", out.display()))?;
     if !global.quiet {
         println!("{md}");
     }
     tracing::info!("evaluate ablation: table in {}", out.display());
+    Ok(())
+}
+
+/// The ablation's Markdown table: ours against the plain β-VAE per type.
+fn ablation_table(alpha: f64, ours: &EvalSummary, plain: &EvalSummary, k_plain: u64) -> String {
+    let mut md = format!(
+        "# Ablation: the relation loss (α = {alpha}) against a plain β-VAE (α = 0), static environment\n\n| type | episodes | ours first % | ours overall % | plain VAE first % | plain VAE overall % | plain VAE k |\n|---|---|---|---|---|---|---|\n"
+    );
+    let rates = |s: &EvalSummary, t: &str| {
+        s.rates
+            .get(Policy::Ours.name())
+            .and_then(|r| r.get(t))
+            .cloned()
+            .unwrap_or_default()
+    };
+    for t in ["AI", "API", "AMI", "APMI", "summary"] {
+        let (x, y) = (rates(ours, t), rates(plain, t));
+        md.push_str(&format!(
+            "| {t} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {k_plain} |\n",
+            x.episodes, x.first, x.overall, y.first, y.overall
+        ));
+    }
+    md
+}
+
+/// Copies this run's dataset, relations and their manifests into `sub_dir`.
+fn copy_dataset(run: &RunDir, sub_dir: &Path) -> anyhow::Result<()> {
+    for artifact in [layout::DATASET, layout::RELATIONS] {
+        let (from, to) = (run.path(artifact.path), sub_dir.join(artifact.path));
+        anyhow::ensure!(
+            from.exists(),
+            "{} is missing: run `unbolt {}` first",
+            from.display(),
+            artifact.made_by
+        );
+        copy_tree(&from, &to)
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+    }
+    let sub = RunDir::new(sub_dir);
+    for stage in [
+        layout::stage::SIMULATE,
+        layout::stage::INGEST,
+        layout::stage::RELATE,
+    ] {
+        let (from, to) = (run.manifest_path(stage), sub.manifest_path(stage));
+        if from.exists() {
+            let parent = to.parent().unwrap_or(sub_dir);
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("creating {}", parent.display()))?;
+            std::fs::copy(&from, &to).with_context(|| format!("copying {}", from.display()))?;
+        }
+    }
     Ok(())
 }
 

@@ -6,6 +6,7 @@ mod config;
 mod exit;
 mod flags;
 mod logging;
+mod pipeline;
 mod progress;
 mod stages;
 mod view;
@@ -13,6 +14,8 @@ mod view;
 use std::process::ExitCode;
 
 use clap::{CommandFactory, FromArgMatches};
+
+use unbolt_agent::Experiment;
 
 use crate::args::{Cli, Command, ExperimentArg};
 use crate::config::Config;
@@ -41,97 +44,49 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli, mut config: Config) -> anyhow::Result<ExitCode> {
+    let global = &cli.global;
     match cli.command {
-        Command::Config => {
-            print!("{}", config.to_toml()?);
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Config => print!("{}", config.to_toml()?),
         Command::Demo => {
-            stages::simulate(&cli.global, &config)?;
-            stages::ingest(&cli.global, &config, &[])?;
-            stages::relate(&cli.global, &config)?;
-            stages::audit(&cli.global, false)?;
-            stages::train(&cli.global, &config, false)?;
-            stages::embed(&cli.global, &config)?;
-            stages::cluster(&cli.global, &config)?;
-            stages::operators(&cli.global, &config)?;
-            acting::evaluate_traced(
-                &cli.global,
-                &mut config,
-                unbolt_agent::Experiment::Static,
-                None,
-                None,
-            )?;
-            tracing::info!(
-                "demo: ran simulate, ingest, relate, audit, train, embed, cluster, operators and evaluate static"
-            );
-            Ok(ExitCode::SUCCESS)
+            pipeline::run_steps(pipeline::DEMO, global, &config)?;
+            let names: Vec<&str> = pipeline::DEMO.iter().map(|s| s.name()).collect();
+            tracing::info!("demo: ran {}", names.join(", "));
         }
-        Command::Simulate => {
-            stages::simulate(&cli.global, &config)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Ingest(args) => {
-            stages::ingest(&cli.global, &config, &args.inputs)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Relate => {
-            stages::relate(&cli.global, &config)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Audit => {
-            stages::audit(&cli.global, true)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Train(args) => {
-            stages::train(&cli.global, &config, args.resume)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Embed => {
-            stages::embed(&cli.global, &config)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Cluster => {
-            stages::cluster(&cli.global, &config)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Operators => {
-            stages::operators(&cli.global, &config)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Plan(args) => {
-            acting::plan(&cli.global, &config, &args)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::Execute(args) => {
-            acting::execute(&cli.global, &config, &args)?;
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Simulate => stages::simulate(global, &config)?,
+        Command::Ingest(args) => stages::ingest(global, &config, &args.inputs)?,
+        Command::Relate => stages::relate(global, &config)?,
+        Command::Audit => stages::audit(global, true)?,
+        Command::Train(args) => stages::train(global, &config, args.resume)?,
+        Command::Embed => stages::embed(global, &config)?,
+        Command::Cluster => stages::cluster(global, &config)?,
+        Command::Operators => stages::operators(global)?,
+        Command::Plan(args) => acting::plan(global, &config, &args)?,
+        Command::Execute(args) => acting::execute(global, &config, &args)?,
         Command::Evaluate(args) => {
             let experiment = match args.experiment {
-                ExperimentArg::Static => unbolt_agent::Experiment::Static,
-                ExperimentArg::KSweep => unbolt_agent::Experiment::KSweep,
-                ExperimentArg::Dynamic => unbolt_agent::Experiment::Dynamic,
-                ExperimentArg::Ablation => {
-                    acting::ablation(&cli.global, &config, args.episodes)?;
-                    return Ok(ExitCode::SUCCESS);
-                }
+                ExperimentArg::Static | ExperimentArg::Ablation => Experiment::Static,
+                ExperimentArg::KSweep => Experiment::KSweep,
+                ExperimentArg::Dynamic => Experiment::Dynamic,
             };
-            let trace = args.trace.as_deref().map(|dir| (dir, args.trace_episodes));
-            acting::evaluate_traced(&cli.global, &mut config, experiment, args.episodes, trace)?;
-            Ok(ExitCode::SUCCESS)
-        }
-        Command::View(args) => {
-            match &args.what {
-                args::ViewWhat::Episode { id, out } => {
-                    view::episode(&cli.global, id, view::sink_of(out))?
-                }
-                args::ViewWhat::Latents { out } => view::latents(&cli.global, view::sink_of(out))?,
-                args::ViewWhat::Training { out } => {
-                    view::training(&cli.global, &config, view::sink_of(out))?
-                }
+            if let Some(n) = args.episodes {
+                config
+                    .set(acting::episodes_key(experiment), &n.to_string())
+                    .map_err(exit::bad_config)?;
             }
-            Ok(ExitCode::SUCCESS)
+            if args.experiment == ExperimentArg::Ablation {
+                acting::ablation(global, &config)?;
+            } else {
+                let trace = args.trace.as_deref().map(|dir| (dir, args.trace_episodes));
+                acting::evaluate(global, &config, experiment, trace)?;
+            }
         }
+        Command::View(args) => match &args.what {
+            args::ViewWhat::Episode { id, out } => view::episode(global, id, view::sink_of(out))?,
+            args::ViewWhat::Latents { out } => view::latents(global, view::sink_of(out))?,
+            args::ViewWhat::Training { out } => {
+                view::training(global, &config, view::sink_of(out))?
+            }
+        },
     }
+    Ok(ExitCode::SUCCESS)
 }

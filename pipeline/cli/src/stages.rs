@@ -1,7 +1,6 @@
 //! Each stage's command: turn flags into params over the config, run the stage, report.
 
-use anyhow::Context;
-use unbolt_run::{Classify, Done, Outcome, RunDir, RunOptions, Stage};
+use unbolt_run::{Classify, Done, RunDir, RunOptions, Stage, layout};
 use unbolt_sim::{Simulate, SimulateConfig};
 
 use crate::args::GlobalArgs;
@@ -40,7 +39,6 @@ where
 
 /// `unbolt simulate`.
 pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, "simulate");
     let stage = Simulate::new(
         SimulateConfig {
@@ -63,7 +61,7 @@ pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         summary.episodes_written,
         summary.images,
         summary.files.len(),
-        run.path(unbolt_sim::RAW_DIR).display(),
+        global.run_dir.join(layout::RAW.path).display(),
         types.join(", ")
     );
     if summary.episodes_dropped_repeated > 0 {
@@ -87,24 +85,15 @@ pub fn ingest(
     config: &Config,
     inputs: &[std::path::PathBuf],
 ) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, "ingest");
-    let (outcome, summary) = unbolt_dataset::run_ingest(
-        &run,
-        inputs,
-        &config.ingest,
-        &config.topics,
-        global.force,
-        UNBOLT_VERSION,
-        &bar,
-    )
-    .with_context(|| {
-        format!(
-            "ingesting into {}",
-            run.path(unbolt_dataset::DATASET_DIR).display()
-        )
-    })?;
-    let verb = verb(&outcome, "wrote", "ingest");
+    let params = unbolt_dataset::IngestConfig {
+        ingest: config.ingest.clone(),
+        topics: config.topics.clone(),
+    };
+    let stage = unbolt_dataset::Ingest::new(params, inputs.to_vec(), &bar);
+    let done = run(global, &stage)?;
+    bar.finish_and_clear();
+    let (summary, verb) = (&done.summary, done_verb(done.ran, "wrote", "ingest"));
     tracing::info!(
         "ingest: {verb} {} episodes, {} steps, {} images from {} file(s) ({:.1} MB) into {}",
         summary.episodes,
@@ -112,7 +101,7 @@ pub fn ingest(
         summary.images,
         summary.files.len(),
         summary.bytes_read as f64 / 1e6,
-        run.path(unbolt_dataset::DATASET_DIR).display()
+        global.run_dir.join(layout::DATASET.path).display()
     );
     for skip in &summary.skipped {
         tracing::warn!(
@@ -130,16 +119,11 @@ pub fn ingest(
 
 /// `unbolt relate`.
 pub fn relate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
-    let (outcome, s) =
-        unbolt_dataset::run_relate(&run, &config.relate, global.force, UNBOLT_VERSION)
-            .with_context(|| {
-                format!(
-                    "relating into {}",
-                    run.path(unbolt_dataset::RELATIONS_DIR).display()
-                )
-            })?;
-    let verb = verb(&outcome, "wrote", "relate");
+    let stage = unbolt_dataset::Relate::new(unbolt_dataset::RelateConfig {
+        relate: config.relate,
+    });
+    let done = run(global, &stage)?;
+    let (s, verb) = (&done.summary, done_verb(done.ran, "wrote", "relate"));
     let counts: Vec<String> = s
         .pairs_total
         .iter()
@@ -161,11 +145,12 @@ pub fn relate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `unbolt audit`: prints the report and says where it was written.
+/// `unbolt audit`: prints the report (when `print`) and says where it was written.
 pub fn audit(global: &GlobalArgs, print: bool) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
-    let (_, report, markdown) = unbolt_dataset::run_audit(&run, global.force, UNBOLT_VERSION)
-        .with_context(|| format!("auditing the dataset in {}", run.root().display()))?;
+    run(global, &unbolt_dataset::Audit::new())?;
+    let run_dir = RunDir::new(&global.run_dir);
+    let (report, markdown) = unbolt_dataset::read_report(&run_dir)
+        .map_err(|e| classified(e, "reading the audit report"))?;
     if print && !global.quiet {
         println!("{markdown}");
     }
@@ -174,32 +159,22 @@ pub fn audit(global: &GlobalArgs, print: bool) -> anyhow::Result<()> {
         report.episodes,
         report.images,
         report.images_per_class.len(),
-        run.path(unbolt_dataset::AUDIT_DIR)
-            .join("report.md")
-            .display()
+        run_dir.path(layout::AUDIT.join("report.md")).display()
     );
     Ok(())
 }
 
 /// `unbolt train`.
 pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, "train");
-    let (outcome, s) = unbolt_learn::run_train(
-        &run,
-        &config.train,
-        resume,
-        global.force,
-        UNBOLT_VERSION,
-        &bar,
-    )
-    .with_context(|| {
-        format!(
-            "training into {}",
-            run.path(unbolt_learn::MODEL_DIR).display()
-        )
-    })?;
-    let verb = verb(&outcome, "trained", "train");
+    let stage = unbolt_learn::TrainStage::new(config.train.clone(), resume, &bar);
+    let forced = GlobalArgs {
+        force: global.force || stage.forces_run(),
+        ..global.clone()
+    };
+    let done = run(&forced, &stage)?;
+    bar.finish_and_clear();
+    let (s, verb) = (&done.summary, done_verb(done.ran, "trained", "train"));
     tracing::info!(
         "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ inclusive {:.2} → {:.2}, exclusive {:.2} → {:.2}, independent {:.2} → {:.2}",
         s.epochs,
@@ -219,23 +194,16 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
 
 /// `unbolt embed`.
 pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, "embed");
-    let (outcome, s) =
-        unbolt_learn::run_embed(&run, &config.embed, global.force, UNBOLT_VERSION, &bar)
-            .with_context(|| {
-                format!(
-                    "embedding into {}",
-                    run.path(unbolt_learn::LATENTS_FILE).display()
-                )
-            })?;
-    let verb = verb(&outcome, "wrote", "embed");
+    let done = run(global, &unbolt_learn::EmbedStage::new(config.embed, &bar))?;
+    bar.finish_and_clear();
+    let (s, verb) = (&done.summary, done_verb(done.ran, "wrote", "embed"));
     tracing::info!(
         "embed: {verb} {} latents of {} dimensions on {} into {} (model {})",
         s.images,
         s.latent_dim,
         s.device,
-        run.path(unbolt_learn::LATENTS_FILE).display(),
+        global.run_dir.join(layout::LATENTS.path).display(),
         &s.model_hash.get(..12).unwrap_or("")
     );
     Ok(())
@@ -243,17 +211,13 @@ pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
 
 /// `unbolt cluster`: the sweep as a table, the k chosen and how.
 pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, "cluster");
-    let (outcome, s) =
-        unbolt_symbols::run_cluster(&run, &config.cluster, global.force, UNBOLT_VERSION, &bar)
-            .with_context(|| {
-                format!(
-                    "clustering into {}",
-                    run.path(unbolt_symbols::CLUSTERS_DIR).display()
-                )
-            })?;
-    let verb = verb(&outcome, "clustered", "cluster");
+    let done = run(
+        global,
+        &unbolt_symbols::ClusterStage::new(config.cluster.clone(), &bar),
+    )?;
+    bar.finish_and_clear();
+    let (s, verb) = (&done.summary, done_verb(done.ran, "clustered", "cluster"));
     let mut table = String::from("   k   incorrect   rate   entropy (bits)   inertia");
     for r in &s.sweep {
         table.push_str(&format!(
@@ -266,20 +230,20 @@ pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
             if r.k == s.k { "   ← chosen" } else { "" }
         ));
     }
+    let none = || "none under the threshold".to_owned();
     tracing::info!(
         "cluster: {verb} {} latents of {} demonstrations; k = {} ({}; incorrect-sequence rule: {}, entropy rule: {}); GMM cluster sizes {:?}, mean top PSG {:.3}; sweep plot {}\n{table}",
         s.latents,
         s.demonstrations,
         s.k,
         s.chosen_by,
-        s.k_by_incorrect
-            .map_or("none under the threshold".into(), |k| k.to_string()),
-        s.k_by_entropy
-            .map_or("none under the threshold".into(), |k| k.to_string()),
+        s.k_by_incorrect.map_or_else(none, |k| k.to_string()),
+        s.k_by_entropy.map_or_else(none, |k| k.to_string()),
         s.cluster_sizes,
         s.mean_max_psg,
-        run.path(unbolt_symbols::CLUSTERS_DIR)
-            .join("sweep.png")
+        global
+            .run_dir
+            .join(layout::CLUSTERS.join("sweep.png"))
             .display()
     );
     if s.chosen_by == "lowest-incorrect-rate" {
@@ -294,23 +258,12 @@ pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
 }
 
 /// `unbolt operators`.
-pub fn operators(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
-    let encoder = std::path::Path::new(unbolt_learn::MODEL_DIR).join(unbolt_learn::WEIGHTS_FILE);
-    let recorded = serde_json::json!({
-        "train": config.train,
-        "embed": config.embed,
-        "cluster": config.cluster,
-    });
-    let (outcome, s) =
-        unbolt_symbols::run_operators(&run, &encoder, &recorded, global.force, UNBOLT_VERSION)
-            .with_context(|| {
-                format!(
-                    "learning operators into {}",
-                    run.path(unbolt_symbols::OPERATORS_DIR).display()
-                )
-            })?;
-    let verb = verb(&outcome, "wrote", "learn operators");
+pub fn operators(global: &GlobalArgs) -> anyhow::Result<()> {
+    let done = run(global, &unbolt_symbols::OperatorsStage::new())?;
+    let (s, verb) = (
+        &done.summary,
+        done_verb(done.ran, "wrote", "learn operators"),
+    );
     let transitions: Vec<String> = s
         .transitions
         .iter()
@@ -323,19 +276,12 @@ pub fn operators(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         s.groups,
         s.demonstrations,
         transitions.join(", "),
-        run.path(unbolt_symbols::OPERATORS_DIR)
-            .join(unbolt_symbols::OPERATORS_FILE)
-            .display()
+        global.run_dir.join(layout::OPERATORS_FILE.path).display()
     );
     Ok(())
 }
 
 /// How a stage's report line starts: what it did, or that it was up to date.
-fn verb(outcome: &Outcome, ran: &str, again: &str) -> String {
-    done_verb(matches!(outcome, Outcome::Ran(_)), ran, again)
-}
-
-/// The same for a stage that ran (or not).
 fn done_verb(ran: bool, did: &str, again: &str) -> String {
     if ran {
         did.to_owned()
