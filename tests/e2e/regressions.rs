@@ -96,3 +96,21 @@ fn regression_stale_skip_a_changed_build_reruns_the_stage() {
         serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
     assert_eq!(manifest["build"], build.as_str());
 }
+
+/// `unbolt --run-dir R ingest x.mcap` looked for `R/x.mcap`: a path given on the command
+/// line is relative to the working directory.
+#[test]
+fn regression_ingest_reads_relative_paths_from_the_working_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let made = dir.path().join("made");
+    unbolt_in(&made)
+        .args(["-q", "simulate", "--episodes", "2"])
+        .assert()
+        .success();
+    unbolt_in(&dir.path().join("other"))
+        .current_dir(dir.path())
+        .args(["ingest", "made/raw/demos-0000.mcap"])
+        .assert()
+        .success();
+    assert!(dir.path().join("other/dataset/steps.parquet").exists());
+}

@@ -1,5 +1,6 @@
 //! Each stage's command: turn flags into params over the config, run the stage, report.
 
+use anyhow::Context;
 use unbolt_run::{Classify, Done, RunDir, RunOptions, Stage, layout};
 use unbolt_sim::{Simulate, SimulateConfig};
 
@@ -90,7 +91,13 @@ pub fn ingest(
         ingest: config.ingest.clone(),
         topics: config.topics.clone(),
     };
-    let stage = unbolt_dataset::Ingest::new(params, inputs.to_vec(), &bar);
+    // Paths on the command line are relative to the working directory, not to the run
+    // directory the stage resolves its own inputs against.
+    let inputs = inputs
+        .iter()
+        .map(|p| std::path::absolute(p).with_context(|| format!("resolving {}", p.display())))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let stage = unbolt_dataset::Ingest::new(params, inputs, &bar);
     let done = run(global, &stage)?;
     bar.finish_and_clear();
     let (summary, verb) = (&done.summary, done_verb(done.ran, "wrote", "ingest"));
