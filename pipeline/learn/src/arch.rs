@@ -191,24 +191,18 @@ mod tests {
 
     #[test]
     fn sizes_that_do_not_fit_are_named() {
-        let mut a = ArchParams::preset(Preset::Small);
-        a.input_px = 48;
-        assert!(a.check().unwrap_err().to_string().contains("arch.input_px"));
-        let mut a = ArchParams::preset(Preset::Small);
-        a.pool_kernel_px = 5;
-        assert!(
-            a.check()
-                .unwrap_err()
-                .to_string()
-                .contains("arch.pool_kernel_px")
+        let key = |f: fn(&mut ArchParams)| {
+            let mut a = ArchParams::preset(Preset::Small);
+            f(&mut a);
+            a.check().unwrap_err().key
+        };
+        assert_eq!(key(|a| a.input_px = 48), "arch.input_px");
+        assert_eq!(key(|a| a.input_px = 96), "arch.input_px");
+        assert_eq!(key(|a| a.pool_kernel_px = 5), "arch.pool_kernel_px");
+        assert_eq!(
+            key(|a| a.encoder_downsamplings = 9),
+            "arch.encoder_downsamplings"
         );
-        let mut a = ArchParams::preset(Preset::Small);
-        a.encoder_downsamplings = 9;
-        assert!(
-            a.check()
-                .unwrap_err()
-                .to_string()
-                .contains("arch.encoder_downsamplings")
-        );
+        assert_eq!(key(|a| a.latent_dim = 0), "arch");
     }
 }
