@@ -110,7 +110,7 @@ fn a_damaged_checkpoint_is_a_clear_error() {
         &config,
         &["--device", "cpu", "--epochs", "2", "--resume"],
     )
-    .code(1)
+    .code(3)
     .stderr(
         predicate::str::contains("checkpoint").and(predicate::str::contains("vae.safetensors")),
     );
@@ -122,7 +122,7 @@ fn a_damaged_checkpoint_is_a_clear_error() {
             "--device", "cpu", "--epochs", "2", "--resume", "--alpha", "0.5",
         ],
     )
-    .code(1)
+    .code(3)
     .stderr(predicate::str::contains("another config"));
 }
 
@@ -131,7 +131,7 @@ fn a_network_that_does_not_fit_the_images_is_named_before_training() {
     let (dir, config) = prepared();
     let run = dir.path().join("run");
     train(&run, &config, &["--preset", "paper"])
-        .code(1)
+        .code(3)
         .stderr(predicate::str::contains("64"));
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "[train.arch]\ninput_px = 48\n").unwrap();
@@ -140,12 +140,12 @@ fn a_network_that_does_not_fit_the_images_is_named_before_training() {
         .arg(&bad)
         .arg("train")
         .assert()
-        .code(1)
+        .code(2)
         .stderr(predicate::str::contains("arch.input_px"));
     let no_cuda_here = !std::path::Path::new("/dev/nvidia0").exists();
     if no_cuda_here {
         train(&run, &config, &["--device", "cuda"])
-            .code(1)
+            .code(2)
             .stderr(predicate::str::contains("no CUDA device"));
     }
 }
