@@ -1,15 +1,8 @@
 //! What every table shares: the column names (spelled here and nowhere else), the schema
-//! version and table name in each schema's metadata, the layout error, and the helpers
-//! that build and read typed columns.
+//! version and table name in each schema's metadata, and the error of a batch that does
+//! not hold its table's rows.
 
-use std::collections::HashMap;
-use std::sync::Arc;
-
-use arrow::array::{
-    Array, ArrayRef, BinaryArray, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray,
-    UInt32Array, UInt64Array,
-};
-use arrow::datatypes::{Field, Schema, SchemaRef};
+use crate::ParseError;
 
 /// The version of the table layouts below; written into every table's metadata.
 pub const TABLE_SCHEMA_VERSION: &str = "1";
@@ -104,10 +97,86 @@ pub mod col {
     pub const IMAGE_A: &str = "image_a";
     /// Second image of a pair.
     pub const IMAGE_B: &str = "image_b";
+    /// The item field of a list column (Arrow's default name).
+    pub const ITEM: &str = "item";
+
+    /// Training epoch (0 = before training).
+    pub const EPOCH: &str = "epoch";
+    /// Mean total loss on the training pairs.
+    pub const TRAIN_TOTAL: &str = "train_total";
+    /// Mean reconstruction loss on the training pairs.
+    pub const TRAIN_RECONSTRUCTION: &str = "train_reconstruction";
+    /// Mean KL term on the training pairs.
+    pub const TRAIN_KL: &str = "train_kl";
+    /// Mean relation loss on the training pairs.
+    pub const TRAIN_RELATION: &str = "train_relation";
+    /// Mean total loss on the validation pairs.
+    pub const VAL_TOTAL: &str = "val_total";
+    /// Mean reconstruction loss on the validation pairs.
+    pub const VAL_RECONSTRUCTION: &str = "val_reconstruction";
+    /// Mean KL term on the validation pairs.
+    pub const VAL_KL: &str = "val_kl";
+    /// Mean relation loss on the validation pairs.
+    pub const VAL_RELATION: &str = "val_relation";
+    /// Mean L1 distance of μ over inclusive validation pairs.
+    pub const L1_INCLUSIVE: &str = "l1_inclusive";
+    /// Mean L1 distance of μ over exclusive validation pairs.
+    pub const L1_EXCLUSIVE: &str = "l1_exclusive";
+    /// Mean L1 distance of μ over independent validation pairs.
+    pub const L1_INDEPENDENT: &str = "l1_independent";
+    /// Training speed.
+    pub const IMAGES_PER_SEC: &str = "images_per_sec";
+
+    /// Posterior mean of a latent.
+    pub const MU: &str = "mu";
+    /// Posterior log-variance of a latent.
+    pub const LOGVAR: &str = "logvar";
+    /// BLAKE3 hash of the model file that made a latent.
+    pub const MODEL_HASH: &str = "model_hash";
+
+    /// Number of clusters.
+    pub const K: &str = "k";
+    /// K-means inertia.
+    pub const INERTIA: &str = "inertia";
+    /// Demonstrations with two images in one cluster.
+    pub const INCORRECT: &str = "incorrect";
+    /// The same as a share of the demonstrations.
+    pub const INCORRECT_RATE: &str = "incorrect_rate";
+    /// H(S_{t+1} | S_t, a) in bits.
+    pub const TRANSITION_ENTROPY_BITS: &str = "transition_entropy_bits";
+    /// An image's cluster.
+    pub const CLUSTER: &str = "cluster";
+    /// An image's GMM posterior over the clusters.
+    pub const PSG: &str = "psg";
+
+    /// Evaluation experiment (static, k-sweep, dynamic).
+    pub const EXPERIMENT: &str = "experiment";
+    /// `ours` or `baseline`.
+    pub const POLICY: &str = "policy";
+    /// Evaluation condition (static type or σ).
+    pub const CONDITION: &str = "condition";
+    /// Goal reached.
+    pub const SUCCESS: &str = "success";
+    /// Goal reached with the first plan.
+    pub const FIRST_SUCCESS: &str = "first_success";
+    /// Goal reached after re-planning.
+    pub const RECTIFIED_SUCCESS: &str = "rectified_success";
+    /// Goal reached with no redundant primitive.
+    pub const RIGOROUS_SUCCESS: &str = "rigorous_success";
+    /// Primitives executed.
+    pub const ACTIONS: &str = "actions";
+    /// The true minimal number of primitives.
+    pub const MINIMAL_ACTIONS: &str = "minimal_actions";
+    /// Re-plans.
+    pub const REPLANS: &str = "replans";
+    /// Plans below the goal threshold.
+    pub const BELOW_THRESHOLD_PLANS: &str = "below_threshold_plans";
+    /// The planner found no plan.
+    pub const NO_PLAN: &str = "no_plan";
 }
 
-/// A table's layout problem when reading a batch back.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+/// A batch that does not hold its table's rows, or rows that do not fit its layout.
+#[derive(Debug, thiserror::Error)]
 pub enum TableError {
     /// A column is missing or has another type.
     #[error("table {table}: column `{column}` is missing or is not {expected}")]
@@ -129,81 +198,40 @@ pub enum TableError {
         /// The row.
         row: usize,
     },
+    /// A column of task words (primitives, symbols, relations …) holds another word.
+    #[error("table {table}: column `{column}` at row {row}: {source}")]
+    Word {
+        /// The table.
+        table: &'static str,
+        /// The column.
+        column: &'static str,
+        /// The row.
+        row: usize,
+        /// The word and the accepted ones (boxed: it is the largest variant).
+        #[source]
+        source: Box<ParseError>,
+    },
+    /// A value of a fixed-size list column has another length than the table's.
+    #[error("table {table}: column `{column}` at row {row} has {len} values, not {expected}")]
+    Length {
+        /// The table.
+        table: &'static str,
+        /// The column.
+        column: &'static str,
+        /// The row.
+        row: usize,
+        /// Its length (u32, saturated, so that the error stays small).
+        len: u32,
+        /// The table's list length.
+        expected: u32,
+    },
     /// Arrow refused the columns.
-    #[error("table {table}: {message}")]
+    #[error("table {table}: {source}")]
     Arrow {
         /// The table.
         table: &'static str,
-        /// Arrow's message.
-        message: String,
+        /// Arrow's error.
+        #[source]
+        source: arrow::error::ArrowError,
     },
-}
-
-pub(crate) fn schema(table: &'static str, fields: Vec<Field>) -> SchemaRef {
-    let metadata = HashMap::from([
-        (
-            META_SCHEMA_VERSION.to_owned(),
-            TABLE_SCHEMA_VERSION.to_owned(),
-        ),
-        (META_TABLE.to_owned(), table.to_owned()),
-    ]);
-    Arc::new(Schema::new_with_metadata(fields, metadata))
-}
-
-pub(crate) fn batch(
-    table: &'static str,
-    schema: SchemaRef,
-    columns: Vec<ArrayRef>,
-) -> Result<RecordBatch, TableError> {
-    RecordBatch::try_new(schema, columns).map_err(|e| TableError::Arrow {
-        table,
-        message: e.to_string(),
-    })
-}
-
-macro_rules! column_getter {
-    ($name:ident, $array:ty, $expected:literal) => {
-        pub(crate) fn $name<'a>(
-            batch: &'a RecordBatch,
-            table: &'static str,
-            column: &'static str,
-        ) -> Result<&'a $array, TableError> {
-            batch
-                .column_by_name(column)
-                .and_then(|c| c.as_any().downcast_ref::<$array>())
-                .ok_or(TableError::Column {
-                    table,
-                    column,
-                    expected: $expected,
-                })
-        }
-    };
-}
-column_getter!(strings, StringArray, "Utf8");
-column_getter!(u64s, UInt64Array, "UInt64");
-column_getter!(u32s, UInt32Array, "UInt32");
-column_getter!(i64s, Int64Array, "Int64");
-column_getter!(f64s, Float64Array, "Float64");
-column_getter!(bools, BooleanArray, "Boolean");
-column_getter!(binaries, BinaryArray, "Binary");
-
-pub(crate) fn required<T>(
-    value: Option<T>,
-    table: &'static str,
-    column: &'static str,
-    row: usize,
-) -> Result<T, TableError> {
-    value.ok_or(TableError::Null { table, column, row })
-}
-
-pub(crate) fn opt_str(a: &StringArray, i: usize) -> Option<String> {
-    a.is_valid(i).then(|| a.value(i).to_owned())
-}
-
-pub(crate) fn opt_u64(a: &UInt64Array, i: usize) -> Option<u64> {
-    a.is_valid(i).then(|| a.value(i))
-}
-
-pub(crate) fn opt_f64(a: &Float64Array, i: usize) -> Option<f64> {
-    a.is_valid(i).then(|| a.value(i))
 }

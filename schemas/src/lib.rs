@@ -4,17 +4,25 @@
 //! uses one implementation of that.
 //!
 //! This crate is the single source of truth for what crosses a stage boundary: the task's
-//! vocabulary (primitives, symbolic states, sequence types), the ROS 2 messages of the
-//! raw logs (with the `.msg` files under `schemas/ros/` they are generated from), and the
-//! default topic names.
+//! vocabulary (primitives, symbolic states, sequence types and the other words the
+//! tables store), every table declared once (`table!`: name, path, columns; the Arrow
+//! schema, encoder and decoder follow from it), the ROS 2 messages of the raw logs (with
+//! the `.msg` files under `schemas/ros/` they are generated from), and the default topic
+//! names.
 
+mod cells;
 mod columns;
 mod eval_tables;
 mod learn_tables;
 mod relation_tables;
 mod ros;
 mod symbol_tables;
+mod table;
 mod table_io;
+#[cfg(test)]
+mod table_samples;
+#[cfg(test)]
+mod table_tests;
 mod tables;
 mod task;
 mod topics;
@@ -22,18 +30,19 @@ mod vocabulary;
 
 pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError, col};
 pub use eval_tables::EvalEpisodeRow;
-pub use learn_tables::{LatentRow, TRAIN_LOG_COLUMNS, TrainLogRow};
-pub use relation_tables::{ClassRelationRow, ClassRow, PairRow, Relation};
+pub use learn_tables::{LatentRow, TrainLogRow};
+pub use relation_tables::{ClassRelationRow, ClassRow, PairRow};
 pub use ros::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
     HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,
 };
 pub use symbol_tables::{ClusterLabelRow, PsgRow, SweepTableRow};
+pub use table::Table;
 pub use table_io::{
     IMAGE_ROWS_PER_GROUP, TableIoError, TableWriter, for_each_batch, read_rows, table_files,
-    write_table,
+    write_rows, write_table,
 };
 pub use tables::{EpisodeRow, GroundTruthRow, ImageRow, StepRow};
-pub use task::{ParseError, Primitive, SequenceType, Symbol};
+pub use task::{ObservationKind, ParseError, Policy, Primitive, Relation, SequenceType, Symbol};
 pub use topics::Topics;
 pub use vocabulary::{Vocabulary, assert_serde_names};

@@ -11,7 +11,7 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 
-use crate::TableError;
+use crate::{Table, TableError};
 
 /// A table could not be read or written; names the file.
 #[derive(Debug, thiserror::Error)]
@@ -168,18 +168,24 @@ pub fn for_each_batch<E: From<TableIoError>>(
     Ok(())
 }
 
-/// Reads a whole table into rows with `from_batch`.
-pub fn read_rows<T>(
-    path: &Path,
-    from_batch: impl Fn(&RecordBatch) -> Result<Vec<T>, TableError>,
-) -> Result<Vec<T>, TableIoError> {
+/// Reads a whole table (file or directory of parts) into rows.
+pub fn read_rows<T: Table>(path: &Path) -> Result<Vec<T>, TableIoError> {
     let mut rows = Vec::new();
     for_each_batch(path, |b| -> Result<(), TableIoError> {
-        rows.extend(from_batch(&b).map_err(|e| TableIoError::Table {
+        rows.extend(T::from_batch(&b).map_err(|e| TableIoError::Table {
             path: path.to_path_buf(),
             source: e,
         })?);
         Ok(())
     })?;
     Ok(rows)
+}
+
+/// Writes rows as a whole table file.
+pub fn write_rows<T: Table>(path: &Path, rows: &[T], shape: T::Shape) -> Result<(), TableIoError> {
+    let batch = T::to_batch(rows, shape).map_err(|e| TableIoError::Table {
+        path: path.to_path_buf(),
+        source: e,
+    })?;
+    write_table(path, &batch)
 }

@@ -1,5 +1,6 @@
-//! The task's vocabulary: the five action primitives, the symbolic states s0–s2, and
-//! sequence types such as AMID.
+//! The task's vocabulary: the five action primitives, the symbolic states s0–s2,
+//! sequence types such as AMID, and the words the tables store by name (how two images
+//! relate, what a step observed, which policy acted).
 
 use std::fmt;
 use std::str::FromStr;
@@ -18,42 +19,78 @@ pub struct ParseError {
     pub expected: &'static str,
 }
 
-/// The five action primitives of bolt removal (paper §3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum Primitive {
-    /// Move the nut runner to the bolt's coarse position.
-    Approach,
-    /// Align the nut runner's axis with the bolt's axis (visual alignment).
-    Mate,
-    /// Push an obstacle out of the clearance zone around the bolt.
-    Push,
-    /// Fit the socket over the bolt head.
-    Insert,
-    /// Unscrew and remove the bolt.
-    Disassemble,
+/// Declares closed sets of words stored by name: each enum (small, `Copy`, ordered by
+/// declaration), `ALL` in declaration order, `name()`, `Display` and a `FromStr` that
+/// names the accepted values when it fails.
+macro_rules! words {
+    ($(
+        $(#[$meta:meta])*
+        $vis:vis enum $name:ident as $what:literal {
+            $(#[$first_meta:meta])* $first:ident = $first_name:literal,
+            $( $(#[$variant_meta:meta])* $variant:ident = $variant_name:literal, )*
+        }
+    )+) => {$(
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        $vis enum $name {
+            $(#[$first_meta])* $first,
+            $( $(#[$variant_meta])* $variant, )*
+        }
+
+        impl $name {
+            /// All of them, in a fixed order.
+            pub const ALL: [Self; [$first_name $(, $variant_name)*].len()] =
+                [Self::$first $(, Self::$variant)*];
+
+            /// Its name as logged and stored in tables.
+            pub fn name(self) -> &'static str {
+                match self {
+                    Self::$first => $first_name,
+                    $( Self::$variant => $variant_name, )*
+                }
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl FromStr for $name {
+            type Err = ParseError;
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                Self::ALL
+                    .into_iter()
+                    .find(|v| v.name() == s)
+                    .ok_or_else(|| ParseError {
+                        what: $what,
+                        value: s.to_owned(),
+                        expected: concat!($first_name $(, ", ", $variant_name)*),
+                    })
+            }
+        }
+    )+};
+}
+
+words! {
+    /// The five action primitives of bolt removal (paper §3).
+    #[derive(Serialize, Deserialize)]
+    pub enum Primitive as "action primitive" {
+        /// Move the nut runner to the bolt's coarse position.
+        Approach = "Approach",
+        /// Align the nut runner's axis with the bolt's axis (visual alignment).
+        Mate = "Mate",
+        /// Push an obstacle out of the clearance zone around the bolt.
+        Push = "Push",
+        /// Fit the socket over the bolt head.
+        Insert = "Insert",
+        /// Unscrew and remove the bolt.
+        Disassemble = "Disassemble",
+    }
 }
 
 impl Primitive {
-    /// All primitives, in a fixed order.
-    pub const ALL: [Primitive; 5] = [
-        Self::Approach,
-        Self::Mate,
-        Self::Push,
-        Self::Insert,
-        Self::Disassemble,
-    ];
-
-    /// The primitive's name as logged ("Approach", …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Approach => "Approach",
-            Self::Mate => "Mate",
-            Self::Push => "Push",
-            Self::Insert => "Insert",
-            Self::Disassemble => "Disassemble",
-        }
-    }
-
     /// The letter it has in sequence types (A, M, P, I, D).
     pub fn letter(self) -> char {
         match self {
@@ -78,68 +115,44 @@ impl Primitive {
     }
 }
 
-impl fmt::Display for Primitive {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+words! {
+    /// The symbolic observations of the task (paper Table 1).
+    #[derive(Serialize, Deserialize)]
+    pub enum Symbol as "symbol" {
+        /// s0: the bolt's coarse position is known.
+        S0 = "s0",
+        /// s1: the socket is fitted over the bolt head.
+        S1 = "s1",
+        /// s2: the bolt is removed.
+        S2 = "s2",
     }
-}
 
-impl FromStr for Primitive {
-    type Err = ParseError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .into_iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| ParseError {
-                what: "action primitive",
-                value: s.to_owned(),
-                expected: "Approach, Mate, Push, Insert, Disassemble",
-            })
+    /// How two images relate (paper §4.2).
+    pub enum Relation as "relation" {
+        /// Same class: should map to the same state.
+        Inclusive = "inclusive",
+        /// Classes seen at different positions of one demonstration: different states.
+        Exclusive = "exclusive",
+        /// Neither.
+        Independent = "independent",
     }
-}
 
-/// The symbolic observations of the task (paper Table 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum Symbol {
-    /// s0: the bolt's coarse position is known.
-    S0,
-    /// s1: the socket is fitted over the bolt head.
-    S1,
-    /// s2: the bolt is removed.
-    S2,
-}
-
-impl Symbol {
-    /// All symbols, in order.
-    pub const ALL: [Symbol; 3] = [Self::S0, Self::S1, Self::S2];
-
-    /// The symbol's name as logged ("s0", …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::S0 => "s0",
-            Self::S1 => "s1",
-            Self::S2 => "s2",
-        }
+    /// What a step of a demonstration observed.
+    pub enum ObservationKind as "observation kind" {
+        /// A camera image.
+        Image = "image",
+        /// A symbolic reading.
+        Symbol = "symbol",
     }
-}
 
-impl fmt::Display for Symbol {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Symbol {
-    type Err = ParseError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL
-            .into_iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| ParseError {
-                what: "symbol",
-                value: s.to_owned(),
-                expected: "s0, s1, s2",
-            })
+    /// Who decides the primitives.
+    #[derive(Serialize, Deserialize)]
+    #[serde(rename_all = "lowercase")]
+    pub enum Policy as "policy" {
+        /// Learned operators, planning and re-planning.
+        Ours = "ours",
+        /// Approach, Insert (, Disassemble), blind.
+        Baseline = "baseline",
     }
 }
 
@@ -206,12 +219,45 @@ mod tests {
         for s in Symbol::ALL {
             assert_eq!(s.name().parse::<Symbol>().unwrap(), s);
         }
+        for r in Relation::ALL {
+            assert_eq!(r.name().parse::<Relation>().unwrap(), r);
+        }
+        for o in ObservationKind::ALL {
+            assert_eq!(o.name().parse::<ObservationKind>().unwrap(), o);
+        }
+        for p in Policy::ALL {
+            assert_eq!(p.name().parse::<Policy>().unwrap(), p);
+        }
         assert!(
             "Unscrew"
                 .parse::<Primitive>()
                 .unwrap_err()
                 .to_string()
                 .contains("Unscrew")
+        );
+    }
+
+    #[test]
+    fn regression_stored_spellings_unchanged() {
+        let names = |all: &[&'static str]| all.join(" ");
+        assert_eq!(
+            names(&Primitive::ALL.map(Primitive::name)),
+            "Approach Mate Push Insert Disassemble"
+        );
+        assert_eq!(names(&Symbol::ALL.map(Symbol::name)), "s0 s1 s2");
+        assert_eq!(
+            names(&Relation::ALL.map(Relation::name)),
+            "inclusive exclusive independent"
+        );
+        assert_eq!(
+            names(&ObservationKind::ALL.map(ObservationKind::name)),
+            "image symbol"
+        );
+        assert_eq!(names(&Policy::ALL.map(Policy::name)), "ours baseline");
+        let err = "S0".parse::<Symbol>().unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "`S0` is not a known symbol (expected one of: s0, s1, s2)"
         );
     }
 

@@ -3,7 +3,7 @@
 //! and the recording's own `log_time_ns`.
 
 use rerun::RecordingStream;
-use unbolt_schemas::{GroundTruthRow, ImageRow, StepRow};
+use unbolt_schemas::{GroundTruthRow, ImageRow, Primitive, StepRow, col};
 
 use crate::ViewerError;
 use crate::paths::{
@@ -24,8 +24,8 @@ pub struct EpisodeView<'a> {
 pub fn log_episode(rec: &RecordingStream, view: &EpisodeView<'_>) -> Result<(), ViewerError> {
     for step in view.steps {
         rec.set_time_sequence(STEP, i64::from(step.step));
-        rec.set_timestamp_nanos_since_epoch("log_time_ns", step.log_time_ns);
-        let action = step.action.as_deref().unwrap_or("start");
+        rec.set_timestamp_nanos_since_epoch(col::LOG_TIME_NS, step.log_time_ns);
+        let action = step.action.map_or("start", Primitive::name);
         rec.log(ACTIONS, &rerun::StateChange::single(action))?;
         if let Some(symbol) = &step.symbol {
             rec.log(

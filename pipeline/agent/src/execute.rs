@@ -44,25 +44,8 @@ impl Goal {
     }
 }
 
-/// Who decides the primitives.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Policy {
-    /// Learned operators, planning and re-planning.
-    Ours,
-    /// Approach, Insert (, Disassemble), blind.
-    Baseline,
-}
-
-impl Policy {
-    /// Its name in tables.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Ours => "ours",
-            Self::Baseline => "baseline",
-        }
-    }
-}
+/// Who decides the primitives (declared with the tables, which store it by name).
+pub use unbolt_schemas::Policy;
 
 /// The `[execute]` config table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -3,7 +3,7 @@
 use anyhow::Context;
 use unbolt_agent::{EvalContext, Grounder, Policy, run_episode, run_evaluate};
 use unbolt_run::RunDir;
-use unbolt_schemas::{ImageRow, for_each_batch};
+use unbolt_schemas::{ImageRow, Table, for_each_batch};
 use unbolt_sim::Simulator;
 use unbolt_symbols::{PlanOutcome, plan as plan_search};
 
@@ -47,7 +47,7 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
                 .with_context(|| format!("grounding {}", file.display()))?
         }
         (None, Some(episode), Some(step)) => {
-            let images = run.path("dataset/images");
+            let images = run.path(ImageRow::PATH);
             let mut found = None;
             for_each_batch(&images, |b| -> anyhow::Result<()> {
                 for r in ImageRow::from_batch(&b)? {

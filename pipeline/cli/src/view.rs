@@ -5,7 +5,7 @@ use anyhow::Context;
 use unbolt_agent::{EpisodeTrace, Grounder};
 use unbolt_run::RunDir;
 use unbolt_schemas::{
-    ClassRow, GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, TRAIN_LOG_COLUMNS, TrainLogRow,
+    ClassRow, GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, Table, TrainLogRow,
     for_each_batch, read_rows,
 };
 use unbolt_viewer::{
@@ -41,8 +41,8 @@ pub fn sink_of(args: &ViewSinkArgs) -> Option<Sink> {
 pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Result<()> {
     let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
     let run = RunDir::new(&global.run_dir);
-    let steps_path = run.path("dataset/steps.parquet");
-    let mut steps: Vec<StepRow> = read_rows(&steps_path, StepRow::from_batch)
+    let steps_path = run.path(StepRow::PATH);
+    let mut steps: Vec<StepRow> = read_rows::<StepRow>(&steps_path)
         .with_context(|| format!("reading {}", steps_path.display()))?
         .into_iter()
         .filter(|s| s.episode_id == id)
@@ -53,7 +53,7 @@ pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Res
         steps_path.display()
     );
     steps.sort_by_key(|s| s.step);
-    let images_path = run.path("dataset/images");
+    let images_path = run.path(ImageRow::PATH);
     let mut images = Vec::new();
     for_each_batch(&images_path, |b| -> anyhow::Result<()> {
         images.extend(
@@ -64,9 +64,9 @@ pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Res
         Ok(())
     })
     .with_context(|| format!("reading {}", images_path.display()))?;
-    let truth_path = run.path("dataset/ground_truth.parquet");
+    let truth_path = run.path(GroundTruthRow::PATH);
     let truth: Vec<GroundTruthRow> = if truth_path.exists() {
-        read_rows(&truth_path, GroundTruthRow::from_batch)
+        read_rows::<GroundTruthRow>(&truth_path)
             .with_context(|| format!("reading {}", truth_path.display()))?
             .into_iter()
             .filter(|t| t.episode_id == id)
@@ -96,7 +96,7 @@ pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Res
 /// colours match the centres for any k), with the cluster centres; None when the run
 /// has no latents. Computed once per run and k, not per trace.
 pub fn latent_space(run: &RunDir, grounder: &Grounder) -> Option<LatentSpace> {
-    let latents = read_rows(&run.path(unbolt_learn::LATENTS_FILE), LatentRow::from_batch).ok()?;
+    let latents = read_rows::<LatentRow>(&run.path(unbolt_learn::LATENTS_FILE)).ok()?;
     let mus: Vec<Vec<f32>> = latents.into_iter().map(|l| l.mu).collect();
     let projection = Projection::fit(&mus)?;
     let points = mus.iter().map(|m| projection.project(m)).collect();
@@ -187,23 +187,26 @@ pub fn training(
     let run = RunDir::new(&global.run_dir);
     let model_dir = run.path(unbolt_learn::MODEL_DIR);
     let log_path = model_dir.join(unbolt_learn::LOG_FILE);
-    let log = read_rows(&log_path, TrainLogRow::from_batch)
+    let log = read_rows::<TrainLogRow>(&log_path)
         .with_context(|| format!("reading {} (run `unbolt train`)", log_path.display()))?;
     let epochs: Vec<u32> = log.iter().map(|r| r.epoch).collect();
-    let series: Vec<(String, Vec<f64>)> = TRAIN_LOG_COLUMNS
-        .iter()
-        .enumerate()
-        .map(|(i, name)| {
-            (
-                (*name).to_owned(),
-                log.iter().map(|r| r.values[i]).collect(),
-            )
-        })
-        .collect();
+    let series: Vec<(String, Vec<f64>)> = log.first().map_or_else(Vec::new, |first| {
+        first
+            .measures()
+            .iter()
+            .enumerate()
+            .map(|(i, (name, _))| {
+                (
+                    (*name).to_owned(),
+                    log.iter().map(|r| r.measures()[i].1).collect(),
+                )
+            })
+            .collect()
+    });
     let device = unbolt_learn::select_device(config.embed.device)?;
     let model = unbolt_learn::load_model(&model_dir, device)?;
     let px = model.arch.input_px as u32;
-    let images_path = run.path("dataset/images");
+    let images_path = run.path(ImageRow::PATH);
     let mut picked: Vec<ImageRow> = Vec::new();
     for_each_batch(&images_path, |b| -> anyhow::Result<()> {
         for r in ImageRow::from_batch(&b)? {
@@ -258,35 +261,33 @@ pub fn latents(global: &GlobalArgs, sink: Option<Sink>) -> anyhow::Result<()> {
     let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
     let run = RunDir::new(&global.run_dir);
     let read = |rel: &str| run.path(rel);
-    let latents = read_rows(&read(unbolt_learn::LATENTS_FILE), LatentRow::from_batch)
-        .with_context(|| {
-            format!(
-                "reading {} (run `unbolt embed`)",
-                read(unbolt_learn::LATENTS_FILE).display()
-            )
-        })?;
+    let latents = read_rows::<LatentRow>(&read(unbolt_learn::LATENTS_FILE)).with_context(|| {
+        format!(
+            "reading {} (run `unbolt embed`)",
+            read(unbolt_learn::LATENTS_FILE).display()
+        )
+    })?;
     let classes: std::collections::HashMap<u64, String> =
-        read_rows(&read("relations/classes.parquet"), ClassRow::from_batch)
+        read_rows::<ClassRow>(&read(ClassRow::PATH))
             .with_context(|| {
                 format!(
                     "reading {} (run `unbolt relate`)",
-                    read("relations/classes.parquet").display()
+                    read(ClassRow::PATH).display()
                 )
             })?
             .into_iter()
             .map(|c| (c.image_id, c.suffix))
             .collect();
-    let clusters: std::collections::HashMap<u64, u32> =
-        read_rows(&read("clusters/psg.parquet"), PsgRow::from_batch)
-            .with_context(|| {
-                format!(
-                    "reading {} (run `unbolt cluster`)",
-                    read("clusters/psg.parquet").display()
-                )
-            })?
-            .into_iter()
-            .map(|r| (r.image_id, r.cluster))
-            .collect();
+    let clusters: std::collections::HashMap<u64, u32> = read_rows::<PsgRow>(&read(PsgRow::PATH))
+        .with_context(|| {
+            format!(
+                "reading {} (run `unbolt cluster`)",
+                read(PsgRow::PATH).display()
+            )
+        })?
+        .into_iter()
+        .map(|r| (r.image_id, r.cluster))
+        .collect();
     let mus: Vec<Vec<f32>> = latents.iter().map(|l| l.mu.clone()).collect();
     let projection = Projection::fit(&mus).context("there are no latents")?;
     let points = latents

@@ -10,10 +10,10 @@ use std::collections::HashMap;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use unbolt_dataset::{class_relations, classify, pair_counts, pairs};
-use unbolt_schemas::{Primitive, StepRow};
+use unbolt_schemas::{ObservationKind, Primitive, SequenceType, StepRow, Symbol};
 
 /// Steps of `episodes` demonstrations cycling through typical sequence types.
-fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, String>) {
+fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, SequenceType>) {
     let kinds = ["AID", "AMID", "APID", "APMID", "AMMID", "APPID"];
     let mut steps = Vec::new();
     let mut types = HashMap::new();
@@ -26,8 +26,8 @@ fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, String>) {
             episode_id: id.clone(),
             step: 0,
             action: None,
-            observation: "symbol".into(),
-            symbol: Some("s0".into()),
+            observation: ObservationKind::Symbol,
+            symbol: Some(Symbol::S0),
             image_id: None,
             log_time_ns: 0,
         });
@@ -36,8 +36,12 @@ fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, String>) {
             steps.push(StepRow {
                 episode_id: id.clone(),
                 step: i as u32 + 1,
-                action: Some(Primitive::from_letter(c).unwrap().name().to_owned()),
-                observation: if is_image { "image" } else { "symbol" }.into(),
+                action: Some(Primitive::from_letter(c).unwrap()),
+                observation: if is_image {
+                    ObservationKind::Image
+                } else {
+                    ObservationKind::Symbol
+                },
                 symbol: None,
                 image_id: is_image.then(|| {
                     image += 1;
@@ -46,7 +50,7 @@ fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, String>) {
                 log_time_ns: 0,
             });
         }
-        types.insert(id, ty.to_owned());
+        types.insert(id, ty.parse().unwrap());
     }
     (steps, types)
 }

@@ -7,8 +7,8 @@ use image::RgbImage;
 use serde::de::DeserializeOwned;
 use unbolt_schemas::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeRow, EpisodeStartMsg,
-    GroundTruthMsg, GroundTruthRow, ImageMsg, ImageRow, MessageType, ParseError, Primitive,
-    SequenceType, StepRow, Symbol, SymbolicReadingMsg, Topics,
+    GroundTruthMsg, GroundTruthRow, ImageMsg, ImageRow, MessageType, ObservationKind, ParseError,
+    Primitive, SequenceType, StepRow, Symbol, SymbolicReadingMsg, Topics,
 };
 
 use crate::images::{ImageError, ImagePrep, crop_and_resize, decode_compressed, decode_raw};
@@ -185,6 +185,9 @@ pub enum EpisodeProblem {
         /// What the primitives make.
         logged: String,
     },
+    /// The EpisodeStart's requested type is not a sequence of primitive letters.
+    #[error("EpisodeStart's requested type: {0}")]
+    RequestedType(#[source] ParseError),
     /// A new episode starts while this one is open.
     #[error("episode {next} starts before episode {episode} ended")]
     StartsBeforeEnd {
@@ -460,14 +463,13 @@ impl Open {
         self.steps.push(StepRow {
             episode_id: self.id(),
             step,
-            action: action.map(|a| a.name().to_owned()),
+            action,
             observation: if image_id.is_some() {
-                StepRow::OBSERVATION_IMAGE
+                ObservationKind::Image
             } else {
-                StepRow::OBSERVATION_SYMBOL
-            }
-            .to_owned(),
-            symbol: symbol.map(|s| s.name().to_owned()),
+                ObservationKind::Symbol
+            },
+            symbol,
             image_id,
             log_time_ns,
         });
@@ -504,20 +506,24 @@ impl Open {
         if self.images.is_empty() {
             return Err(EpisodeProblem::NoImages);
         }
-        let sequence_type = SequenceType::new(self.actions).to_string();
-        if !end.sequence_type.is_empty() && end.sequence_type != sequence_type {
+        let sequence_type = SequenceType::new(self.actions);
+        if !end.sequence_type.is_empty() && end.sequence_type != sequence_type.to_string() {
             return Err(EpisodeProblem::SequenceMismatch {
                 said: end.sequence_type.clone(),
-                logged: sequence_type,
+                logged: sequence_type.to_string(),
             });
         }
         let final_symbol = self
             .steps
             .iter()
             .rev()
-            .find_map(|s| s.symbol.clone())
+            .find_map(|s| s.symbol)
             .ok_or(EpisodeProblem::NoReading)?;
         let s = self.start;
+        let requested_type = (!s.requested_type.is_empty())
+            .then(|| s.requested_type.parse())
+            .transpose()
+            .map_err(EpisodeProblem::RequestedType)?;
         let row = EpisodeRow {
             episode_id: s.episode_id,
             source_file: source_file.to_owned(),
@@ -525,7 +531,7 @@ impl Open {
             seed: Some(s.seed),
             episode_index: Some(s.episode_index),
             sigma_mm: (s.sigma_mm != 0.0).then_some(s.sigma_mm),
-            requested_type: (!s.requested_type.is_empty()).then_some(s.requested_type),
+            requested_type,
             sequence_type,
             num_steps: self.steps.len() as u32,
             num_images: self.images.len() as u32,

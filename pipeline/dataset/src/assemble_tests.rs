@@ -106,13 +106,16 @@ fn an_episode_comes_out_whole_at_its_end() {
     let e = episode(feed.end("e1", "AI"));
     assert_eq!(e.row.episode_id, "e1");
     assert_eq!(e.row.source_file, "bag.mcap");
-    assert_eq!(e.row.sequence_type, "AI");
-    assert_eq!(e.row.requested_type.as_deref(), Some("AI"));
+    assert_eq!(e.row.sequence_type.to_string(), "AI");
+    assert_eq!(
+        e.row.requested_type.map(|t| t.to_string()).as_deref(),
+        Some("AI")
+    );
     assert_eq!(e.row.sigma_mm, None, "0 means no σ");
     assert_eq!((e.row.num_steps, e.row.num_images), (3, 1));
-    assert_eq!(e.row.final_symbol, "s1");
+    assert_eq!(e.row.final_symbol, unbolt_schemas::Symbol::S1);
     assert_eq!(e.row.start_time_ns, 100, "the EpisodeStart's log time");
-    let actions: Vec<Option<&str>> = e.steps.iter().map(|s| s.action.as_deref()).collect();
+    let actions: Vec<Option<&str>> = e.steps.iter().map(|s| s.action.map(|a| a.name())).collect();
     assert_eq!(actions, [None, Some("Approach"), Some("Insert")]);
     assert_eq!(e.steps[1].image_id, Some(3 << 32), "file 3, image 0");
     assert_eq!(e.steps[1].log_time_ns, 400, "the image's log time");

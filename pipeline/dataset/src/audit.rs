@@ -12,7 +12,8 @@ use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout, write_atomic,
 };
 use unbolt_schemas::{
-    ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, Primitive, SequenceType, StepRow, col,
+    ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, ObservationKind, Relation, StepRow,
+    Symbol, col,
 };
 
 use crate::relations::pair_counts;
@@ -44,7 +45,8 @@ pub struct AuditReport {
     pub conflicts: Vec<(String, String)>,
     /// Episodes that retried a primitive, per sequence type.
     pub repeated_primitives: BTreeMap<String, u64>,
-    /// Actions in the steps table that are not one of the five primitives.
+    /// Actions in the steps table that are not one of the five primitives: always empty,
+    /// since such a table no longer reads (kept so the report keeps its layout).
     pub unknown_primitives: BTreeMap<String, u64>,
     /// Image steps whose image is not in the images table.
     pub missing_images: u64,
@@ -105,16 +107,13 @@ impl Stage for Audit {
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), DatasetError> {
         let input = |a: layout::Artifact| ctx.input(a.path);
-        let episodes = read_rows(&input(layout::EPISODES), EpisodeRow::from_batch)?;
-        let steps = read_rows(&input(layout::STEPS), StepRow::from_batch)?;
-        let classes = read_rows(&input(layout::CLASSES), ClassRow::from_batch)?;
-        let class_rel = read_rows(
-            &input(layout::CLASS_RELATIONS),
-            ClassRelationRow::from_batch,
-        )?;
+        let episodes = read_rows::<EpisodeRow>(&input(layout::EPISODES))?;
+        let steps = read_rows::<StepRow>(&input(layout::STEPS))?;
+        let classes = read_rows::<ClassRow>(&input(layout::CLASSES))?;
+        let class_rel = read_rows::<ClassRelationRow>(&input(layout::CLASS_RELATIONS))?;
         let truth_path = input(layout::GROUND_TRUTH);
         let truth = if truth_path.exists() {
-            Some(read_rows(&truth_path, GroundTruthRow::from_batch)?)
+            Some(read_rows::<GroundTruthRow>(&truth_path)?)
         } else {
             None
         };
@@ -212,16 +211,15 @@ pub fn build(
         ..AuditReport::default()
     };
     for e in episodes {
-        *r.sequence_types.entry(e.sequence_type.clone()).or_default() += 1;
-        if e.sequence_type
-            .parse::<SequenceType>()
-            .is_ok_and(|t| t.has_repeats())
-        {
+        *r.sequence_types
+            .entry(e.sequence_type.to_string())
+            .or_default() += 1;
+        if e.sequence_type.has_repeats() {
             *r.repeated_primitives
-                .entry(e.sequence_type.clone())
+                .entry(e.sequence_type.to_string())
                 .or_default() += 1;
         }
-        if e.final_symbol != "s2" {
+        if e.final_symbol != Symbol::S2 {
             r.incomplete_episodes += 1;
         }
     }
@@ -235,21 +233,16 @@ pub fn build(
         r.class_relations.push((
             rel.suffix_a.clone(),
             rel.suffix_b.clone(),
-            rel.relation.clone(),
+            rel.relation.name().to_owned(),
         ));
-        if rel.class_a == rel.class_b && rel.relation == "exclusive" {
+        if rel.class_a == rel.class_b && rel.relation == Relation::Exclusive {
             r.conflicts
                 .push((rel.suffix_a.clone(), rel.suffix_b.clone()));
         }
     }
     r.pair_counts = pair_counts(class_rel);
     for s in steps {
-        if let Some(a) = &s.action
-            && a.parse::<Primitive>().is_err()
-        {
-            *r.unknown_primitives.entry(a.clone()).or_default() += 1;
-        }
-        if s.observation == StepRow::OBSERVATION_IMAGE
+        if s.observation == ObservationKind::Image
             && !s.image_id.is_some_and(|id| image_ids.contains(&id))
         {
             r.missing_images += 1;
@@ -490,13 +483,18 @@ fn fmt_map(m: &BTreeMap<String, u64>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use unbolt_schemas::Primitive;
 
-    fn step(ep: &str, step: u32, action: Option<&str>, image: Option<u64>) -> StepRow {
+    fn step(ep: &str, step: u32, action: Option<Primitive>, image: Option<u64>) -> StepRow {
         StepRow {
             episode_id: ep.into(),
             step,
-            action: action.map(str::to_owned),
-            observation: if image.is_some() { "image" } else { "symbol" }.into(),
+            action,
+            observation: if image.is_some() {
+                ObservationKind::Image
+            } else {
+                ObservationKind::Symbol
+            },
             symbol: None,
             image_id: image,
             log_time_ns: 0,
@@ -522,26 +520,26 @@ mod tests {
             episode_index: None,
             sigma_mm: None,
             requested_type: None,
-            sequence_type: "AMMI".into(),
+            sequence_type: "AMMI".parse().unwrap(),
             num_steps: 5,
             num_images: 3,
-            final_symbol: "s1".into(),
+            final_symbol: Symbol::S1,
             start_time_ns: 0,
         }];
         let steps = vec![
             step("e", 0, None, None),
-            step("e", 1, Some("Approach"), Some(1)),
-            step("e", 2, Some("Wiggle"), Some(2)),
-            step("e", 3, Some("Mate"), Some(3)),
+            step("e", 1, Some(Primitive::Approach), Some(1)),
+            step("e", 2, Some(Primitive::Mate), Some(2)),
+            step("e", 3, Some(Primitive::Mate), Some(3)),
         ];
         let ids: HashSet<u64> = [1, 2].into_iter().collect();
         let r = build(&episodes, &steps, &[], &[], None, &ids);
         assert_eq!(r.repeated_primitives["AMMI"], 1);
-        assert_eq!(r.unknown_primitives["Wiggle"], 1);
+        assert!(r.unknown_primitives.is_empty());
         assert_eq!(r.missing_images, 1);
         assert_eq!(r.incomplete_episodes, 1);
         assert!(r.class_purity.is_none());
         let md = render(&r);
-        assert!(md.contains("| unknown primitives | 1 | Wiggle 1 |"), "{md}");
+        assert!(md.contains("| unknown primitives | 0 |  |"), "{md}");
     }
 }

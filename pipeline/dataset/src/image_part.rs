@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use unbolt_schemas::{IMAGE_ROWS_PER_GROUP, ImageRow, TableWriter};
+use unbolt_schemas::{IMAGE_ROWS_PER_GROUP, ImageRow, Table, TableWriter};
 
 use crate::DatasetError;
 
@@ -17,7 +17,7 @@ pub(crate) struct ImagePart {
 impl ImagePart {
     /// Creates the part at `path`.
     pub(crate) fn create(path: &Path) -> Result<Self, DatasetError> {
-        let writer = TableWriter::create(path, ImageRow::schema(), IMAGE_ROWS_PER_GROUP)
+        let writer = TableWriter::create(path, ImageRow::schema(()), IMAGE_ROWS_PER_GROUP)
             .map_err(DatasetError::WriteTable)?;
         Ok(Self {
             path: path.to_path_buf(),
@@ -44,8 +44,8 @@ impl ImagePart {
     }
 
     fn flush(&mut self) -> Result<(), DatasetError> {
-        let batch =
-            ImageRow::to_batch(&self.pending).map_err(|e| DatasetError::table(&self.path, e))?;
+        let batch = ImageRow::to_batch(&self.pending, ())
+            .map_err(|e| DatasetError::table(&self.path, e))?;
         self.writer
             .write(&batch)
             .map_err(DatasetError::WriteTable)?;

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout,
 };
-use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Topics};
+use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Table, Topics};
 
 use crate::images::ImagePrep;
 use crate::reader::{FileIngest, FileRows, mcap_files};
@@ -249,7 +249,7 @@ impl Dataset {
         for e in &dataset.episodes {
             *summary
                 .sequence_types
-                .entry(e.sequence_type.clone())
+                .entry(e.sequence_type.to_string())
                 .or_default() += 1;
         }
         summary.episodes = dataset.episodes.len() as u64;
@@ -260,18 +260,21 @@ impl Dataset {
 
     /// Writes the episodes, steps and (when logged) ground-truth tables.
     fn write(&self, ctx: &StageContext) -> Result<(), DatasetError> {
-        let rel = |name: &str| layout::DATASET.join(name);
         write_rows(
             ctx,
-            rel("episodes.parquet"),
-            EpisodeRow::to_batch(&self.episodes),
+            EpisodeRow::PATH.into(),
+            EpisodeRow::to_batch(&self.episodes, ()),
         )?;
-        write_rows(ctx, rel("steps.parquet"), StepRow::to_batch(&self.steps))?;
+        write_rows(
+            ctx,
+            StepRow::PATH.into(),
+            StepRow::to_batch(&self.steps, ()),
+        )?;
         if !self.truth.is_empty() {
             write_rows(
                 ctx,
-                rel("ground_truth.parquet"),
-                GroundTruthRow::to_batch(&self.truth),
+                GroundTruthRow::PATH.into(),
+                GroundTruthRow::to_batch(&self.truth, ()),
             )?;
         }
         Ok(())
@@ -378,10 +381,10 @@ mod tests {
                     episode_index: None,
                     sigma_mm: None,
                     requested_type: None,
-                    sequence_type: "AID".into(),
+                    sequence_type: "AID".parse().unwrap(),
                     num_steps: 4,
                     num_images: 1,
-                    final_symbol: "s2".into(),
+                    final_symbol: unbolt_schemas::Symbol::S2,
                     start_time_ns: 0,
                 })
                 .collect(),

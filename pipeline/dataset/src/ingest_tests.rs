@@ -222,31 +222,23 @@ fn simulated_bags_round_trip_into_the_tables() {
     assert!(matches!(outcome, Outcome::Ran(_)));
     assert_eq!(summary.files.len(), 3);
 
-    let episodes = read_rows(
-        &run.path().join("dataset/episodes.parquet"),
-        EpisodeRow::from_batch,
-    )
-    .unwrap();
-    let steps = read_rows(
-        &run.path().join("dataset/steps.parquet"),
-        StepRow::from_batch,
-    )
-    .unwrap();
-    let images = read_rows(&run.path().join("dataset/images"), ImageRow::from_batch).unwrap();
+    let episodes = read_rows::<EpisodeRow>(&run.path().join("dataset/episodes.parquet")).unwrap();
+    let steps = read_rows::<StepRow>(&run.path().join("dataset/steps.parquet")).unwrap();
+    let images = read_rows::<ImageRow>(&run.path().join("dataset/images")).unwrap();
     assert_eq!(episodes.len(), 12);
     for (i, e) in episodes.iter().enumerate() {
         let log = unbolt_sim::demonstrate(&sim, 4, i as u64).unwrap();
         assert_eq!(e.episode_id, log.info.episode_id);
-        assert_eq!(e.sequence_type, log.sequence_type().to_string());
+        assert_eq!(e.sequence_type, log.sequence_type());
         assert_eq!(e.num_steps as usize, log.steps.len());
-        assert_eq!(e.final_symbol, "s2");
+        assert_eq!(e.final_symbol, unbolt_schemas::Symbol::S2);
         let ep_steps: Vec<&StepRow> = steps
             .iter()
             .filter(|s| s.episode_id == e.episode_id)
             .collect();
         assert_eq!(ep_steps.len(), log.steps.len());
         for (row, step) in ep_steps.iter().zip(&log.steps) {
-            assert_eq!(row.action.as_deref(), step.action.map(|a| a.name()));
+            assert_eq!(row.action, step.action);
             match &step.observation {
                 unbolt_sim::Observation::Image(img) => {
                     let stored = images
@@ -264,15 +256,14 @@ fn simulated_bags_round_trip_into_the_tables() {
                     );
                 }
                 unbolt_sim::Observation::Symbol(s) => {
-                    assert_eq!(row.symbol.as_deref(), Some(s.name()))
+                    assert_eq!(row.symbol, Some(*s))
                 }
             }
         }
     }
     assert_eq!(images.len() as u64, summary.images);
-    let truth = read_rows(
+    let truth = read_rows::<unbolt_schemas::GroundTruthRow>(
         &run.path().join("dataset/ground_truth.parquet"),
-        unbolt_schemas::GroundTruthRow::from_batch,
     )
     .unwrap();
     assert_eq!(truth.len(), steps.len());
@@ -288,7 +279,7 @@ fn a_bag_from_another_writer_ingests_with_converted_pixels() {
     let run = tempfile::tempdir().unwrap();
     let summary = ingest(run.path(), &[bag], false).unwrap();
     assert_eq!(summary.episodes, 2);
-    let images = read_rows(&run.path().join("dataset/images"), ImageRow::from_batch).unwrap();
+    let images = read_rows::<ImageRow>(&run.path().join("dataset/images")).unwrap();
     assert_eq!(images.len(), 2);
     // bgr8 0,1,2 → rgb8 2,1,0
     assert_eq!(&images[0].data[..3], &[2, 1, 0]);
@@ -450,7 +441,7 @@ fn episodes_without_end_or_without_images_and_skipping_them() {
     assert_eq!(skipped.len(), 2, "{skipped:?}");
     assert!(skipped[0].0 == "no-images" && skipped[0].1.contains("no camera images"));
     assert!(skipped[1].0 == "no-end" && skipped[1].1.contains("no EpisodeEnd"));
-    let images = read_rows(&run.path().join("dataset/images"), ImageRow::from_batch).unwrap();
+    let images = read_rows::<ImageRow>(&run.path().join("dataset/images")).unwrap();
     assert_eq!(images.len(), 2, "the skipped episodes' images are not kept");
 }
 

@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout,
 };
-use unbolt_schemas::{ClassRelationRow, ClassRow, EpisodeRow, PairRow, Relation, StepRow};
+use unbolt_schemas::{
+    ClassRelationRow, ClassRow, EpisodeRow, PairRow, Relation, SequenceType, StepRow, Table,
+};
 
 use crate::relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
 use crate::{DatasetError, read_rows, run_as_before, write_rows, write_table};
@@ -119,9 +121,9 @@ impl Stage for Relate {
 
     fn run(&self, ctx: &mut StageContext) -> Result<RelateSummary, DatasetError> {
         let steps_path = ctx.input(layout::STEPS.path);
-        let steps = read_rows(&steps_path, StepRow::from_batch)?;
-        let episodes = read_rows(&ctx.input(layout::EPISODES.path), EpisodeRow::from_batch)?;
-        let types: HashMap<String, String> = episodes
+        let steps = read_rows::<StepRow>(&steps_path)?;
+        let episodes = read_rows::<EpisodeRow>(&ctx.input(layout::EPISODES.path))?;
+        let types: HashMap<String, SequenceType> = episodes
             .into_iter()
             .map(|e| (e.episode_id, e.sequence_type))
             .collect();
@@ -161,19 +163,18 @@ fn write_tables(
     pair_rows: &[PairRow],
     sampled: bool,
 ) -> Result<(), DatasetError> {
-    let rel = |name: &str| layout::RELATIONS.join(name);
     write_rows(
         ctx,
-        rel("classes.parquet"),
-        ClassRow::to_batch(&classes.rows),
+        ClassRow::PATH.into(),
+        ClassRow::to_batch(&classes.rows, ()),
     )?;
     write_rows(
         ctx,
-        rel("class_relations.parquet"),
-        ClassRelationRow::to_batch(relations),
+        ClassRelationRow::PATH.into(),
+        ClassRelationRow::to_batch(relations, ()),
     )?;
     let path = ctx.output(layout::PAIRS.path)?;
-    let batch = PairRow::to_batch(pair_rows).map_err(|e| DatasetError::table(&path, e))?;
+    let batch = PairRow::to_batch(pair_rows, ()).map_err(|e| DatasetError::table(&path, e))?;
     let mut metadata = batch.schema().metadata().clone();
     metadata.insert(META_PAIRS_SAMPLED.to_owned(), sampled.to_string());
     let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(metadata));

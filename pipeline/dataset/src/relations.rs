@@ -18,7 +18,9 @@ use rand::distributions::{Distribution, WeightedIndex};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use unbolt_schemas::{ClassRelationRow, ClassRow, PairRow, Relation, StepRow};
+use unbolt_schemas::{
+    ClassRelationRow, ClassRow, PairRow, Primitive, Relation, SequenceType, StepRow,
+};
 
 /// Every image's class and group.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,22 +45,24 @@ impl Classes {
 }
 
 /// Assigns classes and groups from the steps table.
-pub fn classify(steps: &[StepRow], sequence_types: &HashMap<String, String>) -> Classes {
+pub fn classify(steps: &[StepRow], sequence_types: &HashMap<String, SequenceType>) -> Classes {
     let mut by_episode: BTreeMap<&str, Vec<&StepRow>> = BTreeMap::new();
     for s in steps {
         by_episode.entry(s.episode_id.as_str()).or_default().push(s);
     }
-    let mut raw: Vec<(u64, String, u32, String, String)> = Vec::new();
+    // (image, episode, step, suffix, sequence type's letters, sequence type)
+    let mut raw: Vec<(u64, String, u32, String, String, SequenceType)> = Vec::new();
     for (episode, mut ep_steps) in by_episode {
         ep_steps.sort_by_key(|s| s.step);
         let letters: Vec<char> = ep_steps
             .iter()
-            .map(|s| s.action.as_deref().and_then(letter_of).unwrap_or('?'))
+            .map(|s| s.action.map_or('?', Primitive::letter))
             .collect();
-        let sequence_type = sequence_types
-            .get(episode)
-            .cloned()
-            .unwrap_or_else(|| letters[1..].iter().collect());
+        let sequence_type = sequence_types.get(episode).cloned().unwrap_or_else(|| {
+            SequenceType::new(ep_steps.iter().skip(1).filter_map(|s| s.action).collect())
+        });
+        // Groups sort by the letters, as the table has always numbered them.
+        let letters_of_type = sequence_type.to_string();
         for (i, s) in ep_steps.iter().enumerate() {
             if let Some(image_id) = s.image_id {
                 let suffix: String = letters[i + 1..].iter().collect();
@@ -67,6 +71,7 @@ pub fn classify(steps: &[StepRow], sequence_types: &HashMap<String, String>) -> 
                     episode.to_owned(),
                     s.step,
                     suffix,
+                    letters_of_type.clone(),
                     sequence_type.clone(),
                 ));
             }
@@ -97,29 +102,24 @@ pub fn classify(steps: &[StepRow], sequence_types: &HashMap<String, String>) -> 
         .collect();
     let rows = raw
         .iter()
-        .map(|(image_id, episode, step, suffix, ty)| ClassRow {
-            image_id: *image_id,
-            episode_id: episode.clone(),
-            step: *step,
-            suffix: suffix.clone(),
-            class_id: class_index[suffix.as_str()],
-            sequence_type: ty.clone(),
-            position: *step,
-            group_id: group_index[&(ty.as_str(), *step)],
-        })
+        .map(
+            |(image_id, episode, step, suffix, ty, sequence_type)| ClassRow {
+                image_id: *image_id,
+                episode_id: episode.clone(),
+                step: *step,
+                suffix: suffix.clone(),
+                class_id: class_index[suffix.as_str()],
+                sequence_type: sequence_type.clone(),
+                position: *step,
+                group_id: group_index[&(ty.as_str(), *step)],
+            },
+        )
         .collect();
     Classes {
         rows,
         names,
         groups,
     }
-}
-
-fn letter_of(action: &str) -> Option<char> {
-    action
-        .parse::<unbolt_schemas::Primitive>()
-        .ok()
-        .map(|p| p.letter())
 }
 
 /// The relation of every class pair (a ≤ b), with the number of image pairs each
@@ -168,7 +168,7 @@ pub fn class_relations(classes: &Classes) -> Vec<ClassRelationRow> {
                 class_b: b,
                 suffix_a: classes.names[a as usize].clone(),
                 suffix_b: classes.names[b as usize].clone(),
-                relation: relation.name().to_owned(),
+                relation,
                 image_pairs,
             });
         }
@@ -183,7 +183,7 @@ pub fn pair_counts(relations: &[ClassRelationRow]) -> BTreeMap<String, u64> {
         .map(|r| (r.name().to_owned(), 0))
         .collect();
     for r in relations {
-        *counts.entry(r.relation.clone()).or_default() += r.image_pairs;
+        *counts.entry(r.relation.name().to_owned()).or_default() += r.image_pairs;
     }
     counts
 }
@@ -230,9 +230,9 @@ pub fn pairs(
 
 /// Every image pair, in image order.
 fn every_pair(classes: &Classes, relations: &[ClassRelationRow]) -> Vec<PairRow> {
-    let relation_of: HashMap<(u32, u32), &str> = relations
+    let relation_of: HashMap<(u32, u32), Relation> = relations
         .iter()
-        .map(|r| ((r.class_a, r.class_b), r.relation.as_str()))
+        .map(|r| ((r.class_a, r.class_b), r.relation))
         .collect();
     let rel = |a: u32, b: u32| relation_of[&(a.min(b), a.max(b))];
     let rows = &classes.rows;
@@ -242,7 +242,7 @@ fn every_pair(classes: &Classes, relations: &[ClassRelationRow]) -> Vec<PairRow>
             out.push(PairRow {
                 image_a: rows[i].image_id,
                 image_b: rows[j].image_id,
-                relation: rel(rows[i].class_id, rows[j].class_id).to_owned(),
+                relation: rel(rows[i].class_id, rows[j].class_id),
             });
         }
     }
@@ -268,7 +268,7 @@ fn sample_pairs(
     for relation in Relation::ALL {
         let strata: Vec<&ClassRelationRow> = relations
             .iter()
-            .filter(|r| r.relation == relation.name() && r.image_pairs > 0)
+            .filter(|r| r.relation == relation && r.image_pairs > 0)
             .collect();
         let available: u64 = strata.iter().map(|r| r.image_pairs).sum();
         let target = per_relation.min(available);
@@ -293,7 +293,7 @@ fn sample_pairs(
                 out.push(PairRow {
                     image_a: key.0,
                     image_b: key.1,
-                    relation: relation.name().to_owned(),
+                    relation,
                 });
             }
         }
@@ -304,23 +304,18 @@ fn sample_pairs(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use unbolt_schemas::{ObservationKind, Symbol};
 
     /// Steps of one episode with the given letters; images after every primitive but the
     /// last two (Insert → s1, Disassemble → s2), numbered from `first_image`.
     fn episode(id: &str, letters: &str, first_image: u64) -> Vec<StepRow> {
-        let names = |c: char| {
-            unbolt_schemas::Primitive::from_letter(c)
-                .unwrap()
-                .name()
-                .to_owned()
-        };
         let n = letters.len();
         let mut steps = vec![StepRow {
             episode_id: id.into(),
             step: 0,
             action: None,
-            observation: "symbol".into(),
-            symbol: Some("s0".into()),
+            observation: ObservationKind::Symbol,
+            symbol: Some(Symbol::S0),
             image_id: None,
             log_time_ns: 0,
         }];
@@ -330,9 +325,13 @@ mod tests {
             steps.push(StepRow {
                 episode_id: id.into(),
                 step: i as u32 + 1,
-                action: Some(names(c)),
-                observation: if image { "image" } else { "symbol" }.into(),
-                symbol: (!image).then(|| if i + 1 == n { "s2" } else { "s1" }.to_owned()),
+                action: Some(Primitive::from_letter(c).unwrap()),
+                observation: if image {
+                    ObservationKind::Image
+                } else {
+                    ObservationKind::Symbol
+                },
+                symbol: (!image).then_some(if i + 1 == n { Symbol::S2 } else { Symbol::S1 }),
                 image_id: image.then(|| {
                     img += 1;
                     img - 1
@@ -343,7 +342,7 @@ mod tests {
         steps
     }
 
-    fn dataset() -> (Vec<StepRow>, HashMap<String, String>) {
+    fn dataset() -> (Vec<StepRow>, HashMap<String, SequenceType>) {
         let mut steps = Vec::new();
         let mut types = HashMap::new();
         let mut next = 0;
@@ -355,13 +354,13 @@ mod tests {
             let ep = episode(&id, ty, next);
             next += ep.iter().filter(|s| s.image_id.is_some()).count() as u64;
             steps.extend(ep);
-            types.insert(id, ty.to_string());
+            types.insert(id, ty.parse().unwrap());
         }
         (steps, types)
     }
 
     /// The relation of two images straight from the definition, pair by pair.
-    fn brute_force(classes: &Classes) -> BTreeMap<(u64, u64), &'static str> {
+    fn brute_force(classes: &Classes) -> BTreeMap<(u64, u64), Relation> {
         let rows = &classes.rows;
         let mut out = BTreeMap::new();
         for i in 0..rows.len() {
@@ -377,11 +376,11 @@ mod tests {
                         })
                 });
                 let relation = if exclusive {
-                    "exclusive"
+                    Relation::Exclusive
                 } else if x.suffix == y.suffix {
-                    "inclusive"
+                    Relation::Inclusive
                 } else {
-                    "independent"
+                    Relation::Independent
                 };
                 out.insert((x.image_id, y.image_id), relation);
             }
@@ -461,10 +460,10 @@ mod tests {
         let brute = brute_force(&classes);
         let (pairs, info) = pairs(&classes, &relations, 12, 3);
         assert!(info.sampled);
-        for relation in ["inclusive", "exclusive", "independent"] {
+        for relation in Relation::ALL {
             let n = pairs.iter().filter(|p| p.relation == relation).count() as u64;
-            assert_eq!(n, info.written[relation]);
-            assert_eq!(n, 4.min(info.total[relation]));
+            assert_eq!(n, info.written[relation.name()]);
+            assert_eq!(n, 4.min(info.total[relation.name()]));
         }
         let distinct: HashSet<(u64, u64)> = pairs.iter().map(|p| (p.image_a, p.image_b)).collect();
         assert_eq!(distinct.len(), pairs.len(), "no repeats");

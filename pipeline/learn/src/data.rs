@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::{
-    ClassRelationRow, ClassRow, ImageRow, Relation, TableIoError, for_each_batch,
+    ClassRelationRow, ClassRow, ImageRow, Relation, Table, TableIoError, for_each_batch,
 };
 
 use crate::LearnError;
@@ -211,7 +211,7 @@ impl PairSampler {
         for (relation, w) in Relation::ALL.into_iter().zip(mix) {
             let pairs: Vec<((u32, u32), f64)> = relations
                 .iter()
-                .filter(|r| r.relation == relation.name())
+                .filter(|r| r.relation == relation)
                 .map(|r| {
                     let (na, nb) = (
                         members[r.class_a as usize].len() as f64,

@@ -10,7 +10,7 @@ use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, ensure,
     layout,
 };
-use unbolt_schemas::{LatentRow, TableIoError, write_table};
+use unbolt_schemas::{LatentRow, Table, TableIoError, write_table};
 
 use crate::LearnError;
 use crate::data::ImageSet;
@@ -232,7 +232,7 @@ mod tests {
         let (_dir, run) = trained();
         let s = embed(&run, cpu()).unwrap();
         assert_eq!((s.images, s.latent_dim), (18, 4));
-        let rows = read_rows(&run.path(LATENTS_FILE), LatentRow::from_batch).unwrap();
+        let rows = read_rows::<LatentRow>(&run.path(LATENTS_FILE)).unwrap();
         assert_eq!(rows.len(), 18);
         assert!(
             rows.iter()

@@ -5,7 +5,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use unbolt_run::{RunDir, layout};
-use unbolt_schemas::{ClassRelationRow, ClassRow, ImageRow, Relation, write_table};
+use unbolt_schemas::{ClassRelationRow, ClassRow, ImageRow, Relation, Table, write_table};
 
 use crate::arch::ArchParams;
 use crate::train::TrainParams;
@@ -40,7 +40,7 @@ pub(crate) fn run_dir() -> (tempfile::TempDir, RunDir) {
                 step,
                 suffix: "AID"[step as usize..].into(),
                 class_id: step,
-                sequence_type: "AID".into(),
+                sequence_type: "AID".parse().unwrap(),
                 position: step,
                 group_id: step,
             });
@@ -58,9 +58,7 @@ pub(crate) fn run_dir() -> (tempfile::TempDir, RunDir) {
                     Relation::Inclusive
                 } else {
                     Relation::Exclusive
-                }
-                .name()
-                .into(),
+                },
                 image_pairs: if a == b { 15 } else { 36 },
             });
         }
@@ -73,15 +71,15 @@ pub(crate) fn run_dir() -> (tempfile::TempDir, RunDir) {
     };
     write(
         images_dir.join("part-0000.parquet"),
-        ImageRow::to_batch(&images).unwrap(),
+        ImageRow::to_batch(&images, ()).unwrap(),
     );
     write(
         run.path(layout::CLASSES.path),
-        ClassRow::to_batch(&classes).unwrap(),
+        ClassRow::to_batch(&classes, ()).unwrap(),
     );
     write(
         run.path(layout::CLASS_RELATIONS.path),
-        ClassRelationRow::to_batch(&relations).unwrap(),
+        ClassRelationRow::to_batch(&relations, ()).unwrap(),
     );
     (dir, run)
 }

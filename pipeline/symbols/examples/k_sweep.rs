@@ -11,7 +11,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 
 use ndarray::Array2;
-use unbolt_schemas::{GroundTruthRow, LatentRow, Primitive, StepRow, Symbol, read_rows};
+use unbolt_schemas::{GroundTruthRow, LatentRow, StepRow, Table, read_rows};
 use unbolt_symbols::{
     Successor, Transition, choose_k_by_entropy, choose_k_by_incorrect, sweep_with,
 };
@@ -22,10 +22,9 @@ fn main() {
             .nth(1)
             .unwrap_or_else(|| "data/runs/default".into()),
     );
-    let latents = read_rows(&run.join("latents.parquet"), LatentRow::from_batch)
-        .expect("latents.parquet (run `unbolt embed`)");
-    let steps = read_rows(&run.join("dataset/steps.parquet"), StepRow::from_batch)
-        .expect("dataset/steps.parquet");
+    let latents =
+        read_rows::<LatentRow>(&run.join(LatentRow::PATH)).expect("latents (run `unbolt embed`)");
+    let steps = read_rows::<StepRow>(&run.join(StepRow::PATH)).expect("dataset steps");
     let dim = latents[0].mu.len();
     let point: HashMap<u64, usize> = latents
         .iter()
@@ -54,37 +53,31 @@ fn main() {
                 continue;
             };
             episodes[from] = e;
-            let action = w[1]
-                .action
-                .as_deref()
-                .and_then(|a| a.parse::<Primitive>().ok())
-                .map_or(0, |p| p as u8);
+            let action = w[1].action.map_or(0, |p| p as u8);
             let to = match (
                 w[1].image_id.and_then(|id| point.get(&id).copied()),
-                w[1].symbol.as_deref(),
+                w[1].symbol,
             ) {
                 (Some(p), _) => Successor::Image(p),
-                (None, Some(s)) => Successor::Symbol(s.parse::<Symbol>().map_or(0, |s| s as u8)),
+                (None, Some(s)) => Successor::Symbol(s as u8),
                 _ => continue,
             };
             transitions.push(Transition { from, action, to });
         }
     }
-    let truth: HashMap<(String, u32), String> = read_rows(
-        &run.join("dataset/ground_truth.parquet"),
-        GroundTruthRow::from_batch,
-    )
-    .map(|rows| {
-        rows.into_iter()
-            .map(|t| {
-                (
-                    (t.episode_id.clone(), t.step),
-                    format!("{}{}", t.aligned as u8, t.blocked as u8),
-                )
+    let truth: HashMap<(String, u32), String> =
+        read_rows::<GroundTruthRow>(&run.join(GroundTruthRow::PATH))
+            .map(|rows| {
+                rows.into_iter()
+                    .map(|t| {
+                        (
+                            (t.episode_id.clone(), t.step),
+                            format!("{}{}", t.aligned as u8, t.blocked as u8),
+                        )
+                    })
+                    .collect()
             })
-            .collect()
-    })
-    .unwrap_or_default();
+            .unwrap_or_default();
     let state_of: Vec<Option<String>> = {
         let mut v = vec![None; latents.len()];
         for s in &steps {

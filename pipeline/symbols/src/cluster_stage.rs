@@ -13,7 +13,7 @@ use unbolt_run::layout::{self, CLUSTERS, LATENTS, STEPS};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
 };
-use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, TableError, write_table};
+use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, Table, TableError, write_table};
 
 use crate::SymbolsError;
 use crate::demos::{LatentSet, load_episodes, load_latents, sweep_inputs};
@@ -328,11 +328,11 @@ fn write_sweep(ctx: &StageContext, swept: &Swept) -> Result<(), SymbolsError> {
             transition_entropy_bits: r.transition_entropy,
         })
         .collect();
-    write_rows(ctx, "sweep.parquet", SweepTableRow::to_batch(&rows))?;
+    write_rows(ctx, "sweep.parquet", SweepTableRow::to_batch(&rows, ()))?;
     write_rows(
         ctx,
         "labels.parquet",
-        ClusterLabelRow::to_batch(&swept.labels),
+        ClusterLabelRow::to_batch(&swept.labels, ()),
     )
 }
 

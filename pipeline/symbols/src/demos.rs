@@ -30,7 +30,7 @@ pub(crate) fn load_latents(path: &Path) -> Result<LatentSet, SymbolsError> {
         path: path.to_path_buf(),
         problem,
     };
-    let rows = read_rows(path, LatentRow::from_batch)?;
+    let rows = read_rows::<LatentRow>(path)?;
     let first = rows.first().ok_or_else(|| bad("has no latents".into()))?;
     let (dim, model_hash) = (first.mu.len(), first.model_hash.clone());
     let mut values = Vec::with_capacity(rows.len() * dim);
@@ -82,7 +82,7 @@ pub(crate) struct Episode {
 /// Reads `dataset/steps.parquet` grouped by episode (sorted by id, steps in order).
 pub(crate) fn load_episodes(path: &Path) -> Result<Vec<Episode>, SymbolsError> {
     let mut by_id: BTreeMap<String, Vec<StepRow>> = BTreeMap::new();
-    for s in read_rows(path, StepRow::from_batch)? {
+    for s in read_rows::<StepRow>(path)? {
         by_id.entry(s.episode_id.clone()).or_default().push(s);
     }
     Ok(by_id
@@ -95,7 +95,7 @@ pub(crate) fn load_episodes(path: &Path) -> Result<Vec<Episode>, SymbolsError> {
 }
 
 /// What a step observed, with its image as a latent row; a clear error when the step's
-/// image has no latent or its action or symbol does not parse.
+/// image has no latent or it observed nothing.
 fn observed(
     path: &Path,
     episode: &Episode,
@@ -106,18 +106,14 @@ fn observed(
         path: path.to_path_buf(),
         problem: format!("episode {} step {}: {problem}", episode.id, step.step),
     };
-    let action = step
-        .action
-        .as_deref()
-        .map(|a| a.parse::<Primitive>().map_err(|e| bad(e.to_string())))
-        .transpose()?;
-    let what = match (step.image_id, step.symbol.as_deref()) {
+    let action = step.action;
+    let what = match (step.image_id, step.symbol) {
         (Some(id), _) => Ok(*latents.row_of.get(&id).ok_or_else(|| {
             bad(format!(
                 "image {id} has no latent in latents.parquet; re-run `unbolt embed` after ingest"
             ))
         })?),
-        (None, Some(s)) => Err(s.parse::<Symbol>().map_err(|e| bad(e.to_string()))?),
+        (None, Some(s)) => Err(s),
         (None, None) => return Err(bad("observed neither an image nor a symbol".into())),
     };
     Ok((action, what))

@@ -166,7 +166,7 @@ fn clusters_of(psg_path: &Path, latents: &LatentSet, k: usize) -> Result<Vec<usi
         problem,
     };
     let mut cluster_of = vec![usize::MAX; latents.ids.len()];
-    for r in read_rows(psg_path, PsgRow::from_batch)? {
+    for r in read_rows::<PsgRow>(psg_path)? {
         let row = latents.row_of.get(&r.image_id).ok_or_else(|| {
             bad(format!(
                 "image {} has no latent; re-run `unbolt cluster`",

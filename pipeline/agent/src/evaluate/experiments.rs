@@ -147,7 +147,7 @@ fn row(
     let info = sim.info();
     EvalEpisodeRow {
         experiment: experiment.name().into(),
-        policy: trace.policy.name().into(),
+        policy: trace.policy,
         scenario: info.scenario.name().into(),
         condition,
         sigma_mm: info.sigma_mm,

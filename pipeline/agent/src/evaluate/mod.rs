@@ -25,7 +25,7 @@ use unbolt_run::layout::{self, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
 };
-use unbolt_schemas::{EvalEpisodeRow, write_table};
+use unbolt_schemas::{EvalEpisodeRow, Table, write_table};
 use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
 
@@ -221,7 +221,7 @@ impl Stage for EvaluateStage<'_> {
         let rows = self.run_conditions(&self.params.conditions())?;
         let dir = self.dir();
         let path = ctx.output(dir.join("episodes.parquet"))?;
-        let batch = EvalEpisodeRow::to_batch(&rows).map_err(|source| AgentError::Batch {
+        let batch = EvalEpisodeRow::to_batch(&rows, ()).map_err(|source| AgentError::Batch {
             path: path.clone(),
             source,
         })?;

@@ -83,7 +83,7 @@ type Report = (BTreeMap<String, BTreeMap<String, Rates>>, String);
 
 /// Whether `row` is an episode of `policy`.
 fn is_policy(row: &EvalEpisodeRow, policy: Policy) -> bool {
-    row.policy == policy.name()
+    row.policy == policy
 }
 
 const PAPER_STATIC: [(&str, f64, f64, f64); 5] = [
@@ -282,7 +282,7 @@ mod tests {
     fn ep(first: bool, rectified: bool, rigorous: bool, below: u32) -> EvalEpisodeRow {
         EvalEpisodeRow {
             experiment: Experiment::Static.name().into(),
-            policy: Policy::Ours.name().into(),
+            policy: Policy::Ours,
             scenario: ScenarioKind::Static.name().into(),
             condition: "AI".into(),
             sigma_mm: 0.0,
@@ -323,7 +323,7 @@ mod tests {
         assert_eq!(rates(&[]).overall, 0.0);
         let mut mixed = rows.to_vec();
         mixed[3].condition = "AMI".into();
-        mixed[3].policy = Policy::Baseline.name().into();
+        mixed[3].policy = Policy::Baseline;
         let ours = by_condition(&mixed, Policy::Ours);
         assert_eq!(ours["AI"].episodes, 3);
         assert_eq!(ours["summary"].episodes, 3);

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::nn;
 use unbolt_run::write_atomic;
-use unbolt_schemas::{TableIoError, TrainLogRow, read_rows, write_table};
+use unbolt_schemas::{Table, TableIoError, TrainLogRow, read_rows, write_table};
 
 use crate::LearnError;
 use crate::train::TrainParams;
@@ -54,7 +54,7 @@ impl ModelFiles<'_> {
         })?;
         std::fs::write(&path, bytes).map_err(LearnError::io("writing", &path))?;
         let path = dir.join(LOG_FILE);
-        let batch = TrainLogRow::to_batch(self.log).map_err(|source| {
+        let batch = TrainLogRow::to_batch(self.log, ()).map_err(|source| {
             LearnError::WriteTable(TableIoError::Table {
                 path: path.clone(),
                 source,
@@ -183,7 +183,7 @@ impl Checkpointer {
             network: "this network",
             source,
         })?;
-        let log = read_rows(&dir.join(LOG_FILE), TrainLogRow::from_batch)?;
+        let log = read_rows::<TrainLogRow>(&dir.join(LOG_FILE))?;
         Ok(Some(Resumed {
             epoch: latest.epoch,
             log,

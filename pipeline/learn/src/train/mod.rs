@@ -89,9 +89,18 @@ fn before_row(l1: [f64; 3]) -> TrainLogRow {
     let nan = f64::NAN;
     TrainLogRow {
         epoch: 0,
-        values: [
-            nan, nan, nan, nan, nan, nan, nan, nan, l1[0], l1[1], l1[2], nan,
-        ],
+        train_total: nan,
+        train_reconstruction: nan,
+        train_kl: nan,
+        train_relation: nan,
+        val_total: nan,
+        val_reconstruction: nan,
+        val_kl: nan,
+        val_relation: nan,
+        l1_inclusive: l1[0],
+        l1_exclusive: l1[1],
+        l1_independent: l1[2],
+        images_per_sec: nan,
     }
 }
 
@@ -100,20 +109,18 @@ fn epoch_row(epoch: u32, train: LossMeans, val: &Validation, images_per_sec: f64
     let (v, d) = (val.losses, val.l1);
     TrainLogRow {
         epoch,
-        values: [
-            train[0],
-            train[1],
-            train[2],
-            train[3],
-            v[0],
-            v[1],
-            v[2],
-            v[3],
-            d[0],
-            d[1],
-            d[2],
-            images_per_sec,
-        ],
+        train_total: train[0],
+        train_reconstruction: train[1],
+        train_kl: train[2],
+        train_relation: train[3],
+        val_total: v[0],
+        val_reconstruction: v[1],
+        val_kl: v[2],
+        val_relation: v[3],
+        l1_inclusive: d[0],
+        l1_exclusive: d[1],
+        l1_independent: d[2],
+        images_per_sec,
     }
 }
 
@@ -124,11 +131,8 @@ fn load_split(
     arch: &ArchParams,
 ) -> Result<(Arc<ImageSet>, Split), LearnError> {
     let images = ImageSet::load(&ctx.input(layout::IMAGES.path), arch.input_px)?;
-    let classes = read_rows(&ctx.input(layout::CLASSES.path), ClassRow::from_batch)?;
-    let relations = read_rows(
-        &ctx.input(layout::CLASS_RELATIONS.path),
-        ClassRelationRow::from_batch,
-    )?;
+    let classes = read_rows::<ClassRow>(&ctx.input(layout::CLASSES.path))?;
+    let relations = read_rows::<ClassRelationRow>(&ctx.input(layout::CLASS_RELATIONS.path))?;
     let split = Split::new(&images, &classes, &relations, p)?;
     if split.val_is_train {
         tracing::warn!(
@@ -253,7 +257,7 @@ impl Stage for TrainStage<'_> {
             log: &log,
         };
         files.write(&model_dir)?;
-        let l1 = |r: &TrainLogRow| [r.values[8], r.values[9], r.values[10]];
+        let l1 = |r: &TrainLogRow| [r.l1_inclusive, r.l1_exclusive, r.l1_independent];
         let last = log.last();
         Ok(TrainSummary {
             device: format!("{device:?}"),
@@ -261,10 +265,10 @@ impl Stage for TrainStage<'_> {
             val_images: split.val_images,
             resumed_from_epoch: start,
             epochs: p.epochs,
-            images_per_sec: last.map_or(f64::NAN, |r| r.values[11]),
+            images_per_sec: last.map_or(f64::NAN, |r| r.images_per_sec),
             l1_before: log.first().map_or([f64::NAN; 3], l1),
             l1_after: last.map_or([f64::NAN; 3], l1),
-            final_train_total: last.map_or(f64::NAN, |r| r.values[0]),
+            final_train_total: last.map_or(f64::NAN, |r| r.train_total),
         })
     }
 }

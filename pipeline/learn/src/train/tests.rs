@@ -29,13 +29,16 @@ fn bytes(run: &RunDir, rel: &str) -> Vec<u8> {
 
 /// The log without its timing column.
 fn log_values(run: &RunDir, rel: &str) -> Vec<(u32, Vec<u64>)> {
-    read_rows(&run.path(rel), TrainLogRow::from_batch)
+    read_rows::<TrainLogRow>(&run.path(rel))
         .unwrap()
         .into_iter()
         .map(|r| {
             (
                 r.epoch,
-                r.values[..11].iter().map(|v| v.to_bits()).collect(),
+                r.measures()[..11]
+                    .iter()
+                    .map(|(_, v)| v.to_bits())
+                    .collect(),
             )
         })
         .collect()
