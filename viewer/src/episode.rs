@@ -3,11 +3,11 @@
 //! and the recording's own `log_time_ns`.
 
 use rerun::RecordingStream;
-use unbolt_schemas::{GroundTruthRow, ImageRow, Primitive, StepRow, col};
+use unbolt_schemas::{GroundTruthRow, ImageRow, Primitive, StepRow};
 
 use crate::ViewerError;
 use crate::paths::{
-    ACTIONS, CAMERA, READINGS, STEP, TRUTH_ALIGNED, TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
+    ACTIONS, CAMERA, LOG_TIME_NS, READINGS, STEP, TRUTH_ALIGNED, TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
 };
 
 /// What is logged of one dataset episode.
@@ -24,7 +24,7 @@ pub struct EpisodeView<'a> {
 pub fn log_episode(rec: &RecordingStream, view: &EpisodeView<'_>) -> Result<(), ViewerError> {
     for step in view.steps {
         rec.set_time_sequence(STEP, i64::from(step.step));
-        rec.set_timestamp_nanos_since_epoch(col::LOG_TIME_NS, step.log_time_ns);
+        rec.set_timestamp_nanos_since_epoch(LOG_TIME_NS, step.log_time_ns);
         let action = step.action.map_or("start", Primitive::name);
         rec.log(ACTIONS, &rerun::StateChange::single(action))?;
         if let Some(symbol) = &step.symbol {

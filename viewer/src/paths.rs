@@ -1,11 +1,16 @@
 //! Every entity path and timeline unbolt logs, in one place, so the loggers, the
-//! blueprints and the tests agree.
+//! blueprints and the tests agree. Timelines that carry a table column are named after
+//! it.
+
+use unbolt_schemas::col;
 
 /// The step of an episode (0 = the initial reading).
-pub const STEP: &str = "step";
+pub const STEP: &str = col::STEP;
+/// The log time of a dataset episode's step (ns).
+pub const LOG_TIME_NS: &str = col::LOG_TIME_NS;
 
 /// The training epoch (0 = before training).
-pub const EPOCH: &str = "epoch";
+pub const EPOCH: &str = col::EPOCH;
 /// Training: loss terms and L1 distances under `training/<name>`, reconstructions under
 /// `training/reconstruction/<i>/{input,output}`.
 pub const TRAINING: &str = "training";
