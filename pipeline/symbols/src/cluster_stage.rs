@@ -9,7 +9,9 @@ use arrow::array::RecordBatch;
 use indicatif::ProgressBar;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
-use unbolt_run::layout::{self, CLUSTERS, LATENTS, STEPS};
+use unbolt_run::layout::{
+    self, Artifact, CLUSTER_LABELS, CLUSTER_SWEEP, CLUSTERS, LATENTS, PSG, STEPS,
+};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
 };
@@ -328,10 +330,10 @@ fn write_sweep(ctx: &StageContext, swept: &Swept) -> Result<(), SymbolsError> {
             transition_entropy_bits: r.transition_entropy,
         })
         .collect();
-    write_rows(ctx, "sweep.parquet", SweepTableRow::to_batch(&rows, ()))?;
+    write_rows(ctx, CLUSTER_SWEEP, SweepTableRow::to_batch(&rows, ()))?;
     write_rows(
         ctx,
-        "labels.parquet",
+        CLUSTER_LABELS,
         ClusterLabelRow::to_batch(&swept.labels, ()),
     )
 }
@@ -354,16 +356,16 @@ fn write_psg(
         })
         .collect();
     let batch = PsgRow::to_batch(&rows, clustering.choice.k as i32);
-    write_rows(ctx, "psg.parquet", batch)
+    write_rows(ctx, PSG, batch)
 }
 
-/// Writes the table `clusters/<name>` from its rows made into a batch.
+/// Writes the table `table` from its rows made into a batch.
 fn write_rows(
     ctx: &StageContext,
-    name: &str,
+    table: Artifact,
     batch: Result<RecordBatch, TableError>,
 ) -> Result<(), SymbolsError> {
-    let path = ctx.output(CLUSTERS.join(name))?;
+    let path = ctx.output(table.path)?;
     let batch = batch.map_err(|e| SymbolsError::batch(&path, e))?;
     write_table(&path, &batch).map_err(SymbolsError::WriteTable)
 }

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::layout::{self, Artifact, CLUSTERS, LATENTS, OPERATORS, STEPS, WEIGHTS};
+use unbolt_run::layout::{self, Artifact, CLUSTERS, LATENTS, OPERATORS, PSG, STEPS, WEIGHTS};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError,
     hash_path,
@@ -281,7 +281,7 @@ impl Stage for OperatorsStage {
                 (gmm_path, gmm.model_hash.as_str()),
             ],
         )?;
-        let cluster_of = clusters_of(&ctx.input(CLUSTERS.join("psg.parquet")), &latents, gmm.k)?;
+        let cluster_of = clusters_of(&ctx.input(PSG.path), &latents, gmm.k)?;
         let encoder = EncoderRef {
             path: WEIGHTS.rel().to_path_buf(),
             hash: encoder_hash.clone(),

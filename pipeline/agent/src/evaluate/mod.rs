@@ -220,7 +220,7 @@ impl Stage for EvaluateStage<'_> {
     fn run(&self, ctx: &mut StageContext) -> Result<EvalSummary, AgentError> {
         let rows = self.run_conditions(&self.params.conditions())?;
         let dir = self.dir();
-        let path = ctx.output(dir.join("episodes.parquet"))?;
+        let path = ctx.output(dir.join(EvalEpisodeRow::PATH))?;
         let batch = EvalEpisodeRow::to_batch(&rows, ()).map_err(|source| AgentError::Batch {
             path: path.clone(),
             source,
