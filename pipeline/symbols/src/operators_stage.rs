@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::layout::{self, Artifact, CLUSTERS, LATENTS, OPERATORS, STEPS, WEIGHTS};
+use unbolt_run::layout::{self, Artifact, CLUSTERS, LATENTS, OPERATORS, PSG, STEPS, WEIGHTS};
 use unbolt_run::{
     Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError,
     hash_path,
@@ -166,7 +166,7 @@ fn clusters_of(psg_path: &Path, latents: &LatentSet, k: usize) -> Result<Vec<usi
         problem,
     };
     let mut cluster_of = vec![usize::MAX; latents.ids.len()];
-    for r in read_rows(psg_path, PsgRow::from_batch)? {
+    for r in read_rows::<PsgRow>(psg_path)? {
         let row = latents.row_of.get(&r.image_id).ok_or_else(|| {
             bad(format!(
                 "image {} has no latent; re-run `unbolt cluster`",
@@ -281,7 +281,7 @@ impl Stage for OperatorsStage {
                 (gmm_path, gmm.model_hash.as_str()),
             ],
         )?;
-        let cluster_of = clusters_of(&ctx.input(CLUSTERS.join("psg.parquet")), &latents, gmm.k)?;
+        let cluster_of = clusters_of(&ctx.input(PSG.path), &latents, gmm.k)?;
         let encoder = EncoderRef {
             path: WEIGHTS.rel().to_path_buf(),
             hash: encoder_hash.clone(),
