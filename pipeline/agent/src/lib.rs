@@ -29,9 +29,9 @@ pub enum AgentError {
     /// The symbolic side (operators, planner).
     #[error(transparent)]
     Symbols(#[from] unbolt_symbols::SymbolsError),
-    /// The encoder.
+    /// The encoder (boxed: the error is large).
     #[error(transparent)]
-    Learn(#[from] unbolt_learn::LearnError),
+    Learn(Box<unbolt_learn::LearnError>),
     /// The simulator.
     #[error(transparent)]
     Sim(#[from] unbolt_sim::SimError),
@@ -92,14 +92,21 @@ pub enum AgentError {
     },
 }
 
+impl From<unbolt_learn::LearnError> for AgentError {
+    fn from(e: unbolt_learn::LearnError) -> Self {
+        Self::Learn(Box::new(e))
+    }
+}
+
 impl Classify for AgentError {
     fn failure(&self) -> Failure {
         match self {
             Self::Symbols(e) => e.failure(),
             Self::RunDir(e) => e.failure(),
             Self::Sim(unbolt_sim::SimError::Param { .. }) => Failure::BadConfig,
-            // The model's files (LearnError does not classify itself yet).
-            Self::Learn(_) | Self::Table(_) | Self::Run { .. } => Failure::BadInput,
+            Self::Learn(e) => e.failure(),
+            Self::Table(unbolt_schemas::TableIoError::Io { .. }) => Failure::Internal,
+            Self::Table(_) | Self::Run { .. } => Failure::BadInput,
             Self::Sim(_)
             | Self::WriteTable(_)
             | Self::Batch { .. }

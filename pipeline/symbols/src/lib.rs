@@ -148,9 +148,18 @@ pub enum SymbolsError {
         #[source]
         source: std::io::Error,
     },
-    /// A JSON file that is not what it should be, or a value that cannot be written.
+    /// A JSON file that is not what it should be.
     #[error("{}: not the expected JSON", path.display())]
     Json {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A value that cannot be written as JSON (a bug).
+    #[error("{}: cannot be written as JSON", path.display())]
+    Serialise {
         /// The file.
         path: PathBuf,
         /// Why.
@@ -191,11 +200,16 @@ impl Classify for SymbolsError {
             | Self::NoDemonstrations
             | Self::File { .. }
             | Self::EncoderMismatch { .. }
-            | Self::Table(_)
             | Self::Json { .. } => Failure::BadInput,
-            Self::KMeans { .. } | Self::WriteTable(_) | Self::Batch { .. } | Self::Io { .. } => {
-                Failure::Internal
-            }
+            // A table that exists but cannot be decoded is a bad input; failing to read
+            // the bytes at all is the file system's.
+            Self::Table(unbolt_schemas::TableIoError::Io { .. }) => Failure::Internal,
+            Self::Table(_) => Failure::BadInput,
+            Self::KMeans { .. }
+            | Self::WriteTable(_)
+            | Self::Batch { .. }
+            | Self::Io { .. }
+            | Self::Serialise { .. } => Failure::Internal,
             Self::Run(e) => e.failure(),
         }
     }
@@ -216,7 +230,7 @@ pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T
 
 /// Writes `value` as pretty JSON to `path` (a stage output in its staging area).
 pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SymbolsError> {
-    let json = serde_json::to_vec_pretty(value).map_err(|source| SymbolsError::Json {
+    let json = serde_json::to_vec_pretty(value).map_err(|source| SymbolsError::Serialise {
         path: path.to_path_buf(),
         source,
     })?;
