@@ -88,7 +88,7 @@ pub fn ingest(
 ) -> anyhow::Result<()> {
     let bar = progress::bar(global.quiet, "ingest");
     let params = unbolt_dataset::IngestConfig {
-        ingest: config.ingest.clone(),
+        ingest: config.ingest,
         topics: config.topics.clone(),
     };
     // Paths on the command line are relative to the working directory, not to the run
