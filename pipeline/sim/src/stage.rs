@@ -345,23 +345,22 @@ mod tests {
         let mut sim = SimParams::default();
         sim.camera.difficulty = 2.0;
         let run = RunDir::new(dir.path());
-        let err = run_simulate(
+        let config = SimulateConfig {
+            simulate: SimulateParams::default(),
+            sim,
+            topics: Topics::default(),
+        };
+        let bar = ProgressBar::hidden();
+        let err = unbolt_run::run(
             &run,
-            &sim,
-            &SimulateParams::default(),
-            &Topics::default(),
-            false,
-            "t",
-            &ProgressBar::hidden(),
+            &Simulate::new(config, &bar),
+            &RunOptions::new("t", "b"),
         )
         .unwrap_err();
-        let text = format!(
-            "{err}: {}",
-            std::error::Error::source(&err)
-                .map(|s| s.to_string())
-                .unwrap_or_default()
+        assert!(
+            matches!(&err, StageError::Params { source, .. } if source.key == "sim.camera.difficulty"),
+            "{err:?}"
         );
-        assert!(text.contains("camera.difficulty"), "{text}");
         assert!(!dir.path().join(RAW_DIR).exists());
     }
 }
