@@ -60,7 +60,7 @@ impl ImageSet {
         for_each_batch(images, |b| -> Result<(), LearnError> {
             let rows = ImageRow::from_batch(&b).map_err(|source| TableIoError::Table {
                 path: images.to_path_buf(),
-                source: Box::new(source),
+                source,
             })?;
             for row in rows {
                 if i64::from(row.width) != px

@@ -159,7 +159,7 @@ impl Stage for EmbedStage<'_> {
         let batch = LatentRow::to_batch(&rows, model.arch.latent_dim as i32).map_err(|source| {
             LearnError::WriteTable(TableIoError::Table {
                 path: path.clone(),
-                source: Box::new(source),
+                source,
             })
         })?;
         write_table(&path, &batch).map_err(LearnError::WriteTable)?;

@@ -57,7 +57,7 @@ impl ModelFiles<'_> {
         let batch = TrainLogRow::to_batch(self.log, ()).map_err(|source| {
             LearnError::WriteTable(TableIoError::Table {
                 path: path.clone(),
-                source: Box::new(source),
+                source,
             })
         })?;
         write_table(&path, &batch).map_err(LearnError::WriteTable)
