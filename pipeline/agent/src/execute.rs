@@ -24,7 +24,7 @@ use crate::episode::Episode;
 use crate::grounding::Ground;
 
 /// Which symbolic state ends an episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Goal {
     /// Socket fitted (the paper's experiments).
@@ -33,6 +33,11 @@ pub enum Goal {
     /// Bolt removed.
     S2,
 }
+
+unbolt_schemas::vocabulary!(Goal {
+    S1 => "s1": "socket fitted (the paper's experiments)",
+    S2 => "s2": "bolt removed",
+});
 
 impl Goal {
     /// The symbol.

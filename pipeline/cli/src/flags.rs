@@ -130,7 +130,10 @@ pub fn choices<T: Vocabulary>() -> Vec<PossibleValue> {
         .collect()
 }
 
+use unbolt_agent::Goal;
+use unbolt_learn::{DeviceChoice, Preset};
 use unbolt_sim::{ImageEncoding, ScenarioKind, StaticType};
+use unbolt_symbols::KRule;
 
 /// Every flag that is a config shortcut.
 pub const FLAGS: &[Flag] = &[
@@ -226,7 +229,7 @@ pub const FLAGS: &[Flag] = &[
         "train.device",
         "DEVICE",
         "Where to train: auto picks CUDA when libtorch sees a device.",
-        device_choices,
+        choices::<DeviceChoice>,
     ),
     Flag {
         unsets: Some("train.arch"),
@@ -236,7 +239,7 @@ pub const FLAGS: &[Flag] = &[
             "train.preset",
             "PRESET",
             "Architecture preset; replaces any [train.arch] values.",
-            preset_choices,
+            choices::<Preset>,
         )
     },
     Flag::value(
@@ -252,7 +255,7 @@ pub const FLAGS: &[Flag] = &[
         "embed.device",
         "DEVICE",
         "Where to run the encoder.",
-        device_choices,
+        choices::<DeviceChoice>,
     ),
     Flag::value(
         "cluster",
@@ -267,7 +270,7 @@ pub const FLAGS: &[Flag] = &[
         "cluster.rule",
         "RULE",
         "The rule that chooses k.",
-        rule_choices,
+        choices::<KRule>,
     ),
     Flag::value(
         "cluster",
@@ -326,7 +329,7 @@ pub const FLAGS: &[Flag] = &[
         "execute.goal",
         "GOAL",
         "The goal.",
-        goal_choices,
+        choices::<Goal>,
     ),
     Flag::choice(
         "plan",
@@ -334,41 +337,9 @@ pub const FLAGS: &[Flag] = &[
         "execute.goal",
         "GOAL",
         "The goal.",
-        goal_choices,
+        choices::<Goal>,
     ),
 ];
-
-fn device_choices() -> Vec<PossibleValue> {
-    vec![
-        PossibleValue::new("auto").help("CUDA when available, else the CPU"),
-        PossibleValue::new("cpu").help("the CPU"),
-        PossibleValue::new("cuda").help("the first CUDA device (an error when there is none)"),
-    ]
-}
-
-fn preset_choices() -> Vec<PossibleValue> {
-    vec![
-        PossibleValue::new("small").help("64×64 input, for the CPU"),
-        PossibleValue::new("paper").help("the paper's 256×256 network"),
-    ]
-}
-
-fn rule_choices() -> Vec<PossibleValue> {
-    vec![
-        PossibleValue::new("incorrect-sequences").help(
-            "the paper's: the smallest k whose incorrect-sequence rate is under the threshold",
-        ),
-        PossibleValue::new("transition-entropy")
-            .help("among the k under the threshold, the most predictable transitions"),
-    ]
-}
-
-fn goal_choices() -> Vec<PossibleValue> {
-    vec![
-        PossibleValue::new("s1").help("socket fitted (the paper's experiments)"),
-        PossibleValue::new("s2").help("bolt removed"),
-    ]
-}
 
 /// The command line with every config flag added to its subcommand.
 pub fn command(base: Command) -> Command {
@@ -411,6 +382,14 @@ pub fn apply(config: &mut Config, sets: &[String], matches: &ArgMatches) -> anyh
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn choice_names_are_the_config_names() {
+        unbolt_schemas::assert_serde_names::<DeviceChoice>();
+        unbolt_schemas::assert_serde_names::<Preset>();
+        unbolt_schemas::assert_serde_names::<KRule>();
+        unbolt_schemas::assert_serde_names::<Goal>();
+    }
 
     #[test]
     fn every_flag_names_a_key_of_the_config() {

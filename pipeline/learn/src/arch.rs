@@ -16,6 +16,11 @@ pub enum Preset {
     Paper,
 }
 
+unbolt_schemas::vocabulary!(Preset {
+    Small => "small": "64×64 input, for the CPU",
+    Paper => "paper": "the paper's 256×256 network",
+});
+
 /// Architecture values (the `[train.arch]` config table).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

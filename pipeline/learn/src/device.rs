@@ -17,6 +17,12 @@ pub enum DeviceChoice {
     Cuda,
 }
 
+unbolt_schemas::vocabulary!(DeviceChoice {
+    Auto => "auto": "CUDA when available, else the CPU",
+    Cpu => "cpu": "the CPU",
+    Cuda => "cuda": "the first CUDA device (an error when there is none)",
+});
+
 /// The device `choice` resolves to on this machine.
 pub fn select_device(choice: DeviceChoice) -> Result<tch::Device, LearnError> {
     match choice {

@@ -43,6 +43,11 @@ pub enum KRule {
     TransitionEntropy,
 }
 
+unbolt_schemas::vocabulary!(KRule {
+    IncorrectSequences => "incorrect-sequences": "the paper's: the smallest k whose incorrect-sequence rate is under the threshold",
+    TransitionEntropy => "transition-entropy": "among the k under the threshold, the most predictable transitions",
+});
+
 /// The `[cluster]` config table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -16,7 +16,7 @@ use crate::execute::{EpisodeTrace, Policy, run_episode};
 use crate::grounding::Grounder;
 
 /// The experiments.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Experiment {
     /// Table 2.
