@@ -32,66 +32,86 @@ fn top_states(names: &[String], s: &[f64]) -> String {
         .join(", ")
 }
 
-/// `unbolt plan`: grounds one image and prints the plan with each prediction.
-pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
-    let grounder = Grounder::load(&run, device(config)?).with_context(|| {
+/// The learned operators and encoder of the run directory.
+fn load_grounder(run: &RunDir, config: &Config) -> anyhow::Result<Grounder> {
+    Grounder::load(run, device(config)?).with_context(|| {
         format!(
             "loading the operators and encoder of {}",
             run.root().display()
         )
-    })?;
-    let grounding = match (&args.image, &args.episode, args.step) {
+    })
+}
+
+/// `unbolt plan`: grounds one image and prints the plan with each prediction.
+pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let grounder = load_grounder(&run, config)?;
+    let grounding = ground_requested(&run, &grounder, args)?;
+    let ops = grounder.operators();
+    let space = ops.space();
+    let names = ops.state_names();
+    let goal_symbol = config.execute.goal.symbol();
+    let goal = space.one_hot(space.symbol(goal_symbol));
+    let start = grounding.distribution.as_slice().unwrap_or_default();
+    println!("grounded: {}", top_states(names, start));
+    let outcome = plan_search(
+        grounding.distribution.view(),
+        goal.view(),
+        &ops.transitions(),
+        space.bottom(),
+        &config.plan,
+    )?;
+    print_plan(&outcome, goal_symbol, names);
+    Ok(())
+}
+
+/// Grounds the image `unbolt plan` names: a file, or an image of the run's dataset.
+fn ground_requested(
+    run: &RunDir,
+    grounder: &Grounder,
+    args: &PlanArgs,
+) -> anyhow::Result<unbolt_agent::Grounding> {
+    match (&args.image, &args.episode, args.step) {
         (Some(file), _, _) => {
             let img = image::open(file)
                 .with_context(|| format!("reading image {}", file.display()))?
                 .to_rgb8();
             grounder
                 .ground_decoded(img)
-                .with_context(|| format!("grounding {}", file.display()))?
+                .with_context(|| format!("grounding {}", file.display()))
         }
         (None, Some(episode), Some(step)) => {
-            let images = run.path(ImageRow::PATH);
-            let mut found = None;
-            for_each_batch(&images, |b| -> anyhow::Result<()> {
-                for r in ImageRow::from_batch(&b)? {
-                    if &r.episode_id == episode && r.step == step {
-                        found = Some(r);
-                    }
-                }
-                Ok(())
-            })
-            .with_context(|| format!("reading {}", images.display()))?;
-            let row = found.with_context(|| {
-                format!(
-                    "{} has no image for episode {episode} step {step}",
-                    images.display()
-                )
-            })?;
-            grounder.ground_prepared(&row.data)?
+            let row = dataset_image(run, episode, step)?;
+            Ok(grounder.ground_prepared(&row.data)?)
         }
         _ => anyhow::bail!("give --image FILE, or --episode E with --step T"),
-    };
-    let ops = grounder.operators();
-    let space = ops.space();
-    let names = ops.state_names().to_vec();
-    let goal_symbol = config.execute.goal.symbol();
-    let goal = space.one_hot(space.symbol(goal_symbol));
-    let mats = ops.transitions();
-    println!(
-        "grounded: {}",
-        top_states(
-            &names,
-            grounding.distribution.as_slice().unwrap_or_default()
+    }
+}
+
+/// The dataset's image of `episode` at `step`.
+fn dataset_image(run: &RunDir, episode: &str, step: u32) -> anyhow::Result<ImageRow> {
+    let images = run.path(ImageRow::PATH);
+    let mut found = None;
+    for_each_batch(&images, |b| -> anyhow::Result<()> {
+        for r in ImageRow::from_batch(&b)? {
+            if r.episode_id == episode && r.step == step {
+                found = Some(r);
+            }
+        }
+        Ok(())
+    })
+    .with_context(|| format!("reading {}", images.display()))?;
+    found.with_context(|| {
+        format!(
+            "{} has no image for episode {episode} step {step}",
+            images.display()
         )
-    );
-    match plan_search(
-        grounding.distribution.view(),
-        goal.view(),
-        &mats,
-        space.bottom(),
-        &config.plan,
-    )? {
+    })
+}
+
+/// Prints a plan with the prediction after each of its primitives.
+fn print_plan(outcome: &PlanOutcome, goal_symbol: impl std::fmt::Display, names: &[String]) {
+    match outcome {
         PlanOutcome::Plan(p) => {
             println!(
                 "plan to {goal_symbol} ({}; goal probability {:.3}; {} predictions computed):",
@@ -107,7 +127,7 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
                 println!(
                     "  {}. {a:<12} → {}",
                     i + 1,
-                    top_states(&names, s.as_slice().unwrap_or_default())
+                    top_states(names, s.as_slice().unwrap_or_default())
                 );
             }
         }
@@ -115,12 +135,10 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
             println!("no plan: every prediction from this state leads to ⊥ ({expanded} computed)");
         }
     }
-    Ok(())
 }
 
 /// `unbolt execute`: one closed-loop episode, its trace printed.
 pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyhow::Result<()> {
-    let seed = config.evaluate.seed;
     let run = RunDir::new(&global.run_dir);
     let policy = if args.baseline {
         Policy::Baseline
@@ -128,15 +146,10 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         Policy::Ours
     };
     let grounder = match policy {
-        Policy::Ours => Some(Grounder::load(&run, device(config)?).with_context(|| {
-            format!(
-                "loading the operators and encoder of {}",
-                run.root().display()
-            )
-        })?),
+        Policy::Ours => Some(load_grounder(&run, config)?),
         Policy::Baseline => None,
     };
-    let mut sim = Simulator::start(&config.sim, seed, args.index)?;
+    let mut sim = Simulator::start(&config.sim, config.evaluate.seed, args.index)?;
     let trace = run_episode(
         &mut sim,
         policy,
@@ -144,24 +157,42 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         &config.execute,
         &config.plan,
     )?;
-    let names: Vec<String> = grounder
+    let names = grounder
         .as_ref()
-        .map(|g| g.operators().state_names().to_vec())
+        .map(|g| g.operators().state_names())
         .unwrap_or_default();
+    print_trace(&trace, policy, names);
+    if let Some(sink) = crate::view::sink(&args.sink, 9876, 9090) {
+        let space = grounder
+            .as_ref()
+            .and_then(|g| crate::view::latent_space(&run, g));
+        crate::view::trace(&trace, grounder.as_ref(), space.as_ref(), &sink)?;
+    }
+    if let Some(path) = &args.json {
+        let json = serde_json::to_vec_pretty(&trace)?;
+        unbolt_run::write_atomic(path, &json)
+            .with_context(|| format!("writing the trace to {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Prints an episode's trace: per step the primitive, what was observed and believed,
+/// the truth, and the plan in force; then the outcome.
+fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
     println!(
         "{} ({}, goal {:?})",
         trace.episode_id,
         policy.name(),
         trace.goal
     );
+    let dist = |v: &[f64]| {
+        if names.is_empty() {
+            String::from("-")
+        } else {
+            top_states(names, v)
+        }
+    };
     for s in &trace.steps {
-        let dist = |v: &[f64]| {
-            if names.is_empty() {
-                String::from("-")
-            } else {
-                top_states(&names, v)
-            }
-        };
         println!(
             "  {:>2}. {:<12} observed {:<5} [{}]{}{}  truth: {:.2} mm{}{}",
             s.step,
@@ -202,18 +233,6 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         trace.rectified_success,
         trace.rigorous_success
     );
-    if let Some(sink) = crate::view::sink(&args.sink, 9876, 9090) {
-        let space = grounder
-            .as_ref()
-            .and_then(|g| crate::view::latent_space(&run, g));
-        crate::view::trace(&trace, grounder.as_ref(), space.as_ref(), &sink)?;
-    }
-    if let Some(path) = &args.json {
-        let json = serde_json::to_vec_pretty(&trace)?;
-        unbolt_run::write_atomic(path, &json)
-            .with_context(|| format!("writing the trace to {}", path.display()))?;
-    }
-    Ok(())
 }
 
 /// The config key of an experiment's episode count (what `evaluate --episodes` sets).

@@ -13,7 +13,7 @@ use crate::sweep::{Successor, Transition};
 
 /// Every image's μ, as clustering sees it.
 #[derive(Debug, Clone)]
-pub(crate) struct LatentSet {
+pub struct LatentSet {
     /// The image of each row.
     pub ids: Vec<u64>,
     /// μ, one row per image (n × D).
@@ -25,7 +25,7 @@ pub(crate) struct LatentSet {
 }
 
 /// Reads `latents.parquet`: non-empty, one encoder, one dimension, finite values.
-pub(crate) fn load_latents(path: &Path) -> Result<LatentSet, SymbolsError> {
+pub fn load_latents(path: &Path) -> Result<LatentSet, SymbolsError> {
     let bad = |problem: String| SymbolsError::File {
         path: path.to_path_buf(),
         problem,
@@ -162,6 +162,32 @@ pub(crate) fn sweep_inputs(
         });
     }
     Ok((episode_of, transitions))
+}
+
+/// What the k sweep runs on: the latents, the demonstration of every latent row, and the
+/// demonstrated transitions that start from an image.
+#[derive(Debug, Clone)]
+pub struct SweepInputs {
+    /// The latents (`latents.parquet`).
+    pub latents: LatentSet,
+    /// The demonstration (index in episode-id order) of every latent row.
+    pub episode_of: Vec<usize>,
+    /// The demonstrated transitions from an image.
+    pub transitions: Vec<Transition>,
+}
+
+impl SweepInputs {
+    /// Reads them from `latents.parquet` and `dataset/steps.parquet`.
+    pub fn load(latents: &Path, steps: &Path) -> Result<Self, SymbolsError> {
+        let latents = load_latents(latents)?;
+        let episodes = load_episodes(steps)?;
+        let (episode_of, transitions) = sweep_inputs(steps, &episodes, &latents)?;
+        Ok(Self {
+            latents,
+            episode_of,
+            transitions,
+        })
+    }
 }
 
 /// The demonstrations with each image replaced by its cluster (`cluster_of[row]`).

@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 
 use unbolt_run::{Classify, Done, Failure, Outcome, ParamError};
 
+pub use demos::{LatentSet, SweepInputs, load_latents};
 pub use cluster_stage::{
     CLUSTER_STAGE, CLUSTERS_DIR, ClusterConfig, ClusterParams, ClusterStage, ClusterSummary,
     GMM_FILE, GmmFile, KRule, run_cluster,
