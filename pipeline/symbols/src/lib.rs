@@ -23,11 +23,11 @@ use std::path::{Path, PathBuf};
 
 use unbolt_run::{Classify, Done, Failure, Outcome, ParamError};
 
-pub use demos::{LatentSet, SweepInputs, load_latents};
 pub use cluster_stage::{
     CLUSTER_STAGE, CLUSTERS_DIR, ClusterConfig, ClusterParams, ClusterStage, ClusterSummary,
     GMM_FILE, GmmFile, KRule, run_cluster,
 };
+pub use demos::{LatentSet, SweepInputs, load_latents};
 pub use gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 pub use matrices::{
     ActionMatrices, BOTTOM, DemoStep, Demonstration, Group, Matrices, Observed, StateSpace,
