@@ -18,7 +18,7 @@ use unbolt_run::{Classify, Failure};
 
 pub use evaluate::{
     Condition, EvalConfig, EvalContext, EvalParams, EvalSummary, EvaluateStage, Experiment, Label,
-    OperatorsFor, Rates, TraceHook, rates, run_evaluate,
+    OperatorsFor, Rates, TraceHook, rates,
 };
 pub use execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord, run_episode};
 pub use grounding::{Ground, Grounder, Grounding};

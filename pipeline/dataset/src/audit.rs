@@ -8,16 +8,14 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout, write_atomic,
-};
+use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext, layout, write_atomic};
 use unbolt_schemas::{
     ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, ObservationKind, Relation, StepRow,
     Symbol, col,
 };
 
 use crate::relations::pair_counts;
-use crate::{DatasetError, for_each_batch, read_rows, run_as_before};
+use crate::{DatasetError, for_each_batch, read_rows};
 
 /// The stage's name.
 pub const AUDIT_STAGE: &str = layout::stage::AUDIT;
@@ -171,21 +169,6 @@ pub fn read_report(run: &RunDir) -> Result<(AuditReport, String), DatasetError> 
     let report = serde_json::from_slice(&json)
         .map_err(|source| DatasetError::DecodeReport { path, source })?;
     Ok((report, String::from_utf8_lossy(&md).into_owned()))
-}
-
-/// Runs the stage; returns the outcome, the report and its Markdown (kept for callers
-/// of the closure-era API; use [`Audit`] and [`read_report`]).
-pub fn run_audit(
-    run: &RunDir,
-    force: bool,
-    unbolt_version: &str,
-) -> Result<(Outcome, AuditReport, String), RunError> {
-    let (outcome, ()) = run_as_before(run, &Audit::new(), force, unbolt_version)?;
-    let (report, markdown) = read_report(run).map_err(|e| RunError::Stage {
-        stage: AUDIT_STAGE.into(),
-        source: Box::new(e),
-    })?;
-    Ok((outcome, report, markdown))
 }
 
 fn truth_label(t: &GroundTruthRow) -> String {

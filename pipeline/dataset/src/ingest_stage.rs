@@ -6,14 +6,12 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout,
-};
+use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
 use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Table, Topics};
 
 use crate::images::ImagePrep;
 use crate::reader::{FileIngest, FileRows, mcap_files};
-use crate::{DatasetError, Skip, run_as_before, write_rows};
+use crate::{DatasetError, Skip, write_rows};
 
 /// The stage's name.
 pub const STAGE: &str = layout::stage::INGEST;
@@ -281,28 +279,9 @@ impl Dataset {
     }
 }
 
-/// Runs the stage on `inputs` (files or directories), or on the run directory's `raw/`
-/// (kept for callers of the closure-era API; use [`Ingest`]).
-pub fn run_ingest(
-    run: &RunDir,
-    inputs: &[PathBuf],
-    params: &IngestParams,
-    topics: &Topics,
-    force: bool,
-    unbolt_version: &str,
-    progress: &ProgressBar,
-) -> Result<(Outcome, IngestSummary), RunError> {
-    let config = IngestConfig {
-        ingest: *params,
-        topics: topics.clone(),
-    };
-    let stage = Ingest::new(config, inputs.to_vec(), progress);
-    run_as_before(run, &stage, force, unbolt_version)
-}
-
 #[cfg(test)]
 mod tests {
-    use unbolt_run::{Classify, Failure, StageError};
+    use unbolt_run::{Classify, Failure, RunDir, StageError};
 
     use super::*;
 

@@ -9,13 +9,13 @@ use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
 use serde::Serialize;
-use unbolt_run::{Outcome, RunDir};
+use unbolt_run::{RunDir, RunError, RunOptions, StageError};
 use unbolt_schemas::{
     EpisodeRow, ImageRow, MessageType, StepRow, SymbolicReadingMsg, TimeMsg, Topics, schema_text,
 };
 
 use crate::test_msgs as msgs;
-use crate::{DatasetError, IngestParams, read_rows, run_ingest};
+use crate::{DatasetError, Ingest, IngestConfig, IngestParams, IngestSummary, read_rows};
 
 /// Writes bags message by message, with rosbag2's layout but none of unbolt's recorder
 /// code, so tests can make broken ones.
@@ -136,29 +136,27 @@ impl Bag {
     }
 }
 
+/// Runs ingest of `inputs` (none: `raw/`) in `run_dir`, forced.
 fn ingest(
     run_dir: &Path,
     inputs: &[PathBuf],
     skip: bool,
-) -> Result<crate::IngestSummary, unbolt_run::RunError> {
-    let params = IngestParams {
-        skip_bad_episodes: skip,
-        ..IngestParams::default()
+) -> Result<IngestSummary, StageError<DatasetError>> {
+    let config = IngestConfig {
+        ingest: IngestParams {
+            skip_bad_episodes: skip,
+            ..IngestParams::default()
+        },
+        topics: Topics::default(),
     };
-    run_ingest(
-        &RunDir::new(run_dir),
-        inputs,
-        &params,
-        &Topics::default(),
-        true,
-        "test",
-        &ProgressBar::hidden(),
-    )
-    .map(|(_, summary)| summary)
+    let bar = ProgressBar::hidden();
+    let stage = Ingest::new(config, inputs.to_vec(), &bar);
+    let options = RunOptions::new("test", "").forced(true);
+    unbolt_run::run(&RunDir::new(run_dir), &stage, &options).map(|done| done.summary)
 }
 
 /// The whole error chain as one string.
-fn chain(err: &unbolt_run::RunError) -> String {
+fn chain(err: &StageError<DatasetError>) -> String {
     let mut text = err.to_string();
     let mut source = std::error::Error::source(err);
     while let Some(s) = source {
@@ -169,11 +167,25 @@ fn chain(err: &unbolt_run::RunError) -> String {
     text
 }
 
-/// Ingest of `inputs` fails with all of `needles` in the message and no dataset left.
-fn fails_with(inputs: &[PathBuf], needles: &[&str]) {
+/// The stage's own error, if that is why it failed.
+fn own(err: &StageError<DatasetError>) -> Option<&DatasetError> {
+    match err {
+        StageError::Failed { source, .. } => Some(source),
+        _ => None,
+    }
+}
+
+/// Ingest of `inputs` fails with an error `expected` accepts, all of `needles` in its
+/// message, and no dataset left.
+fn fails_with(
+    inputs: &[PathBuf],
+    expected: impl FnOnce(&StageError<DatasetError>) -> bool,
+    needles: &[&str],
+) {
     let run = tempfile::tempdir().unwrap();
     let err = ingest(run.path(), inputs, false).unwrap_err();
     let text = chain(&err);
+    assert!(expected(&err), "unexpected error: {err:?}");
     for needle in needles {
         assert!(text.contains(needle), "error lacks `{needle}`: {text}");
     }
@@ -199,27 +211,22 @@ fn simulated_bags_round_trip_into_the_tables() {
         episodes: 12,
         seed: 4,
     };
-    unbolt_sim::run_simulate(
+    let bar = ProgressBar::hidden();
+    let options = RunOptions::new("t", "");
+    let simulate = unbolt_sim::SimulateConfig {
+        simulate: sim_params,
+        sim: sim.clone(),
+        topics: Topics::default(),
+    };
+    unbolt_run::run(&rd, &unbolt_sim::Simulate::new(simulate, &bar), &options).unwrap();
+    let done = unbolt_run::run(
         &rd,
-        &sim,
-        &sim_params,
-        &Topics::default(),
-        false,
-        "t",
-        &ProgressBar::hidden(),
+        &Ingest::new(IngestConfig::default(), vec![], &bar),
+        &options,
     )
     .unwrap();
-    let (outcome, summary) = run_ingest(
-        &rd,
-        &[],
-        &IngestParams::default(),
-        &Topics::default(),
-        false,
-        "t",
-        &ProgressBar::hidden(),
-    )
-    .unwrap();
-    assert!(matches!(outcome, Outcome::Ran(_)));
+    assert!(done.ran);
+    let summary = done.summary;
     assert_eq!(summary.files.len(), 3);
 
     let episodes = read_rows::<EpisodeRow>(&run.path().join("dataset/episodes.parquet")).unwrap();
@@ -292,8 +299,21 @@ fn a_bag_from_another_writer_ingests_with_converted_pixels() {
 #[test]
 fn no_input_at_all() {
     let dir = tempfile::tempdir().unwrap();
-    fails_with(&[dir.path().to_path_buf()], &["no MCAP files"]);
-    fails_with(&[dir.path().join("missing.mcap")], &["missing.mcap"]);
+    fails_with(
+        &[dir.path().to_path_buf()],
+        |e| matches!(own(e), Some(DatasetError::NoInput { .. })),
+        &["no MCAP files"],
+    );
+    fails_with(
+        &[dir.path().join("missing.mcap")],
+        |e| {
+            matches!(
+                e,
+                StageError::Run(RunError::MissingInput { made_by: None, .. })
+            )
+        },
+        &["missing.mcap"],
+    );
 }
 
 #[test]
@@ -301,7 +321,11 @@ fn empty_random_truncated_and_corrupt_files() {
     let dir = tempfile::tempdir().unwrap();
     let empty = dir.path().join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();
-    fails_with(&[empty], &["empty.mcap", "empty"]);
+    fails_with(
+        &[empty],
+        |e| matches!(own(e), Some(DatasetError::File { .. })),
+        &["empty.mcap", "empty"],
+    );
 
     let random = dir.path().join("random.mcap");
     std::fs::write(
@@ -311,7 +335,11 @@ fn empty_random_truncated_and_corrupt_files() {
             .collect::<Vec<_>>(),
     )
     .unwrap();
-    fails_with(&[random], &["random.mcap", "not an MCAP file"]);
+    fails_with(
+        &[random],
+        |e| matches!(own(e), Some(DatasetError::File { .. })),
+        &["random.mcap", "not an MCAP file"],
+    );
 
     let good = Bag::new()
         .episode("a")
@@ -322,6 +350,7 @@ fn empty_random_truncated_and_corrupt_files() {
     std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
     fails_with(
         &[truncated],
+        |e| matches!(own(e), Some(DatasetError::Mcap { .. })),
         &["truncated.mcap", "not a readable MCAP file"],
     );
 
@@ -331,7 +360,11 @@ fn empty_random_truncated_and_corrupt_files() {
     }
     let corrupt_path = dir.path().join("corrupt.mcap");
     std::fs::write(&corrupt_path, corrupt).unwrap();
-    fails_with(&[corrupt_path], &["corrupt.mcap"]);
+    fails_with(
+        &[corrupt_path],
+        |e| matches!(own(e), Some(DatasetError::Mcap { .. })),
+        &["corrupt.mcap"],
+    );
 }
 
 #[test]
@@ -351,6 +384,7 @@ fn a_topic_with_another_message_type() {
     let path = other.save(&dir.path().join("mismatch.mcap"));
     fails_with(
         &[path],
+        |e| matches!(own(e), Some(DatasetError::File { .. })),
         &[
             "mismatch.mcap",
             "/unbolt/action",
@@ -375,6 +409,7 @@ fn an_image_with_a_wrong_size_or_encoding() {
     let path = bag.save(&dir.path().join("size.mcap"));
     fails_with(
         &[path],
+        |e| matches!(own(e), Some(DatasetError::Episode { .. })),
         &["size.mcap", "episode bad-image", "needs 48 bytes, has 40"],
     );
 
@@ -387,7 +422,11 @@ fn an_image_with_a_wrong_size_or_encoding() {
         .symbol(id, 2, "s1")
         .end(id, "AI");
     let path = bag.save(&dir.path().join("encoding.mcap"));
-    fails_with(&[path], &["encoding.mcap", "16UC1"]);
+    fails_with(
+        &[path],
+        |e| matches!(own(e), Some(DatasetError::Episode { .. })),
+        &["encoding.mcap", "16UC1"],
+    );
 }
 
 #[test]
@@ -401,7 +440,11 @@ fn missing_topics() {
         .symbol(id, 1, "s1")
         .end(id, "I");
     let path = bag.save(&dir.path().join("noimg.mcap"));
-    fails_with(&[path], &["noimg.mcap"]);
+    fails_with(
+        &[path],
+        |e| matches!(own(e), Some(DatasetError::Episode { .. })),
+        &["noimg.mcap"],
+    );
 }
 
 #[test]
@@ -422,6 +465,7 @@ fn episodes_without_end_or_without_images_and_skipping_them() {
     let path = bag.save(&dir.path().join("mixed.mcap"));
     fails_with(
         std::slice::from_ref(&path),
+        |e| matches!(own(e), Some(DatasetError::Episode { .. })),
         &[
             "mixed.mcap",
             "episode no-images",
@@ -459,6 +503,7 @@ fn a_primitive_without_an_observation() {
     let path = bag.save(&dir.path().join("double.mcap"));
     fails_with(
         &[path],
+        |e| matches!(own(e), Some(DatasetError::Episode { .. })),
         &["double.mcap", "episode double", "Mate follows Approach"],
     );
 }
@@ -468,7 +513,11 @@ fn duplicate_episode_ids_across_files() {
     let dir = tempfile::tempdir().unwrap();
     let a = Bag::new().episode("same").save(&dir.path().join("a.mcap"));
     let b = Bag::new().episode("same").save(&dir.path().join("b.mcap"));
-    fails_with(&[a, b], &["episode same appears twice", "a.mcap", "b.mcap"]);
+    fails_with(
+        &[a, b],
+        |e| matches!(own(e), Some(DatasetError::DuplicateEpisode { .. })),
+        &["episode same appears twice", "a.mcap", "b.mcap"],
+    );
 }
 
 #[test]
@@ -480,13 +529,13 @@ fn failing_again_keeps_the_previous_dataset() {
     let before = std::fs::read(run.path().join("dataset/episodes.parquet")).unwrap();
     let empty = dir.path().join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();
-    assert!(matches!(
-        ingest(run.path(), &[good, empty], false).unwrap_err(),
-        unbolt_run::RunError::Stage { .. }
-    ));
+    let err = ingest(run.path(), &[good, empty], false).unwrap_err();
+    assert!(
+        matches!(own(&err), Some(DatasetError::File { path, .. }) if path.ends_with("empty.mcap")),
+        "{err:?}"
+    );
     assert_eq!(
         std::fs::read(run.path().join("dataset/episodes.parquet")).unwrap(),
         before
     );
-    let _ = DatasetError::NoInput { searched: vec![] };
 }

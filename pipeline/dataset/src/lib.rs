@@ -30,16 +30,14 @@ mod test_msgs;
 pub use assemble::EpisodeProblem;
 pub use audit::{
     AUDIT_DIR, AUDIT_STAGE, Audit, AuditParams, AuditReport, build as build_audit, read_report,
-    render as render_audit, run_audit,
+    render as render_audit,
 };
 pub use images::{ImageError, ImagePrep, crop_and_resize, decode_compressed, decode_raw, prepare};
-pub use ingest_stage::{
-    DATASET_DIR, Ingest, IngestConfig, IngestParams, IngestSummary, STAGE, run_ingest,
-};
+pub use ingest_stage::{DATASET_DIR, Ingest, IngestConfig, IngestParams, IngestSummary, STAGE};
 pub use reader::mcap_files;
 pub use relate_stage::{
     META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, Relate, RelateConfig, RelateParams,
-    RelateSummary, run_relate,
+    RelateSummary,
 };
 pub use relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
 pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, write_table};
@@ -48,9 +46,7 @@ use std::path::{Path, PathBuf};
 
 use arrow::record_batch::RecordBatch;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{
-    Classify, Failure, Outcome, RunDir, RunError, RunOptions, Stage, StageContext, StageError,
-};
+use unbolt_run::{Classify, Failure, RunError, StageContext};
 
 /// An episode left out under `--skip-bad-episodes`, and why.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -246,38 +242,4 @@ pub(crate) fn write_rows(
     let path = ctx.output(rel)?;
     let batch = batch.map_err(|e| DatasetError::table(&path, e))?;
     write_table(&path, &batch).map_err(DatasetError::WriteTable)
-}
-
-/// Runs `stage` for the closure-era `run_*` wrappers: with `force`, recording
-/// `unbolt_version` (and no build), its failure as a [`RunError`].
-pub(crate) fn run_as_before<S: Stage<Error = DatasetError>>(
-    run: &RunDir,
-    stage: &S,
-    force: bool,
-    unbolt_version: &str,
-) -> Result<(Outcome, S::Summary), RunError> {
-    let options = RunOptions::new(unbolt_version, "").forced(force);
-    let done = unbolt_run::run(run, stage, &options).map_err(|e| into_run_error(S::NAME, e))?;
-    let outcome = if done.ran {
-        Outcome::Ran(done.manifest)
-    } else {
-        Outcome::Skipped(done.manifest)
-    };
-    Ok((outcome, done.summary))
-}
-
-/// A stage's failure as the closure-era [`RunError`] the `run_*` wrappers return: the
-/// stage's own error becomes the source of [`RunError::Stage`], as before.
-fn into_run_error(stage: &str, e: StageError<DatasetError>) -> RunError {
-    match e {
-        StageError::Run(e) => e,
-        StageError::Failed { source, .. } => RunError::Stage {
-            stage: stage.to_owned(),
-            source: Box::new(source),
-        },
-        other => RunError::Stage {
-            stage: stage.to_owned(),
-            source: Box::new(other),
-        },
-    }
 }

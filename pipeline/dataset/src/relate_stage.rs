@@ -5,15 +5,13 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, Stage, StageContext, layout,
-};
+use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
 use unbolt_schemas::{
     ClassRelationRow, ClassRow, EpisodeRow, PairRow, Relation, SequenceType, StepRow, Table,
 };
 
 use crate::relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
-use crate::{DatasetError, read_rows, run_as_before, write_rows, write_table};
+use crate::{DatasetError, read_rows, write_rows, write_table};
 
 /// The stage's name.
 pub const RELATE_STAGE: &str = layout::stage::RELATE;
@@ -185,21 +183,6 @@ fn write_tables(
             source,
         })?;
     write_table(&path, &batch).map_err(DatasetError::WriteTable)
-}
-
-/// Runs the stage (kept for callers of the closure-era API; use [`Relate`]).
-pub fn run_relate(
-    run: &RunDir,
-    params: &RelateParams,
-    force: bool,
-    unbolt_version: &str,
-) -> Result<(Outcome, RelateSummary), RunError> {
-    run_as_before(
-        run,
-        &Relate::new(RelateConfig { relate: *params }),
-        force,
-        unbolt_version,
-    )
 }
 
 #[cfg(test)]

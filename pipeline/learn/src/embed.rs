@@ -6,10 +6,7 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, ensure,
-    layout,
-};
+use unbolt_run::{Input, ParamError, Params, Stage, StageContext, ensure, layout};
 use unbolt_schemas::{LatentRow, Table, TableIoError, write_table};
 
 use crate::LearnError;
@@ -172,23 +169,9 @@ impl Stage for EmbedStage<'_> {
     }
 }
 
-/// Runs the stage through the old entry point (the command line calls it until it runs
-/// [`EmbedStage`] itself).
-pub fn run_embed(
-    run: &RunDir,
-    params: &EmbedParams,
-    force: bool,
-    unbolt_version: &str,
-    progress: &ProgressBar,
-) -> Result<(Outcome, EmbedSummary), RunError> {
-    let stage = EmbedStage::new(*params, progress);
-    let options = RunOptions::new(unbolt_version, String::new()).forced(force);
-    crate::legacy::run(run, &stage, &options, progress)
-}
-
 #[cfg(test)]
 mod tests {
-    use unbolt_run::{Classify, Failure, RunDir, StageError};
+    use unbolt_run::{Classify, Failure, RunDir, RunOptions, StageError};
     use unbolt_schemas::read_rows;
 
     use super::*;

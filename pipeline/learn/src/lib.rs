@@ -12,7 +12,6 @@ mod embed;
 mod error;
 #[cfg(test)]
 mod fixture;
-mod legacy;
 mod loaded;
 mod loss;
 mod model;
@@ -22,7 +21,7 @@ pub use arch::{ArchParams, Preset, Shapes};
 pub use data::{ImageSet, JitterParams, PairSampler, is_validation};
 pub use device::{DeviceChoice, select_device};
 pub use embed::{
-    EMBED_STAGE, EmbedParams, EmbedStage, EmbedStageParams, EmbedSummary, LATENTS_FILE, run_embed,
+    EMBED_STAGE, EmbedParams, EmbedStage, EmbedStageParams, EmbedSummary, LATENTS_FILE,
 };
 pub use error::LearnError;
 pub use loaded::{LoadedModel, load_model};
@@ -30,7 +29,7 @@ pub use loss::{LossParams, LossTerms, Side, pair_loss, relation_code, relation_l
 pub use model::{Vae, VaeOutput, pair_pass};
 pub use train::{
     CHECKPOINT_DIR, CONFIG_FILE, KEPT_CHECKPOINTS, LOG_FILE, MODEL_DIR, TRAIN_STAGE, TrainParams,
-    TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE, run_train,
+    TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE,
 };
 
 /// libtorch's random generator is global: tests that seed it take this lock so that

@@ -21,7 +21,7 @@ pub use manifest::Manifest;
 pub use protocol::{
     Classify, Done, Failure, Input, ParamError, Params, RunOptions, Stage, StageError, ensure, run,
 };
-pub use stage::{Outcome, RunDir, StageContext, StageSpec, run_stage};
+pub use stage::{RunDir, StageContext};
 
 use std::path::PathBuf;
 

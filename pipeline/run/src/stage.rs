@@ -45,26 +45,6 @@ impl RunDir {
     }
 }
 
-/// What the old closure API declares about a stage (kept while stages move to
-/// [`crate::Stage`]).
-#[derive(Debug, Clone)]
-pub struct StageSpec {
-    /// The stage's name (the subcommand).
-    pub name: String,
-    /// Bumped when the stage's logic or output format changes.
-    pub version: u32,
-    /// The version of unbolt running it.
-    pub unbolt_version: String,
-    /// Its inputs.
-    pub inputs: Vec<Input>,
-    /// Its outputs, relative to the run directory (files or directories).
-    pub outputs: Vec<PathBuf>,
-    /// Its resolved config, as recorded in the manifest.
-    pub config: serde_json::Value,
-    /// Run even when up to date.
-    pub force: bool,
-}
-
 /// Everything the runner needs to know about one run of a stage.
 pub(crate) struct Plan {
     pub(crate) name: String,
@@ -79,7 +59,6 @@ pub(crate) struct Plan {
 pub struct StageContext {
     run_root: PathBuf,
     staging: PathBuf,
-    summary: serde_json::Value,
 }
 
 impl StageContext {
@@ -97,76 +76,6 @@ impl StageContext {
     /// The path of an input: relative inputs are resolved against the run directory.
     pub fn input(&self, path: impl AsRef<Path>) -> PathBuf {
         self.run_root.join(path)
-    }
-
-    /// Records the stage's own report (counts, rates) in its manifest.
-    pub fn set_summary(&mut self, summary: serde_json::Value) {
-        self.summary = summary;
-    }
-}
-
-/// How a stage ended.
-#[derive(Debug, Clone)]
-pub enum Outcome {
-    /// It ran and wrote this manifest.
-    Ran(Manifest),
-    /// It was up to date; this is its earlier manifest.
-    Skipped(Manifest),
-}
-
-impl Outcome {
-    /// The stage's own summary: `ran` when it ran, the one its manifest recorded when it
-    /// was skipped.
-    pub fn summary_or<T: serde::de::DeserializeOwned + Default>(&self, ran: T) -> T {
-        match self {
-            Self::Ran(_) => ran,
-            Self::Skipped(m) => serde_json::from_value(m.summary.clone()).unwrap_or_default(),
-        }
-    }
-
-    /// The manifest, whichever way it ended.
-    pub fn manifest(&self) -> &Manifest {
-        match self {
-            Self::Ran(m) | Self::Skipped(m) => m,
-        }
-    }
-}
-
-/// Runs a stage with the old closure API: `body` writes the outputs and may set a
-/// summary with [`StageContext::set_summary`].
-pub fn run_stage<E>(
-    run: &RunDir,
-    spec: &StageSpec,
-    body: impl FnOnce(&mut StageContext) -> Result<(), E>,
-) -> Result<Outcome, RunError>
-where
-    E: Into<Box<dyn std::error::Error + Send + Sync>>,
-{
-    let plan = Plan {
-        name: spec.name.clone(),
-        version: spec.version,
-        inputs: spec.inputs.clone(),
-        outputs: spec.outputs.clone(),
-        config: spec.config.clone(),
-        options: RunOptions::new(spec.unbolt_version.clone(), String::new()).forced(spec.force),
-    };
-    let result = execute::<std::io::Error>(run, &plan, |ctx| {
-        body(ctx).map_err(|e| {
-            StageError::Run(RunError::Stage {
-                stage: spec.name.clone(),
-                source: e.into(),
-            })
-        })?;
-        Ok(std::mem::take(&mut ctx.summary))
-    });
-    match result {
-        Ok((true, m)) => Ok(Outcome::Ran(m)),
-        Ok((false, m)) => Ok(Outcome::Skipped(m)),
-        Err(StageError::Run(e)) => Err(e),
-        Err(other) => Err(RunError::Stage {
-            stage: spec.name.clone(),
-            source: Box::new(std::io::Error::other(other.to_string())),
-        }),
     }
 }
 
@@ -202,7 +111,6 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
     let mut ctx = StageContext {
         run_root: run.root().to_path_buf(),
         staging: staging.clone(),
-        summary: serde_json::Value::Null,
     };
 
     let result = body(&mut ctx);

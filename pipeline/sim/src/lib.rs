@@ -30,7 +30,6 @@ pub use render::RgbImage;
 pub use scenario::{EpisodeSetup, Scene, Streak, setup_episode};
 pub use stage::{
     RAW_DIR, STAGE, STAGE_VERSION, Simulate, SimulateConfig, SimulateParams, SimulateSummary,
-    run_simulate,
 };
 pub use summary_order::canonicalise_summary;
 pub use world::{Obstacle, Vec2, World};

@@ -8,10 +8,7 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext,
-    StageError, layout,
-};
+use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
 use unbolt_schemas::Topics;
 
 use crate::SimError;
@@ -240,38 +237,6 @@ impl<'c> Files<'c> {
     }
 }
 
-/// Runs the stage (kept for callers of the closure-era API; use [`Simulate`]).
-pub fn run_simulate(
-    run: &RunDir,
-    sim: &SimParams,
-    params: &SimulateParams,
-    topics: &Topics,
-    force: bool,
-    unbolt_version: &str,
-    progress: &ProgressBar,
-) -> Result<(Outcome, SimulateSummary), RunError> {
-    let config = SimulateConfig {
-        simulate: params.clone(),
-        sim: sim.clone(),
-        topics: topics.clone(),
-    };
-    let options = RunOptions::new(unbolt_version, "").forced(force);
-    let done =
-        unbolt_run::run(run, &Simulate::new(config, progress), &options).map_err(|e| match e {
-            StageError::Run(e) => e,
-            other => RunError::Stage {
-                stage: STAGE.into(),
-                source: Box::new(other),
-            },
-        })?;
-    let outcome = if done.ran {
-        Outcome::Ran(done.manifest)
-    } else {
-        Outcome::Skipped(done.manifest)
-    };
-    Ok((outcome, done.summary))
-}
-
 fn finish_file(recorder: McapRecorder<BufWriter<std::fs::File>>) -> Result<(), SimError> {
     let io = |source| SimError::Io {
         path: PathBuf::from("<mcap output>"),
@@ -285,22 +250,24 @@ fn finish_file(recorder: McapRecorder<BufWriter<std::fs::File>>) -> Result<(), S
 
 #[cfg(test)]
 mod tests {
+    use unbolt_run::{RunDir, RunOptions, StageError};
+
     use super::*;
 
     fn simulate_into(dir: &std::path::Path, sim: &SimParams, episodes: u64) -> SimulateSummary {
-        let run = RunDir::new(dir);
-        let params = SimulateParams { episodes, seed: 5 };
-        run_simulate(
-            &run,
-            sim,
-            &params,
-            &Topics::default(),
-            false,
-            "test",
-            &ProgressBar::hidden(),
+        let config = SimulateConfig {
+            simulate: SimulateParams { episodes, seed: 5 },
+            sim: sim.clone(),
+            topics: Topics::default(),
+        };
+        let bar = ProgressBar::hidden();
+        unbolt_run::run(
+            &RunDir::new(dir),
+            &Simulate::new(config, &bar),
+            &RunOptions::new("test", ""),
         )
         .unwrap()
-        .1
+        .summary
     }
 
     #[test]

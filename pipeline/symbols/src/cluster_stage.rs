@@ -12,9 +12,7 @@ use serde::{Deserialize, Serialize};
 use unbolt_run::layout::{
     self, Artifact, CLUSTER_LABELS, CLUSTER_SWEEP, CLUSTERS, LATENTS, PSG, STEPS,
 };
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
-};
+use unbolt_run::{Input, ParamError, Params, Stage, StageContext, ensure};
 use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, Table, TableError, write_table};
 
 use crate::SymbolsError;
@@ -422,22 +420,6 @@ fn summarise(latents: &LatentSet, swept: Swept, clustering: Clustering) -> Clust
     }
 }
 
-/// Runs the stage (the command line's entry until it runs stages itself; the caller's
-/// bar is cleared when it ends).
-pub fn run_cluster(
-    run: &RunDir,
-    params: &ClusterParams,
-    force: bool,
-    unbolt_version: &str,
-    progress: &ProgressBar,
-) -> Result<(Outcome, ClusterSummary), StageError<SymbolsError>> {
-    let stage = ClusterStage::new(params.clone(), progress);
-    let options = RunOptions::new(unbolt_version, String::new()).forced(force);
-    let done = unbolt_run::run(run, &stage, &options);
-    progress.finish_and_clear();
-    Ok(crate::into_outcome(done?))
-}
-
 /// Reads a run's GMM file.
 pub(crate) fn load_gmm_file(path: &Path) -> Result<GmmFile, SymbolsError> {
     crate::read_json(path)
@@ -445,7 +427,7 @@ pub(crate) fn load_gmm_file(path: &Path) -> Result<GmmFile, SymbolsError> {
 
 #[cfg(test)]
 mod tests {
-    use unbolt_run::Classify;
+    use unbolt_run::{Classify, RunDir, RunOptions, StageError};
 
     use super::*;
 

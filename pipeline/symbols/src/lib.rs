@@ -21,11 +21,11 @@ mod sweep;
 
 use std::path::{Path, PathBuf};
 
-use unbolt_run::{Classify, Done, Failure, Outcome, ParamError};
+use unbolt_run::{Classify, Failure, ParamError};
 
 pub use cluster_stage::{
     CLUSTER_STAGE, CLUSTERS_DIR, ClusterConfig, ClusterParams, ClusterStage, ClusterSummary,
-    GMM_FILE, GmmFile, KRule, run_cluster,
+    GMM_FILE, GmmFile, KRule,
 };
 pub use demos::{LatentSet, SweepInputs, load_latents};
 pub use gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
@@ -39,7 +39,7 @@ pub use operators::{
 };
 pub use operators_stage::{
     OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsParams, OperatorsStage,
-    OperatorsSummary, operators_for_k, run_operators,
+    OperatorsSummary, operators_for_k,
 };
 pub use planner::{Plan, PlanOutcome, PlannerParams, SearchMode, deviation, kl_divergence, plan};
 pub use plots::{Series, plot_lines};
@@ -240,15 +240,4 @@ pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(
         path: path.to_path_buf(),
         source,
     })
-}
-
-/// A finished stage as the old closure API reported it (ran or skipped, and the
-/// summary), for the command line until it takes [`Done`] itself.
-pub fn into_outcome<T>(done: Done<T>) -> (Outcome, T) {
-    let outcome = if done.ran {
-        Outcome::Ran(done.manifest)
-    } else {
-        Outcome::Skipped(done.manifest)
-    };
-    (outcome, done.summary)
 }

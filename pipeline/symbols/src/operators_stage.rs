@@ -9,10 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::layout::{self, Artifact, CLUSTERS, LATENTS, OPERATORS, PSG, STEPS, WEIGHTS};
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError,
-    hash_path,
-};
+use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext, hash_path};
 use unbolt_schemas::{Primitive, PsgRow, read_rows};
 
 use crate::SymbolsError;
@@ -326,24 +323,6 @@ fn write_outputs(ctx: &StageContext, operators: &Operators) -> Result<(), Symbol
         )?;
     }
     Ok(())
-}
-
-/// Runs the stage (the command line's entry until it runs stages itself). `_encoder`
-/// and `_config` are ignored: the encoder is the run's `model/vae.safetensors`, and what
-/// operators.json records of the config comes from the artifacts.
-pub fn run_operators(
-    run: &RunDir,
-    _encoder: &Path,
-    _config: &serde_json::Value,
-    force: bool,
-    unbolt_version: &str,
-) -> Result<(Outcome, OperatorsSummary), StageError<SymbolsError>> {
-    let options = RunOptions::new(unbolt_version, String::new()).forced(force);
-    Ok(crate::into_outcome(unbolt_run::run(
-        run,
-        &OperatorsStage::new(),
-        &options,
-    )?))
 }
 
 #[cfg(test)]

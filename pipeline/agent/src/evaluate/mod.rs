@@ -22,9 +22,7 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 use unbolt_run::layout::{self, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunOptions, Stage, StageContext, StageError, ensure,
-};
+use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext, ensure};
 use unbolt_schemas::{EvalEpisodeRow, Table, write_table};
 use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
@@ -251,8 +249,7 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), AgentError> {
     })
 }
 
-/// Everything an experiment runs with, borrowed from the command line's config (the
-/// argument of [`run_evaluate`]).
+/// Everything an experiment runs with, borrowed from the command line's config.
 pub struct EvalContext<'a> {
     /// The run directory.
     pub run: &'a RunDir,
@@ -271,34 +268,6 @@ pub struct EvalContext<'a> {
     /// Called with every episode our policy runs (e.g. to record traces in Rerun); an
     /// error stops the experiment.
     pub on_trace: Option<&'a TraceHook<'a>>,
-}
-
-/// Runs an experiment as a stage writing `eval/<experiment>/` (the command line's entry
-/// until it runs stages itself; the caller's bar is cleared when it ends).
-pub fn run_evaluate(
-    cx: &EvalContext<'_>,
-    experiment: Experiment,
-    force: bool,
-    unbolt_version: &str,
-    progress: &ProgressBar,
-) -> Result<(Outcome, EvalSummary), StageError<AgentError>> {
-    let params = EvalConfig {
-        experiment,
-        evaluate: cx.eval.clone(),
-        execute: *cx.exec,
-        plan: *cx.planner,
-        sim: cx.sim.clone(),
-        gmm: *cx.gmm.0,
-        seed: cx.gmm.1,
-    };
-    let mut stage = EvaluateStage::new(cx.run, params, cx.device, progress);
-    if let Some(hook) = cx.on_trace {
-        stage = stage.with_trace(hook);
-    }
-    let options = RunOptions::new(unbolt_version, String::new()).forced(force);
-    let done = unbolt_run::run(cx.run, &stage, &options);
-    progress.finish_and_clear();
-    Ok(unbolt_symbols::into_outcome(done?))
 }
 
 /// A config of `experiment` with `evaluate` and the defaults otherwise.

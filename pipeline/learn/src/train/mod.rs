@@ -19,9 +19,7 @@ use std::time::Instant;
 
 use indicatif::ProgressBar;
 use serde::Serialize;
-use unbolt_run::{
-    Input, Outcome, ParamError, Params, RunDir, RunError, RunOptions, Stage, StageContext, layout,
-};
+use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
 use unbolt_schemas::{ClassRelationRow, ClassRow, TrainLogRow, read_rows};
 
 use crate::LearnError;
@@ -271,22 +269,6 @@ impl Stage for TrainStage<'_> {
             final_train_total: last.map_or(f64::NAN, |r| r.train_total),
         })
     }
-}
-
-/// Runs the stage through the old entry point (the command line calls it until it runs
-/// [`TrainStage`] itself).
-pub fn run_train(
-    run: &RunDir,
-    params: &TrainParams,
-    resume_training: bool,
-    force: bool,
-    unbolt_version: &str,
-    progress: &ProgressBar,
-) -> Result<(Outcome, TrainSummary), RunError> {
-    let stage = TrainStage::new(params.clone(), resume_training, progress);
-    let options =
-        RunOptions::new(unbolt_version, String::new()).forced(force || stage.forces_run());
-    crate::legacy::run(run, &stage, &options, progress)
 }
 
 #[cfg(test)]
