@@ -66,15 +66,6 @@ pub enum RunError {
         /// The output it declared.
         path: PathBuf,
     },
-    /// The stage's own work failed; nothing it wrote was kept.
-    #[error("stage `{stage}` failed")]
-    Stage {
-        /// The stage.
-        stage: String,
-        /// Why.
-        #[source]
-        source: Box<dyn std::error::Error + Send + Sync>,
-    },
 }
 
 fn made_by_hint(made_by: &Option<String>) -> String {

@@ -32,9 +32,7 @@ impl Classify for RunError {
     fn failure(&self) -> Failure {
         match self {
             Self::MissingInput { .. } | Self::Manifest { .. } => Failure::BadInput,
-            Self::Io { .. } | Self::OutputNotWritten { .. } | Self::Stage { .. } => {
-                Failure::Internal
-            }
+            Self::Io { .. } | Self::OutputNotWritten { .. } => Failure::Internal,
         }
     }
 }
@@ -87,13 +85,6 @@ pub enum Input {
     Artifact(Artifact),
     /// A user's file or directory from outside the pipeline.
     External(PathBuf),
-    /// A path another stage makes, named at run time (the old closure API).
-    Made {
-        /// Relative to the run directory.
-        path: PathBuf,
-        /// The stage that makes it.
-        made_by: String,
-    },
 }
 
 impl From<Artifact> for Input {
@@ -103,14 +94,6 @@ impl From<Artifact> for Input {
 }
 
 impl Input {
-    /// An input that another stage writes into the run directory.
-    pub fn from_stage(rel: impl Into<PathBuf>, stage: &str) -> Self {
-        Self::Made {
-            path: rel.into(),
-            made_by: stage.to_owned(),
-        }
-    }
-
     /// An input from outside the pipeline (a user's file or directory).
     pub fn external(path: impl Into<PathBuf>) -> Self {
         Self::External(path.into())
@@ -120,7 +103,7 @@ impl Input {
     pub fn path(&self) -> PathBuf {
         match self {
             Self::Artifact(a) => PathBuf::from(a.path),
-            Self::External(p) | Self::Made { path: p, .. } => p.clone(),
+            Self::External(p) => p.clone(),
         }
     }
 
@@ -128,7 +111,6 @@ impl Input {
     pub fn made_by(&self) -> Option<&str> {
         match self {
             Self::Artifact(a) => Some(a.made_by),
-            Self::Made { made_by, .. } => Some(made_by),
             Self::External(_) => None,
         }
     }
