@@ -1,7 +1,7 @@
 //! The symbolic stages at scale: the k sweep (K-means with 10 restarts and both scores
 //! for k = 2..=8) on 10 000 and 100 000 synthetic 64-D latents, and the per-call latency
 //! of PSG (GMM posterior of one latent), of one prediction S·P^a, and of planning by
-//! depth (goal set unreachable, so every depth is searched in full).
+//! depth in each mode (goal set unreachable, so every depth is searched in full).
 //!
 //! `cargo bench -p unbolt-symbols --bench symbols`
 
@@ -11,9 +11,10 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use ndarray::{Array1, Array2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use unbolt_schemas::Vocabulary;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_symbols::{
-    DemoStep, GmmParams, Matrices, Observed, PlannerParams, Psg, Successor, Transition,
+    DemoStep, GmmParams, Matrices, Observed, PlannerParams, Psg, SearchMode, Successor, Transition,
     build_matrices, fit_gmm, plan, predict, sweep,
 };
 
@@ -106,43 +107,50 @@ fn matrices() -> Matrices {
     build_matrices(4, &demos).unwrap()
 }
 
-/// Plan latency by depth on those operators: from cluster 2 to s1, with a goal test
-/// that cannot be met, so every depth is searched in full.
+/// Plan latency by depth and mode on those operators: from cluster 2 to s1, with a goal
+/// test that cannot be met, so every depth is searched in full.
 fn bench_plan(c: &mut Criterion) {
     let m = matrices();
     let mats: Vec<(Primitive, &ndarray::Array2<f64>)> =
         m.actions.iter().map(|(a, x)| (*a, &x.p)).collect();
     let goal = m.space.one_hot(m.space.symbol(Symbol::S1));
     let start = m.space.one_hot(2);
-    let mut group = c.benchmark_group("plan_by_depth");
-    for depth in [2, 4, 6, 8] {
-        let params = PlannerParams {
-            max_depth: depth,
-            goal_epsilon: 1e-9,
-            ..PlannerParams::default()
-        };
-        // Median and p99 of single calls, which criterion's mean does not give.
-        let mut times: Vec<f64> = (0..2000)
-            .map(|_| {
-                let t = std::time::Instant::now();
-                std::hint::black_box(
-                    plan(start.view(), goal.view(), &mats, m.space.bottom(), &params).unwrap(),
-                );
-                t.elapsed().as_secs_f64() * 1e6
-            })
-            .collect();
-        times.sort_by(f64::total_cmp);
-        eprintln!(
-            "plan depth {depth}: median {:.1} µs, p99 {:.1} µs over {} calls",
-            times[times.len() / 2],
-            times[times.len() * 99 / 100],
-            times.len()
-        );
-        group.bench_with_input(BenchmarkId::from_parameter(depth), &depth, |b, _| {
-            b.iter(|| plan(start.view(), goal.view(), &mats, m.space.bottom(), &params).unwrap())
-        });
+    for mode in [
+        SearchMode::BreadthFirst,
+        SearchMode::BestFirst,
+        SearchMode::Contingent,
+    ] {
+        let mut group = c.benchmark_group(format!("plan_by_depth/{}", mode.name()));
+        for depth in [2, 4, 6, 8] {
+            let params = PlannerParams {
+                max_depth: depth,
+                goal_epsilon: 1e-9,
+                mode,
+                ..PlannerParams::default()
+            };
+            let once = || plan(start.view(), goal.view(), &mats, m.space.bottom(), &params);
+            // Median and p99 of single calls, which criterion's mean does not give.
+            let mut times: Vec<f64> = (0..2000)
+                .map(|_| {
+                    let t = std::time::Instant::now();
+                    std::hint::black_box(once().unwrap());
+                    t.elapsed().as_secs_f64() * 1e6
+                })
+                .collect();
+            times.sort_by(f64::total_cmp);
+            eprintln!(
+                "plan {} depth {depth}: median {:.1} µs, p99 {:.1} µs over {} calls",
+                mode.name(),
+                times[times.len() / 2],
+                times[times.len() * 99 / 100],
+                times.len()
+            );
+            group.bench_with_input(BenchmarkId::from_parameter(depth), &depth, |b, _| {
+                b.iter(|| once().unwrap())
+            });
+        }
+        group.finish();
     }
-    group.finish();
 }
 
 criterion_group!(benches, bench_sweep, bench_psg_and_predict, bench_plan);

@@ -6,10 +6,12 @@
 //! - `matrices`: N_cs, Q, K, T^a and P^a of state transition prediction;
 //! - `operators`: the operators artifact and the planning API (ground, predict);
 //! - `planner`: KL divergence, the goal and deviation tests, and Algorithm 1;
+//! - `contingent`: the contingent mode, a policy that branches on what is observed;
 //! - `cluster_stage`, `operators_stage`: the `cluster` and `operators` stages, with
 //!   their plots (`plots`).
 
 mod cluster_stage;
+mod contingent;
 mod demos;
 mod gmm;
 mod matrices;
@@ -27,6 +29,7 @@ pub use cluster_stage::{
     CLUSTER_STAGE, CLUSTERS_DIR, ClusterConfig, ClusterParams, ClusterStage, ClusterSummary,
     GMM_FILE, GmmFile, KRule,
 };
+pub use contingent::{ContingentPlan, Decision, Next, PolicyBranch, PolicyNode, PolicyTree, Then};
 pub use demos::{LatentSet, SweepInputs, load_latents};
 pub use gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 pub use matrices::{
@@ -41,7 +44,9 @@ pub use operators_stage::{
     OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsParams, OperatorsStage,
     OperatorsSummary, operators_for_k,
 };
-pub use planner::{Plan, PlanOutcome, PlannerParams, SearchMode, deviation, kl_divergence, plan};
+pub use planner::{
+    DeviationTest, Plan, PlanOutcome, PlannerParams, SearchMode, deviation, kl_divergence, plan,
+};
 pub use plots::{Series, plot_lines};
 pub use sweep::{
     KMeansFit, Successor, SweepRow, Transition, choose_k_by_entropy, choose_k_by_incorrect,

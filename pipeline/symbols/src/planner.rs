@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 use unbolt_schemas::Primitive;
 
 use crate::SymbolsError;
+use crate::contingent::{ContingentPlan, plan_contingent};
 
 /// D(p ‖ q) in nats with both sides smoothed by `delta`.
 pub fn kl_divergence(p: ArrayView1<f64>, q: ArrayView1<f64>, delta: f64) -> f64 {
@@ -70,7 +71,33 @@ pub enum SearchMode {
     BreadthFirst,
     /// Expand the most goal-probable prediction first.
     BestFirst,
+    /// A policy that branches on the state observed after each primitive
+    /// ([`crate::contingent`]).
+    Contingent,
 }
+
+unbolt_schemas::vocabulary!(SearchMode {
+    BreadthFirst => "breadth-first": "Algorithm 1: the shortest sequence that meets the goal test",
+    BestFirst => "best-first": "the most goal-probable prediction expanded first",
+    Contingent => "contingent": "a policy that branches on what grounding returns after each primitive",
+});
+
+/// How execution decides that an observation deviates from the plan's prediction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DeviationTest {
+    /// D(observed ‖ prediction without ⊥, renormalised) > `plan.deviation_epsilon`
+    /// ([`deviation`]).
+    #[default]
+    Conditioned,
+    /// The paper's: D(observed ‖ prediction) > `plan.goal_epsilon`, the goal test's ε.
+    Paper,
+}
+
+unbolt_schemas::vocabulary!(DeviationTest {
+    Conditioned => "conditioned": "KL to the prediction without ⊥, against plan.deviation_epsilon",
+    Paper => "paper": "KL to the whole prediction, against plan.goal_epsilon (the paper's test)",
+});
 
 /// The `[plan]` config table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -92,6 +119,11 @@ pub struct PlannerParams {
     pub repeat_tolerance: f64,
     /// Search mode. Default breadth-first.
     pub mode: SearchMode,
+    /// Contingent mode: outcomes less probable than this get no branch of their own
+    /// (observing one means planning again). Default 0.02.
+    pub branch_floor: f64,
+    /// How execution tests an observation against the prediction. Default conditioned.
+    pub deviation_test: DeviationTest,
 }
 
 impl Default for PlannerParams {
@@ -104,6 +136,8 @@ impl Default for PlannerParams {
             bottom_prune: 0.95,
             repeat_tolerance: 1e-6,
             mode: SearchMode::BreadthFirst,
+            branch_floor: 0.02,
+            deviation_test: DeviationTest::Conditioned,
         }
     }
 }
@@ -128,6 +162,12 @@ impl PlannerParams {
                 return bad(name, format!("must be a finite number > 0, got {v}"));
             }
         }
+        if !(self.branch_floor > 0.0 && self.branch_floor < 1.0) {
+            return bad(
+                "plan.branch_floor",
+                format!("must lie in (0, 1), got {}", self.branch_floor),
+            );
+        }
         if !(self.bottom_prune > 0.0 && self.bottom_prune <= 1.0) {
             return bad(
                 "plan.bottom_prune",
@@ -135,6 +175,26 @@ impl PlannerParams {
             );
         }
         Ok(())
+    }
+
+    /// The deviation of `observed` from `predicted` by the configured test, and whether
+    /// it calls for a new plan.
+    pub fn deviation(
+        &self,
+        observed: ArrayView1<f64>,
+        predicted: ArrayView1<f64>,
+        bottom: usize,
+    ) -> (f64, bool) {
+        match self.deviation_test {
+            DeviationTest::Conditioned => {
+                let d = deviation(observed, predicted, bottom, self.smoothing_delta);
+                (d, d > self.deviation_epsilon)
+            }
+            DeviationTest::Paper => {
+                let d = kl_divergence(observed, predicted, self.smoothing_delta);
+                (d, d > self.goal_epsilon)
+            }
+        }
     }
 }
 
@@ -159,6 +219,8 @@ pub struct Plan {
 pub enum PlanOutcome {
     /// A plan (check `meets_goal`).
     Plan(Plan),
+    /// A policy (contingent mode; check `meets_goal`, and `root` for none needed).
+    Policy(ContingentPlan),
     /// Every prediction was pruned: nothing demonstrated leads anywhere from here.
     NoPlan {
         /// Predictions computed.
@@ -210,7 +272,9 @@ impl Frontier {
     fn new(mode: SearchMode, root: Node) -> Self {
         match mode {
             SearchMode::BreadthFirst => Self::Queue([root].into()),
-            SearchMode::BestFirst => Self::Heap(BinaryHeap::from([Ranked(root, 0)]), 1),
+            SearchMode::BestFirst | SearchMode::Contingent => {
+                Self::Heap(BinaryHeap::from([Ranked(root, 0)]), 1)
+            }
         }
     }
 
@@ -252,6 +316,16 @@ pub fn plan(
     params: &PlannerParams,
 ) -> Result<PlanOutcome, SymbolsError> {
     params.check()?;
+    if params.mode == SearchMode::Contingent {
+        let policy = plan_contingent(start, goal, actions, bottom, params);
+        return Ok(if policy.root.is_none() && !policy.meets_goal {
+            PlanOutcome::NoPlan {
+                expanded: policy.expanded,
+            }
+        } else {
+            PlanOutcome::Policy(policy)
+        });
+    }
     let goal_state = goal
         .iter()
         .enumerate()
@@ -450,6 +524,28 @@ mod tests {
             panic!()
         };
         assert_eq!(p.actions, [Mate, Insert]);
+    }
+
+    #[test]
+    fn the_config_names_of_the_modes_and_tests_are_their_vocabulary() {
+        unbolt_schemas::assert_serde_names::<SearchMode>();
+        unbolt_schemas::assert_serde_names::<DeviationTest>();
+    }
+
+    #[test]
+    fn the_two_deviation_tests() {
+        let params = PlannerParams::default();
+        // A prediction with ⊥ mass (index 2): the observed outcome is the one it hoped for.
+        let predicted = array![0.0, 0.5, 0.5];
+        let observed = array![0.0, 1.0, 0.0];
+        let (d, replan) = params.deviation(observed.view(), predicted.view(), 2);
+        assert!(d < 1e-2 && !replan, "conditioned: {d}");
+        let paper = PlannerParams {
+            deviation_test: DeviationTest::Paper,
+            ..params
+        };
+        let (d, replan) = paper.deviation(observed.view(), predicted.view(), 2);
+        assert!((d - 2f64.ln()).abs() < 1e-2 && replan, "paper: {d} > ε_goal 0.1");
     }
 
     #[test]
