@@ -161,8 +161,10 @@ pub mod col {
     pub const FIRST_SUCCESS: &str = "first_success";
     /// Goal reached after re-planning.
     pub const RECTIFIED_SUCCESS: &str = "rectified_success";
-    /// Goal reached with no redundant primitive.
+    /// Goal reached with no unnecessary primitive.
     pub const RIGOROUS_SUCCESS: &str = "rigorous_success";
+    /// Goal reached with no more primitives than the minimal sequence.
+    pub const STRICT_RIGOROUS_SUCCESS: &str = "strict_rigorous_success";
     /// Primitives executed.
     pub const ACTIONS: &str = "actions";
     /// The true minimal number of primitives.
@@ -173,6 +175,8 @@ pub mod col {
     pub const BELOW_THRESHOLD_PLANS: &str = "below_threshold_plans";
     /// The planner found no plan.
     pub const NO_PLAN: &str = "no_plan";
+    /// The step budget ran out before the goal.
+    pub const BUDGET_EXHAUSTED: &str = "budget_exhausted";
 }
 
 /// A batch that does not hold its table's rows, or rows that do not fit its layout.

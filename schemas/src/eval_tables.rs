@@ -28,8 +28,11 @@ table! {
         first_success: bool = col::FIRST_SUCCESS,
         /// Reached after re-planning.
         rectified_success: bool = col::RECTIFIED_SUCCESS,
-        /// Reached with no redundant primitive.
+        /// Reached with no unnecessary primitive (each one what the expert would have done
+        /// in the true state it was taken in).
         rigorous_success: bool = col::RIGOROUS_SUCCESS,
+        /// Reached with no more primitives than the minimal sequence fixed after Approach.
+        strict_rigorous_success: bool = col::STRICT_RIGOROUS_SUCCESS,
         /// The planner found no plan.
         no_plan: bool = col::NO_PLAN,
         /// Number of clusters of the operators used (0 for the baseline).
@@ -42,5 +45,7 @@ table! {
         replans: u32 = col::REPLANS,
         /// Plans below the goal threshold.
         below_threshold_plans: u32 = col::BELOW_THRESHOLD_PLANS,
+        /// The step budget ran out before the goal.
+        budget_exhausted: bool = col::BUDGET_EXHAUSTED,
     }
 }

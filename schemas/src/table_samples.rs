@@ -265,11 +265,13 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         first_success: false,
         rectified_success: true,
         rigorous_success: false,
+        strict_rigorous_success: false,
         actions: 5,
         minimal_actions: 3,
         replans: 1,
         below_threshold_plans: 0,
         no_plan: false,
+        budget_exhausted: false,
     };
     let baseline = EvalEpisodeRow {
         experiment: "dynamic".into(),
@@ -283,11 +285,13 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         first_success: false,
         rectified_success: false,
         rigorous_success: false,
+        strict_rigorous_success: false,
         actions: 10,
         minimal_actions: 4,
         replans: 0,
         below_threshold_plans: 2,
-        no_plan: true,
+        no_plan: false,
+        budget_exhausted: true,
     };
     vec![ours, baseline]
 }

@@ -36,6 +36,8 @@ pub struct TraceFrame {
     pub kl_deviation: Option<f64>,
     /// A new plan was made after this step.
     pub replanned: bool,
+    /// Contingent plans: the state whose branch of the policy the observation matched.
+    pub branch: Option<String>,
     /// The remaining plan.
     pub plan: Vec<String>,
     /// It met the goal test.
@@ -201,7 +203,13 @@ fn log_plan(rec: &RecordingStream, episode_id: &str, f: &TraceFrame) -> Result<(
     } else {
         (
             rerun::TextLogLevel::INFO,
-            format!("step {}: {} observed {}", f.step, f.action, f.observed),
+            match &f.branch {
+                Some(b) => format!(
+                    "step {}: {} observed {}: branch {b} of the policy",
+                    f.step, f.action, f.observed
+                ),
+                None => format!("step {}: {} observed {}", f.step, f.action, f.observed),
+            },
         )
     };
     rec.log(EVENTS, &rerun::TextLog::new(text).with_level(level))?;

@@ -3,9 +3,12 @@
 //! planning again, and the record of every step.
 
 use ndarray::Array1;
+use ndarray::Array2;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
-use unbolt_symbols::{PlanOutcome, PlannerParams, StateSpace, deviation, plan};
+use unbolt_symbols::{
+    ContingentPlan, Decision, Next, PlanOutcome, PlannerParams, StateSpace, plan,
+};
 
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord};
@@ -27,11 +30,114 @@ fn minimal_actions(sim: &Simulator, goal: Goal) -> usize {
 }
 
 /// The plan being followed.
-struct Current {
-    actions: Vec<Primitive>,
-    predicted: Vec<Array1<f64>>,
-    meets_goal: bool,
-    goal_probability: f64,
+enum Following {
+    /// A sequence (breadth-first, best-first) and the index of its next primitive.
+    Line {
+        actions: Vec<Primitive>,
+        predicted: Vec<Array1<f64>>,
+        meets_goal: bool,
+        goal_probability: f64,
+        next: usize,
+    },
+    /// A policy (contingent) and its decision now, with `left` primitives left.
+    Tree {
+        policy: Box<ContingentPlan>,
+        at: Decision,
+        left: usize,
+    },
+}
+
+impl Following {
+    fn action(&self) -> Option<Primitive> {
+        match self {
+            Self::Line { actions, next, .. } => actions.get(*next).copied(),
+            Self::Tree { at, .. } => Some(at.action),
+        }
+    }
+
+    fn prediction(&self) -> Option<&Array1<f64>> {
+        match self {
+            Self::Line {
+                predicted, next, ..
+            } => predicted.get(*next),
+            Self::Tree { at, .. } => Some(&at.predicted),
+        }
+    }
+
+    fn meets_goal(&self) -> bool {
+        match self {
+            Self::Line { meets_goal, .. } => *meets_goal,
+            Self::Tree { policy, .. } => policy.meets_goal,
+        }
+    }
+
+    fn goal_probability(&self) -> f64 {
+        match self {
+            Self::Line {
+                goal_probability, ..
+            } => *goal_probability,
+            Self::Tree { policy, .. } => policy.goal_probability,
+        }
+    }
+
+    /// What is left to execute: the rest of the sequence, or the policy's most probable
+    /// line from its decision now.
+    fn remaining(&self) -> Vec<Primitive> {
+        match self {
+            Self::Line { actions, next, .. } => actions.get(*next..).unwrap_or_default().to_vec(),
+            Self::Tree { policy, at, left } => policy.likely_line(at, *left),
+        }
+    }
+}
+
+/// The learned P^a, updated with what this episode has shown (`execute.experience_weight`):
+/// row i of action a is (P^a[i] + w·n^a[i]) / (1 + w·Σ n^a[i]), where n^a[i, j] sums
+/// belief(i) before a × observed(j) after it over the episode's steps.
+struct EpisodeModel {
+    learned: Vec<(Primitive, Array2<f64>)>,
+    counts: Vec<Array2<f64>>,
+    current: Vec<(Primitive, Array2<f64>)>,
+    weight: f64,
+}
+
+impl EpisodeModel {
+    fn new(learned: Vec<(Primitive, &Array2<f64>)>, weight: f64) -> Self {
+        let learned: Vec<(Primitive, Array2<f64>)> =
+            learned.into_iter().map(|(a, p)| (a, p.clone())).collect();
+        Self {
+            counts: learned
+                .iter()
+                .map(|(_, p)| Array2::zeros(p.dim()))
+                .collect(),
+            current: learned.clone(),
+            learned,
+            weight,
+        }
+    }
+
+    fn transitions(&self) -> Vec<(Primitive, &Array2<f64>)> {
+        self.current.iter().map(|(a, p)| (*a, p)).collect()
+    }
+
+    /// Counts `action` from `before` to `after` and updates that action's rows.
+    fn observe(&mut self, action: Primitive, before: &Array1<f64>, after: &Array1<f64>) {
+        let Some(a) = self.learned.iter().position(|(p, _)| *p == action) else {
+            return;
+        };
+        if self.weight <= 0.0 || before.len() != after.len() || after.sum() <= 0.0 {
+            return;
+        }
+        let n = &mut self.counts[a];
+        for (i, b) in before.iter().enumerate().filter(|(_, b)| **b > 0.0) {
+            n.row_mut(i).scaled_add(*b, after);
+        }
+        let (learned, current) = (&self.learned[a].1, &mut self.current[a].1);
+        for i in (0..before.len()).filter(|i| before[*i] > 0.0) {
+            let total = 1.0 + self.weight * n.row(i).sum();
+            let row = (&learned.row(i) + &(self.weight * &n.row(i))) / total;
+            current.row_mut(i).assign(&row);
+        }
+    }
 }
 
 /// What an observation was, grounded.
@@ -55,12 +161,13 @@ pub(crate) struct Episode<'a> {
     space: StateSpace,
     goal_symbol: Symbol,
     goal: Array1<f64>,
-    transitions: Vec<(Primitive, &'a ndarray::Array2<f64>)>,
+    model: EpisodeModel,
     /// The baseline's fixed sequence.
     baseline: Vec<Primitive>,
-    current: Option<Current>,
+    following: Option<Following>,
+    /// The distribution of the last observation (s0 at the start).
+    belief: Array1<f64>,
     plans_made: usize,
-    next_index: usize,
     pub(crate) trace: EpisodeTrace,
 }
 
@@ -91,6 +198,7 @@ impl<'a> Episode<'a> {
                 Primitive::Disassemble,
             ],
         };
+        let learned = ops.map(|g| g.operators().transitions()).unwrap_or_default();
         Ok(Self {
             policy,
             ops,
@@ -99,43 +207,33 @@ impl<'a> Episode<'a> {
             space,
             goal_symbol,
             goal: space.one_hot(space.symbol(goal_symbol)),
-            transitions: ops.map(|g| g.operators().transitions()).unwrap_or_default(),
+            model: EpisodeModel::new(learned, exec.experience_weight),
             baseline,
-            current: None,
-            plans_made: 0,
-            next_index: 0,
-            trace: EpisodeTrace {
-                episode_id: sim.info().episode_id.clone(),
-                policy,
-                goal: exec.goal,
-                steps: Vec::new(),
-                success: false,
-                first_success: false,
-                rectified_success: false,
-                rigorous_success: false,
-                actions: 0,
-                minimal_actions: 0,
-                replans: 0,
-                below_threshold_plans: 0,
-                no_plan: false,
+            following: None,
+            belief: if ops.is_some() {
+                space.one_hot(space.symbol(Symbol::S0))
+            } else {
+                Array1::zeros(0)
             },
+            plans_made: 0,
+            trace: EpisodeTrace::new(sim.info().episode_id.clone(), policy, exec.goal),
         })
     }
 
     /// The next primitive, or None when the episode stops here.
     pub(crate) fn next_action(&self) -> Option<Primitive> {
-        match (self.policy, &self.current) {
+        match (self.policy, &self.following) {
             (Policy::Baseline, _) => self.baseline.get(self.trace.actions).copied(),
             (Policy::Ours, _) if self.trace.actions == 0 => Some(Primitive::Approach),
-            (Policy::Ours, Some(c)) => c.actions.get(self.next_index).copied(),
+            (Policy::Ours, Some(f)) => f.action(),
             (Policy::Ours, None) => None,
         }
     }
 
     /// What the plan predicts the next observation to be (none for the first step).
     fn prediction(&self) -> Option<Array1<f64>> {
-        match (&self.current, self.trace.actions) {
-            (Some(c), n) if n > 0 => c.predicted.get(self.next_index).cloned(),
+        match (&self.following, self.trace.actions) {
+            (Some(f), n) if n > 0 => f.prediction().cloned(),
             _ => None,
         }
     }
@@ -174,47 +272,102 @@ impl<'a> Episode<'a> {
     }
 
     /// A plan from `s` to the goal, or None when there is none.
-    fn make_plan(&self, s: &Array1<f64>) -> Result<Option<Current>, AgentError> {
+    fn make_plan(&self, s: &Array1<f64>) -> Result<Option<Following>, AgentError> {
         let outcome = plan(
             s.view(),
             self.goal.view(),
-            &self.transitions,
+            &self.model.transitions(),
             self.space.bottom(),
             self.planner,
         )?;
         Ok(match outcome {
-            PlanOutcome::Plan(p) => Some(Current {
+            PlanOutcome::Plan(p) => Some(Following::Line {
                 actions: p.actions,
                 predicted: p.predicted,
                 meets_goal: p.meets_goal,
                 goal_probability: p.goal_probability,
+                next: 0,
+            }),
+            PlanOutcome::Policy(policy) => policy.root.clone().map(|at| Following::Tree {
+                left: policy.max_depth,
+                at,
+                policy: Box::new(policy),
             }),
             PlanOutcome::NoPlan { .. } => None,
         })
     }
 
+    /// How `observed` compares with what was expected: for a sequence, the plan's
+    /// prediction; for a policy, the branch it matches (the most probable state of the
+    /// observation), whose prediction is that state. Returns the deviation, whether it
+    /// calls for a new plan, and the branch.
+    fn judge(&self, observed: &Array1<f64>, predicted: Option<&Array1<f64>>) -> Judged {
+        let bottom = self.space.bottom();
+        let Some(predicted) = predicted else {
+            return Judged::default();
+        };
+        if let Some(Following::Tree { at, .. }) = &self.following {
+            let state = argmax(observed);
+            if at.branches.iter().any(|(j, _)| *j == state) {
+                let branch = self.space.one_hot(state);
+                let (kl, deviates) = self
+                    .planner
+                    .deviation(observed.view(), branch.view(), bottom);
+                return Judged {
+                    kl: Some(kl),
+                    deviates,
+                    branch: Some(state),
+                };
+            }
+        }
+        let (kl, deviates) = self
+            .planner
+            .deviation(observed.view(), predicted.view(), bottom);
+        Judged {
+            kl: Some(kl),
+            deviates,
+            branch: None,
+        }
+    }
+
+    /// Moves on in what is followed after an observation `distribution` short of the
+    /// goal; false when it must plan again (the sequence is used up, the observation is
+    /// outside the policy or the policy ends there).
+    fn advance(&mut self, distribution: &Array1<f64>) -> bool {
+        match &mut self.following {
+            None => false,
+            Some(Following::Line { actions, next, .. }) => {
+                *next += 1;
+                *next < actions.len()
+            }
+            Some(Following::Tree { policy, at, left }) => {
+                match policy.after(at, *left, argmax(distribution)) {
+                    Next::Act(d) => {
+                        *at = d.clone();
+                        *left -= 1;
+                        true
+                    }
+                    Next::Goal | Next::Outside | Next::Horizon | Next::Stuck => false,
+                }
+            }
+        }
+    }
+
     /// Ours after a step short of the goal: moves on in the plan, and plans again from
-    /// `distribution` when there is none, it is used up, or the observation deviated by
-    /// more than plan.deviation_epsilon. Returns whether this was a re-plan.
-    fn follow(&mut self, distribution: &Array1<f64>, kl: Option<f64>) -> Result<bool, AgentError> {
-        self.next_index += 1;
-        let used_up = self
-            .current
-            .as_ref()
-            .is_none_or(|c| self.next_index >= c.actions.len());
-        let deviates = kl.is_some_and(|d| d > self.planner.deviation_epsilon);
-        if !(self.current.is_none() || used_up || deviates) {
+    /// `distribution` when there is none, it is used up, or the observation deviated.
+    /// Returns whether this was a re-plan.
+    fn follow(&mut self, distribution: &Array1<f64>, deviates: bool) -> Result<bool, AgentError> {
+        if !deviates && self.advance(distribution) {
             return Ok(false);
         }
-        self.current = self.make_plan(distribution)?;
-        self.next_index = 0;
+        self.following = self.make_plan(distribution)?;
         self.plans_made += 1;
         let replanned = self.plans_made > 1;
         if replanned {
             self.trace.replans += 1;
         }
-        match &self.current {
-            Some(c) if !c.meets_goal => self.trace.below_threshold_plans += 1,
+        match &self.following {
+            Some(f) if !f.meets_goal() => self.trace.below_threshold_plans += 1,
             Some(_) => {}
             None => self.trace.no_plan = true,
         }
@@ -228,45 +381,41 @@ impl<'a> Episode<'a> {
         action: Primitive,
     ) -> Result<bool, AgentError> {
         let predicted = self.prediction();
+        let necessary = sim.expert_action() == action;
         let observation = sim.apply(action);
         self.trace.actions += 1;
+        if !necessary {
+            self.trace.unnecessary_actions += 1;
+        }
         if action == Primitive::Approach && self.trace.actions == 1 {
             self.trace.minimal_actions = minimal_actions(sim, self.exec.goal);
         }
         let seen = self.see(observation)?;
-        let kl = predicted.as_ref().map(|p| {
-            deviation(
-                seen.distribution.view(),
-                p.view(),
-                self.space.bottom(),
-                self.planner.smoothing_delta,
-            )
-        });
+        let judged = self.judge(&seen.distribution, predicted.as_ref());
+        if self.policy == Policy::Ours {
+            self.model.observe(action, &self.belief, &seen.distribution);
+            self.belief = seen.distribution.clone();
+        }
         let replanned = if !seen.reached && self.policy == Policy::Ours {
-            self.follow(&seen.distribution, kl)?
+            self.follow(&seen.distribution, judged.deviates)?
         } else {
             false
         };
-        let (plan_actions, plan_meets_goal, plan_goal_probability) = match &self.current {
-            Some(c) if !seen.reached => (
-                c.actions
-                    .get(self.next_index..)
-                    .unwrap_or_default()
-                    .to_vec(),
-                c.meets_goal,
-                c.goal_probability,
-            ),
+        let (plan_actions, plan_meets_goal, plan_goal_probability) = match &self.following {
+            Some(f) if !seen.reached => (f.remaining(), f.meets_goal(), f.goal_probability()),
             _ => (Vec::new(), false, 0.0),
         };
         self.trace.steps.push(StepRecord {
             step: self.trace.actions,
             action,
+            necessary,
             observed: seen.observed,
             image: seen.image,
             mu: seen.mu,
             observed_distribution: seen.distribution.to_vec(),
             predicted: predicted.map(|p| p.to_vec()),
-            kl_deviation: kl,
+            kl_deviation: judged.kl,
+            branch: judged.branch,
             replanned,
             plan: plan_actions,
             plan_meets_goal,
@@ -275,4 +424,43 @@ impl<'a> Episode<'a> {
         });
         Ok(seen.reached)
     }
+}
+
+#[cfg(test)]
+impl Episode<'_> {
+    pub(crate) fn observe_for_test(
+        &mut self,
+        a: Primitive,
+        before: &Array1<f64>,
+        after: &Array1<f64>,
+    ) {
+        self.model.observe(a, before, after);
+    }
+
+    pub(crate) fn transition_for_test(&self, a: Primitive) -> Array2<f64> {
+        self.model
+            .transitions()
+            .into_iter()
+            .find(|(p, _)| *p == a)
+            .map(|(_, m)| m.clone())
+            .unwrap_or_default()
+    }
+}
+
+/// An observation compared with what was expected ([`Episode::judge`]).
+#[derive(Debug, Default)]
+struct Judged {
+    kl: Option<f64>,
+    deviates: bool,
+    branch: Option<usize>,
+}
+
+/// The index of the largest entry (the first of equals).
+fn argmax(v: &Array1<f64>) -> usize {
+    v.iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |best, (i, x)| {
+            if *x > best.1 { (i, *x) } else { best }
+        })
+        .0
 }

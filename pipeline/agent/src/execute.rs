@@ -9,10 +9,13 @@
 //! perceived position, with no look at the image.
 //!
 //! Metrics per episode: success (goal reached), first success (reached with the first
-//! plan, no re-plan), rectified success (reached after re-planning) and rigorous
-//! success (reached with as many primitives as the true minimal sequence: Approach,
-//! Push if blocked after it, Mate if misaligned after it, Insert, and Disassemble for
-//! s2).
+//! plan or policy, no re-plan), rectified success (reached after re-planning), rigorous
+//! success (reached with no unnecessary primitive: each one what the expert would have
+//! done in the true state it was taken in — Push only while blocked, Mate only while
+//! misaligned and clear, Insert only while aligned and clear), strict rigorous success
+//! (reached with as many primitives as the minimal sequence fixed after Approach:
+//! Approach, Push if blocked after it, Mate if misaligned after it, Insert, and
+//! Disassemble for s2), and whether the step budget ran out.
 
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::{Primitive, Symbol};
@@ -60,6 +63,30 @@ pub struct ExecParams {
     pub goal: Goal,
     /// Most primitives per episode, Approach included. Default 10.
     pub step_budget: usize,
+    /// Weight w of one observed transition, against the learned P^a row as one, when
+    /// planning again within an episode: row i of a becomes
+    /// (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ n^a\[i\]), n^a the episode's own counts.
+    /// 0: the learned P^a alone. Default 0.25.
+    pub experience_weight: f64,
+}
+
+impl ExecParams {
+    /// Validates the values.
+    pub fn check(&self) -> Result<(), unbolt_run::ParamError> {
+        unbolt_run::ensure(self.step_budget > 0, "execute.step_budget", || {
+            "must be at least 1 (Approach is a primitive)".into()
+        })?;
+        unbolt_run::ensure(
+            self.experience_weight.is_finite() && self.experience_weight >= 0.0,
+            "execute.experience_weight",
+            || {
+                format!(
+                    "must be a finite number >= 0, got {}",
+                    self.experience_weight
+                )
+            },
+        )
+    }
 }
 
 impl Default for ExecParams {
@@ -67,6 +94,7 @@ impl Default for ExecParams {
         Self {
             goal: Goal::S1,
             step_budget: 10,
+            experience_weight: 0.25,
         }
     }
 }
@@ -89,6 +117,9 @@ pub struct StepRecord {
     pub step: usize,
     /// The primitive executed.
     pub action: Primitive,
+    /// Whether it was necessary in the true state it was taken in (what the expert would
+    /// have done there).
+    pub necessary: bool,
     /// "image", or the symbol observed.
     pub observed: String,
     /// The camera image (row-major RGB) when one was observed.
@@ -100,8 +131,11 @@ pub struct StepRecord {
     pub observed_distribution: Vec<f64>,
     /// What the plan predicted for this step, if it came from a plan.
     pub predicted: Option<Vec<f64>>,
-    /// D(observed ‖ predicted) in nats.
+    /// The deviation of the observation by `plan.deviation_test` (nats): from the
+    /// sequence's prediction, or from the policy branch it matched.
     pub kl_deviation: Option<f64>,
+    /// Contingent mode: the state whose branch of the policy the observation matched.
+    pub branch: Option<usize>,
     /// Whether a new plan was made after this step.
     pub replanned: bool,
     /// The plan in force after this step (what remains to execute).
@@ -131,10 +165,16 @@ pub struct EpisodeTrace {
     pub first_success: bool,
     /// Reached after at least one re-plan.
     pub rectified_success: bool,
-    /// Reached with no redundant primitive.
+    /// Reached with no unnecessary primitive (each one what the expert would have done in
+    /// the true state it was taken in).
     pub rigorous_success: bool,
+    /// Reached with no more primitives than the minimal sequence fixed after Approach
+    /// (the strict figure: a retry after a partial Push or a missed Mate fails it).
+    pub strict_rigorous_success: bool,
     /// Primitives executed.
     pub actions: usize,
+    /// Primitives that were not necessary in the true state they were taken in.
+    pub unnecessary_actions: usize,
     /// The true minimal number of primitives.
     pub minimal_actions: usize,
     /// Re-plans.
@@ -143,6 +183,32 @@ pub struct EpisodeTrace {
     pub below_threshold_plans: usize,
     /// The planner found nothing at some point (the episode stopped there).
     pub no_plan: bool,
+    /// The step budget ran out before the goal.
+    pub budget_exhausted: bool,
+}
+
+impl EpisodeTrace {
+    /// An episode with no step yet.
+    pub(crate) fn new(episode_id: String, policy: Policy, goal: Goal) -> Self {
+        Self {
+            episode_id,
+            policy,
+            goal,
+            steps: Vec::new(),
+            success: false,
+            first_success: false,
+            rectified_success: false,
+            rigorous_success: false,
+            strict_rigorous_success: false,
+            actions: 0,
+            unnecessary_actions: 0,
+            minimal_actions: 0,
+            replans: 0,
+            below_threshold_plans: 0,
+            no_plan: false,
+            budget_exhausted: false,
+        }
+    }
 }
 
 /// Runs one episode with `policy` (the grounder is needed for `Ours`).
@@ -154,6 +220,7 @@ pub fn run_episode(
     planner: &PlannerParams,
 ) -> Result<EpisodeTrace, AgentError> {
     planner.check()?;
+    exec.check()?;
     let mut episode = Episode::new(sim, policy, grounder, exec, planner)?;
     while episode.trace.actions < exec.step_budget {
         let Some(action) = episode.next_action() else {
@@ -170,7 +237,9 @@ pub fn run_episode(
     let mut trace = episode.trace;
     trace.first_success = trace.success && trace.replans == 0;
     trace.rectified_success = trace.success && trace.replans > 0;
-    trace.rigorous_success = trace.success && trace.actions <= trace.minimal_actions;
+    trace.rigorous_success = trace.success && trace.unnecessary_actions == 0;
+    trace.strict_rigorous_success = trace.success && trace.actions <= trace.minimal_actions;
+    trace.budget_exhausted = !trace.success && !trace.no_plan && trace.actions >= exec.step_budget;
     Ok(trace)
 }
 
@@ -192,6 +261,12 @@ mod tests {
     /// Operators over two clusters, c0 "misaligned" and c1 "aligned", from AID and AMID
     /// demonstrations.
     fn operators() -> Operators {
+        operators_from(false)
+    }
+
+    /// The same, with an AMMID demonstration too when `retry` (a Mate that left the
+    /// tool misaligned): Mate from c0 then leads to c1 with 2/3 and to c0 with 1/3.
+    fn operators_from(retry: bool) -> Operators {
         let step = |a: Option<Primitive>, o| DemoStep {
             action: a,
             observed: o,
@@ -214,7 +289,18 @@ mod tests {
             step(Some(Primitive::Mate), Observed::Image(1)),
         ];
         tail(&mut amid);
-        let m = build_matrices(2, &[aid, amid]).unwrap();
+        let mut demos = vec![aid, amid];
+        if retry {
+            let mut ammid = vec![
+                step(None, Observed::Symbol(Symbol::S0)),
+                step(Some(Primitive::Approach), Observed::Image(0)),
+                step(Some(Primitive::Mate), Observed::Image(0)),
+                step(Some(Primitive::Mate), Observed::Image(1)),
+            ];
+            tail(&mut ammid);
+            demos.push(ammid);
+        }
+        let m = build_matrices(2, &demos).unwrap();
         let points = Array2::from_shape_fn((40, 2), |(i, j)| {
             (i % 2) as f64 * 5.0 + ((i * 7 + j * 3) % 11) as f64 * 0.1
         });
@@ -269,11 +355,16 @@ mod tests {
             queue: RefCell::new(VecDeque::from([0, 0, 1])),
         };
         let params = PlannerParams::default();
+        // The learned P^a alone (what the episode shows would change the second plan).
+        let exec = ExecParams {
+            experience_weight: 0.0,
+            ..ExecParams::default()
+        };
         let t = run_episode(
             &mut sim(StaticType::Ami, 0),
             Policy::Ours,
             Some(&g),
-            &ExecParams::default(),
+            &exec,
             &params,
         )
         .unwrap();
@@ -288,10 +379,121 @@ mod tests {
         assert!(t.steps[1].replanned);
         assert!(!t.steps[2].replanned && t.steps[2].kl_deviation.unwrap() < 1e-6);
         assert_eq!(t.replans, 1);
-        // The simulator's truth decides the end: AMI, aligned after two Mates here.
+        // The simulator's truth decides the end: AMI, in fact aligned after the first
+        // Mate (the script misreported it), so the second Mate was unnecessary and the
+        // episode is rigorous by neither definition.
         assert!(t.success && t.rectified_success && !t.first_success);
         assert_eq!(t.minimal_actions, 3);
-        assert!(!t.rigorous_success, "4 primitives where 3 were enough");
+        let necessary: Vec<bool> = t.steps.iter().map(|s| s.necessary).collect();
+        assert_eq!(necessary, [true, true, false, true]);
+        assert_eq!(t.unnecessary_actions, 1);
+        assert!(!t.rigorous_success && !t.strict_rigorous_success);
+        assert!(!t.budget_exhausted);
+    }
+
+    fn scripted(retry: bool, clusters: &[usize]) -> Scripted {
+        Scripted {
+            operators: operators_from(retry),
+            queue: RefCell::new(clusters.iter().copied().collect()),
+        }
+    }
+
+    #[test]
+    fn a_policy_follows_its_branches_where_a_sequence_replans() {
+        use Primitive::*;
+        // After Approach: misaligned; after the first Mate still misaligned; then aligned.
+        let clusters = [0, 0, 1];
+        let contingent = PlannerParams {
+            mode: unbolt_symbols::SearchMode::Contingent,
+            ..PlannerParams::default()
+        };
+        let run = |planner: &PlannerParams| {
+            run_episode(
+                &mut sim(StaticType::Ami, 0),
+                Policy::Ours,
+                Some(&scripted(true, &clusters)),
+                &ExecParams::default(),
+                planner,
+            )
+            .unwrap()
+        };
+        let t = run(&contingent);
+        let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
+        assert_eq!(actions, [Approach, Mate, Mate, Insert], "{t:#?}");
+        // The misaligned outcome of Mate is a branch of the policy: no re-plan.
+        assert_eq!(t.replans, 0, "{t:#?}");
+        assert!(t.success && t.first_success);
+        assert_eq!(t.steps[1].branch, Some(0));
+        assert_eq!(t.steps[2].branch, Some(1));
+        assert_eq!(
+            t.steps[0].plan,
+            [Mate, Insert],
+            "the policy's most probable line"
+        );
+        // Algorithm 1's sequence Mate → Insert predicts aligned after Mate (2/3): the
+        // misaligned image deviates (KL ≈ 1.1 > 1) and it plans again.
+        let line = run(&PlannerParams::default());
+        assert_eq!(line.replans, 1);
+        assert!(line.success && !line.first_success);
+    }
+
+    #[test]
+    fn an_episode_that_never_gets_there_exhausts_its_budget() {
+        // Every Mate "fails" (the grounding keeps saying misaligned), and the agent plans
+        // with the learned P^a alone, which says Mate always aligns: it re-plans Mate
+        // until the budget runs out.
+        let g = scripted(false, &[0; 12]);
+        let exec = ExecParams {
+            experience_weight: 0.0,
+            ..ExecParams::default()
+        };
+        let t = run_episode(
+            &mut sim(StaticType::Ami, 0),
+            Policy::Ours,
+            Some(&g),
+            &exec,
+            &PlannerParams::default(),
+        )
+        .unwrap();
+        assert!(!t.success && t.budget_exhausted && !t.no_plan, "{t:#?}");
+        assert_eq!(t.actions, exec.step_budget);
+        // What the episode shows breaks the loop: after a few failed Mates, "misaligned"
+        // is what Mate is expected to give, the plan goes on to Insert, and here the
+        // tool was in fact aligned.
+        let g = scripted(false, &[0; 12]);
+        let t = run_episode(
+            &mut sim(StaticType::Ami, 0),
+            Policy::Ours,
+            Some(&g),
+            &ExecParams::default(),
+            &PlannerParams::default(),
+        )
+        .unwrap();
+        assert!(
+            !t.budget_exhausted && t.actions < exec.step_budget,
+            "{t:#?}"
+        );
+    }
+
+    #[test]
+    fn what_an_episode_shows_updates_its_transition_model() {
+        // Mate from c0 was demonstrated to reach c1 always; after it is seen to leave c0
+        // twice, with w = 0.25 the row is (e_c1 + 0.25·2·e_c0) / (1 + 0.25·2).
+        let g = scripted(false, &[0]);
+        let exec = ExecParams::default();
+        let planner = PlannerParams::default();
+        let sim = sim(StaticType::Ami, 0);
+        let mut episode = Episode::new(&sim, Policy::Ours, Some(&g), &exec, &planner).unwrap();
+        let space = g.operators.space();
+        let c0 = space.one_hot(0);
+        episode.observe_for_test(Primitive::Mate, &c0, &c0);
+        episode.observe_for_test(Primitive::Mate, &c0, &c0);
+        let mate = episode.transition_for_test(Primitive::Mate);
+        assert!((mate[[0, 0]] - 0.5 / 1.5).abs() < 1e-12, "{mate}");
+        assert!((mate[[0, 1]] - 1.0 / 1.5).abs() < 1e-12, "{mate}");
+        assert!((mate.row(0).sum() - 1.0).abs() < 1e-12);
+        // Other rows keep the learned values.
+        assert_eq!(mate.row(1), g.operators.transition(Primitive::Mate).row(1));
     }
 
     #[test]

@@ -17,8 +17,8 @@ use std::path::PathBuf;
 use unbolt_run::{Classify, Failure};
 
 pub use evaluate::{
-    Condition, EvalConfig, EvalContext, EvalParams, EvalSummary, EvaluateStage, Experiment, Label,
-    OperatorsFor, Rates, TraceHook, rates,
+    Condition, EvalConfig, EvalContext, EvalParams, EvalSummary, EvaluateStage, Experiment,
+    Intervals, Label, OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,
 };
 pub use execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord, run_episode};
 pub use grounding::{Ground, Grounder, Grounding};
@@ -35,6 +35,9 @@ pub enum AgentError {
     /// The simulator.
     #[error(transparent)]
     Sim(#[from] unbolt_sim::SimError),
+    /// A value of `[execute]` that makes no sense.
+    #[error(transparent)]
+    Param(#[from] unbolt_run::ParamError),
     /// The run directory.
     #[error(transparent)]
     RunDir(#[from] unbolt_run::RunError),
@@ -103,7 +106,7 @@ impl Classify for AgentError {
         match self {
             Self::Symbols(e) => e.failure(),
             Self::RunDir(e) => e.failure(),
-            Self::Sim(unbolt_sim::SimError::Param { .. }) => Failure::BadConfig,
+            Self::Sim(unbolt_sim::SimError::Param { .. }) | Self::Param(_) => Failure::BadConfig,
             Self::Learn(e) => e.failure(),
             Self::Table(unbolt_schemas::TableIoError::Io { .. }) => Failure::Internal,
             Self::Table(_) | Self::Run { .. } => Failure::BadInput,

@@ -62,7 +62,44 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
         &config.plan,
     )?;
     print_plan(&outcome, goal_symbol, names);
+    if let Some(path) = &args.json {
+        let json = serde_json::to_vec_pretty(&plan_json(&outcome, names))?;
+        unbolt_run::write_atomic(path, &json)
+            .with_context(|| format!("writing the plan to {}", path.display()))?;
+    }
     Ok(())
+}
+
+/// Most decisions of a policy tree printed or written (a deeper tree is cut, marked).
+const TREE_MAX_NODES: usize = 400;
+
+/// The planner's answer as JSON: a sequence with its predictions, or a policy tree.
+fn plan_json(outcome: &PlanOutcome, names: &[String]) -> serde_json::Value {
+    let dist = |s: &ndarray::Array1<f64>| -> serde_json::Map<String, serde_json::Value> {
+        names
+            .iter()
+            .zip(s.iter())
+            .map(|(n, p)| (n.clone(), serde_json::json!(p)))
+            .collect()
+    };
+    match outcome {
+        PlanOutcome::Plan(p) => serde_json::json!({
+            "kind": "sequence",
+            "actions": p.actions,
+            "predicted": p.predicted.iter().map(dist).collect::<Vec<_>>(),
+            "meets_goal": p.meets_goal,
+            "goal_probability": p.goal_probability,
+            "expanded": p.expanded,
+        }),
+        PlanOutcome::Policy(policy) => {
+            let mut v = serde_json::json!({ "kind": "policy" });
+            v["policy"] = serde_json::json!(policy.tree(names, TREE_MAX_NODES));
+            v
+        }
+        PlanOutcome::NoPlan { expanded } => {
+            serde_json::json!({ "kind": "none", "expanded": expanded })
+        }
+    }
 }
 
 /// Grounds the image `unbolt plan` names: a file, or an image of the run's dataset.
@@ -131,6 +168,20 @@ fn print_plan(outcome: &PlanOutcome, goal_symbol: impl std::fmt::Display, names:
                 );
             }
         }
+        PlanOutcome::Policy(policy) => {
+            println!(
+                "policy to {goal_symbol} ({}; goal probability {:.3}; {:.2} primitives expected; {} predictions computed):",
+                if policy.meets_goal {
+                    "meets the goal test"
+                } else {
+                    "BELOW the goal threshold: act, observe, re-plan"
+                },
+                policy.goal_probability,
+                policy.expected_primitives,
+                policy.expanded
+            );
+            print!("{}", policy.tree(names, TREE_MAX_NODES).render());
+        }
         PlanOutcome::NoPlan { expanded } => {
             println!("no plan: every prediction from this state leads to ⊥ ({expanded} computed)");
         }
@@ -194,13 +245,16 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
     };
     for s in &trace.steps {
         println!(
-            "  {:>2}. {:<12} observed {:<5} [{}]{}{}  truth: {:.2} mm{}{}",
+            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}  truth: {:.2} mm{}{}{}",
             s.step,
             s.action.name(),
             s.observed,
             dist(&s.observed_distribution),
             s.kl_deviation
                 .map_or(String::new(), |d| format!("  KL {d:.2}")),
+            s.branch
+                .and_then(|j| names.get(j))
+                .map_or(String::new(), |b| format!("  branch {b}")),
             if s.replanned { "  RE-PLAN" } else { "" },
             s.truth.misalignment_mm,
             if s.truth.aligned {
@@ -209,6 +263,7 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
                 " misaligned"
             },
             if s.truth.blocked { ", blocked" } else { "" },
+            if s.necessary { "" } else { "  (unnecessary)" },
         );
         if !s.plan.is_empty() {
             let plan: Vec<&str> = s.plan.iter().map(|p| p.name()).collect();
@@ -224,14 +279,21 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
         }
     }
     println!(
-        "  {}: {} primitives (minimal {}), {} re-plans; first {}, rectified {}, rigorous {}",
+        "  {}: {} primitives (minimal {}, {} unnecessary), {} re-plans; first {}, rectified {}, rigorous {}, strict rigorous {}{}",
         if trace.success { "SUCCESS" } else { "FAILED" },
         trace.actions,
         trace.minimal_actions,
+        trace.unnecessary_actions,
         trace.replans,
         trace.first_success,
         trace.rectified_success,
-        trace.rigorous_success
+        trace.rigorous_success,
+        trace.strict_rigorous_success,
+        if trace.budget_exhausted {
+            "; step budget exhausted"
+        } else {
+            ""
+        }
     );
 }
 
@@ -300,6 +362,47 @@ pub fn evaluate(
     Ok(())
 }
 
+/// `unbolt evaluate <experiment> --compare OTHER`: this run's result minus OTHER's (a
+/// run directory, or a summary.json), printed and written to `compare.md`.
+pub fn compare(global: &GlobalArgs, experiment: Experiment, other: &Path) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let dir = layout::EVAL.join(experiment.name());
+    let ours_path = run.path(dir.join("summary.json"));
+    let other_path = if other.is_dir() {
+        other.join(&dir).join("summary.json")
+    } else {
+        other.to_path_buf()
+    };
+    let (ours, theirs) = (read_summary(&ours_path)?, read_summary(&other_path)?);
+    anyhow::ensure!(
+        theirs.experiment == ours.experiment,
+        "{} is a {} result, not {}",
+        other_path.display(),
+        theirs.experiment,
+        ours.experiment
+    );
+    let names = (
+        global.run_dir.display().to_string(),
+        other.display().to_string(),
+    );
+    let md = unbolt_agent::compare(&ours, &theirs, (&names.0, &names.1));
+    let out = run.path(dir.join("compare.md"));
+    unbolt_run::write_atomic(&out, md.as_bytes())
+        .with_context(|| format!("writing {}", out.display()))?;
+    if !global.quiet {
+        println!("{md}");
+    }
+    tracing::info!("evaluate: comparison in {}", out.display());
+    Ok(())
+}
+
+/// An experiment's `summary.json`.
+fn read_summary(path: &Path) -> anyhow::Result<EvalSummary> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_slice(&bytes)
+        .with_context(|| format!("{} is not a valid summary.json", path.display()))
+}
+
 /// Saves the Rerun traces of the first episodes of our policy, with the latent-space
 /// view of the operators in use (one per k in the k sweep).
 struct TraceRecorder<'a> {
@@ -358,11 +461,7 @@ pub fn ablation(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         ..global.clone()
     };
     crate::pipeline::run_steps(crate::pipeline::LEARN_AND_EVALUATE, &sub, &plain)?;
-    let read = |dir: &Path| -> anyhow::Result<EvalSummary> {
-        let path = dir.join(layout::EVAL.join("static/summary.json"));
-        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        serde_json::from_slice(&bytes).with_context(|| format!("{} is not valid", path.display()))
-    };
+    let read = |dir: &Path| read_summary(&dir.join(layout::EVAL.join("static/summary.json")));
     let (ours, plain_summary) = (read(run.root())?, read(&sub_dir)?);
     let k_plain = RunDir::new(&sub_dir)
         .manifest(layout::stage::CLUSTER)?

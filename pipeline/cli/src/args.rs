@@ -225,6 +225,11 @@ pub struct EvaluateArgs {
     /// How many episodes --trace records.
     #[arg(long, value_name = "N", default_value_t = 5)]
     pub trace_episodes: usize,
+    /// Then compare with another result of the same experiment: a run directory, or a
+    /// summary.json kept from another config. Prints this − OTHER per condition with
+    /// 95 % intervals and writes it to eval/<experiment>/compare.md.
+    #[arg(long, value_name = "OTHER")]
+    pub compare: Option<PathBuf>,
 }
 
 /// `unbolt evaluate`'s experiments.
@@ -254,4 +259,8 @@ pub struct PlanArgs {
     /// The step of that episode whose image to plan from.
     #[arg(long, value_name = "T")]
     pub step: Option<u32>,
+    /// Also write the plan (or, with plan.mode = "contingent", the policy tree) as JSON
+    /// to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
 }

@@ -78,6 +78,9 @@ fn run(cli: Cli, mut config: Config) -> anyhow::Result<ExitCode> {
             } else {
                 let trace = args.trace.as_deref().map(|dir| (dir, args.trace_episodes));
                 acting::evaluate(global, &config, experiment, trace)?;
+                if let Some(other) = &args.compare {
+                    acting::compare(global, experiment, other)?;
+                }
             }
         }
         Command::View(args) => match &args.what {

@@ -134,6 +134,9 @@ pub fn trace(
     space: Option<&LatentSpace>,
     sink: &Sink,
 ) -> anyhow::Result<()> {
+    let names: Vec<String> = grounder
+        .map(|g| g.operators().state_names().to_vec())
+        .unwrap_or_default();
     let frames: Vec<TraceFrame> = trace
         .steps
         .iter()
@@ -150,6 +153,7 @@ pub fn trace(
             predicted: s.predicted.clone(),
             kl_deviation: s.kl_deviation,
             replanned: s.replanned,
+            branch: s.branch.and_then(|j| names.get(j).cloned()),
             plan: s.plan.iter().map(|p| p.name().to_owned()).collect(),
             plan_meets_goal: s.plan_meets_goal,
             misalignment_mm: s.truth.misalignment_mm,
@@ -157,9 +161,6 @@ pub fn trace(
             blocked: s.truth.blocked,
         })
         .collect();
-    let names: Vec<String> = grounder
-        .map(|g| g.operators().state_names().to_vec())
-        .unwrap_or_default();
     let recording = open("unbolt", &trace.episode_id, trace_blueprint(), sink)?;
     log_trace(
         &recording.rec,

@@ -157,10 +157,12 @@ fn row(
         first_success: trace.first_success,
         rectified_success: trace.rectified_success,
         rigorous_success: trace.rigorous_success,
+        strict_rigorous_success: trace.strict_rigorous_success,
         actions: trace.actions as u32,
         minimal_actions: trace.minimal_actions as u32,
         replans: trace.replans as u32,
         below_threshold_plans: trace.below_threshold_plans as u32,
+        budget_exhausted: trace.budget_exhausted,
         no_plan: trace.no_plan,
     }
 }

@@ -28,7 +28,7 @@ use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
 
 pub use experiments::{Condition, Experiment, Label, OperatorsFor};
-pub use report::{EvalSummary, Rates, rates};
+pub use report::{EvalSummary, Intervals, Rates, compare, difference_95, rates, wilson_95};
 
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, ExecParams};
@@ -131,6 +131,7 @@ fn sim_param_error(e: SimError) -> ParamError {
 impl Params for EvalConfig {
     fn check(&self) -> Result<(), ParamError> {
         self.evaluate.check()?;
+        self.execute.check()?;
         self.plan.check().map_err(|e| e.into_param_error("plan"))?;
         self.gmm
             .check()

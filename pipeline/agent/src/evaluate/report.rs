@@ -13,8 +13,10 @@ use super::Experiment;
 use crate::AgentError;
 use crate::execute::Policy;
 
-/// Success rates of a set of episodes.
+/// Success rates of a set of episodes (a summary written before a field existed reads
+/// it as 0).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Rates {
     /// Episodes.
     pub episodes: usize,
@@ -24,31 +26,134 @@ pub struct Rates {
     pub rectified: f64,
     /// Overall (standard) success rate (%).
     pub overall: f64,
-    /// Rigorous success rate (%).
+    /// Rigorous success rate (%): no unnecessary primitive.
     pub rigorous: f64,
+    /// Strict rigorous success rate (%): no more primitives than the minimal sequence.
+    pub strict_rigorous: f64,
     /// Episodes with a plan below the goal threshold (%).
     pub below_threshold: f64,
+    /// Episodes whose step budget ran out (%).
+    pub budget_exhausted: f64,
+    /// Wilson 95 % intervals (%) of the success rates.
+    pub wilson_95: Intervals,
+}
+
+/// Wilson 95 % intervals `[low, high]` (%) of the success rates of [`Rates`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Intervals {
+    /// First success.
+    pub first: [f64; 2],
+    /// Rectified success.
+    pub rectified: [f64; 2],
+    /// Overall success.
+    pub overall: [f64; 2],
+    /// Rigorous success.
+    pub rigorous: [f64; 2],
+    /// Strict rigorous success.
+    pub strict_rigorous: [f64; 2],
+}
+
+/// The Wilson score interval (z = 1.96) of `hits` in `n`, in %; [0, 100] for n = 0.
+pub fn wilson_95(hits: usize, n: usize) -> [f64; 2] {
+    if n == 0 {
+        return [0.0, 100.0];
+    }
+    let (z, n) = (1.959_963_984_540_054_f64, n as f64);
+    let p = hits as f64 / n;
+    let denominator = 1.0 + z * z / n;
+    let centre = (p + z * z / (2.0 * n)) / denominator;
+    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denominator;
+    [
+        100.0 * (centre - half).max(0.0),
+        100.0 * (centre + half).min(1.0),
+    ]
 }
 
 /// The rates of `rows`.
 pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
     let rows: Vec<_> = rows.into_iter().collect();
     let n = rows.len();
-    let pct = |f: &dyn Fn(&EvalEpisodeRow) -> bool| {
+    let count = |f: &dyn Fn(&EvalEpisodeRow) -> bool| rows.iter().filter(|r| f(r)).count();
+    let pct = |hits: usize| {
         if n == 0 {
             0.0
         } else {
-            100.0 * rows.iter().filter(|r| f(r)).count() as f64 / n as f64
+            100.0 * hits as f64 / n as f64
         }
     };
+    let first = count(&|r| r.first_success);
+    let rectified = count(&|r| r.rectified_success);
+    let overall = count(&|r| r.success);
+    let rigorous = count(&|r| r.rigorous_success);
+    let strict_rigorous = count(&|r| r.strict_rigorous_success);
     Rates {
         episodes: n,
-        first: pct(&|r| r.first_success),
-        rectified: pct(&|r| r.rectified_success),
-        overall: pct(&|r| r.success),
-        rigorous: pct(&|r| r.rigorous_success),
-        below_threshold: pct(&|r| r.below_threshold_plans > 0),
+        first: pct(first),
+        rectified: pct(rectified),
+        overall: pct(overall),
+        rigorous: pct(rigorous),
+        strict_rigorous: pct(strict_rigorous),
+        below_threshold: pct(count(&|r| r.below_threshold_plans > 0)),
+        budget_exhausted: pct(count(&|r| r.budget_exhausted)),
+        wilson_95: Intervals {
+            first: wilson_95(first, n),
+            rectified: wilson_95(rectified, n),
+            overall: wilson_95(overall, n),
+            rigorous: wilson_95(rigorous, n),
+            strict_rigorous: wilson_95(strict_rigorous, n),
+        },
     }
+}
+
+/// "72.8 [69.1, 76.2]": a rate with its interval.
+fn with_interval(rate: f64, interval: [f64; 2]) -> String {
+    format!("{rate:.1} [{:.1}, {:.1}]", interval[0], interval[1])
+}
+
+/// The 95 % interval (percentage points) of the difference a − b of two independent
+/// rates (%) over `na` and `nb` episodes: Newcombe's hybrid score interval from the two
+/// Wilson intervals.
+pub fn difference_95(a: f64, na: usize, b: f64, nb: usize) -> [f64; 2] {
+    let hits = |rate: f64, n: usize| (rate * n as f64 / 100.0).round() as usize;
+    let ([la, ua], [lb, ub]) = (wilson_95(hits(a, na), na), wilson_95(hits(b, nb), nb));
+    let d = a - b;
+    [
+        d - ((a - la).powi(2) + (ub - b).powi(2)).sqrt(),
+        d + ((ua - a).powi(2) + (b - lb).powi(2)).sqrt(),
+    ]
+}
+
+/// A Markdown table of `a` − `b` for our policy, condition by condition (those both
+/// have): first, overall and rigorous success, each difference with its 95 % interval,
+/// marked where the interval excludes 0.
+pub fn compare(a: &EvalSummary, b: &EvalSummary, names: (&str, &str)) -> String {
+    let ours = Policy::Ours.name();
+    let mut md = format!(
+        "# {} − {} ({})\n\nDifferences in percentage points with 95 % intervals (Newcombe's hybrid score); * where the interval excludes 0.\n\n| condition | episodes | first SR: a, b, a − b | overall SR: a, b, a − b | RSR: a, b, a − b |\n|---|---|---|---|---|\n",
+        names.0, names.1, a.experiment
+    );
+    let (Some(ra), Some(rb)) = (a.rates.get(ours), b.rates.get(ours)) else {
+        return md;
+    };
+    for (condition, x) in ra {
+        let Some(y) = rb.get(condition) else {
+            continue;
+        };
+        let cell = |p: f64, q: f64| {
+            let [lo, hi] = difference_95(p, x.episodes, q, y.episodes);
+            let mark = if lo > 0.0 || hi < 0.0 { " *" } else { "" };
+            format!("{p:.1}, {q:.1}, {:+.1} [{lo:+.1}, {hi:+.1}]{mark}", p - q)
+        };
+        md.push_str(&format!(
+            "| {condition} | {} / {} | {} | {} | {} |\n",
+            x.episodes,
+            y.episodes,
+            cell(x.first, y.first),
+            cell(x.overall, y.overall),
+            cell(x.rigorous, y.rigorous),
+        ));
+    }
+    md
 }
 
 /// What an experiment reports.
@@ -112,14 +217,22 @@ fn static_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentEr
     let ours = by_condition(rows, Policy::Ours);
     let baseline = by_condition(rows, Policy::Baseline);
     let mut md = String::from(
-        "# Static environment (paper Table 2)\n\n| type | episodes | first SR % | rectified SR % | overall SR % | rigorous SR % | below-threshold plans % | baseline SR % | paper first / rectified / overall % |\n|---|---|---|---|---|---|---|---|---|\n",
+        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| type | episodes | first SR | rectified SR | overall SR | RSR | strict RSR | below-threshold plans | budget exhausted | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for (t, pf, pr, po) in PAPER_STATIC {
         let r = ours.get(t).cloned().unwrap_or_default();
         let b = baseline.get(t).map_or(0.0, |b| b.overall);
+        let i = &r.wilson_95;
         md.push_str(&format!(
-            "| {t} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {b:.1} | {pf} / {pr} / {po} |\n",
-            r.episodes, r.first, r.rectified, r.overall, r.rigorous, r.below_threshold
+            "| {t} | {} | {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {b:.1} | {pf} / {pr} / {po} |\n",
+            r.episodes,
+            with_interval(r.first, i.first),
+            r.rectified,
+            with_interval(r.overall, i.overall),
+            r.rigorous,
+            r.strict_rigorous,
+            r.below_threshold,
+            r.budget_exhausted,
         ));
     }
     let labels: Vec<String> = PAPER_STATIC.iter().map(|p| p.0.to_owned()).collect();
@@ -163,12 +276,17 @@ fn k_sweep_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
     }
     let per_k: BTreeMap<u32, Rates> = per_k.into_iter().map(|(k, v)| (k, rates(v))).collect();
     let mut md = String::from(
-        "# Success rate vs k (paper Fig. 5b: both rates best at k = 4 or 5)\n\n| k | episodes | first SR % | overall SR % | rigorous SR % |\n|---|---|---|---|---|\n",
+        "# Success rate vs k (paper Fig. 5b: both rates best at k = 4 or 5)\n\nRates in %, with Wilson 95 % intervals in brackets.\n\n| k | episodes | first SR | overall SR | RSR | strict RSR | budget exhausted |\n|---|---|---|---|---|---|---|\n",
     );
     for (k, r) in &per_k {
         md.push_str(&format!(
-            "| {k} | {} | {:.1} | {:.1} | {:.1} |\n",
-            r.episodes, r.first, r.overall, r.rigorous
+            "| {k} | {} | {} | {} | {:.1} | {:.1} | {:.1} |\n",
+            r.episodes,
+            with_interval(r.first, r.wilson_95.first),
+            with_interval(r.overall, r.wilson_95.overall),
+            r.rigorous,
+            r.strict_rigorous,
+            r.budget_exhausted,
         ));
     }
     let line = |name: &str, f: fn(&Rates) -> f64| Series {
@@ -222,8 +340,15 @@ fn scenario_report(rows: &[EvalEpisodeRow], scenario: ScenarioKind) -> ScenarioR
             };
         let (o, b) = (of(Policy::Ours), of(Policy::Baseline));
         out.markdown.push_str(&format!(
-            "| {scenario} | {sigma} | {} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
-            o.episodes, o.overall, o.rigorous, b.overall, b.rigorous
+            "| {scenario} | {sigma} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
+            o.episodes,
+            with_interval(o.overall, o.wilson_95.overall),
+            with_interval(o.rigorous, o.wilson_95.rigorous),
+            o.strict_rigorous,
+            o.budget_exhausted,
+            b.overall,
+            b.rigorous,
+            b.strict_rigorous,
         ));
         for (name, v) in [
             ("ours SSR", o.overall),
@@ -249,7 +374,7 @@ fn scenario_report(rows: &[EvalEpisodeRow], scenario: ScenarioKind) -> ScenarioR
 
 fn dynamic_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentError> {
     let mut md = String::from(
-        "# Dynamic environment (paper Fig. 4: ours SSR 93 % / RSR 90 % with bolt shift, 99 % / 94 % with obstacles, on average)\n\n| scenario | σ (mm) | episodes | ours SSR % | ours RSR % | baseline SSR % | baseline RSR % |\n|---|---|---|---|---|---|---|\n",
+        "# Dynamic environment (paper Fig. 4: ours SSR 93 % / RSR 90 % with bolt shift, 99 % / 94 % with obstacles, on average)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| scenario | σ (mm) | episodes | ours SSR | ours RSR | ours strict RSR | ours budget exhausted | baseline SSR | baseline RSR | baseline strict RSR |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut rates_out: BTreeMap<String, BTreeMap<String, Rates>> = BTreeMap::new();
     let mut series = Vec::new();
@@ -292,11 +417,13 @@ mod tests {
             first_success: first,
             rectified_success: rectified,
             rigorous_success: rigorous,
+            strict_rigorous_success: rigorous && !rectified,
             actions: 3,
             minimal_actions: 3,
             replans: u32::from(rectified),
             below_threshold_plans: below,
             no_plan: false,
+            budget_exhausted: !(first || rectified),
         }
     }
 
@@ -320,6 +447,7 @@ mod tests {
             ),
             (50.0, 25.0, 75.0, 25.0, 50.0)
         );
+        assert_eq!((r.strict_rigorous, r.budget_exhausted), (25.0, 25.0));
         assert_eq!(rates(&[]).overall, 0.0);
         let mut mixed = rows.to_vec();
         mixed[3].condition = "AMI".into();
@@ -328,5 +456,68 @@ mod tests {
         assert_eq!(ours["AI"].episodes, 3);
         assert_eq!(ours["summary"].episodes, 3);
         assert!(!ours.contains_key("AMI"));
+    }
+
+    #[test]
+    fn wilson_intervals_match_independently_computed_values() {
+        // Reference values computed independently (the score formula in Python).
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 0.05 && (a[1] - b[1]).abs() < 0.05;
+        assert!(
+            close(wilson_95(0, 10), [0.0, 27.8]),
+            "{:?}",
+            wilson_95(0, 10)
+        );
+        assert!(
+            close(wilson_95(5, 10), [23.7, 76.3]),
+            "{:?}",
+            wilson_95(5, 10)
+        );
+        assert!(
+            close(wilson_95(10, 10), [72.2, 100.0]),
+            "{:?}",
+            wilson_95(10, 10)
+        );
+        assert!(
+            close(wilson_95(728, 1000), [69.96, 75.47]),
+            "{:?}",
+            wilson_95(728, 1000)
+        );
+        assert_eq!(wilson_95(0, 0), [0.0, 100.0]);
+        let r = rates(&[ep(true, false, true, 0), ep(false, false, false, 0)]);
+        assert!(close(r.wilson_95.first, wilson_95(1, 2)));
+    }
+
+    #[test]
+    fn differences_carry_newcombe_intervals() {
+        // Newcombe (1998), Table II example (a): 56/70 − 48/80 = 0.2000, interval
+        // 0.0524 to 0.3339.
+        let [lo, hi] = difference_95(100.0 * 56.0 / 70.0, 70, 100.0 * 48.0 / 80.0, 80);
+        assert!(
+            (lo - 5.24).abs() < 0.02 && (hi - 33.39).abs() < 0.02,
+            "{lo} {hi}"
+        );
+        let summary = |first: f64| EvalSummary {
+            experiment: "static".into(),
+            rates: BTreeMap::from([(
+                Policy::Ours.name().into(),
+                BTreeMap::from([(
+                    "summary".into(),
+                    Rates {
+                        episodes: 3000,
+                        first,
+                        overall: 95.0,
+                        ..Rates::default()
+                    },
+                )]),
+            )]),
+            markdown: String::new(),
+        };
+        let md = compare(&summary(80.0), &summary(72.8), ("a", "b"));
+        assert!(
+            md.contains("| summary | 3000 / 3000 | 80.0, 72.8, +7.2 ["),
+            "{md}"
+        );
+        assert!(md.contains("] * | 95.0, 95.0, +0.0 ["), "{md}");
     }
 }
