@@ -356,18 +356,7 @@ mod tests {
         };
         let params = PlannerParams::default();
         // The learned P^a alone (what the episode shows would change the second plan).
-        let exec = ExecParams {
-            experience_weight: 0.0,
-            ..ExecParams::default()
-        };
-        let t = run_episode(
-            &mut sim(StaticType::Ami, 0),
-            Policy::Ours,
-            Some(&g),
-            &exec,
-            &params,
-        )
-        .unwrap();
+        let t = ami(&g, &LEARNED_ONLY, &params);
         let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
         use Primitive::*;
         assert_eq!(actions, [Approach, Mate, Mate, Insert], "{t:#?}");
@@ -398,6 +387,25 @@ mod tests {
         }
     }
 
+    /// The learned P^a alone (no update from what the episode shows).
+    const LEARNED_ONLY: ExecParams = ExecParams {
+        goal: Goal::S1,
+        step_budget: 10,
+        experience_weight: 0.0,
+    };
+
+    /// Our policy on static AMI episode 0 (seed 77) with scripted grounding.
+    fn ami(g: &Scripted, exec: &ExecParams, planner: &PlannerParams) -> EpisodeTrace {
+        run_episode(
+            &mut sim(StaticType::Ami, 0),
+            Policy::Ours,
+            Some(g),
+            exec,
+            planner,
+        )
+        .unwrap()
+    }
+
     #[test]
     fn a_policy_follows_its_branches_where_a_sequence_replans() {
         use Primitive::*;
@@ -408,14 +416,7 @@ mod tests {
             ..PlannerParams::default()
         };
         let run = |planner: &PlannerParams| {
-            run_episode(
-                &mut sim(StaticType::Ami, 0),
-                Policy::Ours,
-                Some(&scripted(true, &clusters)),
-                &ExecParams::default(),
-                planner,
-            )
-            .unwrap()
+            ami(&scripted(true, &clusters), &ExecParams::default(), planner)
         };
         let t = run(&contingent);
         let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
@@ -442,35 +443,23 @@ mod tests {
         // Every Mate "fails" (the grounding keeps saying misaligned), and the agent plans
         // with the learned P^a alone, which says Mate always aligns: it re-plans Mate
         // until the budget runs out.
-        let g = scripted(false, &[0; 12]);
-        let exec = ExecParams {
-            experience_weight: 0.0,
-            ..ExecParams::default()
-        };
-        let t = run_episode(
-            &mut sim(StaticType::Ami, 0),
-            Policy::Ours,
-            Some(&g),
-            &exec,
+        let t = ami(
+            &scripted(false, &[0; 12]),
+            &LEARNED_ONLY,
             &PlannerParams::default(),
-        )
-        .unwrap();
+        );
         assert!(!t.success && t.budget_exhausted && !t.no_plan, "{t:#?}");
-        assert_eq!(t.actions, exec.step_budget);
+        assert_eq!(t.actions, LEARNED_ONLY.step_budget);
         // What the episode shows breaks the loop: after a few failed Mates, "misaligned"
         // is what Mate is expected to give, the plan goes on to Insert, and here the
         // tool was in fact aligned.
-        let g = scripted(false, &[0; 12]);
-        let t = run_episode(
-            &mut sim(StaticType::Ami, 0),
-            Policy::Ours,
-            Some(&g),
+        let t = ami(
+            &scripted(false, &[0; 12]),
             &ExecParams::default(),
             &PlannerParams::default(),
-        )
-        .unwrap();
+        );
         assert!(
-            !t.budget_exhausted && t.actions < exec.step_budget,
+            !t.budget_exhausted && t.actions < LEARNED_ONLY.step_budget,
             "{t:#?}"
         );
     }

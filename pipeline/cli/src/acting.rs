@@ -386,13 +386,22 @@ pub fn compare(global: &GlobalArgs, experiment: Experiment, other: &Path) -> any
         other.display().to_string(),
     );
     let md = unbolt_agent::compare(&ours, &theirs, (&names.0, &names.1));
-    let out = run.path(dir.join("compare.md"));
-    unbolt_run::write_atomic(&out, md.as_bytes())
+    publish(
+        global,
+        &run.path(dir.join("compare.md")),
+        &md,
+        "evaluate: comparison",
+    )
+}
+
+/// Writes a Markdown table to `out`, prints it unless quiet, and says where it is.
+fn publish(global: &GlobalArgs, out: &Path, md: &str, what: &str) -> anyhow::Result<()> {
+    unbolt_run::write_atomic(out, md.as_bytes())
         .with_context(|| format!("writing {}", out.display()))?;
     if !global.quiet {
         println!("{md}");
     }
-    tracing::info!("evaluate: comparison in {}", out.display());
+    tracing::info!("{what} in {}", out.display());
     Ok(())
 }
 
@@ -469,13 +478,7 @@ pub fn ablation(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         .context("the ablation's cluster manifest has no k")?;
     let md = ablation_table(config.train.loss.alpha, &ours, &plain_summary, k_plain);
     let out = run.path(layout::EVAL.join("ablation/summary.md"));
-    unbolt_run::write_atomic(&out, md.as_bytes())
-        .with_context(|| format!("writing {}", out.display()))?;
-    if !global.quiet {
-        println!("{md}");
-    }
-    tracing::info!("evaluate ablation: table in {}", out.display());
-    Ok(())
+    publish(global, &out, &md, "evaluate ablation: table")
 }
 
 /// The ablation's Markdown table: ours against the plain β-VAE per type.

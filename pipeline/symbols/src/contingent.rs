@@ -394,22 +394,13 @@ fn render_node(node: &PolicyNode, depth: usize, out: &mut String) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::to_bottom;
     use Primitive::*;
     use ndarray::array;
 
-    /// States: 0 misaligned, 1 aligned, 2 blocked, 3 s1, 4 ⊥ (the planner tests' model).
+    /// States: 0 misaligned, 1 aligned, 2 blocked, 3 s1, 4 ⊥ (the planner tests' model,
+    /// with a Push that may leave the bolt blocked).
     fn matrices() -> Vec<(Primitive, Array2<f64>)> {
-        let to_bottom = |rows: &[(usize, usize, f64)]| {
-            let mut p = Array2::zeros((5, 5));
-            for (i, j, v) in rows {
-                p[[*i, *j]] = *v;
-            }
-            for i in 0..5 {
-                let missing = 1.0 - p.row(i).sum();
-                p[[i, 4]] += missing;
-            }
-            p
-        };
         vec![
             (Mate, to_bottom(&[(0, 1, 0.9), (0, 0, 0.1)])),
             (Push, to_bottom(&[(2, 0, 0.5), (2, 1, 0.4), (2, 2, 0.1)])),

@@ -399,6 +399,21 @@ impl Node {
     }
 }
 
+/// A 5-state P^a for tests (0 misaligned, 1 aligned, 2 blocked, 3 s1, 4 ⊥): `rows` as
+/// (from, to, probability), every row's missing mass on ⊥.
+#[cfg(test)]
+pub(crate) fn to_bottom(rows: &[(usize, usize, f64)]) -> Array2<f64> {
+    let mut p = Array2::zeros((5, 5));
+    for (i, j, v) in rows {
+        p[[*i, *j]] = *v;
+    }
+    for i in 0..5 {
+        let missing = 1.0 - p.row(i).sum();
+        p[[i, 4]] += missing;
+    }
+    p
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -425,21 +440,10 @@ mod tests {
 
     /// States: 0 misaligned, 1 aligned, 2 blocked, 3 s1, 4 ⊥.
     fn matrices() -> Vec<(Primitive, Array2<f64>)> {
-        let eye_to_bottom = |rows: &[(usize, usize, f64)]| {
-            let mut p = Array2::zeros((5, 5));
-            for (i, j, v) in rows {
-                p[[*i, *j]] = *v;
-            }
-            for i in 0..5 {
-                let missing = 1.0 - p.row(i).sum();
-                p[[i, 4]] += missing;
-            }
-            p
-        };
         vec![
-            (Mate, eye_to_bottom(&[(0, 1, 0.9), (0, 0, 0.1)])),
-            (Push, eye_to_bottom(&[(2, 0, 0.5), (2, 1, 0.5)])),
-            (Insert, eye_to_bottom(&[(1, 3, 1.0)])),
+            (Mate, to_bottom(&[(0, 1, 0.9), (0, 0, 0.1)])),
+            (Push, to_bottom(&[(2, 0, 0.5), (2, 1, 0.5)])),
+            (Insert, to_bottom(&[(1, 3, 1.0)])),
         ]
     }
 
@@ -545,7 +549,10 @@ mod tests {
             ..params
         };
         let (d, replan) = paper.deviation(observed.view(), predicted.view(), 2);
-        assert!((d - 2f64.ln()).abs() < 1e-2 && replan, "paper: {d} > ε_goal 0.1");
+        assert!(
+            (d - 2f64.ln()).abs() < 1e-2 && replan,
+            "paper: {d} > ε_goal 0.1"
+        );
     }
 
     #[test]

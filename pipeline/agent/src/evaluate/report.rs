@@ -463,26 +463,15 @@ mod tests {
         // Reference values computed independently (the score formula in Python).
         let close =
             |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 0.05 && (a[1] - b[1]).abs() < 0.05;
-        assert!(
-            close(wilson_95(0, 10), [0.0, 27.8]),
-            "{:?}",
-            wilson_95(0, 10)
-        );
-        assert!(
-            close(wilson_95(5, 10), [23.7, 76.3]),
-            "{:?}",
-            wilson_95(5, 10)
-        );
-        assert!(
-            close(wilson_95(10, 10), [72.2, 100.0]),
-            "{:?}",
-            wilson_95(10, 10)
-        );
-        assert!(
-            close(wilson_95(728, 1000), [69.96, 75.47]),
-            "{:?}",
-            wilson_95(728, 1000)
-        );
+        for (hits, n, expected) in [
+            (0, 10, [0.0, 27.8]),
+            (5, 10, [23.7, 76.3]),
+            (10, 10, [72.2, 100.0]),
+            (728, 1000, [69.96, 75.47]),
+        ] {
+            let got = wilson_95(hits, n);
+            assert!(close(got, expected), "{hits}/{n}: {got:?}");
+        }
         assert_eq!(wilson_95(0, 0), [0.0, 100.0]);
         let r = rates(&[ep(true, false, true, 0), ep(false, false, false, 0)]);
         assert!(close(r.wilson_95.first, wilson_95(1, 2)));
