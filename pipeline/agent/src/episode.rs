@@ -76,7 +76,7 @@ impl Following {
             Self::Line {
                 goal_probability, ..
             } => *goal_probability,
-            Self::Tree { policy, .. } => policy.goal_probability,
+            Self::Tree { at, .. } => at.goal_probability,
         }
     }
 

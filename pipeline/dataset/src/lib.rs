@@ -138,24 +138,6 @@ pub enum DatasetError {
         /// Where it was again.
         second: PathBuf,
     },
-    /// Arrow failed.
-    #[error("{}: {source}", .path.display())]
-    Arrow {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: arrow::error::ArrowError,
-    },
-    /// A table's layout is not the expected one.
-    #[error("{}: {source}", .path.display())]
-    Table {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: unbolt_schemas::TableError,
-    },
     /// An input table could not be read (`?` on a read converts to this).
     #[error(transparent)]
     ReadTable(#[from] unbolt_schemas::TableIoError),
@@ -201,11 +183,12 @@ impl DatasetError {
         }
     }
 
+    /// Rows that do not fit the table they are written to.
     pub(crate) fn table(path: &Path, source: unbolt_schemas::TableError) -> Self {
-        Self::Table {
+        Self::WriteTable(unbolt_schemas::TableIoError::Table {
             path: path.to_path_buf(),
             source,
-        }
+        })
     }
 }
 
@@ -223,11 +206,7 @@ impl Classify for DatasetError {
             | Self::DecodeReport { .. }
             | Self::NothingLeft { .. } => Failure::BadInput,
             Self::Run(e) => e.failure(),
-            Self::Io { .. }
-            | Self::Arrow { .. }
-            | Self::Table { .. }
-            | Self::WriteTable(_)
-            | Self::EncodeReport(_) => Failure::Internal,
+            Self::Io { .. } | Self::WriteTable(_) | Self::EncodeReport(_) => Failure::Internal,
         }
     }
 }

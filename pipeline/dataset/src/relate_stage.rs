@@ -176,12 +176,12 @@ fn write_tables(
     let mut metadata = batch.schema().metadata().clone();
     metadata.insert(META_PAIRS_SAMPLED.to_owned(), sampled.to_string());
     let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(metadata));
-    let batch = batch
-        .with_schema(schema)
-        .map_err(|source| DatasetError::Arrow {
+    let batch = batch.with_schema(schema).map_err(|source| {
+        DatasetError::WriteTable(unbolt_schemas::TableIoError::Arrow {
             path: path.clone(),
             source,
-        })?;
+        })
+    })?;
     write_table(&path, &batch).map_err(DatasetError::WriteTable)
 }
 

@@ -55,14 +55,20 @@ fn bench_sweep(c: &mut Criterion) {
     });
     group.finish();
     // At 100 000 latents one sweep takes minutes on two cores, so criterion's ten
-    // samples would take half an hour: timed once instead.
+    // samples would take half an hour: timed once instead, and only when criterion's
+    // name filter (the first argument that is not a flag) selects it.
+    const LARGE: &str = "k_sweep_2_to_8/100000";
+    if std::env::args()
+        .skip(1)
+        .find(|a| !a.starts_with('-'))
+        .is_some_and(|filter| !LARGE.contains(filter.as_str()))
+    {
+        return;
+    }
     let (points, episodes, transitions) = latents(100_000);
     let t = std::time::Instant::now();
     std::hint::black_box(sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap());
-    eprintln!(
-        "k_sweep_2_to_8/100000: one run {:.1} s",
-        t.elapsed().as_secs_f64()
-    );
+    eprintln!("{LARGE}: one run {:.1} s", t.elapsed().as_secs_f64());
 }
 
 fn bench_psg_and_predict(c: &mut Criterion) {
