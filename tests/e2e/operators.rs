@@ -174,6 +174,59 @@ fn cluster_and_operators_write_checked_artifacts() {
         .success()
         .stderr(predicate::str::contains("up to date"));
 
+    // The contingent planner: a policy tree printed and written, and the same episodes
+    // evaluated with it and compared with the linear planner's result.
+    let policy_path = run.join("policy.json");
+    stage(
+        &run,
+        &config,
+        &[
+            "--set",
+            "plan.mode=contingent",
+            "plan",
+            "--episode",
+            "static-s0-e000000",
+            "--step",
+            "1",
+            "--json",
+            policy_path.to_str().unwrap(),
+        ],
+    )
+    .success()
+    .stdout(predicate::str::contains("policy to s1").or(predicate::str::contains("no plan")));
+    let policy = json(&policy_path);
+    assert!(
+        policy["kind"] == "policy" || policy["kind"] == "none",
+        "{policy}"
+    );
+    let linear = run.join("linear-summary.json");
+    std::fs::copy(run.join("eval/static/summary.json"), &linear).unwrap();
+    stage(
+        &run,
+        &config,
+        &[
+            "--set",
+            "plan.mode=contingent",
+            "evaluate",
+            "static",
+            "--episodes",
+            "8",
+            "--compare",
+            linear.to_str().unwrap(),
+        ],
+    )
+    .success()
+    .stdout(predicate::str::contains("| summary | 8 / 8 |"));
+    assert!(run.join("eval/static/compare.md").exists());
+    let contingent = json(&run.join("eval/static/summary.json"));
+    assert_eq!(contingent["rates"]["ours"]["summary"]["episodes"], 8);
+    assert!(
+        contingent["rates"]["ours"]["summary"]["wilson_95"]["first"][1]
+            .as_f64()
+            .unwrap()
+            <= 100.0
+    );
+
     // The same in Rerun: a dataset episode and an execution trace saved as .rrd files
     // and read back with the dataframe API.
     let episode_rrd = run.join("episode.rrd");
