@@ -7,7 +7,7 @@ use ndarray::Array2;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{
-    ContingentPlan, Decision, Next, PlanOutcome, PlannerParams, StateSpace, plan,
+    ContingentPlan, Decision, Next, PlanOutcome, PlannerParams, SearchMode, StateSpace, plan,
 };
 
 use crate::AgentError;
@@ -167,6 +167,8 @@ pub(crate) struct Episode<'a> {
     following: Option<Following>,
     /// The distribution of the last observation (s0 at the start).
     belief: Array1<f64>,
+    /// How often each (grounded state, primitive) left the grounded state unchanged.
+    loops: std::collections::HashMap<(usize, Primitive), usize>,
     plans_made: usize,
     pub(crate) trace: EpisodeTrace,
 }
@@ -215,6 +217,7 @@ impl<'a> Episode<'a> {
             } else {
                 Array1::zeros(0)
             },
+            loops: std::collections::HashMap::new(),
             plans_made: 0,
             trace: EpisodeTrace::new(sim.info().episode_id.clone(), policy, exec.goal),
         })
@@ -273,12 +276,21 @@ impl<'a> Episode<'a> {
 
     /// A plan from `s` to the goal, or None when there is none.
     fn make_plan(&self, s: &Array1<f64>) -> Result<Option<Following>, AgentError> {
+        self.make_plan_with(s, self.planner)
+    }
+
+    /// The same with other planner settings.
+    fn make_plan_with(
+        &self,
+        s: &Array1<f64>,
+        planner: &PlannerParams,
+    ) -> Result<Option<Following>, AgentError> {
         let outcome = plan(
             s.view(),
             self.goal.view(),
             &self.model.transitions(),
             self.space.bottom(),
-            self.planner,
+            planner,
         )?;
         Ok(match outcome {
             PlanOutcome::Plan(p) => Some(Following::Line {
@@ -355,12 +367,47 @@ impl<'a> Episode<'a> {
 
     /// Ours after a step short of the goal: moves on in the plan, and plans again from
     /// `distribution` when there is none, it is used up, or the observation deviated.
-    /// Returns whether this was a re-plan.
-    fn follow(&mut self, distribution: &Array1<f64>, deviates: bool) -> Result<bool, AgentError> {
-        if !deviates && self.advance(distribution) {
-            return Ok(false);
+    /// A policy is also solved again from the observed state with what the episode has
+    /// shown so far (when `execute.experience_weight` > 0): if it still takes the
+    /// branch's primitive the episode goes on with it, not counted as a re-plan; if the
+    /// experience changed the primitive, that is a re-plan. Returns whether this was a
+    /// re-plan.
+    fn follow(
+        &mut self,
+        distribution: &Array1<f64>,
+        deviates: bool,
+        looping: bool,
+    ) -> Result<bool, AgentError> {
+        if looping && matches!(self.following, Some(Following::Tree { .. })) {
+            let sequence = PlannerParams {
+                mode: SearchMode::BreadthFirst,
+                ..*self.planner
+            };
+            let fresh = self.make_plan_with(distribution, &sequence)?;
+            return Ok(self.adopt(fresh));
         }
-        self.following = self.make_plan(distribution)?;
+        if !deviates && self.advance(distribution) {
+            let revise =
+                self.model.weight > 0.0 && matches!(self.following, Some(Following::Tree { .. }));
+            if !revise {
+                return Ok(false);
+            }
+            let fresh = self.make_plan(distribution)?;
+            let same_action = fresh.as_ref().and_then(Following::action)
+                == self.following.as_ref().and_then(Following::action);
+            if same_action {
+                self.following = fresh;
+                return Ok(false);
+            }
+            return Ok(self.adopt(fresh));
+        }
+        let fresh = self.make_plan(distribution)?;
+        Ok(self.adopt(fresh))
+    }
+
+    /// Makes `fresh` the plan followed, counting it; returns whether it is a re-plan.
+    fn adopt(&mut self, fresh: Option<Following>) -> bool {
+        self.following = fresh;
         self.plans_made += 1;
         let replanned = self.plans_made > 1;
         if replanned {
@@ -371,7 +418,7 @@ impl<'a> Episode<'a> {
             Some(_) => {}
             None => self.trace.no_plan = true,
         }
-        Ok(replanned)
+        replanned
     }
 
     /// Executes `action` and records the step; returns whether the goal was reached.
@@ -392,12 +439,19 @@ impl<'a> Episode<'a> {
         }
         let seen = self.see(observation)?;
         let judged = self.judge(&seen.distribution, predicted.as_ref());
+        let mut looping = false;
         if self.policy == Policy::Ours {
             self.model.observe(action, &self.belief, &seen.distribution);
+            let from = argmax(&self.belief);
+            if from == argmax(&seen.distribution) {
+                let n = self.loops.entry((from, action)).or_default();
+                *n += 1;
+                looping = self.exec.loop_fallback > 0 && *n >= self.exec.loop_fallback;
+            }
             self.belief = seen.distribution.clone();
         }
         let replanned = if !seen.reached && self.policy == Policy::Ours {
-            self.follow(&seen.distribution, judged.deviates)?
+            self.follow(&seen.distribution, judged.deviates, looping)?
         } else {
             false
         };

@@ -68,6 +68,10 @@ pub struct ExecParams {
     /// (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ n^a\[i\]), n^a the episode's own counts.
     /// 0: the learned P^a alone. Default 0.25.
     pub experience_weight: f64,
+    /// Contingent mode: after a primitive has left the grounded state unchanged this
+    /// many times in an episode, plan that state with Algorithm 1's sequence instead of
+    /// the policy (whose branch would repeat the primitive); 0 never does. Default 3.
+    pub loop_fallback: usize,
 }
 
 impl ExecParams {
@@ -95,6 +99,7 @@ impl Default for ExecParams {
             goal: Goal::S1,
             step_budget: 10,
             experience_weight: 0.25,
+            loop_fallback: 3,
         }
     }
 }
@@ -392,6 +397,7 @@ mod tests {
         goal: Goal::S1,
         step_budget: 10,
         experience_weight: 0.0,
+        loop_fallback: 3,
     };
 
     /// Our policy on static AMI episode 0 (seed 77) with scripted grounding.
@@ -436,6 +442,41 @@ mod tests {
         let line = run(&PlannerParams::default());
         assert_eq!(line.replans, 1);
         assert!(line.success && !line.first_success);
+    }
+
+    #[test]
+    fn a_policy_that_loops_gives_way_to_a_sequence() {
+        use Primitive::*;
+        // Mate keeps "failing" three times (grounded misaligned again), then aligned.
+        let contingent = PlannerParams {
+            mode: unbolt_symbols::SearchMode::Contingent,
+            ..PlannerParams::default()
+        };
+        let clusters = [0, 0, 0, 0, 1];
+        let exec = ExecParams::default();
+        let t = ami(&scripted(true, &clusters), &exec, &contingent);
+        let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
+        assert_eq!(
+            actions,
+            [Approach, Mate, Mate, Mate, Mate, Insert],
+            "{t:#?}"
+        );
+        // The third time Mate leaves c0 as it was, the policy gives way: one re-plan.
+        assert_eq!(exec.loop_fallback, 3);
+        let replanned: Vec<bool> = t.steps.iter().map(|s| s.replanned).collect();
+        assert_eq!(
+            replanned,
+            [false, false, false, true, false, false],
+            "{t:#?}"
+        );
+        assert!(t.success && t.rectified_success);
+        // Without the fallback the policy's own branch retries Mate: no re-plan at all.
+        let never = ExecParams {
+            loop_fallback: 0,
+            ..exec
+        };
+        let t = ami(&scripted(true, &clusters), &never, &contingent);
+        assert_eq!(t.replans, 0, "{t:#?}");
     }
 
     #[test]
