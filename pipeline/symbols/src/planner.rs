@@ -120,7 +120,9 @@ pub struct PlannerParams {
     /// Search mode. Default breadth-first.
     pub mode: SearchMode,
     /// Contingent mode: outcomes less probable than this get no branch of their own
-    /// (observing one means planning again). Default 0.02.
+    /// (observing one means planning again). Default 0.005 (on the default data 0.02
+    /// left out Mate's 1.2 % chance of showing the blocked cluster and cost 3.3 points
+    /// of first-plan success; 0.01 cost 0.3).
     pub branch_floor: f64,
     /// How execution tests an observation against the prediction. Default conditioned.
     pub deviation_test: DeviationTest,
@@ -136,7 +138,7 @@ impl Default for PlannerParams {
             bottom_prune: 0.95,
             repeat_tolerance: 1e-6,
             mode: SearchMode::BreadthFirst,
-            branch_floor: 0.02,
+            branch_floor: 0.005,
             deviation_test: DeviationTest::Conditioned,
         }
     }
