@@ -191,12 +191,20 @@ impl Operators {
             matrix(&entry.t, (g, g), &format!("actions.{primitive}.T"))?;
             let pa = matrix(&entry.p, (s, s), &format!("actions.{primitive}.P"))?;
             for (i, row) in pa.rows().into_iter().enumerate() {
-                if row.iter().any(|v| !(v.is_finite() && *v >= 0.0))
-                    || (row.sum() - 1.0).abs() > 1e-6
+                let what = format!("row {} of actions.{primitive}.P", file.states[i]);
+                if let Some((j, v)) = row
+                    .iter()
+                    .enumerate()
+                    .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
                 {
                     return Err(format!(
-                        "row {} of actions.{primitive}.P is not a distribution (sum {})",
-                        file.states[i],
+                        "{what} is not a distribution: its entry for {} is {v}",
+                        file.states[j]
+                    ));
+                }
+                if (row.sum() - 1.0).abs() > 1e-6 {
+                    return Err(format!(
+                        "{what} is not a distribution: it sums to {}",
                         row.sum()
                     ));
                 }
@@ -370,7 +378,19 @@ mod tests {
         std::fs::write(&path, serde_json::to_vec(&file).unwrap()).unwrap();
         let err = Operators::load(&path).unwrap_err().to_string();
         assert!(
-            err.contains("operators.json") && err.contains("Mate"),
+            err.contains("operators.json") && err.contains("Mate") && err.contains("sums to 1.5"),
+            "{err}"
+        );
+        // A negative entry that keeps the sum at 1 is named as such, not as "sum 1".
+        let mut file = sample();
+        let row = &mut file.actions.get_mut(&Primitive::Mate).unwrap().p[0];
+        let (a, b) = (row[0], row[1]);
+        row[0] = a - 0.5;
+        row[1] = b + 0.5;
+        std::fs::write(&path, serde_json::to_vec(&file).unwrap()).unwrap();
+        let err = Operators::load(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("actions.Mate.P") && err.contains(&format!("is {}", a - 0.5)),
             "{err}"
         );
         std::fs::write(&path, b"{\"format\": 1}").unwrap();

@@ -204,9 +204,11 @@ impl Stage for EvaluateStage<'_> {
     }
 
     fn inputs(&self) -> Vec<Input> {
-        let mut inputs = vec![OPERATORS.into(), MODEL.into(), LATENTS.into()];
+        let mut inputs = vec![OPERATORS.into(), MODEL.into()];
         if self.params.experiment == Experiment::KSweep {
-            // Operators for every k are learned from the demonstrations again.
+            // Operators for every k are learned again from the latents and the
+            // demonstrations; the other experiments use the run's operators only.
+            inputs.push(LATENTS.into());
             inputs.push(STEPS.into());
         }
         inputs
@@ -339,7 +341,7 @@ mod tests {
     }
 
     #[test]
-    fn manifests_are_named_by_experiment_and_the_k_sweep_reads_the_steps() {
+    fn manifests_are_named_by_experiment_and_only_the_k_sweep_reads_latents_and_steps() {
         let run = RunDir::new("run");
         let bar = ProgressBar::hidden();
         let stage = |e| EvaluateStage::new(&run, config(e), tch::Device::Cpu, &bar);
@@ -347,10 +349,16 @@ mod tests {
         assert_eq!(s.manifest_name(), "evaluate-k-sweep");
         assert_eq!(s.outputs(), [PathBuf::from("eval/k-sweep")]);
         assert!(s.inputs().contains(&Input::Artifact(STEPS)));
-        let s = stage(Experiment::Static);
-        assert_eq!(
-            s.inputs().iter().map(Input::path).collect::<Vec<_>>(),
-            ["operators", "model", "latents.parquet"].map(PathBuf::from)
-        );
+        assert!(s.inputs().contains(&Input::Artifact(LATENTS)));
+        for experiment in [Experiment::Static, Experiment::Dynamic] {
+            assert_eq!(
+                stage(experiment)
+                    .inputs()
+                    .iter()
+                    .map(Input::path)
+                    .collect::<Vec<_>>(),
+                ["operators", "model"].map(PathBuf::from)
+            );
+        }
     }
 }
