@@ -91,6 +91,25 @@ fn a_config_with_an_unknown_key_names_the_file_and_the_key() {
 }
 
 #[test]
+fn an_execute_setting_that_makes_no_sense_is_a_config_error_naming_its_key() {
+    // Checked before any run directory, model or simulator is looked at.
+    let dir = tempfile::tempdir().unwrap();
+    for (set, key) in [
+        ("execute.step_budget=0", "execute.step_budget"),
+        ("execute.experience_weight=-1", "execute.experience_weight"),
+        ("plan.branch_floor=0", "plan.branch_floor"),
+    ] {
+        unbolt()
+            .arg("--run-dir")
+            .arg(dir.path())
+            .args(["--set", set, "execute"])
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(key));
+    }
+}
+
+#[test]
 fn a_missing_config_file_is_an_error_naming_it() {
     unbolt()
         .args(["--config", "/nonexistent/unbolt.toml", "config"])

@@ -190,6 +190,14 @@ fn print_plan(outcome: &PlanOutcome, goal_symbol: impl std::fmt::Display, names:
 
 /// `unbolt execute`: one closed-loop episode, its trace printed.
 pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyhow::Result<()> {
+    config
+        .execute
+        .check()
+        .map_err(|e| crate::exit::bad_config(e.into()))?;
+    config
+        .plan
+        .check()
+        .map_err(|e| crate::exit::bad_config(e.into()))?;
     let run = RunDir::new(&global.run_dir);
     let policy = if args.baseline {
         Policy::Baseline
