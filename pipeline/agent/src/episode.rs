@@ -7,7 +7,8 @@ use ndarray::Array2;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{
-    ContingentPlan, Decision, Next, PlanOutcome, PlannerParams, SearchMode, StateSpace, plan,
+    ContingentPlan, Decision, Next, PlanOutcome, PlannerParams, SearchMode, StateSpace, argmax,
+    plan,
 };
 
 use crate::AgentError;
@@ -127,12 +128,13 @@ impl EpisodeModel {
         if self.weight <= 0.0 || before.len() != after.len() || after.sum() <= 0.0 {
             return;
         }
-        let n = &mut self.counts[a];
+        let (n, learned, current) = (
+            &mut self.counts[a],
+            &self.learned[a].1,
+            &mut self.current[a].1,
+        );
         for (i, b) in before.iter().enumerate().filter(|(_, b)| **b > 0.0) {
             n.row_mut(i).scaled_add(*b, after);
-        }
-        let (learned, current) = (&self.learned[a].1, &mut self.current[a].1);
-        for i in (0..before.len()).filter(|i| before[*i] > 0.0) {
             let total = 1.0 + self.weight * n.row(i).sum();
             let row = (&learned.row(i) + &(self.weight * &n.row(i))) / total;
             current.row_mut(i).assign(&row);
@@ -319,7 +321,7 @@ impl<'a> Episode<'a> {
             return Judged::default();
         };
         if let Some(Following::Tree { at, .. }) = &self.following {
-            let state = argmax(observed);
+            let state = argmax(observed.view());
             if at.branches.iter().any(|(j, _)| *j == state) {
                 let branch = self.space.one_hot(state);
                 let (kl, deviates) = self
@@ -342,10 +344,10 @@ impl<'a> Episode<'a> {
         }
     }
 
-    /// Moves on in what is followed after an observation `distribution` short of the
-    /// goal; false when it must plan again (the sequence is used up, the observation is
+    /// Moves on in what is followed after an observation short of the goal whose most
+    /// probable state is `observed_state`; false when it must plan again (the sequence is used up, the observation is
     /// outside the policy or the policy ends there).
-    fn advance(&mut self, distribution: &Array1<f64>) -> bool {
+    fn advance(&mut self, observed_state: usize) -> bool {
         match &mut self.following {
             None => false,
             Some(Following::Line { actions, next, .. }) => {
@@ -353,7 +355,7 @@ impl<'a> Episode<'a> {
                 *next < actions.len()
             }
             Some(Following::Tree { policy, at, left }) => {
-                match policy.after(at, *left, argmax(distribution)) {
+                match policy.after(at, *left, observed_state) {
                     Next::Act(d) => {
                         *at = d.clone();
                         *left -= 1;
@@ -386,7 +388,7 @@ impl<'a> Episode<'a> {
             let fresh = self.make_plan_with(distribution, &sequence)?;
             return Ok(self.adopt(fresh));
         }
-        if !deviates && self.advance(distribution) {
+        if !deviates && self.advance(argmax(distribution.view())) {
             let revise =
                 self.model.weight > 0.0 && matches!(self.following, Some(Following::Tree { .. }));
             if !revise {
@@ -442,8 +444,8 @@ impl<'a> Episode<'a> {
         let mut looping = false;
         if self.policy == Policy::Ours {
             self.model.observe(action, &self.belief, &seen.distribution);
-            let from = argmax(&self.belief);
-            if from == argmax(&seen.distribution) {
+            let from = argmax(self.belief.view());
+            if from == argmax(seen.distribution.view()) {
                 let n = self.loops.entry((from, action)).or_default();
                 *n += 1;
                 looping = self.exec.loop_fallback > 0 && *n >= self.exec.loop_fallback;
@@ -507,14 +509,4 @@ struct Judged {
     kl: Option<f64>,
     deviates: bool,
     branch: Option<usize>,
-}
-
-/// The index of the largest entry (the first of equals).
-fn argmax(v: &Array1<f64>) -> usize {
-    v.iter()
-        .enumerate()
-        .fold((0, f64::NEG_INFINITY), |best, (i, x)| {
-            if *x > best.1 { (i, *x) } else { best }
-        })
-        .0
 }

@@ -17,8 +17,8 @@ use std::path::PathBuf;
 use unbolt_run::{Classify, Failure};
 
 pub use evaluate::{
-    Condition, EvalConfig, EvalContext, EvalParams, EvalSummary, EvaluateStage, Experiment,
-    Intervals, Label, OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,
+    Condition, EvalConfig, EvalParams, EvalSummary, EvaluateStage, Experiment, Intervals, Label,
+    OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,
 };
 pub use execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord, run_episode};
 pub use grounding::{Ground, Grounder, Grounding};

@@ -144,11 +144,7 @@ pub(crate) fn plan_contingent(
     params: &PlannerParams,
 ) -> ContingentPlan {
     let n = start.len();
-    let goal_state = goal
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i);
+    let goal_state = crate::argmax(goal);
     let mut expanded = 0usize;
     let mut plan = ContingentPlan {
         root: None,

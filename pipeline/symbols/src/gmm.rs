@@ -228,17 +228,18 @@ fn softmax_log(x: &Array1<f64>) -> Array1<f64> {
     shifted / sum
 }
 
+/// The index of the largest entry (the last of equals; 0 for an empty vector): the
+/// most probable state of a distribution.
+pub fn argmax(v: ArrayView1<f64>) -> usize {
+    v.iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i)
+}
+
 /// The most probable component of each row of a posterior matrix.
 pub fn argmax_rows(posteriors: &Array2<f64>) -> Vec<usize> {
-    posteriors
-        .axis_iter(Axis(0))
-        .map(|r| {
-            r.iter()
-                .enumerate()
-                .max_by(|a, b| a.1.total_cmp(b.1))
-                .map_or(0, |(i, _)| i)
-        })
-        .collect()
+    posteriors.axis_iter(Axis(0)).map(argmax).collect()
 }
 
 #[cfg(test)]

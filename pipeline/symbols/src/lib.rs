@@ -31,7 +31,7 @@ pub use cluster_stage::{
 };
 pub use contingent::{ContingentPlan, Decision, Next, PolicyBranch, PolicyNode, PolicyTree, Then};
 pub use demos::{LatentSet, SweepInputs, load_latents};
-pub use gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
+pub use gmm::{GmmModel, GmmParams, Psg, argmax, argmax_rows, fit_gmm};
 pub use matrices::{
     ActionMatrices, BOTTOM, DemoStep, Demonstration, Group, Matrices, Observed, StateSpace,
     build_matrices, predict, sequence_type,

@@ -328,11 +328,7 @@ pub fn plan(
             PlanOutcome::Policy(policy)
         });
     }
-    let goal_state = goal
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i);
+    let goal_state = crate::argmax(goal);
     let meets =
         |s: ArrayView1<f64>| kl_divergence(goal, s, params.smoothing_delta) <= params.goal_epsilon;
     let root = Node {

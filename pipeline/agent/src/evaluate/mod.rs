@@ -252,27 +252,6 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), AgentError> {
     })
 }
 
-/// Everything an experiment runs with, borrowed from the command line's config.
-pub struct EvalContext<'a> {
-    /// The run directory.
-    pub run: &'a RunDir,
-    /// The simulator's parameters.
-    pub sim: &'a SimParams,
-    /// The experiment's parameters.
-    pub eval: &'a EvalParams,
-    /// Execution.
-    pub exec: &'a ExecParams,
-    /// Planning.
-    pub planner: &'a PlannerParams,
-    /// The GMM settings and seed used to learn operators for other k.
-    pub gmm: (&'a GmmParams, u64),
-    /// Where the encoder runs.
-    pub device: tch::Device,
-    /// Called with every episode our policy runs (e.g. to record traces in Rerun); an
-    /// error stops the experiment.
-    pub on_trace: Option<&'a TraceHook<'a>>,
-}
-
 /// A config of `experiment` with `evaluate` and the defaults otherwise.
 #[cfg(test)]
 fn test_config(experiment: Experiment, evaluate: EvalParams) -> EvalConfig {
