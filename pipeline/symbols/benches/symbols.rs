@@ -58,17 +58,22 @@ fn bench_sweep(c: &mut Criterion) {
     // samples would take half an hour: timed once instead, and only when criterion's
     // name filter (the first argument that is not a flag) selects it.
     const LARGE: &str = "k_sweep_2_to_8/100000";
-    if std::env::args()
-        .skip(1)
-        .find(|a| !a.starts_with('-'))
-        .is_some_and(|filter| !LARGE.contains(filter.as_str()))
-    {
+    if !selected(LARGE) {
         return;
     }
     let (points, episodes, transitions) = latents(100_000);
     let t = std::time::Instant::now();
     std::hint::black_box(sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap());
     eprintln!("{LARGE}: one run {:.1} s", t.elapsed().as_secs_f64());
+}
+
+/// Whether criterion's name filter (the first argument that is not a flag) selects the
+/// benchmark `name`, for the timings taken outside criterion.
+fn selected(name: &str) -> bool {
+    std::env::args()
+        .skip(1)
+        .find(|a| !a.starts_with('-'))
+        .is_none_or(|filter| name.contains(filter.as_str()))
 }
 
 fn bench_psg_and_predict(c: &mut Criterion) {
@@ -126,7 +131,8 @@ fn bench_plan(c: &mut Criterion) {
         SearchMode::BestFirst,
         SearchMode::Contingent,
     ] {
-        let mut group = c.benchmark_group(format!("plan_by_depth/{}", mode.name()));
+        let name = format!("plan_by_depth/{}", mode.name());
+        let mut group = c.benchmark_group(&name);
         for depth in [2, 4, 6, 8] {
             let params = PlannerParams {
                 max_depth: depth,
@@ -136,6 +142,9 @@ fn bench_plan(c: &mut Criterion) {
             };
             let once = || plan(start.view(), goal.view(), &mats, m.space.bottom(), &params);
             // Median and p99 of single calls, which criterion's mean does not give.
+            if !selected(&format!("{name}/{depth}")) {
+                continue;
+            }
             let mut times: Vec<f64> = (0..2000)
                 .map(|_| {
                     let t = std::time::Instant::now();

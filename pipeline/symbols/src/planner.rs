@@ -120,9 +120,9 @@ pub struct PlannerParams {
     /// Search mode. Default breadth-first.
     pub mode: SearchMode,
     /// Contingent mode: outcomes less probable than this get no branch of their own
-    /// (observing one means planning again). Default 0.005 (on the default data 0.02
-    /// left out Mate's 1.2 % chance of showing the blocked cluster and cost 3.3 points
-    /// of first-plan success; 0.01 cost 0.3).
+    /// (observing one means planning again). Default 0.005: 0.02 left out Mate's 1.2 %
+    /// chance of showing the blocked cluster and cost 3.0 to 3.5 points of first-plan
+    /// success on each of three demonstration sets (README).
     pub branch_floor: f64,
     /// How execution tests an observation against the prediction. Default conditioned.
     pub deviation_test: DeviationTest,
