@@ -89,8 +89,9 @@ pub enum Command {
     /// Encode every image into a latent vector with the trained VAE
     /// (model/ → latents.parquet).
     Embed,
-    /// Choose the number of symbolic states with K-means and fit the GMM that grounds
-    /// images into them (latents.parquet → clusters/).
+    /// Find the symbolic image states (K-means with the paper's k rule by default, or
+    /// the demonstrated classes the image can tell apart) and fit the mixture that
+    /// grounds images into them (latents.parquet → clusters/).
     Cluster,
     /// Learn the symbolic operators: per-primitive state-transition matrices
     /// (clusters/ → operators.json).

@@ -269,7 +269,7 @@ pub const FLAGS: &[Flag] = &[
         "rule",
         "cluster.rule",
         "RULE",
-        "The rule that chooses k.",
+        "The rule that chooses the states.",
         choices::<KRule>,
     ),
     Flag::value(

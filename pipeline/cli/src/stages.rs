@@ -234,18 +234,40 @@ pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
             100.0 * r.incorrect_rate,
             r.transition_entropy,
             r.inertia,
-            if r.k == s.k { "   ← chosen" } else { "" }
+            if r.k == s.k && s.chosen_by != "distinguishable-classes" {
+                "   ← chosen"
+            } else {
+                ""
+            }
+        ));
+    }
+    if let Some(d) = &s.discovery {
+        table.push_str(&format!(
+            "\n  state discovery: {} states {} (closest pair told apart {:.1} % of the time on held-out demonstrations; {} merges), PSG temperature {:.2} (held-out NLL {:.3} → {:.3} nats)",
+            d.states.len(),
+            d.states
+                .iter()
+                .map(|g| g.join("+"))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            100.0 * d.min_separation,
+            d.merges.len(),
+            d.temperature,
+            d.heldout_nll[0],
+            d.heldout_nll[1],
         ));
     }
     let none = || "none under the threshold".to_owned();
     tracing::info!(
-        "cluster: {verb} {} latents of {} demonstrations; k = {} ({}; incorrect-sequence rule: {}, entropy rule: {}); GMM cluster sizes {:?}, mean top PSG {:.3}; sweep plot {}\n{table}",
+        "cluster: {verb} {} latents of {} demonstrations; k = {} ({}; incorrect-sequence rule: {}, entropy rule: {}, distinguishable classes: {}); cluster sizes {:?}, mean top PSG {:.3}; sweep plot {}\n{table}",
         s.latents,
         s.demonstrations,
         s.k,
         s.chosen_by,
         s.k_by_incorrect.map_or_else(none, |k| k.to_string()),
         s.k_by_entropy.map_or_else(none, |k| k.to_string()),
+        s.k_by_discovery
+            .map_or_else(|| "could not run".to_owned(), |k| k.to_string()),
         s.cluster_sizes,
         s.mean_max_psg,
         global

@@ -7,10 +7,13 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+#[path = "common/truth.rs"]
+mod truth;
 
-use unbolt_schemas::{GroundTruthRow, LatentRow, StepRow, Table, read_rows};
+use std::path::PathBuf;
+
+use truth::{purity, true_states};
+use unbolt_schemas::{LatentRow, StepRow, Table};
 use unbolt_symbols::{SweepInputs, choose_k_by_entropy, choose_k_by_incorrect, sweep_with};
 
 fn main() {
@@ -54,44 +57,4 @@ fn main() {
             choose_k_by_entropy(&rows, threshold)
         );
     }
-}
-
-/// The true state ("aligned blocked" as two digits) of every latent row whose image has a
-/// ground-truth row; none without `dataset/ground_truth.parquet`.
-fn true_states(run: &Path, row_of: &HashMap<u64, usize>) -> Vec<Option<String>> {
-    let truth: HashMap<(String, u32), String> =
-        read_rows::<GroundTruthRow>(&run.join(GroundTruthRow::PATH))
-            .map(|rows| {
-                rows.into_iter()
-                    .map(|t| {
-                        let state = format!("{}{}", t.aligned as u8, t.blocked as u8);
-                        ((t.episode_id, t.step), state)
-                    })
-                    .collect()
-            })
-            .unwrap_or_default();
-    let steps = read_rows::<StepRow>(&run.join(StepRow::PATH)).expect("dataset steps");
-    let mut state_of = vec![None; row_of.len()];
-    for s in &steps {
-        if let Some(row) = s.image_id.and_then(|id| row_of.get(&id)) {
-            state_of[*row] = truth.get(&(s.episode_id.clone(), s.step)).cloned();
-        }
-    }
-    state_of
-}
-
-/// The share of images whose cluster's most common true state is their own.
-fn purity(labels: &[usize], state_of: &[Option<String>]) -> f64 {
-    let mut counts: HashMap<(usize, &str), usize> = HashMap::new();
-    for (label, state) in labels.iter().zip(state_of) {
-        if let Some(s) = state {
-            *counts.entry((*label, s.as_str())).or_default() += 1;
-        }
-    }
-    let mut best: HashMap<usize, usize> = HashMap::new();
-    for ((label, _), n) in &counts {
-        let b = best.entry(*label).or_default();
-        *b = (*b).max(*n);
-    }
-    best.values().sum::<usize>() as f64 / state_of.iter().flatten().count().max(1) as f64
 }

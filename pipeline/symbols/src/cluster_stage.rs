@@ -1,7 +1,10 @@
 //! The `cluster` stage: K-means on μ for every k of a range, each k scored by the
-//! incorrect-sequence rate and the transition entropy; k chosen by the configured rule
-//! (or given); a GMM with that k for PSG. Writes `clusters/`: the sweep table and plot,
-//! the K-means labels of every k, the chosen clustering's PSG per image and the GMM.
+//! incorrect-sequence rate and the transition entropy, and the state discovery by
+//! distinguishable classes; the states chosen by the configured rule (or k given). The
+//! discovery's states are grounded by their own tied-covariance mixture with a fitted
+//! temperature; a k of the sweep by a full-covariance GMM with that k (the paper's).
+//! Writes `clusters/`: the sweep table and plot, the K-means labels of every k, the
+//! chosen states' PSG per image and the GMM.
 
 use std::path::{Path, PathBuf};
 
@@ -13,10 +16,11 @@ use unbolt_run::layout::{
     self, Artifact, CLUSTER_LABELS, CLUSTER_SWEEP, CLUSTERS, LATENTS, PSG, STEPS,
 };
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, ensure};
-use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, Table, TableError, write_table};
+use unbolt_schemas::{ClusterLabelRow, Vocabulary, PsgRow, SweepTableRow, Table, TableError, write_table};
 
 use crate::SymbolsError;
-use crate::demos::{LatentSet, load_episodes, load_latents, sweep_inputs};
+use crate::demos::{LatentSet, image_classes, load_episodes, load_latents, sweep_inputs};
+use crate::discover::{DiscoveryParams, DiscoveryReport, discover};
 use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
 use crate::plots::plot_sweep;
 use crate::sweep::{
@@ -30,19 +34,25 @@ pub const CLUSTERS_DIR: &str = CLUSTERS.path;
 /// The GMM file inside it.
 pub const GMM_FILE: &str = "gmm.json";
 
-/// How k is chosen.
+/// How the states are chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum KRule {
-    /// The paper's: the smallest k whose incorrect-sequence rate is under the threshold.
+    /// The paper's (the default): the smallest k whose incorrect-sequence rate is under
+    /// the threshold.
     #[default]
     IncorrectSequences,
+    /// Demonstrated classes merged while the image cannot tell them apart
+    /// (`discover`), grounded by their own calibrated mixture. Purer states and honest
+    /// PSG, but planning with them is not yet better (README, "Learned states").
+    DistinguishableClasses,
     /// DESIGN.md §4's: among the k under the threshold, the lowest transition entropy.
     TransitionEntropy,
 }
 
 unbolt_schemas::vocabulary!(KRule {
-    IncorrectSequences => "incorrect-sequences": "the paper's: the smallest k whose incorrect-sequence rate is under the threshold",
+    IncorrectSequences => "incorrect-sequences": "the paper's (the default): the smallest k whose incorrect-sequence rate is under the threshold",
+    DistinguishableClasses => "distinguishable-classes": "demonstrated classes merged while the image cannot tell them apart, with calibrated PSG",
     TransitionEntropy => "transition-entropy": "among the k under the threshold, the most predictable transitions",
 });
 
@@ -56,14 +66,16 @@ pub struct ClusterParams {
     pub k_max: usize,
     /// Use this k instead of a rule's choice (it need not lie in the sweep).
     pub k: Option<usize>,
-    /// The rule that chooses k. Default incorrect-sequences (the paper's).
+    /// The rule that chooses the states. Default incorrect-sequences (the paper's).
     pub rule: KRule,
     /// Highest incorrect-sequence rate a k may have to be chosen. Default 0.2.
     pub incorrect_threshold: f64,
     /// Seed of K-means and the GMM. Default 0.
     pub seed: u64,
-    /// The GMM (`[cluster.gmm]`).
+    /// The GMM of a k of the sweep (`[cluster.gmm]`).
     pub gmm: GmmParams,
+    /// The state discovery (`[cluster.discovery]`).
+    pub discovery: DiscoveryParams,
 }
 
 impl Default for ClusterParams {
@@ -76,6 +88,7 @@ impl Default for ClusterParams {
             incorrect_threshold: 0.2,
             seed: 0,
             gmm: GmmParams::default(),
+            discovery: DiscoveryParams::default(),
         }
     }
 }
@@ -102,7 +115,10 @@ impl Params for ClusterParams {
         )?;
         self.gmm
             .check()
-            .map_err(|e| e.into_param_error("cluster.gmm"))
+            .map_err(|e| e.into_param_error("cluster.gmm"))?;
+        self.discovery
+            .check()
+            .map_err(|e| e.into_param_error("cluster.discovery"))
     }
 }
 
@@ -132,6 +148,10 @@ pub struct GmmFile {
     pub latent_dim: usize,
     /// The mixture.
     pub gmm: GmmModel,
+    /// The states the discovery found and the evidence for them (absent in files of
+    /// older runs; recorded whatever the rule, for comparison).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub discovery: Option<DiscoveryReport>,
 }
 
 /// What cluster did.
@@ -147,6 +167,10 @@ pub struct ClusterSummary {
     pub k_by_incorrect: Option<usize>,
     /// The k the entropy rule picks.
     pub k_by_entropy: Option<usize>,
+    /// The number of states the discovery finds (None: it could not run, e.g. no class
+    /// with enough images).
+    #[serde(default)]
+    pub k_by_discovery: Option<usize>,
     /// The k used.
     pub k: usize,
     /// How: "given", "incorrect-sequences", "transition-entropy", or
@@ -156,6 +180,12 @@ pub struct ClusterSummary {
     pub cluster_sizes: Vec<usize>,
     /// Mean of each image's highest PSG probability (how confident grounding is).
     pub mean_max_psg: f64,
+    /// The temperature PSG divides its log-joints by (1: none).
+    #[serde(default)]
+    pub psg_temperature: f64,
+    /// What the state discovery found (whatever the rule; None when it could not run).
+    #[serde(default)]
+    pub discovery: Option<DiscoveryReport>,
 }
 
 /// The k chosen and how, with what each rule would pick.
@@ -165,11 +195,20 @@ struct Choice {
     chosen_by: String,
     by_incorrect: Option<usize>,
     by_entropy: Option<usize>,
+    by_discovery: Option<usize>,
 }
 
-/// Picks k: given, else the rule's choice, else (nothing under the threshold) the
-/// smallest k with the lowest incorrect rate.
-fn choose_k(params: &ClusterParams, rows: &[SweepRow]) -> Choice {
+impl Choice {
+    /// Whether the states are the discovery's (not a k of the sweep).
+    fn is_discovery(&self) -> bool {
+        self.chosen_by == KRule::DistinguishableClasses.name()
+    }
+}
+
+/// Picks k: given, else the rule's choice, else (nothing under the threshold, or the
+/// discovery could not run) the smallest k with the lowest incorrect rate.
+/// `by_discovery` is the number of states the discovery found.
+fn choose_k(params: &ClusterParams, rows: &[SweepRow], by_discovery: Option<usize>) -> Choice {
     let by_incorrect = choose_k_by_incorrect(rows, params.incorrect_threshold);
     let by_entropy = choose_k_by_entropy(rows, params.incorrect_threshold);
     let choice = |k, how: &str| Choice {
@@ -177,13 +216,15 @@ fn choose_k(params: &ClusterParams, rows: &[SweepRow]) -> Choice {
         chosen_by: how.into(),
         by_incorrect,
         by_entropy,
+        by_discovery,
     };
     if let Some(k) = params.k {
         return choice(k, "given");
     }
     let chosen = match params.rule {
-        KRule::IncorrectSequences => by_incorrect.map(|k| (k, "incorrect-sequences")),
-        KRule::TransitionEntropy => by_entropy.map(|k| (k, "transition-entropy")),
+        KRule::DistinguishableClasses => by_discovery.map(|k| (k, params.rule.name())),
+        KRule::IncorrectSequences => by_incorrect.map(|k| (k, params.rule.name())),
+        KRule::TransitionEntropy => by_entropy.map(|k| (k, params.rule.name())),
     };
     let (k, how) = chosen.unwrap_or_else(|| {
         let best = rows
@@ -216,19 +257,24 @@ impl<'a> ClusterStage<'a> {
     }
 }
 
-/// What the sweep produced: its rows and the K-means label of every image for every k.
+/// What the sweep produced: its rows and the K-means label of every image for every k,
+/// and what the discovery reads (every image's demonstration and class).
 struct Swept {
     rows: Vec<SweepRow>,
     labels: Vec<ClusterLabelRow>,
     demonstrations: usize,
+    episode_of: Vec<usize>,
+    classes: Vec<String>,
 }
 
-/// The chosen clustering: the GMM and every image's PSG and most probable cluster.
+/// The chosen clustering: the GMM and every image's PSG and most probable cluster, and
+/// the discovery's report.
 struct Clustering {
     choice: Choice,
     gmm: GmmModel,
     posteriors: Array2<f64>,
     clusters: Vec<usize>,
+    discovery: Option<DiscoveryReport>,
 }
 
 impl ClusterStage<'_> {
@@ -263,14 +309,41 @@ impl ClusterStage<'_> {
             rows,
             labels,
             demonstrations: demonstrations(&episode_of),
+            classes: image_classes(&episodes, latents),
+            episode_of,
         })
     }
 
-    /// Chooses k and fits the GMM with it.
-    fn cluster(&self, latents: &LatentSet, rows: &[SweepRow]) -> Result<Clustering, SymbolsError> {
+    /// Runs the discovery, chooses the states and fits their grounding: the
+    /// discovery's own mixture, or a GMM with the chosen k. The discovery runs whatever
+    /// the rule (its choice is reported beside the others); its failure is an error only
+    /// when it is the rule.
+    fn cluster(&self, latents: &LatentSet, swept: &Swept) -> Result<Clustering, SymbolsError> {
         let p = &self.params.cluster;
-        let choice = choose_k(p, rows);
-        let gmm = fit_gmm(&latents.points, choice.k, &p.gmm, p.seed)?;
+        let found = discover(
+            &latents.points,
+            &swept.episode_of,
+            &swept.classes,
+            &p.discovery,
+        );
+        let wanted = p.k.is_none() && p.rule == KRule::DistinguishableClasses;
+        let found = match found {
+            Ok(found) => Some(found),
+            Err(e) if wanted => return Err(e),
+            Err(_) => None,
+        };
+        let choice = choose_k(
+            p,
+            &swept.rows,
+            found.as_ref().map(|f| f.report.states.len()),
+        );
+        let (gmm, discovery) = match found {
+            Some(f) if choice.is_discovery() => (f.gmm, Some(f.report)),
+            f => (
+                fit_gmm(&latents.points, choice.k, &p.gmm, p.seed)?,
+                f.map(|f| f.report),
+            ),
+        };
         let posteriors = Psg::new(&gmm)?.posteriors(&latents.points)?;
         let clusters = argmax_rows(&posteriors);
         self.progress.inc(1);
@@ -279,6 +352,7 @@ impl ClusterStage<'_> {
             gmm,
             posteriors,
             clusters,
+            discovery,
         })
     }
 }
@@ -305,16 +379,22 @@ impl Stage for ClusterStage<'_> {
     fn run(&self, ctx: &mut StageContext) -> Result<ClusterSummary, SymbolsError> {
         let latents = load_latents(&ctx.input(LATENTS.path))?;
         let swept = self.sweep(ctx, &latents)?;
-        let clustering = self.cluster(&latents, &swept.rows)?;
+        let clustering = self.cluster(&latents, &swept)?;
         write_sweep(ctx, &swept)?;
         write_psg(ctx, &latents, &clustering)?;
         write_gmm_file(ctx, &latents, &clustering)?;
         let path = ctx.output(CLUSTERS.join("sweep.png"))?;
+        let p = &self.params.cluster;
+        let curve = clustering
+            .discovery
+            .as_ref()
+            .map(|d| (d.curve(), p.discovery.distinguishable));
         plot_sweep(
             &path,
             &swept.rows,
             clustering.choice.k,
-            self.params.cluster.incorrect_threshold,
+            p.incorrect_threshold,
+            curve,
         )?;
         Ok(summarise(&latents, swept, clustering))
     }
@@ -385,6 +465,7 @@ fn write_gmm_file(
         model_hash: latents.model_hash.clone(),
         latent_dim: latents.points.ncols(),
         gmm: clustering.gmm.clone(),
+        discovery: clustering.discovery.clone(),
     };
     let path = ctx.output(CLUSTERS.join(GMM_FILE))?;
     crate::write_json(&path, &file)
@@ -395,7 +476,8 @@ fn summarise(latents: &LatentSet, swept: Swept, clustering: Clustering) -> Clust
         choice,
         posteriors,
         clusters,
-        ..
+        gmm,
+        discovery,
     } = clustering;
     let mut cluster_sizes = vec![0; choice.k];
     for c in &clusters {
@@ -413,10 +495,13 @@ fn summarise(latents: &LatentSet, swept: Swept, clustering: Clustering) -> Clust
         sweep: swept.rows,
         k_by_incorrect: choice.by_incorrect,
         k_by_entropy: choice.by_entropy,
+        k_by_discovery: choice.by_discovery,
         k: choice.k,
         chosen_by: choice.chosen_by,
         cluster_sizes,
         mean_max_psg,
+        psg_temperature: gmm.temperature,
+        discovery,
     }
 }
 
@@ -451,16 +536,23 @@ mod tests {
         ];
         let mut p = ClusterParams {
             incorrect_threshold: 0.15,
+            rule: KRule::IncorrectSequences,
             ..ClusterParams::default()
         };
-        assert_eq!(choose_k(&p, &rows).k, 3);
+        assert_eq!(choose_k(&p, &rows, Some(6)).k, 3);
         p.rule = KRule::TransitionEntropy;
-        assert_eq!(choose_k(&p, &rows).k, 4);
+        assert_eq!(choose_k(&p, &rows, Some(6)).k, 4);
+        p.rule = KRule::DistinguishableClasses;
+        let choice = choose_k(&p, &rows, Some(6));
+        assert_eq!(choice.k, 6);
+        assert!(choice.is_discovery());
         p.k = Some(7);
-        assert_eq!(choose_k(&p, &rows).k, 7);
+        assert_eq!(choose_k(&p, &rows, Some(6)).k, 7);
+        assert!(!choose_k(&p, &rows, Some(7)).is_discovery());
         p.k = None;
         p.incorrect_threshold = 0.01;
-        let choice = choose_k(&p, &rows);
+        // The discovery could not run: the fallback of every rule.
+        let choice = choose_k(&p, &rows, None);
         assert_eq!(
             (choice.k, choice.chosen_by.as_str()),
             (5, "lowest-incorrect-rate")
@@ -514,15 +606,17 @@ mod tests {
     }
 
     #[test]
-    fn regression_manifest_config_is_unchanged() {
+    fn the_manifest_config_holds_every_value() {
         let bar = ProgressBar::hidden();
         let stage = ClusterStage::new(ClusterParams::default(), &bar);
-        // What the closure API recorded: `{"cluster": params}`.
+        // `{"cluster": params}`, as the closure API recorded it, with the discovery's
+        // values since the distinguishable-classes rule came.
         assert_eq!(
             serde_json::to_value(stage.params()).unwrap(),
             serde_json::json!({
                 "cluster": {
                     "gmm": { "max_iterations": 200, "reg_covariance": 0.001, "tolerance": 0.0001 },
+                    "discovery": { "min_class_images": 12, "distinguishable": 0.65, "folds": 5 },
                     "incorrect_threshold": 0.2, "k": null, "k_max": 8, "k_min": 2,
                     "rule": "incorrect-sequences", "seed": 0,
                 }

@@ -164,6 +164,25 @@ pub(crate) fn sweep_inputs(
     Ok((episode_of, transitions))
 }
 
+/// The class of every latent row: the letters of the actions after its image in its
+/// demonstration (empty for an image the dataset does not place, which
+/// [`sweep_inputs`] reports first).
+pub(crate) fn image_classes(episodes: &[Episode], latents: &LatentSet) -> Vec<String> {
+    let mut classes = vec![String::new(); latents.ids.len()];
+    for episode in episodes {
+        for (i, step) in episode.steps.iter().enumerate() {
+            let Some(row) = step.image_id.and_then(|id| latents.row_of.get(&id)) else {
+                continue;
+            };
+            classes[*row] = episode.steps[i + 1..]
+                .iter()
+                .filter_map(|s| s.action.map(Primitive::letter))
+                .collect();
+        }
+    }
+    classes
+}
+
 /// What the k sweep runs on: the latents, the demonstration of every latent row, and the
 /// demonstrated transitions that start from an image.
 #[derive(Debug, Clone)]
@@ -174,6 +193,9 @@ pub struct SweepInputs {
     pub episode_of: Vec<usize>,
     /// The demonstrated transitions from an image.
     pub transitions: Vec<Transition>,
+    /// The class of every latent row: the letters of the actions that followed the
+    /// image in its demonstration (its suffix, as `relate` names classes).
+    pub classes: Vec<String>,
 }
 
 impl SweepInputs {
@@ -182,10 +204,12 @@ impl SweepInputs {
         let latents = load_latents(latents)?;
         let episodes = load_episodes(steps)?;
         let (episode_of, transitions) = sweep_inputs(steps, &episodes, &latents)?;
+        let classes = image_classes(&episodes, &latents);
         Ok(Self {
             latents,
             episode_of,
             transitions,
+            classes,
         })
     }
 }

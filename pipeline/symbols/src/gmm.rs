@@ -70,6 +70,15 @@ pub struct GmmModel {
     pub means: Vec<Vec<f64>>,
     /// Full covariances (k × D × D), regularisation included.
     pub covariances: Vec<Vec<Vec<f64>>>,
+    /// PSG divides the log-joints by this before normalising (1: the mixture's own
+    /// posterior; above 1 softer). Fitted on held-out images where the states come
+    /// from the state discovery; files without it are read as 1.
+    #[serde(default = "unit_temperature")]
+    pub temperature: f64,
+}
+
+fn unit_temperature() -> f64 {
+    1.0
 }
 
 /// Fits a GMM with `k` components to `points`, initialised from seeded K-means.
@@ -106,6 +115,7 @@ pub fn fit_gmm(
             .outer_iter()
             .map(|c| c.outer_iter().map(|r| r.to_vec()).collect())
             .collect(),
+        temperature: 1.0,
     })
 }
 
@@ -117,6 +127,8 @@ pub struct Psg {
     chol: Vec<Array2<f64>>,
     /// log w_c − ½(D·log 2π + log |Σ_c|).
     log_norm: Array1<f64>,
+    /// The posterior's temperature.
+    temperature: f64,
 }
 
 impl Psg {
@@ -130,6 +142,12 @@ impl Psg {
                 "{k} weights, {} means and {} covariances: they must agree and be at least one",
                 model.means.len(),
                 model.covariances.len()
+            ));
+        }
+        if !(model.temperature.is_finite() && model.temperature > 0.0) {
+            return bad(format!(
+                "temperature must be a finite number > 0, got {}",
+                model.temperature
             ));
         }
         let dim = model.means[0].len();
@@ -165,6 +183,7 @@ impl Psg {
             means,
             chol,
             log_norm,
+            temperature: model.temperature,
         })
     }
 
@@ -204,10 +223,19 @@ impl Psg {
         Ok(out)
     }
 
-    /// PSG(z): the posterior over components, normalised by log-sum-exp.
+    /// PSG(z): the posterior over components at the model's temperature, normalised by
+    /// log-sum-exp.
     pub fn posterior(&self, z: ArrayView1<f64>) -> Result<Array1<f64>, SymbolsError> {
-        let log_joint = self.log_joint(z)?;
+        let log_joint = self.log_joint(z)? / self.temperature;
         Ok(softmax_log(&log_joint))
+    }
+
+    /// log p(z) under the mixture (log-sum-exp of the log-joints, no temperature): how
+    /// familiar an image is next to the images the mixture was fitted to.
+    pub fn log_likelihood(&self, z: ArrayView1<f64>) -> Result<f64, SymbolsError> {
+        let log_joint = self.log_joint(z)?;
+        let max = log_joint.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Ok(max + log_joint.iter().map(|v| (v - max).exp()).sum::<f64>().ln())
     }
 
     /// PSG for every row of `points` (n × k).

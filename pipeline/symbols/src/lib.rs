@@ -2,6 +2,8 @@
 //!
 //! - `sweep`: K-means over a range of k, scored by the paper's incorrect-sequence rule
 //!   and by the conditional entropy of the demonstrated transitions;
+//! - `discover`: state discovery by distinguishable classes (the default rule), on
+//!   `lda`, a shrunk linear discriminant with held-out folds and temperature fitting;
 //! - `gmm`: the Gaussian mixture of probabilistic symbol grounding (PSG);
 //! - `matrices`: N_cs, Q, K, T^a and P^a of state transition prediction;
 //! - `operators`: the operators artifact and the planning API (ground, predict);
@@ -13,7 +15,9 @@
 mod cluster_stage;
 mod contingent;
 mod demos;
+mod discover;
 mod gmm;
+mod lda;
 mod matrices;
 mod operators;
 mod operators_stage;
@@ -31,7 +35,12 @@ pub use cluster_stage::{
 };
 pub use contingent::{ContingentPlan, Decision, Next, PolicyBranch, PolicyNode, PolicyTree, Then};
 pub use demos::{LatentSet, SweepInputs, load_latents};
+pub use discover::{Discovery, DiscoveryParams, DiscoveryReport, Merge, discover};
 pub use gmm::{GmmModel, GmmParams, Psg, argmax, argmax_rows, fit_gmm};
+pub use lda::{
+    Lda, balanced_accuracy, episode_folds, fit_lda, fit_temperature, heldout_log_joints,
+    log_softmax, mean_nll, predictions,
+};
 pub use matrices::{
     ActionMatrices, BOTTOM, DemoStep, Demonstration, Group, Matrices, Observed, StateSpace,
     build_matrices, predict, sequence_type,

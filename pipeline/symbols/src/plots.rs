@@ -59,46 +59,62 @@ fn render(
 }
 
 /// The sweep: incorrect sequences (share of demonstrations) and transition entropy vs
-/// k, the threshold as a dashed line and the chosen k marked.
+/// k, the threshold as a dashed line and the chosen k marked; with `discovery` (its
+/// curve and threshold) a third panel: the state discovery's closest pair of groups vs
+/// the number of groups, as the merging went down.
 pub(crate) fn plot_sweep(
     path: &Path,
     rows: &[SweepRow],
     chosen_k: usize,
     threshold: f64,
+    discovery: Option<(Vec<(usize, f64)>, f64)>,
 ) -> Result<(), SymbolsError> {
-    let (k_lo, k_hi) = rows
+    let ks = rows
         .iter()
-        .fold((usize::MAX, 0), |(lo, hi), r| (lo.min(r.k), hi.max(r.k)));
+        .map(|r| r.k)
+        .chain(discovery.iter().flat_map(|d| d.0.iter().map(|p| p.0)))
+        .chain([chosen_k]);
+    let (k_lo, k_hi) = ks.fold((usize::MAX, 0), |(lo, hi), k| (lo.min(k), hi.max(k)));
     let x = SweepAxis {
-        k_lo: k_lo.min(chosen_k) as f64 - 0.5,
-        k_hi: k_hi.max(chosen_k) as f64 + 0.5,
-        labels: rows.len() + 1,
+        k_lo: k_lo as f64 - 0.5,
+        k_hi: k_hi as f64 + 0.5,
+        labels: k_hi - k_lo + 2,
         chosen_k,
     };
-    render(path, (1000, 420), |root| {
-        let panels = root.split_evenly((1, 2));
-        let series = [
-            SweepPanel {
-                title: "Incorrect sequences vs k",
-                y_label: "incorrect sequences (% of demonstrations)",
-                points: rows
-                    .iter()
-                    .map(|r| (r.k as f64, 100.0 * r.incorrect_rate))
-                    .collect(),
-                threshold: Some(100.0 * threshold),
-                colour: RED,
-            },
-            SweepPanel {
-                title: "Transition entropy vs k",
-                y_label: "H(S' | S, a) (bits)",
-                points: rows
-                    .iter()
-                    .map(|r| (r.k as f64, r.transition_entropy))
-                    .collect(),
-                threshold: None,
-                colour: BLUE,
-            },
-        ];
+    let mut series = vec![
+        SweepPanel {
+            title: "Incorrect sequences vs k",
+            y_label: "incorrect sequences (% of demonstrations)",
+            points: rows
+                .iter()
+                .map(|r| (r.k as f64, 100.0 * r.incorrect_rate))
+                .collect(),
+            threshold: Some(100.0 * threshold),
+            colour: RED,
+        },
+        SweepPanel {
+            title: "Transition entropy vs k",
+            y_label: "H(S' | S, a) (bits)",
+            points: rows
+                .iter()
+                .map(|r| (r.k as f64, r.transition_entropy))
+                .collect(),
+            threshold: None,
+            colour: BLUE,
+        },
+    ];
+    if let Some((curve, distinguishable)) = discovery {
+        series.push(SweepPanel {
+            title: "Distinguishable classes: closest pair",
+            y_label: "held-out balanced accuracy (%)",
+            points: curve.iter().map(|(k, s)| (*k as f64, 100.0 * s)).collect(),
+            threshold: Some(100.0 * distinguishable),
+            colour: MAGENTA,
+        });
+    }
+    let width = 500 * series.len() as u32;
+    render(path, (width, 420), |root| {
+        let panels = root.split_evenly((1, series.len()));
         for (panel, spec) in panels.iter().zip(series) {
             draw_sweep_panel(panel, &spec, &x).map_err(|e| e.to_string())?;
         }
@@ -361,13 +377,15 @@ mod tests {
             })
             .collect();
         let sweep = dir.path().join("sweep.png");
-        plot_sweep(&sweep, &rows, 4, 0.1).unwrap();
+        plot_sweep(&sweep, &rows, 4, 0.1, Some((vec![(6, 0.5), (5, 0.55), (4, 0.9)], 0.65))).unwrap();
         let names: Vec<String> = ["c0", "c1", "s0", "s1", "s2", "⊥"]
             .map(String::from)
             .to_vec();
         let p = Array2::from_shape_fn((6, 6), |(i, j)| if i == j { 1.0 } else { 0.0 });
         let heat = dir.path().join("p.png");
         plot_transition(&heat, Primitive::Mate, &p, &names).unwrap();
+        // Three panels: the discovery's beside the two k-sweep scores.
+        assert_eq!(image::open(&sweep).unwrap().width(), 1500);
         for path in [sweep, heat] {
             let img = image::open(&path).unwrap().to_rgb8();
             let dark = img
