@@ -43,6 +43,46 @@ fn stage(run: &Path, config: &Path, args: &[&str]) -> assert_cmd::assert::Assert
         .assert()
 }
 
+/// `--rule distinguishable-classes` on the same latents: the states are the
+/// discovery's, recorded with their classes and a fitted temperature, and the operators
+/// learned from them have as many states; then back to the paper's rule.
+fn states_by_discovery(run: &Path, config: &Path) {
+    let set = ["--set", "cluster.discovery.min_class_images=3"];
+    let mut args = vec!["cluster", "--rule", "distinguishable-classes"];
+    args.extend(set);
+    stage(run, config, &args).success().stderr(
+        predicate::str::contains("state discovery:")
+            .and(predicate::str::contains("← chosen").not()),
+    );
+    let summary = &json(&run.join("manifests/cluster.json"))["summary"];
+    assert_eq!(summary["chosen_by"], "distinguishable-classes");
+    let gmm = json(&run.join("clusters/gmm.json"));
+    let states = gmm["discovery"]["states"].as_array().unwrap();
+    let k = gmm["k"].as_u64().unwrap() as usize;
+    assert_eq!(states.len(), k);
+    // Every image's class (its action suffix, e.g. "ID", "MID") is in one state at most.
+    let classes: Vec<&str> = states
+        .iter()
+        .flat_map(|s| s.as_array().unwrap().iter().map(|c| c.as_str().unwrap()))
+        .collect();
+    assert!(classes.contains(&"ID"), "{classes:?}");
+    let unique: std::collections::HashSet<_> = classes.iter().collect();
+    assert_eq!(unique.len(), classes.len());
+    let t = gmm["gmm"]["temperature"].as_f64().unwrap();
+    assert!(t.is_finite() && t > 0.0, "{t}");
+    stage(run, config, &["operators"]).success();
+    let ops = json(&run.join("operators/operators.json"));
+    assert_eq!(ops["states"].as_array().unwrap().len(), k + 4);
+    assert_eq!(ops["config"]["cluster"]["rule"], "distinguishable-classes");
+    assert_eq!(ops["config"]["states_chosen_by"], "distinguishable-classes");
+    stage(run, config, &["cluster"]).success();
+    stage(run, config, &["operators"]).success();
+    let gmm = json(&run.join("clusters/gmm.json"));
+    // (On this tiny data the paper's rule may fall back to the lowest rate.)
+    assert_ne!(gmm["chosen_by"], "distinguishable-classes");
+    assert_eq!(gmm["gmm"]["temperature"].as_f64(), Some(1.0));
+}
+
 #[test]
 fn cluster_and_operators_write_checked_artifacts() {
     let (_dir, run, config) = embedded();
@@ -107,6 +147,7 @@ fn cluster_and_operators_write_checked_artifacts() {
             .unwrap(),
         1.0
     );
+    states_by_discovery(&run, &config);
 
     // Acting with them: one episode, one plan from a dataset image, a small evaluation.
     stage(&run, &config, &["execute", "--type", "AMI", "--json"])

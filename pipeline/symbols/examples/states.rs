@@ -109,12 +109,17 @@ fn probes(inputs: &SweepInputs, truth: &[Truth]) {
             let rows: Vec<usize> = (0..truth.len())
                 .filter(|&i| truth[i].state == a || truth[i].state == b)
                 .collect();
-            let labels: Vec<usize> = rows.iter().map(|&i| usize::from(truth[i].state == b)).collect();
+            let labels: Vec<usize> = rows
+                .iter()
+                .map(|&i| usize::from(truth[i].state == b))
+                .collect();
             let fold: Vec<usize> = rows.iter().map(|&i| folds[i]).collect();
             let points = inputs.latents.points.select(Axis(0), &rows);
             let acc = heldout_log_joints(&points, &labels, 2, &fold)
                 .unwrap()
-                .map_or(f64::NAN, |lj| balanced_accuracy(&labels, &predictions(&lj), 2));
+                .map_or(f64::NAN, |lj| {
+                    balanced_accuracy(&labels, &predictions(&lj), 2)
+                });
             println!(
                 "| {} / {} | {} | {acc:.3} |",
                 STATE_NAMES[a],
@@ -138,9 +143,15 @@ fn rules(inputs: &SweepInputs, truth: &[Truth]) -> Rules {
     println!("\n## The rules (purity of the grounding's most probable state, all images)\n");
     println!("| rule | k | purity |");
     println!("| --- | --- | --- |");
-    for (name, k) in [("incorrect sequences (paper)", k_paper), ("transition entropy", k_entropy)] {
+    for (name, k) in [
+        ("incorrect sequences (paper)", k_paper),
+        ("transition entropy", k_entropy),
+    ] {
         let gmm = fit_gmm(points, k, &GmmParams::default(), 0).unwrap();
-        println!("| {name} | {k} | {:.3} |", grounding_purity(&gmm, points, truth));
+        println!(
+            "| {name} | {k} | {:.3} |",
+            grounding_purity(&gmm, points, truth)
+        );
     }
     let all: Vec<usize> = (0..truth.len()).collect();
     let retried: Vec<usize> = all
@@ -148,7 +159,10 @@ fn rules(inputs: &SweepInputs, truth: &[Truth]) -> Rules {
         .copied()
         .filter(|&i| !has_retry(&inputs.classes[i]))
         .collect();
-    for (name, rows) in [("distinguishable classes", all), ("  … retried demonstrations' images dropped", retried)] {
+    for (name, rows) in [
+        ("distinguishable classes", all),
+        ("  … retried demonstrations' images dropped", retried),
+    ] {
         let pts = points.select(Axis(0), &rows);
         let eps: Vec<usize> = rows.iter().map(|&i| inputs.episode_of[i]).collect();
         let classes: Vec<String> = rows.iter().map(|&i| inputs.classes[i].clone()).collect();
@@ -161,7 +175,12 @@ fn rules(inputs: &SweepInputs, truth: &[Truth]) -> Rules {
         );
         println!(
             "|   states {:?}, min separation {:.3}, temperature {:.2}, held-out NLL {:.3} → {:.3}, held-out accuracy {:.3} | | |",
-            d.states, d.min_separation, d.temperature, d.heldout_nll[0], d.heldout_nll[1], d.heldout_accuracy
+            d.states,
+            d.min_separation,
+            d.temperature,
+            d.heldout_nll[0],
+            d.heldout_nll[1],
+            d.heldout_accuracy
         );
     }
     Rules { k_paper }
@@ -174,7 +193,10 @@ fn has_retry(class: &str) -> bool {
 
 fn grounding_purity(gmm: &GmmModel, points: &Array2<f64>, truth: &[Truth]) -> f64 {
     let labels = argmax_rows(&Psg::new(gmm).unwrap().posteriors(points).unwrap());
-    purity(&labels, &truth.iter().copied().map(Some).collect::<Vec<_>>())
+    purity(
+        &labels,
+        &truth.iter().copied().map(Some).collect::<Vec<_>>(),
+    )
 }
 
 #[derive(Clone, Copy)]
@@ -201,14 +223,18 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
     let mut graded: Vec<(f64, bool, f64, bool)> = Vec::new();
     let mut heldout_labels = vec![0; truth.len()];
     for f in 0..FOLDS {
-        let (train, test): (Vec<usize>, Vec<usize>) = (0..truth.len()).partition(|&i| folds[i] != f);
+        let (train, test): (Vec<usize>, Vec<usize>) =
+            (0..truth.len()).partition(|&i| folds[i] != f);
         let pts = points.select(Axis(0), &train);
         let gmm = match learner {
             Learner::Gmm(k) => fit_gmm(&pts, k, &GmmParams::default(), 0).unwrap(),
             Learner::Discovery => {
                 let eps: Vec<usize> = train.iter().map(|&i| inputs.episode_of[i]).collect();
-                let classes: Vec<String> = train.iter().map(|&i| inputs.classes[i].clone()).collect();
-                discover(&pts, &eps, &classes, &discovery_params()).unwrap().gmm
+                let classes: Vec<String> =
+                    train.iter().map(|&i| inputs.classes[i].clone()).collect();
+                discover(&pts, &eps, &classes, &discovery_params())
+                    .unwrap()
+                    .gmm
             }
         };
         let psg = Psg::new(&gmm).unwrap();
@@ -245,7 +271,10 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
         nll: graded.iter().map(|g| -g.2.max(1e-12).ln()).sum::<f64>() / n,
         mean_top: graded.iter().map(|g| g.0).sum::<f64>() / n,
         mean_top_near: near.iter().sum::<f64>() / near.len().max(1) as f64,
-        purity: purity(&heldout_labels, &truth.iter().copied().map(Some).collect::<Vec<_>>()),
+        purity: purity(
+            &heldout_labels,
+            &truth.iter().copied().map(Some).collect::<Vec<_>>(),
+        ),
         reliability: bins
             .iter()
             .filter(|b| b.2 > 0)

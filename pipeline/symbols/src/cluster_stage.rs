@@ -16,7 +16,9 @@ use unbolt_run::layout::{
     self, Artifact, CLUSTER_LABELS, CLUSTER_SWEEP, CLUSTERS, LATENTS, PSG, STEPS,
 };
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, ensure};
-use unbolt_schemas::{ClusterLabelRow, Vocabulary, PsgRow, SweepTableRow, Table, TableError, write_table};
+use unbolt_schemas::{
+    ClusterLabelRow, PsgRow, SweepTableRow, Table, TableError, Vocabulary, write_table,
+};
 
 use crate::SymbolsError;
 use crate::demos::{LatentSet, image_classes, load_episodes, load_latents, sweep_inputs};

@@ -158,7 +158,10 @@ fn index_classes(class_of: &[String], min_images: usize) -> ClassIndex {
         .map(|(i, n)| (n.as_str(), i))
         .collect();
     ClassIndex {
-        of_point: class_of.iter().map(|c| index.get(c.as_str()).copied()).collect(),
+        of_point: class_of
+            .iter()
+            .map(|c| index.get(c.as_str()).copied())
+            .collect(),
         small: small.into_iter().map(|(c, n)| (c.to_owned(), n)).collect(),
         names,
     }
@@ -204,7 +207,10 @@ impl Tester<'_> {
     }
 
     /// The least separated pair of groups (i < j) and their separation.
-    fn closest(&mut self, groups: &[Vec<usize>]) -> Result<Option<(usize, usize, f64)>, SymbolsError> {
+    fn closest(
+        &mut self,
+        groups: &[Vec<usize>],
+    ) -> Result<Option<(usize, usize, f64)>, SymbolsError> {
         let mut best: Option<(usize, usize, f64)> = None;
         for i in 0..groups.len() {
             for j in i + 1..groups.len() {
@@ -241,7 +247,8 @@ pub fn discover(
         cache: HashMap::new(),
     };
     let mut groups: Vec<Vec<usize>> = (0..classes.names.len()).map(|c| vec![c]).collect();
-    let names = |g: &[usize]| -> Vec<String> { g.iter().map(|&c| classes.names[c].clone()).collect() };
+    let names =
+        |g: &[usize]| -> Vec<String> { g.iter().map(|&c| classes.names[c].clone()).collect() };
     let mut merges = Vec::new();
     let mut min_separation = 1.0;
     while let Some((i, j, s)) = tester.closest(&groups)? {
@@ -398,7 +405,9 @@ mod tests {
         // The grounding puts (nearly) every image in its true state.
         let psg = Psg::new(&gmm).unwrap();
         let hits = (0..points.nrows())
-            .filter(|&i| crate::gmm::argmax(psg.posterior(points.row(i)).unwrap().view()) == truth[i])
+            .filter(|&i| {
+                crate::gmm::argmax(psg.posterior(points.row(i)).unwrap().view()) == truth[i]
+            })
             .count();
         assert!(hits as f64 / points.nrows() as f64 > 0.97, "{hits}");
         assert!(d.temperature.is_finite() && d.heldout_nll[1] <= d.heldout_nll[0] + 1e-12);

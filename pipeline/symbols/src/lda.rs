@@ -55,7 +55,8 @@ pub fn fit_lda(points: &Array2<f64>, labels: &[usize], k: usize) -> Result<Lda, 
         .mapv(|v| if v > 0.0 { v.sqrt() } else { 1.0 });
     residuals /= &scale;
     let (shrunk, shrinkage) = ledoit_wolf(&residuals);
-    let covariance = Array2::from_shape_fn((dim, dim), |(i, j)| shrunk[[i, j]] * scale[i] * scale[j]);
+    let covariance =
+        Array2::from_shape_fn((dim, dim), |(i, j)| shrunk[[i, j]] * scale[i] * scale[j]);
     Ok(Lda {
         weights: counts.iter().map(|&c| c as f64 / n as f64).collect(),
         means,
@@ -103,8 +104,7 @@ impl Lda {
     /// As a Gaussian mixture with tied covariances, its posteriors divided in log space
     /// by `temperature`.
     pub fn to_gmm(&self, temperature: f64) -> GmmModel {
-        let covariance: Vec<Vec<f64>> =
-            self.covariance.outer_iter().map(|r| r.to_vec()).collect();
+        let covariance: Vec<Vec<f64>> = self.covariance.outer_iter().map(|r| r.to_vec()).collect();
         GmmModel {
             weights: self.weights.clone(),
             means: self.means.outer_iter().map(|r| r.to_vec()).collect(),

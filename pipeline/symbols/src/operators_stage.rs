@@ -291,7 +291,9 @@ impl Stage for OperatorsStage {
         };
         let file_path = ctx.input(layout::OPERATORS_FILE.path);
         // The stage context lends no manifests: read them from the run directory it is in.
-        let config = provenance(&RunDir::new(ctx.input("")))?;
+        let mut config = provenance(&RunDir::new(ctx.input("")))?;
+        // Which rule chose the states ("given" when k was): the config alone does not say.
+        config["states_chosen_by"] = serde_json::Value::from(gmm.chosen_by.clone());
         let learned = learn(sources, encoder, config, &file_path)?;
         write_outputs(ctx, &learned.operators)?;
         let file = learned.operators.file();

@@ -377,7 +377,14 @@ mod tests {
             })
             .collect();
         let sweep = dir.path().join("sweep.png");
-        plot_sweep(&sweep, &rows, 4, 0.1, Some((vec![(6, 0.5), (5, 0.55), (4, 0.9)], 0.65))).unwrap();
+        plot_sweep(
+            &sweep,
+            &rows,
+            4,
+            0.1,
+            Some((vec![(6, 0.5), (5, 0.55), (4, 0.9)], 0.65)),
+        )
+        .unwrap();
         let names: Vec<String> = ["c0", "c1", "s0", "s1", "s2", "⊥"]
             .map(String::from)
             .to_vec();

@@ -10,7 +10,12 @@ use unbolt_schemas::{GroundTruthRow, StepRow, Table, read_rows};
 
 /// The four image states, in this order: aligned and clear, misaligned and clear,
 /// aligned and blocked, misaligned and blocked.
-pub const STATE_NAMES: [&str; 4] = ["aligned clear", "misaligned clear", "aligned blocked", "misaligned blocked"];
+pub const STATE_NAMES: [&str; 4] = [
+    "aligned clear",
+    "misaligned clear",
+    "aligned blocked",
+    "misaligned blocked",
+];
 
 /// One image's truth.
 #[derive(Debug, Clone, Copy)]
