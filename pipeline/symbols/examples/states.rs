@@ -9,7 +9,8 @@
 //! 3. the calibration of each rule's grounding on held-out demonstrations (5 folds:
 //!    states learned on four, the fifth grounded), through the state → true-state map
 //!    of the training folds: expected calibration error, NLL of the true state, mean
-//!    top PSG overall and near the Insert tolerance (1–2 mm), and a reliability diagram.
+//!    top PSG overall and near the Insert tolerance (1–2 mm), the share grounded in the
+//!    right true state, and a reliability diagram.
 //!
 //! `cargo run --release -p unbolt-symbols --example states -- RUN_DIR [reliability.png]`
 //! (`DISTINGUISHABLE=0.65` sets the discovery's separation threshold).
@@ -52,7 +53,7 @@ fn main() {
         points: vec![(0.0, 0.0), (1.0, 1.0)],
     }];
     println!("\n## Calibration on held-out demonstrations ({FOLDS} folds)\n");
-    println!("| grounding | ECE | NLL (nats) | mean top PSG | near tolerance | purity |");
+    println!("| grounding | ECE | NLL (nats) | mean top PSG | near tolerance | accuracy |");
     println!("| --- | --- | --- | --- | --- | --- |");
     for (name, learn) in [
         (
@@ -67,7 +68,7 @@ fn main() {
         let c = calibration(&inputs, &truth, learn);
         println!(
             "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
-            c.ece, c.nll, c.mean_top, c.mean_top_near, c.purity
+            c.ece, c.nll, c.mean_top, c.mean_top_near, c.accuracy
         );
         series.push(Series {
             name,
@@ -104,8 +105,8 @@ fn probes(inputs: &SweepInputs, truth: &[Truth]) {
     println!("| pair | images | balanced accuracy |");
     println!("| --- | --- | --- |");
     let folds = episode_folds(&inputs.episode_of, FOLDS);
-    for a in 0..4 {
-        for b in a + 1..4 {
+    for (a, name_a) in STATE_NAMES.iter().enumerate() {
+        for (b, name_b) in STATE_NAMES.iter().enumerate().skip(a + 1) {
             let rows: Vec<usize> = (0..truth.len())
                 .filter(|&i| truth[i].state == a || truth[i].state == b)
                 .collect();
@@ -120,12 +121,7 @@ fn probes(inputs: &SweepInputs, truth: &[Truth]) {
                 .map_or(f64::NAN, |lj| {
                     balanced_accuracy(&labels, &predictions(&lj), 2)
                 });
-            println!(
-                "| {} / {} | {} | {acc:.3} |",
-                STATE_NAMES[a],
-                STATE_NAMES[b],
-                rows.len()
-            );
+            println!("| {name_a} / {name_b} | {} | {acc:.3} |", rows.len());
         }
     }
 }
@@ -210,7 +206,8 @@ struct Calibration {
     nll: f64,
     mean_top: f64,
     mean_top_near: f64,
-    purity: f64,
+    /// Share of held-out images whose most probable true state (through the map) is theirs.
+    accuracy: f64,
     reliability: Vec<(f64, f64)>,
 }
 
@@ -221,7 +218,6 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
     let folds = episode_folds(&inputs.episode_of, FOLDS);
     // (confidence, correct, p of the true state, near tolerance)
     let mut graded: Vec<(f64, bool, f64, bool)> = Vec::new();
-    let mut heldout_labels = vec![0; truth.len()];
     for f in 0..FOLDS {
         let (train, test): (Vec<usize>, Vec<usize>) =
             (0..truth.len()).partition(|&i| folds[i] != f);
@@ -247,7 +243,6 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
             }
             let best = argmax(ndarray::ArrayView1::from(&per_true));
             let t = truth[i];
-            heldout_labels[i] = argmax(p.view());
             let near = (1.0..=2.0).contains(&t.misalignment_mm);
             graded.push((per_true[best], best == t.state, per_true[t.state], near));
         }
@@ -271,10 +266,7 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
         nll: graded.iter().map(|g| -g.2.max(1e-12).ln()).sum::<f64>() / n,
         mean_top: graded.iter().map(|g| g.0).sum::<f64>() / n,
         mean_top_near: near.iter().sum::<f64>() / near.len().max(1) as f64,
-        purity: purity(
-            &heldout_labels,
-            &truth.iter().copied().map(Some).collect::<Vec<_>>(),
-        ),
+        accuracy: graded.iter().filter(|g| g.1).count() as f64 / n,
         reliability: bins
             .iter()
             .filter(|b| b.2 > 0)
