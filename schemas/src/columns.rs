@@ -177,6 +177,8 @@ pub mod col {
     pub const NO_PLAN: &str = "no_plan";
     /// The step budget ran out before the goal.
     pub const BUDGET_EXHAUSTED: &str = "budget_exhausted";
+    /// Images grounded as unfamiliar.
+    pub const UNFAMILIAR_IMAGES: &str = "unfamiliar_images";
 }
 
 /// A batch that does not hold its table's rows, or rows that do not fit its layout.

@@ -47,5 +47,7 @@ table! {
         below_threshold_plans: u32 = col::BELOW_THRESHOLD_PLANS,
         /// The step budget ran out before the goal.
         budget_exhausted: bool = col::BUDGET_EXHAUSTED,
+        /// Images grounded as unfamiliar (log p(μ) below the operators' floor).
+        unfamiliar_images: u32 = col::UNFAMILIAR_IMAGES,
     }
 }

@@ -272,6 +272,7 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         below_threshold_plans: 0,
         no_plan: false,
         budget_exhausted: false,
+        unfamiliar_images: 1,
     };
     let baseline = EvalEpisodeRow {
         experiment: "dynamic".into(),
@@ -292,6 +293,7 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         below_threshold_plans: 2,
         no_plan: false,
         budget_exhausted: true,
+        unfamiliar_images: 0,
     };
     vec![ours, baseline]
 }

@@ -174,6 +174,11 @@ fn cluster_and_operators_write_checked_artifacts() {
     );
     let trace = json(&trace_path);
     assert_eq!(trace["steps"][0]["action"], "Approach");
+    // The image after Approach was grounded with its familiarity.
+    let familiarity = &trace["steps"][0]["familiarity"];
+    assert!(familiarity["log_likelihood"].as_f64().unwrap().is_finite());
+    assert!(familiarity["unfamiliar"].is_boolean());
+    assert!(trace["unfamiliar_images"].as_u64().is_some());
     assert!(
         trace["minimal_actions"].as_u64().unwrap() >= 3,
         "AMI needs A, M, I"

@@ -31,7 +31,12 @@ impl Ground for Bench {
     fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(&image.data, Device::Cpu)?;
         let distribution = self.operators.ground(&mu)?;
-        Ok(Grounding { mu, distribution })
+        let familiarity = self.operators.familiarity(&mu)?;
+        Ok(Grounding {
+            mu,
+            distribution,
+            familiarity,
+        })
     }
 }
 

@@ -7,6 +7,7 @@ use ndarray::Array2;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{
+    Familiarity,
     ContingentPlan, Decision, Next, PlanOutcome, PlannerParams, SearchMode, StateSpace, argmax,
     plan,
 };
@@ -150,6 +151,8 @@ struct Seen {
     mu: Option<Vec<f32>>,
     /// The distribution over states (empty for the baseline, which never looks).
     distribution: Array1<f64>,
+    /// How familiar the image is to the grounding (ours, images only).
+    familiarity: Option<Familiarity>,
     /// The goal symbol was observed.
     reached: bool,
 }
@@ -250,6 +253,7 @@ impl<'a> Episode<'a> {
                 observed: s.name().to_owned(),
                 image: None,
                 mu: None,
+                familiarity: None,
                 distribution: if self.space.k > 0 {
                     self.space.one_hot(self.space.symbol(s))
                 } else {
@@ -258,18 +262,19 @@ impl<'a> Episode<'a> {
                 reached: s == self.goal_symbol,
             },
             Observation::Image(img) => {
-                let (mu, distribution) = match self.ops {
+                let (mu, distribution, familiarity) = match self.ops {
                     Some(g) => {
                         let gr = g.ground(&img)?;
-                        (Some(gr.mu), gr.distribution)
+                        (Some(gr.mu), gr.distribution, Some(gr.familiarity))
                     }
-                    None => (None, Array1::zeros(0)),
+                    None => (None, Array1::zeros(0), None),
                 };
                 Seen {
                     observed: "image".to_owned(),
                     image: Some(img),
                     mu,
                     distribution,
+                    familiarity,
                     reached: false,
                 }
             }
@@ -461,6 +466,9 @@ impl<'a> Episode<'a> {
             Some(f) if !seen.reached => (f.remaining(), f.meets_goal(), f.goal_probability()),
             _ => (Vec::new(), false, 0.0),
         };
+        if seen.familiarity.is_some_and(|f| f.unfamiliar) {
+            self.trace.unfamiliar_images += 1;
+        }
         self.trace.steps.push(StepRecord {
             step: self.trace.actions,
             action,
@@ -468,6 +476,7 @@ impl<'a> Episode<'a> {
             observed: seen.observed,
             image: seen.image,
             mu: seen.mu,
+            familiarity: seen.familiarity,
             observed_distribution: seen.distribution.to_vec(),
             predicted: predicted.map(|p| p.to_vec()),
             kl_deviation: judged.kl,

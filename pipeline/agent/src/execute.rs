@@ -20,7 +20,7 @@
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::Simulator;
-use unbolt_symbols::PlannerParams;
+use unbolt_symbols::{Familiarity, PlannerParams};
 
 use crate::AgentError;
 use crate::episode::Episode;
@@ -132,6 +132,11 @@ pub struct StepRecord {
     pub image: Option<unbolt_sim::RgbImage>,
     /// μ of the image.
     pub mu: Option<Vec<f32>>,
+    /// How familiar the image was to the grounding: log p(μ) under the operators'
+    /// mixture and whether it fell below the floor of the images they were learned
+    /// from (ours, images only).
+    #[serde(default)]
+    pub familiarity: Option<Familiarity>,
     /// The observed distribution over states (PSG, or the one-hot symbol).
     pub observed_distribution: Vec<f64>,
     /// What the plan predicted for this step, if it came from a plan.
@@ -190,6 +195,9 @@ pub struct EpisodeTrace {
     pub no_plan: bool,
     /// The step budget ran out before the goal.
     pub budget_exhausted: bool,
+    /// Images grounded as unfamiliar (below the operators' familiarity floor).
+    #[serde(default)]
+    pub unfamiliar_images: usize,
 }
 
 impl EpisodeTrace {
@@ -212,6 +220,7 @@ impl EpisodeTrace {
             below_threshold_plans: 0,
             no_plan: false,
             budget_exhausted: false,
+            unfamiliar_images: 0,
         }
     }
 }
@@ -341,6 +350,10 @@ mod tests {
             Ok(Grounding {
                 mu: vec![0.0, 0.0],
                 distribution: self.operators.space().one_hot(cluster),
+                familiarity: Familiarity {
+                    log_likelihood: 0.0,
+                    unfamiliar: false,
+                },
             })
         }
     }

@@ -9,7 +9,7 @@ use unbolt_dataset::{ImagePrep, prepare};
 use unbolt_learn::{LoadedModel, MODEL_DIR, load_model};
 use unbolt_run::RunDir;
 use unbolt_sim::RgbImage;
-use unbolt_symbols::{OPERATORS_DIR, OPERATORS_FILE, Operators};
+use unbolt_symbols::{Familiarity, OPERATORS_DIR, OPERATORS_FILE, Operators};
 
 use crate::AgentError;
 
@@ -46,6 +46,8 @@ pub struct Grounding {
     pub mu: Vec<f32>,
     /// The distribution over every state (PSG on the clusters).
     pub distribution: Array1<f64>,
+    /// How familiar μ is next to the images the operators were learned from.
+    pub familiarity: Familiarity,
 }
 
 impl Grounder {
@@ -122,6 +124,11 @@ impl Grounder {
     pub fn ground_prepared(&self, rgb: &[u8]) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(rgb, self.device)?;
         let distribution = self.operators.ground(&mu)?;
-        Ok(Grounding { mu, distribution })
+        let familiarity = self.operators.familiarity(&mu)?;
+        Ok(Grounding {
+            mu,
+            distribution,
+            familiarity,
+        })
     }
 }

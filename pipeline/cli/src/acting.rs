@@ -253,11 +253,17 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
     };
     for s in &trace.steps {
         println!(
-            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}  truth: {:.2} mm{}{}{}",
+            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}{}  truth: {:.2} mm{}{}{}",
             s.step,
             s.action.name(),
             s.observed,
             dist(&s.observed_distribution),
+            s.familiarity
+                .filter(|f| f.unfamiliar)
+                .map_or(String::new(), |f| format!(
+                    "  UNFAMILIAR (log p {:.1})",
+                    f.log_likelihood
+                )),
             s.kl_deviation
                 .map_or(String::new(), |d| format!("  KL {d:.2}")),
             s.branch

@@ -70,6 +70,11 @@ fn main() {
             "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
             c.ece, c.nll, c.mean_top, c.mean_top_near, c.accuracy
         );
+        let [all, far] = c.familiarity.counts;
+        println!(
+            "|   unfamiliar (log-likelihood under the training 1st percentile): {} of {} held-out images ({} of them grounded right); far-misaligned clear images: {} of {} unfamiliar, {} grounded right | | | | | |",
+            all.1, all.0, all.3, far.1, far.0, far.2
+        );
         series.push(Series {
             name,
             points: c.reliability,
@@ -208,6 +213,7 @@ struct Calibration {
     mean_top_near: f64,
     /// Share of held-out images whose most probable true state (through the map) is theirs.
     accuracy: f64,
+    familiarity: Familiarity,
     reliability: Vec<(f64, f64)>,
 }
 
@@ -218,6 +224,7 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
     let folds = episode_folds(&inputs.episode_of, FOLDS);
     // (confidence, correct, p of the true state, near tolerance)
     let mut graded: Vec<(f64, bool, f64, bool)> = Vec::new();
+    let mut familiarity = Familiarity::default();
     for f in 0..FOLDS {
         let (train, test): (Vec<usize>, Vec<usize>) =
             (0..truth.len()).partition(|&i| folds[i] != f);
@@ -235,6 +242,7 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
         };
         let psg = Psg::new(&gmm).unwrap();
         let map = state_map(&psg.posteriors(&pts).unwrap(), &train, truth, psg.k());
+        let floor = familiarity_floor(&psg, &pts);
         for &i in &test {
             let p = psg.posterior(points.row(i)).unwrap();
             let mut per_true = [0.0; 4];
@@ -245,6 +253,9 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
             let t = truth[i];
             let near = (1.0..=2.0).contains(&t.misalignment_mm);
             graded.push((per_true[best], best == t.state, per_true[t.state], near));
+            let unfamiliar = psg.log_likelihood(points.row(i)).unwrap() < floor;
+            let far = t.state == 1 && t.misalignment_mm > 5.0;
+            familiarity.count(unfamiliar, far, best == t.state);
         }
     }
     let n = graded.len() as f64;
@@ -267,12 +278,47 @@ fn calibration(inputs: &SweepInputs, truth: &[Truth], learner: Learner) -> Calib
         mean_top: graded.iter().map(|g| g.0).sum::<f64>() / n,
         mean_top_near: near.iter().sum::<f64>() / near.len().max(1) as f64,
         accuracy: graded.iter().filter(|g| g.1).count() as f64 / n,
+        familiarity,
         reliability: bins
             .iter()
             .filter(|b| b.2 > 0)
             .map(|b| (b.0 / b.2 as f64, b.1 / b.2 as f64))
             .collect(),
     }
+}
+
+/// Held-out images below the familiarity floor, overall and among the clear images
+/// misaligned by more than 5 mm (which the expert never lets happen, but a Push that
+/// disturbs the tool does), with how many of each were grounded right.
+#[derive(Default)]
+struct Familiarity {
+    /// [all, far-misaligned clear] × (images, unfamiliar, right, right among unfamiliar)
+    counts: [(usize, usize, usize, usize); 2],
+}
+
+impl Familiarity {
+    fn count(&mut self, unfamiliar: bool, far: bool, right: bool) {
+        for (i, c) in self.counts.iter_mut().enumerate() {
+            if i == 1 && !far {
+                continue;
+            }
+            c.0 += 1;
+            c.1 += usize::from(unfamiliar);
+            c.2 += usize::from(right);
+            c.3 += usize::from(unfamiliar && right);
+        }
+    }
+}
+
+/// The 1st percentile of the training images' log-likelihood under the mixture: the
+/// floor under which an image counts as unfamiliar.
+fn familiarity_floor(psg: &Psg, points: &Array2<f64>) -> f64 {
+    let mut ll: Vec<f64> = points
+        .axis_iter(Axis(0))
+        .map(|r| psg.log_likelihood(r).unwrap())
+        .collect();
+    ll.sort_by(f64::total_cmp);
+    ll[ll.len() / 100]
 }
 
 /// The true state most of a state's training images have (the audit's map).

@@ -23,7 +23,7 @@ use unbolt_schemas::{
 use crate::SymbolsError;
 use crate::demos::{LatentSet, image_classes, load_episodes, load_latents, sweep_inputs};
 use crate::discover::{DiscoveryParams, DiscoveryReport, discover};
-use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
+use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm, set_familiarity_floor};
 use crate::plots::plot_sweep;
 use crate::sweep::{
     SweepRow, choose_k_by_entropy, choose_k_by_incorrect, demonstrations, sweep_with,
@@ -346,6 +346,8 @@ impl ClusterStage<'_> {
                 f.map(|f| f.report),
             ),
         };
+        let mut gmm = gmm;
+        set_familiarity_floor(&mut gmm, &latents.points)?;
         let posteriors = Psg::new(&gmm)?.posteriors(&latents.points)?;
         let clusters = argmax_rows(&posteriors);
         self.progress.inc(1);

@@ -75,6 +75,36 @@ pub struct GmmModel {
     /// from the state discovery; files without it are read as 1.
     #[serde(default = "unit_temperature")]
     pub temperature: f64,
+    /// The [`FAMILIARITY_QUANTILE`] of the fitted images' log-likelihood log p(z): an
+    /// image below it is unfamiliar. Absent in files of older runs (nothing is then
+    /// unfamiliar).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_likelihood_floor: Option<f64>,
+}
+
+/// The share of the fitted images that fall below the familiarity floor.
+pub const FAMILIARITY_QUANTILE: f64 = 0.01;
+
+/// How familiar an image is next to the images the mixture was fitted to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Familiarity {
+    /// log p(z) under the mixture (nats, no temperature).
+    pub log_likelihood: f64,
+    /// Below the model's floor (false when it has none).
+    pub unfamiliar: bool,
+}
+
+/// Sets `model`'s familiarity floor from the images it was fitted to (`points`).
+pub fn set_familiarity_floor(model: &mut GmmModel, points: &Array2<f64>) -> Result<(), SymbolsError> {
+    let psg = Psg::new(model)?;
+    let mut ll = points
+        .axis_iter(Axis(0))
+        .map(|z| psg.log_likelihood(z))
+        .collect::<Result<Vec<f64>, _>>()?;
+    ll.sort_by(f64::total_cmp);
+    let at = ((ll.len() as f64 * FAMILIARITY_QUANTILE) as usize).min(ll.len().saturating_sub(1));
+    model.log_likelihood_floor = ll.get(at).copied();
+    Ok(())
 }
 
 fn unit_temperature() -> f64 {
@@ -116,6 +146,7 @@ pub fn fit_gmm(
             .map(|c| c.outer_iter().map(|r| r.to_vec()).collect())
             .collect(),
         temperature: 1.0,
+        log_likelihood_floor: None,
     })
 }
 
@@ -129,6 +160,8 @@ pub struct Psg {
     log_norm: Array1<f64>,
     /// The posterior's temperature.
     temperature: f64,
+    /// Below this log p(z) an image is unfamiliar.
+    log_likelihood_floor: Option<f64>,
 }
 
 impl Psg {
@@ -184,6 +217,7 @@ impl Psg {
             chol,
             log_norm,
             temperature: model.temperature,
+            log_likelihood_floor: model.log_likelihood_floor,
         })
     }
 
@@ -236,6 +270,15 @@ impl Psg {
         let log_joint = self.log_joint(z)?;
         let max = log_joint.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         Ok(max + log_joint.iter().map(|v| (v - max).exp()).sum::<f64>().ln())
+    }
+
+    /// log p(z) and whether it is under the model's familiarity floor.
+    pub fn familiarity(&self, z: ArrayView1<f64>) -> Result<Familiarity, SymbolsError> {
+        let log_likelihood = self.log_likelihood(z)?;
+        Ok(Familiarity {
+            log_likelihood,
+            unfamiliar: self.log_likelihood_floor.is_some_and(|f| log_likelihood < f),
+        })
     }
 
     /// PSG for every row of `points` (n × k).
@@ -357,6 +400,24 @@ mod tests {
         assert!(matches!(Psg::new(&model), Err(SymbolsError::BadGmm { .. })));
         model.weights[0] = 0.9;
         assert!(matches!(Psg::new(&model), Err(SymbolsError::BadGmm { .. })));
+    }
+
+    #[test]
+    fn the_familiarity_floor_flags_the_least_likely_percent_and_far_points() {
+        let points = blobs();
+        let mut model = fit_gmm(&points, 3, &GmmParams::default(), 0).unwrap();
+        let psg = Psg::new(&model).unwrap();
+        assert!(!psg.familiarity(points.row(0)).unwrap().unfamiliar, "no floor: nothing is");
+        set_familiarity_floor(&mut model, &points).unwrap();
+        let psg = Psg::new(&model).unwrap();
+        let flagged = points
+            .axis_iter(Axis(0))
+            .filter(|z| psg.familiarity(*z).unwrap().unfamiliar)
+            .count();
+        assert_eq!(flagged, 3, "1 % of 300");
+        let far = Array1::from(vec![40.0, -40.0, 40.0]);
+        let f = psg.familiarity(far.view()).unwrap();
+        assert!(f.unfamiliar && f.log_likelihood < model.log_likelihood_floor.unwrap());
     }
 
     #[test]

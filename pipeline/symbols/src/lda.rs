@@ -110,6 +110,7 @@ impl Lda {
             means: self.means.outer_iter().map(|r| r.to_vec()).collect(),
             covariances: vec![covariance; self.k()],
             temperature,
+            log_likelihood_floor: None,
         }
     }
 

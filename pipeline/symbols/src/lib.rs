@@ -36,7 +36,10 @@ pub use cluster_stage::{
 pub use contingent::{ContingentPlan, Decision, Next, PolicyBranch, PolicyNode, PolicyTree, Then};
 pub use demos::{LatentSet, SweepInputs, load_latents};
 pub use discover::{Discovery, DiscoveryParams, DiscoveryReport, Merge, discover};
-pub use gmm::{GmmModel, GmmParams, Psg, argmax, argmax_rows, fit_gmm};
+pub use gmm::{
+    FAMILIARITY_QUANTILE, Familiarity, GmmModel, GmmParams, Psg, argmax, argmax_rows, fit_gmm,
+    set_familiarity_floor,
+};
 pub use lda::{
     Lda, balanced_accuracy, episode_folds, fit_lda, fit_temperature, heldout_log_joints,
     log_softmax, mean_nll, predictions,

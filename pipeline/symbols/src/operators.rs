@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use unbolt_schemas::Primitive;
 
 use crate::SymbolsError;
-use crate::gmm::{GmmModel, Psg};
+use crate::gmm::{Familiarity, GmmModel, Psg};
 use crate::matrices::{Group, Matrices, StateSpace};
 
 /// The `format` field of an operators file.
@@ -275,6 +275,12 @@ impl Operators {
     pub fn psg(&self, mu: &[f32]) -> Result<Array1<f64>, SymbolsError> {
         let z: Array1<f64> = mu.iter().map(|v| f64::from(*v)).collect();
         self.psg.posterior(z.view())
+    }
+
+    /// How familiar a latent μ is next to the images the operators were learned from.
+    pub fn familiarity(&self, mu: &[f32]) -> Result<Familiarity, SymbolsError> {
+        let z: Array1<f64> = mu.iter().map(|v| f64::from(*v)).collect();
+        self.psg.familiarity(z.view())
     }
 
     /// A latent μ grounded into a distribution over every state (the PSG on the clusters,

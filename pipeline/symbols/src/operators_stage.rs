@@ -15,7 +15,7 @@ use unbolt_schemas::{Primitive, PsgRow, read_rows};
 use crate::SymbolsError;
 use crate::cluster_stage::{GMM_FILE, load_gmm_file};
 use crate::demos::{LatentSet, demonstrations, load_episodes, load_latents};
-use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm};
+use crate::gmm::{GmmModel, GmmParams, Psg, argmax_rows, fit_gmm, set_familiarity_floor};
 use crate::matrices::build_matrices;
 use crate::operators::{EncoderRef, Operators, OperatorsFile};
 use crate::plots::plot_transition;
@@ -139,7 +139,8 @@ pub fn operators_for_k(
         &run.path(encoder),
         &[(run.path(LATENTS.path), latents.model_hash.as_str())],
     )?;
-    let gmm = fit_gmm(&latents.points, k, gmm_params, seed)?;
+    let mut gmm = fit_gmm(&latents.points, k, gmm_params, seed)?;
+    set_familiarity_floor(&mut gmm, &latents.points)?;
     let cluster_of = argmax_rows(&Psg::new(&gmm)?.posteriors(&latents.points)?);
     let encoder = EncoderRef {
         path: encoder.to_path_buf(),

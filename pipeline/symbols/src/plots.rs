@@ -244,7 +244,11 @@ pub fn plot_lines(
                 l.get(x.round() as usize).cloned().unwrap_or_default()
             }
             Some(_) => String::new(),
-            None => format!("{x}"),
+            // Tick values such as 0.4 come out of the axis as 0.4000000000000001.
+            None => {
+                let text = format!("{x:.3}");
+                text.trim_end_matches('0').trim_end_matches('.').to_owned()
+            }
         };
         chart
             .configure_mesh()

@@ -163,6 +163,7 @@ fn row(
         replans: trace.replans as u32,
         below_threshold_plans: trace.below_threshold_plans as u32,
         budget_exhausted: trace.budget_exhausted,
+        unfamiliar_images: trace.unfamiliar_images as u32,
         no_plan: trace.no_plan,
     }
 }

@@ -34,6 +34,12 @@ pub struct Rates {
     pub below_threshold: f64,
     /// Episodes whose step budget ran out (%).
     pub budget_exhausted: f64,
+    /// Episodes that met at least one unfamiliar image (%).
+    #[serde(default)]
+    pub met_unfamiliar: f64,
+    /// Overall success among those episodes (%; 0 when there are none).
+    #[serde(default)]
+    pub overall_when_unfamiliar: f64,
     /// Wilson 95 % intervals (%) of the success rates.
     pub wilson_95: Intervals,
 }
@@ -86,6 +92,8 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
     let overall = count(&|r| r.success);
     let rigorous = count(&|r| r.rigorous_success);
     let strict_rigorous = count(&|r| r.strict_rigorous_success);
+    let unfamiliar = count(&|r| r.unfamiliar_images > 0);
+    let unfamiliar_success = count(&|r| r.unfamiliar_images > 0 && r.success);
     Rates {
         episodes: n,
         first: pct(first),
@@ -95,6 +103,12 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
         strict_rigorous: pct(strict_rigorous),
         below_threshold: pct(count(&|r| r.below_threshold_plans > 0)),
         budget_exhausted: pct(count(&|r| r.budget_exhausted)),
+        met_unfamiliar: pct(unfamiliar),
+        overall_when_unfamiliar: if unfamiliar == 0 {
+            0.0
+        } else {
+            100.0 * unfamiliar_success as f64 / unfamiliar as f64
+        },
         wilson_95: Intervals {
             first: wilson_95(first, n),
             rectified: wilson_95(rectified, n),
@@ -217,14 +231,14 @@ fn static_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentEr
     let ours = by_condition(rows, Policy::Ours);
     let baseline = by_condition(rows, Policy::Baseline);
     let mut md = String::from(
-        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| type | episodes | first SR | rectified SR | overall SR | RSR | strict RSR | below-threshold plans | budget exhausted | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| type | episodes | first SR | rectified SR | overall SR | RSR | strict RSR | below-threshold plans | budget exhausted | met an unfamiliar image (their overall SR) | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for (t, pf, pr, po) in PAPER_STATIC {
         let r = ours.get(t).cloned().unwrap_or_default();
         let b = baseline.get(t).map_or(0.0, |b| b.overall);
         let i = &r.wilson_95;
         md.push_str(&format!(
-            "| {t} | {} | {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {b:.1} | {pf} / {pr} / {po} |\n",
+            "| {t} | {} | {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} ({:.1}) | {b:.1} | {pf} / {pr} / {po} |\n",
             r.episodes,
             with_interval(r.first, i.first),
             r.rectified,
@@ -233,6 +247,8 @@ fn static_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentEr
             r.strict_rigorous,
             r.below_threshold,
             r.budget_exhausted,
+            r.met_unfamiliar,
+            r.overall_when_unfamiliar,
         ));
     }
     let labels: Vec<String> = PAPER_STATIC.iter().map(|p| p.0.to_owned()).collect();
@@ -424,6 +440,7 @@ mod tests {
             below_threshold_plans: below,
             no_plan: false,
             budget_exhausted: !(first || rectified),
+            unfamiliar_images: u32::from(below > 0),
         }
     }
 
@@ -448,6 +465,9 @@ mod tests {
             (50.0, 25.0, 75.0, 25.0, 50.0)
         );
         assert_eq!((r.strict_rigorous, r.budget_exhausted), (25.0, 25.0));
+        // Two episodes met an unfamiliar image (the ones with a below-threshold plan
+        // here); one of them succeeded.
+        assert_eq!((r.met_unfamiliar, r.overall_when_unfamiliar), (50.0, 50.0));
         assert_eq!(rates(&[]).overall, 0.0);
         let mut mixed = rows.to_vec();
         mixed[3].condition = "AMI".into();
