@@ -7,9 +7,8 @@ use ndarray::Array2;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{
-    Familiarity,
-    ContingentPlan, Decision, Next, PlanOutcome, PlannerParams, SearchMode, StateSpace, argmax,
-    plan,
+    ContingentPlan, Decision, DeviationTest, Familiarity, Next, PlanOutcome, PlannerParams,
+    SearchMode, StateSpace, argmax, plan,
 };
 
 use crate::AgentError;
@@ -317,9 +316,13 @@ impl<'a> Episode<'a> {
     }
 
     /// How `observed` compares with what was expected: for a sequence, the plan's
-    /// prediction; for a policy, the branch it matches (the most probable state of the
-    /// observation), whose prediction is that state. Returns the deviation, whether it
-    /// calls for a new plan, and the branch.
+    /// prediction; for a policy, the branches it anticipated. With the conditioned
+    /// test a policy's deviation is −ln of the observation's mass on its branches (the
+    /// KL from the observation to the nearest distribution the policy has a branch for
+    /// every state of), so a soft PSG spread over anticipated outcomes is not a
+    /// deviation; with the paper's test it is the KL from the branch the observation
+    /// matches (its most probable state), taken as that state. Returns the deviation,
+    /// whether it calls for a new plan, and the branch.
     fn judge(&self, observed: &Array1<f64>, predicted: Option<&Array1<f64>>) -> Judged {
         let bottom = self.space.bottom();
         let Some(predicted) = predicted else {
@@ -327,7 +330,17 @@ impl<'a> Episode<'a> {
         };
         if let Some(Following::Tree { at, .. }) = &self.following {
             let state = argmax(observed.view());
-            if at.branches.iter().any(|(j, _)| *j == state) {
+            let matched = at.branches.iter().any(|(j, _)| *j == state);
+            if self.planner.deviation_test == DeviationTest::Conditioned {
+                let anticipated: f64 = at.branches.iter().map(|(j, _)| observed[*j]).sum();
+                let kl = -anticipated.max(f64::MIN_POSITIVE).ln();
+                return Judged {
+                    kl: Some(kl),
+                    deviates: kl > self.planner.deviation_epsilon,
+                    branch: matched.then_some(state),
+                };
+            }
+            if matched {
                 let branch = self.space.one_hot(state);
                 let (kl, deviates) = self
                     .planner

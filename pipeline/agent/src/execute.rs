@@ -262,7 +262,7 @@ mod tests {
     use std::cell::RefCell;
     use std::collections::VecDeque;
 
-    use ndarray::Array2;
+    use ndarray::{Array1, Array2};
     use unbolt_sim::{RgbImage, SimParams, StaticType};
     use unbolt_symbols::{
         DemoStep, EncoderRef, GmmParams, Observed, Operators, OperatorsFile, build_matrices,
@@ -334,7 +334,8 @@ mod tests {
     /// Returns the scripted distributions, one per image, in order.
     struct Scripted {
         operators: Operators,
-        queue: RefCell<VecDeque<usize>>,
+        /// PSG over the clusters, one per image.
+        queue: RefCell<VecDeque<Vec<f64>>>,
     }
 
     impl Ground for Scripted {
@@ -342,14 +343,18 @@ mod tests {
             &self.operators
         }
         fn ground(&self, _image: &RgbImage) -> Result<Grounding, AgentError> {
-            let cluster = self
+            let psg = self
                 .queue
                 .borrow_mut()
                 .pop_front()
                 .expect("script too short");
+            let mut distribution = Array1::zeros(self.operators.space().len());
+            for (c, p) in psg.iter().enumerate() {
+                distribution[c] = *p;
+            }
             Ok(Grounding {
                 mu: vec![0.0, 0.0],
-                distribution: self.operators.space().one_hot(cluster),
+                distribution,
                 familiarity: Familiarity {
                     log_likelihood: 0.0,
                     unfamiliar: false,
@@ -366,12 +371,9 @@ mod tests {
 
     #[test]
     fn an_observation_that_deviates_triggers_a_replan() {
-        let g = Scripted {
-            operators: operators(),
-            // After Approach: misaligned; after the first Mate: still misaligned (the plan
-            // predicted aligned); after the second Mate: aligned.
-            queue: RefCell::new(VecDeque::from([0, 0, 1])),
-        };
+        // After Approach: misaligned; after the first Mate: still misaligned (the plan
+        // predicted aligned); after the second Mate: aligned.
+        let g = scripted(false, &[0, 0, 1]);
         let params = PlannerParams::default();
         // The learned P^a alone (what the episode shows would change the second plan).
         let t = ami(&g, &LEARNED_ONLY, &params);
@@ -398,10 +400,20 @@ mod tests {
         assert!(!t.budget_exhausted);
     }
 
+    /// One-hot grounding into `clusters`, one per image.
     fn scripted(retry: bool, clusters: &[usize]) -> Scripted {
+        let psgs: Vec<[f64; 2]> = clusters
+            .iter()
+            .map(|&c| if c == 0 { [1.0, 0.0] } else { [0.0, 1.0] })
+            .collect();
+        scripted_psg(retry, &psgs)
+    }
+
+    /// Grounding into the PSGs `psgs` (over c0 misaligned, c1 aligned), one per image.
+    fn scripted_psg(retry: bool, psgs: &[[f64; 2]]) -> Scripted {
         Scripted {
             operators: operators_from(retry),
-            queue: RefCell::new(clusters.iter().copied().collect()),
+            queue: RefCell::new(psgs.iter().map(|p| p.to_vec()).collect()),
         }
     }
 
@@ -455,6 +467,36 @@ mod tests {
         let line = run(&PlannerParams::default());
         assert_eq!(line.replans, 1);
         assert!(line.success && !line.first_success);
+    }
+
+    #[test]
+    fn a_soft_observation_over_a_policys_branches_is_not_a_deviation() {
+        use Primitive::*;
+        // Calibrated PSG: after Approach more misaligned than not, after Mate more
+        // aligned than not; both outcomes of Mate are branches of the policy.
+        let psgs = [[0.7, 0.3], [0.35, 0.65]];
+        let contingent = PlannerParams {
+            mode: unbolt_symbols::SearchMode::Contingent,
+            ..PlannerParams::default()
+        };
+        let t = ami(
+            &scripted_psg(true, &psgs),
+            &ExecParams::default(),
+            &contingent,
+        );
+        let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
+        assert_eq!(actions, [Approach, Mate, Insert], "{t:#?}");
+        // All of the observation's mass is on anticipated states: −ln 1 = 0.
+        assert!(t.steps[1].kl_deviation.unwrap() < 1e-9, "{t:#?}");
+        assert_eq!((t.replans, t.steps[1].branch), (0, Some(1)));
+        assert!(t.first_success);
+        // The paper's test compares it with the branch's one state and plans again.
+        let paper = PlannerParams {
+            deviation_test: unbolt_symbols::DeviationTest::Paper,
+            ..contingent
+        };
+        let t = ami(&scripted_psg(true, &psgs), &ExecParams::default(), &paper);
+        assert!(t.steps[1].replanned && !t.first_success, "{t:#?}");
     }
 
     #[test]
@@ -541,15 +583,14 @@ mod tests {
 
     #[test]
     fn a_state_with_no_demonstrated_way_out_ends_with_no_plan() {
-        let g = Scripted {
-            operators: operators(),
-            queue: RefCell::new(VecDeque::from([0])),
-        };
         // ⊥ as the goal of nothing: ground into ⊥ itself.
-        let bottom = g.operators.space().bottom();
+        let operators = operators();
+        let bottom = operators.space().bottom();
+        let mut into_bottom = vec![0.0; bottom + 1];
+        into_bottom[bottom] = 1.0;
         let g = Scripted {
-            queue: RefCell::new(VecDeque::from([bottom])),
-            ..g
+            operators,
+            queue: RefCell::new(VecDeque::from([into_bottom])),
         };
         let t = run_episode(
             &mut sim(StaticType::Ai, 1),

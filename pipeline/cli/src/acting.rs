@@ -53,7 +53,17 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
     let goal_symbol = config.execute.goal.symbol();
     let goal = space.one_hot(space.symbol(goal_symbol));
     let start = grounding.distribution.as_slice().unwrap_or_default();
-    println!("grounded: {}", top_states(names, start));
+    let f = grounding.familiarity;
+    println!(
+        "grounded: {} (log p(μ) {:.1}{})",
+        top_states(names, start),
+        f.log_likelihood,
+        if f.unfamiliar {
+            ": UNFAMILIAR, below the images the operators were learned from"
+        } else {
+            ""
+        }
+    );
     let outcome = plan_search(
         grounding.distribution.view(),
         goal.view(),

@@ -95,7 +95,10 @@ pub struct Familiarity {
 }
 
 /// Sets `model`'s familiarity floor from the images it was fitted to (`points`).
-pub fn set_familiarity_floor(model: &mut GmmModel, points: &Array2<f64>) -> Result<(), SymbolsError> {
+pub fn set_familiarity_floor(
+    model: &mut GmmModel,
+    points: &Array2<f64>,
+) -> Result<(), SymbolsError> {
     let psg = Psg::new(model)?;
     let mut ll = points
         .axis_iter(Axis(0))
@@ -277,7 +280,9 @@ impl Psg {
         let log_likelihood = self.log_likelihood(z)?;
         Ok(Familiarity {
             log_likelihood,
-            unfamiliar: self.log_likelihood_floor.is_some_and(|f| log_likelihood < f),
+            unfamiliar: self
+                .log_likelihood_floor
+                .is_some_and(|f| log_likelihood < f),
         })
     }
 
@@ -407,7 +412,10 @@ mod tests {
         let points = blobs();
         let mut model = fit_gmm(&points, 3, &GmmParams::default(), 0).unwrap();
         let psg = Psg::new(&model).unwrap();
-        assert!(!psg.familiarity(points.row(0)).unwrap().unfamiliar, "no floor: nothing is");
+        assert!(
+            !psg.familiarity(points.row(0)).unwrap().unfamiliar,
+            "no floor: nothing is"
+        );
         set_familiarity_floor(&mut model, &points).unwrap();
         let psg = Psg::new(&model).unwrap();
         let flagged = points
