@@ -216,6 +216,14 @@ pub const FLAGS: &[Flag] = &[
         "N",
         "Materialise every image pair up to this many; above it write a stratified sample of cap/3 per relation.",
     ),
+    Flag::choice(
+        "relate",
+        "retries",
+        "relate.retries",
+        "HOW",
+        "What a retried primitive (MMID, PPMID) does to an image's class.",
+        choices::<unbolt_dataset::Retries>,
+    ),
     Flag::value(
         "train",
         "epochs",
@@ -388,6 +396,7 @@ mod tests {
         unbolt_schemas::assert_serde_names::<DeviceChoice>();
         unbolt_schemas::assert_serde_names::<Preset>();
         unbolt_schemas::assert_serde_names::<KRule>();
+        unbolt_schemas::assert_serde_names::<unbolt_dataset::Retries>();
         unbolt_schemas::assert_serde_names::<Goal>();
     }
 

@@ -63,11 +63,11 @@ fn bench(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("classify+class_relations 1M images", |b| {
         b.iter(|| {
-            let classes = classify(&steps, &types);
+            let classes = classify(&steps, &types, unbolt_dataset::Retries::Distinct);
             pair_counts(&class_relations(&classes))
         })
     });
-    let classes = classify(&steps, &types);
+    let classes = classify(&steps, &types, unbolt_dataset::Retries::Distinct);
     let relations = class_relations(&classes);
     group.bench_function("pairs sample, cap 1M", |b| {
         b.iter(|| pairs(&classes, &relations, 1_000_000, 0).0.len())

@@ -39,7 +39,7 @@ pub use relate_stage::{
     META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, Relate, RelateConfig, RelateParams,
     RelateSummary,
 };
-pub use relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
+pub use relations::{Classes, PairsInfo, Retries, class_relations, classify, pair_counts, pairs};
 pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 
 use std::path::{Path, PathBuf};

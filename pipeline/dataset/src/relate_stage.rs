@@ -10,7 +10,9 @@ use unbolt_schemas::{
     ClassRelationRow, ClassRow, EpisodeRow, PairRow, Relation, SequenceType, StepRow, Table,
 };
 
-use crate::relations::{Classes, PairsInfo, class_relations, classify, pair_counts, pairs};
+use crate::relations::{
+    Classes, PairsInfo, Retries, class_relations, classify, pair_counts, pairs,
+};
 use crate::{DatasetError, read_rows, write_rows, write_table};
 
 /// The stage's name.
@@ -31,6 +33,11 @@ pub struct RelateParams {
     pub pairs_cap: u64,
     /// Seed of the sample. Default 0.
     pub seed: u64,
+    /// What a retried primitive (MMID, PPMID, …) does to an image's class. Default
+    /// distinct (the paper's); left out of the recorded config when it is, so runs from
+    /// before the setting stay up to date.
+    #[serde(skip_serializing_if = "Retries::is_distinct")]
+    pub retries: Retries,
 }
 
 impl Default for RelateParams {
@@ -38,6 +45,7 @@ impl Default for RelateParams {
         Self {
             pairs_cap: 1_000_000,
             seed: 0,
+            retries: Retries::default(),
         }
     }
 }
@@ -125,7 +133,7 @@ impl Stage for Relate {
             .into_iter()
             .map(|e| (e.episode_id, e.sequence_type))
             .collect();
-        let classes = classify(&steps, &types);
+        let classes = classify(&steps, &types, self.params.relate.retries);
         if classes.rows.is_empty() {
             return Err(DatasetError::File {
                 path: steps_path,
@@ -205,7 +213,7 @@ mod tests {
             let config = RelateConfig {
                 relate: RelateParams {
                     pairs_cap: cap,
-                    seed: 0,
+                    ..RelateParams::default()
                 },
             };
             match config.check() {

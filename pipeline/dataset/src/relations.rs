@@ -22,6 +22,31 @@ use unbolt_schemas::{
     ClassRelationRow, ClassRow, PairRow, Primitive, Relation, SequenceType, StepRow,
 };
 
+/// How relate treats a retried primitive in a class (an image's action suffix).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Retries {
+    /// The suffix as it is: MMID and MID are two classes, exclusive (both occur in one
+    /// AMMID demonstration).
+    #[default]
+    Distinct,
+    /// Repeats collapsed (MMID → MID, PPMID → PMID): a retry is taken to show the same
+    /// state again, so its images are inclusive with the class it repeats.
+    Collapsed,
+}
+
+impl Retries {
+    /// Whether this is the paper's reading (the default).
+    pub fn is_distinct(&self) -> bool {
+        *self == Self::Distinct
+    }
+}
+
+unbolt_schemas::vocabulary!(Retries {
+    Distinct => "distinct": "the suffix as it is: a retried class is its own class (the paper's)",
+    Collapsed => "collapsed": "repeated primitives collapsed: MMID is MID, PPMID is PMID",
+});
+
 /// Every image's class and group.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Classes {
@@ -45,7 +70,11 @@ impl Classes {
 }
 
 /// Assigns classes and groups from the steps table.
-pub fn classify(steps: &[StepRow], sequence_types: &HashMap<String, SequenceType>) -> Classes {
+pub fn classify(
+    steps: &[StepRow],
+    sequence_types: &HashMap<String, SequenceType>,
+    retries: Retries,
+) -> Classes {
     let mut by_episode: BTreeMap<&str, Vec<&StepRow>> = BTreeMap::new();
     for s in steps {
         by_episode.entry(s.episode_id.as_str()).or_default().push(s);
@@ -65,7 +94,11 @@ pub fn classify(steps: &[StepRow], sequence_types: &HashMap<String, SequenceType
         let letters_of_type = sequence_type.to_string();
         for (i, s) in ep_steps.iter().enumerate() {
             if let Some(image_id) = s.image_id {
-                let suffix: String = letters[i + 1..].iter().collect();
+                let mut suffix: Vec<char> = letters[i + 1..].to_vec();
+                if retries == Retries::Collapsed {
+                    suffix.dedup();
+                }
+                let suffix: String = suffix.into_iter().collect();
                 raw.push((
                     image_id,
                     episode.to_owned(),
@@ -137,7 +170,9 @@ pub fn class_relations(classes: &Classes) -> Vec<ClassRelationRow> {
     }
     for ids in by_episode.values() {
         for (i, &a) in ids.iter().enumerate() {
-            for &b in &ids[i + 1..] {
+            // One class twice in a demonstration is a collapsed retry: the same state
+            // seen again, not a pair of exclusive ones.
+            for &b in ids[i + 1..].iter().filter(|&&b| b != a) {
                 exclusive.insert((a.min(b), a.max(b)));
             }
         }
@@ -148,16 +183,7 @@ pub fn class_relations(classes: &Classes) -> Vec<ClassRelationRow> {
         for b in a..k {
             let (na, nb) = (sizes[a as usize], sizes[b as usize]);
             let (relation, image_pairs) = if exclusive.contains(&(a, b)) {
-                // a == b cannot happen with suffix classes (suffixes at different positions
-                // differ in length), but exclusive would win over inclusive if it did.
-                (
-                    Relation::Exclusive,
-                    if a == b {
-                        na * na.saturating_sub(1) / 2
-                    } else {
-                        na * nb
-                    },
-                )
+                (Relation::Exclusive, na * nb)
             } else if a == b {
                 (Relation::Inclusive, na * na.saturating_sub(1) / 2)
             } else {
@@ -391,7 +417,7 @@ mod tests {
     #[test]
     fn classes_are_suffixes_and_groups_are_type_and_position() {
         let (steps, types) = dataset();
-        let classes = classify(&steps, &types);
+        let classes = classify(&steps, &types, Retries::Distinct);
         assert_eq!(classes.names, ["ID", "MID", "MMID", "PID", "PMID"]);
         let e4: Vec<(&str, u32)> = classes
             .rows
@@ -404,9 +430,40 @@ mod tests {
     }
 
     #[test]
+    fn collapsed_retries_join_the_class_they_repeat() {
+        let (steps, types) = dataset();
+        let classes = classify(&steps, &types, Retries::Collapsed);
+        assert_eq!(classes.names, ["ID", "MID", "PID", "PMID"]);
+        let e4: Vec<(&str, u32)> = classes
+            .rows
+            .iter()
+            .filter(|r| r.episode_id == "e4")
+            .map(|r| (r.suffix.as_str(), r.position))
+            .collect();
+        assert_eq!(e4, [("MID", 1), ("MID", 2), ("ID", 3)]);
+        let relations = class_relations(&classes);
+        let of = |a: &str, b: &str| {
+            relations
+                .iter()
+                .find(|r| r.suffix_a == a && r.suffix_b == b)
+                .map(|r| r.relation)
+        };
+        // The AMMID demonstration's two images are one state seen twice: inclusive.
+        assert_eq!(of("MID", "MID"), Some(Relation::Inclusive));
+        assert_eq!(of("ID", "MID"), Some(Relation::Exclusive));
+        // The distinct reading keeps the paper's classes, MMID exclusive with MID.
+        let distinct = class_relations(&classify(&steps, &types, Retries::Distinct));
+        let mmid = distinct
+            .iter()
+            .find(|r| r.suffix_a == "MID" && r.suffix_b == "MMID")
+            .unwrap();
+        assert_eq!(mmid.relation, Relation::Exclusive);
+    }
+
+    #[test]
     fn class_relations_match_a_brute_force_pair_enumeration() {
         let (steps, types) = dataset();
-        let classes = classify(&steps, &types);
+        let classes = classify(&steps, &types, Retries::Distinct);
         let relations = class_relations(&classes);
         let brute = brute_force(&classes);
         let (pairs, info) = pairs(&classes, &relations, u64::MAX, 0);
@@ -438,7 +495,7 @@ mod tests {
     #[test]
     fn counts_are_closed_form() {
         let (steps, types) = dataset();
-        let classes = classify(&steps, &types);
+        let classes = classify(&steps, &types, Retries::Distinct);
         let sizes = classes.sizes();
         let n: u64 = sizes.iter().sum();
         let counts = pair_counts(&class_relations(&classes));
@@ -455,7 +512,7 @@ mod tests {
     #[test]
     fn above_the_cap_pairs_are_a_stratified_sample_of_real_pairs() {
         let (steps, types) = dataset();
-        let classes = classify(&steps, &types);
+        let classes = classify(&steps, &types, Retries::Distinct);
         let relations = class_relations(&classes);
         let brute = brute_force(&classes);
         let (pairs, info) = pairs(&classes, &relations, 12, 3);
