@@ -34,9 +34,7 @@ pub struct RelateParams {
     /// Seed of the sample. Default 0.
     pub seed: u64,
     /// What a retried primitive (MMID, PPMID, …) does to an image's class. Default
-    /// distinct (the paper's); left out of the recorded config when it is, so runs from
-    /// before the setting stay up to date.
-    #[serde(skip_serializing_if = "Retries::is_distinct")]
+    /// distinct (the paper's).
     pub retries: Retries,
 }
 
@@ -198,9 +196,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_manifest_records_the_config_as_before() {
-        let before: serde_json::Value =
-            serde_json::from_str(r#"{"relate": {"pairs_cap": 1000000, "seed": 0}}"#).unwrap();
+    fn the_manifest_records_every_relate_value() {
+        let before: serde_json::Value = serde_json::from_str(
+            r#"{"relate": {"pairs_cap": 1000000, "seed": 0, "retries": "distinct"}}"#,
+        )
+        .unwrap();
         assert_eq!(
             serde_json::to_value(RelateConfig::default()).unwrap(),
             before

@@ -35,13 +35,6 @@ pub enum Retries {
     Collapsed,
 }
 
-impl Retries {
-    /// Whether this is the paper's reading (the default).
-    pub fn is_distinct(&self) -> bool {
-        *self == Self::Distinct
-    }
-}
-
 unbolt_schemas::vocabulary!(Retries {
     Distinct => "distinct": "the suffix as it is: a retried class is its own class (the paper's)",
     Collapsed => "collapsed": "repeated primitives collapsed: MMID is MID, PPMID is PMID",
