@@ -30,8 +30,7 @@ impl Ground for Bench {
     }
     fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(&image.data, Device::Cpu)?;
-        let distribution = self.operators.ground(&mu)?;
-        let familiarity = self.operators.familiarity(&mu)?;
+        let (distribution, familiarity) = self.operators.ground_familiar(&mu)?;
         Ok(Grounding {
             mu,
             distribution,

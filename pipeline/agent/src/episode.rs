@@ -7,8 +7,8 @@ use ndarray::Array2;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{
-    ContingentPlan, Decision, DeviationTest, Familiarity, Next, PlanOutcome, PlannerParams,
-    SearchMode, StateSpace, argmax, plan,
+    ContingentPlan, Decision, Familiarity, Next, PlanOutcome, PlannerParams, SearchMode,
+    StateSpace, argmax, plan,
 };
 
 use crate::AgentError;
@@ -316,39 +316,23 @@ impl<'a> Episode<'a> {
     }
 
     /// How `observed` compares with what was expected: for a sequence, the plan's
-    /// prediction; for a policy, the branches it anticipated. With the conditioned
-    /// test a policy's deviation is −ln of the observation's mass on its branches (the
-    /// KL from the observation to the nearest distribution the policy has a branch for
-    /// every state of), so a soft PSG spread over anticipated outcomes is not a
-    /// deviation; with the paper's test it is the KL from the branch the observation
-    /// matches (its most probable state), taken as that state. Returns the deviation,
-    /// whether it calls for a new plan, and the branch.
+    /// prediction; for a policy, the branches it anticipated
+    /// ([`PlannerParams::branch_deviation`]). Returns the deviation, whether it calls
+    /// for a new plan, and the branch.
     fn judge(&self, observed: &Array1<f64>, predicted: Option<&Array1<f64>>) -> Judged {
         let bottom = self.space.bottom();
         let Some(predicted) = predicted else {
             return Judged::default();
         };
         if let Some(Following::Tree { at, .. }) = &self.following {
-            let state = argmax(observed.view());
-            let matched = at.branches.iter().any(|(j, _)| *j == state);
-            if self.planner.deviation_test == DeviationTest::Conditioned {
-                let anticipated: f64 = at.branches.iter().map(|(j, _)| observed[*j]).sum();
-                let kl = -anticipated.max(f64::MIN_POSITIVE).ln();
-                return Judged {
-                    kl: Some(kl),
-                    deviates: kl > self.planner.deviation_epsilon,
-                    branch: matched.then_some(state),
-                };
-            }
-            if matched {
-                let branch = self.space.one_hot(state);
-                let (kl, deviates) = self
-                    .planner
-                    .deviation(observed.view(), branch.view(), bottom);
+            let branches: Vec<usize> = at.branches.iter().map(|(j, _)| *j).collect();
+            if let Some((kl, deviates)) = self.planner.branch_deviation(observed.view(), &branches)
+            {
+                let state = argmax(observed.view());
                 return Judged {
                     kl: Some(kl),
                     deviates,
-                    branch: Some(state),
+                    branch: branches.contains(&state).then_some(state),
                 };
             }
         }

@@ -123,8 +123,7 @@ impl Grounder {
     /// An image already prepared (e.g. from the dataset's images table), as RGB bytes.
     pub fn ground_prepared(&self, rgb: &[u8]) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(rgb, self.device)?;
-        let distribution = self.operators.ground(&mu)?;
-        let familiarity = self.operators.familiarity(&mu)?;
+        let (distribution, familiarity) = self.operators.ground_familiar(&mu)?;
         Ok(Grounding {
             mu,
             distribution,

@@ -243,7 +243,7 @@ pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     }
     if let Some(d) = &s.discovery {
         table.push_str(&format!(
-            "\n  state discovery: {} states {} (closest pair told apart {:.1} % of the time on held-out demonstrations; {} merges), PSG temperature {:.2} (held-out NLL {:.3} → {:.3} nats)",
+            "\n  state discovery: {} states {} (closest pair told apart {:.1} % of the time on held-out demonstrations; {} merges), PSG temperature {:.2} ({})",
             d.states.len(),
             d.states
                 .iter()
@@ -253,8 +253,10 @@ pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
             100.0 * d.min_separation,
             d.merges.len(),
             d.temperature,
-            d.heldout_nll[0],
-            d.heldout_nll[1],
+            d.heldout.map_or(
+                "too few demonstrations to measure it held out".into(),
+                |h| format!("held-out NLL {:.3} → {:.3} nats", h.nll[0], h.nll[1])
+            ),
         ));
     }
     let none = || "none under the threshold".to_owned();

@@ -407,17 +407,22 @@ mod tests {
         out
     }
 
+    /// The (class, position) of each image of one episode.
+    fn suffixes<'a>(classes: &'a Classes, episode: &str) -> Vec<(&'a str, u32)> {
+        classes
+            .rows
+            .iter()
+            .filter(|r| r.episode_id == episode)
+            .map(|r| (r.suffix.as_str(), r.position))
+            .collect()
+    }
+
     #[test]
     fn classes_are_suffixes_and_groups_are_type_and_position() {
         let (steps, types) = dataset();
         let classes = classify(&steps, &types, Retries::Distinct);
         assert_eq!(classes.names, ["ID", "MID", "MMID", "PID", "PMID"]);
-        let e4: Vec<(&str, u32)> = classes
-            .rows
-            .iter()
-            .filter(|r| r.episode_id == "e4")
-            .map(|r| (r.suffix.as_str(), r.position))
-            .collect();
+        let e4 = suffixes(&classes, "e4");
         assert_eq!(e4, [("MMID", 1), ("MID", 2), ("ID", 3)]);
         assert!(classes.groups.contains(&("AMMID".to_owned(), 3)));
     }
@@ -427,12 +432,7 @@ mod tests {
         let (steps, types) = dataset();
         let classes = classify(&steps, &types, Retries::Collapsed);
         assert_eq!(classes.names, ["ID", "MID", "PID", "PMID"]);
-        let e4: Vec<(&str, u32)> = classes
-            .rows
-            .iter()
-            .filter(|r| r.episode_id == "e4")
-            .map(|r| (r.suffix.as_str(), r.position))
-            .collect();
+        let e4 = suffixes(&classes, "e4");
         assert_eq!(e4, [("MID", 1), ("MID", 2), ("ID", 3)]);
         let relations = class_relations(&classes);
         let of = |a: &str, b: &str| {

@@ -175,13 +175,14 @@ fn rules(inputs: &SweepInputs, truth: &[Truth]) -> Rules {
             grounding_purity(&found.gmm, points, truth)
         );
         println!(
-            "|   states {:?}, min separation {:.3}, temperature {:.2}, held-out NLL {:.3} → {:.3}, held-out accuracy {:.3} | | |",
+            "|   states {:?}, min separation {:.3}, temperature {:.2}, held-out {} | | |",
             d.states,
             d.min_separation,
             d.temperature,
-            d.heldout_nll[0],
-            d.heldout_nll[1],
-            d.heldout_accuracy
+            d.heldout.map_or("not measured".into(), |h| format!(
+                "NLL {:.3} → {:.3}, accuracy {:.3}",
+                h.nll[0], h.nll[1], h.accuracy
+            )),
         );
     }
     Rules { k_paper }

@@ -113,10 +113,18 @@ pub struct DiscoveryReport {
     pub small_classes: BTreeMap<String, usize>,
     /// The temperature of the grounding, fitted on held-out likelihood.
     pub temperature: f64,
-    /// Held-out NLL (nats per image) of the states at temperature 1 and at the fitted one.
-    pub heldout_nll: [f64; 2],
-    /// Held-out share of images grounded in their class's state.
-    pub heldout_accuracy: f64,
+    /// How the grounding does on held-out demonstrations (None: one state, or too few
+    /// demonstrations to hold any out; the temperature is then 1).
+    pub heldout: Option<Heldout>,
+}
+
+/// The grounding on held-out demonstrations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Heldout {
+    /// NLL (nats per image) of the states at temperature 1 and at the fitted one.
+    pub nll: [f64; 2],
+    /// Share of images grounded in their class's state.
+    pub accuracy: f64,
 }
 
 impl DiscoveryReport {
@@ -273,8 +281,7 @@ pub fn discover(
             min_separation,
             small_classes: classes.small.clone(),
             temperature: g.temperature,
-            heldout_nll: g.heldout_nll,
-            heldout_accuracy: g.heldout_accuracy,
+            heldout: g.heldout,
         },
         gmm: g.gmm,
     })
@@ -284,8 +291,7 @@ pub fn discover(
 struct Grounding {
     gmm: GmmModel,
     temperature: f64,
-    heldout_nll: [f64; 2],
-    heldout_accuracy: f64,
+    heldout: Option<Heldout>,
 }
 
 /// Fits the states' LDA on the images of the classes that took part, and its
@@ -312,31 +318,31 @@ fn ground_states(
     let labelled = points.select(Axis(0), &rows);
     let held_folds: Vec<usize> = rows.iter().map(|&i| folds[i]).collect();
     let lda = fit_lda(&labelled, &labels, k)?;
-    let (temperature, heldout_nll, heldout_accuracy) = if k == 1 {
-        (1.0, [0.0, 0.0], 1.0)
+    let held = if k == 1 {
+        None
     } else {
-        match heldout_log_joints(&labelled, &labels, k, &held_folds)? {
-            Some(lj) => {
-                let t = fit_temperature(&lj, &labels);
-                let hits = predictions(&lj)
-                    .iter()
-                    .zip(&labels)
-                    .filter(|(p, l)| p == l)
-                    .count();
-                (
-                    t,
-                    [mean_nll(&lj, &labels, 1.0), mean_nll(&lj, &labels, t)],
-                    hits as f64 / labels.len() as f64,
-                )
-            }
-            None => (1.0, [f64::NAN, f64::NAN], f64::NAN),
+        heldout_log_joints(&labelled, &labels, k, &held_folds)?
+    };
+    let (temperature, heldout) = match held {
+        Some(lj) => {
+            let t = fit_temperature(&lj, &labels);
+            let hits = predictions(&lj)
+                .iter()
+                .zip(&labels)
+                .filter(|(p, l)| p == l)
+                .count();
+            let heldout = Heldout {
+                nll: [mean_nll(&lj, &labels, 1.0), mean_nll(&lj, &labels, t)],
+                accuracy: hits as f64 / labels.len() as f64,
+            };
+            (t, Some(heldout))
         }
+        None => (1.0, None),
     };
     Ok(Grounding {
         gmm: lda.to_gmm(temperature),
         temperature,
-        heldout_nll,
-        heldout_accuracy,
+        heldout,
     })
 }
 
@@ -410,7 +416,8 @@ mod tests {
             })
             .count();
         assert!(hits as f64 / points.nrows() as f64 > 0.97, "{hits}");
-        assert!(d.temperature.is_finite() && d.heldout_nll[1] <= d.heldout_nll[0] + 1e-12);
+        let heldout = d.heldout.unwrap();
+        assert!(d.temperature.is_finite() && heldout.nll[1] <= heldout.nll[0] + 1e-12);
     }
 
     #[test]

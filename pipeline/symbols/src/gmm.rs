@@ -270,20 +270,33 @@ impl Psg {
     /// log p(z) under the mixture (log-sum-exp of the log-joints, no temperature): how
     /// familiar an image is next to the images the mixture was fitted to.
     pub fn log_likelihood(&self, z: ArrayView1<f64>) -> Result<f64, SymbolsError> {
-        let log_joint = self.log_joint(z)?;
-        let max = log_joint.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        Ok(max + log_joint.iter().map(|v| (v - max).exp()).sum::<f64>().ln())
+        Ok(log_sum_exp(&self.log_joint(z)?))
     }
 
     /// log p(z) and whether it is under the model's familiarity floor.
     pub fn familiarity(&self, z: ArrayView1<f64>) -> Result<Familiarity, SymbolsError> {
-        let log_likelihood = self.log_likelihood(z)?;
-        Ok(Familiarity {
+        Ok(self.familiarity_of(&self.log_joint(z)?))
+    }
+
+    /// PSG(z) and its familiarity from one evaluation of the log-joints (what grounding
+    /// needs for every image).
+    pub fn posterior_and_familiarity(
+        &self,
+        z: ArrayView1<f64>,
+    ) -> Result<(Array1<f64>, Familiarity), SymbolsError> {
+        let log_joint = self.log_joint(z)?;
+        let familiarity = self.familiarity_of(&log_joint);
+        Ok((softmax_log(&(log_joint / self.temperature)), familiarity))
+    }
+
+    fn familiarity_of(&self, log_joint: &Array1<f64>) -> Familiarity {
+        let log_likelihood = log_sum_exp(log_joint);
+        Familiarity {
             log_likelihood,
             unfamiliar: self
                 .log_likelihood_floor
                 .is_some_and(|f| log_likelihood < f),
-        })
+        }
     }
 
     /// PSG for every row of `points` (n × k).
@@ -294,6 +307,12 @@ impl Psg {
         }
         Ok(out)
     }
+}
+
+/// log Σ exp(x), computed around the largest entry.
+fn log_sum_exp(x: &Array1<f64>) -> f64 {
+    let max = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    max + x.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
 }
 
 /// exp(x − logsumexp(x)).

@@ -35,7 +35,7 @@ pub use cluster_stage::{
 };
 pub use contingent::{ContingentPlan, Decision, Next, PolicyBranch, PolicyNode, PolicyTree, Then};
 pub use demos::{LatentSet, SweepInputs, load_latents};
-pub use discover::{Discovery, DiscoveryParams, DiscoveryReport, Merge, discover};
+pub use discover::{Discovery, DiscoveryParams, DiscoveryReport, Heldout, Merge, discover};
 pub use gmm::{
     FAMILIARITY_QUANTILE, Familiarity, GmmModel, GmmParams, Psg, argmax, argmax_rows, fit_gmm,
     set_familiarity_floor,

@@ -277,21 +277,22 @@ impl Operators {
         self.psg.posterior(z.view())
     }
 
-    /// How familiar a latent μ is next to the images the operators were learned from.
-    pub fn familiarity(&self, mu: &[f32]) -> Result<Familiarity, SymbolsError> {
-        let z: Array1<f64> = mu.iter().map(|v| f64::from(*v)).collect();
-        self.psg.familiarity(z.view())
-    }
-
     /// A latent μ grounded into a distribution over every state (the PSG on the clusters,
     /// zero on s0, s1, s2 and ⊥).
     pub fn ground(&self, mu: &[f32]) -> Result<Array1<f64>, SymbolsError> {
-        let psg = self.psg(mu)?;
+        Ok(self.ground_familiar(mu)?.0)
+    }
+
+    /// [`Operators::ground`], with how familiar μ is next to the images the operators
+    /// were learned from (one evaluation of the mixture for both).
+    pub fn ground_familiar(&self, mu: &[f32]) -> Result<(Array1<f64>, Familiarity), SymbolsError> {
+        let z: Array1<f64> = mu.iter().map(|v| f64::from(*v)).collect();
+        let (psg, familiarity) = self.psg.posterior_and_familiarity(z.view())?;
         let mut s = Array1::zeros(self.space.len());
         for (c, p) in psg.iter().enumerate() {
             s[c] = *p;
         }
-        Ok(s)
+        Ok((s, familiarity))
     }
 
     /// P^a of a primitive.

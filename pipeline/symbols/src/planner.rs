@@ -200,6 +200,40 @@ impl PlannerParams {
     }
 }
 
+impl PlannerParams {
+    /// The deviation of `observed` from a policy's decision whose branches are the
+    /// states `branches`, and whether it calls for a new plan. Conditioned: −ln of the
+    /// observation's mass on the branches (the KL from the observation to the nearest
+    /// distribution the policy has a branch for every state of), so a soft PSG spread
+    /// over anticipated outcomes is no deviation. Paper: the KL from the branch the
+    /// observation matches (its most probable state) taken as that one state, against
+    /// the goal test's ε; None when it matches none, for the caller to compare with the
+    /// whole prediction.
+    pub fn branch_deviation(
+        &self,
+        observed: ArrayView1<f64>,
+        branches: &[usize],
+    ) -> Option<(f64, bool)> {
+        match self.deviation_test {
+            DeviationTest::Conditioned => {
+                let anticipated: f64 = branches.iter().map(|&j| observed[j]).sum();
+                let d = -anticipated.max(f64::MIN_POSITIVE).ln();
+                Some((d, d > self.deviation_epsilon))
+            }
+            DeviationTest::Paper => {
+                let state = crate::argmax(observed);
+                if !branches.contains(&state) {
+                    return None;
+                }
+                let mut branch = Array1::zeros(observed.len());
+                branch[state] = 1.0;
+                let d = kl_divergence(observed, branch.view(), self.smoothing_delta);
+                Some((d, d > self.goal_epsilon))
+            }
+        }
+    }
+}
+
 /// A plan: the primitives and the distribution predicted after each.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
