@@ -4,6 +4,7 @@
 
 mod cli;
 mod dataset;
+mod faults;
 mod operators;
 mod regressions;
 mod simulate;

@@ -7,16 +7,15 @@ use predicates::prelude::*;
 
 use crate::support::unbolt_in;
 
+/// A config for a very small training run (one epoch of two batches, a tiny network).
+pub const TINY_TRAIN: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 8\ncbam_reduction = 4\n";
+
 /// A run directory with 12 simulated episodes ingested and related, and a config for a
 /// very small training run.
 fn prepared() -> (tempfile::TempDir, std::path::PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("unbolt.toml");
-    std::fs::write(
-        &config,
-        "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 8\ncbam_reduction = 4\n",
-    )
-    .unwrap();
+    std::fs::write(&config, TINY_TRAIN).unwrap();
     let run = dir.path().join("run");
     unbolt_in(&run)
         .args(["-q", "simulate", "--episodes", "12"])
@@ -124,6 +123,45 @@ fn a_damaged_checkpoint_is_a_clear_error() {
     )
     .code(3)
     .stderr(predicate::str::contains("another config"));
+}
+
+#[test]
+fn resuming_on_other_data_is_refused_and_resuming_with_no_checkpoint_says_so() {
+    let (dir, config) = prepared();
+    let run = dir.path().join("run");
+    train(&run, &config, &["--device", "cpu", "--resume"])
+        .success()
+        .stderr(predicate::str::contains("--resume found no checkpoint"));
+    let model: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("model/config.json")).unwrap()).unwrap();
+    let train_manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("manifests/train.json")).unwrap()).unwrap();
+    assert_eq!(
+        model["data"]["inputs"], train_manifest["inputs"],
+        "the model records the hashes of what it was trained on"
+    );
+    assert!(
+        model["data"]["image"].is_object(),
+        "and the image preparation"
+    );
+    // The dataset is replaced by other demonstrations; the checkpoint stays.
+    unbolt_in(&run)
+        .args(["-q", "simulate", "--episodes", "12", "--seed", "8"])
+        .assert()
+        .success();
+    for stage in ["ingest", "relate"] {
+        unbolt_in(&run).args(["-q", stage]).assert().success();
+    }
+    train(
+        &run,
+        &config,
+        &["--device", "cpu", "--epochs", "2", "--resume"],
+    )
+    .code(3)
+    .stderr(
+        predicate::str::contains("trained on other data")
+            .and(predicate::str::contains("dataset/images")),
+    );
 }
 
 #[test]

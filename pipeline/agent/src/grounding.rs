@@ -66,16 +66,7 @@ impl Grounder {
         let model_dir = run.path(MODEL_DIR);
         let model = load_model(&model_dir, device)?;
         operators.check_encoder(&model.hash, &model_dir)?;
-        let manifest_path = run.manifest_path("ingest");
-        let manifest = run.manifest("ingest")?.ok_or_else(|| AgentError::Run {
-            path: manifest_path.clone(),
-            problem: "is missing: the image preparation comes from the ingest stage's record (run `unbolt ingest`)".into(),
-        })?;
-        let prep: ImagePrep = serde_json::from_value(manifest.config["ingest"]["image"].clone())
-            .map_err(|e| AgentError::Run {
-                path: manifest_path,
-                problem: format!("has no usable ingest.image: {e}"),
-            })?;
+        let prep = image_prep(run)?;
         Ok(Self {
             model,
             operators,
@@ -129,5 +120,84 @@ impl Grounder {
             distribution,
             familiarity,
         })
+    }
+}
+
+/// The image preparation the model's images had: the model's own record of its data
+/// (`data.image` in `model/config.json`), so that a dataset ingested again with another
+/// crop after training does not change what grounding does; the ingest stage's record
+/// for models trained before they recorded it.
+fn image_prep(run: &RunDir) -> Result<ImagePrep, AgentError> {
+    let config_path = run.path(MODEL_DIR).join(unbolt_learn::CONFIG_FILE);
+    let bad = |path: &std::path::Path, problem: String| AgentError::Run {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let bytes = std::fs::read(&config_path)
+        .map_err(|e| bad(&config_path, format!("cannot be read: {e}")))?;
+    let config: serde_json::Value = serde_json::from_slice(&bytes)
+        .map_err(|e| bad(&config_path, format!("is not JSON: {e}")))?;
+    let (image, path) = match config.get("data").and_then(|d| d.get("image")) {
+        Some(image) if !image.is_null() => (image.clone(), config_path),
+        _ => {
+            let path = run.manifest_path("ingest");
+            let manifest = run.manifest("ingest")?.ok_or_else(|| {
+                bad(&path, "is missing: the model does not record its image preparation, and the ingest stage's record is gone (run `unbolt ingest`)".into())
+            })?;
+            (manifest.config["ingest"]["image"].clone(), path)
+        }
+    };
+    serde_json::from_value(image)
+        .map_err(|e| bad(&path, format!("has no usable image preparation: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use unbolt_run::Manifest;
+
+    use super::*;
+
+    fn write_json(path: &std::path::Path, value: serde_json::Value) {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, serde_json::to_vec(&value).unwrap()).unwrap();
+    }
+
+    /// The ingest stage's record as it stands after a dataset was ingested again with a
+    /// 40 px crop.
+    fn ingest_recorded_crop(run: &RunDir, crop_px: u32) {
+        let manifest = Manifest {
+            stage: "ingest".into(),
+            stage_version: 1,
+            unbolt_version: "test".into(),
+            build: "test".into(),
+            config: serde_json::json!({ "ingest": { "image": { "crop_px": crop_px } } }),
+            inputs: Default::default(),
+            outputs: Default::default(),
+            started_unix_secs: 0,
+            duration_secs: 0.0,
+            summary: serde_json::Value::Null,
+        };
+        manifest.save(&run.manifest_path("ingest")).unwrap();
+    }
+
+    #[test]
+    fn the_image_preparation_is_the_models_own_record() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunDir::new(dir.path());
+        let config = run.path(MODEL_DIR).join(unbolt_learn::CONFIG_FILE);
+        write_json(
+            &config,
+            serde_json::json!({ "data": { "image": { "crop_px": 48, "resize_px": 32 } } }),
+        );
+        ingest_recorded_crop(&run, 40);
+        let prep = image_prep(&run).unwrap();
+        assert_eq!((prep.crop_px, prep.resize_px), (Some(48), Some(32)));
+
+        // A model from before models recorded it: the ingest stage's record.
+        write_json(&config, serde_json::json!({ "train": {} }));
+        assert_eq!(image_prep(&run).unwrap().crop_px, Some(40));
+        std::fs::remove_file(run.manifest_path("ingest")).unwrap();
+        let err = image_prep(&run).unwrap_err();
+        assert!(err.to_string().contains("ingest"), "{err}");
     }
 }

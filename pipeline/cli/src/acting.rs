@@ -14,6 +14,7 @@ use unbolt_symbols::{PlanOutcome, plan as plan_search};
 
 use crate::args::{ExecuteArgs, GlobalArgs, PlanArgs};
 use crate::config::Config;
+use crate::exit::classified;
 use crate::progress;
 
 fn device(config: &Config) -> anyhow::Result<tch::Device> {
@@ -484,6 +485,10 @@ impl<'a> TraceRecorder<'a> {
 /// tables side by side in `eval/ablation/summary.md`.
 pub fn ablation(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     let run = RunDir::new(&global.run_dir);
+    // It writes beside the stages (the copy, the table): one writer for all of it.
+    let _lock = run
+        .lock("evaluate ablation")
+        .map_err(|e| classified(e, format!("locking {}", run.root().display())))?;
     let sub_dir = run.path("ablation-alpha0");
     copy_dataset(&run, &sub_dir)?;
     evaluate(global, config, Experiment::Static, None)?;

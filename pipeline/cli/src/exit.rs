@@ -6,6 +6,7 @@
 //! | 1 | internal failure (file system, libtorch, a bug) |
 //! | 2 | bad usage or configuration (an unknown flag, a bad config file or value) |
 //! | 3 | bad input (a missing, corrupt or inconsistent input file or artifact) |
+//! | 4 | the run directory is in use by another process (try again when it is done) |
 
 use std::fmt;
 use std::process::ExitCode;
@@ -58,5 +59,6 @@ pub fn code(error: &anyhow::Error) -> ExitCode {
         Failure::Internal => 1,
         Failure::BadConfig => 2,
         Failure::BadInput => 3,
+        Failure::Busy => 4,
     })
 }

@@ -45,9 +45,23 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli, mut config: Config) -> anyhow::Result<ExitCode> {
     let global = &cli.global;
+    let run_dir = unbolt_run::RunDir::new(&global.run_dir);
+    if matches!(
+        cli.command,
+        Command::Plan(_) | Command::Execute(_) | Command::View(_)
+    ) {
+        // Readers take no lock, but finish an interrupted commit when nobody writes.
+        run_dir
+            .settle()
+            .map_err(|e| exit::classified(e, format!("reading {}", global.run_dir.display())))?;
+    }
     match cli.command {
         Command::Config => print!("{}", config.to_toml()?),
         Command::Demo => {
+            // One writer for the whole chain: no other process slips in between stages.
+            let _lock = run_dir.lock("demo").map_err(|e| {
+                exit::classified(e, format!("locking {}", global.run_dir.display()))
+            })?;
             pipeline::run_steps(pipeline::DEMO, global, &config)?;
             let names: Vec<&str> = pipeline::DEMO.iter().map(|s| s.name()).collect();
             tracing::info!("demo: ran {}", names.join(", "));

@@ -78,6 +78,17 @@ pub enum LearnError {
         /// The checkpoint record.
         path: PathBuf,
     },
+    /// `--resume` found a checkpoint trained on other images or relations.
+    #[error(
+        "checkpoint {}: the last checkpoint was trained on other data ({changed} changed since); train without --resume (or with --force) to start over",
+        .path.display()
+    )]
+    OtherData {
+        /// The checkpoint record.
+        path: PathBuf,
+        /// The inputs that differ, or what is missing from the record.
+        changed: String,
+    },
     /// A model or checkpoint file cannot be read.
     #[error("checkpoint {}: cannot be read", .path.display())]
     Unreadable {
@@ -157,6 +168,7 @@ impl Classify for LearnError {
             | Self::BadArch { .. }
             | Self::BadWeights { .. }
             | Self::OtherConfig { .. }
+            | Self::OtherData { .. }
             | Self::Unreadable { .. } => Failure::BadInput,
             // A table that exists but cannot be decoded is a bad input; failing to read
             // the bytes at all is the file system's.

@@ -8,15 +8,19 @@
 //! and outputs are unchanged since its manifest was written is skipped unless forced.
 
 mod atomic;
+mod commit;
 mod hash;
 pub mod layout;
+mod lock;
 mod manifest;
 mod protocol;
 mod stage;
 
 pub use atomic::{AtomicFile, write_atomic};
+pub use commit::FAULT_COMMIT_STEP;
 pub use hash::hash_path;
 pub use layout::Artifact;
+pub use lock::{Holder, LOCK_FILE, RunLock};
 pub use manifest::Manifest;
 pub use protocol::{
     Classify, Done, Failure, Input, ParamError, Params, RunOptions, Stage, StageError, ensure, run,
@@ -58,6 +62,14 @@ pub enum RunError {
         #[source]
         source: serde_json::Error,
     },
+    /// Another process holds the run directory's lock.
+    #[error("run directory {} is in use by {}; wait for it to finish, or use another run directory (--run-dir)", .root.display(), holder_text(.holder))]
+    Busy {
+        /// The run directory.
+        root: PathBuf,
+        /// Who holds it, as far as its lock file says.
+        holder: Option<Holder>,
+    },
     /// A stage declared an output and did not write it.
     #[error("stage `{stage}` finished without writing its output {path}")]
     OutputNotWritten {
@@ -66,6 +78,13 @@ pub enum RunError {
         /// The output it declared.
         path: PathBuf,
     },
+}
+
+fn holder_text(holder: &Option<Holder>) -> String {
+    match holder {
+        Some(h) => h.to_string(),
+        None => "another process".into(),
+    }
 }
 
 fn made_by_hint(made_by: &Option<String>) -> String {

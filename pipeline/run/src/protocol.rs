@@ -18,6 +18,8 @@ pub enum Failure {
     BadInput,
     /// A parameter, the config file or the command line makes no sense (exit 2).
     BadConfig,
+    /// Another process is writing to the run directory (exit 4): try again later.
+    Busy,
     /// Anything else: the file system, a bug (exit 1).
     Internal,
 }
@@ -32,6 +34,7 @@ impl Classify for RunError {
     fn failure(&self) -> Failure {
         match self {
             Self::MissingInput { .. } | Self::Manifest { .. } => Failure::BadInput,
+            Self::Busy { .. } => Failure::Busy,
             Self::Io { .. } | Self::OutputNotWritten { .. } => Failure::Internal,
         }
     }

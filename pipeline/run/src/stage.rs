@@ -5,8 +5,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
+use crate::commit::{CommitError, CommitPaths, Faults, Journal, commit, remove_if_exists};
 use crate::protocol::{Input, RunOptions, StageError};
-use crate::{Manifest, RunError, hash_path};
+use crate::{Manifest, RunError, RunLock, hash_path};
 
 /// A run directory: the root under which every stage reads and writes.
 #[derive(Debug, Clone)]
@@ -40,8 +41,37 @@ impl RunDir {
         Manifest::load(&self.manifest_path(stage))
     }
 
-    fn staging_root(&self) -> PathBuf {
+    pub(crate) fn staging_root(&self) -> PathBuf {
         self.root.join(".staging")
+    }
+
+    /// Takes the run directory's lock for `what` (a stage), then finishes or rolls back
+    /// whatever an interrupted run left (see the `commit` module), saying so once. Fails
+    /// at once with [`RunError::Busy`] when another process holds the lock.
+    pub fn lock(&self, what: &str) -> Result<RunLock, RunError> {
+        let lock = crate::lock::acquire(&self.root, what)?;
+        self.report_recovery()?;
+        Ok(lock)
+    }
+
+    /// For commands that only read: when no other process writes here, finishes or rolls
+    /// back an interrupted run's commit first, so the reader sees complete outputs. Does
+    /// nothing when the directory does not exist or another process holds the lock.
+    pub fn settle(&self) -> Result<(), RunError> {
+        if !self.root.is_dir() {
+            return Ok(());
+        }
+        match crate::lock::try_acquire(&self.root, "settle")? {
+            Some(_lock) => self.report_recovery(),
+            None => Ok(()),
+        }
+    }
+
+    fn report_recovery(&self) -> Result<(), RunError> {
+        for line in crate::commit::recover(self)? {
+            tracing::warn!("run directory {}: {line}", self.root.display());
+        }
+        Ok(())
     }
 }
 
@@ -59,6 +89,7 @@ pub(crate) struct Plan {
 pub struct StageContext {
     run_root: PathBuf,
     staging: PathBuf,
+    input_hashes: BTreeMap<String, String>,
 }
 
 impl StageContext {
@@ -71,6 +102,12 @@ impl StageContext {
                 .map_err(|e| RunError::io("creating directory", parent, e))?;
         }
         Ok(path)
+    }
+
+    /// The content hash of each declared input (its path as declared → hash), as the
+    /// manifest records them: what a stage keeps to say what it was made from.
+    pub fn input_hashes(&self) -> &BTreeMap<String, String> {
+        &self.input_hashes
     }
 
     /// The path of an input: relative inputs are resolved against the run directory.
@@ -88,6 +125,7 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
     plan: &Plan,
     body: impl FnOnce(&mut StageContext) -> Result<serde_json::Value, StageError<E>>,
 ) -> Result<(bool, Manifest), StageError<E>> {
+    let _lock = run.lock(&plan.name)?;
     let inputs = hash_inputs(run, plan)?;
     if !plan.options.force
         && let Some(previous) = run.manifest(&plan.name)?
@@ -102,43 +140,55 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
         .duration_since(UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
-    let staging = run
-        .staging_root()
-        .join(format!("{}-{}", plan.name, std::process::id()));
-    remove_if_exists(&staging)?;
-    std::fs::create_dir_all(&staging)
-        .map_err(|e| RunError::io("creating directory", &staging, e))?;
+    let paths = CommitPaths::of(run.staging_root().join(format!(
+        "{}-{}",
+        plan.name,
+        std::process::id()
+    )));
+    remove_if_exists(&paths.staging)?;
+    std::fs::create_dir_all(&paths.staging)
+        .map_err(|e| RunError::io("creating directory", &paths.staging, e))?;
     let mut ctx = StageContext {
         run_root: run.root().to_path_buf(),
-        staging: staging.clone(),
+        staging: paths.staging.clone(),
+        input_hashes: inputs.clone(),
     };
 
-    let result = body(&mut ctx);
-    let committed = match result {
-        Ok(summary) => commit_outputs(run, plan, &staging)
-            .map(|outputs| (summary, outputs))
-            .map_err(StageError::Run),
-        Err(e) => Err(e),
+    let staged = body(&mut ctx).and_then(|summary| {
+        let outputs = hash_staged(plan, &paths.staging)?;
+        Ok(Manifest {
+            stage: plan.name.clone(),
+            stage_version: plan.version,
+            unbolt_version: plan.options.unbolt_version.clone(),
+            build: plan.options.build.clone(),
+            config: plan.config.clone(),
+            inputs,
+            outputs,
+            started_unix_secs,
+            duration_secs: started.elapsed().as_secs_f64(),
+            summary,
+        })
+    });
+    let manifest = match staged {
+        Ok(manifest) => manifest,
+        Err(e) => {
+            remove_if_exists(&paths.staging)?;
+            let _ = std::fs::remove_dir(run.staging_root());
+            return Err(e);
+        }
     };
-    let cleanup = remove_if_exists(&staging);
-    let _ = std::fs::remove_dir(run.staging_root());
-    let (summary, outputs) = committed?;
-    cleanup?;
-
-    let manifest = Manifest {
+    let journal = Journal {
         stage: plan.name.clone(),
-        stage_version: plan.version,
-        unbolt_version: plan.options.unbolt_version.clone(),
-        build: plan.options.build.clone(),
-        config: plan.config.clone(),
-        inputs,
-        outputs,
-        started_unix_secs,
-        duration_secs: started.elapsed().as_secs_f64(),
-        summary,
+        pid: std::process::id(),
+        outputs: plan.outputs.clone(),
+        manifest,
     };
-    manifest.save(&run.manifest_path(&plan.name))?;
-    Ok((true, manifest))
+    match commit(run, &paths, &journal, &mut Faults::from_env()) {
+        Ok(()) => {}
+        Err(CommitError::Run(e)) => return Err(e.into()),
+        Err(CommitError::Injected) => unreachable!("faults from the environment abort"),
+    }
+    Ok((true, journal.manifest))
 }
 
 fn hash_inputs(run: &RunDir, plan: &Plan) -> Result<BTreeMap<String, String>, RunError> {
@@ -185,57 +235,21 @@ fn is_up_to_date(
     Ok(true)
 }
 
-/// Moves each staged output over its destination; returns the outputs' hashes.
-fn commit_outputs(
-    run: &RunDir,
-    plan: &Plan,
-    staging: &Path,
-) -> Result<BTreeMap<String, String>, RunError> {
+/// Checks that every declared output was staged; returns the outputs' hashes (the same
+/// as they will have in place: a tree's hash depends only on relative paths).
+fn hash_staged(plan: &Plan, staging: &Path) -> Result<BTreeMap<String, String>, RunError> {
+    let mut hashes = BTreeMap::new();
     for rel in &plan.outputs {
-        if !staging.join(rel).exists() {
+        let staged = staging.join(rel);
+        if !staged.exists() {
             return Err(RunError::OutputNotWritten {
                 stage: plan.name.clone(),
                 path: rel.clone(),
             });
         }
+        hashes.insert(rel.to_string_lossy().into_owned(), hash_path(&staged)?);
     }
-    let old = staging.with_extension("old");
-    remove_if_exists(&old)?;
-    let mut hashes = BTreeMap::new();
-    for rel in &plan.outputs {
-        let staged = staging.join(rel);
-        let dest = run.path(rel);
-        if let Some(parent) = dest.parent() {
-            std::fs::create_dir_all(parent)
-                .map_err(|e| RunError::io("creating directory", parent, e))?;
-        }
-        if dest.exists() {
-            // A directory cannot be renamed over a non-empty one: move the old one aside.
-            let aside = old.join(rel);
-            if let Some(parent) = aside.parent() {
-                std::fs::create_dir_all(parent)
-                    .map_err(|e| RunError::io("creating directory", parent, e))?;
-            }
-            std::fs::rename(&dest, &aside).map_err(|e| RunError::io("moving aside", &dest, e))?;
-        }
-        std::fs::rename(&staged, &dest).map_err(|e| RunError::io("moving into place", &dest, e))?;
-        hashes.insert(rel.to_string_lossy().into_owned(), hash_path(&dest)?);
-    }
-    remove_if_exists(&old)?;
     Ok(hashes)
-}
-
-fn remove_if_exists(path: &Path) -> Result<(), RunError> {
-    let result = if path.is_dir() {
-        std::fs::remove_dir_all(path)
-    } else {
-        std::fs::remove_file(path)
-    };
-    match result {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
-        Err(e) => Err(RunError::io("removing", path, e)),
-    }
 }
 
 #[cfg(test)]
@@ -423,5 +437,55 @@ mod tests {
         );
         assert!(!dir.path().join("out").exists());
         assert!(run_dir.manifest("make").unwrap().is_none());
+    }
+
+    #[test]
+    fn a_second_writer_fails_at_once_naming_the_holder() {
+        let dir = tempfile::tempdir().unwrap();
+        let run_dir = RunDir::new(dir.path());
+        // Another process's lock: an open file description of its own.
+        let other = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(dir.path().join(crate::LOCK_FILE))
+            .unwrap();
+        other.try_lock().unwrap();
+        std::fs::write(dir.path().join(crate::LOCK_FILE), "4242 train\n").unwrap();
+        let err = run(&run_dir, &Make::new(1, "x"), &opts()).unwrap_err();
+        assert!(
+            matches!(&err, StageError::Run(RunError::Busy { holder: Some(h), .. }) if h.pid == 4242 && h.what == "train"),
+            "{err}"
+        );
+        assert!(
+            format!("{err}").contains("process 4242 (running `train`)"),
+            "{err}"
+        );
+        assert!(!dir.path().join("out").exists());
+        // Readers are not stopped, and do not touch what the writer is doing.
+        std::fs::create_dir_all(dir.path().join(".staging/train-4242")).unwrap();
+        run_dir.settle().unwrap();
+        assert!(dir.path().join(".staging/train-4242").exists());
+        drop(other);
+        run_dir.settle().unwrap();
+        assert!(
+            !dir.path().join(".staging").exists(),
+            "an idle directory is settled"
+        );
+        assert!(run(&run_dir, &Make::new(1, "x"), &opts()).unwrap().ran);
+    }
+
+    #[test]
+    fn the_lock_is_reentrant_within_a_process_and_released_after() {
+        let dir = tempfile::tempdir().unwrap();
+        let run_dir = RunDir::new(dir.path());
+        {
+            let _chain = run_dir.lock("demo").unwrap();
+            assert!(run(&run_dir, &Make::new(1, "a"), &opts()).unwrap().ran);
+            assert!(run(&run_dir, &Make::new(2, "b"), &opts()).unwrap().ran);
+        }
+        let file = std::fs::File::open(dir.path().join(crate::LOCK_FILE)).unwrap();
+        file.try_lock()
+            .expect("released when the last holder is dropped");
     }
 }

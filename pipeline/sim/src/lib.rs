@@ -68,6 +68,15 @@ pub enum SimError {
         #[source]
         source: std::io::Error,
     },
+    /// Writing one of the recorded files failed (a full disk, say).
+    #[error("writing {path}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<SimError>,
+    },
     /// The run directory could not be written.
     #[error(transparent)]
     Run(#[from] unbolt_run::RunError),
@@ -87,6 +96,7 @@ impl unbolt_run::Classify for SimError {
         match self {
             Self::Param { .. } | Self::NothingWritten { .. } => Failure::BadConfig,
             Self::Run(e) => e.failure(),
+            Self::File { source, .. } => source.failure(),
             Self::Mcap(_) | Self::Cdr(_) | Self::Png(_) | Self::Schema(_) | Self::Io { .. } => {
                 Failure::Internal
             }

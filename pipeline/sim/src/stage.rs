@@ -178,6 +178,8 @@ struct Files<'c> {
     ctx: &'c StageContext,
     config: &'c SimulateConfig,
     recorder: Option<McapRecorder<BufWriter<std::fs::File>>>,
+    /// The file the recorder writes, named in its errors.
+    path: PathBuf,
     written_in_file: u32,
 }
 
@@ -187,6 +189,7 @@ impl<'c> Files<'c> {
             ctx,
             config,
             recorder: None,
+            path: PathBuf::new(),
             written_in_file: 0,
         }
     }
@@ -209,18 +212,22 @@ impl<'c> Files<'c> {
                         source: e,
                     })?;
                 files.push(format!("{RAW_DIR}/{name}"));
+                self.path = path;
                 McapRecorder::new(
                     BufWriter::new(file),
                     &self.config.topics,
                     sim.camera.encoding,
                     sim.recorder.chunk_size_bytes,
-                )?
+                )
+                .map_err(|e| self.in_file(e))?
             }
         };
         let rec = self.recorder.insert(rec);
         let start_nanos = sim.recorder.start_time_nanos
             + log.info.index * sim.recorder.episode_spacing_secs * 1_000_000_000;
-        rec.write_episode(log, start_nanos)?;
+        if let Err(e) = rec.write_episode(log, start_nanos) {
+            return Err(self.in_file(e));
+        }
         self.written_in_file += 1;
         if self.written_in_file == sim.recorder.episodes_per_file {
             self.finish()?;
@@ -231,21 +238,28 @@ impl<'c> Files<'c> {
     fn finish(&mut self) -> Result<(), SimError> {
         self.written_in_file = 0;
         match self.recorder.take() {
-            Some(rec) => finish_file(rec),
+            Some(rec) => finish_file(rec).map_err(|e| self.in_file(e)),
             None => Ok(()),
+        }
+    }
+
+    /// `error` as a failure to write the current file.
+    fn in_file(&self, error: SimError) -> SimError {
+        SimError::File {
+            path: self.path.clone(),
+            source: Box::new(error),
         }
     }
 }
 
 fn finish_file(recorder: McapRecorder<BufWriter<std::fs::File>>) -> Result<(), SimError> {
-    let io = |source| SimError::Io {
-        path: PathBuf::from("<mcap output>"),
-        source,
-    };
     let out = recorder.finish()?;
-    let mut file = out.into_inner().map_err(|e| io(e.into_error()))?;
+    let mut file = out
+        .into_inner()
+        .map_err(|e| SimError::Mcap(mcap::McapError::Io(e.into_error())))?;
     crate::summary_order::canonicalise_summary(&mut file)?;
-    file.sync_all().map_err(io)
+    file.sync_all()
+        .map_err(|e| SimError::Mcap(mcap::McapError::Io(e)))
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 //! directory and renamed into place, the last few kept, and `latest.json` naming the one
 //! to resume from.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -34,6 +35,20 @@ pub(crate) struct ModelFiles<'a> {
     pub(crate) params: &'a TrainParams,
     /// One row before training and one per epoch.
     pub(crate) log: &'a [TrainLogRow],
+    /// What the weights were trained on.
+    pub(crate) data: &'a DataRecord,
+}
+
+/// What a model was trained on, recorded in its `config.json` as `data`: the content
+/// hashes of the stage's inputs (images, classes, class relations) and the image
+/// preparation ingest applied to those images, which grounding must apply to camera
+/// images (`ingest.image` of the ingest stage's record, null when it has none).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DataRecord {
+    /// Input path → content hash.
+    pub inputs: BTreeMap<String, String>,
+    /// `ingest.image` as the dataset was made with.
+    pub image: serde_json::Value,
 }
 
 impl ModelFiles<'_> {
@@ -47,7 +62,11 @@ impl ModelFiles<'_> {
                 source,
             })?;
         let path = dir.join(CONFIG_FILE);
-        let config = serde_json::json!({ "train": self.params, "arch": self.params.arch() });
+        let config = serde_json::json!({
+            "train": self.params,
+            "arch": self.params.arch(),
+            "data": self.data,
+        });
         let bytes = serde_json::to_vec_pretty(&config).map_err(|source| LearnError::Serialise {
             path: path.clone(),
             source,
@@ -70,6 +89,9 @@ struct Latest {
     epoch: u32,
     dir: String,
     resume_key: serde_json::Value,
+    /// The inputs' hashes the checkpoint was trained on (absent in older records).
+    #[serde(default)]
+    data: Option<BTreeMap<String, String>>,
 }
 
 /// Where training resumes: after `epoch`, with the log so far.
@@ -86,6 +108,7 @@ pub(crate) struct Checkpointer {
     root: PathBuf,
     keep: u32,
     resume_key: serde_json::Value,
+    data: BTreeMap<String, String>,
 }
 
 /// Removes a file or directory tree; one that is not there is fine.
@@ -106,8 +129,13 @@ fn epoch_dir(epoch: u32) -> String {
 }
 
 impl Checkpointer {
-    /// Checkpoints of a run with `params` under `root`, keeping [`KEPT_CHECKPOINTS`].
-    pub(crate) fn new(root: PathBuf, params: &TrainParams) -> Result<Self, LearnError> {
+    /// Checkpoints of a run with `params` on the inputs with hashes `data`, under `root`,
+    /// keeping [`KEPT_CHECKPOINTS`].
+    pub(crate) fn new(
+        root: PathBuf,
+        params: &TrainParams,
+        data: &BTreeMap<String, String>,
+    ) -> Result<Self, LearnError> {
         let resume_key = params
             .resume_key()
             .map_err(|source| LearnError::Serialise {
@@ -118,6 +146,7 @@ impl Checkpointer {
             root,
             keep: KEPT_CHECKPOINTS,
             resume_key,
+            data: data.clone(),
         })
     }
 
@@ -131,13 +160,18 @@ impl Checkpointer {
         let dir = self.root.join(&name);
         remove_if_exists(&tmp).map_err(LearnError::io("removing", &tmp))?;
         std::fs::create_dir_all(&tmp).map_err(LearnError::io("creating", &tmp))?;
-        files.write(&tmp)?;
+        if let Err(e) = files.write(&tmp) {
+            // A checkpoint half written (a full disk) is no checkpoint: leave none.
+            let _ = remove_if_exists(&tmp);
+            return Err(e);
+        }
         remove_if_exists(&dir).map_err(LearnError::io("removing", &dir))?;
         std::fs::rename(&tmp, &dir).map_err(LearnError::io("moving into place", &dir))?;
         let latest = Latest {
             epoch,
             dir: name,
             resume_key: self.resume_key.clone(),
+            data: Some(self.data.clone()),
         };
         let path = self.root.join(LATEST_FILE);
         let bytes = serde_json::to_vec_pretty(&latest).map_err(|source| LearnError::Serialise {
@@ -159,7 +193,7 @@ impl Checkpointer {
     }
 
     /// Loads the latest checkpoint into `vs` when there is one; it must have been made
-    /// with the same config (all but the epochs).
+    /// with the same config (all but the epochs) on the same data.
     pub(crate) fn resume(&self, vs: &mut nn::VarStore) -> Result<Option<Resumed>, LearnError> {
         let path = self.root.join(LATEST_FILE);
         let bytes = match std::fs::read(&path) {
@@ -175,6 +209,19 @@ impl Checkpointer {
             })?;
         if latest.resume_key != self.resume_key {
             return Err(LearnError::OtherConfig { path });
+        }
+        let changed = match &latest.data {
+            None => "the checkpoint does not record its data".to_owned(),
+            Some(data) => self
+                .data
+                .iter()
+                .filter(|(input, hash)| data.get(*input) != Some(hash))
+                .map(|(input, _)| input.clone())
+                .collect::<Vec<_>>()
+                .join(", "),
+        };
+        if !changed.is_empty() {
+            return Err(LearnError::OtherData { path, changed });
         }
         let dir = self.root.join(&latest.dir);
         let weights = dir.join(WEIGHTS_FILE);

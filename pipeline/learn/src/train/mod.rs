@@ -27,7 +27,7 @@ use crate::arch::ArchParams;
 use crate::data::ImageSet;
 use crate::device::select_device;
 
-pub use checkpoint::{CONFIG_FILE, KEPT_CHECKPOINTS, LOG_FILE, WEIGHTS_FILE};
+pub use checkpoint::{CONFIG_FILE, DataRecord, KEPT_CHECKPOINTS, LOG_FILE, WEIGHTS_FILE};
 pub use params::TrainParams;
 pub use summary::TrainSummary;
 
@@ -140,6 +140,21 @@ fn load_split(
     Ok((Arc::new(images), split))
 }
 
+/// What the model is trained on: the inputs' hashes, and the image preparation from the
+/// ingest stage's record (null when the run directory has none, as in tests that write
+/// the tables directly).
+fn data_record(ctx: &StageContext) -> Result<DataRecord, LearnError> {
+    let run = unbolt_run::RunDir::new(ctx.input(""));
+    let image = run
+        .manifest(layout::stage::INGEST)?
+        .and_then(|m| m.config.get("ingest")?.get("image").cloned())
+        .unwrap_or(serde_json::Value::Null);
+    Ok(DataRecord {
+        inputs: ctx.input_hashes().clone(),
+        image,
+    })
+}
+
 impl TrainStage<'_> {
     /// The epoch to start after and the log so far: the latest checkpoint's when
     /// resuming from one, else epoch 0 with the L1 distances before training.
@@ -150,7 +165,11 @@ impl TrainStage<'_> {
         val: &ValPairs,
     ) -> Result<(u32, Vec<TrainLogRow>), LearnError> {
         let resumed = if self.resume {
-            checkpoints.resume(trainer.vs_mut())?
+            let resumed = checkpoints.resume(trainer.vs_mut())?;
+            if resumed.is_none() {
+                tracing::warn!("train: --resume found no checkpoint; training from the start");
+            }
+            resumed
         } else {
             None
         };
@@ -166,8 +185,8 @@ impl TrainStage<'_> {
         trainer: &mut Trainer,
         checkpoints: &Checkpointer,
         val: &ValPairs,
-        start: u32,
-        mut log: Vec<TrainLogRow>,
+        (start, mut log): (u32, Vec<TrainLogRow>),
+        data: &DataRecord,
     ) -> Result<Vec<TrainLogRow>, LearnError> {
         let p = &self.params.train;
         let epochs_to_run = p.epochs.saturating_sub(start);
@@ -200,6 +219,7 @@ impl TrainStage<'_> {
                 vs: trainer.vs(),
                 params: p,
                 log: &log,
+                data,
             };
             checkpoints.save(&files, epoch)?;
         }
@@ -243,9 +263,11 @@ impl Stage for TrainStage<'_> {
         let batches = pairs.div_ceil(p.batch_size).max(1);
         let mut trainer = Trainer::new(p, &arch, device, images.clone(), split.train, batches)?;
         let val = ValPairs::new(&images, &split.val, p.seed, device);
-        let checkpoints = Checkpointer::new(ctx.input(layout::CHECKPOINTS.path), p)?;
-        let (start, log) = self.start(&mut trainer, &checkpoints, &val)?;
-        let log = self.train_epochs(&mut trainer, &checkpoints, &val, start, log)?;
+        let data = data_record(ctx)?;
+        let checkpoints = Checkpointer::new(ctx.input(layout::CHECKPOINTS.path), p, &data.inputs)?;
+        let started = self.start(&mut trainer, &checkpoints, &val)?;
+        let start = started.0;
+        let log = self.train_epochs(&mut trainer, &checkpoints, &val, started, &data)?;
 
         let model_dir = ctx.output(layout::MODEL.path)?;
         std::fs::create_dir_all(&model_dir).map_err(LearnError::io("creating", &model_dir))?;
@@ -253,6 +275,7 @@ impl Stage for TrainStage<'_> {
             vs: trainer.vs(),
             params: p,
             log: &log,
+            data: &data,
         };
         files.write(&model_dir)?;
         let l1 = |r: &TrainLogRow| [r.l1_inclusive, r.l1_exclusive, r.l1_independent];

@@ -1,0 +1,456 @@
+//! The commit of a stage's outputs, crash-safe at every step, and the recovery that
+//! finishes or rolls back a commit a crashed process left behind.
+//!
+//! A stage writes its outputs into `.staging/<stage>-<pid>/`. Once they are complete the
+//! commit writes a journal, `.staging/<stage>-<pid>.commit.json`, naming the outputs and
+//! the manifest to write; from that moment the commit is decided and will be finished.
+//! Then each output's previous version is moved aside into `.staging/<stage>-<pid>.old/`
+//! and the staged one renamed into place, the manifest is written, and the aside copies,
+//! the staging area and last the journal are removed.
+//!
+//! Recovery, run by the next process that holds the run directory's lock:
+//! - a journal: the commit is rolled forward (each output not yet in place is moved in,
+//!   the journal's manifest written), whatever step the crash came at;
+//! - a staging area without a journal: the crash came before the commit was decided;
+//!   the staged files are removed and the previous outputs, never touched, stay;
+//! - temporary files of atomic writes (`.name.tmp-<pid>`) anywhere in the run
+//!   directory: removed.
+//!
+//! So after any crash the next command finds, for every stage, either the old outputs
+//! with the old manifest or the new outputs with the new manifest, complete.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Manifest, RunDir, RunError};
+
+/// The record that decides a commit: written before the first output moves.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct Journal {
+    /// The manifest name of the stage.
+    pub(crate) stage: String,
+    /// The process that committed.
+    pub(crate) pid: u32,
+    /// The outputs, relative to the run directory, in the order they are moved in.
+    pub(crate) outputs: Vec<PathBuf>,
+    /// The manifest to write once every output is in place.
+    pub(crate) manifest: Manifest,
+}
+
+/// Where one commit keeps its files, all under `.staging/`.
+#[derive(Debug, Clone)]
+pub(crate) struct CommitPaths {
+    /// The staged outputs (`<stage>-<pid>/`).
+    pub(crate) staging: PathBuf,
+    /// The previous outputs moved aside (`<stage>-<pid>.old/`).
+    pub(crate) aside: PathBuf,
+    /// The journal (`<stage>-<pid>.commit.json`).
+    pub(crate) journal: PathBuf,
+}
+
+impl CommitPaths {
+    /// The paths of a commit whose staging area is `staging`.
+    pub(crate) fn of(staging: PathBuf) -> Self {
+        let name = staging
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let parent = staging.parent().map(Path::to_path_buf).unwrap_or_default();
+        Self {
+            aside: parent.join(format!("{name}.old")),
+            journal: parent.join(format!("{name}.commit.json")),
+            staging,
+        }
+    }
+}
+
+/// A point where a test can stop a commit as a crash would. `UNBOLT_FAULT_COMMIT_STEP=N`
+/// aborts the process at the Nth step of its next commit (the fault-injection tests kill
+/// a real process there); unit tests stop the commit at step N with an error instead.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Faults {
+    crash_at: Option<usize>,
+    abort: bool,
+    step: usize,
+}
+
+/// The commit stopped where a fault was injected; nothing was cleaned up.
+#[derive(Debug)]
+pub(crate) struct Injected;
+
+/// The environment variable that makes a process abort inside its next commit.
+pub const FAULT_COMMIT_STEP: &str = "UNBOLT_FAULT_COMMIT_STEP";
+
+impl Faults {
+    /// Faults as the environment asks for (none unless [`FAULT_COMMIT_STEP`] is set).
+    pub(crate) fn from_env() -> Self {
+        Self {
+            crash_at: std::env::var(FAULT_COMMIT_STEP)
+                .ok()
+                .and_then(|s| s.parse().ok()),
+            abort: true,
+            step: 0,
+        }
+    }
+
+    /// Stops at step `n` with [`Injected`] (unit tests).
+    #[cfg(test)]
+    pub(crate) fn stop_at(n: usize) -> Self {
+        Self {
+            crash_at: Some(n),
+            abort: false,
+            step: 0,
+        }
+    }
+
+    fn step(&mut self) -> Result<(), Injected> {
+        self.step += 1;
+        if self.crash_at == Some(self.step) {
+            if self.abort {
+                eprintln!("{FAULT_COMMIT_STEP}: aborting at commit step {}", self.step);
+                std::process::abort();
+            }
+            return Err(Injected);
+        }
+        Ok(())
+    }
+}
+
+/// Why a commit did not finish.
+#[derive(Debug)]
+pub(crate) enum CommitError {
+    /// The file system failed: the commit is rolled forward by the next recovery.
+    Run(RunError),
+    /// A test stopped it.
+    Injected,
+}
+
+impl From<RunError> for CommitError {
+    fn from(e: RunError) -> Self {
+        Self::Run(e)
+    }
+}
+
+impl From<Injected> for CommitError {
+    fn from(_: Injected) -> Self {
+        Self::Injected
+    }
+}
+
+/// The number of fault points a commit of `outputs` outputs passes: the journal, two
+/// renames per output, the manifest, three removals.
+#[cfg(test)]
+pub(crate) fn steps_of(outputs: usize) -> usize {
+    1 + 2 * outputs + 1 + 3
+}
+
+/// Commits the staged outputs of `journal` and writes its manifest.
+pub(crate) fn commit(
+    run: &RunDir,
+    paths: &CommitPaths,
+    journal: &Journal,
+    faults: &mut Faults,
+) -> Result<(), CommitError> {
+    let json = serde_json::to_vec_pretty(journal).map_err(|source| RunError::Manifest {
+        path: paths.journal.clone(),
+        source,
+    })?;
+    faults.step()?;
+    crate::write_atomic(&paths.journal, &json)?;
+    roll_forward(run, paths, journal, faults)
+}
+
+/// Moves every output not yet in place into place, writes the manifest, removes the
+/// commit's files: the second half of a commit, and what recovery does with a journal.
+fn roll_forward(
+    run: &RunDir,
+    paths: &CommitPaths,
+    journal: &Journal,
+    faults: &mut Faults,
+) -> Result<(), CommitError> {
+    for rel in &journal.outputs {
+        let staged = paths.staging.join(rel);
+        let dest = run.path(rel);
+        faults.step()?;
+        if staged.exists() && dest.exists() {
+            // A directory cannot be renamed over a non-empty one: move the old one aside.
+            let aside = paths.aside.join(rel);
+            remove_if_exists(&aside)?;
+            create_parent(&aside)?;
+            std::fs::rename(&dest, &aside).map_err(|e| RunError::io("moving aside", &dest, e))?;
+        }
+        faults.step()?;
+        if staged.exists() {
+            create_parent(&dest)?;
+            std::fs::rename(&staged, &dest)
+                .map_err(|e| RunError::io("moving into place", &dest, e))?;
+        }
+    }
+    faults.step()?;
+    journal.manifest.save(&run.manifest_path(&journal.stage))?;
+    faults.step()?;
+    remove_if_exists(&paths.aside)?;
+    faults.step()?;
+    remove_if_exists(&paths.staging)?;
+    faults.step()?;
+    remove_if_exists(&paths.journal)?;
+    if let Some(staging_root) = paths.journal.parent() {
+        // Only when empty: another stage's interrupted files stay for its recovery.
+        let _ = std::fs::remove_dir(staging_root);
+    }
+    Ok(())
+}
+
+/// What a recovery found and did, one line each (empty: the run directory was clean).
+pub(crate) fn recover(run: &RunDir) -> Result<Vec<String>, RunError> {
+    match recover_with(run, &mut Faults::default()) {
+        Ok(done) => Ok(done),
+        Err(CommitError::Run(e)) => Err(e),
+        Err(CommitError::Injected) => unreachable!("no faults injected"),
+    }
+}
+
+fn recover_with(run: &RunDir, faults: &mut Faults) -> Result<Vec<String>, CommitError> {
+    let mut done = Vec::new();
+    let staging_root = run.staging_root();
+    let mut entries: Vec<PathBuf> = match std::fs::read_dir(&staging_root) {
+        Ok(rd) => rd
+            .map(|e| e.map(|e| e.path()))
+            .collect::<Result<_, _>>()
+            .map_err(|e| RunError::io("listing", &staging_root, e))?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(RunError::io("listing", &staging_root, e).into()),
+    };
+    entries.sort();
+    // Journals first: they decide what their staging and aside directories are for.
+    for journal_path in entries.iter().filter(|p| is_journal(p)) {
+        let bytes =
+            std::fs::read(journal_path).map_err(|e| RunError::io("reading", journal_path, e))?;
+        let journal: Journal =
+            serde_json::from_slice(&bytes).map_err(|source| RunError::Manifest {
+                path: journal_path.clone(),
+                source,
+            })?;
+        let name = journal_path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let staging = staging_root.join(name.trim_end_matches(".commit.json"));
+        let paths = CommitPaths::of(staging);
+        roll_forward(run, &paths, &journal, faults)?;
+        done.push(format!(
+            "finished the commit of `{}` that process {} left half done",
+            journal.stage, journal.pid
+        ));
+    }
+    for path in &entries {
+        if is_journal(path) || !path.exists() {
+            continue;
+        }
+        remove_if_exists(path)?;
+        done.push(format!(
+            "removed {}, left by an interrupted run",
+            path.display()
+        ));
+    }
+    let _ = std::fs::remove_dir(&staging_root);
+    let mut temps = Vec::new();
+    collect_temp_files(run.root(), &mut temps)?;
+    for tmp in temps {
+        remove_if_exists(&tmp)?;
+        done.push(format!(
+            "removed {}, a temporary file of an interrupted write",
+            tmp.display()
+        ));
+    }
+    Ok(done)
+}
+
+fn is_journal(path: &Path) -> bool {
+    path.file_name()
+        .is_some_and(|n| n.to_string_lossy().ends_with(".commit.json"))
+}
+
+/// Whether `name` is an atomic write's temporary name (`.name.tmp-<pid>`).
+pub(crate) fn is_temp_name(name: &str) -> bool {
+    name.starts_with('.')
+        && name
+            .rsplit_once(".tmp-")
+            .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
+fn collect_temp_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), RunError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(RunError::io("listing", dir, e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| RunError::io("listing", dir, e))?;
+        let path = entry.path();
+        let kind = entry
+            .file_type()
+            .map_err(|e| RunError::io("listing", &path, e))?;
+        if is_temp_name(&entry.file_name().to_string_lossy()) {
+            // A file, or a directory written whole and renamed (a checkpoint).
+            out.push(path);
+        } else if kind.is_dir() {
+            collect_temp_files(&path, out)?;
+        }
+    }
+    Ok(())
+}
+
+fn create_parent(path: &Path) -> Result<(), RunError> {
+    match path.parent() {
+        Some(parent) => std::fs::create_dir_all(parent)
+            .map_err(|e| RunError::io("creating directory", parent, e)),
+        None => Ok(()),
+    }
+}
+
+pub(crate) fn remove_if_exists(path: &Path) -> Result<(), RunError> {
+    let result = match std::fs::symlink_metadata(path) {
+        Ok(meta) if meta.is_dir() => std::fs::remove_dir_all(path),
+        Ok(_) => std::fs::remove_file(path),
+        Err(e) => Err(e),
+    };
+    match result {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(RunError::io("removing", path, e)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+
+    const OUTPUTS: [&str; 2] = ["out", "b.txt"];
+
+    fn manifest(tag: &str) -> Manifest {
+        Manifest {
+            stage: "make".into(),
+            stage_version: 1,
+            unbolt_version: "test".into(),
+            build: "b".into(),
+            config: serde_json::json!({ "tag": tag }),
+            inputs: BTreeMap::new(),
+            outputs: BTreeMap::new(),
+            started_unix_secs: 0,
+            duration_secs: 0.0,
+            summary: serde_json::Value::Null,
+        }
+    }
+
+    /// Writes one version of the outputs under `root`: a directory and a file.
+    fn write_outputs(root: &Path, tag: &str) {
+        std::fs::create_dir_all(root.join("out/deep")).unwrap();
+        std::fs::write(root.join("out/a.txt"), tag).unwrap();
+        std::fs::write(root.join("out/deep/c.txt"), tag).unwrap();
+        std::fs::write(root.join("b.txt"), tag).unwrap();
+    }
+
+    /// A run directory with the old outputs and manifest in place and the new ones
+    /// staged, and the commit that would move them in.
+    fn prepared() -> (tempfile::TempDir, RunDir, CommitPaths, Journal) {
+        let dir = tempfile::tempdir().unwrap();
+        let run = RunDir::new(dir.path());
+        write_outputs(dir.path(), "old");
+        manifest("old").save(&run.manifest_path("make")).unwrap();
+        let paths = CommitPaths::of(run.staging_root().join("make-1"));
+        write_outputs(&paths.staging, "new");
+        let journal = Journal {
+            stage: "make".into(),
+            pid: 1,
+            outputs: OUTPUTS.iter().map(PathBuf::from).collect(),
+            manifest: manifest("new"),
+        };
+        (dir, run, paths, journal)
+    }
+
+    /// Which version the run directory holds; panics unless outputs and manifest agree
+    /// and are complete, and nothing of the commit is left.
+    fn version(run: &RunDir) -> String {
+        let read = |rel: &str| std::fs::read_to_string(run.path(rel)).unwrap();
+        let tag = read("b.txt");
+        assert_eq!(read("out/a.txt"), tag);
+        assert_eq!(read("out/deep/c.txt"), tag);
+        let m = run.manifest("make").unwrap().unwrap();
+        assert_eq!(
+            m.config,
+            serde_json::json!({ "tag": tag }),
+            "manifest and outputs differ"
+        );
+        assert!(!run.staging_root().exists(), "the commit left its files");
+        tag
+    }
+
+    #[test]
+    fn a_commit_moves_every_output_in_and_leaves_nothing() {
+        let (_dir, run, paths, journal) = prepared();
+        commit(&run, &paths, &journal, &mut Faults::default()).unwrap();
+        assert_eq!(version(&run), "new");
+    }
+
+    #[test]
+    fn a_crash_at_any_step_of_a_commit_leaves_old_or_new_complete() {
+        for step in 1..=steps_of(OUTPUTS.len()) {
+            let (_dir, run, paths, journal) = prepared();
+            let stopped = commit(&run, &paths, &journal, &mut Faults::stop_at(step));
+            assert!(matches!(stopped, Err(CommitError::Injected)), "step {step}");
+            let done = recover(&run).unwrap();
+            assert!(!done.is_empty(), "step {step}: recovery had nothing to do");
+            let expected = if step == 1 { "old" } else { "new" };
+            assert_eq!(version(&run), expected, "crash at step {step}");
+        }
+    }
+
+    #[test]
+    fn a_crash_inside_recovery_is_recovered_by_the_next_one() {
+        for first in 2..=steps_of(OUTPUTS.len()) {
+            for second in 1..=steps_of(OUTPUTS.len()) {
+                let (_dir, run, paths, journal) = prepared();
+                let _ = commit(&run, &paths, &journal, &mut Faults::stop_at(first));
+                let _ = recover_with(&run, &mut Faults::stop_at(second));
+                recover(&run).unwrap();
+                assert_eq!(version(&run), "new", "crashes at {first}, then {second}");
+            }
+        }
+    }
+
+    #[test]
+    fn staging_without_a_journal_is_rolled_back() {
+        let (dir, run, paths, _journal) = prepared();
+        // A process that died while its stage ran: staged files, no journal.
+        assert!(paths.staging.exists());
+        std::fs::write(dir.path().join("out/.a.txt.tmp-99"), "half").unwrap();
+        std::fs::create_dir_all(dir.path().join("manifests")).unwrap();
+        std::fs::write(dir.path().join("manifests/.make.json.tmp-7"), "{").unwrap();
+        std::fs::create_dir_all(dir.path().join("ckpt/.epoch-0002.tmp-5")).unwrap();
+        std::fs::write(dir.path().join("ckpt/.epoch-0002.tmp-5/w"), "half").unwrap();
+        let done = recover(&run).unwrap();
+        assert_eq!(done.len(), 4, "{done:?}");
+        assert!(!dir.path().join("ckpt/.epoch-0002.tmp-5").exists());
+        assert_eq!(version(&run), "old");
+        assert!(!dir.path().join("out/.a.txt.tmp-99").exists());
+        assert!(!dir.path().join("manifests/.make.json.tmp-7").exists());
+        assert!(
+            recover(&run).unwrap().is_empty(),
+            "a second recovery finds nothing"
+        );
+    }
+
+    #[test]
+    fn temporary_names_are_recognised() {
+        assert!(is_temp_name(".epoch-0003.safetensors.tmp-1234"));
+        assert!(is_temp_name(".make.json.tmp-7"));
+        assert!(!is_temp_name("make.json"));
+        assert!(!is_temp_name(".lock"));
+        assert!(!is_temp_name(".x.tmp-"));
+        assert!(!is_temp_name(".x.tmp-12a"));
+    }
+}
