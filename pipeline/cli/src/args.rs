@@ -77,6 +77,10 @@ pub enum Command {
     /// Read MCAP bags (from the simulator or a real robot) into Parquet tables
     /// (raw/ → dataset/).
     Ingest(IngestArgs),
+    /// Show what bags hold (files, profile, writer, time range, compression, per topic
+    /// its type, encoding, count, rate and first image) and what ingest would make of
+    /// them with the current config. Reads only the bags.
+    Inspect(InspectArgs),
     /// Derive each image's class and group and the inclusive / exclusive / independent
     /// pair relations (dataset/ → relations/).
     Relate,
@@ -117,10 +121,22 @@ pub enum Command {
 /// `unbolt ingest`: the inputs; its other flags are shortcuts for `[ingest]` keys.
 #[derive(Debug, Args)]
 pub struct IngestArgs {
-    /// MCAP files or directories of them (default: the run directory's raw/). Bags from
-    /// other ROS 2 tooling with the same message types work as they are.
+    /// MCAP files, rosbag2 bag directories (metadata.yaml and its splits) or
+    /// directories of them (default: the run directory's raw/). Bags from other ROS 2
+    /// software: see [ingest.source] (`unbolt inspect` shows what a bag holds).
     #[arg(value_name = "FILES|DIRS")]
     pub inputs: Vec<std::path::PathBuf>,
+}
+
+/// `unbolt inspect`: the bags to look at.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// MCAP files, rosbag2 bag directories, or directories of them.
+    #[arg(value_name = "BAGS", required = true)]
+    pub bags: Vec<std::path::PathBuf>,
+    /// Print the reports as JSON (one array) instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `unbolt train`: --resume; its other flags are shortcuts for `[train]` keys.

@@ -68,6 +68,7 @@ fn run(cli: Cli, mut config: Config) -> anyhow::Result<ExitCode> {
         }
         Command::Simulate => stages::simulate(global, &config)?,
         Command::Ingest(args) => stages::ingest(global, &config, &args.inputs)?,
+        Command::Inspect(args) => stages::inspect(&config, &args)?,
         Command::Relate => stages::relate(global, &config)?,
         Command::Audit => stages::audit(global, true)?,
         Command::Train(args) => stages::train(global, &config, args.resume)?,

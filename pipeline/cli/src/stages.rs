@@ -87,8 +87,16 @@ pub fn ingest(
     inputs: &[std::path::PathBuf],
 ) -> anyhow::Result<()> {
     let bar = progress::bar(global.quiet, "ingest");
+    let mut ingest = config.ingest.clone();
+    if !ingest.source.labels.is_empty() {
+        // Like the inputs, the labels table is relative to the working directory.
+        ingest.source.labels = std::path::absolute(&ingest.source.labels)
+            .with_context(|| format!("resolving {}", ingest.source.labels))?
+            .display()
+            .to_string();
+    }
     let params = unbolt_dataset::IngestConfig {
-        ingest: config.ingest,
+        ingest,
         topics: config.topics.clone(),
     };
     // Paths on the command line are relative to the working directory, not to the run
@@ -319,4 +327,36 @@ fn done_verb(ran: bool, did: &str, again: &str) -> String {
     } else {
         format!("up to date (use --force to {again} again):")
     }
+}
+
+/// `unbolt inspect`: a report per bag, as text or JSON; reads only the bags (and the
+/// labels table when the source is one). A bag's content never fails the command: what
+/// cannot be read is in the report.
+pub fn inspect(config: &Config, args: &crate::args::InspectArgs) -> anyhow::Result<()> {
+    let bags = unbolt_dataset::bags(&args.bags).map_err(|e| classified(e, "finding the bags"))?;
+    let source = &config.ingest.source;
+    let labels = match source.kind {
+        unbolt_dataset::SourceKind::Labels => {
+            match unbolt_dataset::read_labels(std::path::Path::new(&source.labels)) {
+                Ok(rows) => Some(rows),
+                Err(e) => {
+                    tracing::warn!("inspect: the labels table cannot be read: {e}");
+                    None
+                }
+            }
+        }
+        _ => None,
+    };
+    let reports: Vec<unbolt_dataset::BagReport> = bags
+        .iter()
+        .map(|bag| unbolt_dataset::inspect(bag, &config.topics, source, labels.as_deref()))
+        .collect();
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&reports)?);
+    } else {
+        for r in &reports {
+            print!("{}", r.render());
+        }
+    }
+    Ok(())
 }

@@ -28,7 +28,9 @@ pub enum ImageError {
         height: u32,
     },
     /// An encoding of `sensor_msgs/msg/Image` that ingest does not read.
-    #[error("image encoding `{0}` is not supported (rgb8, bgr8, mono8)")]
+    #[error(
+        "image encoding `{0}` is not supported (rgb8, bgr8, mono8, rgba8, bgra8; mono16 and 16UC1 with ingest.source.mono16_max set)"
+    )]
     RawEncoding(String),
     /// The row stride is shorter than a row.
     #[error("image step {step} is shorter than a row of {width} {encoding} pixels ({row} bytes)")]
@@ -80,8 +82,59 @@ pub enum ImageError {
     },
 }
 
-/// Decodes an uncompressed image, checking that its buffer matches its header.
+/// Decodes an uncompressed image, checking that its buffer matches its header: rgb8,
+/// bgr8, mono8, rgba8 and bgra8 (alpha dropped); 16-bit mono needs a scale
+/// ([`decode_raw_scaled`]).
 pub fn decode_raw(msg: &ImageMsg) -> Result<RgbImage, ImageError> {
+    decode_raw_scaled(msg, None)
+}
+
+/// The pixel layout of a raw encoding: bytes per pixel, and how to read one.
+#[derive(Debug, Clone, Copy)]
+enum Layout {
+    Rgb,
+    Bgr,
+    Rgba,
+    Bgra,
+    Mono8,
+    /// 16-bit mono, scaled so that this value is white; big-endian or not.
+    Mono16 {
+        max: u16,
+        big_endian: bool,
+    },
+}
+
+impl Layout {
+    fn bytes(self) -> usize {
+        match self {
+            Self::Rgb | Self::Bgr => 3,
+            Self::Rgba | Self::Bgra => 4,
+            Self::Mono8 => 1,
+            Self::Mono16 { .. } => 2,
+        }
+    }
+
+    fn pixel(self, p: &[u8]) -> [u8; 3] {
+        match self {
+            Self::Rgb | Self::Rgba => [p[0], p[1], p[2]],
+            Self::Bgr | Self::Bgra => [p[2], p[1], p[0]],
+            Self::Mono8 => [p[0]; 3],
+            Self::Mono16 { max, big_endian } => {
+                let v = if big_endian {
+                    u16::from_be_bytes([p[0], p[1]])
+                } else {
+                    u16::from_le_bytes([p[0], p[1]])
+                };
+                let scaled = (u32::from(v.min(max)) * 255 / u32::from(max.max(1))) as u8;
+                [scaled; 3]
+            }
+        }
+    }
+}
+
+/// [`decode_raw`], and 16-bit mono (`mono16`, `16UC1`) scaled so that `mono16_max` is
+/// white; without a scale 16-bit images are refused (no one scale fits every camera).
+pub fn decode_raw_scaled(msg: &ImageMsg, mono16_max: Option<u16>) -> Result<RgbImage, ImageError> {
     let (w, h) = (msg.width, msg.height);
     if w == 0 || h == 0 {
         return Err(ImageError::Empty {
@@ -89,12 +142,19 @@ pub fn decode_raw(msg: &ImageMsg) -> Result<RgbImage, ImageError> {
             height: h,
         });
     }
-    let channels: u32 = match msg.encoding.as_str() {
-        "rgb8" | "bgr8" => 3,
-        "mono8" => 1,
-        other => return Err(ImageError::RawEncoding(other.to_owned())),
+    let layout = match (msg.encoding.as_str(), mono16_max) {
+        ("rgb8" | "8UC3", _) => Layout::Rgb,
+        ("bgr8", _) => Layout::Bgr,
+        ("rgba8" | "8UC4", _) => Layout::Rgba,
+        ("bgra8", _) => Layout::Bgra,
+        ("mono8" | "8UC1", _) => Layout::Mono8,
+        ("mono16" | "16UC1", Some(max)) => Layout::Mono16 {
+            max,
+            big_endian: msg.is_bigendian != 0,
+        },
+        (other, _) => return Err(ImageError::RawEncoding(other.to_owned())),
     };
-    let row = w as usize * channels as usize;
+    let row = w as usize * layout.bytes();
     let step = msg.step as usize;
     if step < row {
         return Err(ImageError::ShortStep {
@@ -104,27 +164,27 @@ pub fn decode_raw(msg: &ImageMsg) -> Result<RgbImage, ImageError> {
             row,
         });
     }
-    if msg.data.len() != step * h as usize {
+    let needed = step.saturating_mul(h as usize);
+    if msg.data.len() != needed {
         return Err(ImageError::Size {
             width: w,
             height: h,
             step,
-            needed: step * h as usize,
+            needed,
             has: msg.data.len(),
         });
     }
-    let mut out = RgbImage::new(w, h);
-    for (y, line) in msg.data.chunks_exact(step).enumerate() {
-        for x in 0..w as usize {
-            let px = match msg.encoding.as_str() {
-                "rgb8" => [line[x * 3], line[x * 3 + 1], line[x * 3 + 2]],
-                "bgr8" => [line[x * 3 + 2], line[x * 3 + 1], line[x * 3]],
-                _ => [line[x]; 3],
-            };
-            out.put_pixel(x as u32, y as u32, image::Rgb(px));
+    let mut out = Vec::with_capacity(w as usize * h as usize * 3);
+    for line in msg.data.chunks_exact(step) {
+        for p in line[..row].chunks_exact(layout.bytes()) {
+            out.extend_from_slice(&layout.pixel(p));
         }
     }
-    Ok(out)
+    // The buffer has w × h pixels by construction; from_raw checks it once more.
+    RgbImage::from_raw(w, h, out).ok_or(ImageError::Empty {
+        width: w,
+        height: h,
+    })
 }
 
 /// Decodes a compressed image (png or jpeg).

@@ -9,8 +9,12 @@ use serde::{Deserialize, Serialize};
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
 use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Table, Topics};
 
+use crate::bags::{Bag, bags};
+use crate::foreign::ForeignBag;
 use crate::images::ImagePrep;
+use crate::labels::{LabelRow, read_labels};
 use crate::reader::{FileIngest, FileRows, mcap_files};
+use crate::source::{SourceKind, SourceParams};
 use crate::{DatasetError, Skip, write_rows};
 
 /// The stage's name.
@@ -21,7 +25,7 @@ pub const STAGE_VERSION: u32 = 1;
 pub const DATASET_DIR: &str = layout::DATASET.path;
 
 /// The `[ingest]` config table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IngestParams {
     /// Centre crop and resize applied to every image (`[ingest.image]`).
@@ -29,6 +33,10 @@ pub struct IngestParams {
     /// Leave out episodes that are incomplete or inconsistent instead of failing;
     /// every skip is reported. Default false.
     pub skip_bad_episodes: bool,
+    /// Where episodes, primitives and images come from (`[ingest.source]`): unbolt's
+    /// own messages by default, or a String topic or a labels table for bags that
+    /// other software recorded.
+    pub source: SourceParams,
 }
 
 /// What decides the dataset, as recorded in the manifest:
@@ -50,6 +58,7 @@ impl Params for IngestConfig {
         ] {
             unbolt_run::ensure(px != Some(0), key, || "must be at least 1 px".into())?;
         }
+        self.ingest.source.check()?;
         check_topics(&self.topics)
     }
 }
@@ -130,11 +139,16 @@ impl Stage for Ingest<'_> {
     }
 
     fn inputs(&self) -> Vec<Input> {
-        if self.inputs.is_empty() {
+        let mut inputs = if self.inputs.is_empty() {
             vec![Input::Artifact(layout::RAW)]
         } else {
             self.inputs.iter().map(Input::external).collect()
+        };
+        let source = &self.params.ingest.source;
+        if source.kind == SourceKind::Labels {
+            inputs.push(Input::external(&source.labels));
         }
+        inputs
     }
 
     fn outputs(&self) -> Vec<PathBuf> {
@@ -147,8 +161,15 @@ impl Stage for Ingest<'_> {
         } else {
             self.inputs.clone()
         };
-        let files = mcap_files(&search)?;
-        let results = self.read_files(ctx, &files)?;
+        let (files, results) = if self.params.ingest.source.kind == SourceKind::Unbolt {
+            let files = mcap_files(&search)?;
+            let results = self.read_files(ctx, &files)?;
+            (files, results)
+        } else {
+            let bags = bags(&search)?;
+            let results = self.read_bags(ctx, &bags)?;
+            (bags.into_iter().map(|b| b.path).collect(), results)
+        };
         // File names are recorded relative to the run directory when inside it.
         let root = ctx.input("");
         let (dataset, summary) = Dataset::merge(&root, &files, results)?;
@@ -183,6 +204,59 @@ impl Ingest<'_> {
                     ingest.skip_bad_episodes,
                 )
                 .run(part);
+                self.progress.inc(1);
+                rows
+            })
+            .collect()
+    }
+}
+
+impl Ingest<'_> {
+    /// Reads every bag with the foreign source (in parallel), each writing its own part
+    /// of `dataset/images`; the labels table, when the source is one, is read first and
+    /// every row must belong to one of the bags.
+    fn read_bags(&self, ctx: &StageContext, bags: &[Bag]) -> Result<Vec<FileRows>, DatasetError> {
+        let ingest = &self.params.ingest;
+        let labels: Vec<LabelRow> = match ingest.source.kind {
+            SourceKind::Labels => {
+                let path = ctx.input(&ingest.source.labels);
+                let rows = read_labels(&path)?;
+                if let Some(r) = rows.iter().find(|r| !bags.iter().any(|b| b.name == r.bag)) {
+                    return Err(DatasetError::File {
+                        path,
+                        problem: format!(
+                            "row {}: bag `{}` is not among the inputs ({})",
+                            r.row,
+                            r.bag,
+                            bags.iter()
+                                .map(|b| b.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    });
+                }
+                rows
+            }
+            _ => Vec::new(),
+        };
+        self.progress.set_length(bags.len() as u64);
+        let parts: Vec<PathBuf> = (0..bags.len())
+            .map(|i| ctx.output(layout::IMAGES.join(format!("part-{i:04}.parquet"))))
+            .collect::<Result<_, _>>()?;
+        bags.par_iter()
+            .zip(parts.par_iter())
+            .enumerate()
+            .map(|(i, (bag, part))| {
+                let reader = ForeignBag {
+                    bag,
+                    ordinal: i as u32,
+                    source: &ingest.source,
+                    topics: &self.params.topics,
+                    prep: ingest.image,
+                    skip_bad: ingest.skip_bad_episodes,
+                    labels: labels.iter().filter(|r| r.bag == bag.name).collect(),
+                };
+                let rows = reader.run(part);
                 self.progress.inc(1);
                 rows
             })
@@ -286,10 +360,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_manifest_records_the_config_as_before() {
-        // As the closure-era stage recorded it for default parameters.
+    fn the_manifest_records_the_whole_config() {
+        // As the closure-era stage recorded it for default parameters, and the source.
         let before: serde_json::Value = serde_json::from_str(
-            r#"{"ingest": {"image": {"crop_px": null, "resize_px": null}, "skip_bad_episodes": false},
+            r#"{"ingest": {"image": {"crop_px": null, "resize_px": null}, "skip_bad_episodes": false,
+                           "source": {"kind": "unbolt", "camera_topic": "", "action_topic": "",
+                                      "episode_start_topic": "", "episode_end_topic": "", "labels": "",
+                                      "image_tolerance_ms": 500, "mono16_max": 0, "names": {},
+                                      "scenario": "recorded"}},
                 "topics": {"action": "/unbolt/action", "compressed_image": "/camera/image_raw/compressed",
                            "episode_end": "/unbolt/episode_end", "episode_start": "/unbolt/episode_start",
                            "ground_truth": "/unbolt/ground_truth", "image": "/camera/image_raw",

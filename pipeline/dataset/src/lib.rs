@@ -12,13 +12,19 @@
 
 mod assemble;
 mod audit;
+mod bags;
+mod foreign;
 mod image_part;
 mod images;
 mod ingest_stage;
+mod inspect;
+mod labels;
 mod messages;
 mod reader;
 mod relate_stage;
 mod relations;
+mod ros_types;
+mod source;
 
 #[cfg(test)]
 mod assemble_tests;
@@ -32,14 +38,22 @@ pub use audit::{
     AUDIT_DIR, AUDIT_STAGE, Audit, AuditParams, AuditReport, build as build_audit, read_report,
     render as render_audit,
 };
-pub use images::{ImageError, ImagePrep, crop_and_resize, decode_compressed, decode_raw, prepare};
+pub use bags::{Bag, METADATA_FILE, bags};
+pub use images::{
+    ImageError, ImagePrep, crop_and_resize, decode_compressed, decode_raw, decode_raw_scaled,
+    prepare,
+};
 pub use ingest_stage::{DATASET_DIR, Ingest, IngestConfig, IngestParams, IngestSummary, STAGE};
+pub use inspect::{BagReport, FileReport, IngestView, TopicReport, inspect};
+pub use labels::{LabelRow, read_labels};
 pub use reader::mcap_files;
 pub use relate_stage::{
     META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, Relate, RelateConfig, RelateParams,
     RelateSummary,
 };
 pub use relations::{Classes, PairsInfo, Retries, class_relations, classify, pair_counts, pairs};
+pub use ros_types::{normalize_type, unsupported_encoding};
+pub use source::{SourceKind, SourceParams, Word};
 pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 
 use std::path::{Path, PathBuf};

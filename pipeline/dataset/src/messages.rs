@@ -57,11 +57,15 @@ pub(crate) struct McapMessages {
     path: PathBuf,
     file: File,
     len_bytes: u64,
+    /// Bytes of the file not yet handed to the reader.
+    left: u64,
     reader: LinearReader,
     schemas: HashMap<u16, String>,
     channels: HashMap<u16, Arc<ChannelInfo>>,
     messages: u64,
     done: bool,
+    header: Option<(String, String)>,
+    chunk_compression: std::collections::BTreeMap<String, u64>,
 }
 
 impl McapMessages {
@@ -89,17 +93,30 @@ impl McapMessages {
             path: path.to_path_buf(),
             file,
             len_bytes,
+            left: len_bytes,
             reader: LinearReader::new_with_options(options),
             schemas: HashMap::new(),
             channels: HashMap::new(),
             messages: 0,
             done: false,
+            header: None,
+            chunk_compression: std::collections::BTreeMap::new(),
         })
     }
 
     /// The file's size.
     pub(crate) fn len_bytes(&self) -> u64 {
         self.len_bytes
+    }
+
+    /// The header's profile and library, once the header was read.
+    pub(crate) fn header(&self) -> Option<&(String, String)> {
+        self.header.as_ref()
+    }
+
+    /// Chunks per compression, as far as the summary's chunk indexes were read.
+    pub(crate) fn chunk_compression(&self) -> &std::collections::BTreeMap<String, u64> {
+        &self.chunk_compression
     }
 
     /// The next channel or message; `Ok(None)` at the end of the file.
@@ -109,11 +126,18 @@ impl McapMessages {
                 None => return Ok(None),
                 Some(Err(source)) => return Err(self.mcap_err(source)),
                 Some(Ok(LinearReadEvent::ReadRequest(n))) => {
-                    let buf = self.reader.insert(n.max(READ_BYTES));
+                    // Never a buffer larger than what the file has left: a corrupt length
+                    // inside a record the reader does not check against the record's own
+                    // length (a chunk's compression name) asks for gigabytes, which a
+                    // small file cannot hold; the reader then reports the file ending in
+                    // the middle of a record.
+                    let left = usize::try_from(self.left).unwrap_or(usize::MAX);
+                    let buf = self.reader.insert(n.max(READ_BYTES).min(left));
                     let read = self
                         .file
                         .read(buf)
                         .map_err(|e| DatasetError::io(&self.path, e))?;
+                    self.left = self.left.saturating_sub(read as u64);
                     self.reader.notify_read(read);
                     continue;
                 }
@@ -124,6 +148,17 @@ impl McapMessages {
                 source,
             })?;
             match record {
+                Record::Header(header) => {
+                    self.header = Some((header.profile, header.library));
+                }
+                Record::ChunkIndex(index) => {
+                    let name = if index.compression.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        index.compression
+                    };
+                    *self.chunk_compression.entry(name).or_default() += 1;
+                }
                 Record::Schema { header, .. } => {
                     self.schemas.insert(header.id, header.name);
                 }

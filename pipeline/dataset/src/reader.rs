@@ -12,7 +12,9 @@ use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Topics};
 use crate::assemble::{Assembled, Assembler, BadEpisode, Episode, Fatal, Kind, Message};
 use crate::image_part::ImagePart;
 use crate::images::ImagePrep;
+use crate::ingest_stage::IngestConfig;
 use crate::messages::{ChannelInfo, McapEvent, McapMessages};
+use crate::ros_types::{normalize_type, payload, unsupported_encoding};
 use crate::{DatasetError, Skip};
 
 /// Each topic's kind; a topic named twice (which [`crate::IngestConfig`]'s check
@@ -111,13 +113,20 @@ impl<'a> FileIngest<'a> {
             if !seen.contains(&kind) {
                 seen.push(kind);
             }
+            // rosbag2's per-message compression: the payload is a zstd frame.
+            let data = payload(&msg.data).map_err(|e| {
+                self.file_err(format!(
+                    "message {} on {}: {e}",
+                    msg.index, msg.channel.topic
+                ))
+            })?;
             let message = Message {
                 index: msg.index,
                 topic: &msg.channel.topic,
                 kind,
                 // Saturates: a log time past the year 2262 does not fit.
                 log_time_ns: i64::try_from(msg.log_time).unwrap_or(i64::MAX),
-                data: &msg.data,
+                data: &data,
             };
             match assembler.feed(&message).map_err(|f| self.fatal(f))? {
                 None => {}
@@ -140,17 +149,15 @@ impl<'a> FileIngest<'a> {
         };
         let schema = &channel.schema_name;
         let expected = kind.message_type().name;
-        if schema != expected {
+        // The older spelling `pkg/Type` is the same type as `pkg/msg/Type`.
+        if normalize_type(schema) != expected {
             return Err(self.file_err(format!(
                 "topic {} has message type `{schema}`, expected `{expected}`",
                 channel.topic
             )));
         }
-        if channel.message_encoding != "cdr" {
-            return Err(self.file_err(format!(
-                "topic {} has message encoding `{}`, expected `cdr`",
-                channel.topic, channel.message_encoding
-            )));
+        if let Some(why) = unsupported_encoding("", &channel.message_encoding) {
+            return Err(self.file_err(format!("topic {} {why}", channel.topic)));
         }
         Ok(())
     }
@@ -228,6 +235,24 @@ impl<'a> FileIngest<'a> {
     }
 }
 
+impl IngestConfig {
+    /// Reads one MCAP file as the `ingest` stage reads each of its inputs (as its first
+    /// file, with this config's topics, image preparation and skipping), writing its
+    /// images to the Parquet file `images_out` and returning its rows; no run directory
+    /// is involved. For tools and the fuzz targets (`fuzz/`) that drive ingest's MCAP,
+    /// CDR and image decoding on one file.
+    pub fn read_file(&self, path: &Path, images_out: &Path) -> Result<FileRows, DatasetError> {
+        FileIngest::new(
+            path,
+            0,
+            &self.topics,
+            self.ingest.image,
+            self.ingest.skip_bad_episodes,
+        )
+        .run(images_out)
+    }
+}
+
 impl FileRows {
     fn add(&mut self, episode: Episode, images: &mut ImagePart) -> Result<(), DatasetError> {
         self.episodes.push(episode.row);
@@ -238,33 +263,11 @@ impl FileRows {
     }
 }
 
-/// The MCAP files among `inputs` (files as given, directories' `*.mcap` sorted).
+/// The MCAP files among `inputs`, bag by bag (see [`crate::bags`]): files as given, a
+/// rosbag2 bag directory's splits in its metadata order, other directories' bags sorted.
 pub fn mcap_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, DatasetError> {
-    let mut files = Vec::new();
-    for input in inputs {
-        if input.is_dir() {
-            let mut found: Vec<PathBuf> = Vec::new();
-            for entry in std::fs::read_dir(input).map_err(|e| DatasetError::io(input, e))? {
-                let path = entry.map_err(|e| DatasetError::io(input, e))?.path();
-                if path.extension().is_some_and(|x| x == "mcap") {
-                    found.push(path);
-                }
-            }
-            found.sort();
-            files.extend(found);
-        } else if input.exists() {
-            files.push(input.clone());
-        } else {
-            return Err(DatasetError::io(
-                input,
-                std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory"),
-            ));
-        }
-    }
-    if files.is_empty() {
-        return Err(DatasetError::NoInput {
-            searched: inputs.to_vec(),
-        });
-    }
-    Ok(files)
+    Ok(crate::bags::bags(inputs)?
+        .into_iter()
+        .flat_map(|bag| bag.files)
+        .collect())
 }
