@@ -6,6 +6,7 @@ mod cli;
 mod dataset;
 mod faults;
 mod operators;
+mod own_logs;
 mod regressions;
 mod simulate;
 mod support;

@@ -498,6 +498,7 @@ impl ForeignBag<'_> {
             .flat_map(|p| p.frames.iter().map(|(_, f)| (f.key, f.compressed)))
             .collect();
         let mut out = HashMap::new();
+        let mut first: Option<(String, String)> = None;
         for (f, file) in self.bag.files.iter().enumerate() {
             if !wanted.keys().any(|(wf, _)| *wf == f) {
                 continue;
@@ -509,35 +510,53 @@ impl ForeignBag<'_> {
                 let Some(compressed) = wanted.remove(&(f, msg.index)) else {
                     continue;
                 };
-                let image = self.decode_one(&msg.data, compressed).map_err(|e| {
-                    format!(
-                        "message {} on {} of {}: {e}",
-                        msg.index,
-                        msg.channel.topic,
-                        file.display()
-                    )
-                });
+                let at = format!(
+                    "message {} on {} of {}",
+                    msg.index,
+                    msg.channel.topic,
+                    file.display()
+                );
+                let image = match self.decode_one(&msg.data, compressed) {
+                    Ok((image, encoding)) => {
+                        // One camera, one encoding: a topic whose images change encoding
+                        // midway is two cameras or a misconfigured driver.
+                        match &first {
+                            None => first = Some((encoding, at)),
+                            Some((e, where_)) if *e != encoding => {
+                                return Err(self.bad(format!(
+                                    "the camera's images come in two encodings: {e} ({where_}) and {encoding} ({at})"
+                                )));
+                            }
+                            Some(_) => {}
+                        }
+                        Ok(image)
+                    }
+                    Err(e) => Err(format!("{at}: {e}")),
+                };
                 out.insert((f, msg.index), image);
+                if !wanted.keys().any(|(wf, _)| *wf == f) {
+                    break;
+                }
             }
         }
         Ok(out)
     }
 
-    fn decode_one(&self, data: &[u8], compressed: bool) -> Result<RgbImage, String> {
+    /// The prepared image and its encoding (raw) or format (compressed).
+    fn decode_one(&self, data: &[u8], compressed: bool) -> Result<(RgbImage, String), String> {
         let data = payload(data)?;
-        let image = if compressed {
+        let (image, encoding) = if compressed {
             let msg: CompressedImageMsg =
                 decode_cdr(&data).map_err(|e| format!("not CDR of CompressedImage: {e}"))?;
-            decode_compressed(&msg)
+            (decode_compressed(&msg), msg.format)
         } else {
             let msg: ImageMsg = decode_cdr(&data).map_err(|e| format!("not CDR of Image: {e}"))?;
-            decode_raw_scaled(
-                &msg,
-                (self.source.mono16_max > 0).then_some(self.source.mono16_max),
-            )
+            let scale = (self.source.mono16_max > 0).then_some(self.source.mono16_max);
+            (decode_raw_scaled(&msg, scale), msg.encoding)
         };
         image
             .and_then(|img| crop_and_resize(img, self.prep))
+            .map(|img| (img, encoding))
             .map_err(|e| e.to_string())
     }
 

@@ -1,0 +1,444 @@
+//! Bags that other software recorded: the real files of `../shared/corpus/ros2-bags/`
+//! (read in place, never copied into the repository), a bag with a String action topic
+//! written by the Python `mcap-ros2-support` writer, and a rosbag2 bag directory with
+//! per-message zstd written by the Python `mcap` writer.
+
+use std::path::{Path, PathBuf};
+
+use predicates::prelude::*;
+
+use crate::support::{interop_python, repo_root, unbolt, unbolt_in};
+
+/// The shared corpus, or `None` (with a visible message) when it is not beside the
+/// checkout.
+fn corpus() -> Option<PathBuf> {
+    let dir = repo_root().join("../shared/corpus/ros2-bags");
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("SKIPPED: {} is absent", dir.display());
+        None
+    }
+}
+
+fn corpus_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    for sub in ["real", "hybrid"] {
+        let mut found: Vec<PathBuf> = std::fs::read_dir(dir.join(sub))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+            .collect();
+        found.sort();
+        files.extend(found);
+    }
+    files
+}
+
+fn run_python(python: &str, script: &str, args: &[&Path]) -> String {
+    let out = std::process::Command::new(python)
+        .arg("-c")
+        .arg(script)
+        .args(args)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "python failed: {stderr}");
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn inspect_runs_on_every_corpus_file_and_ingest_reads_it_or_names_the_problem() {
+    let Some(dir) = corpus() else { return };
+    let files = corpus_files(&dir);
+    assert!(files.len() >= 30, "{} corpus files", files.len());
+    let mut ingested = Vec::new();
+    for file in &files {
+        let name = file.file_name().unwrap().to_string_lossy().into_owned();
+        let out = unbolt().arg("inspect").arg(file).assert().success();
+        let text = String::from_utf8_lossy(&out.get_output().stdout).into_owned();
+        assert!(
+            text.contains("ingest (source unbolt)") && text.contains(&name),
+            "{name}: {text}"
+        );
+        let json = unbolt()
+            .args(["inspect", "--json"])
+            .arg(file)
+            .assert()
+            .success();
+        let report: serde_json::Value = serde_json::from_slice(&json.get_output().stdout).unwrap();
+        assert!(report[0]["topics"].is_array(), "{name}");
+
+        let run = tempfile::tempdir().unwrap();
+        let result = unbolt_in(run.path()).arg("ingest").arg(file).assert();
+        let output = result.get_output();
+        if output.status.success() {
+            ingested.push(name);
+            continue;
+        }
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(3), "{name}: {stderr}");
+        assert!(
+            stderr.contains(&name),
+            "{name}: the error names the file: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+        assert!(
+            !run.path().join("dataset").exists(),
+            "{name}: no Parquet left behind"
+        );
+    }
+    // Our episodes carrying third-party camera payloads: the Gazebo frames as CDR, and
+    // the same frames still zstd-compressed as rosbag2 recorded them.
+    for expected in ["hybrid_gazebo_image.mcap", "hybrid_amber_zstd_payload.mcap"] {
+        assert!(
+            ingested.iter().any(|n| n == expected),
+            "{expected} did not ingest: {ingested:?}"
+        );
+    }
+}
+
+/// Decodes the amber bag with the reference readers (`mcap`, `zstandard`,
+/// `mcap-ros2-support`) and compares every frame with the images table, byte for byte.
+const COMPARE_AMBER: &str = r#"
+import sys, zstandard, pyarrow.parquet as pq
+from mcap.reader import make_reader
+from mcap_ros2._dynamic import generate_dynamic
+bag, images = sys.argv[1], sys.argv[2]
+frames = []
+with open(bag, "rb") as f:
+    for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+        data = message.data
+        if data[:4] == b"\x28\xb5\x2f\xfd":
+            data = zstandard.ZstdDecompressor().decompress(data)
+        img = generate_dynamic(schema.name, schema.data.decode())[schema.name](data)
+        assert img.encoding == "rgb8", img.encoding
+        rows = [bytes(img.data[y * img.step : y * img.step + img.width * 3]) for y in range(img.height)]
+        frames.append((img.width, img.height, b"".join(rows)))
+table = pq.read_table(images).sort_by("image_id").to_pylist()
+assert len(table) == len(frames), (len(table), len(frames))
+for row, (w, h, pixels) in zip(table, frames):
+    assert (row["width"], row["height"]) == (w, h), (row["width"], row["height"], w, h)
+    assert row["data"] == pixels, "pixels differ"
+print(f"{len(frames)} frames equal")
+"#;
+
+#[test]
+fn the_real_gazebo_bag_ingests_with_a_labels_table_pixel_for_pixel() {
+    let Some(dir) = corpus() else { return };
+    let bag = dir.join("real/amber__soccer_goal_12.mcap");
+    let work = tempfile::tempdir().unwrap();
+    let labels = work.path().join("labels.csv");
+    // The bag's two frames are logged at 8297777777 and 8331088888 ns.
+    std::fs::write(
+        &labels,
+        "bag,episode,primitive,start_time_ns,end_time_ns,symbol\n\
+         amber__soccer_goal_12,1,approach_bolt,8200000000,8297777777,\n\
+         amber__soccer_goal_12,1,Mate,8297777778,8331088888,\n\
+         amber__soccer_goal_12,1,Insert,8331088888,8331088888,s1\n",
+    )
+    .unwrap();
+    let config = work.path().join("unbolt.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[ingest.source]\nkind = \"labels\"\nlabels = \"{}\"\n[ingest.source.names]\napproach_bolt = \"Approach\"\n",
+            labels.display()
+        ),
+    )
+    .unwrap();
+    let run = work.path().join("run");
+    unbolt_in(&run)
+        .arg("--config")
+        .arg(&config)
+        .arg("inspect")
+        .arg(&bag)
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("first image rgb8 640x480")
+                .and(predicate::str::contains("2 zstd payloads"))
+                .and(predicate::str::contains(
+                    "3 rows for bag amber__soccer_goal_12",
+                ))
+                .and(predicate::str::contains("ready")),
+        );
+    unbolt_in(&run)
+        .arg("--config")
+        .arg(&config)
+        .arg("ingest")
+        .arg(&bag)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "wrote 1 episodes, 4 steps, 2 images",
+        ));
+    let episodes = std::fs::read(run.join("manifests/ingest.json")).unwrap();
+    let manifest: serde_json::Value = serde_json::from_slice(&episodes).unwrap();
+    assert_eq!(
+        manifest["summary"]["sequence_types"],
+        serde_json::json!({"AMI": 1})
+    );
+    assert!(
+        manifest["inputs"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .any(|k| k.ends_with("labels.csv")),
+        "the labels table is an input: {}",
+        manifest["inputs"]
+    );
+    if let Some(python) = interop_python() {
+        let out = run_python(&python, COMPARE_AMBER, &[&bag, &run.join("dataset/images")]);
+        assert!(out.contains("2 frames equal"), "{out}");
+    }
+
+    // The same bag with a labels row outside its time range: named, nothing written.
+    std::fs::write(
+        &labels,
+        "bag,episode,primitive,start_time_ns,end_time_ns\namber__soccer_goal_12,1,Approach,1,9000000000\n",
+    )
+    .unwrap();
+    let other = work.path().join("run2");
+    unbolt_in(&other)
+        .arg("--config")
+        .arg(&config)
+        .arg("ingest")
+        .arg(&bag)
+        .assert()
+        .code(3)
+        .stderr(
+            predicate::str::contains("labels.csv")
+                .and(predicate::str::contains("outside the bag's time range")),
+        );
+    assert!(!other.join("dataset").exists());
+}
+
+/// Writes a bag as a cell would record it with `ros2 bag record`: a camera topic
+/// (sensor_msgs/msg/Image rgb8, 8×8) and std_msgs/msg/String topics for the primitives
+/// and the episode boundaries, two episodes, with the camera messages written after
+/// the names in the file so that only their log times place them.
+const WRITE_STRING_BAG: &str = r#"
+import sys
+from mcap_ros2.writer import Writer
+IMAGE = """std_msgs/Header header
+uint32 height
+uint32 width
+string encoding
+uint8 is_bigendian
+uint32 step
+uint8[] data
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec"""
+S = 1_000_000_000
+names = [  # (time, topic, text)
+    (1.00, "/cell/start", "go"), (1.10, "/cell/primitive", "approach_bolt"),
+    (1.30, "/cell/primitive", "mate"), (1.50, "/cell/primitive", "insert"),
+    (1.50, "/cell/primitive", "fitted"), (1.70, "/cell/primitive", "unscrew"),
+    (1.70, "/cell/primitive", "bolt_out"), (1.80, "/cell/end", "done"),
+    (2.00, "/cell/start", "go"), (2.10, "/cell/primitive", "approach_bolt"),
+    (2.30, "/cell/primitive", "push"), (2.50, "/cell/primitive", "insert"),
+    (2.50, "/cell/primitive", "fitted"), (2.70, "/cell/primitive", "unscrew"),
+    (2.70, "/cell/primitive", "bolt_out"), (2.80, "/cell/end", "done"),
+]
+frames = [0.95, 1.12, 1.31, 2.05, 2.14, 2.33]
+with open(sys.argv[1], "wb") as f:
+    w = Writer(f)
+    string = w.register_msgdef("std_msgs/msg/String", "string data")
+    image = w.register_msgdef("sensor_msgs/msg/Image", IMAGE)
+    for t, topic, text in names:
+        w.write_message(topic, string, {"data": text}, log_time=int(t * S), publish_time=int(t * S))
+    for i, t in enumerate(frames):
+        ns = int(t * S)
+        # With "mixed", the third frame is mono8: one topic, two encodings.
+        mono = len(sys.argv) > 2 and i == 2
+        channels = 1 if mono else 3
+        pixels = bytes((i * 40 + k) % 256 for k in range(8 * 8 * channels))
+        msg = {"header": {"stamp": {"sec": ns // S, "nanosec": ns % S}, "frame_id": "cam"},
+               "height": 8, "width": 8, "encoding": "mono8" if mono else "rgb8", "is_bigendian": 0,
+               "step": 8 * channels, "data": pixels}
+        w.write_message("/camera/image_raw", image, msg, log_time=ns, publish_time=ns)
+    w.finish()
+"#;
+
+const STRING_SOURCE: &str = "[ingest.source]\nkind = \"string-topic\"\naction_topic = \"/cell/primitive\"\nepisode_start_topic = \"/cell/start\"\nepisode_end_topic = \"/cell/end\"\nimage_tolerance_ms = 100\n[ingest.source.names]\napproach_bolt = \"Approach\"\nunscrew = \"Disassemble\"\nfitted = \"s1\"\nbolt_out = \"s2\"\n";
+
+#[test]
+fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
+    let Some(python) = interop_python() else {
+        eprintln!("SKIPPED: no Python with mcap-ros2-support (set UNBOLT_PYTHON)");
+        return;
+    };
+    let work = tempfile::tempdir().unwrap();
+    let bag = work.path().join("cell_run.mcap");
+    run_python(&python, WRITE_STRING_BAG, &[&bag]);
+    let config = work.path().join("unbolt.toml");
+    std::fs::write(&config, STRING_SOURCE).unwrap();
+    let run = work.path().join("run");
+    unbolt_in(&run)
+        .arg("--config")
+        .arg(&config)
+        .arg("ingest")
+        .arg(&bag)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "wrote 2 episodes, 10 steps, 4 images",
+        ));
+    unbolt_in(&run).args(["-q", "relate"]).assert().success();
+    unbolt_in(&run).args(["-q", "audit"]).assert().success();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("audit/report.json")).unwrap()).unwrap();
+    assert_eq!(
+        report["sequence_types"],
+        serde_json::json!({"AMID": 1, "APID": 1})
+    );
+    // Each image is the first after its primitive ended: 1.12 s after Approach at 1.10,
+    // 1.31 s after Mate at 1.30 (not 0.95, before the episode, nor 2.05).
+    let steps = run_python(
+        &python,
+        "import sys, pyarrow.parquet as pq\nfor r in pq.read_table(sys.argv[1]).to_pylist():\n    print(r['episode_id'], r['step'], r['action'], r['observation'], r['symbol'], r['log_time_ns'])",
+        &[&run.join("dataset/steps.parquet")],
+    );
+    for line in [
+        "cell_run/e000 1 Approach image None 1120000000",
+        "cell_run/e000 2 Mate image None 1310000000",
+        "cell_run/e000 3 Insert symbol s1 1500000000",
+        "cell_run/e000 4 Disassemble symbol s2 1700000000",
+        "cell_run/e001 2 Push image None 2330000000",
+    ] {
+        assert!(steps.contains(line), "{line} missing from\n{steps}");
+    }
+
+    // The camera switches encoding midway: named, nothing written.
+    let mixed = work.path().join("mixed.mcap");
+    let flag = Path::new("mixed");
+    run_python(&python, WRITE_STRING_BAG, &[&mixed, flag]);
+    let third = work.path().join("run3");
+    unbolt_in(&third)
+        .arg("--config")
+        .arg(&config)
+        .arg("ingest")
+        .arg(&mixed)
+        .assert()
+        .code(3)
+        .stderr(
+            predicate::str::contains("mixed.mcap")
+                .and(predicate::str::contains("two encodings: rgb8")),
+        );
+    assert!(!third.join("dataset").exists());
+
+    // A name the table does not map: named with its message, nothing written.
+    std::fs::write(
+        &config,
+        STRING_SOURCE.replace("unscrew = \"Disassemble\"\n", ""),
+    )
+    .unwrap();
+    let other = work.path().join("run2");
+    unbolt_in(&other)
+        .arg("--config")
+        .arg(&config)
+        .arg("ingest")
+        .arg(&bag)
+        .assert()
+        .code(3)
+        .stderr(
+            predicate::str::contains("cell_run.mcap")
+                .and(predicate::str::contains("`unscrew` names no primitive")),
+        );
+    assert!(!other.join("dataset").exists());
+}
+
+/// A rosbag2 bag directory of two splits, listed in metadata.yaml, with every payload a
+/// zstd frame (`compression_mode: MESSAGE`), written with the Python `mcap` writer and
+/// mcap-ros2-support's serializer; the splits' names sort the other way round from
+/// their order (messages are placed by log time across the splits either way).
+const WRITE_BAG_DIRECTORY: &str = r#"
+import sys, os, zstandard
+from mcap.writer import Writer
+from mcap_ros2._dynamic import serialize_dynamic
+IMAGE = "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n================================================================================\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec"
+d = sys.argv[1]
+os.makedirs(d, exist_ok=True)
+enc_s = serialize_dynamic("std_msgs/msg/String", "string data")["std_msgs/msg/String"]
+enc_i = serialize_dynamic("sensor_msgs/Image", IMAGE)["sensor_msgs/Image"]
+z = zstandard.ZstdCompressor()
+S = 1_000_000_000
+splits = {"run_b.mcap": [(1.1, "approach_bolt", 1.15), (1.3, "Mate", 1.35)],
+          "run_a.mcap": [(1.5, "Insert", 1.55), (1.7, "Disassemble", 1.75)]}
+for name, events in splits.items():
+    with open(os.path.join(d, name), "wb") as f:
+        w = Writer(f); w.start(profile="ros2", library="test rosbag2-like")
+        s = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
+        i = w.register_schema("sensor_msgs/Image", "ros2msg", IMAGE.encode())
+        cs = w.register_channel("/arm/primitive", "cdr", s)
+        ci = w.register_channel("/wrist/image", "cdr", i)
+        for t, text, frame in events:
+            w.add_message(cs, int(t * S), z.compress(enc_s({"data": text})), int(t * S))
+            ns = int(frame * S)
+            msg = {"header": {"stamp": {"sec": ns // S, "nanosec": ns % S}, "frame_id": "c"}, "height": 4,
+                   "width": 4, "encoding": "bgra8", "is_bigendian": 0, "step": 16, "data": bytes(range(64))}
+            w.add_message(ci, ns, z.compress(enc_i(msg)), ns)
+        w.finish()
+with open(os.path.join(d, "metadata.yaml"), "w") as f:
+    f.write("rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  relative_file_paths:\n    - run_b.mcap\n    - run_a.mcap\n  compression_format: zstd\n  compression_mode: MESSAGE\n")
+"#;
+
+#[test]
+fn a_rosbag2_directory_with_per_message_zstd_ingests_across_its_splits() {
+    let Some(python) = interop_python() else {
+        eprintln!("SKIPPED: no Python with mcap and mcap-ros2-support (set UNBOLT_PYTHON)");
+        return;
+    };
+    let work = tempfile::tempdir().unwrap();
+    let bag = work.path().join("cell_bag");
+    run_python(&python, WRITE_BAG_DIRECTORY, &[&bag]);
+    let config = work.path().join("unbolt.toml");
+    std::fs::write(
+        &config,
+        "[ingest.source]\nkind = \"string-topic\"\naction_topic = \"/arm/primitive\"\ncamera_topic = \"/wrist/image\"\n[ingest.source.names]\napproach_bolt = \"Approach\"\n",
+    )
+    .unwrap();
+    let run = work.path().join("run");
+    unbolt_in(&run)
+        .arg("--config")
+        .arg(&config)
+        .arg("inspect")
+        .arg(&bag)
+        .assert()
+        .success()
+        .stdout(
+            predicate::str::contains("per-message compression: zstd")
+                .and(predicate::str::contains("first image bgra8 4x4"))
+                .and(predicate::str::contains("episodes: one per bag")),
+        );
+    unbolt_in(&run)
+        .arg("--config")
+        .arg(&config)
+        .arg("ingest")
+        .arg(&bag)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "wrote 1 episodes, 5 steps, 4 images",
+        ));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("manifests/ingest.json")).unwrap()).unwrap();
+    assert_eq!(
+        manifest["summary"]["sequence_types"],
+        serde_json::json!({"AMID": 1})
+    );
+    // bgra8 → rgb8: the first pixel's bytes 0 1 2 (3 = alpha) become 2 1 0.
+    let first = run_python(
+        &python,
+        "import sys, pyarrow.parquet as pq\nr = pq.read_table(sys.argv[1]).sort_by('image_id').to_pylist()[0]\nprint(list(r['data'][:6]))",
+        &[&run.join("dataset/images")],
+    );
+    assert_eq!(first.trim(), "[2, 1, 0, 6, 5, 4]");
+}
