@@ -47,6 +47,25 @@ fn run_python(python: &str, script: &str, args: &[&Path]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// `unbolt --run-dir RUN --config CONFIG COMMAND BAG`.
+fn run_with(run: &Path, config: &Path, command: &str, bag: &Path) -> assert_cmd::assert::Assert {
+    unbolt_in(run)
+        .arg("--config")
+        .arg(config)
+        .arg(command)
+        .arg(bag)
+        .assert()
+}
+
+/// Ingest refuses `bag` with exit 3 and a message holding both `needles`, writing no
+/// dataset.
+fn assert_refused(run: &Path, config: &Path, bag: &Path, needles: [&str; 2]) {
+    run_with(run, config, "ingest", bag)
+        .code(3)
+        .stderr(predicate::str::contains(needles[0]).and(predicate::str::contains(needles[1])));
+    assert!(!run.join("dataset").exists(), "nothing written");
+}
+
 #[test]
 fn inspect_runs_on_every_corpus_file_and_ingest_reads_it_or_names_the_problem() {
     let Some(dir) = corpus() else { return };
@@ -148,27 +167,15 @@ fn the_real_gazebo_bag_ingests_with_a_labels_table_pixel_for_pixel() {
     )
     .unwrap();
     let run = work.path().join("run");
-    unbolt_in(&run)
-        .arg("--config")
-        .arg(&config)
-        .arg("inspect")
-        .arg(&bag)
-        .assert()
-        .success()
-        .stdout(
-            predicate::str::contains("first image rgb8 640x480")
-                .and(predicate::str::contains("2 zstd payloads"))
-                .and(predicate::str::contains(
-                    "3 rows for bag amber__soccer_goal_12",
-                ))
-                .and(predicate::str::contains("ready")),
-        );
-    unbolt_in(&run)
-        .arg("--config")
-        .arg(&config)
-        .arg("ingest")
-        .arg(&bag)
-        .assert()
+    run_with(&run, &config, "inspect", &bag).success().stdout(
+        predicate::str::contains("first image rgb8 640x480")
+            .and(predicate::str::contains("2 zstd payloads"))
+            .and(predicate::str::contains(
+                "3 rows for bag amber__soccer_goal_12",
+            ))
+            .and(predicate::str::contains("ready")),
+    );
+    run_with(&run, &config, "ingest", &bag)
         .success()
         .stderr(predicate::str::contains(
             "wrote 1 episodes, 4 steps, 2 images",
@@ -200,18 +207,12 @@ fn the_real_gazebo_bag_ingests_with_a_labels_table_pixel_for_pixel() {
     )
     .unwrap();
     let other = work.path().join("run2");
-    unbolt_in(&other)
-        .arg("--config")
-        .arg(&config)
-        .arg("ingest")
-        .arg(&bag)
-        .assert()
-        .code(3)
-        .stderr(
-            predicate::str::contains("labels.csv")
-                .and(predicate::str::contains("outside the bag's time range")),
-        );
-    assert!(!other.join("dataset").exists());
+    assert_refused(
+        &other,
+        &config,
+        &bag,
+        ["labels.csv", "outside the bag's time range"],
+    );
 }
 
 /// Writes a bag as a cell would record it with `ros2 bag record`: a camera topic
@@ -281,12 +282,7 @@ fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
     let config = work.path().join("unbolt.toml");
     std::fs::write(&config, STRING_SOURCE).unwrap();
     let run = work.path().join("run");
-    unbolt_in(&run)
-        .arg("--config")
-        .arg(&config)
-        .arg("ingest")
-        .arg(&bag)
-        .assert()
+    run_with(&run, &config, "ingest", &bag)
         .success()
         .stderr(predicate::str::contains(
             "wrote 2 episodes, 10 steps, 4 images",
@@ -321,18 +317,12 @@ fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
     let flag = Path::new("mixed");
     run_python(&python, WRITE_STRING_BAG, &[&mixed, flag]);
     let third = work.path().join("run3");
-    unbolt_in(&third)
-        .arg("--config")
-        .arg(&config)
-        .arg("ingest")
-        .arg(&mixed)
-        .assert()
-        .code(3)
-        .stderr(
-            predicate::str::contains("mixed.mcap")
-                .and(predicate::str::contains("two encodings: rgb8")),
-        );
-    assert!(!third.join("dataset").exists());
+    assert_refused(
+        &third,
+        &config,
+        &mixed,
+        ["mixed.mcap", "two encodings: rgb8"],
+    );
 
     // A name the table does not map: named with its message, nothing written.
     std::fs::write(
@@ -341,18 +331,12 @@ fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
     )
     .unwrap();
     let other = work.path().join("run2");
-    unbolt_in(&other)
-        .arg("--config")
-        .arg(&config)
-        .arg("ingest")
-        .arg(&bag)
-        .assert()
-        .code(3)
-        .stderr(
-            predicate::str::contains("cell_run.mcap")
-                .and(predicate::str::contains("`unscrew` names no primitive")),
-        );
-    assert!(!other.join("dataset").exists());
+    assert_refused(
+        &other,
+        &config,
+        &bag,
+        ["cell_run.mcap", "`unscrew` names no primitive"],
+    );
 }
 
 /// A rosbag2 bag directory of two splits, listed in metadata.yaml, with every payload a
@@ -406,24 +390,12 @@ fn a_rosbag2_directory_with_per_message_zstd_ingests_across_its_splits() {
     )
     .unwrap();
     let run = work.path().join("run");
-    unbolt_in(&run)
-        .arg("--config")
-        .arg(&config)
-        .arg("inspect")
-        .arg(&bag)
-        .assert()
-        .success()
-        .stdout(
-            predicate::str::contains("per-message compression: zstd")
-                .and(predicate::str::contains("first image bgra8 4x4"))
-                .and(predicate::str::contains("episodes: one per bag")),
-        );
-    unbolt_in(&run)
-        .arg("--config")
-        .arg(&config)
-        .arg("ingest")
-        .arg(&bag)
-        .assert()
+    run_with(&run, &config, "inspect", &bag).success().stdout(
+        predicate::str::contains("per-message compression: zstd")
+            .and(predicate::str::contains("first image bgra8 4x4"))
+            .and(predicate::str::contains("episodes: one per bag")),
+    );
+    run_with(&run, &config, "ingest", &bag)
         .success()
         .stderr(predicate::str::contains(
             "wrote 1 episodes, 5 steps, 4 images",
