@@ -217,7 +217,13 @@ fn describe_image(message_type: &str, encoding: &str, data: &[u8]) -> Option<Str
     };
     Some(if is_raw {
         match decode_cdr::<ImageMsg>(&data) {
-            Ok(img) => format!("{} {}x{}", img.encoding, img.width, img.height),
+            Ok(img) => match crate::images::decode_raw(&img) {
+                Ok(_) => format!("{} {}x{}", img.encoding, img.width, img.height),
+                Err(e) => format!(
+                    "{} {}x{}, not usable: {e}",
+                    img.encoding, img.width, img.height
+                ),
+            },
             Err(e) => format!("unreadable: not CDR of Image: {e}"),
         }
     } else {
