@@ -219,6 +219,26 @@ fn cluster_and_operators_write_checked_artifacts() {
     stage(&run, &config, &["evaluate", "static", "--episodes", "8"])
         .success()
         .stderr(predicate::str::contains("up to date"));
+    // Any number of workers gives the same rows, byte for byte.
+    let table = |jobs: &str| {
+        stage(
+            &run,
+            &config,
+            &[
+                "--force",
+                "-j",
+                jobs,
+                "evaluate",
+                "static",
+                "--episodes",
+                "8",
+            ],
+        )
+        .success();
+        std::fs::read(run.join("eval/static/episodes.parquet")).unwrap()
+    };
+    let one = table("1");
+    assert!(one == table("3"), "3 workers gave other rows than 1");
 
     // The contingent planner: a policy tree printed and written, and the same episodes
     // evaluated with it and compared with the linear planner's result.

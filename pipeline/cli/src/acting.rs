@@ -356,7 +356,10 @@ pub fn evaluate(
         gmm: config.cluster.gmm,
         seed: config.cluster.seed,
     };
-    let mut stage = EvaluateStage::new(&run, params, device(config)?, &bar);
+    let jobs = global.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    let mut stage = EvaluateStage::new(&run, params, device(config)?, &bar).with_jobs(jobs);
     if trace.is_some() {
         stage = stage.with_trace(&hook);
     }

@@ -59,6 +59,11 @@ pub struct GlobalArgs {
     #[arg(long, global = true)]
     pub force: bool,
 
+    /// Workers for `evaluate` (each with its own encoder and one libtorch thread); the
+    /// results are the same for any number. Default: the machine's cores.
+    #[arg(long, short = 'j', global = true, value_name = "N")]
+    pub jobs: Option<usize>,
+
     /// Print only warnings and errors; no progress bars.
     #[arg(long, short, global = true, conflicts_with = "verbose")]
     pub quiet: bool,

@@ -4,13 +4,14 @@
 //! seeded by `evaluate.seed` and its index.
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::EvalEpisodeRow;
 use unbolt_sim::{ScenarioKind, SimParams, Simulator};
 use unbolt_symbols::{Operators, operators_for_k};
 
-use super::{EvalConfig, EvaluateStage};
+use super::{EvalConfig, EvaluateStage, TraceHook};
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, Policy, run_episode};
 use crate::grounding::Grounder;
@@ -174,12 +175,15 @@ impl EvaluateStage<'_> {
         &self,
         conditions: &[Condition],
     ) -> Result<Vec<EvalEpisodeRow>, AgentError> {
-        let mut grounder = Grounder::load(self.run, self.device)?;
         let total: u64 = conditions
             .iter()
             .map(|c| c.episodes.end - c.episodes.start)
             .sum();
         self.progress.set_length(total);
+        if self.jobs > 1 && self.on_trace.is_none() {
+            return self.run_in_parallel(conditions);
+        }
+        let mut grounder = Grounder::load(self.run, self.device)?;
         let mut rows = Vec::new();
         // The grounder starts with the run's operators; those of a k are learned again
         // for every condition that asks for them.
@@ -198,6 +202,75 @@ impl EvaluateStage<'_> {
             }
         }
         Ok(rows)
+    }
+
+    /// [`Self::run_conditions`] on `jobs` workers: per condition, the (episode, policy)
+    /// pairs are handed out one at a time to workers that each hold an encoder; the
+    /// rows are put back in the sequential order. libtorch runs one thread per worker
+    /// meanwhile (two threads per inference on two cores mostly wait on each other).
+    fn run_in_parallel(&self, conditions: &[Condition]) -> Result<Vec<EvalEpisodeRow>, AgentError> {
+        let threads = tch::get_num_threads();
+        tch::set_num_threads(1);
+        let result = conditions
+            .iter()
+            .map(|condition| {
+                let operators = self.operators(condition.operators)?;
+                self.condition_in_parallel(condition, &operators)
+            })
+            .collect::<Result<Vec<_>, _>>();
+        tch::set_num_threads(threads);
+        Ok(result?.into_iter().flatten().collect())
+    }
+
+    fn condition_in_parallel(
+        &self,
+        condition: &Condition,
+        operators: &Operators,
+    ) -> Result<Vec<EvalEpisodeRow>, AgentError> {
+        let work: Vec<(u64, Policy)> = condition
+            .episodes
+            .clone()
+            .flat_map(|i| condition.policies.iter().map(move |p| (i, *p)))
+            .collect();
+        let next = AtomicUsize::new(0);
+        let last_policy = condition.policies.last().copied();
+        // Only what is Sync goes to the workers (not the trace hook: there is none here).
+        let (run, device, params, progress) = (self.run, self.device, &self.params, self.progress);
+        let worker = || -> Result<Vec<(usize, EvalEpisodeRow)>, AgentError> {
+            let mut grounder = Grounder::load(run, device)?;
+            grounder.set_operators(operators.clone())?;
+            let mut rows = Vec::new();
+            loop {
+                let at = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&(index, policy)) = work.get(at) else {
+                    return Ok(rows);
+                };
+                rows.push((
+                    at,
+                    episode_row(params, condition, index, policy, &grounder, None)?,
+                ));
+                if Some(policy) == last_policy {
+                    progress.inc(1);
+                }
+            }
+        };
+        let jobs = self.jobs.min(work.len()).max(1);
+        let outcomes: Vec<_> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..jobs).map(|_| scope.spawn(worker)).collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+                })
+                .collect()
+        });
+        let mut rows = Vec::with_capacity(work.len());
+        for outcome in outcomes {
+            rows.extend(outcome?);
+        }
+        rows.sort_by_key(|(at, _)| *at);
+        Ok(rows.into_iter().map(|(_, row)| row).collect())
     }
 
     /// The operators `which` names.
@@ -224,31 +297,50 @@ impl EvaluateStage<'_> {
         policy: Policy,
         grounder: &Grounder,
     ) -> Result<EvalEpisodeRow, AgentError> {
-        let p = &self.params;
-        let mut sim = Simulator::start(&condition.sim, p.evaluate.seed, index)?;
-        let label = match &condition.label {
-            Label::RequestedType => sim
-                .info()
-                .requested_type
-                .map_or_else(String::new, |t| t.name().to_owned()),
-            Label::Fixed(label) => label.clone(),
-        };
-        let ground = Some(grounder as &dyn crate::Ground);
-        let trace = run_episode(&mut sim, policy, ground, &p.execute, &p.plan)?;
-        let k = match policy {
-            Policy::Ours => {
-                if let Some(hook) = self.on_trace {
-                    hook(&trace, grounder).map_err(|problem| AgentError::Trace {
-                        episode: trace.episode_id.clone(),
-                        problem,
-                    })?;
-                }
-                grounder.operators().space().k
-            }
-            Policy::Baseline => 0,
-        };
-        Ok(row(p.experiment, &trace, &sim, label, k))
+        episode_row(
+            &self.params,
+            condition,
+            index,
+            policy,
+            grounder,
+            self.on_trace,
+        )
     }
+}
+
+/// One episode of `condition` under `policy`: its row, and the trace handed to `hook`
+/// when the policy is ours.
+fn episode_row(
+    p: &EvalConfig,
+    condition: &Condition,
+    index: u64,
+    policy: Policy,
+    grounder: &Grounder,
+    hook: Option<&TraceHook<'_>>,
+) -> Result<EvalEpisodeRow, AgentError> {
+    let mut sim = Simulator::start(&condition.sim, p.evaluate.seed, index)?;
+    let label = match &condition.label {
+        Label::RequestedType => sim
+            .info()
+            .requested_type
+            .map_or_else(String::new, |t| t.name().to_owned()),
+        Label::Fixed(label) => label.clone(),
+    };
+    let ground = Some(grounder as &dyn crate::Ground);
+    let trace = run_episode(&mut sim, policy, ground, &p.execute, &p.plan)?;
+    let k = match policy {
+        Policy::Ours => {
+            if let Some(hook) = hook {
+                hook(&trace, grounder).map_err(|problem| AgentError::Trace {
+                    episode: trace.episode_id.clone(),
+                    problem,
+                })?;
+            }
+            grounder.operators().space().k
+        }
+        Policy::Baseline => 0,
+    };
+    Ok(row(p.experiment, &trace, &sim, label, k))
 }
 
 #[cfg(test)]

@@ -156,6 +156,7 @@ pub struct EvaluateStage<'a> {
     device: tch::Device,
     on_trace: Option<&'a TraceHook<'a>>,
     progress: &'a ProgressBar,
+    jobs: usize,
 }
 
 impl<'a> EvaluateStage<'a> {
@@ -172,7 +173,17 @@ impl<'a> EvaluateStage<'a> {
             device,
             on_trace: None,
             progress,
+            jobs: 1,
         }
+    }
+
+    /// Runs the episodes on `jobs` workers (each with its own encoder, one libtorch
+    /// thread each); the rows are the same as with one, in the same order, since every
+    /// episode is seeded by its index alone. With a trace hook episodes run one after
+    /// another (the hook sees them in order).
+    pub fn with_jobs(mut self, jobs: usize) -> Self {
+        self.jobs = jobs.max(1);
+        self
     }
 
     /// Calls `hook` with every episode our policy runs (e.g. to record traces in
