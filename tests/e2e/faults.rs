@@ -216,3 +216,45 @@ fn copy_tree(from: &Path, to: &Path) {
         }
     }
 }
+
+/// Every size, count and budget that makes no sense is refused before anything runs,
+/// naming its key (exit 2), and nothing is written — checked before any input is read,
+/// so an empty run directory is enough.
+#[test]
+fn values_that_would_poison_a_run_are_refused_naming_the_key() {
+    let cases: &[(&str, &[&str])] = &[
+        ("simulate.episodes=0", &["simulate"]),
+        ("sim.camera.resolution_px=0", &["simulate"]),
+        ("sim.recorder.episodes_per_file=0", &["simulate"]),
+        ("sim.primitives.max_actions=0", &["simulate"]),
+        ("ingest.image.crop_px=0", &["ingest"]),
+        ("ingest.image.resize_px=0", &["ingest"]),
+        ("ingest.source.image_tolerance_ms=0", &["ingest"]),
+        ("relate.pairs_cap=0", &["relate"]),
+        ("train.epochs=0", &["train"]),
+        ("train.batch_size=1", &["train"]),
+        ("embed.batch_size=0", &["embed"]),
+        ("cluster.discovery.folds=1", &["cluster"]),
+        ("execute.step_budget=0", &["execute"]),
+        ("plan.max_depth=0", &["execute"]),
+        ("evaluate.static_episodes=0", &["evaluate", "static"]),
+    ];
+    for (set, command) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        let key = set.split('=').next().unwrap();
+        unbolt_in(&run)
+            .args(["--set", set])
+            .args(*command)
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(key));
+        let written: Vec<_> = std::fs::read_dir(&run)
+            .map(|d| d.map(|e| e.unwrap().file_name()).collect())
+            .unwrap_or_default();
+        assert!(
+            written.iter().all(|n| n == ".lock"),
+            "{set}: wrote {written:?}"
+        );
+    }
+}
