@@ -174,6 +174,13 @@ pub fn decode_raw_scaled(msg: &ImageMsg, mono16_max: Option<u16>) -> Result<RgbI
             has: msg.data.len(),
         });
     }
+    if matches!(layout, Layout::Rgb) && step == row {
+        // Already what the dataset stores: one copy, no per-pixel work.
+        return RgbImage::from_raw(w, h, msg.data.clone()).ok_or(ImageError::Empty {
+            width: w,
+            height: h,
+        });
+    }
     let mut out = Vec::with_capacity(w as usize * h as usize * 3);
     for line in msg.data.chunks_exact(step) {
         for p in line[..row].chunks_exact(layout.bytes()) {

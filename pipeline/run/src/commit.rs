@@ -295,7 +295,9 @@ fn collect_temp_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), RunError
         if is_temp_name(&entry.file_name().to_string_lossy()) {
             // A file, or a directory written whole and renamed (a checkpoint).
             out.push(path);
-        } else if kind.is_dir() {
+        } else if kind.is_dir() && !path.join(crate::LOCK_FILE).exists() {
+            // A directory with a lock of its own is another run directory (the
+            // ablation's): its writer, not this one, cleans it.
             collect_temp_files(&path, out)?;
         }
     }
@@ -431,10 +433,15 @@ mod tests {
         std::fs::create_dir_all(dir.path().join("manifests")).unwrap();
         std::fs::write(dir.path().join("manifests/.make.json.tmp-7"), "{").unwrap();
         std::fs::create_dir_all(dir.path().join("ckpt/.epoch-0002.tmp-5")).unwrap();
+        // Another run directory inside this one keeps its own temporary files.
+        std::fs::create_dir_all(dir.path().join("sub/manifests")).unwrap();
+        std::fs::write(dir.path().join("sub/.lock"), "").unwrap();
+        std::fs::write(dir.path().join("sub/manifests/.x.json.tmp-3"), "{").unwrap();
         std::fs::write(dir.path().join("ckpt/.epoch-0002.tmp-5/w"), "half").unwrap();
         let done = recover(&run).unwrap();
         assert_eq!(done.len(), 4, "{done:?}");
         assert!(!dir.path().join("ckpt/.epoch-0002.tmp-5").exists());
+        assert!(dir.path().join("sub/manifests/.x.json.tmp-3").exists());
         assert_eq!(version(&run), "old");
         assert!(!dir.path().join("out/.a.txt.tmp-99").exists());
         assert!(!dir.path().join("manifests/.make.json.tmp-7").exists());
