@@ -637,3 +637,102 @@ impl ForeignBag<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frames(times_ms: &[i64]) -> Index {
+        Index {
+            frames: times_ms
+                .iter()
+                .enumerate()
+                .map(|(i, t)| Frame {
+                    log_time_ns: t * 1_000_000,
+                    key: (0, i as u64 + 1),
+                    compressed: false,
+                })
+                .collect(),
+            ..Index::default()
+        }
+    }
+
+    fn ended(primitive: Primitive, end_ms: i64, symbol: Option<Symbol>) -> Ended {
+        Ended {
+            primitive,
+            end_ns: end_ms * 1_000_000,
+            symbol,
+            origin: format!("test {end_ms}"),
+        }
+    }
+
+    fn plan_with(index: &Index, prims: &[Ended], tolerance_ms: u64) -> Result<Plan, String> {
+        let bag = Bag {
+            name: "b".into(),
+            path: "b.mcap".into(),
+            files: vec![],
+            message_compression: None,
+        };
+        let source = SourceParams {
+            kind: SourceKind::Labels,
+            image_tolerance_ms: tolerance_ms,
+            ..SourceParams::default()
+        };
+        let topics = Topics::default();
+        let reader = ForeignBag {
+            bag: &bag,
+            ordinal: 0,
+            source: &source,
+            topics: &topics,
+            prep: ImagePrep::default(),
+            skip_bad: false,
+            labels: vec![],
+        };
+        reader.plan(index, "b/1", prims)
+    }
+
+    #[test]
+    fn each_primitive_takes_the_first_image_after_its_end_once() {
+        let index = frames(&[90, 105, 110, 300, 320]);
+        let prims = [
+            ended(Primitive::Approach, 100, None),
+            // Ends after the image Approach took (105): takes the next one.
+            ended(Primitive::Mate, 107, None),
+            ended(Primitive::Insert, 200, Some(Symbol::S1)),
+            ended(Primitive::Disassemble, 310, None),
+        ];
+        let plan = plan_with(&index, &prims, 50).unwrap();
+        let taken: Vec<(u32, i64)> = plan
+            .frames
+            .iter()
+            .map(|(step, f)| (*step, f.log_time_ns / 1_000_000))
+            .collect();
+        assert_eq!(taken, vec![(1, 105), (2, 110), (4, 320)]);
+        assert_eq!(
+            plan.steps[0].symbol,
+            Some(Symbol::S0),
+            "step 0 is the reading s0"
+        );
+        assert_eq!(plan.steps[3].symbol, Some(Symbol::S1));
+        assert_eq!(plan.steps.len(), 5);
+    }
+
+    #[test]
+    fn no_image_within_the_tolerance_or_before_the_next_end_is_named() {
+        let index = frames(&[100, 400]);
+        let prims = [ended(Primitive::Approach, 150, None)];
+        let err = plan_with(&index, &prims, 200).unwrap_err();
+        assert!(
+            err.contains("no camera image within 200 ms") && err.contains("test 150"),
+            "{err}"
+        );
+        // The image after Approach comes only after Mate ended: not Approach's.
+        let index = frames(&[100, 260, 270]);
+        let prims = [
+            ended(Primitive::Approach, 150, None),
+            ended(Primitive::Mate, 250, None),
+        ];
+        let err = plan_with(&index, &prims, 500).unwrap_err();
+        assert!(err.contains("Approach"), "{err}");
+    }
+}

@@ -268,6 +268,29 @@ mod tests {
     }
 
     #[test]
+    fn alpha_is_dropped_and_16_bit_mono_needs_its_scale() {
+        let rgba = decode_raw(&raw("rgba8", 1, 1, 4, vec![1, 2, 3, 255])).unwrap();
+        assert_eq!(rgba.get_pixel(0, 0).0, [1, 2, 3]);
+        let bgra = decode_raw(&raw("bgra8", 2, 1, 8, vec![1, 2, 3, 0, 4, 5, 6, 0])).unwrap();
+        assert_eq!(bgra.get_pixel(1, 0).0, [6, 5, 4]);
+        // Padded rgb8 rows: the padding is not pixels.
+        let padded = decode_raw(&raw("rgb8", 1, 2, 4, vec![1, 2, 3, 99, 4, 5, 6, 99])).unwrap();
+        assert_eq!(padded.into_raw(), vec![1, 2, 3, 4, 5, 6]);
+
+        let mut mono16 = raw("mono16", 3, 1, 6, vec![0, 0, 0xe8, 0x03, 0xff, 0xff]);
+        let err = decode_raw(&mono16).unwrap_err().to_string();
+        assert!(err.contains("mono16_max"), "{err}");
+        // Little-endian 0, 1000, 65535 with 2000 as white: 0, 127, 255 (clamped).
+        let img = decode_raw_scaled(&mono16, Some(2000)).unwrap();
+        let grey: Vec<u8> = img.pixels().map(|p| p.0[0]).collect();
+        assert_eq!(grey, vec![0, 127, 255]);
+        mono16.is_bigendian = 1;
+        mono16.data = vec![0, 0, 0x03, 0xe8, 0, 0];
+        let img = decode_raw_scaled(&mono16, Some(2000)).unwrap();
+        assert_eq!(img.get_pixel(1, 0).0, [127; 3]);
+    }
+
+    #[test]
     fn wrong_sizes_and_encodings_are_named() {
         assert!(
             decode_raw(&raw("rgb8", 2, 2, 6, vec![0; 11]))
