@@ -341,7 +341,8 @@ fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
 
 /// A rosbag2 bag directory of two splits, listed in metadata.yaml, with every payload a
 /// zstd frame (`compression_mode: MESSAGE`), written with the Python `mcap` writer and
-/// mcap-ros2-support's serializer; the splits' names sort the other way round from
+/// mcap-ros2-support's serializer; the primitives come as the `name` field of a cell's
+/// own message type (after a header); the splits' names sort the other way round from
 /// their order (messages are placed by log time across the splits either way).
 const WRITE_BAG_DIRECTORY: &str = r#"
 import sys, os, zstandard
@@ -350,7 +351,8 @@ from mcap_ros2._dynamic import serialize_dynamic
 IMAGE = "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n================================================================================\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec"
 d = sys.argv[1]
 os.makedirs(d, exist_ok=True)
-enc_s = serialize_dynamic("std_msgs/msg/String", "string data")["std_msgs/msg/String"]
+DONE = "std_msgs/Header header\nstring name\n================================================================================\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec"
+enc_d = serialize_dynamic("my_cell/msg/PrimitiveDone", DONE)["my_cell/msg/PrimitiveDone"]
 enc_i = serialize_dynamic("sensor_msgs/Image", IMAGE)["sensor_msgs/Image"]
 z = zstandard.ZstdCompressor()
 S = 1_000_000_000
@@ -359,12 +361,14 @@ splits = {"run_b.mcap": [(1.1, "approach_bolt", 1.15), (1.3, "Mate", 1.35)],
 for name, events in splits.items():
     with open(os.path.join(d, name), "wb") as f:
         w = Writer(f); w.start(profile="ros2", library="test rosbag2-like")
-        s = w.register_schema("std_msgs/msg/String", "ros2msg", b"string data")
+        s = w.register_schema("my_cell/msg/PrimitiveDone", "ros2msg", DONE.encode())
         i = w.register_schema("sensor_msgs/Image", "ros2msg", IMAGE.encode())
         cs = w.register_channel("/arm/primitive", "cdr", s)
         ci = w.register_channel("/wrist/image", "cdr", i)
         for t, text, frame in events:
-            w.add_message(cs, int(t * S), z.compress(enc_s({"data": text})), int(t * S))
+            stamp = {"sec": int(t), "nanosec": int(t * S) % S}
+            done = {"header": {"stamp": stamp, "frame_id": "arm"}, "name": text}
+            w.add_message(cs, int(t * S), z.compress(enc_d(done)), int(t * S))
             ns = int(frame * S)
             msg = {"header": {"stamp": {"sec": ns // S, "nanosec": ns % S}, "frame_id": "c"}, "height": 4,
                    "width": 4, "encoding": "bgra8", "is_bigendian": 0, "step": 16, "data": bytes(range(64))}
@@ -386,7 +390,7 @@ fn a_rosbag2_directory_with_per_message_zstd_ingests_across_its_splits() {
     let config = work.path().join("unbolt.toml");
     std::fs::write(
         &config,
-        "[ingest.source]\nkind = \"string-topic\"\naction_topic = \"/arm/primitive\"\ncamera_topic = \"/wrist/image\"\n[ingest.source.names]\napproach_bolt = \"Approach\"\n",
+        "[ingest.source]\nkind = \"string-topic\"\naction_topic = \"/arm/primitive\"\naction_field = \"name\"\ncamera_topic = \"/wrist/image\"\n[ingest.source.names]\napproach_bolt = \"Approach\"\n",
     )
     .unwrap();
     let run = work.path().join("run");

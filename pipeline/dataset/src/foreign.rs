@@ -16,7 +16,6 @@
 use std::collections::{BTreeMap, HashMap};
 
 use image::RgbImage;
-use serde::Deserialize;
 use unbolt_schemas::{
     CompressedImageMsg, EpisodeRow, ImageMsg, ImageRow, MessageType, ObservationKind, Primitive,
     SequenceType, StepRow, Symbol, Topics,
@@ -29,15 +28,10 @@ use crate::images::{ImagePrep, crop_and_resize, decode_compressed, decode_raw_sc
 use crate::labels::LabelRow;
 use crate::messages::{McapEvent, McapMessages};
 use crate::reader::FileRows;
+use crate::ros_field::FieldReader;
 use crate::ros_types::{normalize_type, payload, unsupported_encoding};
 use crate::source::{SourceKind, SourceParams, Word};
 use crate::{DatasetError, Skip};
-
-/// `std_msgs/msg/String`.
-#[derive(Debug, Deserialize)]
-struct StringMsg {
-    data: String,
-}
 
 /// Where a message is: which split file, which message of it (1-based).
 type Key = (usize, u64);
@@ -165,6 +159,7 @@ impl ForeignBag<'_> {
             let messages = McapMessages::open(file)?;
             index.bytes += messages.len_bytes();
             let mut camera_kind: HashMap<String, bool> = HashMap::new();
+            let mut action_readers: HashMap<String, FieldReader> = HashMap::new();
             for event in messages {
                 let msg = match event? {
                     McapEvent::Channel(c) => {
@@ -204,12 +199,25 @@ impl ForeignBag<'_> {
                             if let Some(why) = unsupported_encoding("", &c.message_encoding) {
                                 return Err(file_bad(format!("action topic {} {why}", c.topic)));
                             }
-                            if ty != "std_msgs/msg/String" {
-                                return Err(file_bad(format!(
-                                    "action topic {} has type `{ty}`, expected std_msgs/msg/String (for other types, give the primitives as a labels table)",
-                                    c.topic
-                                )));
-                            }
+                            let reader =
+                                FieldReader::new(&ty, &c.schema_text, &source.action_field)
+                                    .or_else(|e| {
+                                        // A String needs no definition; others are read with theirs.
+                                        if ty == "std_msgs/msg/String"
+                                            && source.action_field == "data"
+                                        {
+                                            FieldReader::new(&ty, "string data", "data")
+                                        } else {
+                                            Err(e)
+                                        }
+                                    })
+                                    .map_err(|e| {
+                                        file_bad(format!(
+                                            "action topic {} ({ty}): field `{}`: {e}",
+                                            c.topic, source.action_field
+                                        ))
+                                    })?;
+                            action_readers.insert(c.topic.clone(), reader);
                         }
                         continue;
                     }
@@ -231,15 +239,20 @@ impl ForeignBag<'_> {
                         path: file.clone(),
                         problem: format!("{origin}: {e}"),
                     })?;
-                    let name: StringMsg = decode_cdr(&data).map_err(|e| DatasetError::File {
+                    let reader = action_readers
+                        .get(topic)
+                        .ok_or_else(|| DatasetError::File {
+                            path: file.clone(),
+                            problem: format!("{origin} comes before its channel"),
+                        })?;
+                    let name = reader.read(&data).map_err(|e| DatasetError::File {
                         path: file.clone(),
-                        problem: format!("{origin} is not a std_msgs/msg/String: {e}"),
+                        problem: format!("{origin}: field `{}`: {e}", source.action_field),
                     })?;
-                    let word = source.word(&name.data).ok_or_else(|| DatasetError::File {
+                    let word = source.word(&name).ok_or_else(|| DatasetError::File {
                         path: file.clone(),
                         problem: format!(
-                            "{origin}: `{}` names no primitive or symbol (map it in [ingest.source.names])",
-                            name.data
+                            "{origin}: `{name}` names no primitive or symbol (map it in [ingest.source.names])"
                         ),
                     })?;
                     index.marks.push((t, Mark::Word { word, origin }));

@@ -288,10 +288,16 @@ fn ingest_view(
             }
         }
         SourceKind::StringTopic => {
+            // A String, unless a field of another type is named (read with its definition).
+            let types = if source.action_field == "data" {
+                vec!["std_msgs/msg/String"]
+            } else {
+                Vec::new()
+            };
             wants.push((
                 "action primitives".into(),
                 source.action_topic.clone(),
-                vec!["std_msgs/msg/String"],
+                types,
                 true,
             ));
             if source.episode_start_topic.is_empty() {
@@ -377,7 +383,7 @@ fn check_type(report: &BagReport, topic: &str, types: &[&str], problems: &mut Ve
         return;
     };
     let ty = normalize_type(&t.message_type);
-    if !types.contains(&ty.as_ref()) {
+    if !types.is_empty() && !types.contains(&ty.as_ref()) {
         problems.push(format!(
             "topic {topic} has type `{}`, expected {}",
             t.message_type,

@@ -23,6 +23,7 @@ mod messages;
 mod reader;
 mod relate_stage;
 mod relations;
+mod ros_field;
 mod ros_types;
 mod source;
 
@@ -52,6 +53,7 @@ pub use relate_stage::{
     RelateSummary,
 };
 pub use relations::{Classes, PairsInfo, Retries, class_relations, classify, pair_counts, pairs};
+pub use ros_field::FieldReader;
 pub use ros_types::{normalize_type, unsupported_encoding};
 pub use source::{SourceKind, SourceParams, Word};
 pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, write_table};

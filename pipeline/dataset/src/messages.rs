@@ -2,6 +2,8 @@
 //! are read as they come (the sans-io reader fed in reads of 64 KiB or what it asks
 //! for, chunks decompressed one at a time), so memory stays bounded by one chunk
 //! whatever the file's size, and no record over [`MAX_RECORD_BYTES`] is accepted.
+//! Chunks are decompressed here rather than by the reader, whose streaming
+//! decompression spins forever on a zstd chunk that holds less than its header says.
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -29,6 +31,8 @@ pub(crate) struct ChannelInfo {
     /// The name of its schema: empty when it has none (schema id 0) or when no Schema
     /// record with its id came before it.
     pub schema_name: String,
+    /// Its schema's text (a ros2msg definition), lossily as UTF-8; empty when none.
+    pub schema_text: String,
     pub message_encoding: String,
 }
 
@@ -60,7 +64,10 @@ pub(crate) struct McapMessages {
     /// Bytes of the file not yet handed to the reader.
     left: u64,
     reader: LinearReader,
-    schemas: HashMap<u16, String>,
+    /// The records of the chunk being read, decompressed, and how far they were read.
+    chunk: Vec<u8>,
+    chunk_pos: usize,
+    schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, Arc<ChannelInfo>>,
     messages: u64,
     done: bool,
@@ -88,13 +95,17 @@ impl McapMessages {
         }
         // The reader checks the magic itself: start again from the beginning.
         let file = File::open(path).map_err(io)?;
-        let options = LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES);
+        let options = LinearReaderOptions::default()
+            .with_record_length_limit(MAX_RECORD_BYTES)
+            .with_emit_chunks(true);
         Ok(Self {
             path: path.to_path_buf(),
             file,
             len_bytes,
             left: len_bytes,
             reader: LinearReader::new_with_options(options),
+            chunk: Vec::new(),
+            chunk_pos: 0,
             schemas: HashMap::new(),
             channels: HashMap::new(),
             messages: 0,
@@ -122,27 +133,42 @@ impl McapMessages {
     /// The next channel or message; `Ok(None)` at the end of the file.
     fn next_event(&mut self) -> Result<Option<McapEvent>, DatasetError> {
         loop {
-            let (opcode, data) = match self.reader.next_event() {
-                None => return Ok(None),
-                Some(Err(source)) => return Err(self.mcap_err(source)),
-                Some(Ok(LinearReadEvent::ReadRequest(n))) => {
-                    // Never a buffer larger than what the file has left: a corrupt length
-                    // inside a record the reader does not check against the record's own
-                    // length (a chunk's compression name) asks for gigabytes, which a
-                    // small file cannot hold; the reader then reports the file ending in
-                    // the middle of a record.
-                    let left = usize::try_from(self.left).unwrap_or(usize::MAX);
-                    let buf = self.reader.insert(n.max(READ_BYTES).min(left));
-                    let read = self
-                        .file
-                        .read(buf)
-                        .map_err(|e| DatasetError::io(&self.path, e))?;
-                    self.left = self.left.saturating_sub(read as u64);
-                    self.reader.notify_read(read);
-                    continue;
+            let in_chunk = self.chunk_pos < self.chunk.len();
+            let (opcode, data) = if in_chunk {
+                let (opcode, body) = self.next_chunk_record()?;
+                (opcode, &self.chunk[body])
+            } else {
+                match self.reader.next_event() {
+                    None => return Ok(None),
+                    Some(Err(source)) => return Err(self.mcap_err(source)),
+                    Some(Ok(LinearReadEvent::ReadRequest(n))) => {
+                        // Never a buffer larger than what the file has left: a corrupt length
+                        // inside a record the reader does not check against the record's own
+                        // length (a chunk's compression name) asks for gigabytes, which a
+                        // small file cannot hold; the reader then reports the file ending in
+                        // the middle of a record.
+                        let left = usize::try_from(self.left).unwrap_or(usize::MAX);
+                        let buf = self.reader.insert(n.max(READ_BYTES).min(left));
+                        let read = self
+                            .file
+                            .read(buf)
+                            .map_err(|e| DatasetError::io(&self.path, e))?;
+                        self.left = self.left.saturating_sub(read as u64);
+                        self.reader.notify_read(read);
+                        continue;
+                    }
+                    Some(Ok(LinearReadEvent::Record { data, opcode })) => (opcode, data),
                 }
-                Some(Ok(LinearReadEvent::Record { data, opcode })) => (opcode, data),
             };
+            if opcode == mcap::records::op::CHUNK {
+                if in_chunk {
+                    return Err(file_err(&self.path, "a chunk holds another chunk"));
+                }
+                let records = decompress_chunk(&self.path, data)?;
+                self.chunk = records;
+                self.chunk_pos = 0;
+                continue;
+            }
             let record = mcap::parse_record(opcode, data).map_err(|source| DatasetError::Mcap {
                 path: self.path.clone(),
                 source,
@@ -159,17 +185,20 @@ impl McapMessages {
                     };
                     *self.chunk_compression.entry(name).or_default() += 1;
                 }
-                Record::Schema { header, .. } => {
-                    self.schemas.insert(header.id, header.name);
+                Record::Schema { header, data } => {
+                    let text = String::from_utf8_lossy(&data).into_owned();
+                    self.schemas.insert(header.id, (header.name, text));
                 }
                 Record::Channel(channel) => {
+                    let (schema_name, schema_text) = self
+                        .schemas
+                        .get(&channel.schema_id)
+                        .cloned()
+                        .unwrap_or_default();
                     let info = Arc::new(ChannelInfo {
                         id: channel.id,
-                        schema_name: self
-                            .schemas
-                            .get(&channel.schema_id)
-                            .cloned()
-                            .unwrap_or_default(),
+                        schema_name,
+                        schema_text,
                         topic: channel.topic,
                         message_encoding: channel.message_encoding,
                     });
@@ -200,6 +229,25 @@ impl McapMessages {
         }
     }
 
+    /// The next record of the current chunk: its opcode and where its body is.
+    fn next_chunk_record(&mut self) -> Result<(u8, std::ops::Range<usize>), DatasetError> {
+        let start = self.chunk_pos;
+        let rest = &self.chunk[start..];
+        let len = match rest.get(1..9) {
+            Some(len) => u64::from_le_bytes(len.try_into().unwrap_or_default()),
+            None => return Err(self.mcap_err(mcap::McapError::UnexpectedEoc)),
+        };
+        let end = usize::try_from(len)
+            .ok()
+            .and_then(|len| (start + 9).checked_add(len))
+            .filter(|&end| end <= self.chunk.len());
+        let Some(end) = end else {
+            return Err(self.mcap_err(mcap::McapError::UnexpectedEoc));
+        };
+        self.chunk_pos = end;
+        Ok((self.chunk[start], start + 9..end))
+    }
+
     fn mcap_err(&self, source: mcap::McapError) -> DatasetError {
         DatasetError::Mcap {
             path: self.path.clone(),
@@ -219,6 +267,68 @@ impl Iterator for McapMessages {
         self.done = !matches!(event, Some(Ok(_)));
         event
     }
+}
+
+/// A chunk record's records: as stored, or decompressed (zstd) into exactly the size
+/// its header gives, which must be at most [`MAX_RECORD_BYTES`]. The header is read
+/// here, each length checked against the record before anything is allocated (the MCAP
+/// crate's parser reserves a string's stated length first: up to 4 GiB).
+fn decompress_chunk(path: &Path, body: &[u8]) -> Result<Vec<u8>, DatasetError> {
+    let short = || file_err(path, "a chunk record is shorter than its fields say");
+    let u64_at = |at: usize| -> Option<u64> {
+        Some(u64::from_le_bytes(body.get(at..at + 8)?.try_into().ok()?))
+    };
+    // Start and end time (8 + 8), uncompressed size (8) and CRC (4), then the
+    // compression name's length (4) and the name.
+    let size = u64_at(16).ok_or_else(short)?;
+    let name_len = body
+        .get(28..32)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+        .ok_or_else(short)?;
+    let name_end = 32usize.checked_add(name_len).ok_or_else(short)?;
+    let compression = body.get(32..name_end).ok_or_else(short)?;
+    let records_len = u64_at(name_end).ok_or_else(short)?;
+    let data = usize::try_from(records_len)
+        .ok()
+        .and_then(|len| body.get(name_end + 8..(name_end + 8).checked_add(len)?))
+        .ok_or_else(short)?;
+    match compression {
+        b"" => return Ok(data.to_vec()),
+        b"zstd" => {}
+        other => {
+            return Err(DatasetError::Mcap {
+                path: path.to_path_buf(),
+                source: mcap::McapError::UnsupportedCompression(
+                    String::from_utf8_lossy(other).into_owned(),
+                ),
+            });
+        }
+    }
+    let Some(capacity) = usize::try_from(size)
+        .ok()
+        .filter(|&s| s <= MAX_RECORD_BYTES)
+    else {
+        return Err(DatasetError::Mcap {
+            path: path.to_path_buf(),
+            source: mcap::McapError::ChunkTooLarge(size),
+        });
+    };
+    let records = zstd::bulk::decompress(data, capacity).map_err(|e| {
+        file_err(
+            path,
+            format!("a zstd chunk does not decompress to the {size} bytes its header gives: {e}"),
+        )
+    })?;
+    if records.len() as u64 != size {
+        return Err(file_err(
+            path,
+            format!(
+                "a zstd chunk decompresses to {} bytes, its header gives {size}",
+                records.len()
+            ),
+        ));
+    }
+    Ok(records)
 }
 
 fn file_err(path: &Path, problem: impl Into<String>) -> DatasetError {

@@ -16,8 +16,8 @@ pub enum SourceKind {
     /// the `[topics]`. The default.
     #[default]
     Unbolt,
-    /// A `std_msgs/msg/String` topic (`action_topic`) whose messages name the primitive
-    /// that has just ended (through `names`); episodes are one per bag, or run from a
+    /// A topic (`action_topic`, `std_msgs/msg/String` or a string field of any message)
+    /// whose messages name the primitive that has just ended (through `names`); episodes are one per bag, or run from a
     /// message on `episode_start_topic` to one on `episode_end_topic`.
     StringTopic,
     /// A labels table (`labels`, CSV or Parquet): one row per primitive with its bag,
@@ -34,8 +34,13 @@ pub struct SourceParams {
     /// The camera topic (`sensor_msgs/msg/Image` or `CompressedImage`, either type
     /// spelling). Empty: `topics.image` and `topics.compressed_image`. Foreign kinds.
     pub camera_topic: String,
-    /// `string-topic`: the `std_msgs/msg/String` topic of primitive (and symbol) names.
+    /// `string-topic`: the topic of primitive (and symbol) names: `std_msgs/msg/String`,
+    /// or any message type with a string field (`action_field`).
     pub action_topic: String,
+    /// `string-topic`: the string field of the action topic's messages that holds the
+    /// name, dotted for a nested one (`result.label`). Default `data` (std_msgs String);
+    /// other types are read with the bag's own message definition.
+    pub action_field: String,
     /// `string-topic`: a message on this topic starts an episode. Empty, with
     /// `episode_end_topic` empty too: each bag is one episode.
     pub episode_start_topic: String,
@@ -67,6 +72,7 @@ impl Default for SourceParams {
             kind: SourceKind::Unbolt,
             camera_topic: String::new(),
             action_topic: String::new(),
+            action_field: "data".into(),
             episode_start_topic: String::new(),
             episode_end_topic: String::new(),
             labels: String::new(),
@@ -98,6 +104,11 @@ impl SourceParams {
                     !self.action_topic.is_empty(),
                     "ingest.source.action_topic",
                     "kind string-topic needs the topic of primitive names",
+                )?;
+                need(
+                    !self.action_field.is_empty(),
+                    "ingest.source.action_field",
+                    "name the string field that holds the primitive's name (default data)",
                 )?;
                 need(
                     self.episode_start_topic.is_empty() == self.episode_end_topic.is_empty(),
