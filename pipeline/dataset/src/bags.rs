@@ -185,7 +185,7 @@ mod tests {
             vec![bag.join("cell_run_1.mcap"), bag.join("cell_run_0.mcap")]
         );
         assert_eq!(found[1].message_compression.as_deref(), Some("zstd"));
-        assert_eq!(bags(&[bag.clone()]).unwrap()[0].files.len(), 2);
+        assert_eq!(bags(std::slice::from_ref(&bag)).unwrap()[0].files.len(), 2);
     }
 
     #[test]
@@ -193,7 +193,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let bag = dir.path().join("whole");
         write_bag(&bag, &["whole_0.mcap"], "FILE");
-        let err = bags(&[bag.clone()]).unwrap_err().to_string();
+        let err = bags(std::slice::from_ref(&bag)).unwrap_err().to_string();
         assert!(
             err.contains("metadata.yaml") && err.contains("decompress"),
             "{err}"

@@ -302,12 +302,12 @@ mod tests {
         let mut b = vec![0, 1, 0, 0];
         let mut body: Vec<u8> = Vec::new();
         let align = |body: &mut Vec<u8>, n: usize| {
-            while body.len() % n != 0 {
+            while !body.len().is_multiple_of(n) {
                 body.push(0);
             }
         };
         let string = |body: &mut Vec<u8>, s: &str| {
-            while body.len() % 4 != 0 {
+            while !body.len().is_multiple_of(4) {
                 body.push(0);
             }
             body.extend_from_slice(&(s.len() as u32 + 1).to_le_bytes());
