@@ -364,7 +364,7 @@ mod tests {
         // As the closure-era stage recorded it for default parameters, and the source.
         let before: serde_json::Value = serde_json::from_str(
             r#"{"ingest": {"image": {"crop_px": null, "resize_px": null}, "skip_bad_episodes": false,
-                           "source": {"kind": "unbolt", "camera_topic": "", "action_topic": "",
+                           "source": {"kind": "unbolt", "camera_topic": "", "action_topic": "", "action_field": "data",
                                       "episode_start_topic": "", "episode_end_topic": "", "labels": "",
                                       "image_tolerance_ms": 500, "mono16_max": 0, "names": {},
                                       "scenario": "recorded"}},
