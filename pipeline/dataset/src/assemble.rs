@@ -317,10 +317,12 @@ impl Assembler {
 
     fn start(&mut self, msg: &Message<'_>) -> Result<Option<Assembled>, Fatal> {
         let start: EpisodeStartMsg =
-            decode_cdr(msg.data).map_err(|source| Fatal::UndecodableStart {
-                index: msg.index,
-                topic: msg.topic.to_owned(),
-                source,
+            decode_cdr(msg.data, MessageType::EPISODE_START).map_err(|source| {
+                Fatal::UndecodableStart {
+                    index: msg.index,
+                    topic: msg.topic.to_owned(),
+                    source,
+                }
             })?;
         let next = start.episode_id.clone();
         let previous = self.open.replace(Open::new(start, msg.log_time_ns));
@@ -548,7 +550,7 @@ impl Open {
 }
 
 fn decode<T: DeserializeOwned>(msg: &Message<'_>) -> Result<T, EpisodeProblem> {
-    decode_cdr(msg.data).map_err(|source| EpisodeProblem::Undecodable {
+    decode_cdr(msg.data, msg.kind.message_type()).map_err(|source| EpisodeProblem::Undecodable {
         index: msg.index,
         topic: msg.topic.to_owned(),
         source,
@@ -565,8 +567,51 @@ fn parse_name<T: std::str::FromStr<Err = ParseError>>(
     })
 }
 
-/// CDR decoding bounded by the message's own size, so that a corrupt length field is an
+/// CDR decoding of a message of type `ty`, bounded by the message's own size: its
+/// lengths are first checked against the payload with the type's definition (the `cdr`
+/// crate allocates a string's or sequence's stated length before it checks its limit:
+/// 2 GiB for a 19-byte message, found by fuzzing), so a corrupt length field is an
 /// error, not an allocation of that length.
-pub(crate) fn decode_cdr<T: DeserializeOwned>(data: &[u8]) -> Result<T, cdr::Error> {
+pub(crate) fn decode_cdr<T: DeserializeOwned>(
+    data: &[u8],
+    ty: MessageType,
+) -> Result<T, cdr::Error> {
+    if let Some(layout) = layouts().get(ty.name) {
+        layout.check_lengths(data).map_err(cdr::Error::Message)?;
+    }
     cdr::deserialize_from(data, cdr::Bounded(data.len() as u64))
+}
+
+/// The definitions of every message type ingest decodes, parsed once.
+fn layouts() -> &'static std::collections::HashMap<&'static str, crate::ros_field::FieldReader> {
+    static LAYOUTS: std::sync::OnceLock<
+        std::collections::HashMap<&'static str, crate::ros_field::FieldReader>,
+    > = std::sync::OnceLock::new();
+    LAYOUTS.get_or_init(|| {
+        Kind::ALL
+            .into_iter()
+            .map(Kind::message_type)
+            .filter_map(|ty| {
+                let text = unbolt_schemas::schema_text(ty).ok()?;
+                let layout = crate::ros_field::FieldReader::definition(ty.name, &text).ok()?;
+                Some((ty.name, layout))
+            })
+            .collect()
+    })
+}
+
+#[cfg(test)]
+mod layout_tests {
+    use super::*;
+
+    #[test]
+    fn every_message_type_ingest_decodes_has_its_length_check() {
+        for kind in Kind::ALL {
+            assert!(
+                layouts().contains_key(kind.message_type().name),
+                "{}",
+                kind.message_type().name
+            );
+        }
+    }
 }

@@ -559,11 +559,12 @@ impl ForeignBag<'_> {
     fn decode_one(&self, data: &[u8], compressed: bool) -> Result<(RgbImage, String), String> {
         let data = payload(data)?;
         let (image, encoding) = if compressed {
-            let msg: CompressedImageMsg =
-                decode_cdr(&data).map_err(|e| format!("not CDR of CompressedImage: {e}"))?;
+            let msg: CompressedImageMsg = decode_cdr(&data, MessageType::COMPRESSED_IMAGE)
+                .map_err(|e| format!("not CDR of CompressedImage: {e}"))?;
             (decode_compressed(&msg), msg.format)
         } else {
-            let msg: ImageMsg = decode_cdr(&data).map_err(|e| format!("not CDR of Image: {e}"))?;
+            let msg: ImageMsg = decode_cdr(&data, MessageType::IMAGE)
+                .map_err(|e| format!("not CDR of Image: {e}"))?;
             let scale = (self.source.mono16_max > 0).then_some(self.source.mono16_max);
             (decode_raw_scaled(&msg, scale), msg.encoding)
         };

@@ -216,7 +216,7 @@ fn describe_image(message_type: &str, encoding: &str, data: &[u8]) -> Option<Str
         Err(e) => return Some(format!("unreadable: {e}")),
     };
     Some(if is_raw {
-        match decode_cdr::<ImageMsg>(&data) {
+        match decode_cdr::<ImageMsg>(&data, MessageType::IMAGE) {
             Ok(img) => match crate::images::decode_raw(&img) {
                 Ok(_) => format!("{} {}x{}", img.encoding, img.width, img.height),
                 Err(e) => format!(
@@ -227,7 +227,7 @@ fn describe_image(message_type: &str, encoding: &str, data: &[u8]) -> Option<Str
             Err(e) => format!("unreadable: not CDR of Image: {e}"),
         }
     } else {
-        match decode_cdr::<CompressedImageMsg>(&data) {
+        match decode_cdr::<CompressedImageMsg>(&data, MessageType::COMPRESSED_IMAGE) {
             Ok(msg) => match decode_compressed(&msg) {
                 Ok(img) => format!("{} {}x{}", msg.format, img.width(), img.height()),
                 Err(e) => format!("{}: {e}", msg.format),

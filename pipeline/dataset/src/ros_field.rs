@@ -147,8 +147,30 @@ impl FieldReader {
         Ok(reader)
     }
 
+    /// The whole definition of `type_name`, to check payloads with
+    /// [`Self::check_lengths`] (no field is read).
+    pub fn definition(type_name: &str, schema: &str) -> Result<Self, String> {
+        let mut reader = Self::new(type_name, schema, "")?;
+        reader.path.clear();
+        Ok(reader)
+    }
+
+    /// Walks a whole message, checking that every string, sequence and field lies inside
+    /// the payload, without allocating anything: a decoder that allocates a stated length
+    /// before checking it (the `cdr` crate does) is then never handed a forged one.
+    pub fn check_lengths(&self, data: &[u8]) -> Result<(), String> {
+        let mut cursor = Cursor::after_header(data)?;
+        for field in self.fields(&self.root)? {
+            self.skip(&mut cursor, field, 0)?;
+        }
+        Ok(())
+    }
+
     /// The path must lead through messages to a string.
     fn check_path(&self) -> Result<(), String> {
+        if self.path.iter().all(String::is_empty) {
+            return Ok(());
+        }
         let mut ty = self.root.clone();
         for (i, part) in self.path.iter().enumerate() {
             let fields = self
@@ -176,16 +198,7 @@ impl FieldReader {
 
     /// The string, from a message's CDR bytes (with its 4-byte encapsulation header).
     pub fn read(&self, data: &[u8]) -> Result<String, String> {
-        let little = match data.get(..2) {
-            Some([0, 1]) => true,
-            Some([0, 0]) => false,
-            _ => return Err("not a CDR payload (no encapsulation header)".into()),
-        };
-        let mut cursor = Cursor {
-            body: &data[4.min(data.len())..],
-            at: 0,
-            little,
-        };
+        let mut cursor = Cursor::after_header(data)?;
         let mut ty = self.root.clone();
         for (i, part) in self.path.iter().enumerate() {
             let fields = self.fields(&ty)?;
@@ -221,6 +234,10 @@ impl FieldReader {
             Array::Fixed(n) => n,
             Array::Sequence => c.u32()? as usize,
         };
+        // A count no payload could hold is an error before any loop over it.
+        if count > c.body.len().saturating_sub(c.at) && !matches!(field.base, Base::Message(_)) {
+            return Err("a sequence is longer than the payload".into());
+        }
         match &field.base {
             Base::Primitive(size) => {
                 if count > 0 {
@@ -230,7 +247,8 @@ impl FieldReader {
             }
             Base::String => {
                 for _ in 0..count {
-                    c.string()?;
+                    let len = c.u32()? as usize;
+                    c.advance(len)?;
                 }
             }
             Base::Message(inner) => {
@@ -253,7 +271,22 @@ struct Cursor<'a> {
     little: bool,
 }
 
-impl Cursor<'_> {
+impl<'a> Cursor<'a> {
+    /// The body of a CDR payload, after its encapsulation header (which gives the byte
+    /// order).
+    fn after_header(data: &'a [u8]) -> Result<Self, String> {
+        let little = match data.get(..2) {
+            Some([0, 1]) => true,
+            Some([0, 0]) => false,
+            _ => return Err("not a CDR payload (no encapsulation header)".into()),
+        };
+        Ok(Self {
+            body: data.get(4..).unwrap_or_default(),
+            at: 0,
+            little,
+        })
+    }
+
     fn align(&mut self, n: usize) {
         self.at = self.at.div_ceil(n) * n;
     }

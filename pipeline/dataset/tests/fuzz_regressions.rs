@@ -171,10 +171,9 @@ fn regression_zstd_chunk_smaller_than_its_header_says_is_an_error_not_a_hang() {
 /// `cdr` crate (0.2.4) allocates and zero-fills a string's or byte array's stated length
 /// before it checks the size limit `decode_cdr` gives it, so the bound on the message's
 /// own size does not bound the allocation (up to 4 GiB per message, per file read in
-/// parallel). Not fixed yet: the fix belongs in `decode_cdr` (assemble.rs), e.g. a
-/// length check before each string and byte array is read.
+/// parallel). `decode_cdr` now first walks the message with its type's definition and
+/// checks every length against the payload (`FieldReader::check_lengths`).
 #[test]
-#[ignore = "cdr 0.2 allocates a string's stated length before checking the limit (fuzz/README.md)"]
 fn regression_cdr_string_length_past_the_message_is_an_error_not_a_2gb_allocation() {
     let topics = unbolt_schemas::Topics::default();
     let start = unbolt_schemas::MessageType::EPISODE_START;
