@@ -49,6 +49,7 @@ fn setup() -> Bench {
         vae,
         arch: arch.clone(),
         hash: "bench".into(),
+        data: None,
     };
     // Operators over 4 clusters fitted on latents of rendered images.
     let mut latents = Vec::new();

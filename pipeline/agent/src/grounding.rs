@@ -66,7 +66,8 @@ impl Grounder {
         let model_dir = run.path(MODEL_DIR);
         let model = load_model(&model_dir, device)?;
         operators.check_encoder(&model.hash, &model_dir)?;
-        let prep = image_prep(run)?;
+        let recorded = model.data.as_ref().map(|d| d.image.clone());
+        let prep = image_prep(run, recorded)?;
         Ok(Self {
             model,
             operators,
@@ -127,18 +128,15 @@ impl Grounder {
 /// (`data.image` in `model/config.json`), so that a dataset ingested again with another
 /// crop after training does not change what grounding does; the ingest stage's record
 /// for models trained before they recorded it.
-fn image_prep(run: &RunDir) -> Result<ImagePrep, AgentError> {
-    let config_path = run.path(MODEL_DIR).join(unbolt_learn::CONFIG_FILE);
+fn image_prep(run: &RunDir, recorded: Option<serde_json::Value>) -> Result<ImagePrep, AgentError> {
     let bad = |path: &std::path::Path, problem: String| AgentError::Run {
         path: path.to_path_buf(),
         problem,
     };
-    let bytes = std::fs::read(&config_path)
-        .map_err(|e| bad(&config_path, format!("cannot be read: {e}")))?;
-    let config: serde_json::Value = serde_json::from_slice(&bytes)
-        .map_err(|e| bad(&config_path, format!("is not JSON: {e}")))?;
-    let (image, path) = match config.get("data").and_then(|d| d.get("image")) {
-        Some(image) if !image.is_null() => (image.clone(), config_path),
+    let (image, path) = match recorded {
+        Some(image) if !image.is_null() => {
+            (image, run.path(MODEL_DIR).join(unbolt_learn::CONFIG_FILE))
+        }
         _ => {
             let path = run.manifest_path("ingest");
             let manifest = run.manifest("ingest")?.ok_or_else(|| {
@@ -156,11 +154,6 @@ mod tests {
     use unbolt_run::Manifest;
 
     use super::*;
-
-    fn write_json(path: &std::path::Path, value: serde_json::Value) {
-        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        std::fs::write(path, serde_json::to_vec(&value).unwrap()).unwrap();
-    }
 
     /// The ingest stage's record as it stands after a dataset was ingested again with a
     /// 40 px crop.
@@ -184,20 +177,15 @@ mod tests {
     fn the_image_preparation_is_the_models_own_record() {
         let dir = tempfile::tempdir().unwrap();
         let run = RunDir::new(dir.path());
-        let config = run.path(MODEL_DIR).join(unbolt_learn::CONFIG_FILE);
-        write_json(
-            &config,
-            serde_json::json!({ "data": { "image": { "crop_px": 48, "resize_px": 32 } } }),
-        );
+        let recorded = serde_json::json!({ "crop_px": 48, "resize_px": 32 });
         ingest_recorded_crop(&run, 40);
-        let prep = image_prep(&run).unwrap();
+        let prep = image_prep(&run, Some(recorded)).unwrap();
         assert_eq!((prep.crop_px, prep.resize_px), (Some(48), Some(32)));
 
         // A model from before models recorded it: the ingest stage's record.
-        write_json(&config, serde_json::json!({ "train": {} }));
-        assert_eq!(image_prep(&run).unwrap().crop_px, Some(40));
+        assert_eq!(image_prep(&run, None).unwrap().crop_px, Some(40));
         std::fs::remove_file(run.manifest_path("ingest")).unwrap();
-        let err = image_prep(&run).unwrap_err();
+        let err = image_prep(&run, None).unwrap_err();
         assert!(err.to_string().contains("ingest"), "{err}");
     }
 }

@@ -260,33 +260,59 @@ fn ingest_view(
             view.problems.push(format!("{} {why}", f.path.display()));
         }
     }
-    let mut wants: Vec<(String, String, Vec<&str>, bool)> = Vec::new();
-    let cameras: Vec<String> =
-        if source.kind == SourceKind::Unbolt || source.camera_topic.is_empty() {
-            vec![topics.image.clone(), topics.compressed_image.clone()]
-        } else {
-            vec![source.camera_topic.clone()]
-        };
-    let image_types = vec![MessageType::IMAGE.name, MessageType::COMPRESSED_IMAGE.name];
+    camera_role(report, &mut view, &source.camera_topics(topics));
+    for want in wanted_topics(report, &mut view, topics, source, labels) {
+        view.roles.insert(want.role.into(), want.topic.clone());
+        if report.topics.iter().any(|t| t.topic == want.topic) {
+            check_type(report, &want.topic, &want.types, &mut view.problems);
+            mark(report, &want.topic, want.role);
+        } else if want.required {
+            view.problems.push(format!(
+                "no topic {} for {} (check the [topics] or [ingest.source] config)",
+                want.topic, want.role
+            ));
+        }
+    }
+    view
+}
+
+/// A topic the source reads, with the types it may carry (none: any).
+struct Want {
+    role: &'static str,
+    topic: String,
+    types: Vec<&'static str>,
+    required: bool,
+}
+
+/// The topics the source reads besides the camera; roles that are no topic (episodes
+/// per bag, the labels table) go straight into `view`.
+fn wanted_topics(
+    report: &BagReport,
+    view: &mut IngestView,
+    topics: &Topics,
+    source: &SourceParams,
+    labels: Option<&[LabelRow]>,
+) -> Vec<Want> {
     match source.kind {
-        SourceKind::Unbolt => {
-            for kind in Kind::ALL {
-                let (name, required) = match kind {
-                    Kind::Image | Kind::CompressedImage => continue,
+        SourceKind::Unbolt => Kind::ALL
+            .into_iter()
+            .filter_map(|kind| {
+                let (role, required) = match kind {
+                    Kind::Image | Kind::CompressedImage => return None,
                     Kind::Truth => ("ground truth", false),
                     Kind::Action => ("action primitives", true),
                     Kind::Symbol => ("symbolic readings", true),
                     Kind::Start => ("episode starts", true),
                     Kind::End => ("episode ends", true),
                 };
-                wants.push((
-                    name.into(),
-                    kind.topic(topics).to_owned(),
-                    vec![kind.message_type().name],
+                Some(Want {
+                    role,
+                    topic: kind.topic(topics).to_owned(),
+                    types: vec![kind.message_type().name],
                     required,
-                ));
-            }
-        }
+                })
+            })
+            .collect(),
         SourceKind::StringTopic => {
             // A String, unless a field of another type is named (read with its definition).
             let types = if source.action_field == "data" {
@@ -294,26 +320,29 @@ fn ingest_view(
             } else {
                 Vec::new()
             };
-            wants.push((
-                "action primitives".into(),
-                source.action_topic.clone(),
+            let mut wants = vec![Want {
+                role: "action primitives",
+                topic: source.action_topic.clone(),
                 types,
-                true,
-            ));
+                required: true,
+            }];
             if source.episode_start_topic.is_empty() {
                 view.roles.insert("episodes".into(), "one per bag".into());
-            } else {
-                for (name, topic) in [
-                    ("episode starts", &source.episode_start_topic),
-                    ("episode ends", &source.episode_end_topic),
-                ] {
-                    view.roles.insert(name.into(), topic.clone());
-                    if !report.topics.iter().any(|t| &t.topic == topic) {
-                        view.problems.push(format!("no topic {topic} for {name}"));
-                    }
-                    mark(report, topic, name);
+            }
+            for (role, topic) in [
+                ("episode starts", &source.episode_start_topic),
+                ("episode ends", &source.episode_end_topic),
+            ] {
+                if !topic.is_empty() {
+                    wants.push(Want {
+                        role,
+                        topic: topic.clone(),
+                        types: Vec::new(),
+                        required: true,
+                    });
                 }
             }
+            wants
         }
         SourceKind::Labels => {
             let rows = labels.map(|l| l.iter().filter(|r| r.bag == report.bag).count());
@@ -332,50 +361,40 @@ fn ingest_view(
                     report.bag
                 ));
             }
+            Vec::new()
         }
     }
-    // The camera: any of its topics present with an image type.
+}
+
+/// The camera: the first of its topics the bag has, checked for an image type; when
+/// none, anything that looks like images (ROS 2 or not) is named as a hint.
+fn camera_role(report: &mut BagReport, view: &mut IngestView, cameras: &[&str]) {
+    let image_types = [MessageType::IMAGE.name, MessageType::COMPRESSED_IMAGE.name];
     let camera = cameras
         .iter()
-        .find(|c| report.topics.iter().any(|t| &t.topic == *c));
-    match camera {
-        Some(c) => {
-            view.roles.insert("camera".into(), c.clone());
-            check_type(report, c, &image_types, &mut view.problems);
-            mark(report, c, "camera");
-        }
-        None => {
-            // Anything that looks like images, ROS 2 or not, with its type and encoding.
-            let images: Vec<String> = report
-                .topics
-                .iter()
-                .filter(|t| t.message_type.to_ascii_lowercase().contains("image"))
-                .map(|t| format!("{} ({}, {})", t.topic, t.message_type, t.message_encoding))
-                .collect();
-            let hint = if images.is_empty() {
-                String::new()
-            } else {
-                format!(
-                    "; the bag has images on {} (set ingest.source.camera_topic)",
-                    images.join(", ")
-                )
-            };
-            view.problems
-                .push(format!("no camera topic {}{hint}", cameras.join(" or ")));
-        }
+        .find(|c| report.topics.iter().any(|t| t.topic == **c));
+    if let Some(c) = camera {
+        view.roles.insert("camera".into(), (*c).to_owned());
+        check_type(report, c, &image_types, &mut view.problems);
+        mark(report, c, "camera");
+        return;
     }
-    for (name, topic, types, required) in wants {
-        view.roles.insert(name.clone(), topic.clone());
-        if report.topics.iter().any(|t| t.topic == topic) {
-            check_type(report, &topic, &types, &mut view.problems);
-            mark(report, &topic, &name);
-        } else if required {
-            view.problems.push(format!(
-                "no topic {topic} for {name} (check the [topics] or [ingest.source] config)"
-            ));
-        }
-    }
-    view
+    let images: Vec<String> = report
+        .topics
+        .iter()
+        .filter(|t| t.message_type.to_ascii_lowercase().contains("image"))
+        .map(|t| format!("{} ({}, {})", t.topic, t.message_type, t.message_encoding))
+        .collect();
+    let hint = if images.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; the bag has images on {} (set ingest.source.camera_topic)",
+            images.join(", ")
+        )
+    };
+    view.problems
+        .push(format!("no camera topic {}{hint}", cameras.join(" or ")));
 }
 
 fn check_type(report: &BagReport, topic: &str, types: &[&str], problems: &mut Vec<String>) {

@@ -169,64 +169,77 @@ impl McapMessages {
                 self.chunk_pos = 0;
                 continue;
             }
-            let record = mcap::parse_record(opcode, data).map_err(|source| DatasetError::Mcap {
-                path: self.path.clone(),
-                source,
-            })?;
-            match record {
-                Record::Header(header) => {
-                    self.header = Some((header.profile, header.library));
-                }
-                Record::ChunkIndex(index) => {
-                    let name = if index.compression.is_empty() {
-                        "none".to_owned()
-                    } else {
-                        index.compression
-                    };
-                    *self.chunk_compression.entry(name).or_default() += 1;
-                }
-                Record::Schema { header, data } => {
-                    let text = String::from_utf8_lossy(&data).into_owned();
-                    self.schemas.insert(header.id, (header.name, text));
-                }
-                Record::Channel(channel) => {
-                    let (schema_name, schema_text) = self
-                        .schemas
-                        .get(&channel.schema_id)
-                        .cloned()
-                        .unwrap_or_default();
-                    let info = Arc::new(ChannelInfo {
-                        id: channel.id,
-                        schema_name,
-                        schema_text,
-                        topic: channel.topic,
-                        message_encoding: channel.message_encoding,
-                    });
-                    self.channels.insert(info.id, Arc::clone(&info));
-                    return Ok(Some(McapEvent::Channel(info)));
-                }
-                Record::Message { header, data } => {
-                    self.messages += 1;
-                    let index = self.messages;
-                    let Some(channel) = self.channels.get(&header.channel_id) else {
-                        return Err(file_err(
-                            &self.path,
-                            format!(
-                                "message {index} is on unknown channel {}",
-                                header.channel_id
-                            ),
-                        ));
-                    };
-                    return Ok(Some(McapEvent::Message(McapMessage {
-                        index,
-                        channel: Arc::clone(channel),
-                        log_time: header.log_time,
-                        data: data.into_owned(),
-                    })));
-                }
-                _ => {}
+            // Owned, so that the record outlives the chunk buffer it was read from (a
+            // message's payload is copied once either way).
+            let record = mcap::parse_record(opcode, data)
+                .map_err(|source| DatasetError::Mcap {
+                    path: self.path.clone(),
+                    source,
+                })?
+                .into_owned();
+            if let Some(event) = self.on_record(record)? {
+                return Ok(Some(event));
             }
         }
+    }
+
+    /// Keeps what a record says (header, chunk index, schema, channel); a channel or a
+    /// message is an event.
+    fn on_record(&mut self, record: Record<'static>) -> Result<Option<McapEvent>, DatasetError> {
+        match record {
+            Record::Header(header) => {
+                self.header = Some((header.profile, header.library));
+            }
+            Record::ChunkIndex(index) => {
+                let name = if index.compression.is_empty() {
+                    "none".to_owned()
+                } else {
+                    index.compression
+                };
+                *self.chunk_compression.entry(name).or_default() += 1;
+            }
+            Record::Schema { header, data } => {
+                let text = String::from_utf8_lossy(&data).into_owned();
+                self.schemas.insert(header.id, (header.name, text));
+            }
+            Record::Channel(channel) => {
+                let (schema_name, schema_text) = self
+                    .schemas
+                    .get(&channel.schema_id)
+                    .cloned()
+                    .unwrap_or_default();
+                let info = Arc::new(ChannelInfo {
+                    id: channel.id,
+                    schema_name,
+                    schema_text,
+                    topic: channel.topic,
+                    message_encoding: channel.message_encoding,
+                });
+                self.channels.insert(info.id, Arc::clone(&info));
+                return Ok(Some(McapEvent::Channel(info)));
+            }
+            Record::Message { header, data } => {
+                self.messages += 1;
+                let index = self.messages;
+                let Some(channel) = self.channels.get(&header.channel_id) else {
+                    return Err(file_err(
+                        &self.path,
+                        format!(
+                            "message {index} is on unknown channel {}",
+                            header.channel_id
+                        ),
+                    ));
+                };
+                return Ok(Some(McapEvent::Message(McapMessage {
+                    index,
+                    channel: Arc::clone(channel),
+                    log_time: header.log_time,
+                    data: data.into_owned(),
+                })));
+            }
+            _ => {}
+        }
+        Ok(None)
     }
 
     /// The next record of the current chunk: its opcode and where its body is.

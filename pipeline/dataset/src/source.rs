@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::ParamError;
-use unbolt_schemas::{Primitive, Symbol};
+use unbolt_schemas::{Primitive, Symbol, Topics};
 
 /// Where episodes and primitives come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -144,6 +144,16 @@ impl SourceParams {
     pub fn word(&self, name: &str) -> Option<Word> {
         let name = name.trim();
         parse_word(self.names.get(name).map_or(name, String::as_str))
+    }
+
+    /// The camera's topics: `camera_topic` for a foreign source that names one, else
+    /// `topics.image` and `topics.compressed_image`.
+    pub fn camera_topics<'a>(&'a self, topics: &'a Topics) -> Vec<&'a str> {
+        if self.kind == SourceKind::Unbolt || self.camera_topic.is_empty() {
+            vec![&topics.image, &topics.compressed_image]
+        } else {
+            vec![&self.camera_topic]
+        }
     }
 
     /// The image tolerance in ns.

@@ -9,7 +9,7 @@ use unbolt_run::hash_path;
 use crate::LearnError;
 use crate::arch::ArchParams;
 use crate::model::Vae;
-use crate::train::{CONFIG_FILE, WEIGHTS_FILE};
+use crate::train::{CONFIG_FILE, DataRecord, WEIGHTS_FILE};
 
 /// A trained model loaded from a model directory.
 pub struct LoadedModel {
@@ -21,10 +21,13 @@ pub struct LoadedModel {
     pub arch: ArchParams,
     /// BLAKE3 of the weights file.
     pub hash: String,
+    /// What it was trained on, as its config records it (none for models trained
+    /// before models recorded it).
+    pub data: Option<DataRecord>,
 }
 
-/// The architecture a model directory's config describes.
-fn read_arch(config_path: &Path) -> Result<ArchParams, LearnError> {
+/// The architecture a model directory's config describes, and the data it records.
+fn read_config(config_path: &Path) -> Result<(ArchParams, Option<DataRecord>), LearnError> {
     let bytes = std::fs::read(config_path).map_err(|source| LearnError::Unreadable {
         path: config_path.to_path_buf(),
         source,
@@ -43,13 +46,19 @@ fn read_arch(config_path: &Path) -> Result<ArchParams, LearnError> {
         path: config_path.to_path_buf(),
         source,
     })?;
-    Ok(arch)
+    let data = match config.get("data") {
+        None | Some(serde_json::Value::Null) => None,
+        Some(data) => {
+            Some(serde_json::from_value(data.clone()).map_err(record("no usable `data` record"))?)
+        }
+    };
+    Ok((arch, data))
 }
 
 /// Loads `model_dir` (weights and config) onto `device`; a damaged or mismatched file
 /// is a clear error.
 pub fn load_model(model_dir: &Path, device: tch::Device) -> Result<LoadedModel, LearnError> {
-    let arch = read_arch(&model_dir.join(CONFIG_FILE))?;
+    let (arch, data) = read_config(&model_dir.join(CONFIG_FILE))?;
     let weights = model_dir.join(WEIGHTS_FILE);
     let mut vs = nn::VarStore::new(device);
     let vae = Vae::new(&vs.root(), &arch)?;
@@ -64,6 +73,7 @@ pub fn load_model(model_dir: &Path, device: tch::Device) -> Result<LoadedModel, 
         vae,
         arch,
         hash,
+        data,
     })
 }
 

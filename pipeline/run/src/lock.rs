@@ -7,7 +7,7 @@
 //! it). Commands that only read (plan, execute, view) take no lock. Within one process
 //! the lock is re-entrant, so `demo` can hold it across its whole chain of stages.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -19,9 +19,9 @@ use crate::RunError;
 pub const LOCK_FILE: &str = ".lock";
 
 /// The locks this process holds: run directory → (open lock file, holders).
-static HELD: Mutex<Option<HashMap<PathBuf, (File, usize)>>> = Mutex::new(None);
+static HELD: Mutex<BTreeMap<PathBuf, (File, usize)>> = Mutex::new(BTreeMap::new());
 
-fn held() -> MutexGuard<'static, Option<HashMap<PathBuf, (File, usize)>>> {
+fn held() -> MutexGuard<'static, BTreeMap<PathBuf, (File, usize)>> {
     HELD.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
@@ -52,7 +52,6 @@ pub(crate) fn acquire(root: &Path, what: &str) -> Result<RunLock, RunError> {
     std::fs::create_dir_all(root).map_err(|e| RunError::io("creating directory", root, e))?;
     let key = std::fs::canonicalize(root).map_err(|e| RunError::io("resolving", root, e))?;
     let mut map = held();
-    let map = map.get_or_insert_with(HashMap::new);
     if let Some((_, holders)) = map.get_mut(&key) {
         *holders += 1;
         return Ok(RunLock { key });
@@ -106,7 +105,6 @@ fn read_holder(file: &mut File) -> Option<Holder> {
 impl Drop for RunLock {
     fn drop(&mut self) {
         let mut map = held();
-        let Some(map) = map.as_mut() else { return };
         let last = match map.get_mut(&self.key) {
             Some((_, holders)) => {
                 *holders -= 1;

@@ -204,57 +204,56 @@ impl EvaluateStage<'_> {
         Ok(rows)
     }
 
-    /// [`Self::run_conditions`] on `jobs` workers: per condition, the (episode, policy)
-    /// pairs are handed out one at a time to workers that each hold an encoder; the
-    /// rows are put back in the sequential order. libtorch runs one thread per worker
-    /// meanwhile (two threads per inference on two cores mostly wait on each other).
+    /// [`Self::run_conditions`] on `jobs` workers: the (condition, episode, policy)
+    /// triples are handed out one at a time, in the sequential order, to workers that
+    /// each load the encoder once and switch operators when a condition asks for others;
+    /// the rows are put back in that order. libtorch runs one thread per worker meanwhile
+    /// (two threads per inference on two cores mostly wait on each other).
     fn run_in_parallel(&self, conditions: &[Condition]) -> Result<Vec<EvalEpisodeRow>, AgentError> {
-        let threads = tch::get_num_threads();
-        tch::set_num_threads(1);
-        let result = conditions
+        let operators = self.operators_per_condition(conditions)?;
+        let work: Vec<(usize, u64, Policy)> = conditions
             .iter()
-            .map(|condition| {
-                let operators = self.operators(condition.operators)?;
-                self.condition_in_parallel(condition, &operators)
+            .enumerate()
+            .flat_map(|(c, condition)| {
+                condition
+                    .episodes
+                    .clone()
+                    .flat_map(move |i| condition.policies.iter().map(move |p| (c, i, *p)))
             })
-            .collect::<Result<Vec<_>, _>>();
-        tch::set_num_threads(threads);
-        Ok(result?.into_iter().flatten().collect())
-    }
-
-    fn condition_in_parallel(
-        &self,
-        condition: &Condition,
-        operators: &Operators,
-    ) -> Result<Vec<EvalEpisodeRow>, AgentError> {
-        let work: Vec<(u64, Policy)> = condition
-            .episodes
-            .clone()
-            .flat_map(|i| condition.policies.iter().map(move |p| (i, *p)))
             .collect();
         let next = AtomicUsize::new(0);
-        let last_policy = condition.policies.last().copied();
         // Only what is Sync goes to the workers (not the trace hook: there is none here).
         let (run, device, params, progress) = (self.run, self.device, &self.params, self.progress);
         let worker = || -> Result<Vec<(usize, EvalEpisodeRow)>, AgentError> {
             let mut grounder = Grounder::load(run, device)?;
-            grounder.set_operators(operators.clone())?;
+            let mut current: Option<usize> = None;
             let mut rows = Vec::new();
             loop {
                 let at = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(index, policy)) = work.get(at) else {
+                let Some(&(c, index, policy)) = work.get(at) else {
                     return Ok(rows);
                 };
-                rows.push((
-                    at,
-                    episode_row(params, condition, index, policy, &grounder, None)?,
-                ));
-                if Some(policy) == last_policy {
+                let condition = &conditions[c];
+                if current != Some(c) {
+                    grounder.set_operators(operators[c].clone())?;
+                    current = Some(c);
+                }
+                let row = episode_row(params, condition, index, policy, &grounder, None);
+                match row {
+                    Ok(row) => rows.push((at, row)),
+                    Err(e) => {
+                        next.store(work.len(), Ordering::Relaxed); // the others stop too
+                        return Err(e);
+                    }
+                }
+                if condition.policies.last() == Some(&policy) {
                     progress.inc(1);
                 }
             }
         };
         let jobs = self.jobs.min(work.len()).max(1);
+        let threads = tch::get_num_threads();
+        tch::set_num_threads(1);
         let outcomes: Vec<_> = std::thread::scope(|scope| {
             let handles: Vec<_> = (0..jobs).map(|_| scope.spawn(worker)).collect();
             handles
@@ -265,12 +264,34 @@ impl EvaluateStage<'_> {
                 })
                 .collect()
         });
+        tch::set_num_threads(threads);
         let mut rows = Vec::with_capacity(work.len());
         for outcome in outcomes {
             rows.extend(outcome?);
         }
         rows.sort_by_key(|(at, _)| *at);
         Ok(rows.into_iter().map(|(_, row)| row).collect())
+    }
+
+    /// Each condition's operators: the run's loaded once, a k's learned for its condition.
+    fn operators_per_condition(
+        &self,
+        conditions: &[Condition],
+    ) -> Result<Vec<Operators>, AgentError> {
+        let mut run_operators: Option<Operators> = None;
+        let mut operators = Vec::with_capacity(conditions.len());
+        for c in conditions {
+            operators.push(match c.operators {
+                OperatorsFor::Run => match &run_operators {
+                    Some(o) => o.clone(),
+                    None => run_operators
+                        .insert(self.operators(OperatorsFor::Run)?)
+                        .clone(),
+                },
+                k => self.operators(k)?,
+            });
+        }
+        Ok(operators)
     }
 
     /// The operators `which` names.
