@@ -4,5 +4,5 @@
 include!("build/torch_rpath.rs");
 
 fn main() {
-    link_libtorch();
+    link_libtorch("rustc-link-arg=");
 }

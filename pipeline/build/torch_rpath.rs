@@ -8,14 +8,14 @@
 /// calls into it directly, so the linker's --as-needed would drop it, and then libtorch
 /// never registers its CUDA backend and `tch::Cuda::is_available()` is false even on a
 /// GPU machine.
-fn link_libtorch() {
+fn link_libtorch(directive: &str) {
     println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
     if let Ok(lib_dir) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
-        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib_dir}");
+        println!("cargo:{directive}-Wl,-rpath,{lib_dir}");
         let cuda = std::path::Path::new(&lib_dir).join("libtorch_cuda.so");
         if cuda.exists() {
             println!(
-                "cargo:rustc-link-arg=-Wl,--no-as-needed,{},--as-needed",
+                "cargo:{directive}-Wl,--no-as-needed,{},--as-needed",
                 cuda.display()
             );
         }

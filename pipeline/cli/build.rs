@@ -1,4 +1,5 @@
-//! The command line's build script: libtorch's rpath (see ../build/torch_rpath.rs), and
+//! The command line's build script: libtorch's rpath for unbolt-torch (see
+//! ../build/torch_rpath.rs), and
 //! `UNBOLT_BUILD`, a hash of every source file of the workspace, which stage manifests
 //! record so that results made by other code are never reused as up to date.
 
@@ -12,7 +13,8 @@ const SOURCE_DIRS: [&str; 3] = ["schemas", "pipeline", "viewer"];
 const SOURCE_FILES: [&str; 2] = ["Cargo.toml", "Cargo.lock"];
 
 fn main() {
-    link_libtorch();
+    // Only unbolt-torch links libtorch; the front binary `unbolt` never loads it.
+    link_libtorch("rustc-link-arg-bin=unbolt-torch=");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut files: Vec<PathBuf> = SOURCE_FILES.iter().map(|f| root.join(f)).collect();
     for dir in SOURCE_DIRS {

@@ -46,7 +46,7 @@ fn regression_mcap_summary_is_not_in_hash_map_order() {
 #[test]
 fn regression_libtorch_cuda_stays_a_needed_library() {
     let out = std::process::Command::new("readelf")
-        .args(["-d", env!("CARGO_BIN_EXE_unbolt")])
+        .args(["-d", env!("CARGO_BIN_EXE_unbolt-torch")])
         .output();
     let Some(out) = out.ok().filter(|o| o.status.success()) else {
         eprintln!("SKIPPED: readelf is not available");

@@ -18,91 +18,18 @@
 //! Disassemble for s2), and whether the step budget ran out.
 
 use serde::{Deserialize, Serialize};
-use unbolt_schemas::{Primitive, Symbol};
+use unbolt_schemas::Primitive;
 use unbolt_sim::Simulator;
 use unbolt_symbols::{Familiarity, PlannerParams};
+
+pub use unbolt_params::{ExecParams, Goal};
 
 use crate::AgentError;
 use crate::episode::Episode;
 use crate::grounding::Ground;
 
-/// Which symbolic state ends an episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Goal {
-    /// Socket fitted (the paper's experiments).
-    #[default]
-    S1,
-    /// Bolt removed.
-    S2,
-}
-
-unbolt_schemas::vocabulary!(Goal {
-    S1 => "s1": "socket fitted (the paper's experiments)",
-    S2 => "s2": "bolt removed",
-});
-
-impl Goal {
-    /// The symbol.
-    pub fn symbol(self) -> Symbol {
-        match self {
-            Self::S1 => Symbol::S1,
-            Self::S2 => Symbol::S2,
-        }
-    }
-}
-
 /// Who decides the primitives (declared with the tables, which store it by name).
 pub use unbolt_schemas::Policy;
-
-/// The `[execute]` config table.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ExecParams {
-    /// The goal. Default s1.
-    pub goal: Goal,
-    /// Most primitives per episode, Approach included. Default 10.
-    pub step_budget: usize,
-    /// Weight w of one observed transition, against the learned P^a row as one, when
-    /// planning again within an episode: row i of a becomes
-    /// (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ n^a\[i\]), n^a the episode's own counts.
-    /// 0: the learned P^a alone. Default 0.25.
-    pub experience_weight: f64,
-    /// Contingent mode: after a primitive has left the grounded state unchanged this
-    /// many times in an episode, plan that state with Algorithm 1's sequence instead of
-    /// the policy (whose branch would repeat the primitive); 0 never does. Default 3.
-    pub loop_fallback: usize,
-}
-
-impl ExecParams {
-    /// Validates the values.
-    pub fn check(&self) -> Result<(), unbolt_run::ParamError> {
-        unbolt_run::ensure(self.step_budget > 0, "execute.step_budget", || {
-            "must be at least 1 (Approach is a primitive)".into()
-        })?;
-        unbolt_run::ensure(
-            self.experience_weight.is_finite() && self.experience_weight >= 0.0,
-            "execute.experience_weight",
-            || {
-                format!(
-                    "must be a finite number >= 0, got {}",
-                    self.experience_weight
-                )
-            },
-        )
-    }
-}
-
-impl Default for ExecParams {
-    fn default() -> Self {
-        Self {
-            goal: Goal::S1,
-            step_budget: 10,
-            experience_weight: 0.25,
-            loop_fallback: 3,
-        }
-    }
-}
 
 /// The true state after a step, for the record (never used to decide).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -261,6 +188,7 @@ pub fn run_episode(
 mod tests {
     use std::cell::RefCell;
     use std::collections::VecDeque;
+    use unbolt_schemas::Symbol;
 
     use ndarray::{Array1, Array2};
     use unbolt_sim::{RgbImage, SimParams, StaticType};

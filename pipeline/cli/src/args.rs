@@ -25,9 +25,11 @@ use clap::{Args, Parser, Subcommand};
     max_term_width = 100
 )]
 pub struct Cli {
+    /// The flags every subcommand takes.
     #[command(flatten)]
     pub global: GlobalArgs,
 
+    /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
 }
@@ -123,6 +125,50 @@ pub enum Command {
     Config,
 }
 
+impl Command {
+    /// The subcommand's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Simulate => "simulate",
+            Self::Ingest(_) => "ingest",
+            Self::Inspect(_) => "inspect",
+            Self::Relate => "relate",
+            Self::Audit => "audit",
+            Self::Train(_) => "train",
+            Self::Embed => "embed",
+            Self::Cluster => "cluster",
+            Self::Operators => "operators",
+            Self::Plan(_) => "plan",
+            Self::Execute(_) => "execute",
+            Self::Evaluate(_) => "evaluate",
+            Self::View(_) => "view",
+            Self::Demo => "demo",
+            Self::Config => "config",
+        }
+    }
+
+    /// Whether it runs the network (libtorch): those run in unbolt-torch.
+    pub fn runs_network(&self) -> bool {
+        match self {
+            Self::Train(_)
+            | Self::Embed
+            | Self::Plan(_)
+            | Self::Execute(_)
+            | Self::Evaluate(_)
+            | Self::Demo => true,
+            Self::View(v) => matches!(v.what, ViewWhat::Training { .. }),
+            Self::Simulate
+            | Self::Ingest(_)
+            | Self::Inspect(_)
+            | Self::Relate
+            | Self::Audit
+            | Self::Cluster
+            | Self::Operators
+            | Self::Config => false,
+        }
+    }
+}
+
 /// `unbolt ingest`: the inputs; its other flags are shortcuts for `[ingest]` keys.
 #[derive(Debug, Args)]
 pub struct IngestArgs {
@@ -166,6 +212,7 @@ pub struct ExecuteArgs {
     /// Also write the trace as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Where its Rerun recording goes.
     #[command(flatten)]
     pub sink: SinkArgs,
 }
@@ -188,6 +235,7 @@ pub struct SinkArgs {
 /// Where `unbolt view` sends its recording.
 #[derive(Debug, Args)]
 pub struct ViewSinkArgs {
+    /// Where its Rerun recording goes.
     #[command(flatten)]
     pub sink: SinkArgs,
     /// gRPC port for --serve.
@@ -213,18 +261,21 @@ pub enum ViewWhat {
     Episode {
         /// The episode id (see dataset/episodes.parquet or the audit report).
         id: String,
+        /// Where the recording goes.
         #[command(flatten)]
         out: ViewSinkArgs,
     },
     /// The audit's latents: every image's μ in a 2-D PCA, coloured by relation class and
     /// by GMM cluster.
     Latents {
+        /// Where the recording goes.
         #[command(flatten)]
         out: ViewSinkArgs,
     },
     /// The training log: loss terms and L1 per relation over epochs, and a few
     /// validation images beside the trained network's reconstructions.
     Training {
+        /// Where the recording goes.
         #[command(flatten)]
         out: ViewSinkArgs,
     },

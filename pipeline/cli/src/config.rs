@@ -23,17 +23,17 @@ pub struct Config {
     /// The relate stage (`[relate]`).
     pub relate: unbolt_dataset::RelateParams,
     /// The train stage (`[train]`, `[train.loss]`, `[train.jitter]`, `[train.arch]`).
-    pub train: unbolt_learn::TrainParams,
+    pub train: unbolt_params::TrainParams,
     /// The embed stage (`[embed]`).
-    pub embed: unbolt_learn::EmbedParams,
+    pub embed: unbolt_params::EmbedParams,
     /// The cluster stage (`[cluster]`, `[cluster.gmm]`).
     pub cluster: unbolt_symbols::ClusterParams,
     /// The planner (`[plan]`): depth, KL smoothing, goal and deviation ε, pruning.
     pub plan: unbolt_symbols::PlannerParams,
     /// Execution (`[execute]`): goal and step budget.
-    pub execute: unbolt_agent::ExecParams,
+    pub execute: unbolt_params::ExecParams,
     /// The experiments (`[evaluate]`).
-    pub evaluate: unbolt_agent::EvalParams,
+    pub evaluate: unbolt_params::EvalParams,
 }
 
 impl Config {

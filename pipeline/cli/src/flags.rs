@@ -130,8 +130,7 @@ pub fn choices<T: Vocabulary>() -> Vec<PossibleValue> {
         .collect()
 }
 
-use unbolt_agent::Goal;
-use unbolt_learn::{DeviceChoice, Preset};
+use unbolt_params::{DeviceChoice, Goal, Preset};
 use unbolt_sim::{ImageEncoding, ScenarioKind, StaticType};
 use unbolt_symbols::KRule;
 

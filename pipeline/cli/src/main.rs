@@ -1,110 +1,41 @@
-//! The unbolt command line: one subcommand per pipeline stage, and demo.
+//! `unbolt`, the front binary: starts without libtorch, runs the commands that never
+//! touch the network and hands the others over to `unbolt-torch` (see lib.rs).
 
-mod acting;
-mod args;
-mod config;
-mod exit;
-mod flags;
-mod logging;
-mod pipeline;
-mod progress;
-mod stages;
-mod view;
-
+use std::os::unix::process::CommandExt;
 use std::process::ExitCode;
 
-use clap::{CommandFactory, FromArgMatches};
-
-use unbolt_agent::Experiment;
-
-use crate::args::{Cli, Command, ExperimentArg};
-use crate::config::Config;
+use anyhow::Context;
 
 fn main() -> ExitCode {
-    // Usage errors exit with clap's code 2, --help and --version with 0.
-    let matches = flags::command(Cli::command()).get_matches();
-    let cli = match Cli::from_arg_matches(&matches) {
-        Ok(cli) => cli,
-        Err(e) => e.exit(),
-    };
-    logging::init(cli.global.quiet, cli.global.verbose);
-    let config = Config::load(cli.global.config.as_deref())
-        .and_then(|mut config| {
-            flags::apply(&mut config, &cli.global.set, &matches)?;
-            Ok(config)
-        })
-        .map_err(exit::bad_config);
-    match config.and_then(|config| run(cli, config)) {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("error: {err:#}");
-            exit::code(&err)
-        }
+    let invocation = unbolt::parse();
+    let cli = &invocation.cli;
+    if cli.command.runs_network() {
+        return unbolt::finish(hand_over(cli.command.name()));
     }
+    let result = invocation.configure().and_then(|config| {
+        unbolt::settle_for_readers(cli)?;
+        unbolt::run_light(cli, &config)
+    });
+    unbolt::finish(result)
 }
 
-fn run(cli: Cli, mut config: Config) -> anyhow::Result<ExitCode> {
-    let global = &cli.global;
-    let run_dir = unbolt_run::RunDir::new(&global.run_dir);
-    if matches!(
-        cli.command,
-        Command::Plan(_) | Command::Execute(_) | Command::View(_)
-    ) {
-        // Readers take no lock, but finish an interrupted commit when nobody writes.
-        run_dir
-            .settle()
-            .map_err(|e| exit::classified(e, format!("reading {}", global.run_dir.display())))?;
-    }
-    match cli.command {
-        Command::Config => print!("{}", config.to_toml()?),
-        Command::Demo => {
-            // One writer for the whole chain: no other process slips in between stages.
-            let _lock = run_dir.lock("demo").map_err(|e| {
-                exit::classified(e, format!("locking {}", global.run_dir.display()))
-            })?;
-            pipeline::run_steps(pipeline::DEMO, global, &config)?;
-            let names: Vec<&str> = pipeline::DEMO.iter().map(|s| s.name()).collect();
-            tracing::info!("demo: ran {}", names.join(", "));
-        }
-        Command::Simulate => stages::simulate(global, &config)?,
-        Command::Ingest(args) => stages::ingest(global, &config, &args.inputs)?,
-        Command::Inspect(args) => stages::inspect(&config, &args)?,
-        Command::Relate => stages::relate(global, &config)?,
-        Command::Audit => stages::audit(global, true)?,
-        Command::Train(args) => stages::train(global, &config, args.resume)?,
-        Command::Embed => stages::embed(global, &config)?,
-        Command::Cluster => stages::cluster(global, &config)?,
-        Command::Operators => stages::operators(global)?,
-        Command::Plan(args) => acting::plan(global, &config, &args)?,
-        Command::Execute(args) => acting::execute(global, &config, &args)?,
-        Command::Evaluate(args) => {
-            let experiment = match args.experiment {
-                ExperimentArg::Static | ExperimentArg::Ablation => Experiment::Static,
-                ExperimentArg::KSweep => Experiment::KSweep,
-                ExperimentArg::Dynamic => Experiment::Dynamic,
-            };
-            if let Some(n) = args.episodes {
-                config
-                    .set(acting::episodes_key(experiment), &n.to_string())
-                    .map_err(exit::bad_config)?;
-            }
-            if args.experiment == ExperimentArg::Ablation {
-                acting::ablation(global, &config)?;
-            } else {
-                let trace = args.trace.as_deref().map(|dir| (dir, args.trace_episodes));
-                acting::evaluate(global, &config, experiment, trace)?;
-                if let Some(other) = &args.compare {
-                    acting::compare(global, experiment, other)?;
-                }
-            }
-        }
-        Command::View(args) => match &args.what {
-            args::ViewWhat::Episode { id, out } => view::episode(global, id, view::sink_of(out))?,
-            args::ViewWhat::Latents { out } => view::latents(global, view::sink_of(out))?,
-            args::ViewWhat::Training { out } => {
-                view::training(global, &config, view::sink_of(out))?
-            }
-        },
-    }
-    Ok(ExitCode::SUCCESS)
+/// Replaces this process with `unbolt-torch` from the same directory, with the same
+/// arguments (and the same process id, which the run directory's lock records); returns
+/// only when that fails.
+fn hand_over(command: &str) -> anyhow::Result<()> {
+    let exe = std::env::current_exe().context("locating the unbolt binary")?;
+    let torch = exe.with_file_name(unbolt::TORCH_BIN);
+    anyhow::ensure!(
+        torch.is_file(),
+        "`unbolt {command}` runs the network, in {}, which is missing: build it with \
+         `cargo build --release` (it is built beside unbolt)",
+        torch.display()
+    );
+    let mut args = std::env::args_os();
+    let arg0 = args.next().unwrap_or_else(|| "unbolt".into());
+    let error = std::process::Command::new(&torch)
+        .arg0(arg0)
+        .args(args)
+        .exec();
+    Err(error).with_context(|| format!("starting {}", torch.display()))
 }

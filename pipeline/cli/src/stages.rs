@@ -179,51 +179,6 @@ pub fn audit(global: &GlobalArgs, print: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `unbolt train`.
-pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Result<()> {
-    let bar = progress::bar(global.quiet, "train");
-    let stage = unbolt_learn::TrainStage::new(config.train.clone(), resume, &bar);
-    let forced = GlobalArgs {
-        force: global.force || stage.forces_run(),
-        ..global.clone()
-    };
-    let done = run(&forced, &stage)?;
-    bar.finish_and_clear();
-    let (s, verb) = (&done.summary, done_verb(done.ran, "trained", "train"));
-    tracing::info!(
-        "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ inclusive {:.2} → {:.2}, exclusive {:.2} → {:.2}, independent {:.2} → {:.2}",
-        s.epochs,
-        s.device,
-        s.train_images,
-        s.val_images,
-        s.images_per_sec,
-        s.l1_before[0],
-        s.l1_after[0],
-        s.l1_before[1],
-        s.l1_after[1],
-        s.l1_before[2],
-        s.l1_after[2]
-    );
-    Ok(())
-}
-
-/// `unbolt embed`.
-pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let bar = progress::bar(global.quiet, "embed");
-    let done = run(global, &unbolt_learn::EmbedStage::new(config.embed, &bar))?;
-    bar.finish_and_clear();
-    let (s, verb) = (&done.summary, done_verb(done.ran, "wrote", "embed"));
-    tracing::info!(
-        "embed: {verb} {} latents of {} dimensions on {} into {} (model {})",
-        s.images,
-        s.latent_dim,
-        s.device,
-        global.run_dir.join(layout::LATENTS.path).display(),
-        &s.model_hash.get(..12).unwrap_or("")
-    );
-    Ok(())
-}
-
 /// `unbolt cluster`: the sweep as a table, the k chosen and how.
 pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
     let bar = progress::bar(global.quiet, "cluster");
@@ -321,7 +276,7 @@ pub fn operators(global: &GlobalArgs) -> anyhow::Result<()> {
 }
 
 /// How a stage's report line starts: what it did, or that it was up to date.
-fn done_verb(ran: bool, did: &str, again: &str) -> String {
+pub fn done_verb(ran: bool, did: &str, again: &str) -> String {
     if ran {
         did.to_owned()
     } else {

@@ -10,33 +10,13 @@ use std::sync::mpsc::{Receiver, sync_channel};
 use rand::distributions::{Distribution, WeightedIndex};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use unbolt_schemas::{
     ClassRelationRow, ClassRow, ImageRow, Relation, Table, TableIoError, for_each_batch,
 };
 
 use crate::LearnError;
 use crate::loss::relation_code;
-
-/// Colour jitter applied to each training image (torchvision's ColorJitter semantics).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct JitterParams {
-    /// Brightness factor drawn from [1 − b, 1 + b]. Default 0.04 (the paper's).
-    pub brightness: f64,
-    /// Contrast factor drawn from [1 − c, 1 + c], around the image's mean grey. Default
-    /// 0.08 (the paper's).
-    pub contrast: f64,
-}
-
-impl Default for JitterParams {
-    fn default() -> Self {
-        Self {
-            brightness: 0.04,
-            contrast: 0.08,
-        }
-    }
-}
+pub use unbolt_params::JitterParams;
 
 /// Every image of the dataset, as rgb8 bytes, with its episode.
 pub struct ImageSet {

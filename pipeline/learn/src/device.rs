@@ -1,27 +1,8 @@
 //! Choosing the libtorch device a stage runs on.
 
-use serde::{Deserialize, Serialize};
+pub use unbolt_params::DeviceChoice;
 
 use crate::LearnError;
-
-/// Which device to run on.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum DeviceChoice {
-    /// CUDA when a device is there, else the CPU.
-    #[default]
-    Auto,
-    /// The CPU.
-    Cpu,
-    /// The first CUDA device; an error when there is none.
-    Cuda,
-}
-
-unbolt_schemas::vocabulary!(DeviceChoice {
-    Auto => "auto": "CUDA when available, else the CPU",
-    Cpu => "cpu": "the CPU",
-    Cuda => "cuda": "the first CUDA device (an error when there is none)",
-});
 
 /// The device `choice` resolves to on this machine.
 pub fn select_device(choice: DeviceChoice) -> Result<tch::Device, LearnError> {

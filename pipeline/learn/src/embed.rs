@@ -6,46 +6,19 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
-use unbolt_run::{Input, ParamError, Params, Stage, StageContext, ensure, layout};
+use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
 use unbolt_schemas::{LatentRow, Table, TableIoError, write_table};
 
 use crate::LearnError;
 use crate::data::ImageSet;
-use crate::device::{DeviceChoice, select_device};
+use crate::device::select_device;
 use crate::loaded::{LoadedModel, load_model};
+pub use unbolt_params::EmbedParams;
 
 /// The stage's name.
 pub const EMBED_STAGE: &str = layout::stage::EMBED;
 /// The latents table, relative to the run directory.
 pub const LATENTS_FILE: &str = layout::LATENTS.path;
-
-/// The `[embed]` config table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EmbedParams {
-    /// Images per forward pass. Default 256.
-    pub batch_size: usize,
-    /// auto, cpu or cuda. Default auto.
-    pub device: DeviceChoice,
-}
-
-impl Default for EmbedParams {
-    fn default() -> Self {
-        Self {
-            batch_size: 256,
-            device: DeviceChoice::Auto,
-        }
-    }
-}
-
-impl EmbedParams {
-    /// Validates the values; the error names the config key.
-    pub fn check(&self) -> Result<(), ParamError> {
-        ensure(self.batch_size > 0, "embed.batch_size", || {
-            "must be at least 1".into()
-        })
-    }
-}
 
 /// What the embed stage records as its config: `{"embed": {…}}`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -196,7 +169,7 @@ mod tests {
     fn cpu() -> EmbedParams {
         EmbedParams {
             batch_size: 7,
-            device: DeviceChoice::Cpu,
+            device: crate::DeviceChoice::Cpu,
         }
     }
 

@@ -7,8 +7,8 @@ use rand_chacha::ChaCha8Rng;
 use unbolt_run::{RunDir, layout};
 use unbolt_schemas::{ClassRelationRow, ClassRow, ImageRow, Relation, Table, write_table};
 
-use crate::arch::ArchParams;
 use crate::train::TrainParams;
+use unbolt_params::ArchParams;
 
 /// Side of the fixture's images.
 const PX: u32 = 16;

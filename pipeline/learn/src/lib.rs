@@ -1,11 +1,11 @@
 //! The augmented VAE: network, training and embedding (the only crate that links libtorch).
 //!
-//! `arch` (architecture values and their shape check), `model` (the network), `loss`
+//! The config tables (`TrainParams`, `EmbedParams`, `ArchParams`, …) live in unbolt-params
+//! and are re-exported here. `model` (the network), `loss`
 //! (the pair loss), `data` (images, split, pair sampling, jitter, loader thread),
 //! `train` and `embed` (the stages), `loaded` (a trained model from its directory),
 //! `error` (the crate's error and its failure classes).
 
-mod arch;
 mod data;
 mod device;
 mod embed;
@@ -17,7 +17,6 @@ mod loss;
 mod model;
 mod train;
 
-pub use arch::{ArchParams, Preset, Shapes};
 pub use data::{ImageSet, JitterParams, PairSampler, is_validation};
 pub use device::{DeviceChoice, select_device};
 pub use embed::{
@@ -31,6 +30,7 @@ pub use train::{
     CHECKPOINT_DIR, CONFIG_FILE, KEPT_CHECKPOINTS, LOG_FILE, MODEL_DIR, TRAIN_STAGE, TrainParams,
     TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE,
 };
+pub use unbolt_params::{ArchParams, Preset, Shapes};
 
 /// libtorch's random generator is global: tests that seed it take this lock so that
 /// tests running in parallel threads do not draw from each other's stream.

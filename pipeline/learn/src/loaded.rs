@@ -7,9 +7,9 @@ use tch::{Tensor, nn};
 use unbolt_run::hash_path;
 
 use crate::LearnError;
-use crate::arch::ArchParams;
 use crate::model::Vae;
 use crate::train::{CONFIG_FILE, DataRecord, WEIGHTS_FILE};
+use unbolt_params::ArchParams;
 
 /// A trained model loaded from a model directory.
 pub struct LoadedModel {

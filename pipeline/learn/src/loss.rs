@@ -9,54 +9,10 @@
 //! the KL is against N(0, I) summed over latent dimensions, both averaged over the
 //! batch; L_r uses the posterior means μ (the latents that clustering later sees).
 
-use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
-use unbolt_run::ParamError;
 use unbolt_schemas::Relation;
 
-/// The loss weights (the `[train.loss]` config table).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LossParams {
-    /// Weight of the relation loss; 0 gives a plain β-VAE (the ablation). Default 10, so
-    /// that L_r is not drowned by a reconstruction term summed over 12 288 pixel values.
-    pub alpha: f64,
-    /// Weight of the KL term. Default 1.
-    pub beta: f64,
-    /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 20, above
-    /// the L1 distance that independent pairs reach by reconstruction alone.
-    pub margin_dm: f64,
-}
-
-impl Default for LossParams {
-    fn default() -> Self {
-        Self {
-            alpha: 10.0,
-            beta: 1.0,
-            margin_dm: 20.0,
-        }
-    }
-}
-
-impl LossParams {
-    /// Validates the weights; the error names the key inside `[train.loss]`
-    /// (`loss.alpha`).
-    pub fn check(&self) -> Result<(), ParamError> {
-        for (name, v) in [
-            ("loss.alpha", self.alpha),
-            ("loss.beta", self.beta),
-            ("loss.margin_dm", self.margin_dm),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ParamError::new(
-                    name,
-                    format!("must be a finite number >= 0, got {v}"),
-                ));
-            }
-        }
-        Ok(())
-    }
-}
+pub use unbolt_params::LossParams;
 
 /// The code of a relation in a batch's relation tensor.
 pub fn relation_code(relation: Relation) -> i64 {

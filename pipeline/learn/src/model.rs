@@ -7,7 +7,7 @@ use tch::nn;
 use tch::{Kind, Tensor};
 
 use crate::LearnError;
-use crate::arch::{ArchParams, Shapes};
+use unbolt_params::{ArchParams, Shapes};
 
 /// Conv 3×3 (stride 1, padding 1) → batch norm → ReLU.
 #[derive(Debug)]
@@ -369,7 +369,7 @@ pub fn pair_pass(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::arch::Preset;
+    use unbolt_params::Preset;
 
     fn output_shapes(preset: Preset, batch: i64) {
         let _rng = crate::tch_rng_lock();

@@ -40,6 +40,21 @@ impl Classify for RunError {
     }
 }
 
+/// A table that is missing or cannot be decoded is bad input; any other I/O failure is
+/// internal.
+impl Classify for unbolt_schemas::TableIoError {
+    fn failure(&self) -> Failure {
+        match self {
+            Self::Io { source, .. } if source.kind() != std::io::ErrorKind::NotFound => {
+                Failure::Internal
+            }
+            Self::Io { .. } | Self::Parquet { .. } | Self::Arrow { .. } | Self::Table { .. } => {
+                Failure::BadInput
+            }
+        }
+    }
+}
+
 impl Classify for std::io::Error {
     fn failure(&self) -> Failure {
         Failure::Internal

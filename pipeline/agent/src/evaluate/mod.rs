@@ -20,84 +20,20 @@ use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use unbolt_run::layout::{self, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
-use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext, ensure};
+use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext};
 use unbolt_schemas::{EvalEpisodeRow, Table, write_table};
 use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
 
 pub use experiments::{Condition, Experiment, Label, OperatorsFor};
 pub use report::{EvalSummary, Intervals, Rates, compare, difference_95, rates, wilson_95};
+pub use unbolt_params::EvalParams;
 
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, ExecParams};
 use crate::grounding::Grounder;
-
-/// The `[evaluate]` config table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EvalParams {
-    /// Seed of the evaluation episodes (keep it apart from simulate.seed). Default 1000.
-    pub seed: u64,
-    /// Episodes of the static experiment (types drawn with sim.scenario.static_mix).
-    /// Default 3000, about the paper's 3004.
-    pub static_episodes: usize,
-    /// Static episodes per k in the k sweep. Default 400.
-    pub k_sweep_episodes: usize,
-    /// k values of the k sweep. Default 2..=8.
-    pub k_sweep: Vec<usize>,
-    /// Episodes per σ in the dynamic experiment. Default 200.
-    pub dynamic_episodes: usize,
-    /// σ of the bolt shift (mm). Default 0.5, 1, 2, 3, 4.
-    pub bolt_shift_sigmas_mm: Vec<f64>,
-    /// σ of the obstacle position around the bolt (mm). Default 5, 10, 15, 20, 25.
-    pub obstacle_sigmas_mm: Vec<f64>,
-}
-
-impl Default for EvalParams {
-    fn default() -> Self {
-        Self {
-            seed: 1000,
-            static_episodes: 3000,
-            k_sweep_episodes: 400,
-            k_sweep: (2..=8).collect(),
-            dynamic_episodes: 200,
-            bolt_shift_sigmas_mm: vec![0.5, 1.0, 2.0, 3.0, 4.0],
-            obstacle_sigmas_mm: vec![5.0, 10.0, 15.0, 20.0, 25.0],
-        }
-    }
-}
-
-impl Params for EvalParams {
-    fn check(&self) -> Result<(), ParamError> {
-        for (key, n) in [
-            ("evaluate.static_episodes", self.static_episodes),
-            ("evaluate.k_sweep_episodes", self.k_sweep_episodes),
-            ("evaluate.dynamic_episodes", self.dynamic_episodes),
-        ] {
-            ensure(n > 0, key, || {
-                "every episode count must be at least 1".into()
-            })?;
-        }
-        ensure(
-            !(self.k_sweep.is_empty() || self.k_sweep.contains(&0)),
-            "evaluate.k_sweep",
-            || format!("needs k values >= 1, got {:?}", self.k_sweep),
-        )?;
-        for (key, sigmas) in [
-            ("evaluate.bolt_shift_sigmas_mm", &self.bolt_shift_sigmas_mm),
-            ("evaluate.obstacle_sigmas_mm", &self.obstacle_sigmas_mm),
-        ] {
-            for s in sigmas {
-                ensure(s.is_finite() && *s >= 0.0, key, || {
-                    format!("σ must be finite and >= 0, got {s}")
-                })?;
-            }
-        }
-        Ok(())
-    }
-}
 
 /// What an experiment runs with, recorded in its manifest as `{"evaluate", "execute",
 /// "plan", "sim", "gmm", "seed"}` (the experiment itself names the manifest).

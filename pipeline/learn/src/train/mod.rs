@@ -3,12 +3,11 @@
 //! the config and the training log beside them, written atomically), `--resume`, and
 //! the mean L1 distance of μ per relation before and after training.
 //!
-//! `params` (the `[train]` table), `split` (training and validation pairs), `trainer`
+//! The `[train]` table is unbolt-params' `TrainParams`. `split` (training and validation pairs), `trainer`
 //! (network, optimiser, loader: one epoch at a time), `checkpoint` (model directories,
 //! per-epoch checkpoints, resuming).
 
 mod checkpoint;
-mod params;
 mod split;
 mod summary;
 mod trainer;
@@ -23,13 +22,13 @@ use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
 use unbolt_schemas::{ClassRelationRow, ClassRow, TrainLogRow, read_rows};
 
 use crate::LearnError;
-use crate::arch::ArchParams;
 use crate::data::ImageSet;
 use crate::device::select_device;
+use unbolt_params::ArchParams;
 
 pub use checkpoint::{CONFIG_FILE, DataRecord, KEPT_CHECKPOINTS, LOG_FILE, WEIGHTS_FILE};
-pub use params::TrainParams;
 pub use summary::TrainSummary;
+pub use unbolt_params::TrainParams;
 
 use checkpoint::{Checkpointer, ModelFiles};
 use split::{Split, ValPairs};

@@ -8,12 +8,12 @@ use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor, nn};
 
 use crate::LearnError;
-use crate::arch::ArchParams;
 use crate::data::{ImageSet, JitterParams, PairSampler, spawn_loader};
 use crate::loss::LossParams;
 use crate::model::{Vae, pair_pass};
 use crate::train::TrainParams;
 use crate::train::split::ValPairs;
+use unbolt_params::ArchParams;
 
 /// Mean loss terms: total, reconstruction, KL, relation.
 pub(crate) type LossMeans = [f64; 4];

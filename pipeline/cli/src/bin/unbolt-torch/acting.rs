@@ -12,10 +12,10 @@ use unbolt_schemas::{ImageRow, Table, for_each_batch};
 use unbolt_sim::Simulator;
 use unbolt_symbols::{PlanOutcome, plan as plan_search};
 
-use crate::args::{ExecuteArgs, GlobalArgs, PlanArgs};
-use crate::config::Config;
-use crate::exit::classified;
-use crate::progress;
+use unbolt::args::{ExecuteArgs, GlobalArgs, PlanArgs};
+use unbolt::config::Config;
+use unbolt::exit::classified;
+use unbolt::progress;
 
 fn device(config: &Config) -> anyhow::Result<tch::Device> {
     Ok(unbolt_learn::select_device(config.embed.device)?)
@@ -204,11 +204,11 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
     config
         .execute
         .check()
-        .map_err(|e| crate::exit::bad_config(e.into()))?;
+        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
     config
         .plan
         .check()
-        .map_err(|e| crate::exit::bad_config(e.into()))?;
+        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
     let run = RunDir::new(&global.run_dir);
     let policy = if args.baseline {
         Policy::Baseline
@@ -232,11 +232,11 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         .map(|g| g.operators().state_names())
         .unwrap_or_default();
     print_trace(&trace, policy, names);
-    if let Some(sink) = crate::view::sink(&args.sink, 9876, 9090) {
+    if let Some(sink) = unbolt::view::sink(&args.sink, 9876, 9090) {
         let space = grounder
             .as_ref()
-            .and_then(|g| crate::view::latent_space(&run, g));
-        crate::view::trace(&trace, grounder.as_ref(), space.as_ref(), &sink)?;
+            .and_then(|g| crate::traces::latent_space(&run, g));
+        crate::traces::trace(&trace, grounder.as_ref(), space.as_ref(), &sink)?;
     }
     if let Some(path) = &args.json {
         let json = serde_json::to_vec_pretty(&trace)?;
@@ -368,7 +368,7 @@ pub fn evaluate(
         ..global.clone()
     };
     let started = std::time::Instant::now();
-    let done = crate::stages::run(&forced, &stage)?;
+    let done = unbolt::stages::run(&forced, &stage)?;
     bar.finish_and_clear();
     if !global.quiet {
         println!("{}", done.summary.markdown);
@@ -475,10 +475,10 @@ impl<'a> TraceRecorder<'a> {
         let sink = unbolt_viewer::Sink::Save(dir.join(format!("{}-k{k}.rrd", t.episode_id)));
         let mut cached = self.space.borrow_mut();
         if cached.as_ref().is_none_or(|(ck, _)| *ck != k) {
-            *cached = Some((k, crate::view::latent_space(self.run, g)));
+            *cached = Some((k, crate::traces::latent_space(self.run, g)));
         }
         let latent = cached.as_ref().and_then(|(_, s)| s.as_ref());
-        crate::view::trace(t, Some(g), latent, &sink).map_err(|e| format!("{e:#}"))
+        crate::traces::trace(t, Some(g), latent, &sink).map_err(|e| format!("{e:#}"))
     }
 }
 

@@ -3,8 +3,9 @@
 
 use unbolt_agent::Experiment;
 
-use crate::args::GlobalArgs;
-use crate::config::Config;
+use unbolt::args::GlobalArgs;
+use unbolt::config::Config;
+use unbolt::stages;
 
 /// One stage of a chain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,14 +71,14 @@ impl Step {
     /// Runs it as its subcommand does on the defaults.
     pub fn run(self, global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         match self {
-            Self::Simulate => crate::stages::simulate(global, config),
-            Self::Ingest => crate::stages::ingest(global, config, &[]),
-            Self::Relate => crate::stages::relate(global, config),
-            Self::Audit => crate::stages::audit(global, false),
-            Self::Train => crate::stages::train(global, config, false),
-            Self::Embed => crate::stages::embed(global, config),
-            Self::Cluster => crate::stages::cluster(global, config),
-            Self::Operators => crate::stages::operators(global),
+            Self::Simulate => stages::simulate(global, config),
+            Self::Ingest => stages::ingest(global, config, &[]),
+            Self::Relate => stages::relate(global, config),
+            Self::Audit => stages::audit(global, false),
+            Self::Train => crate::network::train(global, config, false),
+            Self::Embed => crate::network::embed(global, config),
+            Self::Cluster => stages::cluster(global, config),
+            Self::Operators => stages::operators(global),
             Self::Evaluate(e) => crate::acting::evaluate(global, config, e, None),
         }
     }

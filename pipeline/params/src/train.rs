@@ -1,12 +1,11 @@
-//! The `[train]` config table, its defaults and its check.
+//! The `[train]` config table with its `[train.loss]` and `[train.jitter]` tables, their
+//! defaults and their checks.
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{ParamError, ensure};
 
 use crate::arch::{ArchParams, Preset};
-use crate::data::JitterParams;
 use crate::device::DeviceChoice;
-use crate::loss::LossParams;
 
 /// The `[train]` config table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -55,6 +54,70 @@ impl Default for TrainParams {
             jitter: JitterParams::default(),
             seed: 0,
             device: DeviceChoice::Auto,
+        }
+    }
+}
+
+/// The loss weights (the `[train.loss]` config table).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LossParams {
+    /// Weight of the relation loss; 0 gives a plain β-VAE (the ablation). Default 10, so
+    /// that L_r is not drowned by a reconstruction term summed over 12 288 pixel values.
+    pub alpha: f64,
+    /// Weight of the KL term. Default 1.
+    pub beta: f64,
+    /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 20, above
+    /// the L1 distance that independent pairs reach by reconstruction alone.
+    pub margin_dm: f64,
+}
+
+impl Default for LossParams {
+    fn default() -> Self {
+        Self {
+            alpha: 10.0,
+            beta: 1.0,
+            margin_dm: 20.0,
+        }
+    }
+}
+
+impl LossParams {
+    /// Validates the weights; the error names the key inside `[train.loss]`
+    /// (`loss.alpha`).
+    pub fn check(&self) -> Result<(), ParamError> {
+        for (name, v) in [
+            ("loss.alpha", self.alpha),
+            ("loss.beta", self.beta),
+            ("loss.margin_dm", self.margin_dm),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ParamError::new(
+                    name,
+                    format!("must be a finite number >= 0, got {v}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Colour jitter applied to each training image (torchvision's ColorJitter semantics).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct JitterParams {
+    /// Brightness factor drawn from [1 − b, 1 + b]. Default 0.04 (the paper's).
+    pub brightness: f64,
+    /// Contrast factor drawn from [1 − c, 1 + c], around the image's mean grey. Default
+    /// 0.08 (the paper's).
+    pub contrast: f64,
+}
+
+impl Default for JitterParams {
+    fn default() -> Self {
+        Self {
+            brightness: 0.04,
+            contrast: 0.08,
         }
     }
 }
@@ -108,7 +171,7 @@ impl TrainParams {
 
     /// The part of the config a checkpoint must match to be resumed from (all but the
     /// number of epochs).
-    pub(crate) fn resume_key(&self) -> Result<serde_json::Value, serde_json::Error> {
+    pub fn resume_key(&self) -> Result<serde_json::Value, serde_json::Error> {
         let mut key = self.clone();
         key.epochs = 0;
         serde_json::to_value(key)

@@ -1,0 +1,80 @@
+//! The `[execute]` config table: the goal, the step budget and what an episode's own
+//! experience weighs when planning again.
+
+use serde::{Deserialize, Serialize};
+use unbolt_schemas::Symbol;
+
+/// Which symbolic state ends an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Goal {
+    /// Socket fitted (the paper's experiments).
+    #[default]
+    S1,
+    /// Bolt removed.
+    S2,
+}
+
+unbolt_schemas::vocabulary!(Goal {
+    S1 => "s1": "socket fitted (the paper's experiments)",
+    S2 => "s2": "bolt removed",
+});
+
+impl Goal {
+    /// The symbol.
+    pub fn symbol(self) -> Symbol {
+        match self {
+            Self::S1 => Symbol::S1,
+            Self::S2 => Symbol::S2,
+        }
+    }
+}
+
+/// The `[execute]` config table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExecParams {
+    /// The goal. Default s1.
+    pub goal: Goal,
+    /// Most primitives per episode, Approach included. Default 10.
+    pub step_budget: usize,
+    /// Weight w of one observed transition, against the learned P^a row as one, when
+    /// planning again within an episode: row i of a becomes
+    /// (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ n^a\[i\]), n^a the episode's own counts.
+    /// 0: the learned P^a alone. Default 0.25.
+    pub experience_weight: f64,
+    /// Contingent mode: after a primitive has left the grounded state unchanged this
+    /// many times in an episode, plan that state with Algorithm 1's sequence instead of
+    /// the policy (whose branch would repeat the primitive); 0 never does. Default 3.
+    pub loop_fallback: usize,
+}
+
+impl ExecParams {
+    /// Validates the values.
+    pub fn check(&self) -> Result<(), unbolt_run::ParamError> {
+        unbolt_run::ensure(self.step_budget > 0, "execute.step_budget", || {
+            "must be at least 1 (Approach is a primitive)".into()
+        })?;
+        unbolt_run::ensure(
+            self.experience_weight.is_finite() && self.experience_weight >= 0.0,
+            "execute.experience_weight",
+            || {
+                format!(
+                    "must be a finite number >= 0, got {}",
+                    self.experience_weight
+                )
+            },
+        )
+    }
+}
+
+impl Default for ExecParams {
+    fn default() -> Self {
+        Self {
+            goal: Goal::S1,
+            step_budget: 10,
+            experience_weight: 0.25,
+            loop_fallback: 3,
+        }
+    }
+}

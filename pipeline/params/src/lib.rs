@@ -1,0 +1,24 @@
+//! The config tables of the stages that run the network or the closed loop — `[train]`
+//! (with `[train.arch]`, `[train.loss]`, `[train.jitter]`), `[embed]`, `[execute]` and
+//! `[evaluate]` — with their defaults and checks, apart from the code that runs them.
+//!
+//! They live here, not beside their stages in unbolt-learn and unbolt-agent, so that the
+//! commands that never run the network (the front binary `unbolt`) read, check and print
+//! the whole config without linking libtorch. The stage crates re-export them.
+//!
+//! `arch` (the network's architecture values and their shape check), `train`, `device`
+//! (which device a stage asks for), `embed`, `execute`, `evaluate`.
+
+mod arch;
+mod device;
+mod embed;
+mod evaluate;
+mod execute;
+mod train;
+
+pub use arch::{ArchParams, Preset, Shapes};
+pub use device::DeviceChoice;
+pub use embed::EmbedParams;
+pub use evaluate::EvalParams;
+pub use execute::{ExecParams, Goal};
+pub use train::{JitterParams, LossParams, TrainParams};
