@@ -1,4 +1,5 @@
-//! The symbolic stages at scale: the k sweep (K-means with 10 restarts and both scores
+//! The symbolic stages at scale: the k sweep (K-means with 10 restarts — on a sample of
+//! 10 000 points when there are more — and both scores
 //! for k = 2..=8) on 10 000 and 100 000 synthetic 64-D latents, and the per-call latency
 //! of PSG (GMM posterior of one latent), of one prediction S·P^a, and of planning by
 //! depth in each mode (goal set unreachable, so every depth is searched in full).
@@ -8,14 +9,18 @@
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use linfa::prelude::*;
+use linfa_clustering::KMeans;
 use ndarray::{Array1, Array2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_xoshiro::Xoshiro256Plus;
 use unbolt_schemas::Vocabulary;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_symbols::{
-    DemoStep, GmmParams, Matrices, Observed, PlannerParams, Psg, SearchMode, Successor, Transition,
-    build_matrices, fit_gmm, plan, predict, sweep,
+    DemoStep, GmmParams, Matrices, Observed, PlannerParams, Psg, SearchMode, Successor, SweepRow,
+    Transition, build_matrices, choose_k_by_entropy, choose_k_by_incorrect, fit_gmm, kmeans, plan,
+    predict, sweep,
 };
 
 const DIM: usize = 64;
@@ -54,17 +59,88 @@ fn bench_sweep(c: &mut Criterion) {
         b.iter(|| sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap())
     });
     group.finish();
-    // At 100 000 latents one sweep takes minutes on two cores, so criterion's ten
-    // samples would take half an hour: timed once instead, and only when criterion's
-    // name filter (the first argument that is not a flag) selects it.
+    // At 100 000 latents one sweep takes seconds, so criterion's ten samples would take
+    // minutes: timed once instead, and only when criterion's name filter (the first
+    // argument that is not a flag) selects it. `…/100000/all-restarts` times the sweep
+    // as it was before the restarts ran on a sample (every restart on all points, about
+    // three minutes on two cores) and compares the two; it runs only when named.
     const LARGE: &str = "k_sweep_2_to_8/100000";
-    if !selected(LARGE) {
+    const BEFORE: &str = "k_sweep_2_to_8/100000/all-restarts";
+    if !(selected(LARGE) || named(BEFORE)) {
         return;
     }
     let (points, episodes, transitions) = latents(100_000);
     let t = std::time::Instant::now();
-    std::hint::black_box(sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap());
+    let rows = sweep(&points, &episodes, &transitions, 2..=8, 0).unwrap();
     eprintln!("{LARGE}: one run {:.1} s", t.elapsed().as_secs_f64());
+    if !named(BEFORE) {
+        return;
+    }
+    let t = std::time::Instant::now();
+    let before: Vec<(usize, f64, Array1<usize>)> = (2..=8)
+        .map(|k| {
+            let model = KMeans::params_with_rng(k, Xoshiro256Plus::seed_from_u64(0))
+                .n_runs(10)
+                .max_n_iterations(300)
+                .tolerance(1e-6)
+                .fit(&DatasetBase::from(points.view()))
+                .unwrap();
+            (k, model.inertia(), model.predict(&points))
+        })
+        .collect();
+    eprintln!("{BEFORE}: one run {:.1} s", t.elapsed().as_secs_f64());
+    let threshold = 0.2;
+    for ((k, inertia, labels), row) in before.iter().zip(&rows) {
+        let now = kmeans(&points, *k, 0).unwrap().labels;
+        eprintln!(
+            "k = {k}: inertia {inertia:.4} before, {:.4} now ({:+.3} %); labels agree up to permutation on {:.2} % of points",
+            row.inertia,
+            100.0 * (row.inertia - inertia) / inertia,
+            100.0 * agreement(labels, &now)
+        );
+    }
+    let rows_before: Vec<SweepRow> = before
+        .iter()
+        .map(|(k, inertia, labels)| SweepRow {
+            k: *k,
+            inertia: *inertia,
+            incorrect: 0,
+            incorrect_rate: unbolt_symbols::incorrect_sequences(labels, &episodes) as f64
+                / unbolt_symbols::demonstrations(&episodes) as f64,
+            transition_entropy: unbolt_symbols::transition_entropy(labels, &transitions),
+        })
+        .collect();
+    eprintln!(
+        "chosen k (incorrect sequences, transition entropy): before {:?}, {:?}; now {:?}, {:?}",
+        choose_k_by_incorrect(&rows_before, threshold),
+        choose_k_by_entropy(&rows_before, threshold),
+        choose_k_by_incorrect(&rows, threshold),
+        choose_k_by_entropy(&rows, threshold)
+    );
+}
+
+/// The share of points whose label in `b` is the one most of `a`'s cluster got (labels
+/// equal up to a permutation give 1).
+fn agreement(a: &Array1<usize>, b: &Array1<usize>) -> f64 {
+    let mut counts = std::collections::HashMap::<(usize, usize), usize>::new();
+    for (x, y) in a.iter().zip(b) {
+        *counts.entry((*x, *y)).or_default() += 1;
+    }
+    let mut best = std::collections::HashMap::<usize, usize>::new();
+    for ((x, _), n) in &counts {
+        let e = best.entry(*x).or_default();
+        *e = (*e).max(*n);
+    }
+    best.values().sum::<usize>() as f64 / a.len() as f64
+}
+
+/// Whether criterion's name filter names `name` exactly (for the timings that run only
+/// on request).
+fn named(name: &str) -> bool {
+    std::env::args()
+        .skip(1)
+        .find(|a| !a.starts_with('-'))
+        .is_some_and(|filter| filter == name)
 }
 
 /// Whether criterion's name filter (the first argument that is not a flag) selects the

@@ -61,8 +61,9 @@ pub use planner::{
 };
 pub use plots::{Series, plot_lines};
 pub use sweep::{
-    KMeansFit, Successor, SweepRow, Transition, choose_k_by_entropy, choose_k_by_incorrect,
-    demonstrations, incorrect_sequences, kmeans, sweep, sweep_with, transition_entropy,
+    KMEANS_RESTART_SAMPLE, KMEANS_RESTARTS, KMeansFit, Successor, SweepRow, Transition,
+    choose_k_by_entropy, choose_k_by_incorrect, demonstrations, incorrect_sequences, kmeans, sweep,
+    sweep_with, transition_entropy,
 };
 
 /// What can go wrong in the symbolic stages.

@@ -9,8 +9,8 @@
 use std::collections::{BTreeMap, HashSet};
 
 use linfa::prelude::*;
-use linfa_clustering::KMeans;
-use ndarray::{Array1, Array2};
+use linfa_clustering::{KMeans, KMeansInit};
+use ndarray::{Array1, Array2, ArrayView2, Axis};
 use rand_xoshiro::Xoshiro256Plus;
 use rand_xoshiro::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -28,7 +28,20 @@ pub struct KMeansFit {
     pub inertia: f64,
 }
 
-/// K-means with `k` clusters, seeded (k-means++ init, 10 runs, linfa's defaults otherwise).
+/// Restarts of K-means (k-means++ init each), the best by inertia kept.
+pub const KMEANS_RESTARTS: usize = 10;
+
+/// With more points than this, the restarts run on a seeded sample of this many points
+/// (drawn without replacement) and the best of them starts one Lloyd run on all points:
+/// the restarts only choose a starting point, and a sample of 10 000 shows the same
+/// cluster structure at a tenth of the cost on 100 000 latents. At or below it (every
+/// dataset of the demo's size), all restarts run on all points.
+pub const KMEANS_RESTART_SAMPLE: usize = 10_000;
+
+/// K-means with `k` clusters, seeded: [`KMEANS_RESTARTS`] k-means++ restarts (on a
+/// sample of [`KMEANS_RESTART_SAMPLE`] points when there are more, then refined on all
+/// points), up to 300 Lloyd iterations each, stopping when the centroids move less than
+/// 1e-6.
 pub fn kmeans(points: &Array2<f64>, k: usize, seed: u64) -> Result<KMeansFit, SymbolsError> {
     if k == 0 || points.nrows() < k {
         return Err(SymbolsError::TooFewPoints {
@@ -36,19 +49,35 @@ pub fn kmeans(points: &Array2<f64>, k: usize, seed: u64) -> Result<KMeansFit, Sy
             k,
         });
     }
-    let data = DatasetBase::from(points.clone());
-    let model = KMeans::params_with_rng(k, Xoshiro256Plus::seed_from_u64(seed))
-        .n_runs(10)
-        .max_n_iterations(300)
-        .tolerance(1e-6)
-        .fit(&data)
-        .map_err(|e| SymbolsError::KMeans {
-            k,
-            message: e.to_string(),
-        })?;
-    let labels = model.predict(points);
+    let lloyd = |init: KMeansInit<f64>, runs: usize, data: ArrayView2<f64>| {
+        KMeans::params_with_rng(k, Xoshiro256Plus::seed_from_u64(seed))
+            .n_runs(runs)
+            .init_method(init)
+            .max_n_iterations(300)
+            .tolerance(1e-6)
+            .fit(&DatasetBase::from(data))
+            .map_err(|e| SymbolsError::KMeans {
+                k,
+                message: e.to_string(),
+            })
+    };
+    let model = if points.nrows() <= KMEANS_RESTART_SAMPLE {
+        lloyd(KMeansInit::KMeansPlusPlus, KMEANS_RESTARTS, points.view())?
+    } else {
+        let mut rng = Xoshiro256Plus::seed_from_u64(seed);
+        let mut rows =
+            rand::seq::index::sample(&mut rng, points.nrows(), KMEANS_RESTART_SAMPLE).into_vec();
+        rows.sort_unstable();
+        let sample = points.select(Axis(0), &rows);
+        let start = lloyd(KMeansInit::KMeansPlusPlus, KMEANS_RESTARTS, sample.view())?;
+        lloyd(
+            KMeansInit::Precomputed(start.centroids().clone()),
+            1,
+            points.view(),
+        )?
+    };
     Ok(KMeansFit {
-        labels,
+        labels: model.predict(points),
         centroids: model.centroids().clone(),
         inertia: model.inertia(),
     })
@@ -315,6 +344,38 @@ mod tests {
                 .collect();
             assert_eq!(states.len(), 1);
         }
+    }
+
+    #[test]
+    fn restarts_on_a_sample_find_what_restarts_on_all_points_find() {
+        // Four blobs in 8-D, more points than the restart sample.
+        let mut rng = Xoshiro256Plus::seed_from_u64(3);
+        let n = KMEANS_RESTART_SAMPLE + 2_000;
+        let mut v = Vec::with_capacity(n * 8);
+        for i in 0..n {
+            let centre = (i % 4) as f64 * 4.0;
+            for d in 0..8 {
+                let noise = (rand::Rng::gen_range(&mut rng, -1.0..1.0)) as f64;
+                v.push(if d == i % 4 { centre } else { 0.0 } + noise);
+            }
+        }
+        let points = Array2::from_shape_vec((n, 8), v).unwrap();
+        let sampled = kmeans(&points, 4, 0).unwrap();
+        let all = KMeans::params_with_rng(4, Xoshiro256Plus::seed_from_u64(0))
+            .n_runs(KMEANS_RESTARTS)
+            .max_n_iterations(300)
+            .tolerance(1e-6)
+            .fit(&DatasetBase::from(points.view()))
+            .unwrap();
+        let labels = all.predict(&points);
+        // The same partition: a one-to-one map between the two labellings.
+        let mut map = std::collections::HashMap::new();
+        for (a, b) in sampled.labels.iter().zip(labels.iter()) {
+            assert_eq!(*map.entry(*a).or_insert(*b), *b);
+        }
+        assert_eq!(map.len(), 4);
+        assert!((sampled.inertia - all.inertia()).abs() <= 1e-9 * all.inertia());
+        assert_eq!(kmeans(&points, 4, 0).unwrap().labels, sampled.labels);
     }
 
     #[test]
