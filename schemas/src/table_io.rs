@@ -9,7 +9,8 @@ use arrow::datatypes::SchemaRef;
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::properties::WriterProperties;
+use parquet::file::properties::{EnabledStatistics, WriterProperties};
+use parquet::schema::types::ColumnPath;
 
 use crate::{Table, TableError};
 
@@ -72,9 +73,16 @@ fn parquet_err(path: &Path, source: parquet::errors::ParquetError) -> TableIoErr
 /// written, so this bounds ingest's memory (64 images of 256×256 are 12.6 MB).
 pub const IMAGE_ROWS_PER_GROUP: usize = 64;
 
+/// Writer settings of every table: zstd, row groups of at most `max_row_group_rows`, and
+/// for a pixel column (`data`, the images table's) neither a dictionary nor statistics:
+/// no two images share their bytes, so the writer would build a dictionary only to drop
+/// it, and min/max of pixel blobs help no reader.
 fn properties(max_row_group_rows: usize) -> WriterProperties {
+    let pixels = ColumnPath::from(crate::col::DATA);
     WriterProperties::builder()
         .set_max_row_group_row_count(Some(max_row_group_rows.max(1)))
+        .set_column_dictionary_enabled(pixels.clone(), false)
+        .set_column_statistics_enabled(pixels, EnabledStatistics::None)
         .set_compression(Compression::ZSTD(ZstdLevel::default()))
         .set_created_by(concat!("unbolt ", env!("CARGO_PKG_VERSION")).to_owned())
         .build()
