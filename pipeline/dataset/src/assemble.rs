@@ -228,7 +228,7 @@ impl Images {
     /// decodes, whether or not its step turns out valid.
     fn decode(&mut self, msg: &Message<'_>) -> Result<(RgbImage, u64), EpisodeProblem> {
         let decoded = if msg.kind == Kind::Image {
-            decode_raw(&decode::<ImageMsg>(msg)?)
+            decode_raw(decode::<ImageMsg>(msg)?)
         } else {
             decode_compressed(&decode::<CompressedImageMsg>(msg)?)
         }

@@ -85,7 +85,7 @@ pub enum ImageError {
 /// Decodes an uncompressed image, checking that its buffer matches its header: rgb8,
 /// bgr8, mono8, rgba8 and bgra8 (alpha dropped); 16-bit mono needs a scale
 /// ([`decode_raw_scaled`]).
-pub fn decode_raw(msg: &ImageMsg) -> Result<RgbImage, ImageError> {
+pub fn decode_raw(msg: ImageMsg) -> Result<RgbImage, ImageError> {
     decode_raw_scaled(msg, None)
 }
 
@@ -134,7 +134,8 @@ impl Layout {
 
 /// [`decode_raw`], and 16-bit mono (`mono16`, `16UC1`) scaled so that `mono16_max` is
 /// white; without a scale 16-bit images are refused (no one scale fits every camera).
-pub fn decode_raw_scaled(msg: &ImageMsg, mono16_max: Option<u16>) -> Result<RgbImage, ImageError> {
+/// Takes the message by value: plain rgb8 keeps its buffer, with no copy.
+pub fn decode_raw_scaled(msg: ImageMsg, mono16_max: Option<u16>) -> Result<RgbImage, ImageError> {
     let (w, h) = (msg.width, msg.height);
     if w == 0 || h == 0 {
         return Err(ImageError::Empty {
@@ -175,8 +176,8 @@ pub fn decode_raw_scaled(msg: &ImageMsg, mono16_max: Option<u16>) -> Result<RgbI
         });
     }
     if matches!(layout, Layout::Rgb) && step == row {
-        // Already what the dataset stores: one copy, no per-pixel work.
-        return RgbImage::from_raw(w, h, msg.data.clone()).ok_or(ImageError::Empty {
+        // Already what the dataset stores: the buffer itself, no per-pixel work.
+        return RgbImage::from_raw(w, h, msg.data).ok_or(ImageError::Empty {
             width: w,
             height: h,
         });
@@ -261,51 +262,51 @@ mod tests {
 
     #[test]
     fn bgr_and_mono_become_rgb() {
-        let bgr = decode_raw(&raw("bgr8", 1, 1, 3, vec![1, 2, 3])).unwrap();
+        let bgr = decode_raw(raw("bgr8", 1, 1, 3, vec![1, 2, 3])).unwrap();
         assert_eq!(bgr.get_pixel(0, 0).0, [3, 2, 1]);
-        let mono = decode_raw(&raw("mono8", 2, 1, 4, vec![9, 8, 0, 0])).unwrap();
+        let mono = decode_raw(raw("mono8", 2, 1, 4, vec![9, 8, 0, 0])).unwrap();
         assert_eq!(mono.get_pixel(1, 0).0, [8, 8, 8]);
     }
 
     #[test]
     fn alpha_is_dropped_and_16_bit_mono_needs_its_scale() {
-        let rgba = decode_raw(&raw("rgba8", 1, 1, 4, vec![1, 2, 3, 255])).unwrap();
+        let rgba = decode_raw(raw("rgba8", 1, 1, 4, vec![1, 2, 3, 255])).unwrap();
         assert_eq!(rgba.get_pixel(0, 0).0, [1, 2, 3]);
-        let bgra = decode_raw(&raw("bgra8", 2, 1, 8, vec![1, 2, 3, 0, 4, 5, 6, 0])).unwrap();
+        let bgra = decode_raw(raw("bgra8", 2, 1, 8, vec![1, 2, 3, 0, 4, 5, 6, 0])).unwrap();
         assert_eq!(bgra.get_pixel(1, 0).0, [6, 5, 4]);
         // Padded rgb8 rows: the padding is not pixels.
-        let padded = decode_raw(&raw("rgb8", 1, 2, 4, vec![1, 2, 3, 99, 4, 5, 6, 99])).unwrap();
+        let padded = decode_raw(raw("rgb8", 1, 2, 4, vec![1, 2, 3, 99, 4, 5, 6, 99])).unwrap();
         assert_eq!(padded.into_raw(), vec![1, 2, 3, 4, 5, 6]);
 
         let mut mono16 = raw("mono16", 3, 1, 6, vec![0, 0, 0xe8, 0x03, 0xff, 0xff]);
-        let err = decode_raw(&mono16).unwrap_err().to_string();
+        let err = decode_raw(mono16.clone()).unwrap_err().to_string();
         assert!(err.contains("mono16_max"), "{err}");
         // Little-endian 0, 1000, 65535 with 2000 as white: 0, 127, 255 (clamped).
-        let img = decode_raw_scaled(&mono16, Some(2000)).unwrap();
+        let img = decode_raw_scaled(mono16.clone(), Some(2000)).unwrap();
         let grey: Vec<u8> = img.pixels().map(|p| p.0[0]).collect();
         assert_eq!(grey, vec![0, 127, 255]);
         mono16.is_bigendian = 1;
         mono16.data = vec![0, 0, 0x03, 0xe8, 0, 0];
-        let img = decode_raw_scaled(&mono16, Some(2000)).unwrap();
+        let img = decode_raw_scaled(mono16.clone(), Some(2000)).unwrap();
         assert_eq!(img.get_pixel(1, 0).0, [127; 3]);
     }
 
     #[test]
     fn wrong_sizes_and_encodings_are_named() {
         assert!(
-            decode_raw(&raw("rgb8", 2, 2, 6, vec![0; 11]))
+            decode_raw(raw("rgb8", 2, 2, 6, vec![0; 11]))
                 .unwrap_err()
                 .to_string()
                 .contains("needs 12 bytes")
         );
         assert!(
-            decode_raw(&raw("rgb8", 2, 2, 5, vec![0; 10]))
+            decode_raw(raw("rgb8", 2, 2, 5, vec![0; 10]))
                 .unwrap_err()
                 .to_string()
                 .contains("shorter than a row")
         );
         assert!(
-            decode_raw(&raw("yuv422", 2, 2, 4, vec![0; 8]))
+            decode_raw(raw("yuv422", 2, 2, 4, vec![0; 8]))
                 .unwrap_err()
                 .to_string()
                 .contains("yuv422")

@@ -217,7 +217,7 @@ fn describe_image(message_type: &str, encoding: &str, data: &[u8]) -> Option<Str
     };
     Some(if is_raw {
         match decode_cdr::<ImageMsg>(&data, MessageType::IMAGE) {
-            Ok(img) => match crate::images::decode_raw(&img) {
+            Ok(img) => match crate::images::decode_raw(img.clone()) {
                 Ok(_) => format!("{} {}x{}", img.encoding, img.width, img.height),
                 Err(e) => format!(
                     "{} {}x{}, not usable: {e}",

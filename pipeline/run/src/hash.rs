@@ -1,6 +1,5 @@
 //! Content hashes of files and directory trees, for manifests and up-to-date checks.
 
-use std::io;
 use std::path::Path;
 
 use crate::RunError;
@@ -27,10 +26,13 @@ pub fn hash_path(path: &Path) -> Result<String, RunError> {
     }
 }
 
+/// A file's hash, read through a memory map and hashed on every core (blake3 reads
+/// small files instead); the same value as hashing its bytes in one go.
 fn hash_file(path: &Path) -> Result<String, RunError> {
     let mut hasher = blake3::Hasher::new();
-    let mut file = std::fs::File::open(path).map_err(|e| RunError::io("opening", path, e))?;
-    io::copy(&mut file, &mut hasher).map_err(|e| RunError::io("reading", path, e))?;
+    hasher
+        .update_mmap_rayon(path)
+        .map_err(|e| RunError::io("reading", path, e))?;
     Ok(hasher.finalize().to_hex().to_string())
 }
 

@@ -223,7 +223,8 @@ impl ForeignBag<'_> {
             let msg: ImageMsg = decode_cdr(&data, MessageType::IMAGE)
                 .map_err(|e| format!("not CDR of Image: {e}"))?;
             let scale = (self.source.mono16_max > 0).then_some(self.source.mono16_max);
-            (decode_raw_scaled(&msg, scale), msg.encoding)
+            let encoding = msg.encoding.clone();
+            (decode_raw_scaled(msg, scale), encoding)
         };
         image
             .and_then(|img| crop_and_resize(img, self.prep))
