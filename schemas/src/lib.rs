@@ -39,8 +39,8 @@ pub use ros::{
 pub use symbol_tables::{ClusterLabelRow, PsgRow, SweepTableRow};
 pub use table::Table;
 pub use table_io::{
-    IMAGE_ROWS_PER_GROUP, TableIoError, TableWriter, for_each_batch, read_rows, table_files,
-    write_rows, write_table,
+    IMAGE_ROWS_PER_GROUP, RowGroup, TableIoError, TableWriter, for_each_batch, read_row_group,
+    read_rows, row_groups, table_files, write_rows, write_table,
 };
 pub use tables::{EpisodeRow, GroundTruthRow, ImageRow, StepRow};
 pub use task::{ObservationKind, ParseError, Policy, Primitive, Relation, SequenceType, Symbol};

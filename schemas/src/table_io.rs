@@ -176,6 +176,61 @@ pub fn for_each_batch<E: From<TableIoError>>(
     Ok(())
 }
 
+/// One row group of a table's file: what can be read on its own.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RowGroup {
+    /// The Parquet file.
+    pub file: PathBuf,
+    /// Its index in the file.
+    pub index: usize,
+    /// Its rows.
+    pub rows: usize,
+}
+
+/// The row groups of a table (file or directory of parts), in reading order, from the
+/// files' footers alone.
+pub fn row_groups(path: &Path) -> Result<Vec<RowGroup>, TableIoError> {
+    let mut groups = Vec::new();
+    for file in table_files(path)? {
+        let f = File::open(&file).map_err(|e| io_err(&file, e))?;
+        let builder =
+            ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| parquet_err(&file, e))?;
+        for (index, g) in builder.metadata().row_groups().iter().enumerate() {
+            groups.push(RowGroup {
+                file: file.clone(),
+                index,
+                rows: usize::try_from(g.num_rows()).unwrap_or(0),
+            });
+        }
+    }
+    Ok(groups)
+}
+
+/// Reads the rows of one row group.
+pub fn read_row_group<T: Table>(group: &RowGroup) -> Result<Vec<T>, TableIoError> {
+    let file = &group.file;
+    let f = File::open(file).map_err(|e| io_err(file, e))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(f)
+        .and_then(|b| {
+            b.with_row_groups(vec![group.index])
+                .with_batch_size(group.rows.max(1))
+                .build()
+        })
+        .map_err(|e| parquet_err(file, e))?;
+    let mut rows = Vec::with_capacity(group.rows);
+    for batch in reader {
+        let batch = batch.map_err(|e| TableIoError::Arrow {
+            path: file.clone(),
+            source: e,
+        })?;
+        rows.extend(T::from_batch(&batch).map_err(|e| TableIoError::Table {
+            path: file.clone(),
+            source: e,
+        })?);
+    }
+    Ok(rows)
+}
+
 /// Reads a whole table (file or directory of parts) into rows.
 pub fn read_rows<T: Table>(path: &Path) -> Result<Vec<T>, TableIoError> {
     let mut rows = Vec::new();

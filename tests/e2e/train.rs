@@ -187,3 +187,43 @@ fn a_network_that_does_not_fit_the_images_is_named_before_training() {
             .stderr(predicate::str::contains("no CUDA device"));
     }
 }
+
+/// A dataset larger than the loader's buffer trains from windows of row groups, the
+/// same weights for the same seed, and in bf16 as well.
+#[test]
+fn a_dataset_larger_than_the_loader_buffer_trains_from_windows() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("unbolt.toml");
+    std::fs::write(&config, TINY_TRAIN).unwrap();
+    let run = dir.path().join("run");
+    // About 1.5 MiB of 64×64 images, above the 1 MiB buffer.
+    unbolt_in(&run)
+        .args(["-q", "simulate", "--episodes", "60"])
+        .assert()
+        .success();
+    for stage in ["ingest", "relate"] {
+        unbolt_in(&run).args(["-q", stage]).assert().success();
+    }
+    let small_buffer = ["--device", "cpu", "--set", "train.loader_buffer_mib=1"];
+    train(&run, &config, &small_buffer)
+        .success()
+        .stderr(predicate::str::contains(
+            "do not fit the loader's buffer of 1 MiB",
+        ));
+    let weights = || std::fs::read(run.join("model/vae.safetensors")).unwrap();
+    let first = weights();
+    train(&run, &config, &[&small_buffer[..], &["--force"]].concat()).success();
+    assert_eq!(first, weights(), "another run of the same seed");
+    train(
+        &run,
+        &config,
+        &[&small_buffer[..], &["--precision", "bf16"]].concat(),
+    )
+    .success()
+    .stderr(predicate::str::contains("trained 1 epochs"));
+    assert_ne!(first, weights(), "bf16 trains other weights");
+    unbolt_in(&run)
+        .args(["-q", "embed", "--device", "cpu"])
+        .assert()
+        .success();
+}

@@ -130,7 +130,7 @@ pub fn choices<T: Vocabulary>() -> Vec<PossibleValue> {
         .collect()
 }
 
-use unbolt_params::{DeviceChoice, Goal, Preset};
+use unbolt_params::{DeviceChoice, Goal, Precision, Preset};
 use unbolt_sim::{ImageEncoding, ScenarioKind, StaticType};
 use unbolt_symbols::KRule;
 
@@ -237,6 +237,14 @@ pub const FLAGS: &[Flag] = &[
         "DEVICE",
         "Where to train: auto picks CUDA when libtorch sees a device.",
         choices::<DeviceChoice>,
+    ),
+    Flag::choice(
+        "train",
+        "precision",
+        "train.precision",
+        "PRECISION",
+        "The forward passes' arithmetic: bf16 runs convolutions and matrix products in bfloat16 (libtorch autocast; weights, gradients and loss stay fp32).",
+        choices::<Precision>,
     ),
     Flag {
         unsets: Some("train.arch"),

@@ -1,6 +1,7 @@
 //! Training throughput of the augmented VAE: one optimiser step on a batch of pairs
 //! (both forward passes, the pair loss, backward, Adam), for the small preset at the
-//! training batch size and the paper preset at a small batch (it is slow on a CPU).
+//! training batch size and the paper preset at a small batch (it is slow on a CPU), each
+//! in fp32 and with bf16 autocast (`train.precision`).
 //! Compare with `benches/reference_vae.py`, the same network and step in PyTorch.
 //!
 //! `cargo bench -p unbolt-learn --bench train_step` (UNBOLT_BENCH_DEVICE=cuda on a GPU)
@@ -10,7 +11,8 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor, nn};
-use unbolt_learn::{ArchParams, LossParams, Preset, Vae, pair_pass};
+use unbolt_learn::{ArchParams, LossParams, Precision, Preset, Vae, pair_pass};
+use unbolt_schemas::Vocabulary;
 
 fn device() -> Device {
     match std::env::var("UNBOLT_BENCH_DEVICE").as_deref() {
@@ -27,7 +29,10 @@ fn bench(c: &mut Criterion) {
         "train_step bench on {device:?}, {} libtorch threads",
         tch::get_num_threads()
     );
-    for (preset, pairs) in [(Preset::Small, 24i64), (Preset::Paper, 2)] {
+    let cases = [(Preset::Small, 24i64), (Preset::Paper, 2)]
+        .into_iter()
+        .flat_map(|c| [Precision::Fp32, Precision::Bf16].map(|p| (c.0, c.1, p)));
+    for (preset, pairs, precision) in cases {
         tch::manual_seed(0);
         let arch = ArchParams::preset(preset);
         let vs = nn::VarStore::new(device);
@@ -43,11 +48,12 @@ fn bench(c: &mut Criterion) {
         group.bench_function(
             BenchmarkId::new(
                 format!("{preset:?}").to_lowercase(),
-                format!("{pairs} pairs"),
+                format!("{pairs} pairs {}", precision.name()),
             ),
             |b| {
                 b.iter(|| {
-                    let (t, _, _) = pair_pass(&vae, &x1, &x2, &rel, &loss, true);
+                    let (t, _, _) =
+                        pair_pass(&vae, &x1, &x2, &rel, &loss, true, precision).unwrap();
                     opt.backward_step(&t.total);
                     t.total.double_value(&[])
                 })

@@ -20,6 +20,10 @@ pub const EMBED_STAGE: &str = layout::stage::EMBED;
 /// The latents table, relative to the run directory.
 pub const LATENTS_FILE: &str = layout::LATENTS.path;
 
+/// Pixels embed holds at once: all of the dataset's when they fit, else a window of row
+/// groups at a time (the latents are the same either way).
+const EMBED_BUFFER_BYTES: usize = 512 << 20;
+
 /// What the embed stage records as its config: `{"embed": {…}}`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct EmbedStageParams {
@@ -61,7 +65,9 @@ impl<'a> EmbedStage<'a> {
         }
     }
 
-    /// Every image's latent row, `embed.batch_size` images per forward pass.
+    /// Every image's latent row, in table order, `embed.batch_size` consecutive images
+    /// per forward pass (the same batches whether the images are held at once or read a
+    /// window at a time).
     fn encode_all(
         &self,
         model: &LoadedModel,
@@ -69,35 +75,60 @@ impl<'a> EmbedStage<'a> {
         device: tch::Device,
     ) -> Result<Vec<LatentRow>, LearnError> {
         let batch_size = self.params.embed.batch_size;
-        let px = model.arch.input_px;
         self.progress.set_length(images.len() as u64);
         let mut rows = Vec::with_capacity(images.len());
-        for start in (0..images.len()).step_by(batch_size) {
-            let end = (start + batch_size).min(images.len());
-            let mut x = Vec::new();
-            for i in start..end {
-                images.push_chw(i, &mut x, None);
-            }
-            let n = (end - start) as i64;
-            let input = Tensor::from_slice(&x)
-                .view([n, 3, px, px])
-                .to_device(device);
-            let (mu, logvar) = tch::no_grad(|| model.vae.encode(&input, false));
-            let to_rows = |t: Tensor| {
-                Vec::<Vec<f32>>::try_from(t.to_device(tch::Device::Cpu).contiguous())
-                    .map_err(LearnError::torch("copying latents to the host"))
+        let mut x = Vec::new();
+        let mut next = 0;
+        for groups in images.windows(None) {
+            let window;
+            let pixels = match images.resident() {
+                Some(p) => p,
+                None => {
+                    window = images.window(&groups)?;
+                    &window
+                }
             };
-            for (k, (m, l)) in to_rows(mu)?.into_iter().zip(to_rows(logvar)?).enumerate() {
-                rows.push(LatentRow {
-                    image_id: images.ids()[start + k],
-                    mu: m,
-                    logvar: l,
-                    model_hash: model.hash.clone(),
-                });
+            for i in images.positions(&groups) {
+                pixels.push_chw(i, &mut x, None);
+                let pending = i + 1 - next;
+                if pending == batch_size || i + 1 == images.len() {
+                    self.encode(model, images, device, &x, next, &mut rows)?;
+                    self.progress.inc(pending as u64);
+                    next = i + 1;
+                    x.clear();
+                }
             }
-            self.progress.inc(n as u64);
         }
         Ok(rows)
+    }
+
+    /// The latent rows of the images at positions `first..` whose CHW floats are `x`.
+    fn encode(
+        &self,
+        model: &LoadedModel,
+        images: &ImageSet,
+        device: tch::Device,
+        x: &[f32],
+        first: usize,
+        rows: &mut Vec<LatentRow>,
+    ) -> Result<(), LearnError> {
+        let px = model.arch.input_px;
+        let n = (x.len() / (3 * px * px) as usize) as i64;
+        let input = Tensor::from_slice(x).view([n, 3, px, px]).to_device(device);
+        let (mu, logvar) = tch::no_grad(|| model.vae.encode(&input, false));
+        let to_rows = |t: Tensor| {
+            Vec::<Vec<f32>>::try_from(t.to_device(tch::Device::Cpu).contiguous())
+                .map_err(LearnError::torch("copying latents to the host"))
+        };
+        for (k, (m, l)) in to_rows(mu)?.into_iter().zip(to_rows(logvar)?).enumerate() {
+            rows.push(LatentRow {
+                image_id: images.ids()[first + k],
+                mu: m,
+                logvar: l,
+                model_hash: model.hash.clone(),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -123,7 +154,11 @@ impl Stage for EmbedStage<'_> {
     fn run(&self, ctx: &mut StageContext) -> Result<EmbedSummary, LearnError> {
         let device = select_device(self.params.embed.device)?;
         let model = load_model(&ctx.input(layout::MODEL.path), device)?;
-        let images = ImageSet::load(&ctx.input(layout::IMAGES.path), model.arch.input_px)?;
+        let images = ImageSet::load(
+            &ctx.input(layout::IMAGES.path),
+            model.arch.input_px,
+            EMBED_BUFFER_BYTES,
+        )?;
         let rows = self.encode_all(&model, &images, device)?;
         let path = ctx.output(layout::LATENTS.path)?;
         let batch = LatentRow::to_batch(&rows, model.arch.latent_dim as i32).map_err(|source| {
@@ -197,6 +232,23 @@ mod tests {
         let first = std::fs::read(run.path(LATENTS_FILE)).unwrap();
         embed(&run, cpu()).unwrap();
         assert_eq!(first, std::fs::read(run.path(LATENTS_FILE)).unwrap());
+    }
+
+    #[test]
+    fn latents_are_the_same_read_a_window_at_a_time() {
+        let (_dir, run) = trained();
+        let model = load_model(&run.path(layout::MODEL.path), tch::Device::Cpu).unwrap();
+        let bar = ProgressBar::hidden();
+        let stage = EmbedStage::new(cpu(), &bar);
+        let images = |buffer| {
+            ImageSet::load(&run.path(layout::IMAGES.path), model.arch.input_px, buffer).unwrap()
+        };
+        let (all, few) = (images(1 << 20), images(4 * 16 * 16 * 3));
+        assert!(all.resident().is_some() && few.resident().is_none());
+        let a = stage.encode_all(&model, &all, tch::Device::Cpu).unwrap();
+        let b = stage.encode_all(&model, &few, tch::Device::Cpu).unwrap();
+        assert_eq!(a.len(), 18);
+        assert_eq!(a, b);
     }
 
     #[test]

@@ -13,6 +13,12 @@ pub enum LearnError {
         "--device cuda was asked for, but libtorch sees no CUDA device (is this a GPU machine, and is libtorch's CUDA build in use?)"
     )]
     NoCuda,
+    /// libtorch refused to enter an autocast region (`train.precision = "bf16"`).
+    #[error("libtorch could not enter a bfloat16 autocast region on {device:?}")]
+    Autocast {
+        /// The device.
+        device: tch::Device,
+    },
     /// An architecture, loss or stage parameter makes no sense.
     #[error(transparent)]
     Param(#[from] ParamError),
@@ -178,6 +184,7 @@ impl Classify for LearnError {
             | Self::WriteTable(_)
             | Self::Serialise { .. }
             | Self::Torch { .. }
+            | Self::Autocast { .. }
             | Self::SaveWeights { .. } => Failure::Internal,
             Self::Run(e) => e.failure(),
         }

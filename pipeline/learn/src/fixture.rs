@@ -1,6 +1,7 @@
 //! A tiny seeded run directory for the stages' tests: six three-step episodes of 16×16
 //! noise images, one class per step, every pair of classes exclusive and every class
-//! inclusive with itself; and a network small enough to train in seconds.
+//! inclusive with itself (the images table in one part per episode); and a network small
+//! enough to train in seconds.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -11,7 +12,7 @@ use crate::train::TrainParams;
 use unbolt_params::ArchParams;
 
 /// Side of the fixture's images.
-const PX: u32 = 16;
+pub(crate) const PX: u32 = 16;
 /// Steps (and classes) per episode.
 const STEPS: u32 = 3;
 
@@ -69,10 +70,14 @@ pub(crate) fn run_dir() -> (tempfile::TempDir, RunDir) {
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         write_table(&path, &batch).unwrap();
     };
-    write(
-        images_dir.join("part-0000.parquet"),
-        ImageRow::to_batch(&images, ()).unwrap(),
-    );
+    // One part (and row group) per episode, so that the loader's windows have groups
+    // to choose among.
+    for (e, episode) in images.chunks(STEPS as usize).enumerate() {
+        write(
+            images_dir.join(format!("part-{e:04}.parquet")),
+            ImageRow::to_batch(episode, ()).unwrap(),
+        );
+    }
     write(
         run.path(layout::CLASSES.path),
         ClassRow::to_batch(&classes, ()).unwrap(),

@@ -6,6 +6,7 @@
 //! `train` and `embed` (the stages), `loaded` (a trained model from its directory),
 //! `error` (the crate's error and its failure classes).
 
+mod autocast;
 mod data;
 mod device;
 mod embed;
@@ -17,6 +18,7 @@ mod loss;
 mod model;
 mod train;
 
+pub use autocast::at_precision;
 pub use data::{ImageSet, JitterParams, PairSampler, is_validation};
 pub use device::{DeviceChoice, select_device};
 pub use embed::{
@@ -30,7 +32,7 @@ pub use train::{
     CHECKPOINT_DIR, CONFIG_FILE, KEPT_CHECKPOINTS, LOG_FILE, MODEL_DIR, TRAIN_STAGE, TrainParams,
     TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE,
 };
-pub use unbolt_params::{ArchParams, Preset, Shapes};
+pub use unbolt_params::{ArchParams, Precision, Preset, Shapes};
 
 /// libtorch's random generator is global: tests that seed it take this lock so that
 /// tests running in parallel threads do not draw from each other's stream.

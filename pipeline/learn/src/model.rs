@@ -187,6 +187,26 @@ pub struct VaeOutput {
     pub z: Tensor,
 }
 
+impl VaeOutput {
+    /// Every tensor as fp32 (a no-op for fp32 outputs; after a bf16 autocast pass, the
+    /// cast that lets the loss run in fp32).
+    pub fn to_float(self) -> Self {
+        let f = |t: Tensor| {
+            if t.kind() == Kind::Float {
+                t
+            } else {
+                t.to_kind(Kind::Float)
+            }
+        };
+        Self {
+            recon: f(self.recon),
+            mu: f(self.mu),
+            logvar: f(self.logvar),
+            z: f(self.z),
+        }
+    }
+}
+
 /// The augmented VAE.
 #[derive(Debug)]
 pub struct Vae {
@@ -336,7 +356,8 @@ impl Vae {
     }
 }
 
-/// Both images of a batch of pairs through the network, and their pair loss.
+/// Both images of a batch of pairs through the network at `precision`, and their pair
+/// loss, computed in fp32 from the outputs.
 pub fn pair_pass(
     vae: &Vae,
     x1: &Tensor,
@@ -344,9 +365,13 @@ pub fn pair_pass(
     relation: &Tensor,
     loss: &crate::loss::LossParams,
     train: bool,
-) -> (crate::loss::LossTerms, VaeOutput, VaeOutput) {
+    precision: unbolt_params::Precision,
+) -> Result<(crate::loss::LossTerms, VaeOutput, VaeOutput), LearnError> {
     use crate::loss::{Side, pair_loss};
-    let (o1, o2) = (vae.forward_t(x1, train), vae.forward_t(x2, train));
+    let (o1, o2) = crate::autocast::at_precision(precision, x1.device(), || {
+        (vae.forward_t(x1, train), vae.forward_t(x2, train))
+    })?;
+    let (o1, o2) = (o1.to_float(), o2.to_float());
     let terms = pair_loss(
         &Side {
             x: x1,
@@ -363,7 +388,7 @@ pub fn pair_pass(
         relation,
         loss,
     );
-    (terms, o1, o2)
+    Ok((terms, o1, o2))
 }
 
 #[cfg(test)]

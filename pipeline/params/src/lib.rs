@@ -21,4 +21,4 @@ pub use device::DeviceChoice;
 pub use embed::EmbedParams;
 pub use evaluate::EvalParams;
 pub use execute::{ExecParams, Goal};
-pub use train::{JitterParams, LossParams, TrainParams};
+pub use train::{JitterParams, LossParams, Precision, TrainParams};

@@ -37,7 +37,32 @@ pub struct TrainParams {
     pub seed: u64,
     /// auto, cpu or cuda. Default auto.
     pub device: DeviceChoice,
+    /// Pixels the training loader holds in memory at once (MiB). When the dataset's
+    /// images fit, all are held and pairs are drawn from the whole split; when not, the
+    /// loader reads windows of row groups that fit, one after another, and draws each
+    /// window's share of the batches among its images. Default 512 (about 43 000
+    /// images at 64×64, 2 700 at 256×256).
+    pub loader_buffer_mib: usize,
+    /// fp32, or bf16: the forward passes in bfloat16 where libtorch's autocast lowers
+    /// them (weights, gradients, optimiser and loss stay fp32). Default fp32.
+    pub precision: Precision,
 }
+
+/// The arithmetic of training's forward passes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// 32-bit floats throughout.
+    #[default]
+    Fp32,
+    /// bfloat16 autocast for the forward passes.
+    Bf16,
+}
+
+unbolt_schemas::vocabulary!(Precision {
+    Fp32 => "fp32": "32-bit floats throughout",
+    Bf16 => "bf16": "bfloat16 autocast for the forward passes (weights and loss fp32)",
+});
 
 impl Default for TrainParams {
     fn default() -> Self {
@@ -54,6 +79,8 @@ impl Default for TrainParams {
             jitter: JitterParams::default(),
             seed: 0,
             device: DeviceChoice::Auto,
+            loader_buffer_mib: 512,
+            precision: Precision::Fp32,
         }
     }
 }
@@ -154,6 +181,11 @@ impl TrainParams {
             (0.0..1.0).contains(&self.validation_fraction),
             "train.validation_fraction",
             || "must be in [0, 1)".into(),
+        )?;
+        ensure(
+            (1..=1 << 20).contains(&self.loader_buffer_mib),
+            "train.loader_buffer_mib",
+            || "must be between 1 MiB and 1 TiB".into(),
         )?;
         let mix = &self.relation_mix;
         ensure(

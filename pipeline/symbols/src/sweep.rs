@@ -355,7 +355,7 @@ mod tests {
         for i in 0..n {
             let centre = (i % 4) as f64 * 4.0;
             for d in 0..8 {
-                let noise = (rand::Rng::gen_range(&mut rng, -1.0..1.0)) as f64;
+                let noise: f64 = rand::Rng::gen_range(&mut rng, -1.0..1.0);
                 v.push(if d == i % 4 { centre } else { 0.0 } + noise);
             }
         }

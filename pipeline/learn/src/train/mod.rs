@@ -127,7 +127,19 @@ fn load_split(
     p: &TrainParams,
     arch: &ArchParams,
 ) -> Result<(Arc<ImageSet>, Split), LearnError> {
-    let images = ImageSet::load(&ctx.input(layout::IMAGES.path), arch.input_px)?;
+    let images = ImageSet::load(
+        &ctx.input(layout::IMAGES.path),
+        arch.input_px,
+        p.loader_buffer_mib << 20,
+    )?;
+    if images.resident().is_none() {
+        tracing::info!(
+            "train: the {} images do not fit the loader's buffer of {} MiB: each epoch reads {} windows of row groups",
+            images.len(),
+            p.loader_buffer_mib,
+            images.windows(None).len()
+        );
+    }
     let classes = read_rows::<ClassRow>(&ctx.input(layout::CLASSES.path))?;
     let relations = read_rows::<ClassRelationRow>(&ctx.input(layout::CLASS_RELATIONS.path))?;
     let split = Split::new(&images, &classes, &relations, p)?;
@@ -174,7 +186,7 @@ impl TrainStage<'_> {
         };
         Ok(match resumed {
             Some(r) => (r.epoch, r.log),
-            None => (0, vec![before_row(trainer.validate(val).l1)]),
+            None => (0, vec![before_row(trainer.validate(val)?.l1)]),
         })
     }
 
@@ -193,8 +205,8 @@ impl TrainStage<'_> {
             .set_length(u64::from(epochs_to_run) * trainer.batches() as u64);
         let started = Instant::now();
         for epoch in start + 1..=p.epochs {
-            let t = trainer.epoch(epoch, self.progress);
-            let v = trainer.validate(val);
+            let t = trainer.epoch(epoch, self.progress)?;
+            let v = trainer.validate(val)?;
             let done = f64::from(epoch - start) * trainer.images_per_epoch() as f64;
             log.push(epoch_row(
                 epoch,
@@ -261,7 +273,7 @@ impl Stage for TrainStage<'_> {
         };
         let batches = pairs.div_ceil(p.batch_size).max(1);
         let mut trainer = Trainer::new(p, &arch, device, images.clone(), split.train, batches)?;
-        let val = ValPairs::new(&images, &split.val, p.seed, device);
+        let val = ValPairs::new(&images, &split.val, p.seed, device)?;
         let data = data_record(ctx)?;
         let checkpoints = Checkpointer::new(ctx.input(layout::CHECKPOINTS.path), p, &data.inputs)?;
         let started = self.start(&mut trainer, &checkpoints, &val)?;

@@ -83,17 +83,44 @@ pub(crate) struct ValPairs {
 }
 
 impl ValPairs {
-    /// Draws the sample from `sampler` with a stream of its own (`seed ^ 0x7a1d`).
-    pub(crate) fn new(images: &ImageSet, sampler: &PairSampler, seed: u64, device: Device) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7a1d);
+    /// Draws the sample from `sampler` with a stream of its own (`seed ^ 0x7a1d`): from
+    /// every image when all are held, else from the first window (of row groups
+    /// shuffled by that seed) that holds pairs of the split.
+    pub(crate) fn new(
+        images: &ImageSet,
+        sampler: &PairSampler,
+        seed: u64,
+        device: Device,
+    ) -> Result<Self, LearnError> {
+        let seed = seed ^ 0x7a1d;
+        let (window, restricted);
+        let (pixels, sampler) = match images.resident() {
+            Some(p) => (p, sampler),
+            None => {
+                let mut found = None;
+                for groups in images.windows(Some(seed)) {
+                    let pixels = images.window(&groups)?;
+                    if let Some(s) = sampler.restricted(|i| pixels.holds(i)) {
+                        found = Some((pixels, s));
+                        break;
+                    }
+                }
+                let Some((p, s)) = found else {
+                    return Err(no_pairs("no window of the loader holds a validation pair"));
+                };
+                (window, restricted) = (p, s);
+                (&window, &restricted)
+            }
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (mut x1, mut x2, mut rel) = (Vec::new(), Vec::new(), Vec::new());
         let mut counts = [0usize; 3];
         for _ in 0..VAL_PAIRS_PER_RELATION * 60 {
             let (i, j, r) = sampler.sample(&mut rng);
             if counts[r as usize] < VAL_PAIRS_PER_RELATION {
                 counts[r as usize] += 1;
-                images.push_chw(i, &mut x1, None);
-                images.push_chw(j, &mut x2, None);
+                pixels.push_chw(i, &mut x1, None);
+                pixels.push_chw(j, &mut x2, None);
                 rel.push(r);
             }
             if counts.iter().all(|c| *c == VAL_PAIRS_PER_RELATION) {
@@ -103,10 +130,10 @@ impl ValPairs {
         let px = images.px() as i64;
         let n = rel.len() as i64;
         let batch = |x: &[f32]| Tensor::from_slice(x).view([n, 3, px, px]).to_device(device);
-        Self {
+        Ok(Self {
             x1: batch(&x1),
             x2: batch(&x2),
             relation: Tensor::from_slice(&rel).to_device(device),
-        }
+        })
     }
 }

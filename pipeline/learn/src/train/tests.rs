@@ -113,7 +113,7 @@ fn regression_the_recorded_config_keeps_its_shape() {
         "jitter": {"brightness": 0.04, "contrast": 0.08}, "learning_rate": 0.0005,
         "loss": {"alpha": 10.0, "beta": 1.0, "margin_dm": 20.0}, "pairs_per_epoch": 0,
         "preset": "small", "relation_mix": [1.0, 1.0, 1.0], "seed": 0,
-        "validation_fraction": 0.1
+        "validation_fraction": 0.1, "loader_buffer_mib": 512, "precision": "fp32"
     }});
     let bar = ProgressBar::hidden();
     let stage = TrainStage::new(TrainParams::default(), false, &bar);

@@ -13,7 +13,7 @@ use crate::loss::LossParams;
 use crate::model::{Vae, pair_pass};
 use crate::train::TrainParams;
 use crate::train::split::ValPairs;
-use unbolt_params::ArchParams;
+use unbolt_params::{ArchParams, Precision};
 
 /// Mean loss terms: total, reconstruction, KL, relation.
 pub(crate) type LossMeans = [f64; 4];
@@ -41,6 +41,7 @@ pub(crate) struct Trainer {
     seed: u64,
     batch_size: usize,
     batches: usize,
+    precision: Precision,
 }
 
 impl Trainer {
@@ -54,6 +55,8 @@ impl Trainer {
         sampler: PairSampler,
         batches: usize,
     ) -> Result<Self, LearnError> {
+        // An autocast region that cannot be entered fails here, before any training.
+        crate::autocast::at_precision(p.precision, device, || ())?;
         tch::manual_seed(p.seed as i64);
         let vs = nn::VarStore::new(device);
         let vae = Vae::new(&vs.root(), arch)?;
@@ -73,6 +76,7 @@ impl Trainer {
             seed: p.seed,
             batch_size: p.batch_size,
             batches,
+            precision: p.precision,
         })
     }
 
@@ -98,7 +102,11 @@ impl Trainer {
 
     /// One epoch: the loader's stream for (`train.seed`, `epoch`), one optimiser step per
     /// batch; returns the mean loss terms over the batches.
-    pub(crate) fn epoch(&mut self, epoch: u32, progress: &ProgressBar) -> LossMeans {
+    pub(crate) fn epoch(
+        &mut self,
+        epoch: u32,
+        progress: &ProgressBar,
+    ) -> Result<LossMeans, LearnError> {
         let rx = spawn_loader(
             self.images.clone(),
             self.sampler.clone(),
@@ -109,7 +117,10 @@ impl Trainer {
         );
         let (px, device) = (self.px, self.device);
         let mut sums = [0f64; 4];
+        let mut served = 0usize;
         for b in rx {
+            let b = b?;
+            served += 1;
             let n = b.relation.len() as i64;
             let x1 = Tensor::from_slice(&b.x1)
                 .view([n, 3, px, px])
@@ -118,7 +129,7 @@ impl Trainer {
                 .view([n, 3, px, px])
                 .to_device(device);
             let rel = Tensor::from_slice(&b.relation).to_device(device);
-            let (t, _, _) = pair_pass(&self.vae, &x1, &x2, &rel, &self.loss, true);
+            let (t, _, _) = pair_pass(&self.vae, &x1, &x2, &rel, &self.loss, true, self.precision)?;
             self.opt.backward_step(&t.total);
             for (s, v) in sums
                 .iter_mut()
@@ -128,14 +139,22 @@ impl Trainer {
             }
             progress.inc(1);
         }
-        let m = self.batches as f64;
-        sums.map(|s| s / m)
+        let m = served.max(1) as f64;
+        Ok(sums.map(|s| s / m))
     }
 
     /// Mean loss terms and per-relation L1 distances of μ on the validation pairs.
-    pub(crate) fn validate(&self, v: &ValPairs) -> Validation {
+    pub(crate) fn validate(&self, v: &ValPairs) -> Result<Validation, LearnError> {
         tch::no_grad(|| {
-            let (t, o1, o2) = pair_pass(&self.vae, &v.x1, &v.x2, &v.relation, &self.loss, false);
+            let (t, o1, o2) = pair_pass(
+                &self.vae,
+                &v.x1,
+                &v.x2,
+                &v.relation,
+                &self.loss,
+                false,
+                self.precision,
+            )?;
             let d = (&o1.mu - &o2.mu)
                 .abs()
                 .sum_dim_intlist(&[1i64][..], false, Kind::Float);
@@ -149,10 +168,10 @@ impl Trainer {
                 }
             };
             let s = |x: &Tensor| x.double_value(&[]);
-            Validation {
+            Ok(Validation {
                 losses: [s(&t.total), s(&t.reconstruction), s(&t.kl), s(&t.relation)],
                 l1: [mean_for(0), mean_for(1), mean_for(2)],
-            }
+            })
         })
     }
 }

@@ -64,14 +64,8 @@ fn run(cli: &Cli, mut config: Config) -> anyhow::Result<()> {
             ViewWhat::Training { out } => traces::training(global, &config, view::sink_of(out))?,
             _ => unbolt::run_light(cli, &config)?,
         },
-        Command::Simulate
-        | Command::Ingest(_)
-        | Command::Inspect(_)
-        | Command::Relate
-        | Command::Audit
-        | Command::Cluster
-        | Command::Operators
-        | Command::Config => unbolt::run_light(cli, &config)?,
+        // The commands without the network: the library's, as the front runs them.
+        _ => unbolt::run_light(cli, &config)?,
     }
     Ok(())
 }

@@ -1,0 +1,106 @@
+//! Mixed precision (`train.precision = "bf16"`): the network's forward passes in a
+//! libtorch autocast region, where convolutions and matrix products run in bfloat16 and
+//! the rest as libtorch's autocast policy says; weights, gradients and the optimiser
+//! stay fp32, and the loss is computed in fp32 from the outputs cast back. tch 0.24
+//! binds no CPU autocast, so the region is entered and left through a small C++ shim
+//! (`csrc/autocast.cpp`, compiled by build.rs against the same libtorch).
+
+// The only unsafe code of the workspace: two calls into the shim, which takes plain
+// integers and a pointer to a local, and catches every C++ exception itself.
+#![allow(unsafe_code)]
+
+use std::ffi::c_int;
+
+use tch::Device;
+use unbolt_params::Precision;
+
+use crate::LearnError;
+
+unsafe extern "C" {
+    fn unbolt_autocast_enter(cuda: c_int, was_enabled: *mut c_int) -> c_int;
+    fn unbolt_autocast_leave(cuda: c_int, was_enabled: c_int) -> c_int;
+}
+
+/// An autocast region on the calling thread, left when dropped (also on a panic).
+struct Region {
+    cuda: c_int,
+    was_enabled: c_int,
+}
+
+impl Region {
+    fn enter(device: Device) -> Result<Self, LearnError> {
+        let cuda = c_int::from(device.is_cuda());
+        let mut was_enabled: c_int = 0;
+        // SAFETY: the shim reads two integers and writes one through a pointer to a live
+        // local; it returns a status instead of letting a C++ exception out.
+        let status = unsafe { unbolt_autocast_enter(cuda, &mut was_enabled) };
+        if status == 0 {
+            Ok(Self { cuda, was_enabled })
+        } else {
+            Err(LearnError::Autocast { device })
+        }
+    }
+}
+
+impl Drop for Region {
+    fn drop(&mut self) {
+        // SAFETY: plain integers in; the shim catches its exceptions. A failure to leave
+        // cannot be reported from a drop, and libtorch has never been seen to refuse.
+        let _ = unsafe { unbolt_autocast_leave(self.cuda, self.was_enabled) };
+    }
+}
+
+/// Runs `f` at `precision` on `device`: fp32 plainly, bf16 in an autocast region.
+pub fn at_precision<T>(
+    precision: Precision,
+    device: Device,
+    f: impl FnOnce() -> T,
+) -> Result<T, LearnError> {
+    match precision {
+        Precision::Fp32 => Ok(f()),
+        Precision::Bf16 => {
+            let _region = Region::enter(device)?;
+            Ok(f())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use tch::{Kind, Tensor};
+
+    use super::*;
+
+    #[test]
+    fn a_bf16_region_runs_matrix_products_in_bf16_and_ends_with_the_region() {
+        let a = Tensor::ones([4, 4], (Kind::Float, Device::Cpu));
+        let inside = at_precision(Precision::Bf16, Device::Cpu, || a.matmul(&a)).unwrap();
+        assert_eq!(inside.kind(), Kind::BFloat16);
+        // Elementwise ops keep their input's type under the policy.
+        let add = at_precision(Precision::Bf16, Device::Cpu, || &a + 1.0).unwrap();
+        assert_eq!(add.kind(), Kind::Float);
+        assert_eq!(a.matmul(&a).kind(), Kind::Float, "the region did not end");
+        let plain = at_precision(Precision::Fp32, Device::Cpu, || a.matmul(&a)).unwrap();
+        assert_eq!(plain.kind(), Kind::Float);
+    }
+
+    #[test]
+    fn regions_nest_and_a_panic_inside_leaves_the_region() {
+        let a = Tensor::ones([2, 2], (Kind::Float, Device::Cpu));
+        let nested = at_precision(Precision::Bf16, Device::Cpu, || {
+            at_precision(Precision::Bf16, Device::Cpu, || ()).unwrap();
+            a.matmul(&a)
+        })
+        .unwrap();
+        assert_eq!(
+            nested.kind(),
+            Kind::BFloat16,
+            "leaving the inner region ended the outer"
+        );
+        let caught = std::panic::catch_unwind(|| {
+            at_precision(Precision::Bf16, Device::Cpu, || panic!("inside")).unwrap()
+        });
+        assert!(caught.is_err());
+        assert_eq!(a.matmul(&a).kind(), Kind::Float);
+    }
+}
