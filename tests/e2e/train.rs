@@ -13,12 +13,17 @@ pub const TINY_TRAIN: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epo
 /// A run directory with 12 simulated episodes ingested and related, and a config for a
 /// very small training run.
 fn prepared() -> (tempfile::TempDir, std::path::PathBuf) {
+    prepared_with("12")
+}
+
+/// [`prepared`] with another number of episodes.
+fn prepared_with(episodes: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("unbolt.toml");
     std::fs::write(&config, TINY_TRAIN).unwrap();
     let run = dir.path().join("run");
     unbolt_in(&run)
-        .args(["-q", "simulate", "--episodes", "12"])
+        .args(["-q", "simulate", "--episodes", episodes])
         .assert()
         .success();
     for stage in ["ingest", "relate"] {
@@ -192,18 +197,9 @@ fn a_network_that_does_not_fit_the_images_is_named_before_training() {
 /// same weights for the same seed, and in bf16 as well.
 #[test]
 fn a_dataset_larger_than_the_loader_buffer_trains_from_windows() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("unbolt.toml");
-    std::fs::write(&config, TINY_TRAIN).unwrap();
-    let run = dir.path().join("run");
     // About 1.5 MiB of 64×64 images, above the 1 MiB buffer.
-    unbolt_in(&run)
-        .args(["-q", "simulate", "--episodes", "60"])
-        .assert()
-        .success();
-    for stage in ["ingest", "relate"] {
-        unbolt_in(&run).args(["-q", stage]).assert().success();
-    }
+    let (dir, config) = prepared_with("60");
+    let run = dir.path().join("run");
     let small_buffer = ["--device", "cpu", "--set", "train.loader_buffer_mib=1"];
     train(&run, &config, &small_buffer)
         .success()
