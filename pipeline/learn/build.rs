@@ -9,6 +9,7 @@ include!("../build/torch_rpath.rs");
 fn main() {
     link_libtorch("rustc-link-arg=");
     println!("cargo:rerun-if-changed=csrc/autocast.cpp");
+    println!("cargo:rerun-if-changed=../build/torch_rpath.rs");
     println!("cargo:rerun-if-env-changed=LIBTORCH_CXX11_ABI");
     // torch-sys publishes the lib directory it linked against; the headers sit beside it.
     let Ok(lib_dir) = std::env::var("DEP_TCH_LIBTORCH_LIB") else {

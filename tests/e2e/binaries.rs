@@ -84,3 +84,28 @@ fn without_unbolt_torch_beside_it_the_front_says_what_is_missing() {
         .success()
         .stdout(predicate::str::contains("[train]"));
 }
+
+#[test]
+fn an_unbolt_torch_of_other_code_than_the_front_is_refused() {
+    // What `cargo run` leaves after an edit: a rebuilt front beside an old unbolt-torch.
+    let dir = tempfile::tempdir().unwrap();
+    assert_cmd::Command::new(env!("CARGO_BIN_EXE_unbolt-torch"))
+        .arg("--run-dir")
+        .arg(dir.path().join("run"))
+        .arg("train")
+        .env("UNBOLT_FRONT_BUILD", "0000000000000000")
+        .assert()
+        .code(1)
+        .stderr(
+            predicate::str::contains("other code than unbolt")
+                .and(predicate::str::contains("cargo build --release")),
+        );
+    assert!(!dir.path().join("run").exists(), "nothing may be written");
+    // Handed over by its own front, it runs.
+    unbolt().args(["train", "--help"]).assert().success();
+    unbolt_in(dir.path())
+        .arg("embed")
+        .assert()
+        .code(3)
+        .stderr(predicate::str::contains("other code").not());
+}

@@ -32,6 +32,25 @@ use crate::config::Config;
 /// The name of the binary that runs the network commands, next to `unbolt`.
 pub const TORCH_BIN: &str = "unbolt-torch";
 
+/// The variable through which the front tells unbolt-torch which build it is, so that
+/// an unbolt-torch left from other code is refused instead of run.
+pub const FRONT_BUILD_ENV: &str = "UNBOLT_FRONT_BUILD";
+
+/// Fails when this process was handed over by a front binary of another build (after a
+/// `cargo run`, which rebuilds only `unbolt`); a direct call has nothing to compare.
+pub fn check_front_build() -> anyhow::Result<()> {
+    let Some(front) = std::env::var_os(FRONT_BUILD_ENV) else {
+        return Ok(());
+    };
+    anyhow::ensure!(
+        front == stages::BUILD,
+        "{TORCH_BIN} is from other code than unbolt (build {} against {}): build both with `cargo build --release`",
+        stages::BUILD,
+        front.to_string_lossy()
+    );
+    Ok(())
+}
+
 /// A parsed command line.
 pub struct Invocation {
     /// The flags and the subcommand.

@@ -36,6 +36,7 @@ fn hand_over(command: &str) -> anyhow::Result<()> {
     let error = std::process::Command::new(&torch)
         .arg0(arg0)
         .args(args)
+        .env(unbolt::FRONT_BUILD_ENV, unbolt::stages::BUILD)
         .exec();
     Err(error).with_context(|| format!("starting {}", torch.display()))
 }

@@ -12,12 +12,13 @@ extern "C" {
 static at::DeviceType device_of(int cuda) { return cuda ? at::kCUDA : at::kCPU; }
 
 // Enters a bfloat16 region on this thread for the CPU (cuda == 0) or CUDA. Writes
-// whether autocast was enabled before into *was_enabled, for the matching leave.
-// Returns 0, or 1 when libtorch refused.
-int unbolt_autocast_enter(int cuda, int* was_enabled) {
+// whether autocast was enabled before, and its dtype, for the matching leave. Returns
+// 0, or 1 when libtorch refused.
+int unbolt_autocast_enter(int cuda, int* was_enabled, int* was_dtype) {
   try {
     const at::DeviceType device = device_of(cuda);
     *was_enabled = at::autocast::is_autocast_enabled(device) ? 1 : 0;
+    *was_dtype = static_cast<int>(at::autocast::get_autocast_dtype(device));
     at::autocast::set_autocast_dtype(device, at::kBFloat16);
     at::autocast::set_autocast_enabled(device, true);
     at::autocast::increment_nesting();
@@ -27,16 +28,18 @@ int unbolt_autocast_enter(int cuda, int* was_enabled) {
   }
 }
 
-// Leaves the region: restores the enabled state from before, and empties the cache of
-// weights cast to the lower precision when the outermost region ends (as PyTorch does,
-// so that the next step casts the updated weights). Returns 0, or 1 when libtorch
-// refused.
-int unbolt_autocast_leave(int cuda, int was_enabled) {
+// Leaves the region: restores the enabled state and dtype from before, and empties the
+// cache of weights cast to the lower precision when the outermost region ends (as
+// PyTorch does, so that the next step casts the updated weights). Returns 0, or 1 when
+// libtorch refused.
+int unbolt_autocast_leave(int cuda, int was_enabled, int was_dtype) {
   try {
+    const at::DeviceType device = device_of(cuda);
     if (at::autocast::decrement_nesting() == 0) {
       at::autocast::clear_cache();
     }
-    at::autocast::set_autocast_enabled(device_of(cuda), was_enabled != 0);
+    at::autocast::set_autocast_enabled(device, was_enabled != 0);
+    at::autocast::set_autocast_dtype(device, static_cast<at::ScalarType>(was_dtype));
     return 0;
   } catch (...) {
     return 1;

@@ -10,6 +10,7 @@
 #![allow(unsafe_code)]
 
 use std::ffi::c_int;
+use std::marker::PhantomData;
 
 use tch::Device;
 use unbolt_params::Precision;
@@ -17,25 +18,33 @@ use unbolt_params::Precision;
 use crate::LearnError;
 
 unsafe extern "C" {
-    fn unbolt_autocast_enter(cuda: c_int, was_enabled: *mut c_int) -> c_int;
-    fn unbolt_autocast_leave(cuda: c_int, was_enabled: c_int) -> c_int;
+    fn unbolt_autocast_enter(cuda: c_int, was_enabled: *mut c_int, was_dtype: *mut c_int) -> c_int;
+    fn unbolt_autocast_leave(cuda: c_int, was_enabled: c_int, was_dtype: c_int) -> c_int;
 }
 
-/// An autocast region on the calling thread, left when dropped (also on a panic).
+/// An autocast region on the calling thread, left when dropped (also on a panic). Not
+/// `Send`: libtorch's autocast state is the thread's, so it must end where it began.
 struct Region {
     cuda: c_int,
     was_enabled: c_int,
+    was_dtype: c_int,
+    _thread: PhantomData<*const ()>,
 }
 
 impl Region {
     fn enter(device: Device) -> Result<Self, LearnError> {
         let cuda = c_int::from(device.is_cuda());
-        let mut was_enabled: c_int = 0;
-        // SAFETY: the shim reads two integers and writes one through a pointer to a live
-        // local; it returns a status instead of letting a C++ exception out.
-        let status = unsafe { unbolt_autocast_enter(cuda, &mut was_enabled) };
+        let (mut was_enabled, mut was_dtype): (c_int, c_int) = (0, 0);
+        // SAFETY: the shim reads an integer and writes two through pointers to live
+        // locals; it returns a status instead of letting a C++ exception out.
+        let status = unsafe { unbolt_autocast_enter(cuda, &mut was_enabled, &mut was_dtype) };
         if status == 0 {
-            Ok(Self { cuda, was_enabled })
+            Ok(Self {
+                cuda,
+                was_enabled,
+                was_dtype,
+                _thread: PhantomData,
+            })
         } else {
             Err(LearnError::Autocast { device })
         }
@@ -46,7 +55,7 @@ impl Drop for Region {
     fn drop(&mut self) {
         // SAFETY: plain integers in; the shim catches its exceptions. A failure to leave
         // cannot be reported from a drop, and libtorch has never been seen to refuse.
-        let _ = unsafe { unbolt_autocast_leave(self.cuda, self.was_enabled) };
+        let _ = unsafe { unbolt_autocast_leave(self.cuda, self.was_enabled, self.was_dtype) };
     }
 }
 

@@ -457,6 +457,7 @@ pub fn spawn_loader(
             return;
         }
         let (mut served, mut seen) = (0usize, 0usize);
+        let mut last = None;
         for window in images.windows(Some(seed)) {
             seen += images.positions(&window).count();
             let share = batches * seen / images.len().max(1) - served;
@@ -480,6 +481,17 @@ pub fn spawn_loader(
                 }
             }
             served += share;
+            last = Some((pixels, sub));
+        }
+        // Windows at the end without a pair left their share: the last window that had
+        // pairs serves it, so that an epoch always has its batches.
+        if let Some((pixels, sub)) = last {
+            for _ in served..batches {
+                let b = batch(&sub, &pixels, batch_size, jitter, &mut rng);
+                if tx.send(Ok(b)).is_err() {
+                    return;
+                }
+            }
         }
     });
     rx

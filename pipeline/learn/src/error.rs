@@ -13,6 +13,14 @@ pub enum LearnError {
         "--device cuda was asked for, but libtorch sees no CUDA device (is this a GPU machine, and is libtorch's CUDA build in use?)"
     )]
     NoCuda,
+    /// The training loader ended an epoch early (its thread stopped: a bug).
+    #[error("the training loader served {served} of the epoch's {expected} batches")]
+    Loader {
+        /// Batches it served.
+        served: usize,
+        /// Batches the epoch has.
+        expected: usize,
+    },
     /// libtorch refused to enter an autocast region (`train.precision = "bf16"`).
     #[error("libtorch could not enter a bfloat16 autocast region on {device:?}")]
     Autocast {
@@ -185,6 +193,7 @@ impl Classify for LearnError {
             | Self::Serialise { .. }
             | Self::Torch { .. }
             | Self::Autocast { .. }
+            | Self::Loader { .. }
             | Self::SaveWeights { .. } => Failure::Internal,
             Self::Run(e) => e.failure(),
         }

@@ -1,5 +1,6 @@
 //! Content hashes of files and directory trees, for manifests and up-to-date checks.
 
+use std::io::Read;
 use std::path::Path;
 
 use crate::RunError;
@@ -26,15 +27,29 @@ pub fn hash_path(path: &Path) -> Result<String, RunError> {
     }
 }
 
-/// A file's hash, read through a memory map and hashed on every core (blake3 reads
-/// small files instead); the same value as hashing its bytes in one go.
+/// A file's hash, read a MiB at a time and each MiB hashed on every core: the same value
+/// as hashing the bytes in one go. Read, not memory-mapped: an input outside the run
+/// directory (a user's recording) may be written to meanwhile, which a map turns into a
+/// SIGBUS instead of an error.
 fn hash_file(path: &Path) -> Result<String, RunError> {
     let mut hasher = blake3::Hasher::new();
-    hasher
-        .update_mmap_rayon(path)
-        .map_err(|e| RunError::io("reading", path, e))?;
+    let mut file = std::fs::File::open(path).map_err(|e| RunError::io("opening", path, e))?;
+    let mut buf = vec![0u8; HASH_CHUNK_BYTES];
+    loop {
+        match file.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => {
+                hasher.update_rayon(&buf[..n]);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(RunError::io("reading", path, e)),
+        }
+    }
     Ok(hasher.finalize().to_hex().to_string())
 }
+
+/// Bytes read and hashed at a time.
+const HASH_CHUNK_BYTES: usize = 1 << 20;
 
 fn collect_files(root: &Path, dir: &Path, out: &mut Vec<String>) -> Result<(), RunError> {
     let entries = std::fs::read_dir(dir).map_err(|e| RunError::io("listing", dir, e))?;

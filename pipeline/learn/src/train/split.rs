@@ -106,7 +106,9 @@ impl ValPairs {
                     }
                 }
                 let Some((p, s)) = found else {
-                    return Err(no_pairs("no window of the loader holds a validation pair"));
+                    return Err(no_pairs(
+                        "no window of the loader holds a validation pair (raise train.loader_buffer_mib)",
+                    ));
                 };
                 (window, restricted) = (p, s);
                 (&window, &restricted)

@@ -139,7 +139,13 @@ impl Trainer {
             }
             progress.inc(1);
         }
-        let m = served.max(1) as f64;
+        if served != self.batches {
+            return Err(LearnError::Loader {
+                served,
+                expected: self.batches,
+            });
+        }
+        let m = served as f64;
         Ok(sums.map(|s| s / m))
     }
 

@@ -15,8 +15,8 @@ use unbolt_agent::Experiment;
 
 fn main() -> ExitCode {
     let invocation = unbolt::parse();
-    let result = invocation
-        .configure()
+    let result = unbolt::check_front_build()
+        .and_then(|()| invocation.configure())
         .and_then(|config| run(&invocation.cli, config));
     unbolt::finish(result)
 }
