@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use arrow::array::RecordBatch;
 use arrow::datatypes::SchemaRef;
 use parquet::arrow::ArrowWriter;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::arrow_reader::{
+    ArrowReaderMetadata, ArrowReaderOptions, ParquetRecordBatchReaderBuilder,
+};
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::{EnabledStatistics, WriterProperties};
 use parquet::schema::types::ColumnPath;
@@ -176,8 +178,9 @@ pub fn for_each_batch<E: From<TableIoError>>(
     Ok(())
 }
 
-/// One row group of a table's file: what can be read on its own.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// One row group of a table's file: what can be read on its own. It keeps its file's
+/// parsed footer, so reading group after group does not parse the footer again each time.
+#[derive(Debug, Clone)]
 pub struct RowGroup {
     /// The Parquet file.
     pub file: PathBuf,
@@ -185,6 +188,8 @@ pub struct RowGroup {
     pub index: usize,
     /// Its rows.
     pub rows: usize,
+    /// The file's footer (shared by its groups).
+    metadata: ArrowReaderMetadata,
 }
 
 /// The row groups of a table (file or directory of parts), in reading order, from the
@@ -193,13 +198,14 @@ pub fn row_groups(path: &Path) -> Result<Vec<RowGroup>, TableIoError> {
     let mut groups = Vec::new();
     for file in table_files(path)? {
         let f = File::open(&file).map_err(|e| io_err(&file, e))?;
-        let builder =
-            ParquetRecordBatchReaderBuilder::try_new(f).map_err(|e| parquet_err(&file, e))?;
-        for (index, g) in builder.metadata().row_groups().iter().enumerate() {
+        let metadata = ArrowReaderMetadata::load(&f, ArrowReaderOptions::default())
+            .map_err(|e| parquet_err(&file, e))?;
+        for (index, g) in metadata.metadata().row_groups().iter().enumerate() {
             groups.push(RowGroup {
                 file: file.clone(),
                 index,
                 rows: usize::try_from(g.num_rows()).unwrap_or(0),
+                metadata: metadata.clone(),
             });
         }
     }
@@ -210,12 +216,10 @@ pub fn row_groups(path: &Path) -> Result<Vec<RowGroup>, TableIoError> {
 pub fn read_row_group<T: Table>(group: &RowGroup) -> Result<Vec<T>, TableIoError> {
     let file = &group.file;
     let f = File::open(file).map_err(|e| io_err(file, e))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(f)
-        .and_then(|b| {
-            b.with_row_groups(vec![group.index])
-                .with_batch_size(group.rows.max(1))
-                .build()
-        })
+    let reader = ParquetRecordBatchReaderBuilder::new_with_metadata(f, group.metadata.clone())
+        .with_row_groups(vec![group.index])
+        .with_batch_size(group.rows.max(1))
+        .build()
         .map_err(|e| parquet_err(file, e))?;
     let mut rows = Vec::with_capacity(group.rows);
     for batch in reader {

@@ -108,8 +108,8 @@ impl Classify for AgentError {
             Self::RunDir(e) => e.failure(),
             Self::Sim(unbolt_sim::SimError::Param { .. }) | Self::Param(_) => Failure::BadConfig,
             Self::Learn(e) => e.failure(),
-            Self::Table(unbolt_schemas::TableIoError::Io { .. }) => Failure::Internal,
-            Self::Table(_) | Self::Run { .. } => Failure::BadInput,
+            Self::Table(e) => e.failure(),
+            Self::Run { .. } => Failure::BadInput,
             Self::Sim(_)
             | Self::WriteTable(_)
             | Self::Batch { .. }

@@ -218,9 +218,9 @@ impl Classify for DatasetError {
             | Self::OutsideEpisode { .. }
             | Self::Episode { .. }
             | Self::DuplicateEpisode { .. }
-            | Self::ReadTable(_)
             | Self::DecodeReport { .. }
             | Self::NothingLeft { .. } => Failure::BadInput,
+            Self::ReadTable(e) => e.failure(),
             Self::Run(e) => e.failure(),
             Self::Io { .. } | Self::WriteTable(_) | Self::EncodeReport(_) => Failure::Internal,
         }

@@ -184,10 +184,7 @@ impl Classify for LearnError {
             | Self::OtherConfig { .. }
             | Self::OtherData { .. }
             | Self::Unreadable { .. } => Failure::BadInput,
-            // A table that exists but cannot be decoded is a bad input; failing to read
-            // the bytes at all is the file system's.
-            Self::ReadTable(TableIoError::Io { .. }) => Failure::Internal,
-            Self::ReadTable(_) => Failure::BadInput,
+            Self::ReadTable(e) => e.failure(),
             Self::Io { .. }
             | Self::WriteTable(_)
             | Self::Serialise { .. }

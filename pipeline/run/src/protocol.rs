@@ -40,8 +40,9 @@ impl Classify for RunError {
     }
 }
 
-/// A table that is missing or cannot be decoded is bad input; any other I/O failure is
-/// internal.
+/// The one rule for a table that cannot be read, which every stage's error delegates
+/// to: a table that is missing or cannot be decoded is bad input; failing to read the
+/// bytes of one that is there is the file system's (internal).
 impl Classify for unbolt_schemas::TableIoError {
     fn failure(&self) -> Failure {
         match self {

@@ -220,10 +220,7 @@ impl Classify for SymbolsError {
             | Self::File { .. }
             | Self::EncoderMismatch { .. }
             | Self::Json { .. } => Failure::BadInput,
-            // A table that exists but cannot be decoded is a bad input; failing to read
-            // the bytes at all is the file system's.
-            Self::Table(unbolt_schemas::TableIoError::Io { .. }) => Failure::Internal,
-            Self::Table(_) => Failure::BadInput,
+            Self::Table(e) => e.failure(),
             Self::KMeans { .. }
             | Self::WriteTable(_)
             | Self::Batch { .. }

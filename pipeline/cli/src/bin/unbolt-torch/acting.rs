@@ -157,17 +157,22 @@ fn dataset_image(run: &RunDir, episode: &str, step: u32) -> anyhow::Result<Image
     })
 }
 
+/// What a plan's goal test says, for the plan's headline.
+fn goal_test(meets_goal: bool) -> &'static str {
+    if meets_goal {
+        "meets the goal test"
+    } else {
+        "BELOW the goal threshold: act, observe, re-plan"
+    }
+}
+
 /// Prints a plan with the prediction after each of its primitives.
 fn print_plan(outcome: &PlanOutcome, goal_symbol: impl std::fmt::Display, names: &[String]) {
     match outcome {
         PlanOutcome::Plan(p) => {
             println!(
                 "plan to {goal_symbol} ({}; goal probability {:.3}; {} predictions computed):",
-                if p.meets_goal {
-                    "meets the goal test"
-                } else {
-                    "BELOW the goal threshold: act, observe, re-plan"
-                },
+                goal_test(p.meets_goal),
                 p.goal_probability,
                 p.expanded
             );
@@ -182,11 +187,7 @@ fn print_plan(outcome: &PlanOutcome, goal_symbol: impl std::fmt::Display, names:
         PlanOutcome::Policy(policy) => {
             println!(
                 "policy to {goal_symbol} ({}; goal probability {:.3}; {:.2} primitives expected; {} predictions computed):",
-                if policy.meets_goal {
-                    "meets the goal test"
-                } else {
-                    "BELOW the goal threshold: act, observe, re-plan"
-                },
+                goal_test(policy.meets_goal),
                 policy.goal_probability,
                 policy.expected_primitives,
                 policy.expanded
