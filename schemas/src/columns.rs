@@ -179,6 +179,8 @@ pub mod col {
     pub const BUDGET_EXHAUSTED: &str = "budget_exhausted";
     /// Images grounded as unfamiliar.
     pub const UNFAMILIAR_IMAGES: &str = "unfamiliar_images";
+    /// States whose camera reading the episode came to doubt.
+    pub const DOUBTED_STATES: &str = "doubted_states";
 }
 
 /// A batch that does not hold its table's rows, or rows that do not fit its layout.

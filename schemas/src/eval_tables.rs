@@ -49,5 +49,7 @@ table! {
         budget_exhausted: bool = col::BUDGET_EXHAUSTED,
         /// Images grounded as unfamiliar (log p(μ) below the operators' floor).
         unfamiliar_images: u32 = col::UNFAMILIAR_IMAGES,
+        /// States whose camera reading the episode came to doubt (`execute.on_loop`).
+        doubted_states: u32 = col::DOUBTED_STATES,
     }
 }

@@ -273,6 +273,7 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         no_plan: false,
         budget_exhausted: false,
         unfamiliar_images: 1,
+        doubted_states: 1,
     };
     let baseline = EvalEpisodeRow {
         experiment: "dynamic".into(),
@@ -294,6 +295,7 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         no_plan: false,
         budget_exhausted: true,
         unfamiliar_images: 0,
+        doubted_states: 0,
     };
     vec![ours, baseline]
 }

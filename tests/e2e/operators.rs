@@ -179,6 +179,7 @@ fn cluster_and_operators_write_checked_artifacts() {
     assert!(familiarity["log_likelihood"].as_f64().unwrap().is_finite());
     assert!(familiarity["unfamiliar"].is_boolean());
     assert!(trace["unfamiliar_images"].as_u64().is_some());
+    assert!(trace["doubted_states"].as_u64().is_some());
     assert!(
         trace["minimal_actions"].as_u64().unwrap() >= 3,
         "AMI needs A, M, I"
@@ -343,6 +344,7 @@ fn cluster_and_operators_write_checked_artifacts() {
         "/camera/image",
         "/latent/mu",
         "/distribution/observed",
+        "/distribution/believed",
         "/plan",
         "/events",
         "/truth/aligned",
@@ -359,6 +361,7 @@ fn cluster_and_operators_write_checked_artifacts() {
     assert_eq!(rrd.steps["/actions"], executed + 1);
     assert_eq!(rrd.steps["/events"], executed);
     assert_eq!(rrd.steps["/distribution/observed"], executed);
+    assert_eq!(rrd.steps["/distribution/believed"], executed);
 
     let training_rrd = run.join("training.rrd");
     stage(

@@ -7,7 +7,7 @@ use rerun::blueprint::{
 
 use crate::paths::{
     ACTIONS, CAMERA, EPOCH, EVENTS, KL_DEVIATION, LATENT_MU, LATENTS_BY_CLASS, LATENTS_BY_CLUSTER,
-    PLAN, PSG_OBSERVED, PSG_PREDICTED, READINGS, STEP, TRAINING,
+    PLAN, PSG_BELIEVED, PSG_OBSERVED, PSG_PREDICTED, READINGS, STEP, TRAINING,
 };
 
 /// A dataset episode: the camera beside the primitives, readings and ground truth.
@@ -52,6 +52,9 @@ pub fn trace() -> Blueprint {
                     .into(),
                 BarChartView::new("predicted distribution")
                     .with_origin(format!("/{PSG_PREDICTED}"))
+                    .into(),
+                BarChartView::new("believed distribution")
+                    .with_origin(format!("/{PSG_BELIEVED}"))
                     .into(),
             ])
             .into(),

@@ -33,6 +33,9 @@ pub const LATENT_MU: &str = "latent/mu";
 pub const PSG_OBSERVED: &str = "distribution/observed";
 /// The distribution the plan predicted for this step.
 pub const PSG_PREDICTED: &str = "distribution/predicted";
+/// What the episode took the observation to be (the observed distribution, or, while it
+/// doubts the camera's reading of some states, its belief over the others).
+pub const PSG_BELIEVED: &str = "distribution/believed";
 /// The state names of the distribution bar charts, as text.
 pub const STATE_NAMES: &str = "distribution/states";
 /// D(observed ‖ predicted) per step.

@@ -9,9 +9,9 @@ use rerun::RecordingStream;
 
 use crate::ViewerError;
 use crate::paths::{
-    ACTIONS, CAMERA, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_OBSERVED, PSG_PREDICTED,
-    SPACE_CENTRES, SPACE_CURRENT, SPACE_PATH, SPACE_TRAINING, STATE_NAMES, STEP, TRUTH_ALIGNED,
-    TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
+    ACTIONS, CAMERA, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_BELIEVED, PSG_OBSERVED,
+    PSG_PREDICTED, SPACE_CENTRES, SPACE_CURRENT, SPACE_PATH, SPACE_TRAINING, STATE_NAMES, STEP,
+    TRUTH_ALIGNED, TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
 };
 use crate::projection::Projection;
 
@@ -30,6 +30,10 @@ pub struct TraceFrame {
     pub mu: Option<Vec<f32>>,
     /// The observed distribution over states.
     pub observed_distribution: Vec<f64>,
+    /// What the episode took the observation to be when it doubted some states.
+    pub believed_distribution: Option<Vec<f64>>,
+    /// The state whose reading the episode began to doubt at this step.
+    pub doubted: Option<String>,
     /// The distribution the plan predicted for this step.
     pub predicted: Option<Vec<f64>>,
     /// D(observed ‖ predicted).
@@ -161,6 +165,15 @@ fn log_distributions(rec: &RecordingStream, f: &TraceFrame) -> Result<(), Viewer
         PSG_OBSERVED,
         &rerun::BarChart::new(f.observed_distribution.clone()),
     )?;
+    rec.log(
+        PSG_BELIEVED,
+        &rerun::BarChart::new(
+            f.believed_distribution
+                .as_ref()
+                .unwrap_or(&f.observed_distribution)
+                .clone(),
+        ),
+    )?;
     if let Some(p) = &f.predicted {
         rec.log(PSG_PREDICTED, &rerun::BarChart::new(p.clone()))?;
     }
@@ -192,7 +205,15 @@ fn log_plan(rec: &RecordingStream, episode_id: &str, f: &TraceFrame) -> Result<(
             f.step
         )),
     )?;
-    let (level, text) = if f.replanned {
+    let (level, text) = if let Some(d) = &f.doubted {
+        (
+            rerun::TextLogLevel::WARN,
+            format!(
+                "step {}: {} left {d} as it was too often: the camera's reading of {d} is doubted; re-plan → {plan}",
+                f.step, f.action
+            ),
+        )
+    } else if f.replanned {
         (
             rerun::TextLogLevel::WARN,
             format!(

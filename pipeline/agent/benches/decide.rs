@@ -30,11 +30,12 @@ impl Ground for Bench {
     }
     fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(&image.data, Device::Cpu)?;
-        let (distribution, familiarity) = self.operators.ground_familiar(&mu)?;
+        let grounded = self.operators.ground_familiar(&mu)?;
         Ok(Grounding {
             mu,
-            distribution,
-            familiarity,
+            distribution: grounded.distribution,
+            familiarity: grounded.familiarity,
+            log_scores: grounded.log_scores,
         })
     }
 }

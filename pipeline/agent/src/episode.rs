@@ -12,7 +12,9 @@ use unbolt_symbols::{
 };
 
 use crate::AgentError;
-use crate::execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord};
+use crate::execute::{
+    EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord,
+};
 use crate::grounding::Ground;
 
 fn truth_record(sim: &Simulator) -> TruthRecord {
@@ -152,6 +154,8 @@ struct Seen {
     distribution: Array1<f64>,
     /// How familiar the image is to the grounding (ours, images only).
     familiarity: Option<Familiarity>,
+    /// The clusters' log scores (ours, images only).
+    log_scores: Option<Array1<f64>>,
     /// The goal symbol was observed.
     reached: bool,
 }
@@ -173,6 +177,8 @@ pub(crate) struct Episode<'a> {
     belief: Array1<f64>,
     /// How often each (grounded state, primitive) left the grounded state unchanged.
     loops: std::collections::HashMap<(usize, Primitive), usize>,
+    /// Per cluster: the episode doubts the camera's reading of it (`execute.on_loop`).
+    doubted: Vec<bool>,
     plans_made: usize,
     pub(crate) trace: EpisodeTrace,
 }
@@ -222,6 +228,7 @@ impl<'a> Episode<'a> {
                 Array1::zeros(0)
             },
             loops: std::collections::HashMap::new(),
+            doubted: vec![false; space.k],
             plans_made: 0,
             trace: EpisodeTrace::new(sim.info().episode_id.clone(), policy, exec.goal),
         })
@@ -253,6 +260,7 @@ impl<'a> Episode<'a> {
                 image: None,
                 mu: None,
                 familiarity: None,
+                log_scores: None,
                 distribution: if self.space.k > 0 {
                     self.space.one_hot(self.space.symbol(s))
                 } else {
@@ -261,12 +269,17 @@ impl<'a> Episode<'a> {
                 reached: s == self.goal_symbol,
             },
             Observation::Image(img) => {
-                let (mu, distribution, familiarity) = match self.ops {
+                let (mu, distribution, familiarity, log_scores) = match self.ops {
                     Some(g) => {
                         let gr = g.ground(&img)?;
-                        (Some(gr.mu), gr.distribution, Some(gr.familiarity))
+                        (
+                            Some(gr.mu),
+                            gr.distribution,
+                            Some(gr.familiarity),
+                            Some(gr.log_scores),
+                        )
                     }
-                    None => (None, Array1::zeros(0), None),
+                    None => (None, Array1::zeros(0), None, None),
                 };
                 Seen {
                     observed: "image".to_owned(),
@@ -274,10 +287,72 @@ impl<'a> Episode<'a> {
                     mu,
                     distribution,
                     familiarity,
+                    log_scores,
                     reached: false,
                 }
             }
         })
+    }
+
+    /// What the episode takes an observation after `action` to be while it doubts some
+    /// clusters (None when it doubts none, or for a symbol). An image grounded in a
+    /// doubted cluster tells nothing the episode trusts, so it is taken to be what the
+    /// model predicts after `action` from the last belief, over the clusters; the
+    /// prediction keeps the doubted clusters (the state may have changed into one of
+    /// them since) except `just_doubted`, the one the loop has just ruled out. Where
+    /// that prediction has no mass on the clusters, and for an image grounded in a
+    /// trusted cluster, it is the PSG over the trusted clusters, from the mixture's
+    /// scores.
+    fn believed(
+        &self,
+        seen: &Seen,
+        action: Primitive,
+        just_doubted: Option<usize>,
+    ) -> Option<Array1<f64>> {
+        if !self.doubted.contains(&true) {
+            return None;
+        }
+        let scores = seen.log_scores.as_ref()?;
+        let misread = self.doubted.get(argmax(seen.distribution.view())) == Some(&true);
+        if misread && let Some(predicted) = self.predicted_on_clusters(action, just_doubted) {
+            return Some(predicted);
+        }
+        self.ops?
+            .operators()
+            .ground_excluding(scores.view(), &self.doubted)
+    }
+
+    /// The last belief times the episode's P^action, kept to the clusters other than
+    /// `left_out` and renormalised; None when it has no mass there.
+    fn predicted_on_clusters(
+        &self,
+        action: Primitive,
+        left_out: Option<usize>,
+    ) -> Option<Array1<f64>> {
+        let transitions = self.model.transitions();
+        let (_, p) = transitions.iter().find(|(a, _)| *a == action)?;
+        let mut predicted = self.belief.dot(*p);
+        for (state, v) in predicted.iter_mut().enumerate() {
+            if state >= self.space.k || Some(state) == left_out {
+                *v = 0.0;
+            }
+        }
+        let total = predicted.sum();
+        (total > 0.0).then(|| predicted / total)
+    }
+
+    /// Begins to doubt cluster `state`; false when it is no cluster, is doubted already
+    /// or is the last one trusted.
+    fn doubt(&mut self, state: usize) -> bool {
+        let trusted = self.doubted.iter().filter(|d| !**d).count();
+        match self.doubted.get_mut(state) {
+            Some(d) if !*d && trusted > 1 => {
+                *d = true;
+                self.trace.doubted_states += 1;
+                true
+            }
+            _ => false,
+        }
     }
 
     /// A plan from `s` to the goal, or None when there is none.
@@ -381,7 +456,12 @@ impl<'a> Episode<'a> {
         distribution: &Array1<f64>,
         deviates: bool,
         looping: bool,
+        doubted: bool,
     ) -> Result<bool, AgentError> {
+        if doubted {
+            let fresh = self.make_plan(distribution)?;
+            return Ok(self.adopt(fresh));
+        }
         if looping && matches!(self.following, Some(Following::Tree { .. })) {
             let sequence = PlannerParams {
                 mode: SearchMode::BreadthFirst,
@@ -442,20 +522,29 @@ impl<'a> Episode<'a> {
             self.trace.minimal_actions = minimal_actions(sim, self.exec.goal);
         }
         let seen = self.see(observation)?;
-        let judged = self.judge(&seen.distribution, predicted.as_ref());
-        let mut looping = false;
+        let mut believed = self.believed(&seen, action, None);
+        let mut distribution = believed.as_ref().unwrap_or(&seen.distribution).clone();
+        let judged = self.judge(&distribution, predicted.as_ref());
+        let (mut looping, mut doubted) = (false, None);
         if self.policy == Policy::Ours {
-            self.model.observe(action, &self.belief, &seen.distribution);
+            self.model.observe(action, &self.belief, &distribution);
             let from = argmax(self.belief.view());
-            if from == argmax(seen.distribution.view()) {
+            if from == argmax(distribution.view()) {
                 let n = self.loops.entry((from, action)).or_default();
                 *n += 1;
                 looping = self.exec.loop_fallback > 0 && *n >= self.exec.loop_fallback;
             }
-            self.belief = seen.distribution.clone();
+            if looping && self.exec.on_loop == LoopResponse::Doubt && self.doubt(from) {
+                doubted = Some(from);
+                believed = self.believed(&seen, action, doubted);
+                if let Some(b) = &believed {
+                    distribution.assign(b);
+                }
+            }
+            self.belief = distribution.clone();
         }
         let replanned = if !seen.reached && self.policy == Policy::Ours {
-            self.follow(&seen.distribution, judged.deviates, looping)?
+            self.follow(&distribution, judged.deviates, looping, doubted.is_some())?
         } else {
             false
         };
@@ -475,6 +564,8 @@ impl<'a> Episode<'a> {
             mu: seen.mu,
             familiarity: seen.familiarity,
             observed_distribution: seen.distribution.to_vec(),
+            believed_distribution: believed.map(|b| b.to_vec()),
+            doubted,
             predicted: predicted.map(|p| p.to_vec()),
             kl_deviation: judged.kl,
             branch: judged.branch,
@@ -490,6 +581,10 @@ impl<'a> Episode<'a> {
 
 #[cfg(test)]
 impl Episode<'_> {
+    pub(crate) fn doubt_for_test(&mut self, state: usize) -> bool {
+        self.doubt(state)
+    }
+
     pub(crate) fn observe_for_test(
         &mut self,
         a: Primitive,

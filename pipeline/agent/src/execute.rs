@@ -22,7 +22,7 @@ use unbolt_schemas::Primitive;
 use unbolt_sim::Simulator;
 use unbolt_symbols::{Familiarity, PlannerParams};
 
-pub use unbolt_params::{ExecParams, Goal};
+pub use unbolt_params::{ExecParams, Goal, LoopResponse};
 
 use crate::AgentError;
 use crate::episode::Episode;
@@ -66,6 +66,14 @@ pub struct StepRecord {
     pub familiarity: Option<Familiarity>,
     /// The observed distribution over states (PSG, or the one-hot symbol).
     pub observed_distribution: Vec<f64>,
+    /// What the episode took the observation to be when it doubted some of the states
+    /// (`execute.on_loop = "doubt"`): the PSG over the states it still trusts. None when
+    /// it took the observation as it was.
+    #[serde(default)]
+    pub believed_distribution: Option<Vec<f64>>,
+    /// The state the episode began to doubt at this step, if any.
+    #[serde(default)]
+    pub doubted: Option<usize>,
     /// What the plan predicted for this step, if it came from a plan.
     pub predicted: Option<Vec<f64>>,
     /// The deviation of the observation by `plan.deviation_test` (nats): from the
@@ -125,6 +133,9 @@ pub struct EpisodeTrace {
     /// Images grounded as unfamiliar (below the operators' familiarity floor).
     #[serde(default)]
     pub unfamiliar_images: usize,
+    /// States the episode came to doubt the camera's reading of (`execute.on_loop`).
+    #[serde(default)]
+    pub doubted_states: usize,
 }
 
 impl EpisodeTrace {
@@ -148,6 +159,7 @@ impl EpisodeTrace {
             no_plan: false,
             budget_exhausted: false,
             unfamiliar_images: 0,
+            doubted_states: 0,
         }
     }
 }
@@ -283,6 +295,7 @@ mod tests {
             Ok(Grounding {
                 mu: vec![0.0, 0.0],
                 distribution,
+                log_scores: psg.iter().map(|p| p.ln()).collect(),
                 familiarity: Familiarity {
                     log_likelihood: 0.0,
                     unfamiliar: false,
@@ -351,6 +364,7 @@ mod tests {
         step_budget: 10,
         experience_weight: 0.0,
         loop_fallback: 3,
+        on_loop: LoopResponse::Sequence,
     };
 
     /// Our policy on static AMI episode 0 (seed 77) with scripted grounding.
@@ -436,7 +450,10 @@ mod tests {
             ..PlannerParams::default()
         };
         let clusters = [0, 0, 0, 0, 1];
-        let exec = ExecParams::default();
+        let exec = ExecParams {
+            on_loop: LoopResponse::Sequence,
+            ..ExecParams::default()
+        };
         let t = ami(&scripted(true, &clusters), &exec, &contingent);
         let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
         assert_eq!(
@@ -460,6 +477,60 @@ mod tests {
         };
         let t = ami(&scripted(true, &clusters), &never, &contingent);
         assert_eq!(t.replans, 0, "{t:#?}");
+    }
+
+    #[test]
+    fn a_state_the_camera_keeps_misreading_is_doubted() {
+        use Primitive::*;
+        // AMI: the first Mate aligns the tool, but the camera keeps reading "misaligned".
+        let clusters = [0; 8];
+        let contingent = PlannerParams {
+            mode: unbolt_symbols::SearchMode::Contingent,
+            ..PlannerParams::default()
+        };
+        let doubt = ExecParams::default();
+        assert_eq!(doubt.on_loop, LoopResponse::Doubt);
+        let t = ami(&scripted(true, &clusters), &doubt, &contingent);
+        let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
+        // The third Mate that leaves c0 as it was: c0 is doubted, and the image is
+        // taken to be what Mate from c0 predicts among the trusted states (c1 alone).
+        assert_eq!(actions, [Approach, Mate, Mate, Mate, Insert], "{t:#?}");
+        let doubted: Vec<Option<usize>> = t.steps.iter().map(|s| s.doubted).collect();
+        assert_eq!(doubted, [None, None, None, Some(0), None], "{t:#?}");
+        let believed = t.steps[3].believed_distribution.as_ref().unwrap();
+        assert!((believed[1] - 1.0).abs() < 1e-12, "{believed:?}");
+        // The raw reading is kept beside it.
+        assert_eq!(t.steps[3].observed_distribution[0], 1.0);
+        assert!(t.steps[3].replanned);
+        assert_eq!(t.doubted_states, 1);
+        assert!(t.success && !t.budget_exhausted, "{t:#?}");
+        // Falling back to a sequence instead (Mate → Insert from c0) costs one Mate more.
+        let sequence = ExecParams {
+            on_loop: LoopResponse::Sequence,
+            ..ExecParams::default()
+        };
+        let t = ami(&scripted(true, &clusters), &sequence, &contingent);
+        let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
+        assert_eq!(
+            actions,
+            [Approach, Mate, Mate, Mate, Mate, Insert],
+            "{t:#?}"
+        );
+        assert_eq!(t.doubted_states, 0);
+    }
+
+    #[test]
+    fn the_last_trusted_state_is_never_doubted() {
+        let g = scripted(false, &[0]);
+        let (exec, planner) = (ExecParams::default(), PlannerParams::default());
+        let sim = sim(StaticType::Ami, 0);
+        let mut episode = Episode::new(&sim, Policy::Ours, Some(&g), &exec, &planner).unwrap();
+        assert!(episode.doubt_for_test(0), "c0 of two clusters");
+        assert!(!episode.doubt_for_test(0), "c0 again");
+        assert!(!episode.doubt_for_test(1), "c1 is the last trusted one");
+        let s0 = g.operators.space().symbol(Symbol::S0);
+        assert!(!episode.doubt_for_test(s0), "a symbol is no cluster");
+        assert_eq!(episode.trace.doubted_states, 1);
     }
 
     #[test]

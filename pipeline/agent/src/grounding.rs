@@ -48,6 +48,9 @@ pub struct Grounding {
     pub distribution: Array1<f64>,
     /// How familiar μ is next to the images the operators were learned from.
     pub familiarity: Familiarity,
+    /// Each cluster's log score, whose softmax is the PSG: what grounding with a cluster
+    /// left out starts from ([`Operators::ground_excluding`]).
+    pub log_scores: Array1<f64>,
 }
 
 impl Grounder {
@@ -115,11 +118,12 @@ impl Grounder {
     /// An image already prepared (e.g. from the dataset's images table), as RGB bytes.
     pub fn ground_prepared(&self, rgb: &[u8]) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(rgb, self.device)?;
-        let (distribution, familiarity) = self.operators.ground_familiar(&mu)?;
+        let grounded = self.operators.ground_familiar(&mu)?;
         Ok(Grounding {
             mu,
-            distribution,
-            familiarity,
+            distribution: grounded.distribution,
+            familiarity: grounded.familiarity,
+            log_scores: grounded.log_scores,
         })
     }
 }

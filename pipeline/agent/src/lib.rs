@@ -20,7 +20,9 @@ pub use evaluate::{
     Condition, EvalConfig, EvalParams, EvalSummary, EvaluateStage, Experiment, Intervals, Label,
     OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,
 };
-pub use execute::{EpisodeTrace, ExecParams, Goal, Policy, StepRecord, TruthRecord, run_episode};
+pub use execute::{
+    EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord, run_episode,
+};
 pub use grounding::{Ground, Grounder, Grounding};
 
 /// What can go wrong while acting.

@@ -30,6 +30,27 @@ impl Goal {
     }
 }
 
+/// What an episode does when a primitive has left the grounded state unchanged
+/// `execute.loop_fallback` times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoopResponse {
+    /// Contingent mode: plan that state with Algorithm 1's sequence instead of the
+    /// policy (whose branch would repeat the primitive); a sequence goes on as it is.
+    Sequence,
+    /// Either mode: doubt the camera's reading of that state for the rest of the
+    /// episode and plan again. An image grounded in a doubted state then tells nothing:
+    /// it is taken to be what the episode's model predicts after the primitive from the
+    /// last belief (at the step the doubt begins, without the state just ruled out).
+    #[default]
+    Doubt,
+}
+
+unbolt_schemas::vocabulary!(LoopResponse {
+    Sequence => "sequence": "contingent mode: plan the state with Algorithm 1's sequence",
+    Doubt => "doubt": "doubt the camera's reading of the state for the rest of the episode (such an image is taken to be what the model predicts) and plan again",
+});
+
 /// The `[execute]` config table.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -43,10 +64,11 @@ pub struct ExecParams {
     /// (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ n^a\[i\]), n^a the episode's own counts.
     /// 0: the learned P^a alone. Default 0.25.
     pub experience_weight: f64,
-    /// Contingent mode: after a primitive has left the grounded state unchanged this
-    /// many times in an episode, plan that state with Algorithm 1's sequence instead of
-    /// the policy (whose branch would repeat the primitive); 0 never does. Default 3.
+    /// After a primitive has left the grounded state unchanged this many times in an
+    /// episode, the episode responds by `execute.on_loop`; 0 never does. Default 3.
     pub loop_fallback: usize,
+    /// What an episode does then. Default doubt.
+    pub on_loop: LoopResponse,
 }
 
 impl ExecParams {
@@ -75,6 +97,7 @@ impl Default for ExecParams {
             step_budget: 10,
             experience_weight: 0.25,
             loop_fallback: 3,
+            on_loop: LoopResponse::Doubt,
         }
     }
 }

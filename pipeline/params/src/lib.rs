@@ -20,5 +20,5 @@ pub use arch::{ArchParams, Preset, Shapes};
 pub use device::DeviceChoice;
 pub use embed::EmbedParams;
 pub use evaluate::EvalParams;
-pub use execute::{ExecParams, Goal};
+pub use execute::{ExecParams, Goal, LoopResponse};
 pub use train::{JitterParams, LossParams, Precision, TrainParams};

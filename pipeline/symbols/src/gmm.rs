@@ -278,15 +278,16 @@ impl Psg {
         Ok(self.familiarity_of(&self.log_joint(z)?))
     }
 
-    /// PSG(z) and its familiarity from one evaluation of the log-joints (what grounding
-    /// needs for every image).
-    pub fn posterior_and_familiarity(
+    /// The log scores log(w_c·N(z; μ_c, Σ_c))/T, whose softmax is PSG(z), and z's
+    /// familiarity, from one evaluation of the log-joints (what grounding needs for
+    /// every image).
+    pub fn log_scores_and_familiarity(
         &self,
         z: ArrayView1<f64>,
     ) -> Result<(Array1<f64>, Familiarity), SymbolsError> {
         let log_joint = self.log_joint(z)?;
         let familiarity = self.familiarity_of(&log_joint);
-        Ok((softmax_log(&(log_joint / self.temperature)), familiarity))
+        Ok((log_joint / self.temperature, familiarity))
     }
 
     fn familiarity_of(&self, log_joint: &Array1<f64>) -> Familiarity {
@@ -316,7 +317,7 @@ fn log_sum_exp(x: &Array1<f64>) -> f64 {
 }
 
 /// exp(x − logsumexp(x)).
-fn softmax_log(x: &Array1<f64>) -> Array1<f64> {
+pub(crate) fn softmax_log(x: &Array1<f64>) -> Array1<f64> {
     let max = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let shifted = x.mapv(|v| (v - max).exp());
     let sum = shifted.sum();

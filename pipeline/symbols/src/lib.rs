@@ -49,8 +49,8 @@ pub use matrices::{
     build_matrices, predict, sequence_type,
 };
 pub use operators::{
-    ActionEntry, EncoderRef, OPERATOR_PARAMETER, OPERATORS_FORMAT, OPERATORS_FORMAT_VERSION,
-    OperatorEntry, Operators, OperatorsFile,
+    ActionEntry, EncoderRef, GroundedLatent, OPERATOR_PARAMETER, OPERATORS_FORMAT,
+    OPERATORS_FORMAT_VERSION, OperatorEntry, Operators, OperatorsFile,
 };
 pub use operators_stage::{
     OPERATORS_DIR, OPERATORS_FILE, OPERATORS_STAGE, OperatorsParams, OperatorsStage,

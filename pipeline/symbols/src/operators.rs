@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use unbolt_schemas::Primitive;
 
 use crate::SymbolsError;
-use crate::gmm::{Familiarity, GmmModel, Psg};
+use crate::gmm::{Familiarity, GmmModel, Psg, softmax_log};
 use crate::matrices::{Group, Matrices, StateSpace};
 
 /// The `format` field of an operators file.
@@ -142,6 +142,18 @@ impl OperatorsFile {
             config,
         }
     }
+}
+
+/// A latent μ grounded ([`Operators::ground_familiar`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundedLatent {
+    /// The PSG on the clusters, zero on s0, s1, s2 and ⊥.
+    pub distribution: Array1<f64>,
+    /// How familiar μ is next to the images the operators were learned from.
+    pub familiarity: Familiarity,
+    /// Each cluster's log score at the mixture's temperature, log(w_c·N(μ; μ_c, Σ_c))/T:
+    /// the PSG before normalisation.
+    pub log_scores: Array1<f64>,
 }
 
 /// Loaded and checked operators: the planning API.
@@ -280,19 +292,58 @@ impl Operators {
     /// A latent μ grounded into a distribution over every state (the PSG on the clusters,
     /// zero on s0, s1, s2 and ⊥).
     pub fn ground(&self, mu: &[f32]) -> Result<Array1<f64>, SymbolsError> {
-        Ok(self.ground_familiar(mu)?.0)
+        Ok(self.ground_familiar(mu)?.distribution)
     }
 
     /// [`Operators::ground`], with how familiar μ is next to the images the operators
-    /// were learned from (one evaluation of the mixture for both).
-    pub fn ground_familiar(&self, mu: &[f32]) -> Result<(Array1<f64>, Familiarity), SymbolsError> {
+    /// were learned from and each cluster's log score (one evaluation of the mixture for
+    /// all three).
+    pub fn ground_familiar(&self, mu: &[f32]) -> Result<GroundedLatent, SymbolsError> {
         let z: Array1<f64> = mu.iter().map(|v| f64::from(*v)).collect();
-        let (psg, familiarity) = self.psg.posterior_and_familiarity(z.view())?;
+        let (log_scores, familiarity) = self.psg.log_scores_and_familiarity(z.view())?;
+        Ok(GroundedLatent {
+            distribution: self.on_every_state(&softmax_log(&log_scores)),
+            familiarity,
+            log_scores,
+        })
+    }
+
+    /// The PSG with the clusters marked in `excluded` taken out: the posterior over the
+    /// others from the log scores (so it is defined where the PSG puts all its mass on
+    /// an excluded cluster), as a distribution over every state. None when every
+    /// cluster is excluded, no other has a finite score, or the scores are not the
+    /// clusters'.
+    pub fn ground_excluding(
+        &self,
+        log_scores: ArrayView1<f64>,
+        excluded: &[bool],
+    ) -> Option<Array1<f64>> {
+        if log_scores.len() != self.space.k || excluded.len() != self.space.k {
+            return None;
+        }
+        if excluded.iter().all(|e| *e) {
+            return None;
+        }
+        let kept = Array1::from_iter(
+            log_scores
+                .iter()
+                .zip(excluded)
+                .map(|(s, e)| if *e { f64::NEG_INFINITY } else { *s }),
+        );
+        if !kept.iter().any(|s| s.is_finite()) {
+            return None;
+        }
+        Some(self.on_every_state(&softmax_log(&kept)))
+    }
+
+    /// A distribution over the clusters placed in the whole state space (zero on s0,
+    /// s1, s2 and ⊥).
+    fn on_every_state(&self, psg: &Array1<f64>) -> Array1<f64> {
         let mut s = Array1::zeros(self.space.len());
         for (c, p) in psg.iter().enumerate() {
             s[c] = *p;
         }
-        Ok((s, familiarity))
+        s
     }
 
     /// P^a of a primitive.

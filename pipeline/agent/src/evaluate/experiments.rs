@@ -165,6 +165,7 @@ fn row(
         below_threshold_plans: trace.below_threshold_plans as u32,
         budget_exhausted: trace.budget_exhausted,
         unfamiliar_images: trace.unfamiliar_images as u32,
+        doubted_states: trace.doubted_states as u32,
         no_plan: trace.no_plan,
     }
 }

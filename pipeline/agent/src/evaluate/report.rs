@@ -441,6 +441,7 @@ mod tests {
             no_plan: false,
             budget_exhausted: !(first || rectified),
             unfamiliar_images: u32::from(below > 0),
+            doubted_states: 0,
         }
     }
 

@@ -263,9 +263,19 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
             top_states(names, v)
         }
     };
+    let believed = |s: &unbolt_agent::StepRecord| {
+        let doubt = s
+            .doubted
+            .and_then(|j| names.get(j))
+            .map_or(String::new(), |d| format!("  DOUBT {d}"));
+        match &s.believed_distribution {
+            Some(b) => format!("{doubt}  taken as [{}]", dist(b)),
+            None => doubt,
+        }
+    };
     for s in &trace.steps {
         println!(
-            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}{}  truth: {:.2} mm{}{}{}",
+            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}{}{}  truth: {:.2} mm{}{}{}",
             s.step,
             s.action.name(),
             s.observed,
@@ -281,6 +291,7 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
             s.branch
                 .and_then(|j| names.get(j))
                 .map_or(String::new(), |b| format!("  branch {b}")),
+            believed(s),
             if s.replanned { "  RE-PLAN" } else { "" },
             s.truth.misalignment_mm,
             if s.truth.aligned {

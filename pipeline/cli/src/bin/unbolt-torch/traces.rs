@@ -70,6 +70,8 @@ pub fn trace(
                 .map(|i| (i.width, i.height, i.data.clone())),
             mu: s.mu.clone(),
             observed_distribution: s.observed_distribution.clone(),
+            believed_distribution: s.believed_distribution.clone(),
+            doubted: s.doubted.and_then(|j| names.get(j).cloned()),
             predicted: s.predicted.clone(),
             kl_deviation: s.kl_deviation,
             replanned: s.replanned,
