@@ -428,6 +428,40 @@ mod tests {
     }
 
     #[test]
+    fn grounding_without_a_cluster_is_defined_where_the_psg_underflows() {
+        let ops = Operators::from_file(sample()).unwrap();
+        // Far beyond the cluster at 5: the PSG puts all of its mass there, the other
+        // cluster's share underflows to 0.
+        let g = ops.ground_familiar(&[40.0, 40.0]).unwrap();
+        let near = crate::argmax(g.distribution.view());
+        assert_eq!(g.distribution[near], 1.0);
+        assert_eq!(g.distribution[1 - near], 0.0);
+        let softmax = softmax_log(&g.log_scores);
+        for c in 0..2 {
+            assert!((softmax[c] - g.distribution[c]).abs() < 1e-12);
+        }
+        // Without it, the other cluster takes the whole distribution; symbols stay 0.
+        let mut excluded = vec![false; 2];
+        excluded[near] = true;
+        let other = ops
+            .ground_excluding(g.log_scores.view(), &excluded)
+            .unwrap();
+        assert_eq!(other.len(), 6);
+        assert!((other[1 - near] - 1.0).abs() < 1e-12, "{other}");
+        assert_eq!(other[near], 0.0);
+        assert!(other.iter().skip(2).all(|p| *p == 0.0));
+        // Every cluster excluded, or scores of another model: nothing.
+        assert!(
+            ops.ground_excluding(g.log_scores.view(), &[true, true])
+                .is_none()
+        );
+        assert!(
+            ops.ground_excluding(Array1::zeros(3).view(), &[false; 3])
+                .is_none()
+        );
+    }
+
+    #[test]
     fn damaged_files_are_clear_errors() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("operators.json");
