@@ -31,12 +31,7 @@ impl Ground for Bench {
     fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(&image.data, Device::Cpu)?;
         let grounded = self.operators.ground_familiar(&mu)?;
-        Ok(Grounding {
-            mu,
-            distribution: grounded.distribution,
-            familiarity: grounded.familiarity,
-            log_scores: grounded.log_scores,
-        })
+        Ok(Grounding::new(mu, grounded))
     }
 }
 

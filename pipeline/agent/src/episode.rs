@@ -122,6 +122,14 @@ impl EpisodeModel {
         self.current.iter().map(|(a, p)| (*a, p)).collect()
     }
 
+    /// The current P^a of one primitive.
+    fn transition(&self, action: Primitive) -> Option<&Array2<f64>> {
+        self.current
+            .iter()
+            .find(|(a, _)| *a == action)
+            .map(|(_, p)| p)
+    }
+
     /// Counts `action` from `before` to `after` and updates that action's rows.
     fn observe(&mut self, action: Primitive, before: &Array1<f64>, after: &Array1<f64>) {
         let Some(a) = self.learned.iter().position(|(p, _)| *p == action) else {
@@ -329,9 +337,7 @@ impl<'a> Episode<'a> {
         action: Primitive,
         left_out: Option<usize>,
     ) -> Option<Array1<f64>> {
-        let transitions = self.model.transitions();
-        let (_, p) = transitions.iter().find(|(a, _)| *a == action)?;
-        let mut predicted = self.belief.dot(*p);
+        let mut predicted = self.belief.dot(self.model.transition(action)?);
         for (state, v) in predicted.iter_mut().enumerate() {
             if state >= self.space.k || Some(state) == left_out {
                 *v = 0.0;
@@ -595,12 +601,7 @@ impl Episode<'_> {
     }
 
     pub(crate) fn transition_for_test(&self, a: Primitive) -> Array2<f64> {
-        self.model
-            .transitions()
-            .into_iter()
-            .find(|(p, _)| *p == a)
-            .map(|(_, m)| m.clone())
-            .unwrap_or_default()
+        self.model.transition(a).cloned().unwrap_or_default()
     }
 }
 

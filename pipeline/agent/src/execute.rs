@@ -367,6 +367,14 @@ mod tests {
         on_loop: LoopResponse::Sequence,
     };
 
+    /// The default planner settings in contingent mode.
+    fn contingent() -> PlannerParams {
+        PlannerParams {
+            mode: unbolt_symbols::SearchMode::Contingent,
+            ..PlannerParams::default()
+        }
+    }
+
     /// Our policy on static AMI episode 0 (seed 77) with scripted grounding.
     fn ami(g: &Scripted, exec: &ExecParams, planner: &PlannerParams) -> EpisodeTrace {
         run_episode(
@@ -384,10 +392,7 @@ mod tests {
         use Primitive::*;
         // After Approach: misaligned; after the first Mate still misaligned; then aligned.
         let clusters = [0, 0, 1];
-        let contingent = PlannerParams {
-            mode: unbolt_symbols::SearchMode::Contingent,
-            ..PlannerParams::default()
-        };
+        let contingent = contingent();
         let run = |planner: &PlannerParams| {
             ami(&scripted(true, &clusters), &ExecParams::default(), planner)
         };
@@ -417,10 +422,7 @@ mod tests {
         // Calibrated PSG: after Approach more misaligned than not, after Mate more
         // aligned than not; both outcomes of Mate are branches of the policy.
         let psgs = [[0.7, 0.3], [0.35, 0.65]];
-        let contingent = PlannerParams {
-            mode: unbolt_symbols::SearchMode::Contingent,
-            ..PlannerParams::default()
-        };
+        let contingent = contingent();
         let t = ami(
             &scripted_psg(true, &psgs),
             &ExecParams::default(),
@@ -445,10 +447,7 @@ mod tests {
     fn a_policy_that_loops_gives_way_to_a_sequence() {
         use Primitive::*;
         // Mate keeps "failing" three times (grounded misaligned again), then aligned.
-        let contingent = PlannerParams {
-            mode: unbolt_symbols::SearchMode::Contingent,
-            ..PlannerParams::default()
-        };
+        let contingent = contingent();
         let clusters = [0, 0, 0, 0, 1];
         let exec = ExecParams {
             on_loop: LoopResponse::Sequence,
@@ -484,10 +483,7 @@ mod tests {
         use Primitive::*;
         // AMI: the first Mate aligns the tool, but the camera keeps reading "misaligned".
         let clusters = [0; 8];
-        let contingent = PlannerParams {
-            mode: unbolt_symbols::SearchMode::Contingent,
-            ..PlannerParams::default()
-        };
+        let contingent = contingent();
         let doubt = ExecParams::default();
         assert_eq!(doubt.on_loop, LoopResponse::Doubt);
         let t = ami(&scripted(true, &clusters), &doubt, &contingent);

@@ -9,7 +9,7 @@ use unbolt_dataset::{ImagePrep, prepare};
 use unbolt_learn::{LoadedModel, MODEL_DIR, load_model};
 use unbolt_run::RunDir;
 use unbolt_sim::RgbImage;
-use unbolt_symbols::{Familiarity, OPERATORS_DIR, OPERATORS_FILE, Operators};
+use unbolt_symbols::{Familiarity, GroundedLatent, OPERATORS_DIR, OPERATORS_FILE, Operators};
 
 use crate::AgentError;
 
@@ -51,6 +51,18 @@ pub struct Grounding {
     /// Each cluster's log score, whose softmax is the PSG: what grounding with a cluster
     /// left out starts from ([`Operators::ground_excluding`]).
     pub log_scores: Array1<f64>,
+}
+
+impl Grounding {
+    /// A μ and what the operators made of it.
+    pub fn new(mu: Vec<f32>, grounded: GroundedLatent) -> Self {
+        Self {
+            mu,
+            distribution: grounded.distribution,
+            familiarity: grounded.familiarity,
+            log_scores: grounded.log_scores,
+        }
+    }
 }
 
 impl Grounder {
@@ -119,12 +131,7 @@ impl Grounder {
     pub fn ground_prepared(&self, rgb: &[u8]) -> Result<Grounding, AgentError> {
         let mu = self.model.encode_rgb(rgb, self.device)?;
         let grounded = self.operators.ground_familiar(&mu)?;
-        Ok(Grounding {
-            mu,
-            distribution: grounded.distribution,
-            familiarity: grounded.familiarity,
-            log_scores: grounded.log_scores,
-        })
+        Ok(Grounding::new(mu, grounded))
     }
 }
 

@@ -321,9 +321,6 @@ impl Operators {
         if log_scores.len() != self.space.k || excluded.len() != self.space.k {
             return None;
         }
-        if excluded.iter().all(|e| *e) {
-            return None;
-        }
         let kept = Array1::from_iter(
             log_scores
                 .iter()
