@@ -14,6 +14,7 @@ pub mod layout;
 mod lock;
 mod manifest;
 mod protocol;
+mod shard;
 mod stage;
 
 pub use atomic::{AtomicFile, write_atomic};
@@ -25,7 +26,8 @@ pub use manifest::Manifest;
 pub use protocol::{
     Classify, Done, Failure, Input, ParamError, Params, RunOptions, Stage, StageError, ensure, run,
 };
-pub use stage::{RunDir, StageContext};
+pub use shard::{SHARDING_KEY, SHARDS_DIR, Shard, ShardParseError, Sharding};
+pub use stage::{RunDir, ShardRun, StageContext};
 
 use std::path::PathBuf;
 
@@ -70,6 +72,18 @@ pub enum RunError {
         /// Who holds it, as far as its lock file says.
         holder: Option<Holder>,
     },
+    /// A shard that a gather would put together was not made as the gather asks.
+    #[error("shard {shard} of `{stage}` was made {problem}: run `unbolt {command}` again")]
+    ShardMismatch {
+        /// The stage (its manifest's name).
+        stage: String,
+        /// Which shard.
+        shard: Shard,
+        /// The command that makes the shard.
+        command: String,
+        /// How it differs.
+        problem: String,
+    },
     /// A stage declared an output and did not write it.
     #[error("stage `{stage}` finished without writing its output {path}")]
     OutputNotWritten {
@@ -83,7 +97,7 @@ pub enum RunError {
 fn holder_text(holder: &Option<Holder>) -> String {
     match holder {
         Some(h) => h.to_string(),
-        None => "another process".into(),
+        None => "another process (or the shards of a stage)".into(),
     }
 }
 

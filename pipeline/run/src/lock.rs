@@ -5,7 +5,9 @@
 //! is written; a second process that wants to write fails at once, naming the holder's
 //! process id and stage (it does not wait: a scheduler retries, a person sees who holds
 //! it). Commands that only read (plan, execute, view) take no lock. Within one process
-//! the lock is re-entrant, so `demo` can hold it across its whole chain of stages.
+//! the lock is re-entrant, so `demo` can hold it across its whole chain of stages. The
+//! shards of a stage (`shard` module) take it *shared* on the run directory they read
+//! from, so they run side by side while no stage can write that directory.
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions, TryLockError};
@@ -18,10 +20,14 @@ use crate::RunError;
 /// The lock file's name in the run directory.
 pub const LOCK_FILE: &str = ".lock";
 
-/// The locks this process holds: run directory → (open lock file, holders).
-static HELD: Mutex<BTreeMap<PathBuf, (File, usize)>> = Mutex::new(BTreeMap::new());
+/// One lock this process holds: the open lock file, how many holders share it in this
+/// process, and whether it is shared with other processes.
+type Held = (File, usize, bool);
 
-fn held() -> MutexGuard<'static, BTreeMap<PathBuf, (File, usize)>> {
+/// The locks this process holds, by run directory.
+static HELD: Mutex<BTreeMap<PathBuf, Held>> = Mutex::new(BTreeMap::new());
+
+fn held() -> MutexGuard<'static, BTreeMap<PathBuf, Held>> {
     HELD.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
@@ -49,10 +55,29 @@ impl std::fmt::Display for Holder {
 /// Takes the lock on `root` for `what`, creating the directory if needed; fails at once
 /// with [`RunError::Busy`] when another process holds it.
 pub(crate) fn acquire(root: &Path, what: &str) -> Result<RunLock, RunError> {
+    take(root, what, false)
+}
+
+/// Takes the lock on `root` shared with other processes that take it shared (the shards
+/// of a stage reading this directory); fails at once with [`RunError::Busy`] while a
+/// process holds it alone. Shared holders leave the lock file's record alone.
+pub(crate) fn acquire_shared(root: &Path, what: &str) -> Result<RunLock, RunError> {
+    take(root, what, true)
+}
+
+fn take(root: &Path, what: &str, shared: bool) -> Result<RunLock, RunError> {
     std::fs::create_dir_all(root).map_err(|e| RunError::io("creating directory", root, e))?;
     let key = std::fs::canonicalize(root).map_err(|e| RunError::io("resolving", root, e))?;
     let mut map = held();
-    if let Some((_, holders)) = map.get_mut(&key) {
+    if let Some((_, holders, held_shared)) = map.get_mut(&key) {
+        // Held alone, it covers a shared request too; held shared, it cannot become
+        // exclusive while others may share it.
+        if *held_shared && !shared {
+            return Err(RunError::Busy {
+                root: root.to_path_buf(),
+                holder: None,
+            });
+        }
         *holders += 1;
         return Ok(RunLock { key });
     }
@@ -64,7 +89,12 @@ pub(crate) fn acquire(root: &Path, what: &str) -> Result<RunLock, RunError> {
         .truncate(false)
         .open(&path)
         .map_err(|e| RunError::io("opening", &path, e))?;
-    match file.try_lock() {
+    let attempt = if shared {
+        file.try_lock_shared()
+    } else {
+        file.try_lock()
+    };
+    match attempt {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
             return Err(RunError::Busy {
@@ -74,12 +104,16 @@ pub(crate) fn acquire(root: &Path, what: &str) -> Result<RunLock, RunError> {
         }
         Err(TryLockError::Error(e)) => return Err(RunError::io("locking", &path, e)),
     }
+    if shared {
+        map.insert(key.clone(), (file, 1, true));
+        return Ok(RunLock { key });
+    }
     let record = format!("{} {what}\n", std::process::id());
     file.set_len(0)
         .and_then(|()| file.seek(SeekFrom::Start(0)))
         .and_then(|_| file.write_all(record.as_bytes()))
         .map_err(|e| RunError::io("writing", &path, e))?;
-    map.insert(key.clone(), (file, 1));
+    map.insert(key.clone(), (file, 1, false));
     Ok(RunLock { key })
 }
 
@@ -106,16 +140,18 @@ impl Drop for RunLock {
     fn drop(&mut self) {
         let mut map = held();
         let last = match map.get_mut(&self.key) {
-            Some((_, holders)) => {
+            Some((_, holders, _)) => {
                 *holders -= 1;
                 *holders == 0
             }
             None => false,
         };
-        if last && let Some((file, _)) = map.remove(&self.key) {
+        if last && let Some((file, _, shared)) = map.remove(&self.key) {
             // Leave the file (another process may have it open to wait or read the
-            // holder); emptying it says nobody holds it. Closing releases the lock.
-            let _ = file.set_len(0);
+            // holder); emptying it says nobody holds it alone. Closing releases the lock.
+            if !shared {
+                let _ = file.set_len(0);
+            }
             let _ = file.unlock();
         }
     }

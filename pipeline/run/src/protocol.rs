@@ -9,6 +9,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::layout::Artifact;
+use crate::shard::{SHARDING_KEY, Shard, Sharding};
 use crate::{Manifest, RunDir, RunError, StageContext};
 
 /// What kind of failure an error is, for the command line's exit code.
@@ -33,7 +34,9 @@ pub trait Classify {
 impl Classify for RunError {
     fn failure(&self) -> Failure {
         match self {
-            Self::MissingInput { .. } | Self::Manifest { .. } => Failure::BadInput,
+            Self::MissingInput { .. } | Self::Manifest { .. } | Self::ShardMismatch { .. } => {
+                Failure::BadInput
+            }
             Self::Busy { .. } => Failure::Busy,
             Self::Io { .. } | Self::OutputNotWritten { .. } => Failure::Internal,
         }
@@ -104,6 +107,13 @@ pub enum Input {
     Artifact(Artifact),
     /// A user's file or directory from outside the pipeline.
     External(PathBuf),
+    /// An output of one shard of a stage (a path in the run directory), for its gather.
+    Shard {
+        /// Relative to the run directory.
+        path: PathBuf,
+        /// The command that makes it, e.g. `simulate --shard 2/4`.
+        made_by: String,
+    },
 }
 
 impl From<Artifact> for Input {
@@ -122,7 +132,7 @@ impl Input {
     pub fn path(&self) -> PathBuf {
         match self {
             Self::Artifact(a) => PathBuf::from(a.path),
-            Self::External(p) => p.clone(),
+            Self::External(p) | Self::Shard { path: p, .. } => p.clone(),
         }
     }
 
@@ -130,6 +140,7 @@ impl Input {
     pub fn made_by(&self) -> Option<&str> {
         match self {
             Self::Artifact(a) => Some(a.made_by),
+            Self::Shard { made_by, .. } => Some(made_by),
             Self::External(_) => None,
         }
     }
@@ -157,6 +168,20 @@ pub trait Stage {
     /// instances (evaluate's experiments).
     fn manifest_name(&self) -> Cow<'static, str> {
         Cow::Borrowed(Self::NAME)
+    }
+
+    /// The command that runs it, as a user types it after `unbolt` (named in errors):
+    /// the stage's name unless it has several instances.
+    fn command(&self) -> Cow<'static, str> {
+        Cow::Borrowed(Self::NAME)
+    }
+
+    /// Whether this run is one shard of the stage's work or the gather of its shards
+    /// (the `shard` module); `None`, the default, runs it whole. A stage that can be
+    /// sharded splits its work by its shard and puts the shards' outputs together
+    /// from [`StageContext::shards`].
+    fn sharding(&self) -> Option<Sharding> {
+        None
     }
 
     /// The parameters.
@@ -274,20 +299,44 @@ pub fn run<S: Stage>(
             stage: name.clone(),
             source,
         })?;
-    let config = serde_json::to_value(stage.params()).map_err(|source| StageError::Summary {
+    let summary_error = |source| StageError::Summary {
         stage: name.clone(),
         source,
-    })?;
+    };
+    let mut config = serde_json::to_value(stage.params()).map_err(summary_error)?;
+    let sharding = stage.sharding();
+    if let (Some(sharding), Some(map)) = (sharding, config.as_object_mut()) {
+        map.insert(
+            SHARDING_KEY.into(),
+            serde_json::to_value(sharding).map_err(summary_error)?,
+        );
+    }
+    let (outputs, mut inputs) = (stage.outputs(), stage.inputs());
+    let command = stage.command().into_owned();
+    let (dir, gather) = match sharding {
+        None => (Cow::Borrowed(run), None),
+        Some(Sharding::Part(shard)) => (Cow::Owned(run.shard(&name, shard)), None),
+        Some(Sharding::Gather { shards }) => {
+            for shard in Shard::all(shards) {
+                inputs.extend(outputs.iter().map(|output| Input::Shard {
+                    path: shard.rel_dir(&name).join(output),
+                    made_by: format!("{command} --shard {shard}"),
+                }));
+            }
+            (Cow::Borrowed(run), Some((shards, command)))
+        }
+    };
     let plan = crate::stage::Plan {
         name: name.clone(),
         version: S::VERSION,
-        inputs: stage.inputs(),
-        outputs: stage.outputs(),
+        inputs,
+        outputs,
         config,
         options: options.clone(),
+        gather,
     };
     let mut summary = None;
-    let (ran, manifest) = crate::stage::execute(run, &plan, |ctx| {
+    let (ran, manifest) = crate::stage::execute(&dir, &plan, |ctx| {
         let s = stage.run(ctx).map_err(|source| StageError::Failed {
             stage: name.clone(),
             source,

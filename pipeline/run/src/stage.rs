@@ -7,23 +7,43 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use crate::commit::{CommitError, CommitPaths, Faults, Journal, commit, remove_if_exists};
 use crate::protocol::{Input, RunOptions, StageError};
+use crate::shard::{SHARDING_KEY, Shard, Sharding};
 use crate::{Manifest, RunError, RunLock, hash_path};
 
 /// A run directory: the root under which every stage reads and writes.
 #[derive(Debug, Clone)]
 pub struct RunDir {
     root: PathBuf,
+    /// For a shard's run directory: the run directory it reads its inputs from.
+    parent: Option<PathBuf>,
 }
 
 impl RunDir {
     /// The run directory at `root` (made on first write).
     pub fn new(root: impl Into<PathBuf>) -> Self {
-        Self { root: root.into() }
+        Self {
+            root: root.into(),
+            parent: None,
+        }
+    }
+
+    /// The run directory of `shard` of the stage whose manifest is `stage`
+    /// (`<root>/shards/<stage>/<I>-of-<N>/`), which reads its inputs from this one.
+    pub fn shard(&self, stage: &str, shard: Shard) -> Self {
+        Self {
+            root: self.root.join(shard.rel_dir(stage)),
+            parent: Some(self.root.clone()),
+        }
     }
 
     /// The root directory.
     pub fn root(&self) -> &Path {
         &self.root
+    }
+
+    /// Where inputs are read from: the parent run directory for a shard's, else the root.
+    pub fn inputs_root(&self) -> &Path {
+        self.parent.as_deref().unwrap_or(&self.root)
     }
 
     /// A path inside the run directory.
@@ -52,6 +72,16 @@ impl RunDir {
         let lock = crate::lock::acquire(&self.root, what)?;
         self.report_recovery()?;
         Ok(lock)
+    }
+
+    /// For a shard's run directory: a shared lock on the parent it reads from, so that
+    /// shards run side by side but never while a stage writes the parent. `None` for
+    /// a run directory of its own.
+    fn lock_parent(&self, what: &str) -> Result<Option<RunLock>, RunError> {
+        match &self.parent {
+            Some(parent) => crate::lock::acquire_shared(parent, what).map(Some),
+            None => Ok(None),
+        }
     }
 
     /// For commands that only read: when no other process writes here, finishes or rolls
@@ -83,6 +113,19 @@ pub(crate) struct Plan {
     pub(crate) outputs: Vec<PathBuf>,
     pub(crate) config: serde_json::Value,
     pub(crate) options: RunOptions,
+    /// For a gather: how many shards, and the command that makes one (named in errors).
+    pub(crate) gather: Option<(u32, String)>,
+}
+
+/// One shard a gather puts together: where its outputs are, and its manifest.
+#[derive(Debug, Clone)]
+pub struct ShardRun {
+    /// Which shard.
+    pub shard: Shard,
+    /// Its run directory (its outputs are at the same relative paths as the gather's).
+    pub root: PathBuf,
+    /// Its manifest (its summary is the shard's part of the work).
+    pub manifest: Manifest,
 }
 
 /// What the stage's body sees: where to write each output, and where its inputs are.
@@ -90,6 +133,7 @@ pub struct StageContext {
     run_root: PathBuf,
     staging: PathBuf,
     input_hashes: BTreeMap<String, String>,
+    shards: Vec<ShardRun>,
 }
 
 impl StageContext {
@@ -114,6 +158,12 @@ impl StageContext {
     pub fn input(&self, path: impl AsRef<Path>) -> PathBuf {
         self.run_root.join(path)
     }
+
+    /// For a gather: the shards it puts together, in shard order, each checked to have
+    /// been made by this build with this config from these inputs. Empty otherwise.
+    pub fn shards(&self) -> &[ShardRun] {
+        &self.shards
+    }
 }
 
 /// The protocol itself: checks the inputs, skips when up to date, gives `body` a staging
@@ -125,8 +175,13 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
     plan: &Plan,
     body: impl FnOnce(&mut StageContext) -> Result<serde_json::Value, StageError<E>>,
 ) -> Result<(bool, Manifest), StageError<E>> {
+    let _parent_lock = run.lock_parent(&plan.name)?;
     let _lock = run.lock(&plan.name)?;
     let inputs = hash_inputs(run, plan)?;
+    let shards = match &plan.gather {
+        Some((count, command)) => check_shards(run, plan, *count, command, &inputs)?,
+        None => Vec::new(),
+    };
     if !plan.options.force
         && let Some(previous) = run.manifest(&plan.name)?
         && is_up_to_date(run, plan, &inputs, &previous)?
@@ -149,9 +204,10 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
     std::fs::create_dir_all(&paths.staging)
         .map_err(|e| RunError::io("creating directory", &paths.staging, e))?;
     let mut ctx = StageContext {
-        run_root: run.root().to_path_buf(),
+        run_root: run.inputs_root().to_path_buf(),
         staging: paths.staging.clone(),
         input_hashes: inputs.clone(),
+        shards,
     };
 
     let staged = body(&mut ctx).and_then(|summary| {
@@ -195,7 +251,7 @@ fn hash_inputs(run: &RunDir, plan: &Plan) -> Result<BTreeMap<String, String>, Ru
     let mut inputs = BTreeMap::new();
     for input in &plan.inputs {
         let rel = input.path();
-        let path = run.path(&rel);
+        let path = run.inputs_root().join(&rel);
         if !path.exists() {
             return Err(RunError::MissingInput {
                 stage: plan.name.clone(),
@@ -233,6 +289,70 @@ fn is_up_to_date(
         }
     }
     Ok(true)
+}
+
+/// Each shard's manifest, checked against the gather's plan: made by the same build and
+/// stage version, with the gather's config but for its place (`"sharding"`), from the
+/// inputs the gather sees now, and its outputs unchanged since.
+fn check_shards(
+    run: &RunDir,
+    plan: &Plan,
+    count: u32,
+    command: &str,
+    inputs: &BTreeMap<String, String>,
+) -> Result<Vec<ShardRun>, RunError> {
+    let mut shards = Vec::with_capacity(count as usize);
+    for shard in Shard::all(count) {
+        let dir = run.shard(&plan.name, shard);
+        let mismatch = |problem: String| RunError::ShardMismatch {
+            stage: plan.name.clone(),
+            shard,
+            command: format!("{command} --shard {shard}"),
+            problem,
+        };
+        let manifest_path = dir.manifest_path(&plan.name);
+        let Some(manifest) = Manifest::load(&manifest_path)? else {
+            return Err(RunError::MissingInput {
+                stage: plan.name.clone(),
+                path: manifest_path,
+                made_by: Some(format!("{command} --shard {shard}")),
+            });
+        };
+        let mut expected = plan.config.clone();
+        if let Some(map) = expected.as_object_mut() {
+            let part = serde_json::to_value(Sharding::Part(shard))
+                .map_err(|source| RunError::Manifest {
+                    path: manifest_path.clone(),
+                    source,
+                })?;
+            map.insert(SHARDING_KEY.into(), part);
+        }
+        if manifest.build != plan.options.build || manifest.stage_version != plan.version {
+            return Err(mismatch("by another build of unbolt".into()));
+        }
+        if manifest.config != expected {
+            return Err(mismatch("with another config".into()));
+        }
+        for (input, hash) in &manifest.inputs {
+            if inputs.get(input).is_some_and(|now| now != hash) {
+                return Err(mismatch(format!("from another {input} than there is now")));
+            }
+        }
+        for output in &plan.outputs {
+            let key = output.to_string_lossy();
+            let as_input = shard.rel_dir(&plan.name).join(output);
+            let now = inputs.get(as_input.to_string_lossy().as_ref());
+            if now.is_none() || manifest.outputs.get(key.as_ref()) != now {
+                return Err(mismatch(format!("and its {key} changed since")));
+            }
+        }
+        shards.push(ShardRun {
+            shard,
+            root: dir.root().to_path_buf(),
+            manifest,
+        });
+    }
+    Ok(shards)
 }
 
 /// Checks that every declared output was staged; returns the outputs' hashes (the same
