@@ -88,13 +88,39 @@ pub enum SimError {
         /// How many were generated.
         generated: u64,
     },
+    /// More shards than files to split among them.
+    #[error(
+        "{shards} shards, but {episodes} episodes at recorder.episodes_per_file = {per_file} make only {files} files, and a shard makes whole files: use at most {files} shards"
+    )]
+    TooManyShards {
+        /// Shards asked for.
+        shards: u32,
+        /// simulate.episodes.
+        episodes: u64,
+        /// recorder.episodes_per_file.
+        per_file: u64,
+        /// Files the run makes.
+        files: u64,
+    },
+    /// A shard's manifest does not hold a simulate summary.
+    #[error("shard {path}: its manifest's summary is not a simulate summary")]
+    ShardSummary {
+        /// The shard's run directory.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
 }
 
 impl unbolt_run::Classify for SimError {
     fn failure(&self) -> unbolt_run::Failure {
         use unbolt_run::Failure;
         match self {
-            Self::Param { .. } | Self::NothingWritten { .. } => Failure::BadConfig,
+            Self::Param { .. } | Self::NothingWritten { .. } | Self::TooManyShards { .. } => {
+                Failure::BadConfig
+            }
+            Self::ShardSummary { .. } => Failure::BadInput,
             Self::Run(e) => e.failure(),
             Self::File { source, .. } => source.failure(),
             Self::Mcap(_) | Self::Cdr(_) | Self::Png(_) | Self::Schema(_) | Self::Io { .. } => {

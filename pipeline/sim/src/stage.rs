@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
+use unbolt_run::{Input, ParamError, Params, ShardRun, Sharding, Stage, StageContext, layout};
 use unbolt_schemas::Topics;
 
 use crate::SimError;
@@ -18,8 +18,9 @@ use crate::record::McapRecorder;
 
 /// The stage's name.
 pub const STAGE: &str = layout::stage::SIMULATE;
-/// Bumped when the recorded content changes for the same parameters.
-pub const STAGE_VERSION: u32 = 2;
+/// Bumped when the recorded content changes for the same parameters (3: file k holds
+/// the kept episodes of generated episodes k·P..(k+1)·P, so shards make whole files).
+pub const STAGE_VERSION: u32 = 3;
 /// Where the stage writes, relative to the run directory.
 pub const RAW_DIR: &str = layout::RAW.path;
 
@@ -87,17 +88,91 @@ impl Params for SimulateConfig {
     }
 }
 
-/// The `simulate` stage.
+/// The `simulate` stage. Sharded, shard I of N records whole files (file k holds
+/// generated episodes k·P..(k+1)·P, P = `recorder.episodes_per_file`): a contiguous
+/// part of the files; the gather links every shard's files into `raw/`, the same files
+/// as one run writes.
 pub struct Simulate<'a> {
     params: SimulateConfig,
     progress: &'a ProgressBar,
+    sharding: Option<Sharding>,
 }
 
 impl<'a> Simulate<'a> {
     /// The stage with these parameters, reporting progress on `progress`.
     pub fn new(params: SimulateConfig, progress: &'a ProgressBar) -> Self {
-        Self { params, progress }
+        Self {
+            params,
+            progress,
+            sharding: None,
+        }
     }
+
+    /// The same stage as one shard, or as the gather of the shards.
+    pub fn sharded(mut self, sharding: Option<Sharding>) -> Self {
+        self.sharding = sharding;
+        self
+    }
+
+    /// The generated episodes this run records: all, or a shard's whole files.
+    fn episodes(&self) -> Result<std::ops::Range<u64>, SimError> {
+        let episodes = self.params.simulate.episodes;
+        let Some(Sharding::Part(shard)) = self.sharding else {
+            return Ok(0..episodes);
+        };
+        let per_file = u64::from(self.params.sim.recorder.episodes_per_file);
+        let files = episodes.div_ceil(per_file);
+        if u64::from(shard.count) > files {
+            return Err(SimError::TooManyShards {
+                shards: shard.count,
+                episodes,
+                per_file,
+                files,
+            });
+        }
+        let part = shard.range(files);
+        Ok(part.start * per_file..(part.end * per_file).min(episodes))
+    }
+
+    /// The gather: every shard's files linked into `raw/`, their summaries added up.
+    fn gather(&self, ctx: &StageContext) -> Result<SimulateSummary, SimError> {
+        let raw = ctx.output(RAW_DIR)?;
+        std::fs::create_dir_all(&raw).map_err(|source| SimError::Io { path: raw, source })?;
+        let mut summary = SimulateSummary::default();
+        for shard in ctx.shards() {
+            let part = shard_summary(shard)?;
+            for file in &part.files {
+                link_or_copy(&shard.root.join(file), &ctx.output(file)?)?;
+            }
+            summary.add(part);
+        }
+        if summary.episodes_written == 0 {
+            return Err(SimError::NothingWritten {
+                generated: summary.episodes_generated,
+            });
+        }
+        Ok(summary)
+    }
+}
+
+fn shard_summary(shard: &ShardRun) -> Result<SimulateSummary, SimError> {
+    serde_json::from_value(shard.manifest.summary.clone()).map_err(|source| {
+        SimError::ShardSummary {
+            path: shard.root.clone(),
+            source,
+        }
+    })
+}
+
+/// `to` as a hard link of `from` (both lie in the run directory), or a copy where the
+/// file system has no links.
+fn link_or_copy(from: &std::path::Path, to: &std::path::Path) -> Result<(), SimError> {
+    std::fs::hard_link(from, to)
+        .or_else(|_| std::fs::copy(from, to).map(|_| ()))
+        .map_err(|source| SimError::Io {
+            path: to.to_path_buf(),
+            source,
+        })
 }
 
 impl Stage for Simulate<'_> {
@@ -106,6 +181,10 @@ impl Stage for Simulate<'_> {
     type Error = SimError;
     const NAME: &'static str = STAGE;
     const VERSION: u32 = STAGE_VERSION;
+
+    fn sharding(&self) -> Option<Sharding> {
+        self.sharding
+    }
 
     fn params(&self) -> &SimulateConfig {
         &self.params
@@ -120,13 +199,19 @@ impl Stage for Simulate<'_> {
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<SimulateSummary, SimError> {
+        if let Some(Sharding::Gather { .. }) = self.sharding {
+            return self.gather(ctx);
+        }
         let (sim, params) = (&self.params.sim, &self.params.simulate);
-        self.progress.set_length(params.episodes);
+        let episodes = self.episodes()?;
+        self.progress.set_length(episodes.end - episodes.start);
+        let raw = ctx.output(RAW_DIR)?;
+        std::fs::create_dir_all(&raw).map_err(|source| SimError::Io { path: raw, source })?;
         let mut files = Files::new(ctx, &self.params);
         let mut summary = SimulateSummary::default();
-        let mut start = 0;
-        while start < params.episodes {
-            let end = (start + BATCH).min(params.episodes);
+        let mut start = episodes.start;
+        while start < episodes.end {
+            let end = (start + BATCH).min(episodes.end);
             let logs: Vec<EpisodeLog> = (start..end)
                 .into_par_iter()
                 .map(|i| demonstrate(sim, params.seed, i))
@@ -146,7 +231,9 @@ impl Stage for Simulate<'_> {
         }
         files.finish()?;
         self.progress.finish_and_clear();
-        if summary.episodes_written == 0 {
+        // A shard may keep nothing; the gather says so if no shard kept anything.
+        let part = matches!(self.sharding, Some(Sharding::Part(_)));
+        if summary.episodes_written == 0 && !part {
             return Err(SimError::NothingWritten {
                 generated: summary.episodes_generated,
             });
@@ -156,6 +243,19 @@ impl Stage for Simulate<'_> {
 }
 
 impl SimulateSummary {
+    /// Adds a shard's summary (its files after those already here).
+    fn add(&mut self, part: SimulateSummary) {
+        self.episodes_generated += part.episodes_generated;
+        self.episodes_written += part.episodes_written;
+        self.episodes_dropped_repeated += part.episodes_dropped_repeated;
+        self.episodes_incomplete += part.episodes_incomplete;
+        self.images += part.images;
+        self.files.extend(part.files);
+        for (ty, n) in part.sequence_types {
+            *self.sequence_types.entry(ty).or_default() += n;
+        }
+    }
+
     fn count(&mut self, log: &EpisodeLog) {
         self.episodes_written += 1;
         self.images += log
@@ -173,14 +273,17 @@ impl SimulateSummary {
     }
 }
 
-/// The MCAP files of one run: a new one every `episodes_per_file` episodes.
+/// The MCAP files of one run: file k holds the kept episodes of generated episodes
+/// k·P..(k+1)·P, P = `episodes_per_file` (a file whose episodes were all dropped is not
+/// written).
 struct Files<'c> {
     ctx: &'c StageContext,
     config: &'c SimulateConfig,
     recorder: Option<McapRecorder<BufWriter<std::fs::File>>>,
     /// The file the recorder writes, named in its errors.
     path: PathBuf,
-    written_in_file: u32,
+    /// k of the file the recorder writes.
+    file_index: u64,
 }
 
 impl<'c> Files<'c> {
@@ -190,17 +293,22 @@ impl<'c> Files<'c> {
             config,
             recorder: None,
             path: PathBuf::new(),
-            written_in_file: 0,
+            file_index: 0,
         }
     }
 
     /// Writes one episode, opening a new file (its name pushed to `files`) when needed.
     fn write(&mut self, log: &EpisodeLog, files: &mut Vec<String>) -> Result<(), SimError> {
         let sim = &self.config.sim;
+        let file_index = log.info.index / u64::from(sim.recorder.episodes_per_file);
+        if self.recorder.is_some() && file_index != self.file_index {
+            self.finish()?;
+        }
         let rec = match self.recorder.take() {
             Some(rec) => rec,
             None => {
-                let name = format!("demos-{:04}.mcap", files.len());
+                self.file_index = file_index;
+                let name = format!("demos-{file_index:04}.mcap");
                 let path = self.ctx.output(PathBuf::from(RAW_DIR).join(&name))?;
                 let file = std::fs::File::options()
                     .read(true)
@@ -228,15 +336,10 @@ impl<'c> Files<'c> {
         if let Err(e) = rec.write_episode(log, start_nanos) {
             return Err(self.in_file(e));
         }
-        self.written_in_file += 1;
-        if self.written_in_file == sim.recorder.episodes_per_file {
-            self.finish()?;
-        }
         Ok(())
     }
 
     fn finish(&mut self) -> Result<(), SimError> {
-        self.written_in_file = 0;
         match self.recorder.take() {
             Some(rec) => finish_file(rec).map_err(|e| self.in_file(e)),
             None => Ok(()),
@@ -299,6 +402,48 @@ mod tests {
             );
             assert!(fa == fb, "{file} differs between two runs");
         }
+    }
+
+    #[test]
+    fn shards_gathered_are_the_files_of_one_run() {
+        let (one, sharded) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let mut sim = SimParams::default();
+        sim.recorder.episodes_per_file = 7;
+        let whole = simulate_into(one.path(), &sim, 20);
+        let config = SimulateConfig {
+            simulate: SimulateParams {
+                episodes: 20,
+                seed: 5,
+            },
+            sim: sim.clone(),
+            topics: Topics::default(),
+        };
+        let (bar, run) = (ProgressBar::hidden(), RunDir::new(sharded.path()));
+        let opts = RunOptions::new("test", "");
+        let stage = |s| Simulate::new(config.clone(), &bar).sharded(Some(s));
+        for index in [1, 0] {
+            let shard = unbolt_run::Shard::new(index, 2).unwrap();
+            unbolt_run::run(&run, &stage(Sharding::Part(shard)), &opts).unwrap();
+        }
+        let gathered = unbolt_run::run(&run, &stage(Sharding::Gather { shards: 2 }), &opts)
+            .unwrap()
+            .summary;
+        assert_eq!(gathered, whole, "the same summary, files in order");
+        for file in &whole.files {
+            let (a, b) = (
+                std::fs::read(one.path().join(file)).unwrap(),
+                std::fs::read(sharded.path().join(file)).unwrap(),
+            );
+            assert!(a == b, "{file} differs");
+        }
+        let three = Simulate::new(config.clone(), &bar).sharded(Some(Sharding::Part(
+            unbolt_run::Shard::new(0, 4).unwrap(),
+        )));
+        let err = unbolt_run::run(&run, &three, &opts).unwrap_err();
+        assert!(
+            matches!(&err, StageError::Failed { source: SimError::TooManyShards { files: 3, .. }, .. }),
+            "{err}"
+        );
     }
 
     #[test]
