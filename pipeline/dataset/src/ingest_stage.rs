@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
+use unbolt_run::{Input, ParamError, Params, Sharding, Stage, StageContext, layout};
 use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Table, Topics};
 
 use crate::bags::{Bag, bags};
@@ -109,11 +109,13 @@ pub struct IngestSummary {
 }
 
 /// The `ingest` stage: reads the given MCAP files and directories, or the run
-/// directory's `raw/` when none are given.
+/// directory's `raw/` when none are given. Sharded, shard I of N reads a contiguous
+/// part of the files (bags) in their sorted order (`ingest_shards`).
 pub struct Ingest<'a> {
     params: IngestConfig,
     inputs: Vec<PathBuf>,
     progress: &'a ProgressBar,
+    pub(crate) sharding: Option<Sharding>,
 }
 
 impl<'a> Ingest<'a> {
@@ -123,7 +125,14 @@ impl<'a> Ingest<'a> {
             params,
             inputs,
             progress,
+            sharding: None,
         }
+    }
+
+    /// The same stage as one shard, or as the gather of the shards.
+    pub fn sharded(mut self, sharding: Option<Sharding>) -> Self {
+        self.sharding = sharding;
+        self
     }
 }
 
@@ -133,6 +142,10 @@ impl Stage for Ingest<'_> {
     type Error = DatasetError;
     const NAME: &'static str = STAGE;
     const VERSION: u32 = STAGE_VERSION;
+
+    fn sharding(&self) -> Option<Sharding> {
+        self.sharding
+    }
 
     fn params(&self) -> &IngestConfig {
         &self.params
@@ -156,6 +169,11 @@ impl Stage for Ingest<'_> {
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<IngestSummary, DatasetError> {
+        if let Some(Sharding::Gather { .. }) = self.sharding {
+            let (dataset, summary) = crate::ingest_shards::gather(ctx)?;
+            dataset.write(ctx)?;
+            return Ok(summary);
+        }
         let search = if self.inputs.is_empty() {
             vec![ctx.input(layout::RAW.path)]
         } else {
@@ -163,16 +181,19 @@ impl Stage for Ingest<'_> {
         };
         let (files, results) = if self.params.ingest.source.kind == SourceKind::Unbolt {
             let files = mcap_files(&search)?;
-            let results = self.read_files(ctx, &files)?;
-            (files, results)
+            let part = self.part(files.len())?;
+            let results = self.read_files(ctx, &files[part.clone()], part.start)?;
+            (files[part].to_vec(), results)
         } else {
             let bags = bags(&search)?;
-            let results = self.read_bags(ctx, &bags)?;
-            (bags.into_iter().map(|b| b.path).collect(), results)
+            let part = self.part(bags.len())?;
+            let results = self.read_bags(ctx, &bags, part.clone())?;
+            (bags[part].iter().map(|b| b.path.clone()).collect(), results)
         };
         // File names are recorded relative to the run directory when inside it.
         let root = ctx.input("");
-        let (dataset, summary) = Dataset::merge(&root, &files, results)?;
+        let part = matches!(self.sharding, Some(Sharding::Part(_)));
+        let (dataset, summary) = Dataset::merge(&root, &files, results, part)?;
         dataset.write(ctx)?;
         self.progress.finish_and_clear();
         Ok(summary)
@@ -181,13 +202,15 @@ impl Stage for Ingest<'_> {
 
 impl Ingest<'_> {
     /// Reads every file (in parallel), each writing its own part of `dataset/images`.
+    /// `files` are the files from ordinal `first` on of the sorted list (a shard's part).
     fn read_files(
         &self,
         ctx: &StageContext,
         files: &[PathBuf],
+        first: usize,
     ) -> Result<Vec<FileRows>, DatasetError> {
         self.progress.set_length(files.len() as u64);
-        let parts: Vec<PathBuf> = (0..files.len())
+        let parts: Vec<PathBuf> = (first..first + files.len())
             .map(|i| ctx.output(layout::IMAGES.join(format!("part-{i:04}.parquet"))))
             .collect::<Result<_, _>>()?;
         let (ingest, topics) = (&self.params.ingest, &self.params.topics);
@@ -198,7 +221,7 @@ impl Ingest<'_> {
             .map(|(i, (file, part))| {
                 let rows = FileIngest::new(
                     file,
-                    i as u32,
+                    (first + i) as u32,
                     topics,
                     ingest.image,
                     ingest.skip_bad_episodes,
@@ -212,10 +235,15 @@ impl Ingest<'_> {
 }
 
 impl Ingest<'_> {
-    /// Reads every bag with the foreign source (in parallel), each writing its own part
-    /// of `dataset/images`; the labels table, when the source is one, is read first and
-    /// every row must belong to one of the bags.
-    fn read_bags(&self, ctx: &StageContext, bags: &[Bag]) -> Result<Vec<FileRows>, DatasetError> {
+    /// Reads the bags `part` of `bags` with the foreign source (in parallel), each
+    /// writing its own part of `dataset/images`; the labels table, when the source is
+    /// one, is read first and every row must belong to one of the bags.
+    fn read_bags(
+        &self,
+        ctx: &StageContext,
+        bags: &[Bag],
+        part: std::ops::Range<usize>,
+    ) -> Result<Vec<FileRows>, DatasetError> {
         let ingest = &self.params.ingest;
         let labels: Vec<LabelRow> = match ingest.source.kind {
             SourceKind::Labels => {
@@ -239,17 +267,20 @@ impl Ingest<'_> {
             }
             _ => Vec::new(),
         };
-        self.progress.set_length(bags.len() as u64);
-        let parts: Vec<PathBuf> = (0..bags.len())
+        self.progress.set_length(part.len() as u64);
+        let first = part.start;
+        let parts: Vec<PathBuf> = part
+            .clone()
             .map(|i| ctx.output(layout::IMAGES.join(format!("part-{i:04}.parquet"))))
             .collect::<Result<_, _>>()?;
-        bags.par_iter()
+        bags[part]
+            .par_iter()
             .zip(parts.par_iter())
             .enumerate()
             .map(|(i, (bag, part))| {
                 let reader = ForeignBag {
                     bag,
-                    ordinal: i as u32,
+                    ordinal: (first + i) as u32,
                     source: &ingest.source,
                     topics: &self.params.topics,
                     prep: ingest.image,
@@ -265,19 +296,21 @@ impl Ingest<'_> {
 }
 
 /// The rows of every file, in input order.
-struct Dataset {
-    episodes: Vec<EpisodeRow>,
-    steps: Vec<StepRow>,
-    truth: Vec<GroundTruthRow>,
+#[derive(Default)]
+pub(crate) struct Dataset {
+    pub(crate) episodes: Vec<EpisodeRow>,
+    pub(crate) steps: Vec<StepRow>,
+    pub(crate) truth: Vec<GroundTruthRow>,
 }
 
 impl Dataset {
     /// Joins the files' rows and counts them; fails on an episode id in two files, or
-    /// when nothing is left.
+    /// when nothing is left (unless this is one shard's part: the gather says so).
     fn merge(
         root: &Path,
         files: &[PathBuf],
         results: Vec<FileRows>,
+        part: bool,
     ) -> Result<(Self, IngestSummary), DatasetError> {
         let display = |f: &Path| f.strip_prefix(root).unwrap_or(f).display().to_string();
         let mut summary = IngestSummary::default();
@@ -313,25 +346,43 @@ impl Dataset {
             dataset.steps.extend(rows.steps);
             dataset.truth.extend(rows.truth);
         }
-        if dataset.episodes.is_empty() {
+        if part {
+            dataset.count(&mut summary);
+            return Ok((dataset, summary));
+        }
+        dataset.finish(summary)
+    }
+
+    /// Fails when nothing is left, else counts the rows into `summary`.
+    pub(crate) fn finish(
+        self,
+        mut summary: IngestSummary,
+    ) -> Result<(Self, IngestSummary), DatasetError> {
+        if self.episodes.is_empty() {
             return Err(DatasetError::NothingLeft {
                 skipped: summary.skipped.len(),
             });
         }
-        for e in &dataset.episodes {
+        self.count(&mut summary);
+        Ok((self, summary))
+    }
+
+    /// The summary's counts of the rows (the rest comes from the files).
+    fn count(&self, summary: &mut IngestSummary) {
+        summary.sequence_types.clear();
+        for e in &self.episodes {
             *summary
                 .sequence_types
                 .entry(e.sequence_type.to_string())
                 .or_default() += 1;
         }
-        summary.episodes = dataset.episodes.len() as u64;
-        summary.steps = dataset.steps.len() as u64;
-        summary.ground_truth_rows = dataset.truth.len() as u64;
-        Ok((dataset, summary))
+        summary.episodes = self.episodes.len() as u64;
+        summary.steps = self.steps.len() as u64;
+        summary.ground_truth_rows = self.truth.len() as u64;
     }
 
     /// Writes the episodes, steps and (when logged) ground-truth tables.
-    fn write(&self, ctx: &StageContext) -> Result<(), DatasetError> {
+    pub(crate) fn write(&self, ctx: &StageContext) -> Result<(), DatasetError> {
         write_rows(
             ctx,
             EpisodeRow::PATH.into(),
@@ -460,6 +511,7 @@ mod tests {
             Path::new("/run/"),
             &files,
             vec![rows_of(&["e1", "e2"]), rows_of(&["e3"])],
+            false,
         )
         .unwrap();
         assert_eq!(summary.files, ["raw/a.mcap", "/elsewhere/b.mcap"]);
@@ -476,6 +528,7 @@ mod tests {
             Path::new("/run"),
             std::slice::from_ref(&a),
             vec![rows_of(&["x", "x"])],
+            false,
         );
         assert!(matches!(
             one,
@@ -485,6 +538,7 @@ mod tests {
             Path::new("/run"),
             &[a.clone(), b.clone()],
             vec![rows_of(&["x"]), rows_of(&["x"])],
+            false,
         );
         assert!(matches!(
             two,
@@ -500,7 +554,7 @@ mod tests {
             episode: "e".into(),
             reason: "r".into(),
         });
-        let err = Dataset::merge(Path::new("/run"), &[PathBuf::from("a")], vec![rows]);
+        let err = Dataset::merge(Path::new("/run"), &[PathBuf::from("a")], vec![rows], false);
         assert!(matches!(err, Err(DatasetError::NothingLeft { skipped: 1 })));
     }
 }

@@ -19,7 +19,7 @@ use crate::{DatasetError, Ingest, IngestConfig, IngestParams, IngestSummary, rea
 
 /// Writes bags message by message, with rosbag2's layout but none of unbolt's recorder
 /// code, so tests can make broken ones.
-struct Bag {
+pub(crate) struct Bag {
     writer: mcap::Writer<Cursor<Vec<u8>>>,
     channels: BTreeMap<String, u16>,
     t: u64,
@@ -27,7 +27,7 @@ struct Bag {
 }
 
 impl Bag {
-    fn new() -> Self {
+    pub(crate) fn new() -> Self {
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .create(Cursor::new(Vec::new()))
@@ -111,7 +111,7 @@ impl Bag {
     }
 
     /// A whole AID episode.
-    fn episode(&mut self, id: &str) -> &mut Self {
+    pub(crate) fn episode(&mut self, id: &str) -> &mut Self {
         self.start(id)
             .symbol(id, 0, "s0")
             .action(id, 1, "Approach")
@@ -123,7 +123,7 @@ impl Bag {
             .end(id, "AID")
     }
 
-    fn save(&mut self, path: &Path) -> PathBuf {
+    pub(crate) fn save(&mut self, path: &Path) -> PathBuf {
         self.writer.finish().unwrap();
         let bytes = std::mem::replace(
             &mut self.writer,

@@ -16,6 +16,7 @@ mod bags;
 mod foreign;
 mod image_part;
 mod images;
+mod ingest_shards;
 mod ingest_stage;
 mod inspect;
 mod labels;
@@ -29,6 +30,8 @@ mod source;
 
 #[cfg(test)]
 mod assemble_tests;
+#[cfg(test)]
+mod ingest_shard_tests;
 #[cfg(test)]
 mod ingest_tests;
 #[cfg(test)]
@@ -181,6 +184,23 @@ pub enum DatasetError {
         /// How many were skipped.
         skipped: usize,
     },
+    /// More shards than input files to split among them.
+    #[error("{shards} shards, but only {files} input files (bags): a shard reads whole files, so use at most {files}")]
+    TooManyShards {
+        /// Shards asked for.
+        shards: u32,
+        /// Input files (bags).
+        files: usize,
+    },
+    /// A shard's manifest does not hold an ingest summary.
+    #[error("shard {path}: its manifest's summary is not an ingest summary")]
+    ShardSummary {
+        /// The shard's run directory.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
 }
 
 fn display_paths(paths: &[PathBuf]) -> String {
@@ -219,7 +239,9 @@ impl Classify for DatasetError {
             | Self::Episode { .. }
             | Self::DuplicateEpisode { .. }
             | Self::DecodeReport { .. }
-            | Self::NothingLeft { .. } => Failure::BadInput,
+            | Self::NothingLeft { .. }
+            | Self::ShardSummary { .. } => Failure::BadInput,
+            Self::TooManyShards { .. } => Failure::BadConfig,
             Self::ReadTable(e) => e.failure(),
             Self::Run(e) => e.failure(),
             Self::Io { .. } | Self::WriteTable(_) | Self::EncodeReport(_) => Failure::Internal,

@@ -1,0 +1,117 @@
+//! Ingest in shards: the gathered tables are the tables of one run, value for value and
+//! byte for byte, and what one run refuses across files the gather refuses across shards.
+
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use unbolt_run::{RunDir, RunOptions, Shard, Sharding, StageError};
+use unbolt_schemas::{EpisodeRow, GroundTruthRow, ImageRow, StepRow, Table, Topics};
+
+use crate::ingest_tests::Bag;
+use crate::{DatasetError, Ingest, IngestConfig, IngestSummary, read_rows};
+
+fn run_ingest(
+    run: &Path,
+    inputs: &[PathBuf],
+    sharding: Option<Sharding>,
+) -> Result<IngestSummary, StageError<DatasetError>> {
+    let bar = ProgressBar::hidden();
+    let stage = Ingest::new(IngestConfig::default(), inputs.to_vec(), &bar).sharded(sharding);
+    let options = RunOptions::new("t", "");
+    unbolt_run::run(&RunDir::new(run), &stage, &options).map(|done| done.summary)
+}
+
+fn in_shards(
+    run: &Path,
+    inputs: &[PathBuf],
+    count: u32,
+) -> Result<IngestSummary, StageError<DatasetError>> {
+    for shard in Shard::all(count) {
+        run_ingest(run, inputs, Some(Sharding::Part(shard)))?;
+    }
+    run_ingest(run, inputs, Some(Sharding::Gather { shards: count }))
+}
+
+fn simulate(run: &Path) {
+    let sim = unbolt_sim::SimParams {
+        recorder: unbolt_sim::RecorderParams {
+            episodes_per_file: 3,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let config = unbolt_sim::SimulateConfig {
+        simulate: unbolt_sim::SimulateParams {
+            episodes: 10,
+            seed: 6,
+        },
+        sim,
+        topics: Topics::default(),
+    };
+    let bar = ProgressBar::hidden();
+    let stage = unbolt_sim::Simulate::new(config, &bar);
+    unbolt_run::run(&RunDir::new(run), &stage, &RunOptions::new("t", "")).unwrap();
+}
+
+#[test]
+fn gathered_shards_are_the_tables_of_one_run() {
+    let (one, sharded) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    simulate(one.path());
+    simulate(sharded.path());
+    let whole = run_ingest(one.path(), &[], None).unwrap();
+    let gathered = in_shards(sharded.path(), &[], 3).unwrap();
+    assert_eq!(gathered, whole);
+    assert_eq!(whole.files.len(), 4, "10 episodes at 3 per file");
+    let (a, b) = (one.path(), sharded.path());
+    assert_eq!(
+        read_rows::<EpisodeRow>(&a.join(EpisodeRow::PATH)).unwrap(),
+        read_rows::<EpisodeRow>(&b.join(EpisodeRow::PATH)).unwrap()
+    );
+    assert_eq!(
+        read_rows::<StepRow>(&a.join(StepRow::PATH)).unwrap(),
+        read_rows::<StepRow>(&b.join(StepRow::PATH)).unwrap()
+    );
+    assert_eq!(
+        read_rows::<GroundTruthRow>(&a.join(GroundTruthRow::PATH)).unwrap(),
+        read_rows::<GroundTruthRow>(&b.join(GroundTruthRow::PATH)).unwrap()
+    );
+    assert_eq!(
+        read_rows::<ImageRow>(&a.join(ImageRow::PATH)).unwrap(),
+        read_rows::<ImageRow>(&b.join(ImageRow::PATH)).unwrap()
+    );
+    for table in [EpisodeRow::PATH, StepRow::PATH, GroundTruthRow::PATH] {
+        let (x, y) = (std::fs::read(a.join(table)), std::fs::read(b.join(table)));
+        assert!(x.unwrap() == y.unwrap(), "{table} differs in bytes");
+    }
+    let parts = |root: &Path| {
+        let mut names: Vec<_> = std::fs::read_dir(root.join(ImageRow::PATH))
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        names.sort();
+        names
+    };
+    assert_eq!(parts(a), parts(b));
+}
+
+#[test]
+fn shards_refuse_more_shards_than_files_and_duplicates_across_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = Bag::new().episode("same").save(&dir.path().join("a.mcap"));
+    let b = Bag::new().episode("same").save(&dir.path().join("b.mcap"));
+    let run = tempfile::tempdir().unwrap();
+    let inputs = [a, b];
+    let err = in_shards(run.path(), &inputs, 2).unwrap_err();
+    assert!(
+        matches!(&err, StageError::Failed { source: DatasetError::DuplicateEpisode { first, second, .. }, .. }
+            if first.ends_with("a.mcap") && second.ends_with("b.mcap")),
+        "{err}"
+    );
+    assert!(!run.path().join("dataset").exists());
+    let three = Some(Sharding::Part(Shard::new(0, 3).unwrap()));
+    let err = run_ingest(run.path(), &inputs, three).unwrap_err();
+    assert!(
+        matches!(&err, StageError::Failed { source: DatasetError::TooManyShards { shards: 3, files: 2 }, .. }),
+        "{err}"
+    );
+}
