@@ -9,6 +9,7 @@ mod faults;
 mod operators;
 mod own_logs;
 mod regressions;
+mod shards;
 mod simulate;
 mod support;
 mod train;

@@ -80,7 +80,7 @@ pub struct GlobalArgs {
 pub enum Command {
     /// Record expert demonstrations in the bolt-removal simulator as ROS 2 MCAP bags
     /// (writes raw/).
-    Simulate,
+    Simulate(SimulateArgs),
     /// Read MCAP bags (from the simulator or a real robot) into Parquet tables
     /// (raw/ → dataset/).
     Ingest(IngestArgs),
@@ -129,7 +129,7 @@ impl Command {
     /// The subcommand's name.
     pub fn name(&self) -> &'static str {
         match self {
-            Self::Simulate => "simulate",
+            Self::Simulate(_) => "simulate",
             Self::Ingest(_) => "ingest",
             Self::Inspect(_) => "inspect",
             Self::Relate => "relate",
@@ -157,7 +157,7 @@ impl Command {
             | Self::Evaluate(_)
             | Self::Demo => true,
             Self::View(v) => matches!(v.what, ViewWhat::Training { .. }),
-            Self::Simulate
+            Self::Simulate(_)
             | Self::Ingest(_)
             | Self::Inspect(_)
             | Self::Relate
@@ -169,6 +169,42 @@ impl Command {
     }
 }
 
+/// How a stage that can be split runs: whole (the default), one shard of it, or the
+/// gather of its shards. README, "Scaling out", shows it with GNU parallel, a Slurm
+/// array and a Kubernetes indexed Job.
+#[derive(Debug, Clone, Default, Args)]
+pub struct ShardArgs {
+    /// Run only shard I of N (0 ≤ I < N): a fixed, contiguous part of the work, written
+    /// to <run-dir>/shards/<stage>/I-of-N/; shards run side by side, and then
+    /// --gather N puts them together.
+    #[arg(long, value_name = "I/N", conflicts_with = "gather")]
+    pub shard: Option<unbolt_run::Shard>,
+    /// Put shards 0..N (each run with --shard I/N, the same config and this build)
+    /// together into the run directory: the same outputs as one run of the stage.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub gather: Option<u32>,
+}
+
+impl ShardArgs {
+    /// The sharding asked for; `None` runs the stage whole.
+    pub fn sharding(&self) -> Option<unbolt_run::Sharding> {
+        match (self.shard, self.gather) {
+            (Some(shard), _) => Some(unbolt_run::Sharding::Part(shard)),
+            (None, Some(shards)) => Some(unbolt_run::Sharding::Gather { shards }),
+            (None, None) => None,
+        }
+    }
+}
+
+/// `unbolt simulate`: sharding; its other flags are `--set simulate.…` keys.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Shard I of N records whole MCAP files: those of a contiguous part of the
+    /// episodes (file k holds episodes k·P..(k+1)·P, P = sim.recorder.episodes_per_file).
+    #[command(flatten)]
+    pub shards: ShardArgs,
+}
+
 /// `unbolt ingest`: the inputs; its other flags are shortcuts for `[ingest]` keys.
 #[derive(Debug, Args)]
 pub struct IngestArgs {
@@ -177,6 +213,9 @@ pub struct IngestArgs {
     /// software: see [ingest.source] (`unbolt inspect` shows what a bag holds).
     #[arg(value_name = "FILES|DIRS")]
     pub inputs: Vec<std::path::PathBuf>,
+    /// Shard I of N reads a contiguous part of the input files (bags), in sorted order.
+    #[command(flatten)]
+    pub shards: ShardArgs,
 }
 
 /// `unbolt inspect`: the bags to look at.
@@ -303,6 +342,10 @@ pub struct EvaluateArgs {
     /// 95 % intervals and writes it to eval/<experiment>/compare.md.
     #[arg(long, value_name = "OTHER")]
     pub compare: Option<PathBuf>,
+    /// Shard I of N runs a contiguous part of the experiment's episodes (in the order
+    /// condition, episode) and reports on those alone; the gather reports on all.
+    #[command(flatten)]
+    pub shards: ShardArgs,
 }
 
 /// `unbolt evaluate`'s experiments.

@@ -105,8 +105,10 @@ pub fn run_light(cli: &Cli, config: &Config) -> anyhow::Result<()> {
     let global = &cli.global;
     match &cli.command {
         Command::Config => print!("{}", config.to_toml()?),
-        Command::Simulate => stages::simulate(global, config)?,
-        Command::Ingest(args) => stages::ingest(global, config, &args.inputs)?,
+        Command::Simulate(args) => stages::simulate(global, config, args.shards.sharding())?,
+        Command::Ingest(args) => {
+            stages::ingest(global, config, &args.inputs, args.shards.sharding())?
+        }
         Command::Inspect(args) => stages::inspect(config, args)?,
         Command::Relate => stages::relate(global, config)?,
         Command::Audit => stages::audit(global, true)?,

@@ -1,7 +1,7 @@
 //! Each stage's command: turn flags into params over the config, run the stage, report.
 
 use anyhow::Context;
-use unbolt_run::{Classify, Done, RunDir, RunOptions, Stage, layout};
+use unbolt_run::{Classify, Done, RunDir, RunOptions, Sharding, Stage, layout};
 use unbolt_sim::{Simulate, SimulateConfig};
 
 use crate::args::GlobalArgs;
@@ -38,8 +38,26 @@ where
     })
 }
 
+/// Where a stage's output `rel` is after a run with `sharding`: in the shard's own run
+/// directory for a shard, else in the run directory.
+pub fn written_to(
+    global: &GlobalArgs,
+    stage: &str,
+    sharding: Option<Sharding>,
+    rel: &str,
+) -> std::path::PathBuf {
+    match sharding {
+        Some(Sharding::Part(shard)) => global.run_dir.join(shard.rel_dir(stage)).join(rel),
+        _ => global.run_dir.join(rel),
+    }
+}
+
 /// `unbolt simulate`.
-pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+pub fn simulate(
+    global: &GlobalArgs,
+    config: &Config,
+    sharding: Option<Sharding>,
+) -> anyhow::Result<()> {
     let bar = progress::bar(global.quiet, "simulate");
     let stage = Simulate::new(
         SimulateConfig {
@@ -48,7 +66,8 @@ pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
             topics: config.topics.clone(),
         },
         &bar,
-    );
+    )
+    .sharded(sharding);
     let done = self::run(global, &stage)?;
     let summary = done.summary;
     let verb = done_verb(done.ran, "recorded", "record");
@@ -62,7 +81,7 @@ pub fn simulate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         summary.episodes_written,
         summary.images,
         summary.files.len(),
-        global.run_dir.join(layout::RAW.path).display(),
+        written_to(global, layout::RAW.made_by, sharding, layout::RAW.path).display(),
         types.join(", ")
     );
     if summary.episodes_dropped_repeated > 0 {
@@ -85,6 +104,7 @@ pub fn ingest(
     global: &GlobalArgs,
     config: &Config,
     inputs: &[std::path::PathBuf],
+    sharding: Option<Sharding>,
 ) -> anyhow::Result<()> {
     let bar = progress::bar(global.quiet, "ingest");
     let mut ingest = config.ingest.clone();
@@ -105,7 +125,7 @@ pub fn ingest(
         .iter()
         .map(|p| std::path::absolute(p).with_context(|| format!("resolving {}", p.display())))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let stage = unbolt_dataset::Ingest::new(params, inputs, &bar);
+    let stage = unbolt_dataset::Ingest::new(params, inputs, &bar).sharded(sharding);
     let done = run(global, &stage)?;
     bar.finish_and_clear();
     let (summary, verb) = (&done.summary, done_verb(done.ran, "wrote", "ingest"));
@@ -116,7 +136,13 @@ pub fn ingest(
         summary.images,
         summary.files.len(),
         summary.bytes_read as f64 / 1e6,
-        global.run_dir.join(layout::DATASET.path).display()
+        written_to(
+            global,
+            layout::DATASET.made_by,
+            sharding,
+            layout::DATASET.path
+        )
+        .display()
     );
     for skip in &summary.skipped {
         tracing::warn!(

@@ -111,7 +111,16 @@ fn shards_refuse_more_shards_than_files_and_duplicates_across_shards() {
     let three = Some(Sharding::Part(Shard::new(0, 3).unwrap()));
     let err = run_ingest(run.path(), &inputs, three).unwrap_err();
     assert!(
-        matches!(&err, StageError::Failed { source: DatasetError::TooManyShards { shards: 3, files: 2 }, .. }),
+        matches!(
+            &err,
+            StageError::Failed {
+                source: DatasetError::TooManyShards {
+                    shards: 3,
+                    files: 2
+                },
+                ..
+            }
+        ),
         "{err}"
     );
 }

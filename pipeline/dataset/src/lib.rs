@@ -185,7 +185,9 @@ pub enum DatasetError {
         skipped: usize,
     },
     /// More shards than input files to split among them.
-    #[error("{shards} shards, but only {files} input files (bags): a shard reads whole files, so use at most {files}")]
+    #[error(
+        "{shards} shards, but only {files} input files (bags): a shard reads whole files, so use at most {files}"
+    )]
     TooManyShards {
         /// Shards asked for.
         shards: u32,

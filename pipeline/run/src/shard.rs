@@ -160,7 +160,9 @@ mod tests {
             vec![PathBuf::from("out")]
         }
         fn run(&self, ctx: &mut StageContext) -> Result<u64, std::io::Error> {
-            let out = ctx.output("out/numbers.txt").map_err(std::io::Error::other)?;
+            let out = ctx
+                .output("out/numbers.txt")
+                .map_err(std::io::Error::other)?;
             let text = match self.sharding {
                 Some(Sharding::Gather { .. }) => ctx
                     .shards()
@@ -215,7 +217,10 @@ mod tests {
             assert!(own.join("out/numbers.txt").is_file());
             assert!(own.join("manifests/count.json").is_file());
         }
-        assert!(!dir.path().join("out").exists(), "a shard writes only its own directory");
+        assert!(
+            !dir.path().join("out").exists(),
+            "a shard writes only its own directory"
+        );
         let gathered = run(&run_dir, &count(10, GATHER_3), &opts()).unwrap();
         assert_eq!(gathered.summary, 10);
         let text = std::fs::read_to_string(dir.path().join("out/numbers.txt")).unwrap();
@@ -243,10 +248,15 @@ mod tests {
             matches!(&err, StageError::Run(RunError::MissingInput { made_by: Some(m), .. }) if m == "count --shard 1/3"),
             "{err}"
         );
-        assert!(err.to_string().contains("unbolt count --shard 1/3"), "{err}");
+        assert!(
+            err.to_string().contains("unbolt count --shard 1/3"),
+            "{err}"
+        );
 
         let mismatch = |err: StageError<std::io::Error>, index: u32, problem: &str| match err {
-            StageError::Run(RunError::ShardMismatch { shard, problem: p, .. }) => {
+            StageError::Run(RunError::ShardMismatch {
+                shard, problem: p, ..
+            }) => {
                 assert_eq!(shard.index, index);
                 assert!(p.contains(problem), "{p}");
             }
@@ -280,7 +290,10 @@ mod tests {
         assert!(run(&run_dir, &count(4, part(0, 2)), &opts()).is_ok());
         // ... and a stage that writes the directory waits for none of them.
         let err = run(&run_dir, &count(4, None), &opts()).unwrap_err();
-        assert!(matches!(err, StageError::Run(RunError::Busy { .. })), "{err}");
+        assert!(
+            matches!(err, StageError::Run(RunError::Busy { .. })),
+            "{err}"
+        );
         drop(shards_reading);
         assert!(run(&run_dir, &count(4, None), &opts()).is_ok());
     }

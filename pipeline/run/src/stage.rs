@@ -320,11 +320,12 @@ fn check_shards(
         };
         let mut expected = plan.config.clone();
         if let Some(map) = expected.as_object_mut() {
-            let part = serde_json::to_value(Sharding::Part(shard))
-                .map_err(|source| RunError::Manifest {
+            let part = serde_json::to_value(Sharding::Part(shard)).map_err(|source| {
+                RunError::Manifest {
                     path: manifest_path.clone(),
                     source,
-                })?;
+                }
+            })?;
             map.insert(SHARDING_KEY.into(), part);
         }
         if manifest.build != plan.options.build || manifest.stage_version != plan.version {

@@ -436,12 +436,17 @@ mod tests {
             );
             assert!(a == b, "{file} differs");
         }
-        let three = Simulate::new(config.clone(), &bar).sharded(Some(Sharding::Part(
-            unbolt_run::Shard::new(0, 4).unwrap(),
-        )));
+        let three = Simulate::new(config.clone(), &bar)
+            .sharded(Some(Sharding::Part(unbolt_run::Shard::new(0, 4).unwrap())));
         let err = unbolt_run::run(&run, &three, &opts).unwrap_err();
         assert!(
-            matches!(&err, StageError::Failed { source: SimError::TooManyShards { files: 3, .. }, .. }),
+            matches!(
+                &err,
+                StageError::Failed {
+                    source: SimError::TooManyShards { files: 3, .. },
+                    ..
+                }
+            ),
             "{err}"
         );
     }

@@ -138,6 +138,39 @@ impl EvalConfig {
 }
 
 /// The episodes table's row of one episode.
+/// Shard `shard`'s part of `conditions`: a contiguous part of their episode indices in
+/// the experiment's order (condition, then episode), so the shards' rows joined in shard
+/// order are the rows of one run.
+pub(super) fn shard_of(
+    conditions: Vec<Condition>,
+    shard: unbolt_run::Shard,
+) -> Result<Vec<Condition>, unbolt_run::ParamError> {
+    let total: u64 = conditions
+        .iter()
+        .map(|c| c.episodes.end - c.episodes.start)
+        .sum();
+    unbolt_run::ensure(u64::from(shard.count) <= total, "--shard", || {
+        format!(
+            "{} shards, but the experiment has only {total} episodes",
+            shard.count
+        )
+    })?;
+    let part = shard.range(total);
+    let mut at = 0;
+    let mut mine = Vec::new();
+    for mut condition in conditions {
+        let len = condition.episodes.end - condition.episodes.start;
+        let (from, to) = (part.start.max(at), part.end.min(at + len));
+        if from < to {
+            let first = condition.episodes.start;
+            condition.episodes = first + (from - at)..first + (to - at);
+            mine.push(condition);
+        }
+        at += len;
+    }
+    Ok(mine)
+}
+
 fn row(
     experiment: Experiment,
     trace: &EpisodeTrace,
@@ -181,9 +214,21 @@ impl EvaluateStage<'_> {
             .map(|c| c.episodes.end - c.episodes.start)
             .sum();
         self.progress.set_length(total);
-        if self.jobs > 1 && self.on_trace.is_none() {
-            return self.run_in_parallel(conditions);
-        }
+        // One libtorch thread per worker, one worker included: inference on one 64×64
+        // image gains nothing from more, and idle OpenMP threads spin on the cores the
+        // other workers (or shards run side by side) need.
+        let threads = tch::get_num_threads();
+        tch::set_num_threads(1);
+        let rows = if self.jobs > 1 && self.on_trace.is_none() {
+            self.run_in_parallel(conditions)
+        } else {
+            self.run_in_sequence(conditions)
+        };
+        tch::set_num_threads(threads);
+        rows
+    }
+
+    fn run_in_sequence(&self, conditions: &[Condition]) -> Result<Vec<EvalEpisodeRow>, AgentError> {
         let mut grounder = Grounder::load(self.run, self.device)?;
         let mut rows = Vec::new();
         // The grounder starts with the run's operators; those of a k are learned again
@@ -253,8 +298,6 @@ impl EvaluateStage<'_> {
             }
         };
         let jobs = self.jobs.min(work.len()).max(1);
-        let threads = tch::get_num_threads();
-        tch::set_num_threads(1);
         let outcomes: Vec<_> = std::thread::scope(|scope| {
             let handles: Vec<_> = (0..jobs).map(|_| scope.spawn(worker)).collect();
             handles
@@ -265,7 +308,6 @@ impl EvaluateStage<'_> {
                 })
                 .collect()
         });
-        tch::set_num_threads(threads);
         let mut rows = Vec::with_capacity(work.len());
         for outcome in outcomes {
             rows.extend(outcome?);
@@ -425,5 +467,39 @@ mod tests {
             c.iter()
                 .all(|c| c.policies == [Policy::Ours, Policy::Baseline])
         );
+    }
+
+    #[test]
+    fn shards_split_the_episodes_in_order_across_conditions() {
+        let e = EvalParams {
+            dynamic_episodes: 4,
+            bolt_shift_sigmas_mm: vec![0.5, 1.0],
+            obstacle_sigmas_mm: vec![5.0],
+            ..EvalParams::default()
+        };
+        let all = config(Experiment::Dynamic, e).conditions();
+        let parts: Vec<Vec<(f64, std::ops::Range<u64>)>> = unbolt_run::Shard::all(5)
+            .map(|s| {
+                shard_of(all.clone(), s)
+                    .unwrap()
+                    .iter()
+                    .map(|c| (c.sim.scenario.sigma_mm, c.episodes.clone()))
+                    .collect()
+            })
+            .collect();
+        // 12 episodes in 5 shards: 2, 2, 3, 2, 3 (condition 0.5 holds 0..4, 1 holds
+        // 4..8, 5 holds 8..12).
+        assert_eq!(
+            parts,
+            [
+                vec![(0.5, 0..2)],
+                vec![(0.5, 2..4)],
+                vec![(1.0, 4..7)],
+                vec![(1.0, 7..8), (5.0, 8..9)],
+                vec![(5.0, 9..12)],
+            ]
+        );
+        let err = shard_of(all, unbolt_run::Shard::new(0, 13).unwrap()).unwrap_err();
+        assert_eq!(err.key, "--shard");
     }
 }

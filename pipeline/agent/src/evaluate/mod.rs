@@ -22,8 +22,8 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 use serde::Serialize;
 use unbolt_run::layout::{self, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
-use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext};
-use unbolt_schemas::{EvalEpisodeRow, Table, write_table};
+use unbolt_run::{Input, ParamError, Params, RunDir, Sharding, Stage, StageContext};
+use unbolt_schemas::{EvalEpisodeRow, Table, read_rows, write_table};
 use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
 
@@ -85,7 +85,10 @@ pub type TraceHook<'a> = dyn Fn(&EpisodeTrace, &Grounder) -> Result<(), String> 
 
 /// One experiment as a stage: its config, the run whose encoder and operators it uses,
 /// where the encoder runs, a hook for our episodes, and the bar it reports progress on
-/// (one step per episode index; the caller clears it).
+/// (one step per episode index; the caller clears it). Sharded, shard I of N runs a
+/// contiguous part of the experiment's episodes in their fixed order (condition, episode)
+/// and reports on them alone; the gather joins the shards' rows in shard order, which
+/// is the order of one run, and reports on them all.
 pub struct EvaluateStage<'a> {
     params: EvalConfig,
     run: &'a RunDir,
@@ -93,6 +96,7 @@ pub struct EvaluateStage<'a> {
     on_trace: Option<&'a TraceHook<'a>>,
     progress: &'a ProgressBar,
     jobs: usize,
+    sharding: Option<Sharding>,
 }
 
 impl<'a> EvaluateStage<'a> {
@@ -110,6 +114,32 @@ impl<'a> EvaluateStage<'a> {
             on_trace: None,
             progress,
             jobs: 1,
+            sharding: None,
+        }
+    }
+
+    /// The same experiment as one shard, or as the gather of the shards.
+    pub fn sharded(mut self, sharding: Option<Sharding>) -> Self {
+        self.sharding = sharding;
+        self
+    }
+
+    /// The rows: the episodes run here (all, or a shard's), or the shards' joined.
+    fn rows(&self, ctx: &StageContext) -> Result<Vec<EvalEpisodeRow>, AgentError> {
+        match self.sharding {
+            None => self.run_conditions(&self.params.conditions()),
+            Some(Sharding::Part(shard)) => {
+                let conditions = experiments::shard_of(self.params.conditions(), shard)?;
+                self.run_conditions(&conditions)
+            }
+            Some(Sharding::Gather { .. }) => {
+                let mut rows = Vec::new();
+                for shard in ctx.shards() {
+                    let table = shard.root.join(self.dir()).join(EvalEpisodeRow::PATH);
+                    rows.extend(read_rows::<EvalEpisodeRow>(&table)?);
+                }
+                Ok(rows)
+            }
         }
     }
 
@@ -146,6 +176,14 @@ impl Stage for EvaluateStage<'_> {
         Cow::Owned(format!("{}-{}", Self::NAME, self.params.experiment.name()))
     }
 
+    fn command(&self) -> Cow<'static, str> {
+        Cow::Owned(format!("{} {}", Self::NAME, self.params.experiment.name()))
+    }
+
+    fn sharding(&self) -> Option<Sharding> {
+        self.sharding
+    }
+
     fn params(&self) -> &EvalConfig {
         &self.params
     }
@@ -166,7 +204,7 @@ impl Stage for EvaluateStage<'_> {
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<EvalSummary, AgentError> {
-        let rows = self.run_conditions(&self.params.conditions())?;
+        let rows = self.rows(ctx)?;
         let dir = self.dir();
         let path = ctx.output(dir.join(EvalEpisodeRow::PATH))?;
         let batch = EvalEpisodeRow::to_batch(&rows, ()).map_err(|source| AgentError::Batch {

@@ -345,12 +345,14 @@ pub fn episodes_key(experiment: Experiment) -> &'static str {
 
 /// `unbolt evaluate <experiment>`: runs it (or finds it up to date) and prints its table;
 /// with `trace` = (dir, n) it also saves the Rerun traces of our first n episodes into
-/// dir (and then runs even when up to date).
+/// dir (and then runs even when up to date); `sharding` runs one shard of it or gathers
+/// the shards.
 pub fn evaluate(
     global: &GlobalArgs,
     config: &Config,
     experiment: Experiment,
     trace: Option<(&Path, usize)>,
+    sharding: Option<unbolt_run::Sharding>,
 ) -> anyhow::Result<()> {
     let run = RunDir::new(&global.run_dir);
     let bar = progress::bar(global.quiet, &format!("evaluate {}", experiment.name()));
@@ -371,7 +373,9 @@ pub fn evaluate(
     let jobs = global.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
     });
-    let mut stage = EvaluateStage::new(&run, params, device(config)?, &bar).with_jobs(jobs);
+    let mut stage = EvaluateStage::new(&run, params, device(config)?, &bar)
+        .with_jobs(jobs)
+        .sharded(sharding);
     if trace.is_some() {
         stage = stage.with_trace(&hook);
     }
@@ -397,7 +401,13 @@ pub fn evaluate(
             "up to date (use --force to run it again)"
         },
         started.elapsed().as_secs_f64(),
-        run.path(layout::EVAL.join(experiment.name())).display()
+        unbolt::stages::written_to(
+            global,
+            &format!("{}-{}", layout::EVAL.made_by, experiment.name()),
+            sharding,
+            &layout::EVAL.join(experiment.name()).to_string_lossy(),
+        )
+        .display()
     );
     Ok(())
 }
@@ -506,7 +516,7 @@ pub fn ablation(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         .map_err(|e| classified(e, format!("locking {}", run.root().display())))?;
     let sub_dir = run.path("ablation-alpha0");
     copy_dataset(&run, &sub_dir)?;
-    evaluate(global, config, Experiment::Static, None)?;
+    evaluate(global, config, Experiment::Static, None, None)?;
     let mut plain = config.clone();
     plain.train.loss.alpha = 0.0;
     let sub = GlobalArgs {

@@ -50,11 +50,19 @@ fn run(cli: &Cli, mut config: Config) -> anyhow::Result<()> {
                     .set(acting::episodes_key(experiment), &n.to_string())
                     .map_err(exit::bad_config)?;
             }
+            let sharding = args.shards.sharding();
+            if sharding.is_some()
+                && (args.experiment == ExperimentArg::Ablation || args.compare.is_some())
+            {
+                return Err(exit::bad_config(anyhow::anyhow!(
+                    "--shard and --gather split static, k-sweep and dynamic; the ablation and --compare run whole"
+                )));
+            }
             if args.experiment == ExperimentArg::Ablation {
                 acting::ablation(global, &config)?;
             } else {
                 let trace = args.trace.as_deref().map(|dir| (dir, args.trace_episodes));
-                acting::evaluate(global, &config, experiment, trace)?;
+                acting::evaluate(global, &config, experiment, trace, sharding)?;
                 if let Some(other) = &args.compare {
                     acting::compare(global, experiment, other)?;
                 }

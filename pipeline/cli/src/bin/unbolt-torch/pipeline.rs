@@ -71,15 +71,15 @@ impl Step {
     /// Runs it as its subcommand does on the defaults.
     pub fn run(self, global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         match self {
-            Self::Simulate => stages::simulate(global, config),
-            Self::Ingest => stages::ingest(global, config, &[]),
+            Self::Simulate => stages::simulate(global, config, None),
+            Self::Ingest => stages::ingest(global, config, &[], None),
             Self::Relate => stages::relate(global, config),
             Self::Audit => stages::audit(global, false),
             Self::Train => crate::network::train(global, config, false),
             Self::Embed => crate::network::embed(global, config),
             Self::Cluster => stages::cluster(global, config),
             Self::Operators => stages::operators(global),
-            Self::Evaluate(e) => crate::acting::evaluate(global, config, e, None),
+            Self::Evaluate(e) => crate::acting::evaluate(global, config, e, None, None),
         }
     }
 }
