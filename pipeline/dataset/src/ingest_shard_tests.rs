@@ -53,6 +53,11 @@ fn simulate(run: &Path) {
     unbolt_run::run(&RunDir::new(run), &stage, &RunOptions::new("t", "")).unwrap();
 }
 
+fn same_rows<T: Table + PartialEq + std::fmt::Debug>(a: &Path, b: &Path) {
+    let rows = |root: &Path| read_rows::<T>(&root.join(T::PATH)).unwrap();
+    assert_eq!(rows(a), rows(b), "{}", T::NAME);
+}
+
 #[test]
 fn gathered_shards_are_the_tables_of_one_run() {
     let (one, sharded) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
@@ -63,22 +68,10 @@ fn gathered_shards_are_the_tables_of_one_run() {
     assert_eq!(gathered, whole);
     assert_eq!(whole.files.len(), 4, "10 episodes at 3 per file");
     let (a, b) = (one.path(), sharded.path());
-    assert_eq!(
-        read_rows::<EpisodeRow>(&a.join(EpisodeRow::PATH)).unwrap(),
-        read_rows::<EpisodeRow>(&b.join(EpisodeRow::PATH)).unwrap()
-    );
-    assert_eq!(
-        read_rows::<StepRow>(&a.join(StepRow::PATH)).unwrap(),
-        read_rows::<StepRow>(&b.join(StepRow::PATH)).unwrap()
-    );
-    assert_eq!(
-        read_rows::<GroundTruthRow>(&a.join(GroundTruthRow::PATH)).unwrap(),
-        read_rows::<GroundTruthRow>(&b.join(GroundTruthRow::PATH)).unwrap()
-    );
-    assert_eq!(
-        read_rows::<ImageRow>(&a.join(ImageRow::PATH)).unwrap(),
-        read_rows::<ImageRow>(&b.join(ImageRow::PATH)).unwrap()
-    );
+    same_rows::<EpisodeRow>(a, b);
+    same_rows::<StepRow>(a, b);
+    same_rows::<GroundTruthRow>(a, b);
+    same_rows::<ImageRow>(a, b);
     for table in [EpisodeRow::PATH, StepRow::PATH, GroundTruthRow::PATH] {
         let (x, y) = (std::fs::read(a.join(table)), std::fs::read(b.join(table)));
         assert!(x.unwrap() == y.unwrap(), "{table} differs in bytes");
