@@ -205,8 +205,15 @@ impl TrainStage<'_> {
             .set_length(u64::from(epochs_to_run) * trainer.batches() as u64);
         let started = Instant::now();
         for epoch in start + 1..=p.epochs {
+            let at = Instant::now();
             let t = trainer.epoch(epoch, self.progress)?;
+            let trained = at.elapsed();
             let v = trainer.validate(val)?;
+            tracing::debug!(
+                "train: epoch {epoch}: batches {:.2} s, validation {:.2} s",
+                trained.as_secs_f64(),
+                (at.elapsed() - trained).as_secs_f64()
+            );
             let done = f64::from(epoch - start) * trainer.images_per_epoch() as f64;
             log.push(epoch_row(
                 epoch,
@@ -232,7 +239,12 @@ impl TrainStage<'_> {
                 log: &log,
                 data,
             };
+            let saving = Instant::now();
             checkpoints.save(&files, epoch)?;
+            tracing::debug!(
+                "train: epoch {epoch}: checkpoint {:.2} s",
+                saving.elapsed().as_secs_f64()
+            );
         }
         Ok(log)
     }
