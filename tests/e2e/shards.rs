@@ -181,3 +181,51 @@ fn evaluate_in_shards_gives_the_table_of_one_run() {
         .assert()
         .code(2);
 }
+
+/// The lock across processes, with util-linux's flock(1) as the other process: while
+/// something holds the run directory's lock shared (as running shards do), another
+/// shard starts and a stage that writes the run directory is refused with exit 4; while
+/// something holds it alone, a shard is refused too.
+#[test]
+fn shards_share_the_run_directory_and_writers_wait_for_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let lock = run.join(".lock");
+    std::fs::write(&lock, "").unwrap();
+    let hold = |mode: &str| {
+        let mut child = std::process::Command::new("flock")
+            .args(["--no-fork", mode, lock.to_str().unwrap(), "sleep", "30"])
+            .spawn()
+            .expect("flock(1) from util-linux");
+        // Wait until it holds the lock: an exclusive try from here fails then.
+        let held = (0..100).any(|_| {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            let probe = std::process::Command::new("flock")
+                .args(["-n", "-x", lock.to_str().unwrap(), "true"])
+                .status()
+                .unwrap();
+            !probe.success()
+        });
+        assert!(held, "flock {mode} did not take the lock");
+        child
+    };
+    let simulate = |extra: &[&str]| {
+        let mut cmd = unbolt_in(&run);
+        cmd.args(SIMULATE).arg("simulate").args(extra);
+        cmd.assert()
+    };
+    let mut shared = hold("-s");
+    simulate(&["--shard", "0/2"]).success();
+    simulate(&[])
+        .code(4)
+        .stderr(predicate::str::contains("is in use"));
+    shared.kill().unwrap();
+    shared.wait().unwrap();
+    let mut alone = hold("-x");
+    simulate(&["--shard", "1/2"]).code(4);
+    alone.kill().unwrap();
+    alone.wait().unwrap();
+    simulate(&["--shard", "1/2"]).success();
+    simulate(&["--gather", "2"]).success();
+}

@@ -213,7 +213,8 @@ pub struct IngestArgs {
     /// software: see [ingest.source] (`unbolt inspect` shows what a bag holds).
     #[arg(value_name = "FILES|DIRS")]
     pub inputs: Vec<std::path::PathBuf>,
-    /// Shard I of N reads a contiguous part of the input files (bags), in sorted order.
+    /// Shard I of N reads a contiguous part of the input files (bags) in the order ingest
+    /// reads them (as given, a directory's sorted by name).
     #[command(flatten)]
     pub shards: ShardArgs,
 }

@@ -117,3 +117,39 @@ fn shards_refuse_more_shards_than_files_and_duplicates_across_shards() {
         "{err}"
     );
 }
+
+#[test]
+fn a_gather_takes_only_shards_that_read_the_same_inputs_in_the_same_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = |name: &str| {
+        Bag::new()
+            .episode(name)
+            .save(&dir.path().join(format!("{name}.mcap")))
+    };
+    let (a, b, c, d, e) = (bag("a"), bag("b"), bag("c"), bag("d"), bag("e"));
+    let run = tempfile::tempdir().unwrap();
+    let part = |i| Some(Sharding::Part(Shard::new(i, 2).unwrap()));
+    let gather = Some(Sharding::Gather { shards: 2 });
+    let mismatch = |err: StageError<DatasetError>| {
+        assert!(
+            matches!(&err, StageError::Run(unbolt_run::RunError::ShardMismatch { shard, .. }) if shard.index == 1),
+            "{err}"
+        );
+    };
+    let abcd = [a.clone(), b.clone(), c.clone(), d.clone()];
+    run_ingest(run.path(), &abcd, part(0)).unwrap();
+    // Other inputs for the second shard: its part would be other files.
+    run_ingest(run.path(), &[a.clone(), b.clone(), c.clone(), e], part(1)).unwrap();
+    mismatch(run_ingest(run.path(), &abcd, gather).unwrap_err());
+    // The same files in another order: another file in each part.
+    run_ingest(
+        run.path(),
+        &[a.clone(), b.clone(), d.clone(), c.clone()],
+        part(1),
+    )
+    .unwrap();
+    mismatch(run_ingest(run.path(), &abcd, gather).unwrap_err());
+    assert!(!run.path().join("dataset").exists());
+    run_ingest(run.path(), &abcd, part(1)).unwrap();
+    assert_eq!(run_ingest(run.path(), &abcd, gather).unwrap().episodes, 4);
+}

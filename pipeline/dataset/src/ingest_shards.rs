@@ -1,5 +1,5 @@
 //! Ingest in shards: shard I of N reads a contiguous part of the input files (bags) in
-//! their sorted order, numbering its image parts by the file's place in the whole list;
+//! the order ingest reads them (as given, a directory's sorted by name), numbering its image parts by the file's place in the whole list;
 //! the gather joins the shards' tables in shard order (so in file order, as one run
 //! writes them), links their image parts into `dataset/images/`, and checks episode ids
 //! across shards as one run checks them across files.

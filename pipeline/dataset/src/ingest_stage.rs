@@ -110,7 +110,7 @@ pub struct IngestSummary {
 
 /// The `ingest` stage: reads the given MCAP files and directories, or the run
 /// directory's `raw/` when none are given. Sharded, shard I of N reads a contiguous
-/// part of the files (bags) in their sorted order (`ingest_shards`).
+/// part of the files (bags) in the order it reads them (`ingest_shards`).
 pub struct Ingest<'a> {
     params: IngestConfig,
     inputs: Vec<PathBuf>,

@@ -60,7 +60,9 @@ pub(crate) fn acquire(root: &Path, what: &str) -> Result<RunLock, RunError> {
 
 /// Takes the lock on `root` shared with other processes that take it shared (the shards
 /// of a stage reading this directory); fails at once with [`RunError::Busy`] while a
-/// process holds it alone. Shared holders leave the lock file's record alone.
+/// process holds it alone. Each holder writes its record, so a writer refused while
+/// shards read names one of them; the last to leave does not empty it (others may
+/// still hold it), and the next holder writes its own.
 pub(crate) fn acquire_shared(root: &Path, what: &str) -> Result<RunLock, RunError> {
     take(root, what, true)
 }
@@ -104,16 +106,12 @@ fn take(root: &Path, what: &str, shared: bool) -> Result<RunLock, RunError> {
         }
         Err(TryLockError::Error(e)) => return Err(RunError::io("locking", &path, e)),
     }
-    if shared {
-        map.insert(key.clone(), (file, 1, true));
-        return Ok(RunLock { key });
-    }
     let record = format!("{} {what}\n", std::process::id());
     file.set_len(0)
         .and_then(|()| file.seek(SeekFrom::Start(0)))
         .and_then(|_| file.write_all(record.as_bytes()))
         .map_err(|e| RunError::io("writing", &path, e))?;
-    map.insert(key.clone(), (file, 1, false));
+    map.insert(key.clone(), (file, 1, shared));
     Ok(RunLock { key })
 }
 

@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::layout::Artifact;
-use crate::shard::{SHARDING_KEY, Shard, Sharding};
+use crate::shard::{SHARDED_INPUTS_KEY, SHARDING_KEY, Shard, Sharding};
 use crate::{Manifest, RunDir, RunError, StageContext};
 
 /// What kind of failure an error is, for the command line's exit code.
@@ -305,13 +305,18 @@ pub fn run<S: Stage>(
     };
     let mut config = serde_json::to_value(stage.params()).map_err(summary_error)?;
     let sharding = stage.sharding();
+    let (outputs, mut inputs) = (stage.outputs(), stage.inputs());
     if let (Some(sharding), Some(map)) = (sharding, config.as_object_mut()) {
         map.insert(
             SHARDING_KEY.into(),
             serde_json::to_value(sharding).map_err(summary_error)?,
         );
+        let declared: Vec<String> = inputs
+            .iter()
+            .map(|i| i.path().to_string_lossy().into_owned())
+            .collect();
+        map.insert(SHARDED_INPUTS_KEY.into(), declared.into());
     }
-    let (outputs, mut inputs) = (stage.outputs(), stage.inputs());
     let command = stage.command().into_owned();
     let (dir, gather) = match sharding {
         None => (Cow::Borrowed(run), None),

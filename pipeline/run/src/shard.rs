@@ -24,6 +24,11 @@ use serde::{Deserialize, Serialize};
 /// The key under which a manifest's config records its sharding.
 pub const SHARDING_KEY: &str = "sharding";
 
+/// The key under which the config of a sharded run records its declared inputs, in
+/// order (the order can decide the output, e.g. ingest's part numbers), so that a gather
+/// takes only shards that read the same inputs in the same order.
+pub const SHARDED_INPUTS_KEY: &str = "sharded_inputs";
+
 /// Where shard run directories live, relative to the parent run directory.
 pub const SHARDS_DIR: &str = "shards";
 
@@ -232,7 +237,11 @@ mod tests {
         let manifest = run_dir.manifest("count").unwrap().unwrap();
         assert_eq!(
             manifest.config,
-            serde_json::json!({"n": 10, "sharding": {"gather": {"shards": 3}}})
+            serde_json::json!({
+                "n": 10,
+                "sharding": {"gather": {"shards": 3}},
+                "sharded_inputs": ["in.txt"],
+            })
         );
         assert!(manifest.inputs.contains_key("shards/count/1-of-3/out"));
         assert!(!run(&run_dir, &count(10, GATHER_3), &opts()).unwrap().ran);

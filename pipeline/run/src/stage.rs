@@ -79,7 +79,12 @@ impl RunDir {
     /// a run directory of its own.
     fn lock_parent(&self, what: &str) -> Result<Option<RunLock>, RunError> {
         match &self.parent {
-            Some(parent) => crate::lock::acquire_shared(parent, what).map(Some),
+            Some(parent) => {
+                // Finish or roll back what a crashed writer left in the parent first,
+                // unless other shards already read it (they did so before starting).
+                Self::new(parent).settle()?;
+                crate::lock::acquire_shared(parent, what).map(Some)
+            }
             None => Ok(None),
         }
     }
@@ -175,7 +180,7 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
     plan: &Plan,
     body: impl FnOnce(&mut StageContext) -> Result<serde_json::Value, StageError<E>>,
 ) -> Result<(bool, Manifest), StageError<E>> {
-    let _parent_lock = run.lock_parent(&plan.name)?;
+    let _parent_lock = run.lock_parent(&format!("{} (a shard)", plan.name))?;
     let _lock = run.lock(&plan.name)?;
     let inputs = hash_inputs(run, plan)?;
     let shards = match &plan.gather {
@@ -334,8 +339,10 @@ fn check_shards(
         if manifest.config != expected {
             return Err(mismatch("with another config".into()));
         }
+        // The config holds the declared inputs in order; their content must be what the
+        // gather reads now.
         for (input, hash) in &manifest.inputs {
-            if inputs.get(input).is_some_and(|now| now != hash) {
+            if inputs.get(input) != Some(hash) {
                 return Err(mismatch(format!("from another {input} than there is now")));
             }
         }

@@ -140,7 +140,10 @@ impl<'a> Simulate<'a> {
         std::fs::create_dir_all(&raw).map_err(|source| SimError::Io { path: raw, source })?;
         let mut summary = SimulateSummary::default();
         for shard in ctx.shards() {
-            let part = shard_summary(shard)?;
+            let mut part = shard_summary(shard)?;
+            // The files are those the shard's raw/ holds (its hash was checked), not
+            // those its summary lists.
+            part.files = shard_files(shard)?;
             for file in &part.files {
                 link_or_copy(&shard.root.join(file), &ctx.output(file)?)?;
             }
@@ -162,6 +165,22 @@ fn shard_summary(shard: &ShardRun) -> Result<SimulateSummary, SimError> {
             source,
         }
     })
+}
+
+/// The files of a shard's `raw/`, as `raw/<name>`, in name order.
+fn shard_files(shard: &ShardRun) -> Result<Vec<String>, SimError> {
+    let dir = shard.root.join(RAW_DIR);
+    let io = |source| SimError::Io {
+        path: dir.clone(),
+        source,
+    };
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(&dir).map_err(io)? {
+        let name = entry.map_err(io)?.file_name();
+        names.push(format!("{RAW_DIR}/{}", name.to_string_lossy()));
+    }
+    names.sort();
+    Ok(names)
 }
 
 /// `to` as a hard link of `from` (both lie in the run directory), or a copy where the

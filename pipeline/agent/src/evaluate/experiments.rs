@@ -137,7 +137,6 @@ impl EvalConfig {
     }
 }
 
-/// The episodes table's row of one episode.
 /// Shard `shard`'s part of `conditions`: a contiguous part of their episode indices in
 /// the experiment's order (condition, then episode), so the shards' rows joined in shard
 /// order are the rows of one run.
@@ -171,6 +170,7 @@ pub(super) fn shard_of(
     Ok(mine)
 }
 
+/// The episodes table's row of one episode.
 fn row(
     experiment: Experiment,
     trace: &EpisodeTrace,
