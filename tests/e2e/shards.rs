@@ -194,7 +194,7 @@ fn shards_share_the_run_directory_and_writers_wait_for_none() {
     let lock = run.join(".lock");
     std::fs::write(&lock, "").unwrap();
     let hold = |mode: &str| {
-        let mut child = std::process::Command::new("flock")
+        let child = std::process::Command::new("flock")
             .args(["--no-fork", mode, lock.to_str().unwrap(), "sleep", "30"])
             .spawn()
             .expect("flock(1) from util-linux");
