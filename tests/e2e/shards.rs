@@ -180,6 +180,13 @@ fn evaluate_in_shards_gives_the_table_of_one_run() {
         .args(["--shard", "0/2", "--compare", "."])
         .assert()
         .code(2);
+    unbolt_in(&run)
+        .args(&args)
+        .args(["--gather", "4", "--trace"])
+        .arg(dir.path().join("traces"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("no trace to save"));
 }
 
 /// The lock across processes, with util-linux's flock(1) as the other process: while

@@ -58,6 +58,11 @@ fn run(cli: &Cli, mut config: Config) -> anyhow::Result<()> {
                     "--shard and --gather split static, k-sweep and dynamic; the ablation and --compare run whole"
                 )));
             }
+            if args.shards.gather.is_some() && args.trace.is_some() {
+                return Err(exit::bad_config(anyhow::anyhow!(
+                    "--gather runs no episode, so it has no trace to save: give --trace to the shards (each saves its own first episodes) or to a whole run"
+                )));
+            }
             if args.experiment == ExperimentArg::Ablation {
                 acting::ablation(global, &config)?;
             } else {
