@@ -171,6 +171,21 @@ fn evaluate_in_shards_gives_the_table_of_one_run() {
         table("summary.json") == summary,
         "the gathered summary differs"
     );
+    // Dynamic: ten conditions of two episodes, split across conditions by three shards.
+    let dynamic_ = with_config(&["evaluate", "dynamic", "--episodes", "2"]);
+    let dynamic: Vec<&str> = dynamic_.iter().map(String::as_str).collect();
+    whole(&run, &dynamic);
+    let table = |name: &str| std::fs::read(run.join("eval/dynamic").join(name)).unwrap();
+    let (rows, summary) = (table("episodes.parquet"), table("summary.json"));
+    in_shards(&run, &dynamic, 3);
+    assert!(
+        table("episodes.parquet") == rows,
+        "the gathered dynamic rows differ"
+    );
+    assert!(
+        table("summary.json") == summary,
+        "the gathered dynamic summary differs"
+    );
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run.join("manifests/evaluate-static.json")).unwrap())
             .unwrap();
