@@ -157,34 +157,30 @@ fn evaluate_in_shards_gives_the_table_of_one_run() {
             .assert()
             .success();
     }
+    // An experiment whole, then in shards: the rows and the summary, byte for byte.
+    let gathers_like_one_run = |args: &[&str], experiment: &str, shards: u32| {
+        whole(&run, args);
+        let table = |name: &str| std::fs::read(run.join("eval").join(experiment).join(name));
+        let (rows, summary) = (table("episodes.parquet"), table("summary.json"));
+        in_shards(&run, args, shards);
+        assert!(
+            table("episodes.parquet").unwrap() == rows.unwrap(),
+            "{experiment} rows"
+        );
+        assert!(
+            table("summary.json").unwrap() == summary.unwrap(),
+            "{experiment} summary"
+        );
+    };
     let static_ = with_config(&["evaluate", "static", "--episodes", "9"]);
     let args: Vec<&str> = static_.iter().map(String::as_str).collect();
-    whole(&run, &args);
-    let table = |name: &str| std::fs::read(run.join("eval/static").join(name)).unwrap();
-    let (rows, summary) = (table("episodes.parquet"), table("summary.json"));
-    in_shards(&run, &args, 4);
-    assert!(
-        table("episodes.parquet") == rows,
-        "the gathered rows differ"
-    );
-    assert!(
-        table("summary.json") == summary,
-        "the gathered summary differs"
-    );
+    gathers_like_one_run(&args, "static", 4);
     // Dynamic: ten conditions of two episodes, split across conditions by three shards.
-    let dynamic_ = with_config(&["evaluate", "dynamic", "--episodes", "2"]);
-    let dynamic: Vec<&str> = dynamic_.iter().map(String::as_str).collect();
-    whole(&run, &dynamic);
-    let table = |name: &str| std::fs::read(run.join("eval/dynamic").join(name)).unwrap();
-    let (rows, summary) = (table("episodes.parquet"), table("summary.json"));
-    in_shards(&run, &dynamic, 3);
-    assert!(
-        table("episodes.parquet") == rows,
-        "the gathered dynamic rows differ"
-    );
-    assert!(
-        table("summary.json") == summary,
-        "the gathered dynamic summary differs"
+    let dynamic = with_config(&["evaluate", "dynamic", "--episodes", "2"]);
+    gathers_like_one_run(
+        &dynamic.iter().map(String::as_str).collect::<Vec<_>>(),
+        "dynamic",
+        3,
     );
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run.join("manifests/evaluate-static.json")).unwrap())
