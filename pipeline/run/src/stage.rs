@@ -10,6 +10,10 @@ use crate::protocol::{Input, RunOptions, StageError};
 use crate::shard::{SHARDING_KEY, Shard, Sharding};
 use crate::{Manifest, RunError, RunLock, hash_path};
 
+/// How many times a shard tries the parent's shared lock, 20 ms apart, while another
+/// shard settles the parent.
+const SHARED_LOCK_TRIES: u32 = 50;
+
 /// A run directory: the root under which every stage reads and writes.
 #[derive(Debug, Clone)]
 pub struct RunDir {
@@ -80,10 +84,26 @@ impl RunDir {
     fn lock_parent(&self, what: &str) -> Result<Option<RunLock>, RunError> {
         match &self.parent {
             Some(parent) => {
+                let parent_dir = Self::new(parent);
                 // Finish or roll back what a crashed writer left in the parent first,
                 // unless other shards already read it (they did so before starting).
-                Self::new(parent).settle()?;
-                crate::lock::acquire_shared(parent, what).map(Some)
+                // Only then is the exclusive lock tried, so shards starting together do
+                // not meet each other's settling but after a crash.
+                if parent_dir.staging_root().exists() {
+                    parent_dir.settle()?;
+                }
+                // Another shard's settling holds the lock alone for a moment: try again
+                // for up to a second before calling the directory busy.
+                let mut tries = 0;
+                loop {
+                    match crate::lock::acquire_shared(parent, what) {
+                        Err(RunError::Busy { .. }) if tries < SHARED_LOCK_TRIES => {
+                            tries += 1;
+                            std::thread::sleep(std::time::Duration::from_millis(20));
+                        }
+                        other => return other.map(Some),
+                    }
+                }
             }
             None => Ok(None),
         }
