@@ -1,5 +1,7 @@
 //! Each stage's command: turn flags into params over the config, run the stage, report.
 
+use std::path::{Path, PathBuf};
+
 use anyhow::Context;
 use unbolt_run::{Classify, Done, RunDir, RunOptions, Sharding, Stage, layout};
 use unbolt_sim::{Simulate, SimulateConfig};
@@ -38,18 +40,12 @@ where
     })
 }
 
-/// Where a stage's output `rel` is after a run with `sharding`: in the shard's own run
-/// directory for a shard, else in the run directory.
-pub fn written_to(
-    global: &GlobalArgs,
-    stage: &str,
-    sharding: Option<Sharding>,
-    rel: &str,
-) -> std::path::PathBuf {
-    match sharding {
-        Some(Sharding::Part(shard)) => global.run_dir.join(shard.rel_dir(stage)).join(rel),
-        _ => global.run_dir.join(rel),
-    }
+/// Where `stage`'s output `rel` is after it ran: in the shard's own run directory for a
+/// shard, else in the run directory (the runner's rule, `RunDir::for_sharding`).
+pub fn written_to<S: Stage>(global: &GlobalArgs, stage: &S, rel: impl AsRef<Path>) -> PathBuf {
+    RunDir::new(&global.run_dir)
+        .for_sharding(&stage.manifest_name(), stage.sharding())
+        .path(rel)
 }
 
 /// `unbolt simulate`.
@@ -81,7 +77,7 @@ pub fn simulate(
         summary.episodes_written,
         summary.images,
         summary.files.len(),
-        written_to(global, layout::RAW.made_by, sharding, layout::RAW.path).display(),
+        written_to(global, &stage, layout::RAW.path).display(),
         types.join(", ")
     );
     if summary.episodes_dropped_repeated > 0 {
@@ -136,13 +132,7 @@ pub fn ingest(
         summary.images,
         summary.files.len(),
         summary.bytes_read as f64 / 1e6,
-        written_to(
-            global,
-            layout::DATASET.made_by,
-            sharding,
-            layout::DATASET.path
-        )
-        .display()
+        written_to(global, &stage, layout::DATASET.path).display()
     );
     for skip in &summary.skipped {
         tracing::warn!(

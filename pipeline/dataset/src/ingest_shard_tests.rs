@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
 use unbolt_run::{RunDir, RunOptions, Shard, Sharding, StageError};
-use unbolt_schemas::{EpisodeRow, GroundTruthRow, ImageRow, StepRow, Table, Topics};
+use unbolt_schemas::{EpisodeRow, GroundTruthRow, ImageRow, StepRow, Table};
 
-use crate::ingest_tests::Bag;
+use crate::ingest_tests::{Bag, simulate_into};
 use crate::{DatasetError, Ingest, IngestConfig, IngestSummary, read_rows};
 
 fn run_ingest(
@@ -33,24 +33,7 @@ fn in_shards(
 }
 
 fn simulate(run: &Path) {
-    let sim = unbolt_sim::SimParams {
-        recorder: unbolt_sim::RecorderParams {
-            episodes_per_file: 3,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
-    let config = unbolt_sim::SimulateConfig {
-        simulate: unbolt_sim::SimulateParams {
-            episodes: 10,
-            seed: 6,
-        },
-        sim,
-        topics: Topics::default(),
-    };
-    let bar = ProgressBar::hidden();
-    let stage = unbolt_sim::Simulate::new(config, &bar);
-    unbolt_run::run(&RunDir::new(run), &stage, &RunOptions::new("t", "")).unwrap();
+    simulate_into(run, 10, 3, 6);
 }
 
 fn same_rows<T: Table + PartialEq + std::fmt::Debug>(a: &Path, b: &Path) {

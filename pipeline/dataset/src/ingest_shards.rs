@@ -41,12 +41,11 @@ pub(crate) fn gather(ctx: &StageContext) -> Result<(Dataset, IngestSummary), Dat
     let images_dir = ctx.output(layout::IMAGES.path)?;
     std::fs::create_dir_all(&images_dir).map_err(|e| DatasetError::io(&images_dir, e))?;
     for shard in ctx.shards() {
-        let part: IngestSummary =
-            serde_json::from_value(shard.manifest.summary.clone()).map_err(|source| {
-                DatasetError::ShardSummary {
-                    path: shard.root.clone(),
-                    source,
-                }
+        let part: IngestSummary = shard
+            .summary()
+            .map_err(|source| DatasetError::ShardSummary {
+                path: shard.root.clone(),
+                source,
             })?;
         let episodes = read_rows::<EpisodeRow>(&shard.root.join(EpisodeRow::PATH))?;
         for episode in &episodes {
@@ -89,8 +88,8 @@ fn link_images(shard: &ShardRun, to: &Path) -> Result<(), DatasetError> {
             continue;
         };
         let target = to.join(name);
-        std::fs::hard_link(&path, &target)
-            .or_else(|_| std::fs::copy(&path, &target).map(|_| ()))
+        shard
+            .link(&path, &target)
             .map_err(|e| DatasetError::io(&target, e))?;
     }
     Ok(())

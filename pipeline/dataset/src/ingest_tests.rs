@@ -196,29 +196,39 @@ fn fails_with(
     assert!(!run.path().join(".staging").exists());
 }
 
-#[test]
-fn simulated_bags_round_trip_into_the_tables() {
-    let run = tempfile::tempdir().unwrap();
-    let rd = RunDir::new(run.path());
+/// Records `episodes` demonstrations of `seed`, `per_file` to a file, into `run`'s raw/;
+/// returns the simulator's parameters.
+pub(crate) fn simulate_into(
+    run: &Path,
+    episodes: u64,
+    per_file: u32,
+    seed: u64,
+) -> unbolt_sim::SimParams {
     let sim = unbolt_sim::SimParams {
         recorder: unbolt_sim::RecorderParams {
-            episodes_per_file: 5,
+            episodes_per_file: per_file,
             ..Default::default()
         },
         ..Default::default()
     };
-    let sim_params = unbolt_sim::SimulateParams {
-        episodes: 12,
-        seed: 4,
-    };
-    let bar = ProgressBar::hidden();
-    let options = RunOptions::new("t", "");
     let simulate = unbolt_sim::SimulateConfig {
-        simulate: sim_params,
+        simulate: unbolt_sim::SimulateParams { episodes, seed },
         sim: sim.clone(),
         topics: Topics::default(),
     };
-    unbolt_run::run(&rd, &unbolt_sim::Simulate::new(simulate, &bar), &options).unwrap();
+    let bar = ProgressBar::hidden();
+    let stage = unbolt_sim::Simulate::new(simulate, &bar);
+    unbolt_run::run(&RunDir::new(run), &stage, &RunOptions::new("t", "")).unwrap();
+    sim
+}
+
+#[test]
+fn simulated_bags_round_trip_into_the_tables() {
+    let run = tempfile::tempdir().unwrap();
+    let rd = RunDir::new(run.path());
+    let sim = simulate_into(run.path(), 12, 5, 4);
+    let bar = ProgressBar::hidden();
+    let options = RunOptions::new("t", "");
     let done = unbolt_run::run(
         &rd,
         &Ingest::new(IngestConfig::default(), vec![], &bar),

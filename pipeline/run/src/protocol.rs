@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::layout::Artifact;
-use crate::shard::{SHARDED_INPUTS_KEY, SHARDING_KEY, Shard, Sharding};
+use crate::shard::{SHARDED_INPUTS_KEY, SHARDING_KEY, Shard, Sharding, shard_command};
 use crate::{Manifest, RunDir, RunError, StageContext};
 
 /// What kind of failure an error is, for the command line's exit code.
@@ -318,19 +318,19 @@ pub fn run<S: Stage>(
         map.insert(SHARDED_INPUTS_KEY.into(), declared.into());
     }
     let command = stage.command().into_owned();
-    let (dir, gather) = match sharding {
-        None => (Cow::Borrowed(run), None),
-        Some(Sharding::Part(shard)) => (Cow::Owned(run.shard(&name, shard)), None),
+    let gather = match sharding {
         Some(Sharding::Gather { shards }) => {
             for shard in Shard::all(shards) {
                 inputs.extend(outputs.iter().map(|output| Input::Shard {
                     path: shard.rel_dir(&name).join(output),
-                    made_by: format!("{command} --shard {shard}"),
+                    made_by: shard_command(&command, shard),
                 }));
             }
-            (Cow::Borrowed(run), Some((shards, command)))
+            Some((shards, command))
         }
+        _ => None,
     };
+    let dir = run.for_sharding(&name, sharding);
     let plan = crate::stage::Plan {
         name: name.clone(),
         version: S::VERSION,

@@ -72,6 +72,11 @@ impl Shard {
     }
 }
 
+/// The command that makes `shard` of the stage run by `command` (e.g. `evaluate static`).
+pub(crate) fn shard_command(command: &str, shard: Shard) -> String {
+    format!("{command} --shard {shard}")
+}
+
 impl fmt::Display for Shard {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{}/{}", self.index, self.count)

@@ -7,7 +7,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use crate::commit::{CommitError, CommitPaths, Faults, Journal, commit, remove_if_exists};
 use crate::protocol::{Input, RunOptions, StageError};
-use crate::shard::{SHARDING_KEY, Shard, Sharding};
+use crate::shard::{SHARDING_KEY, Shard, Sharding, shard_command};
 use crate::{Manifest, RunError, RunLock, hash_path};
 
 /// How many times a shard tries the parent's shared lock, 20 ms apart, while another
@@ -37,6 +37,15 @@ impl RunDir {
         Self {
             root: self.root.join(shard.rel_dir(stage)),
             parent: Some(self.root.clone()),
+        }
+    }
+
+    /// Where a run of the stage whose manifest is `stage` writes with `sharding`: the
+    /// shard's run directory for a part, this one otherwise (a whole run, a gather).
+    pub fn for_sharding(&self, stage: &str, sharding: Option<Sharding>) -> Self {
+        match sharding {
+            Some(Sharding::Part(shard)) => self.shard(stage, shard),
+            _ => self.clone(),
         }
     }
 
@@ -151,6 +160,20 @@ pub struct ShardRun {
     pub root: PathBuf,
     /// Its manifest (its summary is the shard's part of the work).
     pub manifest: Manifest,
+}
+
+impl ShardRun {
+    /// The shard's summary, as the stage's summary type.
+    pub fn summary<T: serde::de::DeserializeOwned>(&self) -> Result<T, serde_json::Error> {
+        serde_json::from_value(self.manifest.summary.clone())
+    }
+
+    /// Puts the shard's file `rel` at `to` (in the gather's staging area): a hard link
+    /// (both lie in the run directory), or a copy where the file system has none.
+    pub fn link(&self, rel: impl AsRef<Path>, to: &Path) -> std::io::Result<()> {
+        let from = self.root.join(rel);
+        std::fs::hard_link(&from, to).or_else(|_| std::fs::copy(&from, to).map(|_| ()))
+    }
 }
 
 /// What the stage's body sees: where to write each output, and where its inputs are.
@@ -332,7 +355,7 @@ fn check_shards(
         let mismatch = |problem: String| RunError::ShardMismatch {
             stage: plan.name.clone(),
             shard,
-            command: format!("{command} --shard {shard}"),
+            command: shard_command(command, shard),
             problem,
         };
         let manifest_path = dir.manifest_path(&plan.name);
@@ -340,7 +363,7 @@ fn check_shards(
             return Err(RunError::MissingInput {
                 stage: plan.name.clone(),
                 path: manifest_path,
-                made_by: Some(format!("{command} --shard {shard}")),
+                made_by: Some(shard_command(command, shard)),
             });
         };
         let mut expected = plan.config.clone();

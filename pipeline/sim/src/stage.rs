@@ -140,12 +140,19 @@ impl<'a> Simulate<'a> {
         std::fs::create_dir_all(&raw).map_err(|source| SimError::Io { path: raw, source })?;
         let mut summary = SimulateSummary::default();
         for shard in ctx.shards() {
-            let mut part = shard_summary(shard)?;
+            let mut part: SimulateSummary =
+                shard.summary().map_err(|source| SimError::ShardSummary {
+                    path: shard.root.clone(),
+                    source,
+                })?;
             // The files are those the shard's raw/ holds (its hash was checked), not
             // those its summary lists.
             part.files = shard_files(shard)?;
             for file in &part.files {
-                link_or_copy(&shard.root.join(file), &ctx.output(file)?)?;
+                let to = ctx.output(file)?;
+                shard
+                    .link(file, &to)
+                    .map_err(|source| SimError::Io { path: to, source })?;
             }
             summary.add(part);
         }
@@ -156,15 +163,6 @@ impl<'a> Simulate<'a> {
         }
         Ok(summary)
     }
-}
-
-fn shard_summary(shard: &ShardRun) -> Result<SimulateSummary, SimError> {
-    serde_json::from_value(shard.manifest.summary.clone()).map_err(|source| {
-        SimError::ShardSummary {
-            path: shard.root.clone(),
-            source,
-        }
-    })
 }
 
 /// The files of a shard's `raw/`, as `raw/<name>`, in name order.
@@ -181,17 +179,6 @@ fn shard_files(shard: &ShardRun) -> Result<Vec<String>, SimError> {
     }
     names.sort();
     Ok(names)
-}
-
-/// `to` as a hard link of `from` (both lie in the run directory), or a copy where the
-/// file system has no links.
-fn link_or_copy(from: &std::path::Path, to: &std::path::Path) -> Result<(), SimError> {
-    std::fs::hard_link(from, to)
-        .or_else(|_| std::fs::copy(from, to).map(|_| ()))
-        .map_err(|source| SimError::Io {
-            path: to.to_path_buf(),
-            source,
-        })
 }
 
 impl Stage for Simulate<'_> {
@@ -390,16 +377,19 @@ mod tests {
 
     use super::*;
 
-    fn simulate_into(dir: &std::path::Path, sim: &SimParams, episodes: u64) -> SimulateSummary {
-        let config = SimulateConfig {
+    fn config(sim: &SimParams, episodes: u64) -> SimulateConfig {
+        SimulateConfig {
             simulate: SimulateParams { episodes, seed: 5 },
             sim: sim.clone(),
             topics: Topics::default(),
-        };
+        }
+    }
+
+    fn simulate_into(dir: &std::path::Path, sim: &SimParams, episodes: u64) -> SimulateSummary {
         let bar = ProgressBar::hidden();
         unbolt_run::run(
             &RunDir::new(dir),
-            &Simulate::new(config, &bar),
+            &Simulate::new(config(sim, episodes), &bar),
             &RunOptions::new("test", ""),
         )
         .unwrap()
@@ -429,14 +419,7 @@ mod tests {
         let mut sim = SimParams::default();
         sim.recorder.episodes_per_file = 7;
         let whole = simulate_into(one.path(), &sim, 20);
-        let config = SimulateConfig {
-            simulate: SimulateParams {
-                episodes: 20,
-                seed: 5,
-            },
-            sim: sim.clone(),
-            topics: Topics::default(),
-        };
+        let config = config(&sim, 20);
         let (bar, run) = (ProgressBar::hidden(), RunDir::new(sharded.path()));
         let opts = RunOptions::new("test", "");
         let stage = |s| Simulate::new(config.clone(), &bar).sharded(Some(s));

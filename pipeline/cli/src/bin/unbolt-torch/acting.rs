@@ -401,13 +401,7 @@ pub fn evaluate(
             "up to date (use --force to run it again)"
         },
         started.elapsed().as_secs_f64(),
-        unbolt::stages::written_to(
-            global,
-            &format!("{}-{}", layout::EVAL.made_by, experiment.name()),
-            sharding,
-            &layout::EVAL.join(experiment.name()).to_string_lossy(),
-        )
-        .display()
+        unbolt::stages::written_to(global, &stage, layout::EVAL.join(experiment.name())).display()
     );
     Ok(())
 }
