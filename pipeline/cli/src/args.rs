@@ -175,8 +175,8 @@ impl Command {
 #[derive(Debug, Clone, Default, Args)]
 pub struct ShardArgs {
     /// Run only shard I of N (0 ≤ I < N): a fixed, contiguous part of the work, written
-    /// to <run-dir>/shards/<stage>/I-of-N/; shards run side by side, and then
-    /// --gather N puts them together.
+    /// to <run-dir>/shards/<stage>/I-of-N/ (<stage>: simulate, ingest, evaluate-static,
+    /// …); shards run side by side, and then --gather N puts them together.
     #[arg(long, value_name = "I/N", conflicts_with = "gather")]
     pub shard: Option<unbolt_run::Shard>,
     /// Put shards 0..N (each run with --shard I/N, the same config and this build)

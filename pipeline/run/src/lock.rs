@@ -7,7 +7,9 @@
 //! it). Commands that only read (plan, execute, view) take no lock. Within one process
 //! the lock is re-entrant, so `demo` can hold it across its whole chain of stages. The
 //! shards of a stage (`shard` module) take it *shared* on the run directory they read
-//! from, so they run side by side while no stage can write that directory.
+//! from, so they run side by side while no stage can write that directory; a shard
+//! alone tries again for up to a second (`RunDir::lock_parent`), since another shard
+//! may hold it alone for a moment to settle the directory.
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions, TryLockError};
