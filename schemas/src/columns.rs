@@ -181,6 +181,10 @@ pub mod col {
     pub const UNFAMILIAR_IMAGES: &str = "unfamiliar_images";
     /// States whose camera reading the episode came to doubt.
     pub const DOUBTED_STATES: &str = "doubted_states";
+    /// The primitives' letters, an unnecessary one in lower case.
+    pub const SEQUENCE: &str = "sequence";
+    /// Primitives not necessary in the true state they were taken in.
+    pub const UNNECESSARY_ACTIONS: &str = "unnecessary_actions";
 }
 
 /// A batch that does not hold its table's rows, or rows that do not fit its layout.

@@ -39,6 +39,11 @@ table! {
         k: u32 = col::K,
         /// Primitives executed.
         actions: u32 = col::ACTIONS,
+        /// Their letters in order, an unnecessary one in lower case: `APpMID` is an
+        /// episode whose second Push was not needed.
+        sequence: String = col::SEQUENCE,
+        /// Primitives that were not necessary in the true state they were taken in.
+        unnecessary_actions: u32 = col::UNNECESSARY_ACTIONS,
         /// The true minimal number of primitives.
         minimal_actions: u32 = col::MINIMAL_ACTIONS,
         /// Re-plans.

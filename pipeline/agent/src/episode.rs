@@ -347,6 +347,14 @@ impl<'a> Episode<'a> {
         (total > 0.0).then(|| predicted / total)
     }
 
+    /// The trusted cluster the last belief holds most mass on (None when it holds none on
+    /// any).
+    fn most_believed_trusted(&self) -> Option<usize> {
+        (0..self.space.k)
+            .filter(|&c| !self.doubted[c] && self.belief[c] > 0.0)
+            .max_by(|&a, &b| self.belief[a].total_cmp(&self.belief[b]))
+    }
+
     /// Begins to doubt cluster `state`; false when it is no cluster, is doubted already
     /// or is the last one trusted.
     fn doubt(&mut self, state: usize) -> bool {
@@ -540,11 +548,29 @@ impl<'a> Episode<'a> {
                 *n += 1;
                 looping = self.exec.loop_fallback > 0 && *n >= self.exec.loop_fallback;
             }
-            if looping && self.exec.on_loop == LoopResponse::Doubt && self.doubt(from) {
+            let doubting = matches!(
+                self.exec.on_loop,
+                LoopResponse::Doubt | LoopResponse::Escalate
+            );
+            if looping && doubting && self.doubt(from) {
                 doubted = Some(from);
                 believed = self.believed(&seen, action, doubted);
                 if let Some(b) = &believed {
                     distribution.assign(b);
+                }
+            } else if looping && self.exec.on_loop == LoopResponse::Escalate && self.doubted[from] {
+                if let Some(next) = self.most_believed_trusted()
+                    && self.doubt(next)
+                {
+                    doubted = Some(next);
+                    believed = self.ops.and_then(|ops| {
+                        let scores = seen.log_scores.as_ref()?;
+                        ops.operators()
+                            .ground_excluding(scores.view(), &self.doubted)
+                    });
+                    if let Some(b) = &believed {
+                        distribution.assign(b);
+                    }
                 }
             }
             self.belief = distribution.clone();

@@ -139,6 +139,22 @@ pub struct EpisodeTrace {
 }
 
 impl EpisodeTrace {
+    /// The primitives' letters in order, an unnecessary one in lower case (`APpMID`: the
+    /// second Push was not needed).
+    pub fn sequence(&self) -> String {
+        self.steps
+            .iter()
+            .map(|s| {
+                let letter = s.action.letter();
+                if s.necessary {
+                    letter
+                } else {
+                    letter.to_ascii_lowercase()
+                }
+            })
+            .collect()
+    }
+
     /// An episode with no step yet.
     pub(crate) fn new(episode_id: String, policy: Policy, goal: Goal) -> Self {
         Self {
@@ -271,6 +287,46 @@ mod tests {
         Operators::from_file(file).unwrap()
     }
 
+    /// Operators of three clusters (c0 misaligned and clear, c1 aligned and clear, c2
+    /// blocked) from the four minimal demonstrations AID, AMID, APID, APMID.
+    fn three_states() -> Operators {
+        use Primitive::*;
+        let demo = |images: &[(Primitive, usize)]| {
+            let mut d = vec![DemoStep {
+                action: None,
+                observed: Observed::Symbol(Symbol::S0),
+            }];
+            d.extend(images.iter().map(|&(a, c)| DemoStep {
+                action: Some(a),
+                observed: Observed::Image(c),
+            }));
+            d.extend(
+                [(Insert, Symbol::S1), (Disassemble, Symbol::S2)].map(|(a, s)| DemoStep {
+                    action: Some(a),
+                    observed: Observed::Symbol(s),
+                }),
+            );
+            d
+        };
+        let demos = [
+            demo(&[(Approach, 1)]),
+            demo(&[(Approach, 0), (Mate, 1)]),
+            demo(&[(Approach, 2), (Push, 1)]),
+            demo(&[(Approach, 2), (Push, 0), (Mate, 1)]),
+        ];
+        let m = build_matrices(3, &demos).unwrap();
+        let points = Array2::from_shape_fn((60, 2), |(i, j)| {
+            (i % 3) as f64 * 5.0 + ((i * 7 + j * 3) % 11) as f64 * 0.1
+        });
+        let gmm = fit_gmm(&points, 3, &GmmParams::default(), 0).unwrap();
+        let encoder = EncoderRef {
+            path: "model".into(),
+            hash: "test".into(),
+        };
+        let file = OperatorsFile::new(&m, gmm, encoder, serde_json::json!({}));
+        Operators::from_file(file).unwrap()
+    }
+
     /// Returns the scripted distributions, one per image, in order.
     struct Scripted {
         operators: Operators,
@@ -337,6 +393,7 @@ mod tests {
         let necessary: Vec<bool> = t.steps.iter().map(|s| s.necessary).collect();
         assert_eq!(necessary, [true, true, false, true]);
         assert_eq!(t.unnecessary_actions, 1);
+        assert_eq!(t.sequence(), "AMmI");
         assert!(!t.rigorous_success && !t.strict_rigorous_success);
         assert!(!t.budget_exhausted);
     }
@@ -485,7 +542,7 @@ mod tests {
         let clusters = [0; 8];
         let contingent = contingent();
         let doubt = ExecParams::default();
-        assert_eq!(doubt.on_loop, LoopResponse::Doubt);
+        assert_eq!(doubt.on_loop, LoopResponse::Escalate);
         let t = ami(&scripted(true, &clusters), &doubt, &contingent);
         let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
         // The third Mate that leaves c0 as it was: c0 is doubted, and the image is
@@ -513,6 +570,51 @@ mod tests {
             "{t:#?}"
         );
         assert_eq!(t.doubted_states, 0);
+    }
+
+    #[test]
+    fn a_loop_that_comes_back_on_a_doubted_state_escalates_the_doubt() {
+        use Primitive::*;
+        // API: the bolt is blocked, but every image reads "aligned and clear" (c1), the
+        // second reading "misaligned" (c0) just above "blocked" (c2).
+        let misread = || Scripted {
+            operators: three_states(),
+            queue: RefCell::new(vec![vec![0.06, 0.9, 0.04]; 12].into()),
+        };
+        let run = |on_loop| {
+            let exec = ExecParams {
+                on_loop,
+                ..ExecParams::default()
+            };
+            let mut sim = sim(StaticType::Api, 0);
+            run_episode(
+                &mut sim,
+                Policy::Ours,
+                Some(&misread()),
+                &exec,
+                &contingent(),
+            )
+            .unwrap()
+        };
+        // Doubt: three failed Inserts rule c1 out, the second reading says Mate, and from
+        // there the prediction (Mate aligns) brings c1 back: Push is never tried.
+        let t = run(LoopResponse::Doubt);
+        assert!(
+            !t.steps.iter().any(|s| s.action == Push),
+            "{}",
+            t.sequence()
+        );
+        assert!(!t.success && t.budget_exhausted && t.doubted_states == 1);
+        // Escalate: the loop on c1 comes back after Mate, so c0 is doubted too (the
+        // state the episode believed most among the trusted ones), c2 is left, and the
+        // agent pushes.
+        let t = run(LoopResponse::Escalate);
+        let doubted: Vec<usize> = t.steps.iter().filter_map(|s| s.doubted).collect();
+        assert_eq!(doubted, [1, 0], "{}", t.sequence());
+        let first_push = t.steps.iter().position(|s| s.action == Push);
+        let escalated = t.steps.iter().position(|s| s.doubted == Some(0));
+        assert_eq!(first_push, escalated.map(|i| i + 1), "{}", t.sequence());
+        assert!(t.steps[first_push.unwrap()].necessary, "{}", t.sequence());
     }
 
     #[test]

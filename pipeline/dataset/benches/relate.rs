@@ -9,8 +9,8 @@
 use std::collections::HashMap;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use unbolt_dataset::{class_relations, classify, pair_counts, pairs};
-use unbolt_schemas::{ObservationKind, Primitive, SequenceType, StepRow, Symbol};
+use unbolt_dataset::{class_relations, classify, demonstration_steps, pair_counts, pairs};
+use unbolt_schemas::{SequenceType, StepRow};
 
 /// Steps of `episodes` demonstrations cycling through typical sequence types.
 fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, SequenceType>) {
@@ -21,35 +21,12 @@ fn synthetic(episodes: usize) -> (Vec<StepRow>, HashMap<String, SequenceType>) {
     for e in 0..episodes {
         let ty = kinds[e % kinds.len()];
         let id = format!("ep-{e:07}");
-        let n = ty.len();
-        steps.push(StepRow {
-            episode_id: id.clone(),
-            step: 0,
-            action: None,
-            observation: ObservationKind::Symbol,
-            symbol: Some(Symbol::S0),
-            image_id: None,
-            log_time_ns: 0,
-        });
-        for (i, c) in ty.chars().enumerate() {
-            let is_image = i + 2 < n;
-            steps.push(StepRow {
-                episode_id: id.clone(),
-                step: i as u32 + 1,
-                action: Some(Primitive::from_letter(c).unwrap()),
-                observation: if is_image {
-                    ObservationKind::Image
-                } else {
-                    ObservationKind::Symbol
-                },
-                symbol: None,
-                image_id: is_image.then(|| {
-                    image += 1;
-                    image
-                }),
-                log_time_ns: 0,
-            });
-        }
+        let demonstration = demonstration_steps(&id, ty, image);
+        image += demonstration
+            .iter()
+            .filter(|s| s.image_id.is_some())
+            .count() as u64;
+        steps.extend(demonstration);
         types.insert(id, ty.parse().unwrap());
     }
     (steps, types)

@@ -27,6 +27,7 @@ mod relations;
 mod ros_field;
 mod ros_types;
 mod source;
+mod synthetic;
 
 #[cfg(test)]
 mod assemble_tests;
@@ -59,6 +60,7 @@ pub use relations::{Classes, PairsInfo, Retries, class_relations, classify, pair
 pub use ros_field::FieldReader;
 pub use ros_types::{normalize_type, unsupported_encoding};
 pub use source::{SourceKind, SourceParams, Word};
+pub use synthetic::demonstration_steps;
 pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, write_table};
 
 use std::path::{Path, PathBuf};

@@ -323,43 +323,6 @@ fn sample_pairs(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use unbolt_schemas::{ObservationKind, Symbol};
-
-    /// Steps of one episode with the given letters; images after every primitive but the
-    /// last two (Insert → s1, Disassemble → s2), numbered from `first_image`.
-    fn episode(id: &str, letters: &str, first_image: u64) -> Vec<StepRow> {
-        let n = letters.len();
-        let mut steps = vec![StepRow {
-            episode_id: id.into(),
-            step: 0,
-            action: None,
-            observation: ObservationKind::Symbol,
-            symbol: Some(Symbol::S0),
-            image_id: None,
-            log_time_ns: 0,
-        }];
-        let mut img = first_image;
-        for (i, c) in letters.chars().enumerate() {
-            let image = i + 2 < n;
-            steps.push(StepRow {
-                episode_id: id.into(),
-                step: i as u32 + 1,
-                action: Some(Primitive::from_letter(c).unwrap()),
-                observation: if image {
-                    ObservationKind::Image
-                } else {
-                    ObservationKind::Symbol
-                },
-                symbol: (!image).then_some(if i + 1 == n { Symbol::S2 } else { Symbol::S1 }),
-                image_id: image.then(|| {
-                    img += 1;
-                    img - 1
-                }),
-                log_time_ns: i as i64,
-            });
-        }
-        steps
-    }
 
     fn dataset() -> (Vec<StepRow>, HashMap<String, SequenceType>) {
         let mut steps = Vec::new();
@@ -370,7 +333,7 @@ mod tests {
             .enumerate()
         {
             let id = format!("e{i}");
-            let ep = episode(&id, ty, next);
+            let ep = crate::demonstration_steps(&id, ty, next);
             next += ep.iter().filter(|s| s.image_id.is_some()).count() as u64;
             steps.extend(ep);
             types.insert(id, ty.parse().unwrap());

@@ -42,13 +42,19 @@ pub enum LoopResponse {
     /// episode and plan again. An image grounded in a doubted state then tells nothing:
     /// it is taken to be what the episode's model predicts after the primitive from the
     /// last belief (at the step the doubt begins, without the state just ruled out).
-    #[default]
     Doubt,
+    /// Doubt as above, and when the loop comes back on a state already doubted (the
+    /// state the doubt fell back to misleads as well), also doubt the state the episode
+    /// believed most, among those it still trusts, before the looping primitive: the
+    /// image is then the PSG over the states left.
+    #[default]
+    Escalate,
 }
 
 unbolt_schemas::vocabulary!(LoopResponse {
     Sequence => "sequence": "contingent mode: plan the state with Algorithm 1's sequence",
     Doubt => "doubt": "doubt the camera's reading of the state for the rest of the episode (such an image is taken to be what the model predicts) and plan again",
+    Escalate => "escalate": "doubt, and when the loop comes back on a doubted state, also doubt the trusted state believed most before it",
 });
 
 /// The `[execute]` config table.
@@ -67,7 +73,7 @@ pub struct ExecParams {
     /// After a primitive has left the grounded state unchanged this many times in an
     /// episode, the episode responds by `execute.on_loop`; 0 never does. Default 3.
     pub loop_fallback: usize,
-    /// What an episode does then. Default doubt.
+    /// What an episode does then. Default escalate.
     pub on_loop: LoopResponse,
 }
 
@@ -97,7 +103,7 @@ impl Default for ExecParams {
             step_budget: 10,
             experience_weight: 0.25,
             loop_fallback: 3,
-            on_loop: LoopResponse::Doubt,
+            on_loop: LoopResponse::Escalate,
         }
     }
 }

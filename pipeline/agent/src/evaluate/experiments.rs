@@ -193,6 +193,8 @@ fn row(
         rigorous_success: trace.rigorous_success,
         strict_rigorous_success: trace.strict_rigorous_success,
         actions: trace.actions as u32,
+        sequence: trace.sequence(),
+        unnecessary_actions: trace.unnecessary_actions as u32,
         minimal_actions: trace.minimal_actions as u32,
         replans: trace.replans as u32,
         below_threshold_plans: trace.below_threshold_plans as u32,

@@ -435,6 +435,8 @@ mod tests {
             rigorous_success: rigorous,
             strict_rigorous_success: rigorous && !rectified,
             actions: 3,
+            sequence: "AID".into(),
+            unnecessary_actions: u32::from(!rigorous),
             minimal_actions: 3,
             replans: u32::from(rectified),
             below_threshold_plans: below,
