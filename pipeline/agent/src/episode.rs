@@ -558,19 +558,20 @@ impl<'a> Episode<'a> {
                 if let Some(b) = &believed {
                     distribution.assign(b);
                 }
-            } else if looping && self.exec.on_loop == LoopResponse::Escalate && self.doubted[from] {
-                if let Some(next) = self.most_believed_trusted()
-                    && self.doubt(next)
-                {
-                    doubted = Some(next);
-                    believed = self.ops.and_then(|ops| {
-                        let scores = seen.log_scores.as_ref()?;
-                        ops.operators()
-                            .ground_excluding(scores.view(), &self.doubted)
-                    });
-                    if let Some(b) = &believed {
-                        distribution.assign(b);
-                    }
+            } else if looping
+                && self.exec.on_loop == LoopResponse::Escalate
+                && self.doubted.get(from) == Some(&true)
+                && let Some(next) = self.most_believed_trusted()
+                && self.doubt(next)
+            {
+                doubted = Some(next);
+                believed = self.ops.and_then(|ops| {
+                    let scores = seen.log_scores.as_ref()?;
+                    ops.operators()
+                        .ground_excluding(scores.view(), &self.doubted)
+                });
+                if let Some(b) = &believed {
+                    distribution.assign(b);
                 }
             }
             self.belief = distribution.clone();
