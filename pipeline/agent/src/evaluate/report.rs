@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use unbolt_schemas::EvalEpisodeRow;
+use unbolt_schemas::{EvalEpisodeRow, Primitive};
 use unbolt_sim::ScenarioKind;
 use unbolt_symbols::{Series, plot_lines};
 
@@ -42,6 +42,10 @@ pub struct Rates {
     pub overall_when_unfamiliar: f64,
     /// Wilson 95 % intervals (%) of the success rates.
     pub wilson_95: Intervals,
+    /// The unnecessary primitives these episodes took, counted by primitive (from the
+    /// episodes' `sequence`): where RSR is lost.
+    #[serde(default)]
+    pub unnecessary: BTreeMap<String, usize>,
 }
 
 /// Wilson 95 % intervals `[low, high]` (%) of the success rates of [`Rates`].
@@ -94,6 +98,14 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
     let strict_rigorous = count(&|r| r.strict_rigorous_success);
     let unfamiliar = count(&|r| r.unfamiliar_images > 0);
     let unfamiliar_success = count(&|r| r.unfamiliar_images > 0 && r.success);
+    let mut unnecessary: BTreeMap<String, usize> = BTreeMap::new();
+    for letter in rows.iter().flat_map(|r| r.sequence.chars()) {
+        if letter.is_ascii_lowercase()
+            && let Ok(p) = Primitive::from_letter(letter.to_ascii_uppercase())
+        {
+            *unnecessary.entry(p.name().to_owned()).or_default() += 1;
+        }
+    }
     Rates {
         episodes: n,
         first: pct(first),
@@ -116,7 +128,37 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
             rigorous: wilson_95(rigorous, n),
             strict_rigorous: wilson_95(strict_rigorous, n),
         },
+        unnecessary,
     }
+}
+
+/// "Push 34, Mate 20" (in the primitives' order), or "none".
+fn unnecessary_counts(r: &Rates) -> String {
+    let counts: Vec<String> = Primitive::ALL
+        .iter()
+        .filter_map(|p| {
+            r.unnecessary
+                .get(p.name())
+                .map(|n| format!("{} {n}", p.name()))
+        })
+        .collect();
+    if counts.is_empty() {
+        "none".into()
+    } else {
+        counts.join(", ")
+    }
+}
+
+/// The Markdown paragraph that counts our unnecessary primitives per group.
+fn unnecessary_paragraph<'a>(groups: impl IntoIterator<Item = (&'a str, &'a Rates)>) -> String {
+    let parts: Vec<String> = groups
+        .into_iter()
+        .map(|(name, r)| format!("{name}: {}", unnecessary_counts(r)))
+        .collect();
+    format!(
+        "\nUnnecessary primitives of ours (where RSR is lost), by primitive: {}.\n",
+        parts.join("; ")
+    )
 }
 
 /// "72.8 [69.1, 76.2]": a rate with its interval.
@@ -251,6 +293,11 @@ fn static_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentEr
             r.overall_when_unfamiliar,
         ));
     }
+    md.push_str(&unnecessary_paragraph(
+        PAPER_STATIC
+            .iter()
+            .filter_map(|p| ours.get(p.0).map(|r| (p.0, r))),
+    ));
     let labels: Vec<String> = PAPER_STATIC.iter().map(|p| p.0.to_owned()).collect();
     let line = |name: &str, f: &dyn Fn(&str) -> f64| Series {
         name: name.into(),
@@ -394,7 +441,8 @@ fn dynamic_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
     );
     let mut rates_out: BTreeMap<String, BTreeMap<String, Rates>> = BTreeMap::new();
     let mut series = Vec::new();
-    for scenario in [ScenarioKind::BoltShift, ScenarioKind::Obstacle] {
+    let scenarios = [ScenarioKind::BoltShift, ScenarioKind::Obstacle];
+    for scenario in scenarios {
         let report = scenario_report(rows, scenario);
         md.push_str(&report.markdown);
         for (policy, condition, r) in report.rates {
@@ -405,6 +453,17 @@ fn dynamic_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
         }
         series.extend(report.series);
     }
+    let per_scenario: Vec<(&str, Rates)> = scenarios
+        .iter()
+        .map(|s| {
+            let of_ours =
+                |r: &&EvalEpisodeRow| r.scenario == s.name() && is_policy(r, Policy::Ours);
+            (s.name(), rates(rows.iter().filter(of_ours)))
+        })
+        .collect();
+    md.push_str(&unnecessary_paragraph(
+        per_scenario.iter().map(|(s, r)| (*s, r)),
+    ));
     plot_lines(
         plot,
         "Dynamic environment: SSR and RSR vs σ",
@@ -435,7 +494,7 @@ mod tests {
             rigorous_success: rigorous,
             strict_rigorous_success: rigorous && !rectified,
             actions: 3,
-            sequence: "AID".into(),
+            sequence: if rigorous { "AI" } else { "AmI" }.into(),
             unnecessary_actions: u32::from(!rigorous),
             minimal_actions: 3,
             replans: u32::from(rectified),
@@ -445,6 +504,27 @@ mod tests {
             unfamiliar_images: u32::from(below > 0),
             doubted_states: 0,
         }
+    }
+
+    #[test]
+    fn unnecessary_primitives_are_counted_from_the_sequences() {
+        let mut rows = [
+            ep(true, false, true, 0),
+            ep(true, false, false, 0),
+            ep(false, true, false, 0),
+        ];
+        rows[2].sequence = "APpmppMI".into();
+        let r = rates(&rows);
+        let counts: Vec<(&str, usize)> = r
+            .unnecessary
+            .iter()
+            .map(|(k, v)| (k.as_str(), *v))
+            .collect();
+        assert_eq!(counts, [("Mate", 2), ("Push", 3)]);
+        assert_eq!(unnecessary_counts(&r), "Mate 2, Push 3");
+        assert_eq!(unnecessary_counts(&rates(&rows[..1])), "none");
+        let md = unnecessary_paragraph([("AI", &r)]);
+        assert!(md.contains("AI: Mate 2, Push 3."), "{md}");
     }
 
     #[test]
