@@ -3,7 +3,6 @@
 //! planning again, and the record of every step.
 
 use ndarray::Array1;
-use ndarray::Array2;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{
@@ -12,6 +11,7 @@ use unbolt_symbols::{
 };
 
 use crate::AgentError;
+use crate::episode_model::EpisodeModel;
 use crate::execute::{
     EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord,
 };
@@ -89,65 +89,6 @@ impl Following {
         match self {
             Self::Line { actions, next, .. } => actions.get(*next..).unwrap_or_default().to_vec(),
             Self::Tree { policy, at, left } => policy.likely_line(at, *left),
-        }
-    }
-}
-
-/// The learned P^a, updated with what this episode has shown (`execute.experience_weight`):
-/// row i of action a is (P^a[i] + w·n^a[i]) / (1 + w·Σ n^a[i]), where n^a[i, j] sums
-/// belief(i) before a × observed(j) after it over the episode's steps.
-struct EpisodeModel {
-    learned: Vec<(Primitive, Array2<f64>)>,
-    counts: Vec<Array2<f64>>,
-    current: Vec<(Primitive, Array2<f64>)>,
-    weight: f64,
-}
-
-impl EpisodeModel {
-    fn new(learned: Vec<(Primitive, &Array2<f64>)>, weight: f64) -> Self {
-        let learned: Vec<(Primitive, Array2<f64>)> =
-            learned.into_iter().map(|(a, p)| (a, p.clone())).collect();
-        Self {
-            counts: learned
-                .iter()
-                .map(|(_, p)| Array2::zeros(p.dim()))
-                .collect(),
-            current: learned.clone(),
-            learned,
-            weight,
-        }
-    }
-
-    fn transitions(&self) -> Vec<(Primitive, &Array2<f64>)> {
-        self.current.iter().map(|(a, p)| (*a, p)).collect()
-    }
-
-    /// The current P^a of one primitive.
-    fn transition(&self, action: Primitive) -> Option<&Array2<f64>> {
-        self.current
-            .iter()
-            .find(|(a, _)| *a == action)
-            .map(|(_, p)| p)
-    }
-
-    /// Counts `action` from `before` to `after` and updates that action's rows.
-    fn observe(&mut self, action: Primitive, before: &Array1<f64>, after: &Array1<f64>) {
-        let Some(a) = self.learned.iter().position(|(p, _)| *p == action) else {
-            return;
-        };
-        if self.weight <= 0.0 || before.len() != after.len() || after.sum() <= 0.0 {
-            return;
-        }
-        let (n, learned, current) = (
-            &mut self.counts[a],
-            &self.learned[a].1,
-            &mut self.current[a].1,
-        );
-        for (i, b) in before.iter().enumerate().filter(|(_, b)| **b > 0.0) {
-            n.row_mut(i).scaled_add(*b, after);
-            let total = 1.0 + self.weight * n.row(i).sum();
-            let row = (&learned.row(i) + &(self.weight * &n.row(i))) / total;
-            current.row_mut(i).assign(&row);
         }
     }
 }
@@ -486,7 +427,7 @@ impl<'a> Episode<'a> {
         }
         if !deviates && self.advance(argmax(distribution.view())) {
             let revise =
-                self.model.weight > 0.0 && matches!(self.following, Some(Following::Tree { .. }));
+                self.model.learns() && matches!(self.following, Some(Following::Tree { .. }));
             if !revise {
                 return Ok(false);
             }
@@ -627,7 +568,7 @@ impl Episode<'_> {
         self.model.observe(a, before, after);
     }
 
-    pub(crate) fn transition_for_test(&self, a: Primitive) -> Array2<f64> {
+    pub(crate) fn transition_for_test(&self, a: Primitive) -> ndarray::Array2<f64> {
         self.model.transition(a).cloned().unwrap_or_default()
     }
 }

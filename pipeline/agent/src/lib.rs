@@ -8,6 +8,7 @@
 //! - `evaluate`: the static, k-sweep and dynamic experiments as stages writing eval/.
 
 mod episode;
+mod episode_model;
 mod evaluate;
 mod execute;
 mod grounding;
