@@ -67,8 +67,10 @@ pub struct StepRecord {
     /// The observed distribution over states (PSG, or the one-hot symbol).
     pub observed_distribution: Vec<f64>,
     /// What the episode took the observation to be when it doubted some of the states
-    /// (`execute.on_loop = "doubt"`): the PSG over the states it still trusts. None when
-    /// it took the observation as it was.
+    /// (`execute.on_loop = "doubt"` or `"escalate"`): for an image grounded in a doubted
+    /// state, the model's prediction (at the step of an escalation, the PSG over the
+    /// states left); otherwise the PSG over the states it still trusts. None when it took
+    /// the observation as it was.
     #[serde(default)]
     pub believed_distribution: Option<Vec<f64>>,
     /// The state the episode began to doubt at this step, if any.

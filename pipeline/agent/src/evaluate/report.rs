@@ -42,8 +42,8 @@ pub struct Rates {
     pub overall_when_unfamiliar: f64,
     /// Wilson 95 % intervals (%) of the success rates.
     pub wilson_95: Intervals,
-    /// The unnecessary primitives these episodes took, counted by primitive (from the
-    /// episodes' `sequence`): where RSR is lost.
+    /// Per primitive, the successful episodes that took it at least once where it was
+    /// not necessary (from the episodes' `sequence`): what RSR loses, and to what.
     #[serde(default)]
     pub unnecessary: BTreeMap<String, usize>,
 }
@@ -99,11 +99,11 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
     let unfamiliar = count(&|r| r.unfamiliar_images > 0);
     let unfamiliar_success = count(&|r| r.unfamiliar_images > 0 && r.success);
     let mut unnecessary: BTreeMap<String, usize> = BTreeMap::new();
-    for letter in rows.iter().flat_map(|r| r.sequence.chars()) {
-        if letter.is_ascii_lowercase()
-            && let Ok(p) = Primitive::from_letter(letter.to_ascii_uppercase())
-        {
-            *unnecessary.entry(p.name().to_owned()).or_default() += 1;
+    for r in rows.iter().filter(|r| r.success) {
+        for p in Primitive::ALL {
+            if r.sequence.contains(p.letter().to_ascii_lowercase()) {
+                *unnecessary.entry(p.name().to_owned()).or_default() += 1;
+            }
         }
     }
     Rates {
@@ -132,7 +132,7 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
     }
 }
 
-/// "Push 34, Mate 20" (in the primitives' order), or "none".
+/// "Mate 20, Push 34" (in the primitives' order), or "none".
 fn unnecessary_counts(r: &Rates) -> String {
     let counts: Vec<String> = Primitive::ALL
         .iter()
@@ -156,7 +156,7 @@ fn unnecessary_paragraph<'a>(groups: impl IntoIterator<Item = (&'a str, &'a Rate
         .map(|(name, r)| format!("{name}: {}", unnecessary_counts(r)))
         .collect();
     format!(
-        "\nUnnecessary primitives of ours (where RSR is lost), by primitive: {}.\n",
+        "\nOur successful episodes with an unnecessary primitive (what RSR loses), by that primitive (an episode with two kinds counts under both): {}.\n",
         parts.join("; ")
     )
 }

@@ -35,19 +35,22 @@ fn unnecessary_primitives_are_counted_from_the_sequences() {
         ep(true, false, true, 0),
         ep(true, false, false, 0),
         ep(false, true, false, 0),
+        ep(false, false, false, 0),
     ];
     rows[2].sequence = "APpmppMI".into();
+    rows[3].sequence = "APpppppppp".into();
     let r = rates(&rows);
+    // Successful episodes only (the fourth failed), each once per kind.
     let counts: Vec<(&str, usize)> = r
         .unnecessary
         .iter()
         .map(|(k, v)| (k.as_str(), *v))
         .collect();
-    assert_eq!(counts, [("Mate", 2), ("Push", 3)]);
-    assert_eq!(unnecessary_counts(&r), "Mate 2, Push 3");
+    assert_eq!(counts, [("Mate", 2), ("Push", 1)]);
+    assert_eq!(unnecessary_counts(&r), "Mate 2, Push 1");
     assert_eq!(unnecessary_counts(&rates(&rows[..1])), "none");
     let md = unnecessary_paragraph([("AI", &r)]);
-    assert!(md.contains("AI: Mate 2, Push 3."), "{md}");
+    assert!(md.contains("AI: Mate 2, Push 1."), "{md}");
 }
 
 #[test]
