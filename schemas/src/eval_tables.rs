@@ -1,7 +1,7 @@
 //! The evaluation's table: one row per executed episode, in `eval/<experiment>/`.
 
 use crate::table::table;
-use crate::{Policy, col};
+use crate::{Policy, Primitive, col};
 
 table! {
     /// One evaluated episode.
@@ -56,5 +56,13 @@ table! {
         unfamiliar_images: u32 = col::UNFAMILIAR_IMAGES,
         /// States whose camera reading the episode came to doubt (`execute.on_loop`).
         doubted_states: u32 = col::DOUBTED_STATES,
+    }
+}
+
+impl EvalEpisodeRow {
+    /// Whether the episode took `primitive` at least once where it was not necessary
+    /// (its `sequence` holds the primitive's lower-case letter).
+    pub fn took_unnecessary(&self, primitive: Primitive) -> bool {
+        self.sequence.contains(primitive.marked_letter(false))
     }
 }

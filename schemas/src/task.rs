@@ -102,6 +102,16 @@ impl Primitive {
         }
     }
 
+    /// Its letter in an evaluated episode's `sequence`: upper case where it was
+    /// necessary in the true state it was taken in, lower case where it was not.
+    pub fn marked_letter(self, necessary: bool) -> char {
+        if necessary {
+            self.letter()
+        } else {
+            self.letter().to_ascii_lowercase()
+        }
+    }
+
     /// The primitive a sequence-type letter stands for.
     pub fn from_letter(letter: char) -> Result<Self, ParseError> {
         Self::ALL

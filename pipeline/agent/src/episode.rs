@@ -261,14 +261,45 @@ impl<'a> Episode<'a> {
         if !self.doubted.contains(&true) {
             return None;
         }
-        let scores = seen.log_scores.as_ref()?;
+        seen.log_scores.as_ref()?;
         let misread = self.doubted.get(argmax(seen.distribution.view())) == Some(&true);
         if misread && let Some(predicted) = self.predicted_on_clusters(action, just_doubted) {
             return Some(predicted);
         }
+        self.trusted_psg(seen)
+    }
+
+    /// The PSG of `seen` over the trusted clusters, from the mixture's scores (None for
+    /// a symbol or without operators).
+    fn trusted_psg(&self, seen: &Seen) -> Option<Array1<f64>> {
+        let scores = seen.log_scores.as_ref()?;
         self.ops?
             .operators()
             .ground_excluding(scores.view(), &self.doubted)
+    }
+
+    /// The response to a loop of `action` from cluster `from` (`execute.on_loop`): the
+    /// cluster the episode begins to doubt and what it takes the observation to be then;
+    /// None when it doubts nothing new. `doubt` and `escalate` doubt `from`; when `from`
+    /// is doubted already, `escalate` doubts the trusted cluster the last belief held
+    /// most and takes the image as the PSG over the clusters left.
+    fn respond_to_loop(
+        &mut self,
+        from: usize,
+        seen: &Seen,
+        action: Primitive,
+    ) -> Option<(usize, Option<Array1<f64>>)> {
+        if self.exec.on_loop == LoopResponse::Sequence {
+            return None;
+        }
+        if self.doubt(from) {
+            return Some((from, self.believed(seen, action, Some(from))));
+        }
+        if self.exec.on_loop != LoopResponse::Escalate || self.doubted.get(from) != Some(&true) {
+            return None;
+        }
+        let next = self.most_believed_trusted()?;
+        self.doubt(next).then(|| (next, self.trusted_psg(seen)))
     }
 
     /// The last belief times the episode's P^action, kept to the clusters other than
@@ -489,28 +520,9 @@ impl<'a> Episode<'a> {
                 *n += 1;
                 looping = self.exec.loop_fallback > 0 && *n >= self.exec.loop_fallback;
             }
-            let doubting = matches!(
-                self.exec.on_loop,
-                LoopResponse::Doubt | LoopResponse::Escalate
-            );
-            if looping && doubting && self.doubt(from) {
-                doubted = Some(from);
-                believed = self.believed(&seen, action, doubted);
-                if let Some(b) = &believed {
-                    distribution.assign(b);
-                }
-            } else if looping
-                && self.exec.on_loop == LoopResponse::Escalate
-                && self.doubted.get(from) == Some(&true)
-                && let Some(next) = self.most_believed_trusted()
-                && self.doubt(next)
-            {
-                doubted = Some(next);
-                believed = self.ops.and_then(|ops| {
-                    let scores = seen.log_scores.as_ref()?;
-                    ops.operators()
-                        .ground_excluding(scores.view(), &self.doubted)
-                });
+            if looping && let Some((state, taken_as)) = self.respond_to_loop(from, &seen, action) {
+                doubted = Some(state);
+                believed = taken_as;
                 if let Some(b) = &believed {
                     distribution.assign(b);
                 }

@@ -146,14 +146,7 @@ impl EpisodeTrace {
     pub fn sequence(&self) -> String {
         self.steps
             .iter()
-            .map(|s| {
-                let letter = s.action.letter();
-                if s.necessary {
-                    letter
-                } else {
-                    letter.to_ascii_lowercase()
-                }
-            })
+            .map(|s| s.action.marked_letter(s.necessary))
             .collect()
     }
 

@@ -98,14 +98,6 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
     let strict_rigorous = count(&|r| r.strict_rigorous_success);
     let unfamiliar = count(&|r| r.unfamiliar_images > 0);
     let unfamiliar_success = count(&|r| r.unfamiliar_images > 0 && r.success);
-    let mut unnecessary: BTreeMap<String, usize> = BTreeMap::new();
-    for r in rows.iter().filter(|r| r.success) {
-        for p in Primitive::ALL {
-            if r.sequence.contains(p.letter().to_ascii_lowercase()) {
-                *unnecessary.entry(p.name().to_owned()).or_default() += 1;
-            }
-        }
-    }
     Rates {
         episodes: n,
         first: pct(first),
@@ -128,16 +120,31 @@ pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
             rigorous: wilson_95(rigorous, n),
             strict_rigorous: wilson_95(strict_rigorous, n),
         },
-        unnecessary,
+        unnecessary: unnecessary(rows.iter().copied()),
     }
 }
 
+/// Per primitive, the successful episodes of `rows` that took it where it was not
+/// necessary ([`Rates::unnecessary`]).
+fn unnecessary<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> BTreeMap<String, usize> {
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    for r in rows.into_iter().filter(|r| r.success) {
+        for p in Primitive::ALL
+            .into_iter()
+            .filter(|&p| r.took_unnecessary(p))
+        {
+            *counts.entry(p.name().to_owned()).or_default() += 1;
+        }
+    }
+    counts
+}
+
 /// "Mate 20, Push 34" (in the primitives' order), or "none".
-fn unnecessary_counts(r: &Rates) -> String {
+fn unnecessary_counts(unnecessary: &BTreeMap<String, usize>) -> String {
     let counts: Vec<String> = Primitive::ALL
         .iter()
         .filter_map(|p| {
-            r.unnecessary
+            unnecessary
                 .get(p.name())
                 .map(|n| format!("{} {n}", p.name()))
         })
@@ -150,10 +157,12 @@ fn unnecessary_counts(r: &Rates) -> String {
 }
 
 /// The Markdown paragraph that counts our unnecessary primitives per group.
-fn unnecessary_paragraph<'a>(groups: impl IntoIterator<Item = (&'a str, &'a Rates)>) -> String {
+fn unnecessary_paragraph<'a>(
+    groups: impl IntoIterator<Item = (&'a str, &'a BTreeMap<String, usize>)>,
+) -> String {
     let parts: Vec<String> = groups
         .into_iter()
-        .map(|(name, r)| format!("{name}: {}", unnecessary_counts(r)))
+        .map(|(name, counts)| format!("{name}: {}", unnecessary_counts(counts)))
         .collect();
     format!(
         "\nOur successful episodes with an unnecessary primitive (what RSR loses), by that primitive (an episode with two kinds counts under both): {}.\n",
@@ -296,7 +305,7 @@ fn static_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentEr
     md.push_str(&unnecessary_paragraph(
         PAPER_STATIC
             .iter()
-            .filter_map(|p| ours.get(p.0).map(|r| (p.0, r))),
+            .filter_map(|p| ours.get(p.0).map(|r| (p.0, &r.unnecessary))),
     ));
     let labels: Vec<String> = PAPER_STATIC.iter().map(|p| p.0.to_owned()).collect();
     let line = |name: &str, f: &dyn Fn(&str) -> f64| Series {
@@ -453,16 +462,16 @@ fn dynamic_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
         }
         series.extend(report.series);
     }
-    let per_scenario: Vec<(&str, Rates)> = scenarios
+    let per_scenario: Vec<(&str, BTreeMap<String, usize>)> = scenarios
         .iter()
         .map(|s| {
             let of_ours =
                 |r: &&EvalEpisodeRow| r.scenario == s.name() && is_policy(r, Policy::Ours);
-            (s.name(), rates(rows.iter().filter(of_ours)))
+            (s.name(), unnecessary(rows.iter().filter(of_ours)))
         })
         .collect();
     md.push_str(&unnecessary_paragraph(
-        per_scenario.iter().map(|(s, r)| (*s, r)),
+        per_scenario.iter().map(|(s, counts)| (*s, counts)),
     ));
     plot_lines(
         plot,

@@ -47,9 +47,9 @@ fn unnecessary_primitives_are_counted_from_the_sequences() {
         .map(|(k, v)| (k.as_str(), *v))
         .collect();
     assert_eq!(counts, [("Mate", 2), ("Push", 1)]);
-    assert_eq!(unnecessary_counts(&r), "Mate 2, Push 1");
-    assert_eq!(unnecessary_counts(&rates(&rows[..1])), "none");
-    let md = unnecessary_paragraph([("AI", &r)]);
+    assert_eq!(unnecessary_counts(&r.unnecessary), "Mate 2, Push 1");
+    assert_eq!(unnecessary_counts(&rates(&rows[..1]).unnecessary), "none");
+    let md = unnecessary_paragraph([("AI", &r.unnecessary)]);
     assert!(md.contains("AI: Mate 2, Push 1."), "{md}");
 }
 
