@@ -341,6 +341,18 @@ impl<'a> Episode<'a> {
         }
     }
 
+    /// How many unchanged outcomes of `action` make a loop: `execute.loop_fallback`,
+    /// for Insert `execute.insert_loop_fallback` where that is smaller; 0 never.
+    fn loop_fallback(&self, action: Primitive) -> usize {
+        let usual = self.exec.loop_fallback;
+        let insert = self.exec.insert_loop_fallback;
+        if usual > 0 && action == Primitive::Insert && insert > 0 {
+            usual.min(insert)
+        } else {
+            usual
+        }
+    }
+
     /// A plan from `s` to the goal, or None when there is none.
     fn make_plan(&self, s: &Array1<f64>) -> Result<Option<Following>, AgentError> {
         self.make_plan_with(s, self.planner)
@@ -516,9 +528,10 @@ impl<'a> Episode<'a> {
             self.model.observe(action, &self.belief, &distribution);
             let from = argmax(self.belief.view());
             if from == argmax(distribution.view()) {
+                let fallback = self.loop_fallback(action);
                 let n = self.loops.entry((from, action)).or_default();
                 *n += 1;
-                looping = self.exec.loop_fallback > 0 && *n >= self.exec.loop_fallback;
+                looping = fallback > 0 && *n >= fallback;
             }
             if looping && let Some((state, taken_as)) = self.respond_to_loop(from, &seen, action) {
                 doubted = Some(state);

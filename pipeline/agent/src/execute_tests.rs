@@ -206,6 +206,7 @@ const LEARNED_ONLY: ExecParams = ExecParams {
     step_budget: 10,
     experience_weight: 0.0,
     loop_fallback: 3,
+    insert_loop_fallback: 0,
     on_loop: LoopResponse::Sequence,
 };
 
@@ -399,6 +400,42 @@ fn a_loop_that_comes_back_on_a_doubted_state_escalates_the_doubt() {
     let escalated = t.steps.iter().position(|s| s.doubted == Some(0));
     assert_eq!(first_push, escalated.map(|i| i + 1), "{}", t.sequence());
     assert!(t.steps[first_push.unwrap()].necessary, "{}", t.sequence());
+}
+
+#[test]
+fn a_failed_insert_doubts_the_reading_at_once() {
+    use Primitive::*;
+    // API: the bolt is blocked, but every image reads "aligned and clear" (c1).
+    let run = |insert_loop_fallback| {
+        let exec = ExecParams {
+            insert_loop_fallback,
+            ..ExecParams::default()
+        };
+        let misread = Scripted {
+            operators: three_states(),
+            queue: RefCell::new(vec![vec![0.06, 0.9, 0.04]; 12].into()),
+        };
+        run_episode(
+            &mut sim(StaticType::Api, 0),
+            Policy::Ours,
+            Some(&misread),
+            &exec,
+            &PlannerParams::default(),
+        )
+        .unwrap()
+    };
+    let doubt_at = |t: &EpisodeTrace| t.steps.iter().position(|s| s.doubted == Some(1));
+    // The default: the first Insert that leaves c1 as it was rules c1 out.
+    assert_eq!(ExecParams::default().insert_loop_fallback, 1);
+    let t = run(1);
+    assert_eq!(t.steps[1].action, Insert, "{}", t.sequence());
+    assert_eq!(doubt_at(&t), Some(1), "{}", t.sequence());
+    assert_ne!(t.steps[2].action, Insert, "{}", t.sequence());
+    // 0: Insert counts as any primitive, three unchanged outcomes
+    // (`execute.loop_fallback`).
+    let t = run(0);
+    assert!(t.sequence().starts_with("Aiii"), "{}", t.sequence());
+    assert_eq!(doubt_at(&t), Some(3), "{}", t.sequence());
 }
 
 #[test]

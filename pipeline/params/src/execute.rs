@@ -31,7 +31,7 @@ impl Goal {
 }
 
 /// What an episode does when a primitive has left the grounded state unchanged
-/// `execute.loop_fallback` times.
+/// `execute.loop_fallback` times (Insert: `execute.insert_loop_fallback`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LoopResponse {
@@ -73,6 +73,11 @@ pub struct ExecParams {
     /// After a primitive has left the grounded state unchanged this many times in an
     /// episode, the episode responds by `execute.on_loop`; 0 never does. Default 3.
     pub loop_fallback: usize,
+    /// The same count for Insert. Insert fits whenever the tool is aligned and nothing
+    /// blocks, so an Insert that leaves the grounded state unchanged has already shown
+    /// that the camera's reading of that state is wrong. The smaller of the two
+    /// applies, only while `execute.loop_fallback` > 0; 0 leaves it alone. Default 1.
+    pub insert_loop_fallback: usize,
     /// What an episode does then. Default escalate.
     pub on_loop: LoopResponse,
 }
@@ -103,6 +108,7 @@ impl Default for ExecParams {
             step_budget: 10,
             experience_weight: 0.25,
             loop_fallback: 3,
+            insert_loop_fallback: 1,
             on_loop: LoopResponse::Escalate,
         }
     }
