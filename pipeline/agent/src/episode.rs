@@ -6,8 +6,7 @@ use ndarray::Array1;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{Observation, Simulator};
 use unbolt_symbols::{
-    ContingentPlan, Decision, Familiarity, Next, PlanOutcome, PlannerParams, SearchMode,
-    StateSpace, argmax, plan,
+    Familiarity, Next, PlanOutcome, PlannerParams, SearchMode, StateSpace, argmax, plan,
 };
 
 use crate::AgentError;
@@ -15,6 +14,7 @@ use crate::episode_model::EpisodeModel;
 use crate::execute::{
     EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord,
 };
+use crate::following::Following;
 use crate::grounding::Ground;
 
 fn truth_record(sim: &Simulator) -> TruthRecord {
@@ -30,67 +30,6 @@ fn truth_record(sim: &Simulator) -> TruthRecord {
 fn minimal_actions(sim: &Simulator, goal: Goal) -> usize {
     let t = sim.truth();
     1 + usize::from(t.blocked) + usize::from(!t.aligned) + 1 + usize::from(goal == Goal::S2)
-}
-
-/// The plan being followed.
-enum Following {
-    /// A sequence (breadth-first, best-first) and the index of its next primitive.
-    Line {
-        actions: Vec<Primitive>,
-        predicted: Vec<Array1<f64>>,
-        meets_goal: bool,
-        goal_probability: f64,
-        next: usize,
-    },
-    /// A policy (contingent) and its decision now, with `left` primitives left.
-    Tree {
-        policy: Box<ContingentPlan>,
-        at: Decision,
-        left: usize,
-    },
-}
-
-impl Following {
-    fn action(&self) -> Option<Primitive> {
-        match self {
-            Self::Line { actions, next, .. } => actions.get(*next).copied(),
-            Self::Tree { at, .. } => Some(at.action),
-        }
-    }
-
-    fn prediction(&self) -> Option<&Array1<f64>> {
-        match self {
-            Self::Line {
-                predicted, next, ..
-            } => predicted.get(*next),
-            Self::Tree { at, .. } => Some(&at.predicted),
-        }
-    }
-
-    fn meets_goal(&self) -> bool {
-        match self {
-            Self::Line { meets_goal, .. } => *meets_goal,
-            Self::Tree { policy, .. } => policy.meets_goal,
-        }
-    }
-
-    fn goal_probability(&self) -> f64 {
-        match self {
-            Self::Line {
-                goal_probability, ..
-            } => *goal_probability,
-            Self::Tree { at, .. } => at.goal_probability,
-        }
-    }
-
-    /// What is left to execute: the rest of the sequence, or the policy's most probable
-    /// line from its decision now.
-    fn remaining(&self) -> Vec<Primitive> {
-        match self {
-            Self::Line { actions, next, .. } => actions.get(*next..).unwrap_or_default().to_vec(),
-            Self::Tree { policy, at, left } => policy.likely_line(at, *left),
-        }
-    }
 }
 
 /// What an observation was, grounded.

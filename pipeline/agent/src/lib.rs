@@ -11,6 +11,7 @@ mod episode;
 mod episode_model;
 mod evaluate;
 mod execute;
+mod following;
 mod grounding;
 
 use std::path::PathBuf;
