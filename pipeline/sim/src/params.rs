@@ -246,6 +246,11 @@ pub struct ScenarioParams {
     /// Probability that a clear static episode still has a wood block in view, outside
     /// the clearance zone (a distractor). Scaled by the camera difficulty ×2. Default 0.3.
     pub distractor_obstacle_rate: f64,
+    /// Share of blocked static episodes whose block lies over the bolt itself (the bolt
+    /// under the block, as the obstacle scenario places blocks at small σ) instead of
+    /// reaching into the clearance zone from outside the washer. Default 0: no such
+    /// demonstrations, and the episodes drawn are the same as before the key existed.
+    pub covering_block_share: f64,
 }
 
 impl Default for ScenarioParams {
@@ -257,6 +262,7 @@ impl Default for ScenarioParams {
             sigma_mm: 3.0,
             near_tolerance_share: 0.15,
             distractor_obstacle_rate: 0.3,
+            covering_block_share: 0.0,
         }
     }
 }
@@ -439,7 +445,8 @@ impl ScenarioParams {
         probability(
             "scenario.distractor_obstacle_rate",
             s.distractor_obstacle_rate,
-        )
+        )?;
+        probability("scenario.covering_block_share", s.covering_block_share)
     }
 }
 

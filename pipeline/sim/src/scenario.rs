@@ -108,8 +108,14 @@ pub fn setup_episode(params: &SimParams, seed: u64, index: u64) -> EpisodeSetup 
             let clearance = params.world.clearance_radius_mm;
             let washer_r = params.world.washer_diameter_mm / 2.0;
             let obstacle = if ty.blocked() {
-                let gap = rng.gen_range(washer_r + 0.5..clearance - 0.5);
-                Some(place_obstacle(params, nominal, gap, &mut rng))
+                // Drawn only when asked for, so that share 0 keeps every episode as it was.
+                let covering = s.covering_block_share > 0.0 && rng.gen_bool(s.covering_block_share);
+                Some(if covering {
+                    cover_bolt(params, nominal, &mut rng)
+                } else {
+                    let gap = rng.gen_range(washer_r + 0.5..clearance - 0.5);
+                    place_obstacle(params, nominal, gap, &mut rng)
+                })
             } else {
                 let distractor =
                     (s.distractor_obstacle_rate * 2.0 * params.camera.difficulty).min(1.0);
@@ -207,6 +213,15 @@ fn random_block(params: &SimParams, rng: &mut ChaCha8Rng) -> Obstacle {
     }
 }
 
+/// A block lying over `bolt`: its centre within half its width of the bolt, in a random
+/// direction, so the bolt is under it.
+fn cover_bolt(params: &SimParams, bolt: Vec2, rng: &mut ChaCha8Rng) -> Obstacle {
+    let mut block = random_block(params, rng);
+    let offset_mm = rng.gen_range(0.0..block.width_mm / 2.0);
+    block.center_mm = add(bolt, polar(rng, offset_mm));
+    block
+}
+
 /// A block whose nearest point is `gap_mm` from `bolt`, in a random direction.
 fn place_obstacle(params: &SimParams, bolt: Vec2, gap_mm: f64, rng: &mut ChaCha8Rng) -> Obstacle {
     let mut block = random_block(params, rng);
@@ -302,6 +317,33 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn covering_blocks_lie_over_the_bolt_and_share_zero_changes_nothing() {
+        let mut params = SimParams::default();
+        params.scenario.static_type = Some(StaticType::Api);
+        let washer_r = params.world.washer_diameter_mm / 2.0;
+        let clearance = params.world.clearance_radius_mm;
+        let gap = |p: &SimParams, index| {
+            let world = setup_episode(p, 9, index).world;
+            assert!(world.blocked(clearance), "episode {index}");
+            world.obstacle.unwrap().distance_to(world.bolt_true_mm)
+        };
+        for index in 0..50 {
+            assert!(gap(&params, index) > washer_r, "episode {index}");
+        }
+        let before: Vec<_> = (0..20).map(|i| setup_episode(&params, 9, i)).collect();
+        params.scenario.covering_block_share = 1.0;
+        for index in 0..50 {
+            assert_eq!(gap(&params, index), 0.0, "episode {index}");
+        }
+        params.scenario.covering_block_share = 0.0;
+        let after: Vec<_> = (0..20).map(|i| setup_episode(&params, 9, i)).collect();
+        assert_eq!(before, after);
+        params.scenario.covering_block_share = 0.5;
+        let covered = (0..200).filter(|&i| gap(&params, i) == 0.0).count();
+        assert!((70..130).contains(&covered), "{covered} of 200");
     }
 
     #[test]
