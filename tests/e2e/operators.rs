@@ -43,7 +43,7 @@ fn stage(run: &Path, config: &Path, args: &[&str]) -> assert_cmd::assert::Assert
         .assert()
 }
 
-/// `--rule distinguishable-classes` on the same latents: the states are the
+/// `--rule distinguishable-classes` (the default) on the same latents: the states are the
 /// discovery's, recorded with their classes and a fitted temperature, and the operators
 /// learned from them have as many states; then back to the paper's rule.
 fn states_by_discovery(run: &Path, config: &Path) {
@@ -75,7 +75,7 @@ fn states_by_discovery(run: &Path, config: &Path) {
     assert_eq!(ops["states"].as_array().unwrap().len(), k + 4);
     assert_eq!(ops["config"]["cluster"]["rule"], "distinguishable-classes");
     assert_eq!(ops["config"]["states_chosen_by"], "distinguishable-classes");
-    stage(run, config, &["cluster"]).success();
+    stage(run, config, &["cluster", "--rule", "incorrect-sequences"]).success();
     stage(run, config, &["operators"]).success();
     let gmm = json(&run.join("clusters/gmm.json"));
     // (On this tiny data the paper's rule may fall back to the lowest rate.)
@@ -86,7 +86,9 @@ fn states_by_discovery(run: &Path, config: &Path) {
 #[test]
 fn cluster_and_operators_write_checked_artifacts() {
     let (_dir, run, config) = embedded();
-    stage(&run, &config, &["cluster"])
+    // The paper's rule: a k from the sweep (the default, the discovery, is checked by
+    // `states_by_discovery` below).
+    stage(&run, &config, &["cluster", "--rule", "incorrect-sequences"])
         .success()
         .stderr(predicate::str::contains("k = ").and(predicate::str::contains("← chosen")));
     for file in [

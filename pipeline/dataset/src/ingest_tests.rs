@@ -197,7 +197,7 @@ fn fails_with(
 }
 
 /// Records `episodes` demonstrations of `seed`, `per_file` to a file, into `run`'s raw/;
-/// returns the simulator's parameters.
+/// returns the simulator parameters the demonstrations were drawn with.
 pub(crate) fn simulate_into(
     run: &Path,
     episodes: u64,
@@ -212,14 +212,20 @@ pub(crate) fn simulate_into(
         ..Default::default()
     };
     let simulate = unbolt_sim::SimulateConfig {
-        simulate: unbolt_sim::SimulateParams { episodes, seed },
-        sim: sim.clone(),
+        simulate: unbolt_sim::SimulateParams {
+            episodes,
+            seed,
+            ..Default::default()
+        },
+        sim,
         topics: Topics::default(),
     };
+    // The simulator the demonstrations come from (the covering blocks included).
+    let demonstrations = simulate.demonstration_sim();
     let bar = ProgressBar::hidden();
     let stage = unbolt_sim::Simulate::new(simulate, &bar);
     unbolt_run::run(&RunDir::new(run), &stage, &RunOptions::new("t", "")).unwrap();
-    sim
+    demonstrations
 }
 
 #[test]

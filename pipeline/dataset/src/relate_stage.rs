@@ -34,7 +34,7 @@ pub struct RelateParams {
     /// Seed of the sample. Default 0.
     pub seed: u64,
     /// What a retried primitive (MMID, PPMID, …) does to an image's class. Default
-    /// distinct (the paper's).
+    /// collapsed (the paper's is distinct).
     pub retries: Retries,
 }
 
@@ -198,7 +198,7 @@ mod tests {
     #[test]
     fn the_manifest_records_every_relate_value() {
         let before: serde_json::Value = serde_json::from_str(
-            r#"{"relate": {"pairs_cap": 1000000, "seed": 0, "retries": "distinct"}}"#,
+            r#"{"relate": {"pairs_cap": 1000000, "seed": 0, "retries": "collapsed"}}"#,
         )
         .unwrap();
         assert_eq!(

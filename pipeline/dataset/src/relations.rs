@@ -27,17 +27,17 @@ use unbolt_schemas::{
 #[serde(rename_all = "kebab-case")]
 pub enum Retries {
     /// The suffix as it is: MMID and MID are two classes, exclusive (both occur in one
-    /// AMMID demonstration).
-    #[default]
+    /// AMMID demonstration). The paper's.
     Distinct,
     /// Repeats collapsed (MMID → MID, PPMID → PMID): a retry is taken to show the same
-    /// state again, so its images are inclusive with the class it repeats.
+    /// state again, so its images are inclusive with the class it repeats. The default.
+    #[default]
     Collapsed,
 }
 
 unbolt_schemas::vocabulary!(Retries {
     Distinct => "distinct": "the suffix as it is: a retried class is its own class (the paper's)",
-    Collapsed => "collapsed": "repeated primitives collapsed: MMID is MID, PPMID is PMID",
+    Collapsed => "collapsed": "repeated primitives collapsed: MMID is MID, PPMID is PMID (the default)",
 });
 
 /// Every image's class and group.

@@ -94,8 +94,9 @@ pub struct LossParams {
     pub alpha: f64,
     /// Weight of the KL term. Default 1.
     pub beta: f64,
-    /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 20, above
-    /// the L1 distance that independent pairs reach by reconstruction alone.
+    /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 40,
+    /// above the L1 distance that independent pairs reach by reconstruction alone (20
+    /// is enough for that, 40 separates the four image states better: README).
     pub margin_dm: f64,
 }
 
@@ -104,7 +105,7 @@ impl Default for LossParams {
         Self {
             alpha: 10.0,
             beta: 1.0,
-            margin_dm: 20.0,
+            margin_dm: 40.0,
         }
     }
 }

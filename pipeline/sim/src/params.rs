@@ -248,8 +248,11 @@ pub struct ScenarioParams {
     pub distractor_obstacle_rate: f64,
     /// Share of blocked static episodes whose block lies over the bolt itself (the bolt
     /// under the block, as the obstacle scenario places blocks at small σ) instead of
-    /// reaching into the clearance zone from outside the washer. Default 0: no such
-    /// demonstrations, and the episodes drawn are the same as before the key existed.
+    /// reaching into the clearance zone from outside the washer. 0 (the default here)
+    /// draws the episodes as they were before it existed. Not a config key of its own:
+    /// the demonstrations take it from `simulate.covering_block_share`, and evaluation
+    /// episodes leave it at 0.
+    #[serde(skip)]
     pub covering_block_share: f64,
 }
 

@@ -25,13 +25,20 @@ pub const STAGE_VERSION: u32 = 3;
 pub const RAW_DIR: &str = layout::RAW.path;
 
 /// The `[simulate]` config table.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimulateParams {
     /// Demonstrations to generate. Default 600.
     pub episodes: u64,
     /// The global seed; episode i comes from (seed, i) alone. Default 0.
     pub seed: u64,
+    /// Share of the blocked static demonstrations whose block lies over the bolt itself,
+    /// as the obstacle scenario's blocks do at small σ, instead of reaching into the
+    /// clearance zone from outside the washer: without them the learned states have
+    /// never seen a covered bolt. Evaluation episodes never have it (the static
+    /// experiment stays the paper's Table 2). Default 0.3; 0 records the demonstrations
+    /// of before.
+    pub covering_block_share: f64,
 }
 
 impl Default for SimulateParams {
@@ -39,6 +46,7 @@ impl Default for SimulateParams {
         Self {
             episodes: 600,
             seed: 0,
+            covering_block_share: 0.3,
         }
     }
 }
@@ -84,7 +92,23 @@ impl Params for SimulateConfig {
         })?;
         unbolt_run::ensure(self.simulate.episodes > 0, "simulate.episodes", || {
             "must be at least 1".into()
-        })
+        })?;
+        let share = self.simulate.covering_block_share;
+        unbolt_run::ensure(
+            (0.0..=1.0).contains(&share),
+            "simulate.covering_block_share",
+            || format!("must be a probability in [0, 1], got {share}"),
+        )
+    }
+}
+
+impl SimulateConfig {
+    /// The simulator the demonstrations are drawn from: `sim` with the covering blocks
+    /// of `simulate.covering_block_share`.
+    pub fn demonstration_sim(&self) -> SimParams {
+        let mut sim = self.sim.clone();
+        sim.scenario.covering_block_share = self.simulate.covering_block_share;
+        sim
     }
 }
 
@@ -208,7 +232,7 @@ impl Stage for Simulate<'_> {
         if let Some(Sharding::Gather { .. }) = self.sharding {
             return self.gather(ctx);
         }
-        let (sim, params) = (&self.params.sim, &self.params.simulate);
+        let (sim, params) = (&self.params.demonstration_sim(), &self.params.simulate);
         let episodes = self.episodes()?;
         self.progress.set_length(episodes.end - episodes.start);
         let raw = ctx.output(RAW_DIR)?;
@@ -379,7 +403,11 @@ mod tests {
 
     fn config(sim: &SimParams, episodes: u64) -> SimulateConfig {
         SimulateConfig {
-            simulate: SimulateParams { episodes, seed: 5 },
+            simulate: SimulateParams {
+                episodes,
+                seed: 5,
+                ..SimulateParams::default()
+            },
             sim: sim.clone(),
             topics: Topics::default(),
         }

@@ -42,19 +42,19 @@ pub const GMM_FILE: &str = "gmm.json";
 pub enum KRule {
     /// The paper's (the default): the smallest k whose incorrect-sequence rate is under
     /// the threshold.
-    #[default]
     IncorrectSequences,
     /// Demonstrated classes merged while the image cannot tell them apart
-    /// (`discover`), grounded by their own calibrated mixture. Purer states and honest
-    /// PSG, but planning with them is not yet better (README, "Learned states").
+    /// (`discover`), grounded by their own calibrated mixture: the four image states on
+    /// the default data, with honest PSG (README, "Learned states"). The default.
+    #[default]
     DistinguishableClasses,
     /// DESIGN.md §4's: among the k under the threshold, the lowest transition entropy.
     TransitionEntropy,
 }
 
 unbolt_schemas::vocabulary!(KRule {
-    IncorrectSequences => "incorrect-sequences": "the paper's (the default): the smallest k whose incorrect-sequence rate is under the threshold",
-    DistinguishableClasses => "distinguishable-classes": "demonstrated classes merged while the image cannot tell them apart, with calibrated PSG",
+    IncorrectSequences => "incorrect-sequences": "the paper's: the smallest k whose incorrect-sequence rate is under the threshold",
+    DistinguishableClasses => "distinguishable-classes": "demonstrated classes merged while the image cannot tell them apart, with calibrated PSG (the default)",
     TransitionEntropy => "transition-entropy": "among the k under the threshold, the most predictable transitions",
 });
 
@@ -68,7 +68,8 @@ pub struct ClusterParams {
     pub k_max: usize,
     /// Use this k instead of a rule's choice (it need not lie in the sweep).
     pub k: Option<usize>,
-    /// The rule that chooses the states. Default incorrect-sequences (the paper's).
+    /// The rule that chooses the states. Default distinguishable-classes (the paper's is
+    /// incorrect-sequences).
     pub rule: KRule,
     /// Highest incorrect-sequence rate a k may have to be chosen. Default 0.2.
     pub incorrect_threshold: f64,

@@ -106,7 +106,7 @@ fn the_manifest_config_holds_every_value() {
                 "gmm": { "max_iterations": 200, "reg_covariance": 0.001, "tolerance": 0.0001 },
                 "discovery": { "min_class_images": 12, "distinguishable": 0.65, "folds": 5 },
                 "incorrect_threshold": 0.2, "k": null, "k_max": 8, "k_min": 2,
-                "rule": "incorrect-sequences", "seed": 0,
+                "rule": "distinguishable-classes", "seed": 0,
             }
         })
     );

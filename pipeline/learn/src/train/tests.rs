@@ -107,11 +107,12 @@ fn resuming_continues_after_the_latest_checkpoint_and_keeps_the_last_two() {
 
 #[test]
 fn regression_the_recorded_config_keeps_its_shape() {
-    // The manifest's config as the closure-API stage recorded it for default parameters.
+    // The manifest's config as the closure-API stage recorded it for default parameters
+    // (d_m 40 since session 11, 20 before).
     let expected = serde_json::json!({"train": {
         "arch": null, "batch_size": 24, "device": "auto", "epochs": 15,
         "jitter": {"brightness": 0.04, "contrast": 0.08}, "learning_rate": 0.0005,
-        "loss": {"alpha": 10.0, "beta": 1.0, "margin_dm": 20.0}, "pairs_per_epoch": 0,
+        "loss": {"alpha": 10.0, "beta": 1.0, "margin_dm": 40.0}, "pairs_per_epoch": 0,
         "preset": "small", "relation_mix": [1.0, 1.0, 1.0], "seed": 0,
         "validation_fraction": 0.1, "loader_buffer_mib": 512, "precision": "fp32"
     }});
