@@ -40,8 +40,8 @@ pub const GMM_FILE: &str = "gmm.json";
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum KRule {
-    /// The paper's (the default): the smallest k whose incorrect-sequence rate is under
-    /// the threshold.
+    /// The paper's: the smallest k whose incorrect-sequence rate is under the threshold
+    /// (the default before session 11).
     IncorrectSequences,
     /// Demonstrated classes merged while the image cannot tell them apart
     /// (`discover`), grounded by their own calibrated mixture: the four image states on
