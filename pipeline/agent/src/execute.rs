@@ -1,4 +1,4 @@
-//! Closed-loop execution (paper Algorithm 2; DESIGN.md §5) and the pre-programmed
+//! Closed-loop execution (paper Algorithm 2; docs/design.md §5) and the pre-programmed
 //! baseline, against the simulator library, with every step recorded.
 //!
 //! Ours: from s0, Approach (the one primitive s0 allows); ground the image; plan to the

@@ -1,5 +1,5 @@
 //! Closed-loop execution, the pre-programmed baseline and the evaluation experiments
-//! (paper §4.3 and §5, Algorithm 2; DESIGN.md §5).
+//! (paper §4.3 and §5, Algorithm 2; docs/design.md §5).
 //!
 //! - `grounding`: camera image → μ → distribution over states, with the run's encoder
 //!   and operators (checked to belong together);

@@ -1,7 +1,7 @@
 //! MCAP-to-Parquet ingest, pair relations and the dataset audit.
 //!
 //! `ingest` turns ROS 2 MCAP bags (the simulator's, or a robot's with the same message
-//! types) into the `dataset/` tables of DESIGN.md §3; later modules derive the relation
+//! types) into the `dataset/` tables of docs/design.md §3; later modules derive the relation
 //! tables and the audit from them. Each stage is an [`unbolt_run::Stage`]: [`Ingest`],
 //! [`Relate`] and [`Audit`].
 //!

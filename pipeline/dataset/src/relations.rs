@@ -1,4 +1,4 @@
-//! Pair relations (paper §4.2, DESIGN.md §3), computed at the class level in time linear
+//! Pair relations (paper §4.2, docs/design.md §3), computed at the class level in time linear
 //! in the number of images:
 //!
 //! - an image's class is its subsequent action sequence in its demonstration (its

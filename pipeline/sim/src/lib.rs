@@ -1,6 +1,6 @@
 //! The bolt-removal simulator: world, primitives, camera renderer, expert demonstrator and ROS 2 MCAP recorder.
 //!
-//! It stands in for the paper's Gazebo set-up (DESIGN.md §1): a seeded world with a
+//! It stands in for the paper's Gazebo set-up (docs/design.md §1): a seeded world with a
 //! bolt, a nut runner and an optional wood block; five primitives with stochastic
 //! outcomes; an eye-in-hand camera rendered with tiny-skia; an expert that sees the
 //! true state; and a recorder that writes episodes as `ros2 bag record -s mcap` would.

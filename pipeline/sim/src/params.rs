@@ -156,7 +156,7 @@ impl Default for CameraParams {
     }
 }
 
-/// The scenario families of DESIGN.md §1.
+/// The scenario families of docs/design.md §1.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ScenarioKind {

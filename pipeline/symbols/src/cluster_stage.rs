@@ -48,7 +48,7 @@ pub enum KRule {
     /// the default data, with honest PSG (README, "Learned states"). The default.
     #[default]
     DistinguishableClasses,
-    /// DESIGN.md §4's: among the k under the threshold, the lowest transition entropy.
+    /// docs/design.md §4's: among the k under the threshold, the lowest transition entropy.
     TransitionEntropy,
 }
 

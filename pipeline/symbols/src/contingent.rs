@@ -1,4 +1,4 @@
-//! Contingent planning (DESIGN.md §5, `plan.mode = "contingent"`): a policy that branches
+//! Contingent planning (docs/design.md §5, `plan.mode = "contingent"`): a policy that branches
 //! on the state grounding returns after each primitive, instead of one sequence.
 //!
 //! After primitive a from state i, the next observation is one of the states j with

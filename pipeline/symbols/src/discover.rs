@@ -1,5 +1,5 @@
 //! State discovery by distinguishable classes: the rule that finds the states the
-//! incorrect-sequence count cannot see (DESIGN.md §4).
+//! incorrect-sequence count cannot see (docs/design.md §4).
 //!
 //! An image's *class* is what the demonstrator did after it (its action suffix: PMID,
 //! MID, ID, …), read from the demonstrations, never from the ground truth. Classes are

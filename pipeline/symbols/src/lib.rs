@@ -1,4 +1,4 @@
-//! Symbolic states and operators (paper §4.2–4.3, DESIGN.md §4).
+//! Symbolic states and operators (paper §4.2–4.3, docs/design.md §4).
 //!
 //! - `sweep`: K-means over a range of k, scored by the paper's incorrect-sequence rule
 //!   and by the conditional entropy of the demonstrated transitions;

@@ -1,4 +1,4 @@
-//! State transition prediction (paper §4.3, Equ. 4; DESIGN.md §4).
+//! State transition prediction (paper §4.3, Equ. 4; docs/design.md §4).
 //!
 //! States are the k image clusters, the symbolic readings s0, s1, s2 and an absorbing
 //! ⊥ ("no demonstrated outcome"), in that order. A group is a (sequence type, position)

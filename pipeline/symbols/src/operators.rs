@@ -1,6 +1,6 @@
 //! The operators artifact: one human-readable JSON file with the symbolic operators
 //! o = (name, primitive, parameter, PSG, STP) of the paper, every matrix, the GMM, the
-//! encoder's path and hash and the config (DESIGN.md §4). Loading checks it, and the
+//! encoder's path and hash and the config (docs/design.md §4). Loading checks it, and the
 //! loaded [`Operators`] is the planning API: ground a latent into a distribution over
 //! states, and predict S·P^a.
 

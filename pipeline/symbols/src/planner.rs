@@ -1,4 +1,4 @@
-//! Planning over distributions (paper §4.3, Algorithm 1; DESIGN.md §5).
+//! Planning over distributions (paper §4.3, Algorithm 1; docs/design.md §5).
 //!
 //! **KL**: D(p ‖ q) = Σ p_i · ln(p_i / q_i) in nats, after smoothing both sides as
 //! p' = (p + δ) / (1 + n·δ), so a one-hot or zero entry never makes it infinite. The

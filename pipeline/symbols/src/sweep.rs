@@ -2,7 +2,7 @@
 //!
 //! - the paper's rule: the number of *incorrect sequences*, demonstrations with two of
 //!   their images in one cluster (images of one demonstration are pairwise exclusive);
-//! - the rule DESIGN.md §4 adds: the conditional entropy H(S_{t+1} | S_t, a) of the
+//! - the rule docs/design.md §4 adds: the conditional entropy H(S_{t+1} | S_t, a) of the
 //!   demonstrated transitions that start from an image, which merging two true states
 //!   raises (mixed successors) and splitting one raises too (transitions into it split).
 
@@ -327,7 +327,7 @@ mod tests {
         let (points, episodes, truth, transitions) = blobs(60);
         let rows = sweep(&points, &episodes, &transitions, 2..=7, 0).unwrap();
         // Blobs 1 and 3 never share a demonstration, so k = 3 (merging them) already has
-        // no incorrect sequence: the paper's rule stops one k early, as DESIGN.md §4 warns.
+        // no incorrect sequence: the paper's rule stops one k early, as docs/design.md §4 warns.
         assert_eq!(choose_k_by_incorrect(&rows, 0.02), Some(3));
         // Merged, 1 and 3 make one state whose successor under Push is mixed (blob 2 or
         // blob 0): the entropy rule sees it, and splitting a blob (k = 5) raises it again.

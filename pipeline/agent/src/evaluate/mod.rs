@@ -1,4 +1,4 @@
-//! The paper's experiments (§5; DESIGN.md §5) as one stage per experiment, each writing
+//! The paper's experiments (§5; docs/design.md §5) as one stage per experiment, each writing
 //! `eval/<experiment>/`: the episodes table, a Markdown and JSON summary with the
 //! paper's figures beside ours, and a PNG plot. Evaluation episodes use
 //! `evaluate.seed`, disjoint from the seed of the training demonstrations
