@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Reproduces the counts of `unbolt audit` with DuckDB and polars straight from the
-Parquet tables, as a user would (the README shows these queries).
+Parquet tables, as a user would (docs/guide/relate-and-audit.md shows these queries).
 
   usage: tools/audit_queries.py RUN_DIR      (needs: pip install duckdb polars pyarrow)
 

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Whole-stage benchmark: runs every stage of the demo chain once on a named data size,
 # each under GNU time, and writes a Markdown table of wall time, CPU time, peak RSS and
-# the stage's own throughput. CI does not run it; re-run it to re-measure the README's
-# figures in one go (on an otherwise idle machine).
+# the stage's own throughput. CI does not run it; re-run it to re-measure the figures of
+# docs/experiments/2026-12-15-timings-setup-and-demo.md in one go (on an otherwise idle
+# machine).
 #
 #   usage: tools/bench_stages.sh [SIZE] [RUN_DIR] [OUT.md]
 #     SIZE: demo (600 demonstrations, 15 epochs, 3000 static episodes; the default),

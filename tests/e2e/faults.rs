@@ -1,7 +1,7 @@
 //! Fault injection on tiny data: a process killed at every step of a commit and in the
 //! middle of a stage, two writers on one run directory, a full disk (a file-size limit,
 //! no root needed), and training resumed on data that changed. What each must leave is
-//! what the README's "What survives a crash" promises.
+//! what docs/guide/run-directory.md, "What survives a crash", promises.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};

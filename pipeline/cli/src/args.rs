@@ -170,7 +170,7 @@ impl Command {
 }
 
 /// How a stage that can be split runs: whole (the default), one shard of it, or the
-/// gather of its shards. README, "Scaling out", shows it with GNU parallel, a Slurm
+/// gather of its shards. docs/guide/scaling-out.md shows it with GNU parallel, a Slurm
 /// array and a Kubernetes indexed Job.
 #[derive(Debug, Clone, Default, Args)]
 pub struct ShardArgs {

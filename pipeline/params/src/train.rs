@@ -96,7 +96,8 @@ pub struct LossParams {
     pub beta: f64,
     /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 40,
     /// above the L1 distance that independent pairs reach by reconstruction alone (20
-    /// is enough for that, 40 separates the four image states better: README).
+    /// is enough for that, 40 separates the four image states better:
+    /// docs/experiments/2026-12-15-relation-loss-margin.md).
     pub margin_dm: f64,
 }
 

@@ -45,7 +45,8 @@ pub enum KRule {
     IncorrectSequences,
     /// Demonstrated classes merged while the image cannot tell them apart
     /// (`discover`), grounded by their own calibrated mixture: the four image states on
-    /// the default data, with honest PSG (README, "Learned states"). The default.
+    /// the default data, with honest PSG (docs/experiments/2026-12-15-state-discovery.md).
+    /// The default.
     #[default]
     DistinguishableClasses,
     /// docs/design.md §4's: among the k under the threshold, the lowest transition entropy.

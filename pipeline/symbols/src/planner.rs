@@ -122,7 +122,7 @@ pub struct PlannerParams {
     /// Contingent mode: outcomes less probable than this get no branch of their own
     /// (observing one means planning again). Default 0.005: 0.02 left out Mate's 1.2 %
     /// chance of showing the blocked cluster and cost 3.0 to 3.5 points of first-plan
-    /// success on each of three demonstration sets (README).
+    /// success on each of three demonstration sets (docs/experiments/2026-12-14-planners.md).
     pub branch_floor: f64,
     /// How execution tests an observation against the prediction. Default conditioned.
     pub deviation_test: DeviationTest,
