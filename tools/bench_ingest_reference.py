@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Times `unbolt ingest` against the Python reference (tools/ingest_reference.py) with 1
-and 2 processes on one run directory, and prints a Markdown table (issue #17: the Rust
-ingest must be ≥ 2.5× the two-process reference on 3000 episodes at 256 px).
+and 2 processes on one run directory, and prints a Markdown table (the Rust
+ingest is compared with the two-process reference on 3000 episodes at 256 px).
 
 Each round runs every variant once, in rotation, so that a change in the machine's load
 hits all of them alike; the table gives the median and the range over the rounds. Before

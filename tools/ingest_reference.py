@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """An independent Python reference of `unbolt ingest`: a speed and correctness yardstick
-for the Rust ingest (issue #17), not part of the pipeline.
+for the Rust ingest, not part of the pipeline.
 
 It reads the simulator's ROS 2 MCAP bags (`RUN_DIR/raw/*.mcap`, as `unbolt simulate`
 writes them) with the PyPI packages `mcap` and `mcap-ros2-support`, and writes the

@@ -1,5 +1,5 @@
 //! Ingest against hand-made bags: the round trip from the simulator, a bag written with
-//! another writer's layout, and every bad-input case of the issue: each must fail with
+//! another writer's layout, and every bad-input case: each must fail with
 //! the file (and episode or message) named and leave no Parquet file behind, or, under
 //! --skip-bad-episodes, be skipped and reported.
 

@@ -1,4 +1,4 @@
-//! The diagnosis of issue #13, kept as a command: how well the learned states match the
+//! A diagnosis of the learned states, kept as a command: how well the learned states match the
 //! simulator's true states on a run directory that has been through `embed`.
 //!
 //! 1. how well μ separates each pair of true states (an LDA probe per pair, balanced

@@ -41,7 +41,7 @@ pub const GMM_FILE: &str = "gmm.json";
 #[serde(rename_all = "kebab-case")]
 pub enum KRule {
     /// The paper's: the smallest k whose incorrect-sequence rate is under the threshold
-    /// (the default before session 11).
+    /// (`configs/paper-method.toml`).
     IncorrectSequences,
     /// Demonstrated classes merged while the image cannot tell them apart
     /// (`discover`), grounded by their own calibrated mixture: the four image states on

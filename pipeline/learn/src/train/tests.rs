@@ -108,7 +108,7 @@ fn resuming_continues_after_the_latest_checkpoint_and_keeps_the_last_two() {
 #[test]
 fn regression_the_recorded_config_keeps_its_shape() {
     // The manifest's config as the closure-API stage recorded it for default parameters
-    // (d_m 40 since session 11, 20 before).
+    // (d_m 40).
     let expected = serde_json::json!({"train": {
         "arch": null, "batch_size": 24, "device": "auto", "epochs": 15,
         "jitter": {"brightness": 0.04, "contrast": 0.08}, "learning_rate": 0.0005,
