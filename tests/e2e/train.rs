@@ -173,9 +173,12 @@ fn resuming_on_other_data_is_refused_and_resuming_with_no_checkpoint_says_so() {
 fn a_network_that_does_not_fit_the_images_is_named_before_training() {
     let (dir, config) = prepared();
     let run = dir.path().join("run");
+    // The paper's preset replaces [train.arch]: a 256 px network for 64 px images.
     train(&run, &config, &["--preset", "paper"])
         .code(3)
-        .stderr(predicate::str::contains("64"));
+        .stderr(predicate::str::contains(
+            "is 64×64 rgb8, the network expects 256×256 rgb8",
+        ));
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "[train.arch]\ninput_px = 48\n").unwrap();
     unbolt_in(&run)

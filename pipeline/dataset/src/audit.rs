@@ -490,7 +490,16 @@ mod tests {
             serde_json::to_value(AuditParams::default()).unwrap(),
             serde_json::json!({})
         );
-        assert_eq!(serde_json::to_value(()).unwrap(), serde_json::Value::Null);
+        // The stage's summary type reads the manifest's null and writes null again: a
+        // summary with fields would refuse the null of the manifests written before.
+        fn through_null<T: Serialize + serde::de::DeserializeOwned>() -> serde_json::Value {
+            let summary: T = serde_json::from_value(serde_json::Value::Null).unwrap();
+            serde_json::to_value(summary).unwrap()
+        }
+        assert_eq!(
+            through_null::<<Audit as Stage>::Summary>(),
+            serde_json::Value::Null
+        );
     }
 
     #[test]

@@ -463,6 +463,21 @@ mod tests {
                 .map(|s| s * s.saturating_sub(1) / 2)
                 .sum::<u64>()
         );
+        // By hand: an image after every primitive but Insert and Disassemble, so 14
+        // images in classes ID 7, MID 4 (two AMID, AMMID, APMID), MMID 1, PID 1, PMID 1.
+        assert_eq!(classes.names, ["ID", "MID", "MMID", "PID", "PMID"]);
+        assert_eq!(sizes, [7, 4, 1, 1, 1]);
+        assert_eq!(n * (n - 1) / 2, 91);
+        // Inclusive: 7·6/2 + 4·3/2 = 27. Exclusive (seen together in AMID, APID, AMMID
+        // or APMID): ID–MID 28, ID–PID 7, ID–MMID 7, MID–MMID 4, ID–PMID 7, MID–PMID 4,
+        // 57 in all. Independent, the rest: MID–PID 4, MMID–PID, MMID–PMID, PID–PMID 1
+        // each, 7.
+        let expected: BTreeMap<String, u64> =
+            [("exclusive", 57), ("inclusive", 27), ("independent", 7)]
+                .into_iter()
+                .map(|(relation, count)| (relation.to_owned(), count))
+                .collect();
+        assert_eq!(counts, expected);
     }
 
     #[test]

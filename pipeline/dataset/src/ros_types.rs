@@ -105,7 +105,12 @@ mod tests {
                 .unwrap()
                 .contains("rosbags-convert")
         );
-        assert!(unsupported_encoding("", "json").unwrap().contains("CDR"));
+        // Every refusal but ROS 1's mentions CDR: the JSON one must name what it found.
+        let json = unsupported_encoding("", "json").unwrap();
+        assert!(
+            json.contains("carries json messages") && json.contains("CDR"),
+            "{json}"
+        );
         assert!(
             unsupported_encoding("ros2", "wrong_format")
                 .unwrap()

@@ -170,9 +170,19 @@ mod tests {
         let terms = pair_loss(&side, &other, &rel, &p);
         let expected = terms.reconstruction.double_value(&[]) + 2.0 * terms.kl.double_value(&[]);
         assert!((terms.total.double_value(&[]) - expected).abs() < 1e-6);
+        // By hand: recon = x, so no reconstruction error; KL −½Σ(1 + lv − μ² − e^lv) is
+        // 0.255004 for the first side and 25.005004 for the second, mean 12.630004; the
+        // total is β·KL = 25.260008 with nothing of L_r in it.
+        assert!(terms.reconstruction.double_value(&[]).abs() < 1e-9);
+        let kl = terms.kl.double_value(&[]);
+        assert!((kl - 12.630_004).abs() < 1e-4, "{kl}");
+        let total = terms.total.double_value(&[]);
+        assert!((total - 25.260_008).abs() < 1e-4, "{total}");
+        // L_r of the inclusive pair, the L1 distance |0.5 − 5| + |−0.5 − 5| = 10.
+        let relation = terms.relation.double_value(&[]);
         assert!(
-            terms.relation.double_value(&[]) > 0.0,
-            "L_r is still reported"
+            (relation - 10.0).abs() < 1e-5,
+            "L_r is still reported: {relation}"
         );
     }
 

@@ -408,11 +408,13 @@ mod tests {
         assert_eq!(out.recon.size(), [batch, 3, px, px]);
         assert_eq!(out.mu.size(), [batch, arch.latent_dim]);
         assert_eq!(out.logvar.size(), [batch, arch.latent_dim]);
-        let (min, max) = (
-            out.recon.min().double_value(&[]),
-            out.recon.max().double_value(&[]),
-        );
-        assert!((0.0..=1.0).contains(&min) && (0.0..=1.0).contains(&max));
+        assert_eq!(out.z.size(), [batch, arch.latent_dim]);
+        // Outside training the latent is μ itself, not a sample around it.
+        assert!(out.z.equal(&out.mu), "z is not μ outside training");
+        // (The reconstruction is a sigmoid's output, in [0, 1] by construction: what can
+        // go wrong is a NaN or an infinity on the way there.)
+        assert_eq!(out.recon.isfinite().all().int64_value(&[]), 1);
+        assert_eq!(out.mu.isfinite().all().int64_value(&[]), 1);
     }
 
     #[test]

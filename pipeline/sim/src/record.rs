@@ -335,6 +335,10 @@ mod tests {
         let (bytes, _) = record(&params, 2);
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
         assert!(
+            !summary.chunk_indexes.is_empty(),
+            "the messages are in chunks"
+        );
+        assert!(
             summary
                 .chunk_indexes
                 .iter()

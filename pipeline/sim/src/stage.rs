@@ -493,6 +493,12 @@ mod tests {
             summary.episodes_written + summary.episodes_dropped_repeated,
             40
         );
+        // The sequence types counted are those of the episodes written, every one.
+        assert_eq!(
+            summary.sequence_types.values().sum::<u64>(),
+            summary.episodes_written,
+            "{summary:?}"
+        );
         assert!(summary.sequence_types.keys().all(|t| {
             !t.parse::<unbolt_schemas::SequenceType>()
                 .unwrap()

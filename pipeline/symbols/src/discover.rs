@@ -417,7 +417,13 @@ mod tests {
             .count();
         assert!(hits as f64 / points.nrows() as f64 > 0.97, "{hits}");
         let heldout = d.heldout.unwrap();
-        assert!(d.temperature.is_finite() && heldout.nll[1] <= heldout.nll[0] + 1e-12);
+        // The temperature reported is the one the grounding's mixture divides by.
+        assert_eq!(gmm.temperature, d.temperature);
+        assert!(
+            heldout.nll[1] <= heldout.nll[0] + 1e-12,
+            "{:?}",
+            heldout.nll
+        );
     }
 
     #[test]

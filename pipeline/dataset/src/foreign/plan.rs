@@ -336,6 +336,11 @@ mod tests {
             ended(Primitive::Mate, 250, None),
         ];
         let err = plan_with(&index, &prims, 500).unwrap_err();
-        assert!(err.contains("Approach"), "{err}");
+        assert!(
+            err.starts_with(
+                "test 150 (Approach, ends at 150000000 ns): no camera image within 500 ms"
+            ),
+            "{err}"
+        );
     }
 }
