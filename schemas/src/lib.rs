@@ -12,6 +12,7 @@
 
 mod cells;
 mod columns;
+mod eval_summary;
 mod eval_tables;
 mod learn_tables;
 mod relation_tables;
@@ -29,6 +30,9 @@ mod topics;
 mod vocabulary;
 
 pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError, col};
+pub use eval_summary::{
+    EvalSummary, Intervals, PAPER_DYNAMIC, PAPER_STATIC, Rates, difference_95, wilson_95,
+};
 pub use eval_tables::EvalEpisodeRow;
 pub use learn_tables::{LatentRow, TrainLogRow};
 pub use relation_tables::{ClassRelationRow, ClassRow, PairRow};

@@ -23,6 +23,7 @@ const SUBCOMMANDS: &[&str] = &[
     "evaluate",
     "view",
     "demo",
+    "report",
     "config",
 ];
 
@@ -36,22 +37,30 @@ fn help_lists_every_stage_and_the_global_flags() {
         .stdout
         .clone();
     let text = String::from_utf8(out).unwrap();
+    // The description above the lists names most stages and several flags too (the
+    // pipeline's chain, "use --force", "--config" in --set's help), so each must be
+    // an entry of its list: `  NAME  about` for a subcommand, a line beginning with the
+    // flag (or `-x, ` and the flag) for an option.
     for sub in SUBCOMMANDS {
-        assert!(text.contains(sub), "--help does not mention {sub}:\n{text}");
+        let listed = text.lines().any(|l| {
+            l.strip_prefix("  ")
+                .and_then(|l| l.strip_prefix(sub))
+                .is_some_and(|rest| rest.starts_with("  "))
+        });
+        assert!(listed, "--help does not list {sub}:\n{text}");
     }
-    for flag in [
-        "--config",
-        "--run-dir",
-        "--quiet",
-        "--verbose",
-        "--force",
-        "data/runs/default",
-    ] {
-        assert!(
-            text.contains(flag),
-            "--help does not mention {flag}:\n{text}"
-        );
+    for flag in ["--config", "--run-dir", "--quiet", "--verbose", "--force"] {
+        let listed = text.lines().any(|l| {
+            let l = l.trim_start();
+            l.starts_with(flag)
+                || (l.starts_with('-') && l.get(4..).is_some_and(|rest| rest.starts_with(flag)))
+        });
+        assert!(listed, "--help does not list {flag}:\n{text}");
     }
+    assert!(
+        text.contains("[default: data/runs/default]"),
+        "--help does not give the run directory's default:\n{text}"
+    );
 }
 
 #[test]
@@ -61,7 +70,7 @@ fn every_subcommand_has_help() {
             .args([sub, "--help"])
             .assert()
             .success()
-            .stdout(predicate::str::contains("Usage: unbolt").and(predicate::str::contains(*sub)));
+            .stdout(predicate::str::contains(format!("Usage: unbolt {sub}")));
     }
 }
 

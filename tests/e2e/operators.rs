@@ -69,7 +69,14 @@ fn states_by_discovery(run: &Path, config: &Path) {
     let unique: std::collections::HashSet<_> = classes.iter().collect();
     assert_eq!(unique.len(), classes.len());
     let t = gmm["gmm"]["temperature"].as_f64().unwrap();
-    assert!(t.is_finite() && t > 0.0, "{t}");
+    // The mixture divides by the temperature the discovery fitted on held-out
+    // demonstrations (1 when it could hold none out), and the summary reports that one.
+    let discovery = &gmm["discovery"];
+    assert_eq!(discovery["temperature"].as_f64(), Some(t), "{discovery}");
+    assert_eq!(summary["psg_temperature"].as_f64(), Some(t));
+    if discovery["heldout"].is_null() {
+        assert_eq!(t, 1.0, "{discovery}");
+    }
     stage(run, config, &["operators"]).success();
     let ops = json(&run.join("operators/operators.json"));
     assert_eq!(ops["states"].as_array().unwrap().len(), k + 4);
@@ -101,9 +108,32 @@ fn cluster_and_operators_write_checked_artifacts() {
         assert!(run.join("clusters").join(file).exists(), "{file}");
     }
     let summary = &json(&run.join("manifests/cluster.json"))["summary"];
-    assert_eq!(summary["sweep"].as_array().unwrap().len(), 3, "k = 2, 3, 4");
+    let sweep = summary["sweep"].as_array().unwrap();
+    assert_eq!(sweep.len(), 3, "k = 2, 3, 4");
     let k = summary["k"].as_u64().unwrap() as usize;
-    assert!((2..=4).contains(&k));
+    // The paper's rule: the smallest k whose incorrect-sequence rate is at most the
+    // threshold (0.2), else the k with the lowest rate, smallest first.
+    let rows: Vec<(usize, f64)> = sweep
+        .iter()
+        .map(|r| {
+            (
+                r["k"].as_u64().unwrap() as usize,
+                r["incorrect_rate"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    let expected = rows
+        .iter()
+        .filter(|(_, rate)| *rate <= 0.2)
+        .map(|(k, _)| *k)
+        .min()
+        .unwrap_or_else(|| {
+            rows.iter()
+                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+                .unwrap()
+                .0
+        });
+    assert_eq!(k, expected, "{rows:?}");
 
     stage(&run, &config, &["operators"])
         .success()
@@ -180,12 +210,29 @@ fn cluster_and_operators_write_checked_artifacts() {
     let familiarity = &trace["steps"][0]["familiarity"];
     assert!(familiarity["log_likelihood"].as_f64().unwrap().is_finite());
     assert!(familiarity["unfamiliar"].is_boolean());
-    assert!(trace["unfamiliar_images"].as_u64().is_some());
-    assert!(trace["doubted_states"].as_u64().is_some());
-    assert!(
-        trace["minimal_actions"].as_u64().unwrap() >= 3,
-        "AMI needs A, M, I"
+    // The episode's counts are those of its steps: images flagged unfamiliar, steps at
+    // which a state came to be doubted.
+    let trace_steps = trace["steps"].as_array().unwrap();
+    let flagged = trace_steps
+        .iter()
+        .filter(|s| s["familiarity"]["unfamiliar"] == true)
+        .count();
+    assert_eq!(
+        trace["unfamiliar_images"].as_u64(),
+        Some(flagged as u64),
+        "{trace}"
     );
+    let doubting = trace_steps
+        .iter()
+        .filter(|s| !s["doubted"].is_null())
+        .count();
+    assert_eq!(
+        trace["doubted_states"].as_u64(),
+        Some(doubting as u64),
+        "{trace}"
+    );
+    // AMI is misaligned and clear after Approach: Approach, Mate, Insert to s1.
+    assert_eq!(trace["minimal_actions"], 3, "AMI needs A, M, I");
     stage(&run, &config, &["execute", "--baseline", "--type", "AI"])
         .success()
         .stdout(
@@ -198,8 +245,11 @@ fn cluster_and_operators_write_checked_artifacts() {
     )
     .success()
     .stdout(
-        predicate::str::contains("grounded:")
-            .and(predicate::str::contains("plan").or(predicate::str::contains("no plan"))),
+        predicate::str::contains("grounded:").and(
+            predicate::str::contains("\nplan to s1 (")
+                .and(predicate::str::contains("  1. "))
+                .or(predicate::str::contains("\nno plan: ")),
+        ),
     );
     stage(
         &run,
@@ -246,7 +296,7 @@ fn cluster_and_operators_write_checked_artifacts() {
     // The contingent planner: a policy tree printed and written, and the same episodes
     // evaluated with it and compared with the linear planner's result.
     let policy_path = run.join("policy.json");
-    stage(
+    let planned = stage(
         &run,
         &config,
         &[
@@ -261,13 +311,16 @@ fn cluster_and_operators_write_checked_artifacts() {
             policy_path.to_str().unwrap(),
         ],
     )
-    .success()
-    .stdout(predicate::str::contains("policy to s1").or(predicate::str::contains("no plan")));
+    .success();
+    // What is printed and what is written are the same answer.
+    let printed = String::from_utf8(planned.get_output().stdout.clone()).unwrap();
     let policy = json(&policy_path);
-    assert!(
-        policy["kind"] == "policy" || policy["kind"] == "none",
-        "{policy}"
-    );
+    if printed.contains("\npolicy to s1 (") {
+        assert_eq!(policy["kind"], "policy", "{printed}\n{policy}");
+    } else {
+        assert!(printed.contains("\nno plan: "), "{printed}");
+        assert_eq!(policy["kind"], "none", "{printed}\n{policy}");
+    }
     let linear = run.join("linear-summary.json");
     std::fs::copy(run.join("eval/static/summary.json"), &linear).unwrap();
     stage(
@@ -288,12 +341,81 @@ fn cluster_and_operators_write_checked_artifacts() {
     .stdout(predicate::str::contains("| summary | 8 / 8 |"));
     assert!(run.join("eval/static/compare.md").exists());
     let contingent = json(&run.join("eval/static/summary.json"));
-    assert_eq!(contingent["rates"]["ours"]["summary"]["episodes"], 8);
+    let summary = &contingent["rates"]["ours"]["summary"];
+    assert_eq!(summary["episodes"], 8);
+    // The interval is the Wilson interval of the rate's hits in 8 episodes.
+    let first = summary["first"].as_f64().unwrap();
+    let hits = (first * 8.0 / 100.0).round() as usize;
+    let [lo, hi] = unbolt_schemas::wilson_95(hits, 8);
+    let interval = &summary["wilson_95"]["first"];
     assert!(
-        contingent["rates"]["ours"]["summary"]["wilson_95"]["first"][1]
-            .as_f64()
+        (interval[0].as_f64().unwrap() - lo).abs() < 1e-9,
+        "{interval} vs {lo}"
+    );
+    assert!(
+        (interval[1].as_f64().unwrap() - hi).abs() < 1e-9,
+        "{interval} vs {hi}"
+    );
+    assert!(lo <= first && first <= hi, "{first} outside {interval}");
+    assert!(
+        std::fs::read_to_string(run.join("eval/static/summary.md"))
             .unwrap()
-            <= 100.0
+            .contains("| type | episodes | first-policy SR |"),
+        "the contingent planner's first success is named for what it is"
+    );
+
+    // Its record and the tables made from it, on the report seed.
+    let record = run.join("record.json");
+    stage(
+        &run,
+        &config,
+        &[
+            "report",
+            "record",
+            "--label",
+            "tiny",
+            "-o",
+            record.to_str().unwrap(),
+        ],
+    )
+    .success();
+    let kept = json(&record);
+    assert_eq!(kept["planner"], "contingent");
+    assert_eq!(kept["evaluate_seed"], 3000);
+    assert_eq!(kept["seed_role"], "report");
+    assert_eq!(kept["demonstration_seeds"], serde_json::json!([0]));
+    assert_eq!(
+        kept["experiments"]["static"]["ours"]["summary"]["episodes"],
+        8
+    );
+    stage(
+        &run,
+        &config,
+        &["report", "tables", record.to_str().unwrap()],
+    )
+    .success()
+    .stdout(
+        predicate::str::contains("| tiny, contingent policy | 1 | — | ").and(
+            predicate::str::contains("Evaluation seed 3000 (the report seed"),
+        ),
+    );
+    // The seed of the demonstrations is refused as an evaluation seed: those episodes
+    // are the ones learned from.
+    stage(
+        &run,
+        &config,
+        &[
+            "--set",
+            "evaluate.seed=0",
+            "evaluate",
+            "static",
+            "--episodes",
+            "2",
+        ],
+    )
+    .code(2)
+    .stderr(
+        predicate::str::contains("evaluate.seed").and(predicate::str::contains("demonstrations")),
     );
 
     // The same in Rerun: a dataset episode and an execution trace saved as .rrd files

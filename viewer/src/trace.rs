@@ -46,6 +46,13 @@ pub struct TraceFrame {
     pub plan: Vec<String>,
     /// It met the goal test.
     pub plan_meets_goal: bool,
+    /// The cell's ground truth after the step, where it is known (a simulated cell).
+    pub truth: Option<TraceTruth>,
+}
+
+/// The cell's ground truth at a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceTruth {
     /// True tool-to-bolt distance (mm).
     pub misalignment_mm: f64,
     /// True: within tolerance.
@@ -237,8 +244,11 @@ fn log_plan(rec: &RecordingStream, episode_id: &str, f: &TraceFrame) -> Result<(
     Ok(())
 }
 
-/// The simulator's ground truth at the step.
+/// The simulator's ground truth at the step (nothing where it is not known).
 fn log_truth(rec: &RecordingStream, f: &TraceFrame) -> Result<(), ViewerError> {
+    let Some(f) = &f.truth else {
+        return Ok(());
+    };
     rec.log(
         TRUTH_MISALIGNMENT,
         &rerun::Scalars::single(f.misalignment_mm),

@@ -4,33 +4,17 @@
 
 use ndarray::Array1;
 use unbolt_schemas::{Primitive, Symbol};
-use unbolt_sim::{Observation, Simulator};
+use unbolt_sim::Observation;
 use unbolt_symbols::{
     Familiarity, Next, PlanOutcome, PlannerParams, SearchMode, StateSpace, argmax, plan,
 };
 
 use crate::AgentError;
+use crate::cell::Cell;
 use crate::episode_model::EpisodeModel;
-use crate::execute::{
-    EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord,
-};
+use crate::execute::{EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord};
 use crate::following::Following;
 use crate::grounding::Ground;
-
-fn truth_record(sim: &Simulator) -> TruthRecord {
-    let t = sim.truth();
-    TruthRecord {
-        misalignment_mm: t.misalignment_mm,
-        aligned: t.aligned,
-        blocked: t.blocked,
-    }
-}
-
-/// Primitives the expert would need from the state right after Approach.
-fn minimal_actions(sim: &Simulator, goal: Goal) -> usize {
-    let t = sim.truth();
-    1 + usize::from(t.blocked) + usize::from(!t.aligned) + 1 + usize::from(goal == Goal::S2)
-}
 
 /// What an observation was, grounded.
 struct Seen {
@@ -73,7 +57,7 @@ pub(crate) struct Episode<'a> {
 
 impl<'a> Episode<'a> {
     pub(crate) fn new(
-        sim: &Simulator,
+        episode_id: String,
         policy: Policy,
         grounder: Option<&'a dyn Ground>,
         exec: &'a ExecParams,
@@ -118,7 +102,7 @@ impl<'a> Episode<'a> {
             loops: std::collections::HashMap::new(),
             doubted: vec![false; space.k],
             plans_made: 0,
-            trace: EpisodeTrace::new(sim.info().episode_id.clone(), policy, exec.goal),
+            trace: EpisodeTrace::new(episode_id, policy, exec.goal),
         })
     }
 
@@ -442,22 +426,17 @@ impl<'a> Episode<'a> {
         replanned
     }
 
-    /// Executes `action` and records the step; returns whether the goal was reached.
+    /// Executes `action` in `cell` and records the step (without the cell's truth,
+    /// which the evaluator adds: [`crate::execute::run_episode`]); returns whether the
+    /// goal was reached.
     pub(crate) fn step(
         &mut self,
-        sim: &mut Simulator,
+        cell: &mut dyn Cell,
         action: Primitive,
     ) -> Result<bool, AgentError> {
         let predicted = self.prediction();
-        let necessary = sim.expert_action() == action;
-        let observation = sim.apply(action);
+        let observation = cell.apply(action);
         self.trace.actions += 1;
-        if !necessary {
-            self.trace.unnecessary_actions += 1;
-        }
-        if action == Primitive::Approach && self.trace.actions == 1 {
-            self.trace.minimal_actions = minimal_actions(sim, self.exec.goal);
-        }
         let seen = self.see(observation)?;
         let mut believed = self.believed(&seen, action, None);
         let mut distribution = believed.as_ref().unwrap_or(&seen.distribution).clone();
@@ -496,7 +475,7 @@ impl<'a> Episode<'a> {
         self.trace.steps.push(StepRecord {
             step: self.trace.actions,
             action,
-            necessary,
+            necessary: None,
             observed: seen.observed,
             image: seen.image,
             mu: seen.mu,
@@ -511,7 +490,7 @@ impl<'a> Episode<'a> {
             plan: plan_actions,
             plan_meets_goal,
             plan_goal_probability,
-            truth: truth_record(sim),
+            truth: None,
         });
         Ok(seen.reached)
     }

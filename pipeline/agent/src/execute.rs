@@ -20,6 +20,8 @@
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::Primitive;
 use unbolt_sim::Simulator;
+
+use crate::cell::SimulatedCell;
 use unbolt_symbols::{Familiarity, PlannerParams};
 
 pub use unbolt_params::{ExecParams, Goal, LoopResponse};
@@ -50,8 +52,8 @@ pub struct StepRecord {
     /// The primitive executed.
     pub action: Primitive,
     /// Whether it was necessary in the true state it was taken in (what the expert would
-    /// have done there).
-    pub necessary: bool,
+    /// have done there); None where the cell's truth is not known.
+    pub necessary: Option<bool>,
     /// "image", or the symbol observed.
     pub observed: String,
     /// The camera image (row-major RGB) when one was observed.
@@ -91,8 +93,9 @@ pub struct StepRecord {
     pub plan_meets_goal: bool,
     /// Goal probability that plan predicts.
     pub plan_goal_probability: f64,
-    /// The true state after the step.
-    pub truth: TruthRecord,
+    /// The true state after the step, from the evaluator (None where the cell's truth
+    /// is not known).
+    pub truth: Option<TruthRecord>,
 }
 
 /// A whole episode.
@@ -146,7 +149,7 @@ impl EpisodeTrace {
     pub fn sequence(&self) -> String {
         self.steps
             .iter()
-            .map(|s| s.action.marked_letter(s.necessary))
+            .map(|s| s.action.marked_letter(s.necessary != Some(false)))
             .collect()
     }
 
@@ -175,6 +178,36 @@ impl EpisodeTrace {
     }
 }
 
+/// The evaluator's part of a step just taken: whether its primitive was necessary in
+/// the true state, the true state after it, and (after Approach) the minimal number of
+/// primitives from there.
+fn assess_step(trace: &mut EpisodeTrace, sim: &Simulator, necessary: bool, goal: Goal) {
+    let t = sim.truth();
+    if !necessary {
+        trace.unnecessary_actions += 1;
+    }
+    if trace.actions == 1
+        && trace
+            .steps
+            .first()
+            .is_some_and(|s| s.action == Primitive::Approach)
+    {
+        trace.minimal_actions = 1
+            + usize::from(t.blocked)
+            + usize::from(!t.aligned)
+            + 1
+            + usize::from(goal == Goal::S2);
+    }
+    if let Some(step) = trace.steps.last_mut() {
+        step.necessary = Some(necessary);
+        step.truth = Some(TruthRecord {
+            misalignment_mm: t.misalignment_mm,
+            aligned: t.aligned,
+            blocked: t.blocked,
+        });
+    }
+}
+
 /// Runs one episode with `policy` (the grounder is needed for `Ours`).
 pub fn run_episode(
     sim: &mut Simulator,
@@ -185,12 +218,23 @@ pub fn run_episode(
 ) -> Result<EpisodeTrace, AgentError> {
     planner.check()?;
     exec.check()?;
-    let mut episode = Episode::new(sim, policy, grounder, exec, planner)?;
+    let mut episode = Episode::new(
+        sim.info().episode_id.clone(),
+        policy,
+        grounder,
+        exec,
+        planner,
+    )?;
     while episode.trace.actions < exec.step_budget {
         let Some(action) = episode.next_action() else {
             break;
         };
-        if episode.step(sim, action)? {
+        // The agent acts through a cell that shows it observations only; the truth is
+        // read here, apart, for the metrics.
+        let necessary = sim.expert_action() == action;
+        let reached = episode.step(&mut SimulatedCell::new(sim), action)?;
+        assess_step(&mut episode.trace, sim, necessary, exec.goal);
+        if reached {
             episode.trace.success = true;
             break;
         }

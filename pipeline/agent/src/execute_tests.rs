@@ -175,7 +175,7 @@ fn an_observation_that_deviates_triggers_a_replan() {
     // episode is rigorous by neither definition.
     assert!(t.success && t.rectified_success && !t.first_success);
     assert_eq!(t.minimal_actions, 3);
-    let necessary: Vec<bool> = t.steps.iter().map(|s| s.necessary).collect();
+    let necessary: Vec<bool> = t.steps.iter().map(|s| s.necessary.unwrap()).collect();
     assert_eq!(necessary, [true, true, false, true]);
     assert_eq!(t.unnecessary_actions, 1);
     assert_eq!(t.sequence(), "AMmI");
@@ -399,7 +399,12 @@ fn a_loop_that_comes_back_on_a_doubted_state_escalates_the_doubt() {
     let first_push = t.steps.iter().position(|s| s.action == Push);
     let escalated = t.steps.iter().position(|s| s.doubted == Some(0));
     assert_eq!(first_push, escalated.map(|i| i + 1), "{}", t.sequence());
-    assert!(t.steps[first_push.unwrap()].necessary, "{}", t.sequence());
+    assert_eq!(
+        t.steps[first_push.unwrap()].necessary,
+        Some(true),
+        "{}",
+        t.sequence()
+    );
 }
 
 #[test]
@@ -443,7 +448,14 @@ fn the_last_trusted_state_is_never_doubted() {
     let g = scripted(false, &[0]);
     let (exec, planner) = (ExecParams::default(), PlannerParams::default());
     let sim = sim(StaticType::Ami, 0);
-    let mut episode = Episode::new(&sim, Policy::Ours, Some(&g), &exec, &planner).unwrap();
+    let mut episode = Episode::new(
+        sim.info().episode_id.clone(),
+        Policy::Ours,
+        Some(&g),
+        &exec,
+        &planner,
+    )
+    .unwrap();
     assert!(episode.doubt_for_test(0), "c0 of two clusters");
     assert!(!episode.doubt_for_test(0), "c0 again");
     assert!(!episode.doubt_for_test(1), "c1 is the last trusted one");
@@ -486,7 +498,14 @@ fn what_an_episode_shows_updates_its_transition_model() {
     let exec = ExecParams::default();
     let planner = PlannerParams::default();
     let sim = sim(StaticType::Ami, 0);
-    let mut episode = Episode::new(&sim, Policy::Ours, Some(&g), &exec, &planner).unwrap();
+    let mut episode = Episode::new(
+        sim.info().episode_id.clone(),
+        Policy::Ours,
+        Some(&g),
+        &exec,
+        &planner,
+    )
+    .unwrap();
     let space = g.operators.space();
     let c0 = space.one_hot(0);
     episode.observe_for_test(Primitive::Mate, &c0, &c0);

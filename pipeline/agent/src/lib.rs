@@ -7,6 +7,7 @@
 //!   (`episode`: the episode in progress, step by step);
 //! - `evaluate`: the static, k-sweep and dynamic experiments as stages writing eval/.
 
+mod cell;
 mod episode;
 mod episode_model;
 mod evaluate;
@@ -18,6 +19,7 @@ use std::path::PathBuf;
 
 use unbolt_run::{Classify, Failure};
 
+pub use cell::{Cell, SimulatedCell};
 pub use evaluate::{
     Condition, EvalConfig, EvalParams, EvalSummary, EvaluateStage, Experiment, Intervals, Label,
     OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,

@@ -100,9 +100,9 @@ pub enum Command {
     /// Encode every image into a latent vector with the trained VAE
     /// (model/ → latents.parquet).
     Embed,
-    /// Find the symbolic image states (K-means with the paper's k rule by default, or
-    /// the demonstrated classes the image can tell apart) and fit the mixture that
-    /// grounds images into them (latents.parquet → clusters/).
+    /// Find the symbolic image states (by default the demonstrated classes the image can
+    /// tell apart; K-means with the paper's k rule by `cluster.rule`) and fit the mixture
+    /// that grounds images into them (latents.parquet → clusters/).
     Cluster,
     /// Learn the symbolic operators: per-primitive state-transition matrices
     /// (clusters/ → operators.json).
@@ -121,6 +121,10 @@ pub enum Command {
     /// Run the whole chain on the configured defaults: simulate, ingest, relate, audit,
     /// train, embed, cluster, operators, evaluate static.
     Demo,
+    /// The results tables as Markdown, from evaluations: `report record` keeps a run's
+    /// evaluations as a small JSON record, `report tables` makes the tables (mean and
+    /// spread over demonstration sets, Wilson intervals, the paper's figures beside).
+    Report(ReportArgs),
     /// Print the resolved configuration (defaults merged with --config) as TOML.
     Config,
 }
@@ -143,6 +147,7 @@ impl Command {
             Self::Evaluate(_) => "evaluate",
             Self::View(_) => "view",
             Self::Demo => "demo",
+            Self::Report(_) => "report",
             Self::Config => "config",
         }
     }
@@ -164,6 +169,7 @@ impl Command {
             | Self::Audit
             | Self::Cluster
             | Self::Operators
+            | Self::Report(_)
             | Self::Config => false,
         }
     }
@@ -318,6 +324,49 @@ pub enum ViewWhat {
         /// Where the recording goes.
         #[command(flatten)]
         out: ViewSinkArgs,
+    },
+}
+
+/// `unbolt report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// What to do.
+    #[command(subcommand)]
+    pub what: ReportWhat,
+}
+
+/// What `unbolt report` does.
+#[derive(Debug, Subcommand)]
+pub enum ReportWhat {
+    /// Keep the run directory's evaluations (eval/static, eval/dynamic) as one JSON
+    /// record: label, planner, evaluation seed and its role, the demonstrations' simulate
+    /// seeds, the rates.
+    Record {
+        /// The configuration's name in the tables (e.g. defaults, paper-method).
+        #[arg(long)]
+        label: String,
+        /// The record file to write.
+        #[arg(long, short)]
+        out: std::path::PathBuf,
+    },
+    /// Make the results tables from records (report record's files) or run
+    /// directories (labelled by their name); one record per demonstration set, grouped
+    /// by label and planner. Prints the results page unless --out or --readme is given.
+    Tables {
+        /// Record files or run directories.
+        #[arg(value_name = "RECORDS|RUNS", required = true)]
+        sources: Vec<std::path::PathBuf>,
+        /// Write the results page (every table) here.
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Replace the headline table between this file's `<!-- report:headline:begin -->`
+        /// and `<!-- report:headline:end -->` markers.
+        #[arg(long)]
+        readme: Option<std::path::PathBuf>,
+        /// Write nothing; fail (exit 3) when --out or --readme differs from what would
+        /// be written.
+        #[arg(long)]
+        check: bool,
     },
 }
 

@@ -19,6 +19,7 @@ pub mod exit;
 pub mod flags;
 pub mod logging;
 pub mod progress;
+pub mod report;
 pub mod stages;
 pub mod view;
 
@@ -114,6 +115,7 @@ pub fn run_light(cli: &Cli, config: &Config) -> anyhow::Result<()> {
         Command::Audit => stages::audit(global, true)?,
         Command::Cluster => stages::cluster(global, config)?,
         Command::Operators => stages::operators(global)?,
+        Command::Report(args) => stages::report(global, &args.what)?,
         Command::View(args) => match &args.what {
             args::ViewWhat::Episode { id, out } => view::episode(global, id, view::sink_of(out))?,
             args::ViewWhat::Latents { out } => view::latents(global, view::sink_of(out))?,

@@ -331,3 +331,111 @@ pub fn inspect(config: &Config, args: &crate::args::InspectArgs) -> anyhow::Resu
     }
     Ok(())
 }
+
+/// `unbolt report`: a record of the run's evaluations, or the results tables. Anything
+/// unreadable, and a `--check` that finds a file out of date, is bad input (exit 3).
+pub fn report(global: &GlobalArgs, what: &crate::args::ReportWhat) -> anyhow::Result<()> {
+    use crate::args::ReportWhat;
+    use crate::report::{ResultRecord, outputs};
+    let bad_input = |e: anyhow::Error, doing: String| {
+        e.context(crate::exit::Classified {
+            failure: unbolt_run::Failure::BadInput,
+            doing,
+        })
+    };
+    match what {
+        ReportWhat::Record { label, out } => {
+            let run = RunDir::new(&global.run_dir);
+            let record = ResultRecord::of_run(&run, label).map_err(|e| {
+                bad_input(
+                    e,
+                    format!("recording the evaluations of {}", run.root().display()),
+                )
+            })?;
+            let json = serde_json::to_vec_pretty(&record).context("rendering the record")?;
+            unbolt_run::write_atomic(out, &json)
+                .with_context(|| format!("writing {}", out.display()))?;
+            tracing::info!(
+                "report: wrote {} ({label}, {}, evaluation seed {} ({}), {} experiments)",
+                out.display(),
+                unbolt_schemas::Vocabulary::name(record.planner),
+                record.evaluate_seed,
+                unbolt_schemas::Vocabulary::name(record.seed_role),
+                record.experiments.len()
+            );
+        }
+        ReportWhat::Tables {
+            sources,
+            out,
+            readme,
+            check,
+        } => {
+            let records = sources
+                .iter()
+                .map(|s| ResultRecord::load(s))
+                .collect::<anyhow::Result<Vec<_>>>()
+                .map_err(|e| bad_input(e, "reading the records".into()))?;
+            let command = tables_command(sources, out.as_deref(), readme.as_deref());
+            if out.is_none() && readme.is_none() {
+                print!("{}", crate::report::results_page(&records, &command)?);
+                return Ok(());
+            }
+            let files = outputs(&records, &command, out.as_deref(), readme.as_deref())
+                .map_err(|e| bad_input(e, "making the tables".into()))?;
+            for (path, text) in files {
+                if *check {
+                    let now = std::fs::read_to_string(&path).unwrap_or_default();
+                    if now != text {
+                        return Err(bad_input(
+                            anyhow::anyhow!(
+                                "{} is not what `{command}` makes from the records: run it without --check",
+                                path.display()
+                            ),
+                            format!("checking {}", path.display()),
+                        ));
+                    }
+                    tracing::info!("report: {} is up to date", path.display());
+                } else {
+                    unbolt_run::write_atomic(&path, text.as_bytes())
+                        .with_context(|| format!("writing {}", path.display()))?;
+                    tracing::info!("report: wrote {}", path.display());
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The command line that makes these tables, as the results page names it.
+fn tables_command(sources: &[PathBuf], out: Option<&Path>, readme: Option<&Path>) -> String {
+    let mut parts = vec!["unbolt report tables".to_owned()];
+    match every_record_of_one_folder(sources) {
+        Some(folder) => parts.push(folder.join("*.json").display().to_string()),
+        None => parts.extend(sources.iter().map(|s| s.display().to_string())),
+    }
+    if let Some(o) = out {
+        parts.push(format!("--out {}", o.display()));
+    }
+    if let Some(r) = readme {
+        parts.push(format!("--readme {}", r.display()));
+    }
+    parts.join(" ")
+}
+
+/// The folder whose `*.json` files `sources` are, all of them in name order; None when
+/// they are anything else.
+fn every_record_of_one_folder(sources: &[PathBuf]) -> Option<PathBuf> {
+    let folder = sources.first()?.parent()?.to_path_buf();
+    let mut listed: Vec<PathBuf> = std::fs::read_dir(if folder.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        &folder
+    })
+    .ok()?
+    .filter_map(|e| e.ok().map(|e| e.path()))
+    .filter(|p| p.extension().is_some_and(|x| x == "json"))
+    .map(|p| folder.join(p.file_name().unwrap_or_default()))
+    .collect();
+    listed.sort();
+    (listed == sources && !folder.as_os_str().is_empty()).then_some(folder)
+}

@@ -1,5 +1,10 @@
 //! The `[evaluate]` config table: seeds, episode counts, the k values and σ of the
 //! paper's experiments.
+//!
+//! Evaluation seeds have two roles. Variants are compared, and defaults chosen, on the
+//! tuning seeds (`evaluate.tuning_seeds`); the report seed (the default of
+//! `evaluate.seed`) is never used to choose anything, so the figures reported on it
+//! were not tuned on the episodes they count.
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{ParamError, Params, ensure};
@@ -8,8 +13,14 @@ use unbolt_run::{ParamError, Params, ensure};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EvalParams {
-    /// Seed of the evaluation episodes (keep it apart from simulate.seed). Default 1000.
+    /// Seed of the evaluation episodes. The default is the report seed, on which
+    /// nothing is chosen; a seed of the demonstrations (`simulate.seed`) is refused.
+    /// Default 3000.
     pub seed: u64,
+    /// The tuning seeds: the evaluation seeds on which variants are compared and
+    /// defaults chosen (`--set evaluate.seed=1000`). A result on one of them is labelled
+    /// "tuning", any other "report". Default 1000, 2000.
+    pub tuning_seeds: Vec<u64>,
     /// Episodes of the static experiment (types drawn with sim.scenario.static_mix).
     /// Default 3000, about the paper's 3004.
     pub static_episodes: usize,
@@ -28,13 +39,40 @@ pub struct EvalParams {
 impl Default for EvalParams {
     fn default() -> Self {
         Self {
-            seed: 1000,
+            seed: 3000,
+            tuning_seeds: vec![1000, 2000],
             static_episodes: 3000,
             k_sweep_episodes: 400,
             k_sweep: (2..=8).collect(),
             dynamic_episodes: 200,
             bolt_shift_sigmas_mm: vec![0.5, 1.0, 2.0, 3.0, 4.0],
             obstacle_sigmas_mm: vec![5.0, 10.0, 15.0, 20.0, 25.0],
+        }
+    }
+}
+
+/// The role of an evaluation seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SeedRole {
+    /// One of `evaluate.tuning_seeds`: variants were compared on it.
+    Tuning,
+    /// Any other seed: nothing was chosen on it.
+    Report,
+}
+
+unbolt_schemas::vocabulary!(SeedRole {
+    Tuning => "tuning": "one of evaluate.tuning_seeds, on which variants are compared",
+    Report => "report": "a seed nothing was chosen on",
+});
+
+impl EvalParams {
+    /// The role of `evaluate.seed`.
+    pub fn seed_role(&self) -> SeedRole {
+        if self.tuning_seeds.contains(&self.seed) {
+            SeedRole::Tuning
+        } else {
+            SeedRole::Report
         }
     }
 }

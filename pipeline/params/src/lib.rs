@@ -19,6 +19,6 @@ mod train;
 pub use arch::{ArchParams, Preset, Shapes};
 pub use device::DeviceChoice;
 pub use embed::EmbedParams;
-pub use evaluate::EvalParams;
+pub use evaluate::{EvalParams, SeedRole};
 pub use execute::{ExecParams, Goal, LoopResponse};
 pub use train::{JitterParams, LossParams, Precision, TrainParams};

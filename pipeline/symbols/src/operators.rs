@@ -266,6 +266,18 @@ impl Operators {
         &self.file.states
     }
 
+    /// The state names as a person reads them: each image state with the demonstrated
+    /// classes it gathers (`c2 · PID+PPID`: still needs Push, then Insert), the
+    /// symbolic states and ⊥ as they are ([`state_labels`]).
+    pub fn display_names(&self) -> Vec<String> {
+        state_labels(
+            &self.file.states,
+            self.file.k,
+            &self.file.groups,
+            &self.file.n_cs,
+        )
+    }
+
     /// The encoder the operators were learned with.
     pub fn encoder(&self) -> &EncoderRef {
         &self.file.encoder
@@ -359,9 +371,118 @@ impl Operators {
     }
 }
 
+/// Most classes named in one state's label; more are shown as "…".
+const LABEL_CLASSES: usize = 3;
+
+/// Labels of `states` (the first `k` are image states): an image state is named with
+/// the classes (a demonstrated image's remaining sequence, e.g. `PMID` for "Push, Mate,
+/// Insert, Disassemble still to do") of which it holds at least half of the images,
+/// most images first, or the class it holds most of when it holds no majority. From
+/// N_cs (states × groups), each group's class being its sequence type from its
+/// position on.
+pub fn state_labels(
+    states: &[String],
+    k: usize,
+    groups: &[Group],
+    n_cs: &[Vec<f64>],
+) -> Vec<String> {
+    let mut per_class: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    for (g, group) in groups.iter().enumerate() {
+        let Some(class) = group.sequence_type.get(group.position..) else {
+            continue;
+        };
+        if class.is_empty() {
+            continue;
+        }
+        let counts = per_class.entry(class).or_insert_with(|| vec![0.0; k]);
+        for (state, count) in counts.iter_mut().enumerate() {
+            *count += n_cs
+                .get(state)
+                .and_then(|row| row.get(g))
+                .copied()
+                .unwrap_or(0.0);
+        }
+    }
+    states
+        .iter()
+        .enumerate()
+        .map(|(state, name)| {
+            if state >= k {
+                return name.clone();
+            }
+            let mut held: Vec<(&str, f64, f64)> = per_class
+                .iter()
+                .map(|(class, counts)| {
+                    let total: f64 = counts.iter().sum();
+                    let share = if total > 0.0 {
+                        counts[state] / total
+                    } else {
+                        0.0
+                    };
+                    (*class, counts[state], share)
+                })
+                .filter(|(_, n, _)| *n > 0.0)
+                .collect();
+            held.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(b.0)));
+            let mut named: Vec<&str> = held
+                .iter()
+                .filter(|(_, _, share)| *share >= 0.5)
+                .map(|(c, _, _)| *c)
+                .collect();
+            if named.is_empty() {
+                named.extend(held.first().map(|(c, _, _)| *c));
+            }
+            if named.is_empty() {
+                return name.clone();
+            }
+            let more = named.len() > LABEL_CLASSES;
+            named.truncate(LABEL_CLASSES);
+            format!(
+                "{name} · {}{}",
+                named.join("+"),
+                if more { "+…" } else { "" }
+            )
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn states_are_labelled_by_the_classes_they_hold() {
+        let g = |t: &str, p| Group {
+            sequence_type: t.into(),
+            position: p,
+        };
+        // Groups: AID@1 (ID), AMID@1 (MID), AMID@2 (ID), APID@1 (PID), APPID@1 (PPID).
+        let groups = [
+            g("AID", 1),
+            g("AMID", 1),
+            g("AMID", 2),
+            g("APID", 1),
+            g("APPID", 1),
+        ];
+        let n_cs = vec![
+            // c0: all ID images (both groups), one MID.
+            vec![10.0, 1.0, 8.0, 0.0, 0.0],
+            // c1: most MID.
+            vec![0.0, 9.0, 0.0, 0.0, 0.0],
+            // c2: PID and PPID.
+            vec![0.0, 0.0, 0.0, 6.0, 2.0],
+        ];
+        let states: Vec<String> = ["c0", "c1", "c2", "s0", "⊥"].map(String::from).into();
+        let labels = state_labels(&states, 3, &groups, &n_cs);
+        assert_eq!(labels, ["c0 · ID", "c1 · MID", "c2 · PID+PPID", "s0", "⊥"]);
+        // A state that holds no class's majority is named by the class it holds most of.
+        let n_cs = vec![
+            vec![10.0, 0.0, 8.0, 6.0, 2.0],
+            vec![0.0, 0.0, 0.0, 5.0, 0.0],
+        ];
+        let labels = state_labels(&states[..2], 2, &groups, &n_cs);
+        assert_eq!(labels, ["c0 · ID+PID+PPID", "c1 · PID"]);
+    }
     use crate::gmm::{GmmParams, fit_gmm};
     use crate::matrices::{DemoStep, Observed, build_matrices};
     use unbolt_schemas::Symbol;
@@ -412,11 +533,25 @@ mod tests {
         assert!(json["actions"]["Mate"]["P"].is_array());
         assert!(json["actions"]["Insert"]["T"].is_array());
         let ops = Operators::load(&path).unwrap();
-        let s = ops.ground(&[5.2, 5.3]).unwrap();
+        assert_eq!(ops.file(), &file, "the file reads back as it was written");
+        let mu = [5.2f32, 5.3];
+        let s = ops.ground(&mu).unwrap();
         assert_eq!(s.len(), 6);
-        assert!((s.sum() - 1.0).abs() < 1e-9);
+        // The clusters carry the PSG; s0, s1, s2 and ⊥ nothing.
+        let psg = ops.psg(&mu).unwrap();
+        for c in 0..2 {
+            assert!((s[c] - psg[c]).abs() < 1e-12, "{s} vs {psg}");
+        }
+        assert!(s.iter().skip(2).all(|p| *p == 0.0), "{s}");
+        // Insert was demonstrated from c1 only (AI@1, AMI@2), always into s1, and never
+        // from c0: S·P^Insert moves c1's mass to s1 and c0's to ⊥, whichever the PSG.
+        let space = ops.space();
         let after = ops.predict(s.view(), Primitive::Insert);
-        assert!((after.sum() - 1.0).abs() < 1e-9);
+        assert!(
+            (after[space.symbol(Symbol::S1)] - s[1]).abs() < 1e-12,
+            "{after}"
+        );
+        assert!((after[space.bottom()] - s[0]).abs() < 1e-12, "{after}");
         assert!(ops.check_encoder("abc", Path::new("model")).is_ok());
         assert!(matches!(
             ops.check_encoder("other", Path::new("model")),

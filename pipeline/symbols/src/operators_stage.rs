@@ -322,7 +322,7 @@ fn write_outputs(ctx: &StageContext, operators: &Operators) -> Result<(), Symbol
             &path,
             primitive,
             operators.transition(primitive),
-            operators.state_names(),
+            &operators.display_names(),
         )?;
     }
     Ok(())

@@ -15,7 +15,7 @@
 //! shortest plan. When none does within the depth, the sequence with the highest goal
 //! probability is returned, flagged as below the threshold, so execution can act,
 //! observe and re-plan. `best-first` mode instead expands the most goal-probable
-//! prediction first (the comparison the issue asks for).
+//! prediction first, for comparison.
 
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
@@ -81,6 +81,22 @@ unbolt_schemas::vocabulary!(SearchMode {
     BestFirst => "best-first": "the most goal-probable prediction expanded first",
     Contingent => "contingent": "a policy that branches on what grounding returns after each primitive",
 });
+
+impl SearchMode {
+    /// The name of the evaluation's first-success column for this planner, and a
+    /// sentence on what it means where it is not the paper's first-plan success: a
+    /// policy's first success is the goal reached without building a new policy, and a
+    /// whole policy tree counts as one plan.
+    pub fn first_success_column(self) -> (&'static str, &'static str) {
+        match self {
+            Self::Contingent => (
+                "first-policy SR",
+                "First-policy SR: the goal reached by the first policy, without building a new one (a whole policy tree counts as one plan, so it is not the paper's first-plan success).",
+            ),
+            Self::BreadthFirst | Self::BestFirst => ("first SR", ""),
+        }
+    }
+}
 
 /// How execution decides that an observation deviates from the plan's prediction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -286,6 +286,104 @@ pub fn plot_lines(
     })
 }
 
+/// One bar per category of a grouped bar chart: a rate and, where known, its 95 %
+/// interval.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bars {
+    /// The legend's name.
+    pub name: String,
+    /// Per category (in `categories`' order): the value and its interval.
+    pub values: Vec<(f64, Option<[f64; 2]>)>,
+}
+
+/// A grouped bar chart: per category one bar of each series side by side, with an error
+/// bar where the series has an interval; y from 0 to `y_max`.
+pub fn plot_grouped_bars(
+    path: &Path,
+    title: &str,
+    (x_desc, y_desc): (&str, &str),
+    categories: &[String],
+    y_max: f64,
+    series: &[Bars],
+) -> Result<(), SymbolsError> {
+    let n = categories.len().max(1);
+    let bars = series.len().max(1) as f64;
+    // Each category spans [i, i + 1): its bars share 80 % of it.
+    let width = 0.8 / bars;
+    render(path, (1000, 520), |root| {
+        let s = |e: &dyn std::fmt::Display| e.to_string();
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 20))
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..n as f64, 0.0..y_max)
+            .map_err(|e| s(&e))?;
+        let label = |x: &f64| {
+            let centre = x - 0.5;
+            if (centre - centre.round()).abs() < 1e-6 && centre >= 0.0 {
+                categories
+                    .get(centre.round() as usize)
+                    .cloned()
+                    .unwrap_or_default()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .x_labels(2 * n + 1)
+            .x_label_formatter(&label)
+            .disable_x_mesh()
+            .draw()
+            .map_err(|e| s(&e))?;
+        for (j, bar) in series.iter().enumerate() {
+            let colour = Palette99::pick(j).to_rgba();
+            let left = |i: usize| i as f64 + 0.1 + j as f64 * width;
+            chart
+                .draw_series(bar.values.iter().enumerate().map(|(i, (v, _))| {
+                    Rectangle::new(
+                        [(left(i), 0.0), (left(i) + width * 0.9, *v)],
+                        colour.filled(),
+                    )
+                }))
+                .map_err(|e| s(&e))?
+                .label(bar.name.clone())
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.filled())
+                });
+            let whisker = width * 0.25;
+            chart
+                .draw_series(bar.values.iter().enumerate().filter_map(|(i, (_, ci))| {
+                    let [lo, hi] = (*ci)?;
+                    let x = left(i) + width * 0.45;
+                    Some(PathElement::new(
+                        vec![
+                            (x - whisker, lo),
+                            (x + whisker, lo),
+                            (x, lo),
+                            (x, hi),
+                            (x - whisker, hi),
+                            (x + whisker, hi),
+                        ],
+                        BLACK.stroke_width(1),
+                    ))
+                }))
+                .map_err(|e| s(&e))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| s(&e))?;
+        Ok(())
+    })
+}
+
 /// A heatmap of P^a with the states on both axes and each probability printed.
 pub(crate) fn plot_transition(
     path: &Path,
@@ -294,8 +392,10 @@ pub(crate) fn plot_transition(
     names: &[String],
 ) -> Result<(), SymbolsError> {
     let n = names.len();
-    let cell_px = 56u32;
-    let size = (cell_px * n as u32 + 140, cell_px * n as u32 + 120);
+    // Wide enough for the states' labels (`c2 · PID+PPID`) at the axis font.
+    let label_px = 7 * names.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u32 + 16;
+    let cell_px = label_px.max(56);
+    let size = (cell_px * n as u32 + label_px + 90, cell_px * n as u32 + 120);
     render(path, size, |root| {
         let s = |e: &dyn std::fmt::Display| e.to_string();
         let mut chart = ChartBuilder::on(root)
@@ -308,7 +408,7 @@ pub(crate) fn plot_transition(
             )
             .margin(10)
             .x_label_area_size(40)
-            .y_label_area_size(50)
+            .y_label_area_size(label_px.max(50))
             .build_cartesian_2d((0..n - 1).into_segmented(), (0..n - 1).into_segmented())
             .map_err(|e| s(&e))?;
         // Row i of P is drawn at y = n − 1 − i so that the first state is on top.

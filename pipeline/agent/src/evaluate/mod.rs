@@ -21,15 +21,16 @@ use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
 use serde::Serialize;
-use unbolt_run::layout::{self, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
+use unbolt_run::layout::{self, EPISODES, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
 use unbolt_run::{Input, ParamError, Params, RunDir, Sharding, Stage, StageContext};
-use unbolt_schemas::{EvalEpisodeRow, Table, read_rows, write_table};
+use unbolt_schemas::{EpisodeRow, EvalEpisodeRow, Table, read_rows, write_table};
 use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
 
 pub use experiments::{Condition, Experiment, Label, OperatorsFor};
-pub use report::{EvalSummary, Intervals, Rates, compare, difference_95, rates, wilson_95};
+pub use report::{compare, rates};
 pub use unbolt_params::EvalParams;
+pub use unbolt_schemas::{EvalSummary, Intervals, Rates, difference_95, wilson_95};
 
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, ExecParams};
@@ -204,6 +205,7 @@ impl Stage for EvaluateStage<'_> {
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<EvalSummary, AgentError> {
+        refuse_demonstration_seed(self.run, self.params.evaluate.seed)?;
         let rows = self.rows(ctx)?;
         let dir = self.dir();
         let path = ctx.output(dir.join(EvalEpisodeRow::PATH))?;
@@ -212,10 +214,11 @@ impl Stage for EvaluateStage<'_> {
             source,
         })?;
         write_table(&path, &batch).map_err(AgentError::WriteTable)?;
-        let summary = self
-            .params
-            .experiment
-            .report(&rows, &ctx.output(dir.join("plot.png"))?)?;
+        let summary = self.params.experiment.report(
+            &rows,
+            &ctx.output(dir.join("plot.png"))?,
+            self.params.plan.mode,
+        )?;
         write_file(
             &ctx.output(dir.join("summary.md"))?,
             summary.markdown.as_bytes(),
@@ -228,6 +231,33 @@ impl Stage for EvaluateStage<'_> {
         write_file(&path, &json)?;
         Ok(summary)
     }
+}
+
+/// Refuses an evaluation seed that is also a seed of the run's demonstrations
+/// (`dataset/episodes.parquet`): episode i under one seed is the same episode whether
+/// it is recorded or evaluated, so those episodes would be evaluated on what was learned
+/// from them. A run without a dataset (operators and model copied from elsewhere) has
+/// nothing to compare with.
+fn refuse_demonstration_seed(run: &RunDir, seed: u64) -> Result<(), AgentError> {
+    let path = run.path(EPISODES.rel());
+    if !path.exists() {
+        tracing::warn!(
+            "{} is missing: cannot check that evaluate.seed {seed} is not a seed of the demonstrations",
+            path.display()
+        );
+        return Ok(());
+    }
+    let episodes = read_rows::<EpisodeRow>(&path)?;
+    if episodes.iter().any(|e| e.seed == Some(seed)) {
+        return Err(AgentError::Param(ParamError::new(
+            "evaluate.seed",
+            format!(
+                "{seed} is also the seed of demonstrations in {}: the evaluation would repeat the episodes learned from; choose another seed (the report seed is 3000, the tuning seeds 1000 and 2000)",
+                path.display()
+            ),
+        )));
+    }
+    Ok(())
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), AgentError> {
@@ -273,7 +303,7 @@ mod tests {
         assert_eq!(
             recorded["evaluate"],
             serde_json::json!({
-                "seed": 1000, "static_episodes": 3000, "k_sweep_episodes": 400,
+                "seed": 3000, "tuning_seeds": [1000, 2000], "static_episodes": 3000, "k_sweep_episodes": 400,
                 "k_sweep": [2, 3, 4, 5, 6, 7, 8], "dynamic_episodes": 200,
                 "bolt_shift_sigmas_mm": [0.5, 1.0, 2.0, 3.0, 4.0],
                 "obstacle_sigmas_mm": [5.0, 10.0, 15.0, 20.0, 25.0],

@@ -4,80 +4,16 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
-use unbolt_schemas::{EvalEpisodeRow, Primitive};
+use unbolt_schemas::{
+    EvalEpisodeRow, EvalSummary, Intervals, PAPER_STATIC, Primitive, Rates, difference_95,
+    wilson_95,
+};
 use unbolt_sim::ScenarioKind;
-use unbolt_symbols::{Series, plot_lines};
+use unbolt_symbols::{Bars, SearchMode, Series, plot_grouped_bars, plot_lines};
 
 use super::Experiment;
 use crate::AgentError;
 use crate::execute::Policy;
-
-/// Success rates of a set of episodes (a summary written before a field existed reads
-/// it as 0).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct Rates {
-    /// Episodes.
-    pub episodes: usize,
-    /// First success rate (%).
-    pub first: f64,
-    /// Rectified success rate (%).
-    pub rectified: f64,
-    /// Overall (standard) success rate (%).
-    pub overall: f64,
-    /// Rigorous success rate (%): no unnecessary primitive.
-    pub rigorous: f64,
-    /// Strict rigorous success rate (%): no more primitives than the minimal sequence.
-    pub strict_rigorous: f64,
-    /// Episodes with a plan below the goal threshold (%).
-    pub below_threshold: f64,
-    /// Episodes whose step budget ran out (%).
-    pub budget_exhausted: f64,
-    /// Episodes that met at least one unfamiliar image (%).
-    #[serde(default)]
-    pub met_unfamiliar: f64,
-    /// Overall success among those episodes (%; 0 when there are none).
-    #[serde(default)]
-    pub overall_when_unfamiliar: f64,
-    /// Wilson 95 % intervals (%) of the success rates.
-    pub wilson_95: Intervals,
-    /// Per primitive, the successful episodes that took it at least once where it was
-    /// not necessary (from the episodes' `sequence`): what RSR loses, and to what.
-    #[serde(default)]
-    pub unnecessary: BTreeMap<String, usize>,
-}
-
-/// Wilson 95 % intervals `[low, high]` (%) of the success rates of [`Rates`].
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Intervals {
-    /// First success.
-    pub first: [f64; 2],
-    /// Rectified success.
-    pub rectified: [f64; 2],
-    /// Overall success.
-    pub overall: [f64; 2],
-    /// Rigorous success.
-    pub rigorous: [f64; 2],
-    /// Strict rigorous success.
-    pub strict_rigorous: [f64; 2],
-}
-
-/// The Wilson score interval (z = 1.96) of `hits` in `n`, in %; [0, 100] for n = 0.
-pub fn wilson_95(hits: usize, n: usize) -> [f64; 2] {
-    if n == 0 {
-        return [0.0, 100.0];
-    }
-    let (z, n) = (1.959_963_984_540_054_f64, n as f64);
-    let p = hits as f64 / n;
-    let denominator = 1.0 + z * z / n;
-    let centre = (p + z * z / (2.0 * n)) / denominator;
-    let half = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / denominator;
-    [
-        100.0 * (centre - half).max(0.0),
-        100.0 * (centre + half).min(1.0),
-    ]
-}
 
 /// The rates of `rows`.
 pub fn rates<'a>(rows: impl IntoIterator<Item = &'a EvalEpisodeRow>) -> Rates {
@@ -175,19 +111,6 @@ fn with_interval(rate: f64, interval: [f64; 2]) -> String {
     format!("{rate:.1} [{:.1}, {:.1}]", interval[0], interval[1])
 }
 
-/// The 95 % interval (percentage points) of the difference a − b of two independent
-/// rates (%) over `na` and `nb` episodes: Newcombe's hybrid score interval from the two
-/// Wilson intervals.
-pub fn difference_95(a: f64, na: usize, b: f64, nb: usize) -> [f64; 2] {
-    let hits = |rate: f64, n: usize| (rate * n as f64 / 100.0).round() as usize;
-    let ([la, ua], [lb, ub]) = (wilson_95(hits(a, na), na), wilson_95(hits(b, nb), nb));
-    let d = a - b;
-    [
-        d - ((a - la).powi(2) + (ub - b).powi(2)).sqrt(),
-        d + ((ua - a).powi(2) + (b - lb).powi(2)).sqrt(),
-    ]
-}
-
 /// A Markdown table of `a` − `b` for our policy, condition by condition (those both
 /// have): first, overall and rigorous success, each difference with its 95 % interval,
 /// marked where the interval excludes 0.
@@ -221,22 +144,18 @@ pub fn compare(a: &EvalSummary, b: &EvalSummary, names: (&str, &str)) -> String 
     md
 }
 
-/// What an experiment reports.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct EvalSummary {
-    /// The experiment.
-    pub experiment: String,
-    /// Rates per (policy, condition); the condition "summary" is over all episodes.
-    pub rates: BTreeMap<String, BTreeMap<String, Rates>>,
-    /// The Markdown report.
-    pub markdown: String,
-}
-
 impl Experiment {
     /// The experiment's summary of `rows`, its plot written to `plot`.
-    pub fn report(self, rows: &[EvalEpisodeRow], plot: &Path) -> Result<EvalSummary, AgentError> {
+    /// A policy's first success (`mode` contingent) is success without building a new
+    /// policy, which is not the paper's first-plan success: its column says so.
+    pub fn report(
+        self,
+        rows: &[EvalEpisodeRow],
+        plot: &Path,
+        mode: SearchMode,
+    ) -> Result<EvalSummary, AgentError> {
         let (rates, markdown) = match self {
-            Self::Static => static_report(rows, plot)?,
+            Self::Static => static_report(rows, plot, mode)?,
             Self::KSweep => k_sweep_report(rows, plot)?,
             Self::Dynamic => dynamic_report(rows, plot)?,
         };
@@ -256,14 +175,6 @@ fn is_policy(row: &EvalEpisodeRow, policy: Policy) -> bool {
     row.policy == policy
 }
 
-const PAPER_STATIC: [(&str, f64, f64, f64); 5] = [
-    ("AI", 89.4, 10.5, 99.9),
-    ("API", 80.9, 13.9, 94.8),
-    ("AMI", 74.2, 17.1, 91.3),
-    ("APMI", 67.6, 27.5, 95.1),
-    ("summary", 79.3, 16.1, 95.4),
-];
-
 /// The rates of `policy`'s rows per condition, and over all of them as "summary".
 fn by_condition(rows: &[EvalEpisodeRow], policy: Policy) -> BTreeMap<String, Rates> {
     let mut groups: BTreeMap<String, Vec<&EvalEpisodeRow>> = BTreeMap::new();
@@ -278,11 +189,21 @@ fn by_condition(rows: &[EvalEpisodeRow], policy: Policy) -> BTreeMap<String, Rat
     out
 }
 
-fn static_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentError> {
+fn static_report(
+    rows: &[EvalEpisodeRow],
+    plot: &Path,
+    mode: SearchMode,
+) -> Result<Report, AgentError> {
     let ours = by_condition(rows, Policy::Ours);
     let baseline = by_condition(rows, Policy::Baseline);
-    let mut md = String::from(
-        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| type | episodes | first SR | rectified SR | overall SR | RSR | strict RSR | below-threshold plans | budget exhausted | met an unfamiliar image (their overall SR) | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    let (first_column, first_meaning) = mode.first_success_column();
+    let first_meaning = if first_meaning.is_empty() {
+        String::new()
+    } else {
+        format!(" {first_meaning}")
+    };
+    let mut md = format!(
+        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.{first_meaning}\n\n| type | episodes | {first_column} | rectified SR | overall SR | RSR | strict RSR | below-threshold plans | budget exhausted | met an unfamiliar image (their overall SR) | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for (t, pf, pr, po) in PAPER_STATIC {
         let r = ours.get(t).cloned().unwrap_or_default();
@@ -308,30 +229,37 @@ fn static_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentEr
             .filter_map(|p| ours.get(p.0).map(|r| (p.0, &r.unnecessary))),
     ));
     let labels: Vec<String> = PAPER_STATIC.iter().map(|p| p.0.to_owned()).collect();
-    let line = |name: &str, f: &dyn Fn(&str) -> f64| Series {
-        name: name.into(),
-        points: labels
+    let get = |m: &BTreeMap<String, Rates>, t: &str| m.get(t).cloned().unwrap_or_default();
+    let with_ci = |name: String, m: &BTreeMap<String, Rates>, first: bool| Bars {
+        name,
+        values: PAPER_STATIC
             .iter()
-            .enumerate()
-            .map(|(i, l)| (i as f64, f(l)))
+            .map(|p| {
+                let r = get(m, p.0);
+                if first {
+                    (r.first, Some(r.wilson_95.first))
+                } else {
+                    (r.overall, Some(r.wilson_95.overall))
+                }
+            })
             .collect(),
     };
-    let get = |m: &BTreeMap<String, Rates>, t: &str| m.get(t).cloned().unwrap_or_default();
-    let paper = |t: &str, f: fn(&(&str, f64, f64, f64)) -> f64| {
-        PAPER_STATIC.iter().find(|p| p.0 == t).map_or(0.0, f)
+    let paper = |name: &str, f: fn(&(&str, f64, f64, f64)) -> f64| Bars {
+        name: name.into(),
+        values: PAPER_STATIC.iter().map(|p| (f(p), None)).collect(),
     };
-    plot_lines(
+    plot_grouped_bars(
         plot,
-        "Static environment: success rate per type",
+        "Static environment: success rate per type (bars: Wilson 95 % intervals)",
         ("sequence type", "success rate (%)"),
-        Some(&labels),
+        &labels,
         105.0,
         &[
-            line("ours, first", &|t| get(&ours, t).first),
-            line("ours, overall", &|t| get(&ours, t).overall),
-            line("baseline", &|t| get(&baseline, t).overall),
-            line("paper, first", &|t| paper(t, |p| p.1)),
-            line("paper, overall", &|t| paper(t, |p| p.3)),
+            with_ci(format!("ours, {first_column}"), &ours, true),
+            with_ci("ours, overall SR".into(), &ours, false),
+            with_ci("baseline, SR".into(), &baseline, false),
+            paper("paper, first SR", |p| p.1),
+            paper("paper, overall SR", |p| p.3),
         ],
     )?;
     let rates = BTreeMap::from([

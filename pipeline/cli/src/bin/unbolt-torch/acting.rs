@@ -50,7 +50,7 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
     let grounding = ground_requested(&run, &grounder, args)?;
     let ops = grounder.operators();
     let space = ops.space();
-    let names = ops.state_names();
+    let names = &ops.display_names();
     let goal_symbol = config.execute.goal.symbol();
     let goal = space.one_hot(space.symbol(goal_symbol));
     let start = grounding.distribution.as_slice().unwrap_or_default();
@@ -74,7 +74,7 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
     )?;
     print_plan(&outcome, goal_symbol, names);
     if let Some(path) = &args.json {
-        let json = serde_json::to_vec_pretty(&plan_json(&outcome, names))?;
+        let json = serde_json::to_vec_pretty(&plan_json(&outcome, ops.state_names()))?;
         unbolt_run::write_atomic(path, &json)
             .with_context(|| format!("writing the plan to {}", path.display()))?;
     }
@@ -230,9 +230,9 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
     )?;
     let names = grounder
         .as_ref()
-        .map(|g| g.operators().state_names())
+        .map(|g| g.operators().display_names())
         .unwrap_or_default();
-    print_trace(&trace, policy, names);
+    print_trace(&trace, policy, &names);
     if let Some(sink) = unbolt::view::sink(&args.sink, 9876, 9090) {
         let space = grounder
             .as_ref()
@@ -275,7 +275,7 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
     };
     for s in &trace.steps {
         println!(
-            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}{}{}  truth: {:.2} mm{}{}{}",
+            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}{}{}{}{}",
             s.step,
             s.action.name(),
             s.observed,
@@ -293,14 +293,17 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
                 .map_or(String::new(), |b| format!("  branch {b}")),
             believed(s),
             if s.replanned { "  RE-PLAN" } else { "" },
-            s.truth.misalignment_mm,
-            if s.truth.aligned {
-                " aligned"
+            s.truth.map_or(String::new(), |t| format!(
+                "  truth: {:.2} mm {}{}",
+                t.misalignment_mm,
+                if t.aligned { "aligned" } else { "misaligned" },
+                if t.blocked { ", blocked" } else { "" }
+            )),
+            if s.necessary == Some(false) {
+                "  (unnecessary)"
             } else {
-                " misaligned"
+                ""
             },
-            if s.truth.blocked { ", blocked" } else { "" },
-            if s.necessary { "" } else { "  (unnecessary)" },
         );
         if !s.plan.is_empty() {
             let plan: Vec<&str> = s.plan.iter().map(|p| p.name()).collect();

@@ -55,7 +55,7 @@ pub fn trace(
     sink: &Sink,
 ) -> anyhow::Result<()> {
     let names: Vec<String> = grounder
-        .map(|g| g.operators().state_names().to_vec())
+        .map(|g| g.operators().display_names())
         .unwrap_or_default();
     let frames: Vec<TraceFrame> = trace
         .steps
@@ -78,9 +78,11 @@ pub fn trace(
             branch: s.branch.and_then(|j| names.get(j).cloned()),
             plan: s.plan.iter().map(|p| p.name().to_owned()).collect(),
             plan_meets_goal: s.plan_meets_goal,
-            misalignment_mm: s.truth.misalignment_mm,
-            aligned: s.truth.aligned,
-            blocked: s.truth.blocked,
+            truth: s.truth.map(|t| unbolt_viewer::TraceTruth {
+                misalignment_mm: t.misalignment_mm,
+                aligned: t.aligned,
+                blocked: t.blocked,
+            }),
         })
         .collect();
     let recording = open("unbolt", &trace.episode_id, trace_blueprint(), sink)?;

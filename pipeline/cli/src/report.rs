@@ -1,0 +1,605 @@
+//! `unbolt report`: the results tables as Markdown, generated from evaluations.
+//!
+//! `report record` turns one run directory's evaluations (`eval/static`, `eval/dynamic`)
+//! into a small record: the configuration's label, the planner, the evaluation seed and
+//! its role, the demonstrations' simulate seeds and the rates. `report tables` groups
+//! records by configuration and planner (one record per demonstration set) and writes
+//! the tables: each cell is the mean over the sets with the lowest and highest set in
+//! parentheses, and rates pooled over every set's episodes carry a Wilson 95 % interval.
+//! The README's headline table and `docs/results.md` are its output for the records
+//! committed in `docs/results/`; `--check` says whether they are up to date.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail, ensure};
+use serde::{Deserialize, Serialize};
+use unbolt_params::EvalParams;
+use unbolt_run::RunDir;
+use unbolt_run::layout::{EPISODES, EVAL};
+use unbolt_schemas::{
+    EpisodeRow, EvalSummary, PAPER_DYNAMIC, PAPER_STATIC, Rates, Vocabulary, read_rows, wilson_95,
+};
+use unbolt_symbols::SearchMode;
+
+/// The experiments a record holds, in report order.
+const EXPERIMENTS: [&str; 2] = ["static", "dynamic"];
+/// The static experiment's conditions, in the paper's order.
+const STATIC_TYPES: [&str; 5] = ["AI", "API", "AMI", "APMI", "summary"];
+/// The dynamic scenarios.
+const SCENARIOS: [(&str, &str); 2] = [("bolt-shift", "bolt shift"), ("obstacle", "obstacle")];
+/// Our policy and the pre-programmed baseline, as summaries name them.
+const OURS: &str = "ours";
+const BASELINE: &str = "baseline";
+/// The README's markers around the generated headline table.
+pub const HEADLINE_BEGIN: &str = "<!-- report:headline:begin -->";
+/// See [`HEADLINE_BEGIN`].
+pub const HEADLINE_END: &str = "<!-- report:headline:end -->";
+
+/// Rates per policy and condition (as in `summary.json`).
+type PolicyRates = BTreeMap<String, BTreeMap<String, Rates>>;
+
+/// One configuration evaluated on one set of demonstrations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResultRecord {
+    /// The configuration's name (`defaults`, `paper-method`, …).
+    pub label: String,
+    /// The planner (`plan.mode`).
+    pub planner: SearchMode,
+    /// The evaluation seed (`evaluate.seed`).
+    pub evaluate_seed: u64,
+    /// Its role: `tuning` or `report`.
+    pub seed_role: unbolt_params::SeedRole,
+    /// The simulate seeds of the demonstrations learned from (empty when the dataset
+    /// does not say).
+    pub demonstration_seeds: Vec<u64>,
+    /// Per experiment (`static`, `dynamic`), the rates per policy and condition.
+    pub experiments: BTreeMap<String, PolicyRates>,
+}
+
+impl ResultRecord {
+    /// The record of `run`'s evaluations, labelled `label`.
+    pub fn of_run(run: &RunDir, label: &str) -> anyhow::Result<Self> {
+        let mut experiments = BTreeMap::new();
+        let mut seen: Option<(u64, unbolt_params::SeedRole, SearchMode)> = None;
+        for experiment in EXPERIMENTS {
+            let path = run.path(EVAL.join(experiment).join("summary.json"));
+            if !path.exists() {
+                continue;
+            }
+            let summary: EvalSummary = read_json(&path)?;
+            let provenance = evaluation_provenance(run, experiment)?;
+            if let Some(first) = seen {
+                ensure!(
+                    first == provenance,
+                    "{}: evaluate {experiment} ran with seed {} and planner {}, the other experiment with seed {} and planner {}: a record holds one configuration",
+                    run.root().display(),
+                    provenance.0,
+                    provenance.2.name(),
+                    first.0,
+                    first.2.name()
+                );
+            }
+            seen = Some(provenance);
+            experiments.insert(experiment.to_owned(), summary.rates);
+        }
+        let Some((evaluate_seed, seed_role, planner)) = seen else {
+            bail!(
+                "{}: no evaluation to report (run `unbolt evaluate static` or `evaluate dynamic` first)",
+                run.path(EVAL.rel()).display()
+            );
+        };
+        Ok(Self {
+            label: label.to_owned(),
+            planner,
+            evaluate_seed,
+            seed_role,
+            demonstration_seeds: demonstration_seeds(run)?,
+            experiments,
+        })
+    }
+
+    /// Reads a record file, or records a run directory (labelled by its name).
+    pub fn load(source: &Path) -> anyhow::Result<Self> {
+        if source.is_dir() {
+            let label = source
+                .file_name()
+                .map_or_else(|| "ours".into(), |n| n.to_string_lossy().into_owned());
+            return Self::of_run(&RunDir::new(source), &label);
+        }
+        read_json(source)
+    }
+
+    fn rates(&self, experiment: &str, policy: &str) -> Option<&BTreeMap<String, Rates>> {
+        self.experiments.get(experiment)?.get(policy)
+    }
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not valid", path.display()))
+}
+
+/// The seed, its role and the planner an experiment ran with, from its manifest.
+fn evaluation_provenance(
+    run: &RunDir,
+    experiment: &str,
+) -> anyhow::Result<(u64, unbolt_params::SeedRole, SearchMode)> {
+    let name = format!("evaluate-{experiment}");
+    let path = run.manifest_path(&name);
+    let manifest = run
+        .manifest(&name)
+        .with_context(|| format!("reading {}", path.display()))?
+        .with_context(|| {
+            format!(
+                "{}: missing, so the evaluation's seed and planner are unknown",
+                path.display()
+            )
+        })?;
+    let config = &manifest.config;
+    let evaluate: EvalParams = serde_json::from_value(config["evaluate"].clone())
+        .with_context(|| format!("{}: config.evaluate is not valid", path.display()))?;
+    let planner: SearchMode = serde_json::from_value(config["plan"]["mode"].clone())
+        .with_context(|| format!("{}: config.plan.mode is not valid", path.display()))?;
+    Ok((evaluate.seed, evaluate.seed_role(), planner))
+}
+
+/// The distinct simulate seeds of `run`'s demonstrations, sorted.
+fn demonstration_seeds(run: &RunDir) -> anyhow::Result<Vec<u64>> {
+    let path = run.path(EPISODES.rel());
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let rows =
+        read_rows::<EpisodeRow>(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut seeds: Vec<u64> = rows.iter().filter_map(|r| r.seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    Ok(seeds)
+}
+
+/// Records of one configuration and planner, one per demonstration set.
+struct Group<'a> {
+    label: &'a str,
+    planner: SearchMode,
+    records: Vec<&'a ResultRecord>,
+}
+
+impl Group<'_> {
+    fn name(&self) -> String {
+        format!("{}, {}", self.label, planner_name(self.planner))
+    }
+}
+
+fn planner_name(mode: SearchMode) -> &'static str {
+    match mode {
+        SearchMode::BreadthFirst => "Algorithm 1",
+        SearchMode::BestFirst => "best-first",
+        SearchMode::Contingent => "contingent policy",
+    }
+}
+
+/// The records grouped by (label, planner), in the order they first appear.
+fn groups(records: &[ResultRecord]) -> Vec<Group<'_>> {
+    let mut out: Vec<Group> = Vec::new();
+    for r in records {
+        match out
+            .iter_mut()
+            .find(|g| g.label == r.label && g.planner == r.planner)
+        {
+            Some(g) => g.records.push(r),
+            None => out.push(Group {
+                label: &r.label,
+                planner: r.planner,
+                records: vec![r],
+            }),
+        }
+    }
+    out
+}
+
+/// A rate over the demonstration sets: the mean, the lowest and highest set (just the
+/// value when every set has the same, as one set does).
+fn spread(values: &[f64]) -> String {
+    if values.is_empty() {
+        return "—".into();
+    }
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if format!("{lo:.1}") == format!("{hi:.1}") {
+        format!("{mean:.1}")
+    } else {
+        format!("{mean:.1} ({lo:.1}–{hi:.1})")
+    }
+}
+
+/// A rate pooled over every set's episodes, with its Wilson 95 % interval.
+fn pooled(rates: &[&Rates], rate: fn(&Rates) -> f64) -> String {
+    let n: usize = rates.iter().map(|r| r.episodes).sum();
+    if n == 0 {
+        return "—".into();
+    }
+    let hits: usize = rates
+        .iter()
+        .map(|r| (rate(r) * r.episodes as f64 / 100.0).round() as usize)
+        .sum();
+    let [lo, hi] = wilson_95(hits, n);
+    format!("{:.1} [{lo:.1}, {hi:.1}]", 100.0 * hits as f64 / n as f64)
+}
+
+/// Each set's rates of `policy` under `condition` of `experiment`.
+fn per_set<'a>(
+    group: &Group<'a>,
+    experiment: &str,
+    policy: &str,
+    condition: &str,
+) -> Vec<&'a Rates> {
+    group
+        .records
+        .iter()
+        .filter_map(|r| r.rates(experiment, policy)?.get(condition))
+        .collect()
+}
+
+/// The σ values of `scenario` in a group's dynamic experiment, sorted.
+fn sigmas(group: &Group, scenario: &str) -> Vec<(f64, String)> {
+    let prefix = format!("{scenario} σ=");
+    let mut out: Vec<(f64, String)> = group
+        .records
+        .iter()
+        .filter_map(|r| r.rates("dynamic", OURS))
+        .flat_map(|m| m.keys())
+        .filter_map(|c| {
+            let sigma: f64 = c.strip_prefix(&prefix)?.parse().ok()?;
+            Some((sigma, c.clone()))
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out.dedup_by(|a, b| a.1 == b.1);
+    out
+}
+
+/// Per set, the mean over σ of `rate` for `policy` in `scenario` (the paper's Fig. 4
+/// averages); None for a set without that scenario.
+fn dynamic_average(
+    group: &Group,
+    scenario: &str,
+    policy: &str,
+    rate: fn(&Rates) -> f64,
+) -> Vec<f64> {
+    let sigmas = sigmas(group, scenario);
+    group
+        .records
+        .iter()
+        .filter_map(|r| {
+            let m = r.rates("dynamic", policy)?;
+            let values: Vec<f64> = sigmas
+                .iter()
+                .filter_map(|(_, c)| m.get(c).map(rate))
+                .collect();
+            (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+        })
+        .collect()
+}
+
+fn values(rates: &[&Rates], rate: fn(&Rates) -> f64) -> Vec<f64> {
+    rates.iter().map(|r| rate(r)).collect()
+}
+
+/// The first group with a baseline in `experiment` (the baseline does not learn, so
+/// every configuration evaluated on the same seed has the same).
+fn baseline_group<'a, 'b>(groups: &'b [Group<'a>], experiment: &str) -> Option<&'b Group<'a>> {
+    groups.iter().find(|g| {
+        g.records
+            .iter()
+            .any(|r| r.rates(experiment, BASELINE).is_some())
+    })
+}
+
+/// What every table rests on: the seed, its role and the demonstration sets.
+fn provenance(records: &[ResultRecord]) -> anyhow::Result<String> {
+    let first = records.first().context("no records to report")?;
+    for r in records {
+        ensure!(
+            r.evaluate_seed == first.evaluate_seed,
+            "records of evaluation seeds {} and {} cannot share one table: compare results on one seed",
+            first.evaluate_seed,
+            r.evaluate_seed
+        );
+    }
+    let mut seeds: Vec<u64> = records
+        .iter()
+        .flat_map(|r| r.demonstration_seeds.iter().copied())
+        .collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let role = match first.seed_role {
+        unbolt_params::SeedRole::Report => "the report seed: no setting was chosen on it",
+        unbolt_params::SeedRole::Tuning => {
+            "a tuning seed: settings were compared on it, so these figures may flatter them"
+        }
+    };
+    let sets = if seeds.is_empty() {
+        "demonstrations of unknown simulate seeds".to_owned()
+    } else {
+        format!(
+            "demonstration sets of simulate seeds {}",
+            seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    Ok(format!(
+        "Evaluation seed {} ({role}); {sets}. A cell is the mean over the demonstration sets, with the lowest and highest set in parentheses; brackets hold the Wilson 95 % interval of the episodes of all sets pooled. Rates in %.",
+        first.evaluate_seed
+    ))
+}
+
+/// The headline table: every configuration's static summary and dynamic averages, the
+/// baseline's, and the paper's.
+pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
+    let groups = groups(records);
+    let mut md = format!("{}\n\n", provenance(records)?);
+    md.push_str("| method | sets | first-plan SR | first-policy SR | overall SR | RSR | strict RSR | bolt shift SSR / RSR | obstacle SSR / RSR |\n|---|---|---|---|---|---|---|---|---|\n");
+    let dynamic_cell = |g: &Group, scenario: &str, policy: &str| {
+        let ssr = dynamic_average(g, scenario, policy, |r| r.overall);
+        let rsr = dynamic_average(g, scenario, policy, |r| r.rigorous);
+        if ssr.is_empty() {
+            "—".to_owned()
+        } else {
+            format!("{} / {}", spread(&ssr), spread(&rsr))
+        }
+    };
+    for g in &groups {
+        let s = per_set(g, "static", OURS, "summary");
+        let first = spread(&values(&s, |r| r.first));
+        let (first_plan, first_policy) = match g.planner {
+            SearchMode::Contingent => ("—".to_owned(), first),
+            SearchMode::BreadthFirst | SearchMode::BestFirst => (first, "—".to_owned()),
+        };
+        writeln!(
+            md,
+            "| {} | {} | {first_plan} | {first_policy} | {} | {} | {} | {} | {} |",
+            g.name(),
+            g.records.len(),
+            spread(&values(&s, |r| r.overall)),
+            spread(&values(&s, |r| r.rigorous)),
+            spread(&values(&s, |r| r.strict_rigorous)),
+            dynamic_cell(g, "bolt-shift", OURS),
+            dynamic_cell(g, "obstacle", OURS),
+        )?;
+    }
+    if let Some(g) =
+        baseline_group(&groups, "static").or_else(|| baseline_group(&groups, "dynamic"))
+    {
+        let s = per_set(g, "static", BASELINE, "summary");
+        writeln!(
+            md,
+            "| pre-programmed baseline | {} | — | — | {} | {} | {} | {} | {} |",
+            g.records.len(),
+            spread(&values(&s, |r| r.overall)),
+            spread(&values(&s, |r| r.rigorous)),
+            spread(&values(&s, |r| r.strict_rigorous)),
+            dynamic_cell(g, "bolt-shift", BASELINE),
+            dynamic_cell(g, "obstacle", BASELINE),
+        )?;
+    }
+    let paper_static = PAPER_STATIC
+        .iter()
+        .find(|p| p.0 == "summary")
+        .context("the paper's summary row")?;
+    let paper_dynamic = |scenario: &str| {
+        PAPER_DYNAMIC
+            .iter()
+            .find(|p| p.0 == scenario)
+            .map_or_else(|| "—".to_owned(), |p| format!("{} / {}", p.1, p.2))
+    };
+    writeln!(
+        md,
+        "| the paper (its Gazebo cell, as reported) | — | {} | — | {} | — | — | {} | {} |",
+        paper_static.1,
+        paper_static.3,
+        paper_dynamic("bolt-shift"),
+        paper_dynamic("obstacle"),
+    )?;
+    md.push_str("\nFirst-plan SR: the goal reached by Algorithm 1's first plan, with no re-plan (the paper's first success). First-policy SR: the goal reached by the contingent planner's first policy, without building a new one; a whole policy tree counts as one plan, so it is not comparable with first-plan SR. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence. Dynamic cells are averages over σ (SSR / RSR).\n");
+    Ok(md)
+}
+
+/// The whole results page.
+pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<String> {
+    let groups = groups(records);
+    let mut md = format!(
+        "# Results\n\nGenerated by `{command}`; do not edit by hand. How each rate is defined: [design.md §5](design.md#5-planning-and-execution).\n\n## Summary\n\n{}",
+        headline(records)?
+    );
+    md.push_str("\n## Static environment (paper Table 2)\n");
+    for g in &groups {
+        static_table(&mut md, g)?;
+    }
+    md.push_str("\n## Static environment, per demonstration set\n\nEach run's summary row with its own Wilson 95 % interval.\n\n| method | simulate seed | episodes | first SR | overall SR | RSR | strict RSR |\n|---|---|---|---|---|---|---|\n");
+    for g in &groups {
+        for r in &g.records {
+            let Some(s) = r.rates("static", OURS).and_then(|m| m.get("summary")) else {
+                continue;
+            };
+            let seeds: Vec<String> = r.demonstration_seeds.iter().map(u64::to_string).collect();
+            let i = &s.wilson_95;
+            let cell = |v: f64, w: [f64; 2]| format!("{v:.1} [{:.1}, {:.1}]", w[0], w[1]);
+            writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | {} |",
+                g.name(),
+                seeds.join(", "),
+                s.episodes,
+                cell(s.first, i.first),
+                cell(s.overall, i.overall),
+                cell(s.rigorous, i.rigorous),
+                cell(s.strict_rigorous, i.strict_rigorous),
+            )?;
+        }
+    }
+    md.push_str("\n## Dynamic environment (paper Fig. 4)\n");
+    for g in &groups {
+        dynamic_table(&mut md, g)?;
+    }
+    md.push_str("\n## Dynamic averages over σ\n\n| method | bolt shift SSR | RSR | strict RSR | obstacle SSR | RSR | strict RSR |\n|---|---|---|---|---|---|---|\n");
+    let average_row =
+        |md: &mut String, name: &str, g: &Group, policy: &str| -> anyhow::Result<()> {
+            let mut cells = Vec::new();
+            for (scenario, _) in SCENARIOS {
+                for rate in [
+                    (|r: &Rates| r.overall) as fn(&Rates) -> f64,
+                    |r| r.rigorous,
+                    |r| r.strict_rigorous,
+                ] {
+                    cells.push(spread(&dynamic_average(g, scenario, policy, rate)));
+                }
+            }
+            writeln!(md, "| {name} | {} |", cells.join(" | "))?;
+            Ok(())
+        };
+    for g in groups.iter().filter(|g| {
+        g.records
+            .iter()
+            .any(|r| r.experiments.contains_key("dynamic"))
+    }) {
+        average_row(&mut md, &g.name(), g, OURS)?;
+    }
+    if let Some(g) = baseline_group(&groups, "dynamic") {
+        average_row(&mut md, "pre-programmed baseline", g, BASELINE)?;
+    }
+    let paper: Vec<String> = SCENARIOS
+        .iter()
+        .map(|(s, _)| {
+            PAPER_DYNAMIC
+                .iter()
+                .find(|p| p.0 == *s)
+                .map_or_else(|| "— | — | —".into(), |p| format!("{} | {} | —", p.1, p.2))
+        })
+        .collect();
+    writeln!(md, "| the paper (as reported) | {} |", paper.join(" | "))?;
+    Ok(md)
+}
+
+fn static_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
+    if per_set(g, "static", OURS, "summary").is_empty() {
+        return Ok(());
+    }
+    let (first_column, first_meaning) = g.planner.first_success_column();
+    let first_meaning = if first_meaning.is_empty() {
+        String::new()
+    } else {
+        format!("{first_meaning}\n\n")
+    };
+    write!(
+        md,
+        "\n### {}\n\n{first_meaning}| type | episodes per set | {first_column} | rectified SR | overall SR | RSR | strict RSR | budget exhausted | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        g.name()
+    )?;
+    for (t, pf, pr, po) in PAPER_STATIC {
+        let s = per_set(g, "static", OURS, t);
+        let b = per_set(g, "static", BASELINE, t);
+        let episodes: Vec<String> = s.iter().map(|r| r.episodes.to_string()).collect();
+        writeln!(
+            md,
+            "| {t} | {} | {} {} | {} | {} {} | {} | {} | {} | {} | {pf} / {pr} / {po} |",
+            episodes.join(", "),
+            spread(&values(&s, |r| r.first)),
+            pooled(&s, |r| r.first),
+            spread(&values(&s, |r| r.rectified)),
+            spread(&values(&s, |r| r.overall)),
+            pooled(&s, |r| r.overall),
+            spread(&values(&s, |r| r.rigorous)),
+            spread(&values(&s, |r| r.strict_rigorous)),
+            spread(&values(&s, |r| r.budget_exhausted)),
+            spread(&values(&b, |r| r.overall)),
+        )?;
+    }
+    debug_assert_eq!(STATIC_TYPES.len(), PAPER_STATIC.len());
+    Ok(())
+}
+
+fn dynamic_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
+    let rows: Vec<(&str, f64, String)> = SCENARIOS
+        .iter()
+        .flat_map(|(s, name)| {
+            sigmas(g, s)
+                .into_iter()
+                .map(move |(sigma, c)| (*name, sigma, c))
+        })
+        .collect();
+    if rows.is_empty() {
+        return Ok(());
+    }
+    write!(
+        md,
+        "\n### {}\n\n| scenario | σ (mm) | episodes per set | ours SSR | ours RSR | ours strict RSR | baseline SSR | baseline RSR |\n|---|---|---|---|---|---|---|---|\n",
+        g.name()
+    )?;
+    for (name, sigma, c) in rows {
+        let s = per_set(g, "dynamic", OURS, &c);
+        let b = per_set(g, "dynamic", BASELINE, &c);
+        let episodes: Vec<String> = s.iter().map(|r| r.episodes.to_string()).collect();
+        writeln!(
+            md,
+            "| {name} | {sigma} | {} | {} | {} | {} | {} | {} |",
+            episodes.join(", "),
+            spread(&values(&s, |r| r.overall)),
+            spread(&values(&s, |r| r.rigorous)),
+            spread(&values(&s, |r| r.strict_rigorous)),
+            spread(&values(&b, |r| r.overall)),
+            spread(&values(&b, |r| r.rigorous)),
+        )?;
+    }
+    Ok(())
+}
+
+/// `readme` with the text between its headline markers replaced by `table`.
+pub fn with_headline(readme: &str, table: &str, path: &Path) -> anyhow::Result<String> {
+    let (Some(begin), Some(end)) = (readme.find(HEADLINE_BEGIN), readme.find(HEADLINE_END)) else {
+        bail!(
+            "{}: has no `{HEADLINE_BEGIN}` … `{HEADLINE_END}` markers for the headline table",
+            path.display()
+        );
+    };
+    ensure!(
+        begin < end,
+        "{}: `{HEADLINE_END}` comes before `{HEADLINE_BEGIN}`",
+        path.display()
+    );
+    let start = begin + HEADLINE_BEGIN.len();
+    Ok(format!("{}\n{table}{}", &readme[..start], &readme[end..]))
+}
+
+/// What `report tables` writes: (path, new text) for each file asked for.
+pub fn outputs(
+    records: &[ResultRecord],
+    command: &str,
+    out: Option<&Path>,
+    readme: Option<&Path>,
+) -> anyhow::Result<Vec<(PathBuf, String)>> {
+    let mut files = Vec::new();
+    if let Some(path) = out {
+        files.push((path.to_path_buf(), results_page(records, command)?));
+    }
+    if let Some(path) = readme {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        files.push((
+            path.to_path_buf(),
+            with_headline(&text, &headline(records)?, path)?,
+        ));
+    }
+    Ok(files)
+}
+
+#[cfg(test)]
+#[path = "report_tests.rs"]
+mod tests;

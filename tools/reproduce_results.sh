@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Measures what docs/results.md and the README's headline table report, from nothing:
+# for each of three demonstration sets (simulate seeds 0, 11, 22), today's defaults
+# (Algorithm 1 and the contingent planner) and the paper's method
+# (configs/paper-method.toml), each trained on its own demonstrations and evaluated on
+# the report seed (evaluate.seed's default, 3000): static and dynamic. Each evaluation
+# is kept as a record in docs/results/, then `unbolt report tables` writes the tables.
+#
+#   tools/reproduce_results.sh                  # about 2 hours on two CPU cores
+#   SETS="0" tools/reproduce_results.sh         # one set
+#   UNBOLT=path/to/unbolt RUNS=/scratch/runs tools/reproduce_results.sh
+#
+# Run directories go to $RUNS (default data/runs/results); a stage whose inputs and
+# config are unchanged is skipped, so an interrupted run picks up where it stopped.
+# Results are per CPU type: libtorch's kernels differ between CPUs (see
+# docs/guide/libtorch-and-gpus.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+unbolt="${UNBOLT:-target/release/unbolt}"
+runs="${RUNS:-data/runs/results}"
+records=docs/results
+
+for seed in ${SETS:-0 11 22}; do
+  defaults="$runs/defaults-s$seed"
+  "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" demo
+  "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate dynamic
+  "$unbolt" --run-dir "$defaults" report record --label defaults -o "$records/defaults-s$seed.json"
+
+  # The contingent planner on the same operators: a hard-linked copy of the run (stages
+  # replace files by renaming, so the copy never changes the original).
+  contingent="$runs/defaults-contingent-s$seed"
+  rm -rf "$contingent"
+  cp -al "$defaults" "$contingent"
+  rm -f "$contingent/.lock"
+  for experiment in static dynamic; do
+    "$unbolt" --run-dir "$contingent" --set simulate.seed="$seed" --set plan.mode=contingent \
+      evaluate "$experiment"
+  done
+  "$unbolt" --run-dir "$contingent" report record --label defaults \
+    -o "$records/defaults-contingent-s$seed.json"
+
+  paper="$runs/paper-method-s$seed"
+  "$unbolt" --config configs/paper-method.toml --run-dir "$paper" --set simulate.seed="$seed" demo
+  "$unbolt" --config configs/paper-method.toml --run-dir "$paper" --set simulate.seed="$seed" \
+    evaluate dynamic
+  "$unbolt" --run-dir "$paper" report record --label paper-method -o "$records/paper-method-s$seed.json"
+done
+
+"$unbolt" report tables "$records"/*.json --out docs/results.md --readme README.md
