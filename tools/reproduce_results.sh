@@ -25,7 +25,7 @@ for seed in ${SETS:-0 11 22}; do
   defaults="$runs/defaults-s$seed"
   "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" demo
   "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate dynamic
-  "$unbolt" --run-dir "$defaults" report record --label defaults -o "$records/defaults-s$seed.json"
+  "$unbolt" --run-dir "$defaults" report record --label "unbolt defaults" -o "$records/defaults-s$seed.json"
 
   # The contingent planner on the same operators: a hard-linked copy of the run (stages
   # replace files by renaming, so the copy never changes the original).
@@ -37,14 +37,15 @@ for seed in ${SETS:-0 11 22}; do
     "$unbolt" --run-dir "$contingent" --set simulate.seed="$seed" --set plan.mode=contingent \
       evaluate "$experiment"
   done
-  "$unbolt" --run-dir "$contingent" report record --label defaults \
+  "$unbolt" --run-dir "$contingent" report record --label "unbolt defaults" \
     -o "$records/defaults-contingent-s$seed.json"
 
   paper="$runs/paper-method-s$seed"
   "$unbolt" --config configs/paper-method.toml --run-dir "$paper" --set simulate.seed="$seed" demo
   "$unbolt" --config configs/paper-method.toml --run-dir "$paper" --set simulate.seed="$seed" \
     evaluate dynamic
-  "$unbolt" --run-dir "$paper" report record --label paper-method -o "$records/paper-method-s$seed.json"
+  "$unbolt" --run-dir "$paper" report record --label "the paper's method" \
+    -o "$records/paper-method-s$seed.json"
 done
 
 "$unbolt" report tables "$records"/*.json --out docs/results.md --readme README.md

@@ -217,18 +217,18 @@ fn spread(values: &[f64]) -> String {
     }
 }
 
-/// A rate pooled over every set's episodes, with its Wilson 95 % interval.
+/// The Wilson 95 % interval of a rate pooled over every set's episodes.
 fn pooled(rates: &[&Rates], rate: fn(&Rates) -> f64) -> String {
     let n: usize = rates.iter().map(|r| r.episodes).sum();
     if n == 0 {
-        return "—".into();
+        return String::new();
     }
     let hits: usize = rates
         .iter()
         .map(|r| (rate(r) * r.episodes as f64 / 100.0).round() as usize)
         .sum();
     let [lo, hi] = wilson_95(hits, n);
-    format!("{:.1} [{lo:.1}, {hi:.1}]", 100.0 * hits as f64 / n as f64)
+    format!("[{lo:.1}, {hi:.1}]")
 }
 
 /// Each set's rates of `policy` under `condition` of `experiment`.
@@ -327,7 +327,8 @@ fn provenance(records: &[ResultRecord]) -> anyhow::Result<String> {
         "demonstrations of unknown simulate seeds".to_owned()
     } else {
         format!(
-            "demonstration sets of simulate seeds {}",
+            "demonstration sets of simulate {} {}",
+            if seeds.len() == 1 { "seed" } else { "seeds" },
             seeds
                 .iter()
                 .map(u64::to_string)

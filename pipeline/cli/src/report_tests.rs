@@ -86,7 +86,7 @@ fn spread_is_the_mean_with_the_lowest_and_highest_set() {
 fn pooled_rates_sum_the_episodes_of_every_set() {
     let (a, b) = (rates(80.0, 100), rates(60.0, 300));
     // 80 + 180 hits of 400: the Wilson interval of 0.65 over 400, worked by hand.
-    assert_eq!(pooled(&[&a, &b], |r| r.first), "65.0 [60.2, 69.5]");
+    assert_eq!(pooled(&[&a, &b], |r| r.first), "[60.2, 69.5]");
 }
 
 #[test]

@@ -310,9 +310,27 @@ pub fn plot_grouped_bars(
     let bars = series.len().max(1) as f64;
     // Each category spans [i, i + 1): its bars share 80 % of it.
     let width = 0.8 / bars;
-    render(path, (1000, 520), |root| {
+    render(path, (1100, 520), |root| {
         let s = |e: &dyn std::fmt::Display| e.to_string();
-        let mut chart = ChartBuilder::on(root)
+        let (plot_area, legend_area) = root.split_horizontally(880);
+        for (j, bar) in series.iter().enumerate() {
+            let colour = Palette99::pick(j).to_rgba();
+            let y = 60 + 24 * j as i32;
+            legend_area
+                .draw(&Rectangle::new([(4, y - 6), (18, y + 6)], colour.filled()))
+                .map_err(|e| s(&e))?;
+            legend_area
+                .draw(&Text::new(
+                    bar.name.clone(),
+                    (24, y),
+                    ("sans-serif", 13)
+                        .into_font()
+                        .color(&BLACK)
+                        .pos(Pos::new(HPos::Left, VPos::Center)),
+                ))
+                .map_err(|e| s(&e))?;
+        }
+        let mut chart = ChartBuilder::on(&plot_area)
             .caption(title, ("sans-serif", 20))
             .margin(14)
             .x_label_area_size(40)
@@ -349,11 +367,7 @@ pub fn plot_grouped_bars(
                         colour.filled(),
                     )
                 }))
-                .map_err(|e| s(&e))?
-                .label(bar.name.clone())
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.filled())
-                });
+                .map_err(|e| s(&e))?;
             let whisker = width * 0.25;
             chart
                 .draw_series(bar.values.iter().enumerate().filter_map(|(i, (_, ci))| {
@@ -373,13 +387,6 @@ pub fn plot_grouped_bars(
                 }))
                 .map_err(|e| s(&e))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| s(&e))?;
         Ok(())
     })
 }
@@ -392,10 +399,14 @@ pub(crate) fn plot_transition(
     names: &[String],
 ) -> Result<(), SymbolsError> {
     let n = names.len();
-    // Wide enough for the states' labels (`c2 · PID+PPID`) at the axis font.
+    // Rows carry the states' whole labels (`c2 · PID+PPID`), columns their short names.
     let label_px = 7 * names.iter().map(|l| l.chars().count()).max().unwrap_or(0) as u32 + 16;
-    let cell_px = label_px.max(56);
-    let size = (cell_px * n as u32 + label_px + 90, cell_px * n as u32 + 120);
+    let short = |name: &str| name.split(" · ").next().unwrap_or(name).to_owned();
+    let cell_px = 64u32;
+    let size = (
+        cell_px * n as u32 + label_px.max(50) + 90,
+        cell_px * n as u32 + 120,
+    );
     render(path, size, |root| {
         let s = |e: &dyn std::fmt::Display| e.to_string();
         let mut chart = ChartBuilder::on(root)
@@ -414,7 +425,11 @@ pub(crate) fn plot_transition(
         // Row i of P is drawn at y = n − 1 − i so that the first state is on top.
         let name = |v: &SegmentValue<usize>, flip: bool| match v {
             SegmentValue::CenterOf(i) | SegmentValue::Exact(i) if *i < n => {
-                names[if flip { n - 1 - *i } else { *i }].clone()
+                if flip {
+                    names[n - 1 - *i].clone()
+                } else {
+                    short(&names[*i])
+                }
             }
             _ => String::new(),
         };
