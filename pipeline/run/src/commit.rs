@@ -224,14 +224,12 @@ fn recover_with(run: &RunDir, faults: &mut Faults) -> Result<Vec<String>, Commit
     };
     entries.sort();
     // Journals first: they decide what their staging and aside directories are for.
+    // Every journal is read and checked before any is acted on.
+    let mut journals = Vec::new();
     for journal_path in entries.iter().filter(|p| is_journal(p)) {
-        let bytes =
-            std::fs::read(journal_path).map_err(|e| RunError::io("reading", journal_path, e))?;
-        let journal: Journal =
-            serde_json::from_slice(&bytes).map_err(|source| RunError::Manifest {
-                path: journal_path.clone(),
-                source,
-            })?;
+        journals.push((journal_path, read_journal(run, journal_path)?));
+    }
+    for (journal_path, journal) in journals {
         let name = journal_path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -265,6 +263,77 @@ fn recover_with(run: &RunDir, faults: &mut Faults) -> Result<Vec<String>, Commit
         ));
     }
     Ok(done)
+}
+
+/// What a run directory holds that recovery would act on (an interrupted commit or
+/// write), described for a message; None when it is clean.
+pub(crate) fn pending(run: &RunDir) -> Result<Option<String>, RunError> {
+    let staging_root = run.staging_root();
+    let staged = match std::fs::read_dir(&staging_root) {
+        Ok(mut rd) => rd.next().is_some(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => false,
+        Err(e) => return Err(RunError::io("listing", &staging_root, e)),
+    };
+    if staged {
+        return Ok(Some(format!(
+            "an unfinished commit ({})",
+            staging_root.display()
+        )));
+    }
+    let mut temps = Vec::new();
+    collect_temp_files(run.root(), &mut temps)?;
+    Ok(temps.first().map(|t| {
+        format!(
+            "the temporary file of an interrupted write ({})",
+            t.display()
+        )
+    }))
+}
+
+/// Reads a journal and checks that everything it names lies inside the run directory:
+/// its outputs are relative paths of plain components that reach no symbolic link out
+/// of it, and its stage is a plain name (its manifest goes to `manifests/<stage>.json`).
+fn read_journal(run: &RunDir, path: &Path) -> Result<Journal, RunError> {
+    let bad = |problem: String| RunError::BadJournal {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let bytes = std::fs::read(path).map_err(|e| RunError::io("reading", path, e))?;
+    let journal: Journal = serde_json::from_slice(&bytes)
+        .map_err(|e| bad(format!("is not a valid commit journal ({e})")))?;
+    let plain = |p: &Path| {
+        !p.as_os_str().is_empty()
+            && p.components()
+                .all(|c| matches!(c, std::path::Component::Normal(_)))
+    };
+    if !plain(Path::new(&journal.stage)) || Path::new(&journal.stage).components().count() != 1 {
+        return Err(bad(format!(
+            "names the stage {:?}, which is not a plain name",
+            journal.stage
+        )));
+    }
+    let root =
+        std::fs::canonicalize(run.root()).map_err(|e| RunError::io("resolving", run.root(), e))?;
+    for rel in &journal.outputs {
+        if !plain(rel) {
+            return Err(bad(format!(
+                "names the output {}, which is not a path inside the run directory",
+                rel.display()
+            )));
+        }
+        // The deepest ancestor that exists must resolve inside the run directory.
+        let mut at = run.path(rel);
+        while !at.exists() && at.pop() {}
+        let resolved = std::fs::canonicalize(&at).map_err(|e| RunError::io("resolving", &at, e))?;
+        if !resolved.starts_with(&root) {
+            return Err(bad(format!(
+                "names the output {}, which leads outside the run directory (through {})",
+                rel.display(),
+                at.display()
+            )));
+        }
+    }
+    Ok(journal)
 }
 
 fn is_journal(path: &Path) -> bool {
@@ -389,6 +458,96 @@ mod tests {
         );
         assert!(!run.staging_root().exists(), "the commit left its files");
         tag
+    }
+
+    /// Writes `journal` as an interrupted commit would have left it.
+    fn leave_journal(paths: &CommitPaths, journal: &serde_json::Value) {
+        std::fs::create_dir_all(paths.journal.parent().unwrap()).unwrap();
+        std::fs::write(&paths.journal, serde_json::to_vec(journal).unwrap()).unwrap();
+    }
+
+    #[test]
+    fn regression_a_journal_cannot_reach_outside_the_run_directory() {
+        let outside = tempfile::tempdir().unwrap();
+        let victim = outside.path().join("victim");
+        std::fs::create_dir_all(victim.join("keep")).unwrap();
+        std::fs::write(victim.join("keep/file"), "mine").unwrap();
+        for bad in [
+            victim.join("keep").display().to_string(),
+            "../victim/keep".to_owned(),
+            "out/../../victim".to_owned(),
+            "linked/keep".to_owned(),
+        ] {
+            let (_dir, run, paths, journal) = prepared();
+            // A link inside the run directory to a directory outside it.
+            std::os::unix::fs::symlink(&victim, run.path("linked")).unwrap();
+            let mut planted = serde_json::to_value(&journal).unwrap();
+            planted["outputs"] = serde_json::json!(["b.txt", bad]);
+            leave_journal(&paths, &planted);
+            let err = recover(&run).unwrap_err();
+            assert!(
+                matches!(&err, RunError::BadJournal { path, .. } if *path == paths.journal),
+                "{bad}: {err}"
+            );
+            let text = err.to_string();
+            assert!(
+                text.contains("names the output") && text.contains("remove"),
+                "{text}"
+            );
+            assert_eq!(
+                std::fs::read_to_string(victim.join("keep/file")).unwrap(),
+                "mine"
+            );
+            // Nothing of the run was changed either: the old outputs and the staging
+            // area are as the journal found them.
+            assert_eq!(std::fs::read_to_string(run.path("b.txt")).unwrap(), "old");
+            assert!(paths.staging.exists() && paths.journal.exists());
+        }
+    }
+
+    #[test]
+    fn a_journal_naming_a_stage_that_is_a_path_is_refused() {
+        let (_dir, run, paths, journal) = prepared();
+        let mut planted = serde_json::to_value(&journal).unwrap();
+        planted["stage"] = serde_json::json!("../../elsewhere");
+        leave_journal(&paths, &planted);
+        let err = recover(&run).unwrap_err().to_string();
+        assert!(err.contains("not a plain name"), "{err}");
+    }
+
+    #[test]
+    fn a_garbage_journal_is_named_as_a_journal_with_the_way_out() {
+        let (_dir, run, paths, _journal) = prepared();
+        std::fs::create_dir_all(paths.journal.parent().unwrap()).unwrap();
+        std::fs::write(&paths.journal, b"").unwrap();
+        let err = recover(&run).unwrap_err();
+        let text = err.to_string();
+        assert!(text.starts_with("commit journal "), "{text}");
+        assert!(text.contains("is not a valid commit journal"), "{text}");
+        assert!(
+            text.contains(&format!("remove {}", paths.journal.display())),
+            "{text}"
+        );
+        assert_eq!(crate::Classify::failure(&err), crate::Failure::BadInput);
+    }
+
+    #[test]
+    fn a_clean_run_directory_is_settled_without_writing() {
+        let (dir, run, paths, journal) = prepared();
+        commit(&run, &paths, &journal, &mut Faults::default()).unwrap();
+        let lock = dir.path().join(crate::LOCK_FILE);
+        let _ = std::fs::remove_file(&lock);
+        assert_eq!(pending(&run).unwrap(), None);
+        run.settle().unwrap();
+        assert!(
+            !lock.exists(),
+            "settling a clean run directory created its lock file"
+        );
+        // With something to recover, settling takes the lock and recovers.
+        std::fs::write(dir.path().join("out/.a.txt.tmp-1"), "half").unwrap();
+        assert!(pending(&run).unwrap().unwrap().contains(".a.txt.tmp-1"));
+        run.settle().unwrap();
+        assert!(!dir.path().join("out/.a.txt.tmp-1").exists());
     }
 
     #[test]

@@ -84,6 +84,28 @@ pub enum RunError {
         /// How it differs.
         problem: String,
     },
+    /// A commit journal that recovery will not act on: unreadable, or naming a path
+    /// outside the run directory.
+    #[error(
+        "commit journal {path} {problem}; nothing was changed. If no unbolt process is writing to this run directory, remove {path} and the staging directory beside it to give that commit up (the outputs stay as the journal found them)"
+    )]
+    BadJournal {
+        /// The journal.
+        path: PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// A run directory with an unfinished commit that this process cannot recover.
+    #[error("run directory {} holds {what} but cannot be written ({source}): run any unbolt command on it where it is writable (it finishes or rolls back the commit), or read a copy", .root.display())]
+    NotRecoverable {
+        /// The run directory.
+        root: PathBuf,
+        /// What is unfinished.
+        what: String,
+        /// Why it cannot be written.
+        #[source]
+        source: std::io::Error,
+    },
     /// A stage declared an output and did not write it.
     #[error("stage `{stage}` finished without writing its output {path}")]
     OutputNotWritten {

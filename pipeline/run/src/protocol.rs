@@ -34,9 +34,11 @@ pub trait Classify {
 impl Classify for RunError {
     fn failure(&self) -> Failure {
         match self {
-            Self::MissingInput { .. } | Self::Manifest { .. } | Self::ShardMismatch { .. } => {
-                Failure::BadInput
-            }
+            Self::MissingInput { .. }
+            | Self::Manifest { .. }
+            | Self::ShardMismatch { .. }
+            | Self::BadJournal { .. }
+            | Self::NotRecoverable { .. } => Failure::BadInput,
             Self::Busy { .. } => Failure::Busy,
             Self::Io { .. } | Self::OutputNotWritten { .. } => Failure::Internal,
         }

@@ -120,14 +120,30 @@ impl RunDir {
 
     /// For commands that only read: when no other process writes here, finishes or rolls
     /// back an interrupted run's commit first, so the reader sees complete outputs. Does
-    /// nothing when the directory does not exist or another process holds the lock.
+    /// nothing when the directory does not exist, has nothing to recover (it is then not
+    /// written to at all, so a finished run on read-only media can be read), or another
+    /// process holds the lock; fails with [`RunError::NotRecoverable`] when it has
+    /// something to recover and cannot be written.
     pub fn settle(&self) -> Result<(), RunError> {
         if !self.root.is_dir() {
             return Ok(());
         }
-        match crate::lock::try_acquire(&self.root, "settle")? {
-            Some(_lock) => self.report_recovery(),
-            None => Ok(()),
+        // A reader of a finished run needs no write access: the lock is taken only when
+        // there is something to recover.
+        let Some(what) = crate::commit::pending(self)? else {
+            return Ok(());
+        };
+        match crate::lock::try_acquire(&self.root, "settle") {
+            Ok(Some(_lock)) => self.report_recovery(),
+            Ok(None) => Ok(()),
+            Err(RunError::Io { source, .. }) if unwritable(&source) => {
+                Err(RunError::NotRecoverable {
+                    root: self.root.clone(),
+                    what,
+                    source,
+                })
+            }
+            Err(e) => Err(e),
         }
     }
 
@@ -137,6 +153,12 @@ impl RunDir {
         }
         Ok(())
     }
+}
+
+/// Whether `e` says the file system will not let this process write there.
+fn unwritable(e: &std::io::Error) -> bool {
+    e.kind() == std::io::ErrorKind::PermissionDenied
+        || e.kind() == std::io::ErrorKind::ReadOnlyFilesystem
 }
 
 /// Everything the runner needs to know about one run of a stage.
