@@ -417,6 +417,51 @@ fn cluster_and_operators_write_checked_artifacts() {
     .stderr(
         predicate::str::contains("evaluate.seed").and(predicate::str::contains("demonstrations")),
     );
+    // Exit codes of the commands that only read: a missing output directory and a bad
+    // simulator value are usage (2), before any work; corrupt operators are bad input (3).
+    let nowhere = run.join("no/such/dir/t.json");
+    stage(
+        &run,
+        &config,
+        &[
+            "execute",
+            "--type",
+            "AI",
+            "--json",
+            nowhere.to_str().unwrap(),
+        ],
+    )
+    .code(2)
+    .stderr(predicate::str::contains("does not exist"));
+    assert!(
+        !run.join("no").exists(),
+        "a missing output directory was created"
+    );
+    stage(
+        &run,
+        &config,
+        &[
+            "--set",
+            "sim.scenario.sigma_mm=-1",
+            "execute",
+            "--type",
+            "AI",
+        ],
+    )
+    .code(2)
+    .stderr(predicate::str::contains("sigma_mm"));
+    let operators = run.join("operators/operators.json");
+    let kept = std::fs::read(&operators).unwrap();
+    std::fs::write(&operators, b"{ not json").unwrap();
+    for command in [
+        &["execute", "--type", "AI"][..],
+        &["plan", "--episode", "static-s0-e000000", "--step", "1"],
+    ] {
+        stage(&run, &config, command)
+            .code(3)
+            .stderr(predicate::str::contains("operators.json"));
+    }
+    std::fs::write(&operators, kept).unwrap();
 
     // The same in Rerun: a dataset episode and an execution trace saved as .rrd files
     // and read back with the dataframe API.

@@ -345,6 +345,7 @@ pub fn report(global: &GlobalArgs, what: &crate::args::ReportWhat) -> anyhow::Re
     };
     match what {
         ReportWhat::Record { label, out } => {
+            check_output_file(out, "--out")?;
             let run = RunDir::new(&global.run_dir);
             let record = ResultRecord::of_run(&run, label).map_err(|e| {
                 bad_input(
@@ -438,4 +439,26 @@ fn every_record_of_one_folder(sources: &[PathBuf]) -> Option<PathBuf> {
     .collect();
     listed.sort();
     (listed == sources && !folder.as_os_str().is_empty()).then_some(folder)
+}
+
+/// Refuses an output file the user named (`--json FILE`, `-o FILE`) whose directory does
+/// not exist, before any work: a typo in a path must not create directories, nor cost
+/// a run's work first. Bad usage (exit 2).
+pub fn check_output_file(path: &Path, flag: &str) -> anyhow::Result<()> {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if parent.is_dir() {
+        return Ok(());
+    }
+    Err(anyhow::anyhow!(
+        "{flag} {}: the directory {} does not exist",
+        path.display(),
+        parent.display()
+    )
+    .context(crate::exit::Classified {
+        failure: unbolt_run::Failure::BadConfig,
+        doing: format!("checking {flag}"),
+    }))
 }

@@ -35,16 +35,22 @@ fn top_states(names: &[String], s: &[f64]) -> String {
 
 /// The learned operators and encoder of the run directory.
 fn load_grounder(run: &RunDir, config: &Config) -> anyhow::Result<Grounder> {
-    Grounder::load(run, device(config)?).with_context(|| {
-        format!(
-            "loading the operators and encoder of {}",
-            run.root().display()
+    Grounder::load(run, device(config)?).map_err(|e| {
+        unbolt::exit::classified(
+            e,
+            format!(
+                "loading the operators and encoder of {}",
+                run.root().display()
+            ),
         )
     })
 }
 
 /// `unbolt plan`: grounds one image and prints the plan with each prediction.
 pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Result<()> {
+    if let Some(path) = &args.json {
+        unbolt::stages::check_output_file(path, "--json")?;
+    }
     let run = RunDir::new(&global.run_dir);
     let grounder = load_grounder(&run, config)?;
     let grounding = ground_requested(&run, &grounder, args)?;
@@ -210,6 +216,13 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         .plan
         .check()
         .map_err(|e| unbolt::exit::bad_config(e.into()))?;
+    config
+        .sim
+        .check()
+        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
+    if let Some(path) = &args.json {
+        unbolt::stages::check_output_file(path, "--json")?;
+    }
     let run = RunDir::new(&global.run_dir);
     let policy = if args.baseline {
         Policy::Baseline
@@ -220,7 +233,8 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         Policy::Ours => Some(load_grounder(&run, config)?),
         Policy::Baseline => None,
     };
-    let mut sim = Simulator::start(&config.sim, config.evaluate.seed, args.index)?;
+    let mut sim = Simulator::start(&config.sim, config.evaluate.seed, args.index)
+        .map_err(|e| unbolt::exit::classified(e, "starting the simulated cell"))?;
     let trace = run_episode(
         &mut sim,
         policy,
