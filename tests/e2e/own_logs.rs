@@ -218,10 +218,30 @@ fn the_real_gazebo_bag_ingests_with_a_labels_table_pixel_for_pixel() {
 /// Writes a bag as a cell would record it with `ros2 bag record`: a camera topic
 /// (sensor_msgs/msg/Image rgb8, 8×8) and std_msgs/msg/String topics for the primitives
 /// and the episode boundaries, two episodes, with the camera messages written after
-/// the names in the file so that only their log times place them.
+/// the names in the file so that only their log times place them. With "mixed" the
+/// third frame is mono8; with "transport" every frame goes as image_transport's
+/// compressed transport publishes it: sensor_msgs/msg/CompressedImage on
+/// `/camera/image_raw/compressed`, format "rgb8; png compressed bgr8" (the file holds
+/// the image as OpenCV writes a BGR image, an ordinary colour PNG).
 const WRITE_STRING_BAG: &str = r#"
-import sys
+import struct, sys, zlib
 from mcap_ros2.writer import Writer
+COMPRESSED = """std_msgs/Header header
+string format
+uint8[] data
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec"""
+def png(width, height, rgb):
+    chunk = lambda kind, data: struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    rows = b"".join(b"\x00" + rgb[y * width * 3:(y + 1) * width * 3] for y in range(height))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
 IMAGE = """std_msgs/Header header
 uint32 height
 uint32 width
@@ -253,14 +273,21 @@ with open(sys.argv[1], "wb") as f:
     w = Writer(f)
     string = w.register_msgdef("std_msgs/msg/String", "string data")
     image = w.register_msgdef("sensor_msgs/msg/Image", IMAGE)
+    compressed = w.register_msgdef("sensor_msgs/msg/CompressedImage", COMPRESSED)
+    transport = len(sys.argv) > 2 and sys.argv[2] == "transport"
     for t, topic, text in names:
         w.write_message(topic, string, {"data": text}, log_time=int(t * S), publish_time=int(t * S))
     for i, t in enumerate(frames):
         ns = int(t * S)
         # With "mixed", the third frame is mono8: one topic, two encodings.
-        mono = len(sys.argv) > 2 and i == 2
+        mono = len(sys.argv) > 2 and sys.argv[2] == "mixed" and i == 2
         channels = 1 if mono else 3
         pixels = bytes((i * 40 + k) % 256 for k in range(8 * 8 * channels))
+        if transport:
+            msg = {"header": {"stamp": {"sec": ns // S, "nanosec": ns % S}, "frame_id": "cam"},
+                   "format": "rgb8; png compressed bgr8", "data": png(8, 8, pixels)}
+            w.write_message("/camera/image_raw/compressed", compressed, msg, log_time=ns, publish_time=ns)
+            continue
         msg = {"header": {"stamp": {"sec": ns // S, "nanosec": ns % S}, "frame_id": "cam"},
                "height": 8, "width": 8, "encoding": "mono8" if mono else "rgb8", "is_bigendian": 0,
                "step": 8 * channels, "data": pixels}
@@ -323,6 +350,32 @@ fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
         &mixed,
         ["mixed.mcap", "two encodings: rgb8"],
     );
+
+    // The same bag with the camera as image_transport's compressed transport sends it:
+    // inspect names the format, and ingest stores the very pixels the raw bag has.
+    let transported = work.path().join("transport.mcap");
+    run_python(
+        &python,
+        WRITE_STRING_BAG,
+        &[&transported, Path::new("transport")],
+    );
+    run_with(&work.path().join("run4"), &config, "inspect", &transported)
+        .success()
+        .stdout(predicate::str::contains("rgb8; png compressed bgr8 8x8"));
+    let via_transport = work.path().join("run4");
+    run_with(&via_transport, &config, "ingest", &transported)
+        .success()
+        .stderr(predicate::str::contains(
+            "wrote 2 episodes, 10 steps, 4 images",
+        ));
+    let pixels = |run: &Path| {
+        run_python(
+            &python,
+            "import sys, pyarrow.parquet as pq, pyarrow.dataset as ds\nt = ds.dataset(sys.argv[1]).to_table().to_pylist()\nfor r in sorted(t, key=lambda r: r['image_id']):\n    print(r['width'], r['height'], r['encoding'], bytes(r['data']).hex())",
+            &[&run.join("dataset/images")],
+        )
+    };
+    assert_eq!(pixels(&via_transport), pixels(&run));
 
     // A name the table does not map: named with its message, nothing written.
     std::fs::write(

@@ -1,5 +1,5 @@
 //! Camera messages to the dataset's one pixel format: decode `sensor_msgs` Image (rgb8,
-//! bgr8, mono8) or CompressedImage (png, jpeg), check sizes, then an optional centre crop
+//! bgr8, mono8) or CompressedImage (png, jpeg, bare or as image_transport names them), check sizes, then an optional centre crop
 //! and resize (the paper crops 180×180 and resizes to 256×256).
 
 use image::{RgbImage, imageops};
@@ -59,7 +59,9 @@ pub enum ImageError {
         has: usize,
     },
     /// A `CompressedImage` format other than png and jpeg.
-    #[error("compressed image format `{0}` is not supported (png, jpeg)")]
+    #[error(
+        "compressed image format `{0}` is not supported: ingest reads png and jpeg, bare (`png`) or as image_transport writes them (`bgr8; jpeg compressed bgr8`, `rgb8; png compressed bgr8`, mono8 and 16-bit sources too); compressedDepth (depth images) and theora (a stream of its own message type) are not read"
+    )]
     CompressedFormat(String),
     /// The compressed bytes do not decode.
     #[error("compressed {format} image does not decode: {source}")]
@@ -195,23 +197,78 @@ pub fn decode_raw_scaled(msg: ImageMsg, mono16_max: Option<u16>) -> Result<RgbIm
     })
 }
 
-/// Decodes a compressed image (png or jpeg).
-pub fn decode_compressed(msg: &CompressedImageMsg) -> Result<RgbImage, ImageError> {
-    let format = msg
-        .format
-        .split(';')
-        .next()
-        .unwrap_or("")
-        .trim()
-        .to_ascii_lowercase();
-    let kind = match format.as_str() {
-        "png" => image::ImageFormat::Png,
-        "jpeg" | "jpg" => image::ImageFormat::Jpeg,
-        other => return Err(ImageError::CompressedFormat(other.to_owned())),
+/// How a `CompressedImage` is to be decoded: its codec, and whether the file's first
+/// and third channels hold blue and red the other way round.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CompressedFormat {
+    /// png or jpeg.
+    pub codec: image::ImageFormat,
+    /// The bytes compressed were RGB where the encoder took them for BGR.
+    pub swap_red_blue: bool,
+}
+
+/// Parses a `CompressedImage.format`: a bare codec (`png`, `jpeg`, `jpg`), or the
+/// image_transport form `<source encoding>; <codec> compressed <encoding compressed>`
+/// (`bgr8; jpeg compressed bgr8`, `rgb8; png compressed bgr8`, `mono16; png compressed
+/// mono16`). compressed_image_transport hands OpenCV's encoder the image in the encoding
+/// after "compressed", and OpenCV takes 3-channel data for BGR: with `bgr8` (what it
+/// writes for every colour source) the file is an ordinary colour image; with `rgb8`
+/// (what other writers may put) red and blue are swapped in the file, and swapped back
+/// after decoding.
+pub fn parse_compressed_format(format: &str) -> Result<CompressedFormat, ImageError> {
+    let unsupported = || ImageError::CompressedFormat(format.to_owned());
+    let lower = format.trim().to_ascii_lowercase();
+    let codec_of = |name: &str| match name {
+        "png" => Some(image::ImageFormat::Png),
+        "jpeg" | "jpg" => Some(image::ImageFormat::Jpeg),
+        _ => None,
     };
-    image::load_from_memory_with_format(&msg.data, kind)
+    let Some((_source, transport)) = lower.split_once(';') else {
+        let codec = codec_of(&lower).ok_or_else(unsupported)?;
+        return Ok(CompressedFormat {
+            codec,
+            swap_red_blue: false,
+        });
+    };
+    let words: Vec<&str> = transport.split_whitespace().collect();
+    match words.as_slice() {
+        [codec] | [codec, "compressed"] => Ok(CompressedFormat {
+            codec: codec_of(codec).ok_or_else(unsupported)?,
+            swap_red_blue: false,
+        }),
+        [codec, "compressed", encoded] => {
+            let codec = codec_of(codec).ok_or_else(unsupported)?;
+            let swap_red_blue = match *encoded {
+                "bgr8" | "bgr16" | "bgra8" | "bgra16" | "mono8" | "mono16" | "8uc1" | "16uc1" => {
+                    false
+                }
+                "rgb8" | "rgb16" | "rgba8" | "rgba16" => true,
+                _ => return Err(unsupported()),
+            };
+            Ok(CompressedFormat {
+                codec,
+                swap_red_blue,
+            })
+        }
+        _ => Err(unsupported()),
+    }
+}
+
+/// Decodes a compressed image (png or jpeg; [`parse_compressed_format`]).
+pub fn decode_compressed(msg: &CompressedImageMsg) -> Result<RgbImage, ImageError> {
+    let parsed = parse_compressed_format(&msg.format)?;
+    let mut img = image::load_from_memory_with_format(&msg.data, parsed.codec)
         .map(|img| img.to_rgb8())
-        .map_err(|source| ImageError::Compressed { format, source })
+        .map_err(|source| ImageError::Compressed {
+            format: msg.format.clone(),
+            source,
+        })?;
+    if parsed.swap_red_blue {
+        for p in img.pixels_mut() {
+            p.0.swap(0, 2);
+        }
+    }
+    Ok(img)
 }
 
 /// Applies the crop and resize (for callers that report problems as text: the agent's
@@ -322,6 +379,58 @@ mod tests {
                 .to_string()
                 .contains("does not decode")
         );
+    }
+
+    #[test]
+    fn image_transport_formats_are_parsed_as_the_transport_writes_them() {
+        let parsed = |f: &str| parse_compressed_format(f).map(|c| (c.codec, c.swap_red_blue));
+        use image::ImageFormat::{Jpeg, Png};
+        for (format, expected) in [
+            ("png", (Png, false)),
+            ("JPEG", (Jpeg, false)),
+            ("bgr8; jpeg compressed bgr8", (Jpeg, false)),
+            ("rgb8; jpeg compressed bgr8", (Jpeg, false)),
+            ("rgb8; png compressed bgr8", (Png, false)),
+            ("mono16; png compressed mono16", (Png, false)),
+            ("rgb8; png compressed rgb8", (Png, true)),
+            ("bgr8; jpeg", (Jpeg, false)),
+        ] {
+            assert_eq!(parsed(format).unwrap(), expected, "{format}");
+        }
+        for format in [
+            "16UC1; compressedDepth png",
+            "32FC1; compressedDepth",
+            "theora",
+            "bgr8; webp compressed bgr8",
+            "bgr8; jpeg compressed yuv422",
+            "",
+        ] {
+            let err = parse_compressed_format(format).unwrap_err().to_string();
+            assert!(
+                err.contains(&format!("`{format}` is not supported"))
+                    && err.contains("compressedDepth"),
+                "{format}: {err}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_rgb8_payload_is_decoded_with_red_and_blue_in_place() {
+        // A red pixel compressed from RGB bytes taken for BGR: the file holds it blue.
+        let as_stored = RgbImage::from_pixel(2, 2, image::Rgb([0, 0, 255]));
+        let mut png = Vec::new();
+        as_stored
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
+        let msg = |format: &str| CompressedImageMsg {
+            header: HeaderMsg::default(),
+            format: format.into(),
+            data: png.clone(),
+        };
+        let red = decode_compressed(&msg("rgb8; png compressed rgb8")).unwrap();
+        assert_eq!(red.get_pixel(0, 0).0, [255, 0, 0]);
+        let blue = decode_compressed(&msg("bgr8; png compressed bgr8")).unwrap();
+        assert_eq!(blue.get_pixel(0, 0).0, [0, 0, 255]);
     }
 
     #[test]
