@@ -222,7 +222,8 @@ fn the_real_gazebo_bag_ingests_with_a_labels_table_pixel_for_pixel() {
 /// third frame is mono8; with "transport" every frame goes as image_transport's
 /// compressed transport publishes it: sensor_msgs/msg/CompressedImage on
 /// `/camera/image_raw/compressed`, format "rgb8; png compressed bgr8" (the file holds
-/// the image as OpenCV writes a BGR image, an ordinary colour PNG).
+/// the image as OpenCV writes a BGR image, an ordinary colour PNG); with "lz4" the
+/// chunks are lz4-compressed instead of zstd.
 const WRITE_STRING_BAG: &str = r#"
 import struct, sys, zlib
 from mcap_ros2.writer import Writer
@@ -269,8 +270,10 @@ names = [  # (time, topic, text)
     (2.70, "/cell/primitive", "bolt_out"), (2.80, "/cell/end", "done"),
 ]
 frames = [0.95, 1.12, 1.31, 2.05, 2.14, 2.33]
+from mcap.writer import CompressionType
 with open(sys.argv[1], "wb") as f:
-    w = Writer(f)
+    lz4 = len(sys.argv) > 2 and sys.argv[2] == "lz4"
+    w = Writer(f, compression=CompressionType.LZ4 if lz4 else CompressionType.ZSTD)
     string = w.register_msgdef("std_msgs/msg/String", "string data")
     image = w.register_msgdef("sensor_msgs/msg/Image", IMAGE)
     compressed = w.register_msgdef("sensor_msgs/msg/CompressedImage", COMPRESSED)
@@ -376,6 +379,20 @@ fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
         )
     };
     assert_eq!(pixels(&via_transport), pixels(&run));
+
+    // lz4 chunks, MCAP's other standard compression: inspect and ingest read them.
+    let lz4 = work.path().join("lz4.mcap");
+    run_python(&python, WRITE_STRING_BAG, &[&lz4, Path::new("lz4")]);
+    let from_lz4 = work.path().join("run5");
+    run_with(&from_lz4, &config, "inspect", &lz4)
+        .success()
+        .stdout(predicate::str::contains("lz4").and(predicate::str::contains("read error").not()));
+    run_with(&from_lz4, &config, "ingest", &lz4)
+        .success()
+        .stderr(predicate::str::contains(
+            "wrote 2 episodes, 10 steps, 4 images",
+        ));
+    assert_eq!(pixels(&from_lz4), pixels(&run));
 
     // A name the table does not map: named with its message, nothing written.
     std::fs::write(

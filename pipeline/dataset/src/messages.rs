@@ -282,11 +282,35 @@ impl Iterator for McapMessages {
     }
 }
 
-/// A chunk record's records: as stored, or decompressed (zstd) into exactly the size
-/// its header gives, which must be at most [`MAX_RECORD_BYTES`]. The header is read
-/// here, each length checked against the record before anything is allocated (the MCAP
-/// crate's parser reserves a string's stated length first: up to 4 GiB).
+/// A chunk record's records: as stored, or decompressed (zstd or lz4, MCAP's two
+/// standard compressions) into exactly the size its header gives, which must be at
+/// most [`MAX_RECORD_BYTES`], and checked against the chunk's CRC-32 of its records
+/// where the writer gave one (0 means none). The header is read here, each length
+/// checked against the record before anything is allocated (the MCAP crate's parser
+/// reserves a string's stated length first: up to 4 GiB).
 fn decompress_chunk(path: &Path, body: &[u8]) -> Result<Vec<u8>, DatasetError> {
+    let records = decompress_chunk_records(path, body)?;
+    let saved = body
+        .get(24..28)
+        .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+    let start_ns = body
+        .get(0..8)
+        .map_or(0, |b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    if saved != 0 {
+        let calculated = crc32fast::hash(&records);
+        if calculated != saved {
+            return Err(file_err(
+                path,
+                format!(
+                    "the chunk starting at log time {start_ns} ns is corrupt: its records' CRC-32 is {calculated:#010x}, the chunk says {saved:#010x}"
+                ),
+            ));
+        }
+    }
+    Ok(records)
+}
+
+fn decompress_chunk_records(path: &Path, body: &[u8]) -> Result<Vec<u8>, DatasetError> {
     let short = || file_err(path, "a chunk record is shorter than its fields say");
     let u64_at = |at: usize| -> Option<u64> {
         Some(u64::from_le_bytes(body.get(at..at + 8)?.try_into().ok()?))
@@ -305,9 +329,10 @@ fn decompress_chunk(path: &Path, body: &[u8]) -> Result<Vec<u8>, DatasetError> {
         .ok()
         .and_then(|len| body.get(name_end + 8..(name_end + 8).checked_add(len)?))
         .ok_or_else(short)?;
-    match compression {
+    let lz4 = match compression {
         b"" => return Ok(data.to_vec()),
-        b"zstd" => {}
+        b"zstd" => false,
+        b"lz4" => true,
         other => {
             return Err(DatasetError::Mcap {
                 path: path.to_path_buf(),
@@ -316,7 +341,7 @@ fn decompress_chunk(path: &Path, body: &[u8]) -> Result<Vec<u8>, DatasetError> {
                 ),
             });
         }
-    }
+    };
     let Some(capacity) = usize::try_from(size)
         .ok()
         .filter(|&s| s <= MAX_RECORD_BYTES)
@@ -326,22 +351,40 @@ fn decompress_chunk(path: &Path, body: &[u8]) -> Result<Vec<u8>, DatasetError> {
             source: mcap::McapError::ChunkTooLarge(size),
         });
     };
-    let records = zstd::bulk::decompress(data, capacity).map_err(|e| {
+    let name = if lz4 { "lz4" } else { "zstd" };
+    let records = if lz4 {
+        decompress_lz4(data, capacity)
+    } else {
+        zstd::bulk::decompress(data, capacity).map_err(|e| e.to_string())
+    }
+    .map_err(|e| {
         file_err(
             path,
-            format!("a zstd chunk does not decompress to the {size} bytes its header gives: {e}"),
+            format!("a {name} chunk does not decompress to the {size} bytes its header gives: {e}"),
         )
     })?;
     if records.len() as u64 != size {
         return Err(file_err(
             path,
             format!(
-                "a zstd chunk decompresses to {} bytes, its header gives {size}",
+                "a {name} chunk decompresses to {} bytes, its header gives {size}",
                 records.len()
             ),
         ));
     }
     Ok(records)
+}
+
+/// An LZ4 frame, decompressed to at most `capacity` bytes (one more is read, so that a
+/// frame longer than its chunk says is caught without decompressing all of it).
+fn decompress_lz4(data: &[u8], capacity: usize) -> Result<Vec<u8>, String> {
+    use std::io::Read as _;
+    let mut out = Vec::with_capacity(capacity);
+    lz4_flex::frame::FrameDecoder::new(data)
+        .take(capacity as u64 + 1)
+        .read_to_end(&mut out)
+        .map_err(|e| e.to_string())?;
+    Ok(out)
 }
 
 fn file_err(path: &Path, problem: impl Into<String>) -> DatasetError {
@@ -461,6 +504,45 @@ mod tests {
             other => panic!("expected RecordTooLarge, got {other:?}"),
         }
         assert!(reader.next().is_none(), "the reader stops after an error");
+    }
+
+    #[test]
+    fn a_chunk_whose_records_do_not_match_its_crc_is_refused() {
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .compression(None)
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        let a = w.add_channel(0, "/a", "cdr", &BTreeMap::new()).unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: a,
+            sequence: 0,
+            log_time: 7,
+            publish_time: 7,
+        };
+        w.write_to_known_channel(&header, b"PIXELS-PIXELS").unwrap();
+        w.finish().unwrap();
+        let good = w.into_inner().into_inner();
+        let (_dir, path) = write("good.mcap", &good);
+        assert!(McapMessages::open(&path).unwrap().all(|e| e.is_ok()));
+        // Eight bytes overwritten inside the chunk's message payload.
+        let mut bad = good.clone();
+        let at = good
+            .windows(6)
+            .position(|w| w == b"PIXELS")
+            .expect("the payload is stored uncompressed");
+        bad[at..at + 8].copy_from_slice(b"XXXXXXXX");
+        let (_dir, path) = write("bad.mcap", &bad);
+        let err = McapMessages::open(&path)
+            .unwrap()
+            .find_map(Result::err)
+            .expect("the corrupt chunk is an error")
+            .to_string();
+        assert!(err.contains("bad.mcap"), "{err}");
+        assert!(
+            err.contains("log time 7 ns is corrupt") && err.contains("CRC-32"),
+            "{err}"
+        );
     }
 
     #[test]
