@@ -67,11 +67,13 @@ fn record(label: &str, planner: SearchMode, simulate_seed: u64, rate: f64) -> Re
 }
 
 fn three_sets() -> Vec<ResultRecord> {
+    // The contingent record first, as file names sort: the tables still put Algorithm 1
+    // first.
     vec![
+        record("defaults", SearchMode::Contingent, 0, 95.0),
         record("defaults", SearchMode::BreadthFirst, 0, 80.0),
         record("defaults", SearchMode::BreadthFirst, 11, 70.0),
         record("defaults", SearchMode::BreadthFirst, 22, 90.0),
-        record("defaults", SearchMode::Contingent, 0, 95.0),
     ]
 }
 
@@ -108,6 +110,11 @@ fn headline_groups_by_label_and_planner_and_keeps_first_policy_apart() {
     assert!(
         linear.contains("| 75.0 (65.0–85.0) / 65.0 (55.0–75.0) |"),
         "{linear}"
+    );
+    assert!(
+        md.find("| defaults, Algorithm 1 |").unwrap()
+            < md.find("| defaults, contingent policy |").unwrap(),
+        "{md}"
     );
     let policy = row("defaults, contingent policy");
     assert!(
