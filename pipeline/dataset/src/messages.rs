@@ -87,6 +87,12 @@ impl McapMessages {
         }
         let mut magic = [0u8; 8];
         let got = file.read(&mut magic).map_err(io)?;
+        if magic.starts_with(b"#ROSBAG") {
+            return Err(file_err(
+                path,
+                "is a ROS 1 bag (rosbag format), not MCAP; convert it to ROS 2 MCAP first, e.g. `rosbags-convert --src in.bag --dst out` (pip install rosbags)",
+            ));
+        }
         if got < 8 || magic.as_slice() != mcap::MAGIC {
             return Err(file_err(
                 path,
@@ -555,6 +561,11 @@ mod tests {
                 "not an MCAP file",
             ),
             ("short.mcap", &b"\x89MC"[..], "not an MCAP file"),
+            (
+                "old.bag",
+                &b"#ROSBAG V2.0\nE\x00\x00\x00"[..],
+                "is a ROS 1 bag (rosbag format), not MCAP; convert it",
+            ),
         ] {
             let (_dir, path) = write(name, bytes);
             let err = McapMessages::open(&path).err().expect(name).to_string();
