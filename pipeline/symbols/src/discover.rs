@@ -243,9 +243,15 @@ pub fn discover(
     params.check()?;
     let classes = index_classes(class_of, params.min_class_images);
     if classes.names.is_empty() {
-        return Err(SymbolsError::TooFewPoints {
+        let mut sizes: HashMap<&str, usize> = HashMap::new();
+        for c in class_of {
+            *sizes.entry(c.as_str()).or_default() += 1;
+        }
+        return Err(SymbolsError::TooFewClassImages {
             points: points.nrows(),
-            k: 1,
+            classes: sizes.len(),
+            largest: sizes.values().copied().max().unwrap_or(0),
+            min_class_images: params.min_class_images,
         });
     }
     let mut tester = Tester {
@@ -445,5 +451,32 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn a_dataset_too_small_to_discover_says_which_minimum_stops_it() {
+        // 16 images in four classes of 4: none reaches the default minimum of 12.
+        let (points, episodes, _, _) = demo_like(16);
+        let class: Vec<String> = (0..16)
+            .map(|i| ["ID", "MID", "PID", "PMID"][i % 4].into())
+            .collect();
+        let err = discover(&points, &episodes, &class, &DiscoveryParams::default()).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            matches!(
+                err,
+                SymbolsError::TooFewClassImages {
+                    points: 16,
+                    classes: 4,
+                    largest: 4,
+                    min_class_images: 12,
+                }
+            ),
+            "{text}"
+        );
+        assert!(
+            text.contains("cluster.discovery.min_class_images"),
+            "{text}"
+        );
     }
 }

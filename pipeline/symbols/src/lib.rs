@@ -93,6 +93,20 @@ pub enum SymbolsError {
         /// What is wrong.
         reason: String,
     },
+    /// State discovery found no demonstrated class with enough images to test.
+    #[error(
+        "state discovery needs a demonstrated class with at least {min_class_images} images (cluster.discovery.min_class_images); the largest of the {classes} classes among {points} latents has {largest}: record more demonstrations, lower cluster.discovery.min_class_images, or choose the states by cluster.rule = \"incorrect-sequences\""
+    )]
+    TooFewClassImages {
+        /// Latents.
+        points: usize,
+        /// Classes among them.
+        classes: usize,
+        /// Images of the largest class.
+        largest: usize,
+        /// The minimum asked for.
+        min_class_images: usize,
+    },
     /// Fewer points than clusters, or none.
     #[error("cannot cluster {points} latents into {k} clusters")]
     TooFewPoints {
@@ -215,6 +229,7 @@ impl Classify for SymbolsError {
             Self::Param { .. } | Self::Gmm { .. } => Failure::BadConfig,
             Self::BadGmm { .. }
             | Self::TooFewPoints { .. }
+            | Self::TooFewClassImages { .. }
             | Self::Dimension { .. }
             | Self::NoDemonstrations
             | Self::File { .. }
