@@ -72,11 +72,20 @@ pub fn wilson_95(hits: usize, n: usize) -> [f64; 2] {
     ]
 }
 
+/// The episodes of `n` that a rate of `rate` % stands for.
+pub fn hits(rate: f64, n: usize) -> usize {
+    (rate * n as f64 / 100.0).round() as usize
+}
+
+/// "72.8 [69.1, 76.2]": a rate with its interval, as every table prints it.
+pub fn with_interval(rate: f64, interval: [f64; 2]) -> String {
+    format!("{rate:.1} [{:.1}, {:.1}]", interval[0], interval[1])
+}
+
 /// The 95 % interval (percentage points) of the difference a − b of two independent
 /// rates (%) over `na` and `nb` episodes: Newcombe's hybrid score interval from the two
 /// Wilson intervals.
 pub fn difference_95(a: f64, na: usize, b: f64, nb: usize) -> [f64; 2] {
-    let hits = |rate: f64, n: usize| (rate * n as f64 / 100.0).round() as usize;
     let ([la, ua], [lb, ub]) = (wilson_95(hits(a, na), na), wilson_95(hits(b, nb), nb));
     let d = a - b;
     [
@@ -110,3 +119,25 @@ pub const PAPER_STATIC: [(&str, f64, f64, f64); 5] = [
 /// `obstacle`), our SSR and RSR as the paper reports them.
 pub const PAPER_DYNAMIC: [(&str, f64, f64); 2] =
     [("bolt-shift", 93.0, 90.0), ("obstacle", 99.0, 94.0)];
+
+/// The paper's (SSR, RSR) averages for the dynamic scenario named `scenario`.
+pub fn paper_dynamic(scenario: &str) -> Option<(f64, f64)> {
+    PAPER_DYNAMIC
+        .iter()
+        .find(|p| p.0 == scenario)
+        .map(|p| (p.1, p.2))
+}
+
+/// The name of a dynamic experiment's condition in a summary: `bolt-shift σ=0.5`.
+pub fn dynamic_condition(scenario: &str, sigma_mm: f64) -> String {
+    format!("{scenario} σ={sigma_mm}")
+}
+
+/// σ (mm) of a condition of `scenario` named by [`dynamic_condition`]; None for any other.
+pub fn dynamic_condition_sigma(condition: &str, scenario: &str) -> Option<f64> {
+    condition
+        .strip_prefix(scenario)?
+        .strip_prefix(" σ=")?
+        .parse()
+        .ok()
+}

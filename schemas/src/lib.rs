@@ -31,7 +31,8 @@ mod vocabulary;
 
 pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError, col};
 pub use eval_summary::{
-    EvalSummary, Intervals, PAPER_DYNAMIC, PAPER_STATIC, Rates, difference_95, wilson_95,
+    EvalSummary, Intervals, PAPER_DYNAMIC, PAPER_STATIC, Rates, difference_95, dynamic_condition,
+    dynamic_condition_sigma, hits, paper_dynamic, wilson_95, with_interval,
 };
 pub use eval_tables::EvalEpisodeRow;
 pub use learn_tables::{LatentRow, TrainLogRow};

@@ -227,9 +227,7 @@ fn the_real_gazebo_bag_ingests_with_a_labels_table_pixel_for_pixel() {
 const WRITE_STRING_BAG: &str = r#"
 import struct, sys, zlib
 from mcap_ros2.writer import Writer
-COMPRESSED = """std_msgs/Header header
-string format
-uint8[] data
+HEADER = """
 ================================================================================
 MSG: std_msgs/Header
 builtin_interfaces/Time stamp
@@ -238,6 +236,7 @@ string frame_id
 MSG: builtin_interfaces/Time
 int32 sec
 uint32 nanosec"""
+COMPRESSED = "std_msgs/Header header\nstring format\nuint8[] data" + HEADER
 def png(width, height, rgb):
     chunk = lambda kind, data: struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
     rows = b"".join(b"\x00" + rgb[y * width * 3:(y + 1) * width * 3] for y in range(height))
@@ -249,15 +248,7 @@ uint32 width
 string encoding
 uint8 is_bigendian
 uint32 step
-uint8[] data
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec"""
+uint8[] data""" + HEADER
 S = 1_000_000_000
 names = [  # (time, topic, text)
     (1.00, "/cell/start", "go"), (1.10, "/cell/primitive", "approach_bolt"),

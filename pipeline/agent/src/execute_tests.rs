@@ -447,15 +447,7 @@ fn a_failed_insert_doubts_the_reading_at_once() {
 fn the_last_trusted_state_is_never_doubted() {
     let g = scripted(false, &[0]);
     let (exec, planner) = (ExecParams::default(), PlannerParams::default());
-    let sim = sim(StaticType::Ami, 0);
-    let mut episode = Episode::new(
-        sim.info().episode_id.clone(),
-        Policy::Ours,
-        Some(&g),
-        &exec,
-        &planner,
-    )
-    .unwrap();
+    let mut episode = Episode::new("e".into(), Policy::Ours, Some(&g), &exec, &planner).unwrap();
     assert!(episode.doubt_for_test(0), "c0 of two clusters");
     assert!(!episode.doubt_for_test(0), "c0 again");
     assert!(!episode.doubt_for_test(1), "c1 is the last trusted one");
@@ -497,15 +489,7 @@ fn what_an_episode_shows_updates_its_transition_model() {
     let g = scripted(false, &[0]);
     let exec = ExecParams::default();
     let planner = PlannerParams::default();
-    let sim = sim(StaticType::Ami, 0);
-    let mut episode = Episode::new(
-        sim.info().episode_id.clone(),
-        Policy::Ours,
-        Some(&g),
-        &exec,
-        &planner,
-    )
-    .unwrap();
+    let mut episode = Episode::new("e".into(), Policy::Ours, Some(&g), &exec, &planner).unwrap();
     let space = g.operators.space();
     let c0 = space.one_hot(0);
     episode.observe_for_test(Primitive::Mate, &c0, &c0);

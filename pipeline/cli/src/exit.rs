@@ -41,12 +41,21 @@ where
     })
 }
 
+/// Marks an error as a `failure` of kind, saying what was being done.
+pub fn failed_as(
+    failure: Failure,
+    error: anyhow::Error,
+    doing: impl Into<String>,
+) -> anyhow::Error {
+    error.context(Classified {
+        failure,
+        doing: doing.into(),
+    })
+}
+
 /// Marks an error as bad usage or configuration.
 pub fn bad_config(error: anyhow::Error) -> anyhow::Error {
-    error.context(Classified {
-        failure: Failure::BadConfig,
-        doing: "reading the configuration".into(),
-    })
+    failed_as(Failure::BadConfig, error, "reading the configuration")
 }
 
 /// The exit code of a failed command: the class of its innermost classified context,

@@ -19,19 +19,19 @@ use unbolt_params::EvalParams;
 use unbolt_run::RunDir;
 use unbolt_run::layout::{EPISODES, EVAL};
 use unbolt_schemas::{
-    EpisodeRow, EvalSummary, PAPER_DYNAMIC, PAPER_STATIC, Rates, Vocabulary, read_rows, wilson_95,
+    EpisodeRow, EvalSummary, PAPER_STATIC, Policy, Rates, Vocabulary, dynamic_condition_sigma,
+    hits, paper_dynamic, read_rows, wilson_95, with_interval,
 };
+use unbolt_sim::ScenarioKind;
 use unbolt_symbols::SearchMode;
 
 /// The experiments a record holds, in report order.
 const EXPERIMENTS: [&str; 2] = ["static", "dynamic"];
-/// The static experiment's conditions, in the paper's order.
-const STATIC_TYPES: [&str; 5] = ["AI", "API", "AMI", "APMI", "summary"];
-/// The dynamic scenarios.
-const SCENARIOS: [(&str, &str); 2] = [("bolt-shift", "bolt shift"), ("obstacle", "obstacle")];
-/// Our policy and the pre-programmed baseline, as summaries name them.
-const OURS: &str = "ours";
-const BASELINE: &str = "baseline";
+/// The dynamic scenarios, with their names in the tables.
+const SCENARIOS: [(ScenarioKind, &str); 2] = [
+    (ScenarioKind::BoltShift, "bolt shift"),
+    (ScenarioKind::Obstacle, "obstacle"),
+];
 /// The README's markers around the generated headline table.
 pub const HEADLINE_BEGIN: &str = "<!-- report:headline:begin -->";
 /// See [`HEADLINE_BEGIN`].
@@ -200,11 +200,7 @@ fn groups(records: &[ResultRecord]) -> Vec<Group<'_>> {
         }
     }
     let first_seen = |label: &str| records.iter().position(|r| r.label == label);
-    let planner_order = |mode: SearchMode| match mode {
-        SearchMode::BreadthFirst => 0,
-        SearchMode::BestFirst => 1,
-        SearchMode::Contingent => 2,
-    };
+    let planner_order = |mode: SearchMode| SearchMode::ALL.iter().position(|m| *m == mode);
     out.sort_by_key(|g| (first_seen(g.label), planner_order(g.planner)));
     out
 }
@@ -231,11 +227,8 @@ fn pooled(rates: &[&Rates], rate: fn(&Rates) -> f64) -> String {
     if n == 0 {
         return String::new();
     }
-    let hits: usize = rates
-        .iter()
-        .map(|r| (rate(r) * r.episodes as f64 / 100.0).round() as usize)
-        .sum();
-    let [lo, hi] = wilson_95(hits, n);
+    let hit: usize = rates.iter().map(|r| hits(rate(r), r.episodes)).sum();
+    let [lo, hi] = wilson_95(hit, n);
     format!("[{lo:.1}, {hi:.1}]")
 }
 
@@ -255,16 +248,12 @@ fn per_set<'a>(
 
 /// The σ values of `scenario` in a group's dynamic experiment, sorted.
 fn sigmas(group: &Group, scenario: &str) -> Vec<(f64, String)> {
-    let prefix = format!("{scenario} σ=");
     let mut out: Vec<(f64, String)> = group
         .records
         .iter()
-        .filter_map(|r| r.rates("dynamic", OURS))
+        .filter_map(|r| r.rates("dynamic", Policy::Ours.name()))
         .flat_map(|m| m.keys())
-        .filter_map(|c| {
-            let sigma: f64 = c.strip_prefix(&prefix)?.parse().ok()?;
-            Some((sigma, c.clone()))
-        })
+        .filter_map(|c| Some((dynamic_condition_sigma(c, scenario)?, c.clone())))
         .collect();
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
     out.dedup_by(|a, b| a.1 == b.1);
@@ -304,7 +293,7 @@ fn baseline_group<'a, 'b>(groups: &'b [Group<'a>], experiment: &str) -> Option<&
     groups.iter().find(|g| {
         g.records
             .iter()
-            .any(|r| r.rates(experiment, BASELINE).is_some())
+            .any(|r| r.rates(experiment, Policy::Baseline.name()).is_some())
     })
 }
 
@@ -356,9 +345,9 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
     let groups = groups(records);
     let mut md = format!("{}\n\n", provenance(records)?);
     md.push_str("| method | sets | first-plan SR | first-policy SR | overall SR | RSR | strict RSR | bolt shift SSR / RSR | obstacle SSR / RSR |\n|---|---|---|---|---|---|---|---|---|\n");
-    let dynamic_cell = |g: &Group, scenario: &str, policy: &str| {
-        let ssr = dynamic_average(g, scenario, policy, |r| r.overall);
-        let rsr = dynamic_average(g, scenario, policy, |r| r.rigorous);
+    let dynamic_cell = |g: &Group, scenario: ScenarioKind, policy: &str| {
+        let ssr = dynamic_average(g, scenario.name(), policy, |r| r.overall);
+        let rsr = dynamic_average(g, scenario.name(), policy, |r| r.rigorous);
         if ssr.is_empty() {
             "—".to_owned()
         } else {
@@ -366,7 +355,7 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
         }
     };
     for g in &groups {
-        let s = per_set(g, "static", OURS, "summary");
+        let s = per_set(g, "static", Policy::Ours.name(), "summary");
         let first = spread(&values(&s, |r| r.first));
         let (first_plan, first_policy) = match g.planner {
             SearchMode::Contingent => ("—".to_owned(), first),
@@ -380,14 +369,14 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
             spread(&values(&s, |r| r.overall)),
             spread(&values(&s, |r| r.rigorous)),
             spread(&values(&s, |r| r.strict_rigorous)),
-            dynamic_cell(g, "bolt-shift", OURS),
-            dynamic_cell(g, "obstacle", OURS),
+            dynamic_cell(g, ScenarioKind::BoltShift, Policy::Ours.name()),
+            dynamic_cell(g, ScenarioKind::Obstacle, Policy::Ours.name()),
         )?;
     }
     if let Some(g) =
         baseline_group(&groups, "static").or_else(|| baseline_group(&groups, "dynamic"))
     {
-        let s = per_set(g, "static", BASELINE, "summary");
+        let s = per_set(g, "static", Policy::Baseline.name(), "summary");
         writeln!(
             md,
             "| pre-programmed baseline | {} | — | — | {} | {} | {} | {} | {} |",
@@ -395,27 +384,24 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
             spread(&values(&s, |r| r.overall)),
             spread(&values(&s, |r| r.rigorous)),
             spread(&values(&s, |r| r.strict_rigorous)),
-            dynamic_cell(g, "bolt-shift", BASELINE),
-            dynamic_cell(g, "obstacle", BASELINE),
+            dynamic_cell(g, ScenarioKind::BoltShift, Policy::Baseline.name()),
+            dynamic_cell(g, ScenarioKind::Obstacle, Policy::Baseline.name()),
         )?;
     }
     let paper_static = PAPER_STATIC
         .iter()
         .find(|p| p.0 == "summary")
         .context("the paper's summary row")?;
-    let paper_dynamic = |scenario: &str| {
-        PAPER_DYNAMIC
-            .iter()
-            .find(|p| p.0 == scenario)
-            .map_or_else(|| "—".to_owned(), |p| format!("{} / {}", p.1, p.2))
+    let paper_cell = |scenario: ScenarioKind| {
+        paper_dynamic(scenario.name()).map_or_else(|| "—".to_owned(), |(s, r)| format!("{s} / {r}"))
     };
     writeln!(
         md,
         "| the paper (its Gazebo cell, as reported) | — | {} | — | {} | — | — | {} | {} |",
         paper_static.1,
         paper_static.3,
-        paper_dynamic("bolt-shift"),
-        paper_dynamic("obstacle"),
+        paper_cell(ScenarioKind::BoltShift),
+        paper_cell(ScenarioKind::Obstacle),
     )?;
     md.push_str("\nFirst-plan SR: the goal reached by Algorithm 1's first plan, with no re-plan (the paper's first success). First-policy SR: the goal reached by the contingent planner's first policy, without building a new one; a whole policy tree counts as one plan, so it is not comparable with first-plan SR. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence. Dynamic cells are averages over σ (SSR / RSR).\n");
     Ok(md)
@@ -435,12 +421,14 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
     md.push_str("\n## Static environment, per demonstration set\n\nEach run's summary row with its own Wilson 95 % interval.\n\n| method | simulate seed | episodes | first SR | overall SR | RSR | strict RSR |\n|---|---|---|---|---|---|---|\n");
     for g in &groups {
         for r in &g.records {
-            let Some(s) = r.rates("static", OURS).and_then(|m| m.get("summary")) else {
+            let Some(s) = r
+                .rates("static", Policy::Ours.name())
+                .and_then(|m| m.get("summary"))
+            else {
                 continue;
             };
             let seeds: Vec<String> = r.demonstration_seeds.iter().map(u64::to_string).collect();
-            let i = &s.wilson_95;
-            let cell = |v: f64, w: [f64; 2]| format!("{v:.1} [{:.1}, {:.1}]", w[0], w[1]);
+            let (i, cell) = (&s.wilson_95, with_interval);
             writeln!(
                 md,
                 "| {} | {} | {} | {} | {} | {} | {} |",
@@ -463,6 +451,7 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
         |md: &mut String, name: &str, g: &Group, policy: &str| -> anyhow::Result<()> {
             let mut cells = Vec::new();
             for (scenario, _) in SCENARIOS {
+                let scenario = scenario.name();
                 for rate in [
                     (|r: &Rates| r.overall) as fn(&Rates) -> f64,
                     |r| r.rigorous,
@@ -479,18 +468,23 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
             .iter()
             .any(|r| r.experiments.contains_key("dynamic"))
     }) {
-        average_row(&mut md, &g.name(), g, OURS)?;
+        average_row(&mut md, &g.name(), g, Policy::Ours.name())?;
     }
     if let Some(g) = baseline_group(&groups, "dynamic") {
-        average_row(&mut md, "pre-programmed baseline", g, BASELINE)?;
+        average_row(
+            &mut md,
+            "pre-programmed baseline",
+            g,
+            Policy::Baseline.name(),
+        )?;
     }
     let paper: Vec<String> = SCENARIOS
         .iter()
         .map(|(s, _)| {
-            PAPER_DYNAMIC
-                .iter()
-                .find(|p| p.0 == *s)
-                .map_or_else(|| "— | — | —".into(), |p| format!("{} | {} | —", p.1, p.2))
+            paper_dynamic(s.name()).map_or_else(
+                || "— | — | —".into(),
+                |(ssr, rsr)| format!("{ssr} | {rsr} | —"),
+            )
         })
         .collect();
     writeln!(md, "| the paper (as reported) | {} |", paper.join(" | "))?;
@@ -498,23 +492,19 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
 }
 
 fn static_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
-    if per_set(g, "static", OURS, "summary").is_empty() {
+    if per_set(g, "static", Policy::Ours.name(), "summary").is_empty() {
         return Ok(());
     }
     let (first_column, first_meaning) = g.planner.first_success_column();
-    let first_meaning = if first_meaning.is_empty() {
-        String::new()
-    } else {
-        format!("{first_meaning}\n\n")
-    };
+    let first_meaning = first_meaning.map_or_else(String::new, |m| format!("{m}\n\n"));
     write!(
         md,
         "\n### {}\n\n{first_meaning}| type | episodes per set | {first_column} | rectified SR | overall SR | RSR | strict RSR | budget exhausted | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|\n",
         g.name()
     )?;
     for (t, pf, pr, po) in PAPER_STATIC {
-        let s = per_set(g, "static", OURS, t);
-        let b = per_set(g, "static", BASELINE, t);
+        let s = per_set(g, "static", Policy::Ours.name(), t);
+        let b = per_set(g, "static", Policy::Baseline.name(), t);
         let episodes: Vec<String> = s.iter().map(|r| r.episodes.to_string()).collect();
         writeln!(
             md,
@@ -531,7 +521,6 @@ fn static_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
             spread(&values(&b, |r| r.overall)),
         )?;
     }
-    debug_assert_eq!(STATIC_TYPES.len(), PAPER_STATIC.len());
     Ok(())
 }
 
@@ -539,7 +528,7 @@ fn dynamic_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
     let rows: Vec<(&str, f64, String)> = SCENARIOS
         .iter()
         .flat_map(|(s, name)| {
-            sigmas(g, s)
+            sigmas(g, s.name())
                 .into_iter()
                 .map(move |(sigma, c)| (*name, sigma, c))
         })
@@ -553,8 +542,8 @@ fn dynamic_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
         g.name()
     )?;
     for (name, sigma, c) in rows {
-        let s = per_set(g, "dynamic", OURS, &c);
-        let b = per_set(g, "dynamic", BASELINE, &c);
+        let s = per_set(g, "dynamic", Policy::Ours.name(), &c);
+        let b = per_set(g, "dynamic", Policy::Baseline.name(), &c);
         let episodes: Vec<String> = s.iter().map(|r| r.episodes.to_string()).collect();
         writeln!(
             md,

@@ -26,9 +26,9 @@ fn rates(rate: f64, episodes: usize) -> Rates {
 
 fn record(label: &str, planner: SearchMode, simulate_seed: u64, rate: f64) -> ResultRecord {
     let conditions = |r: f64| -> BTreeMap<String, Rates> {
-        STATIC_TYPES
+        PAPER_STATIC
             .iter()
-            .map(|t| ((*t).to_owned(), rates(r, 100)))
+            .map(|p| (p.0.to_owned(), rates(r, 100)))
             .collect()
     };
     let dynamic = |r: f64| -> BTreeMap<String, Rates> {
@@ -51,15 +51,15 @@ fn record(label: &str, planner: SearchMode, simulate_seed: u64, rate: f64) -> Re
             (
                 "static".to_owned(),
                 BTreeMap::from([
-                    (OURS.to_owned(), conditions(rate)),
-                    (BASELINE.to_owned(), conditions(30.0)),
+                    (Policy::Ours.name().to_owned(), conditions(rate)),
+                    (Policy::Baseline.name().to_owned(), conditions(30.0)),
                 ]),
             ),
             (
                 "dynamic".to_owned(),
                 BTreeMap::from([
-                    (OURS.to_owned(), dynamic(rate)),
-                    (BASELINE.to_owned(), dynamic(20.0)),
+                    (Policy::Ours.name().to_owned(), dynamic(rate)),
+                    (Policy::Baseline.name().to_owned(), dynamic(20.0)),
                 ]),
             ),
         ]),

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use unbolt_run::{Classify, Done, RunDir, RunOptions, Sharding, Stage, layout};
+use unbolt_run::{Classify, Done, Failure, RunDir, RunOptions, Sharding, Stage, layout};
 use unbolt_sim::{Simulate, SimulateConfig};
 
 use crate::args::GlobalArgs;
@@ -337,12 +337,8 @@ pub fn inspect(config: &Config, args: &crate::args::InspectArgs) -> anyhow::Resu
 pub fn report(global: &GlobalArgs, what: &crate::args::ReportWhat) -> anyhow::Result<()> {
     use crate::args::ReportWhat;
     use crate::report::{ResultRecord, outputs};
-    let bad_input = |e: anyhow::Error, doing: String| {
-        e.context(crate::exit::Classified {
-            failure: unbolt_run::Failure::BadInput,
-            doing,
-        })
-    };
+    let bad_input =
+        |e: anyhow::Error, doing: String| crate::exit::failed_as(Failure::BadInput, e, doing);
     match what {
         ReportWhat::Record { label, out } => {
             check_output_file(out, "--out")?;
@@ -426,19 +422,17 @@ fn tables_command(sources: &[PathBuf], out: Option<&Path>, readme: Option<&Path>
 /// The folder whose `*.json` files `sources` are, all of them in name order; None when
 /// they are anything else.
 fn every_record_of_one_folder(sources: &[PathBuf]) -> Option<PathBuf> {
-    let folder = sources.first()?.parent()?.to_path_buf();
-    let mut listed: Vec<PathBuf> = std::fs::read_dir(if folder.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        &folder
-    })
-    .ok()?
-    .filter_map(|e| e.ok().map(|e| e.path()))
-    .filter(|p| p.extension().is_some_and(|x| x == "json"))
-    .map(|p| folder.join(p.file_name().unwrap_or_default()))
-    .collect();
+    let folder = sources.first()?.parent()?;
+    if folder.as_os_str().is_empty() {
+        return None;
+    }
+    let mut listed: Vec<PathBuf> = std::fs::read_dir(folder)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
     listed.sort();
-    (listed == sources && !folder.as_os_str().is_empty()).then_some(folder)
+    (listed == sources).then(|| folder.to_path_buf())
 }
 
 /// Refuses an output file the user named (`--json FILE`, `-o FILE`) whose directory does
@@ -452,13 +446,13 @@ pub fn check_output_file(path: &Path, flag: &str) -> anyhow::Result<()> {
     if parent.is_dir() {
         return Ok(());
     }
-    Err(anyhow::anyhow!(
-        "{flag} {}: the directory {} does not exist",
-        path.display(),
-        parent.display()
-    )
-    .context(crate::exit::Classified {
-        failure: unbolt_run::Failure::BadConfig,
-        doing: format!("checking {flag}"),
-    }))
+    Err(crate::exit::failed_as(
+        Failure::BadConfig,
+        anyhow::anyhow!(
+            "{flag} {}: the directory {} does not exist",
+            path.display(),
+            parent.display()
+        ),
+        format!("checking {flag}"),
+    ))
 }

@@ -87,13 +87,15 @@ impl SearchMode {
     /// sentence on what it means where it is not the paper's first-plan success: a
     /// policy's first success is the goal reached without building a new policy, and a
     /// whole policy tree counts as one plan.
-    pub fn first_success_column(self) -> (&'static str, &'static str) {
+    pub fn first_success_column(self) -> (&'static str, Option<&'static str>) {
         match self {
             Self::Contingent => (
                 "first-policy SR",
-                "First-policy SR: the goal reached by the first policy, without building a new one (a whole policy tree counts as one plan, so it is not the paper's first-plan success).",
+                Some(
+                    "First-policy SR: the goal reached by the first policy, without building a new one (a whole policy tree counts as one plan, so it is not the paper's first-plan success).",
+                ),
             ),
-            Self::BreadthFirst | Self::BestFirst => ("first SR", ""),
+            Self::BreadthFirst | Self::BestFirst => ("first SR", None),
         }
     }
 }

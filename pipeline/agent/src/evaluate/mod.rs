@@ -205,7 +205,7 @@ impl Stage for EvaluateStage<'_> {
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<EvalSummary, AgentError> {
-        refuse_demonstration_seed(self.run, self.params.evaluate.seed)?;
+        refuse_demonstration_seed(self.run, &self.params.evaluate)?;
         let rows = self.rows(ctx)?;
         let dir = self.dir();
         let path = ctx.output(dir.join(EvalEpisodeRow::PATH))?;
@@ -238,7 +238,8 @@ impl Stage for EvaluateStage<'_> {
 /// it is recorded or evaluated, so those episodes would be evaluated on what was learned
 /// from them. A run without a dataset (operators and model copied from elsewhere) has
 /// nothing to compare with.
-fn refuse_demonstration_seed(run: &RunDir, seed: u64) -> Result<(), AgentError> {
+fn refuse_demonstration_seed(run: &RunDir, evaluate: &EvalParams) -> Result<(), AgentError> {
+    let seed = evaluate.seed;
     let path = run.path(EPISODES.rel());
     if !path.exists() {
         tracing::warn!(
@@ -252,8 +253,10 @@ fn refuse_demonstration_seed(run: &RunDir, seed: u64) -> Result<(), AgentError> 
         return Err(AgentError::Param(ParamError::new(
             "evaluate.seed",
             format!(
-                "{seed} is also the seed of demonstrations in {}: the evaluation would repeat the episodes learned from; choose another seed (the report seed is 3000, the tuning seeds 1000 and 2000)",
-                path.display()
+                "{seed} is also the seed of demonstrations in {}: the evaluation would repeat the episodes learned from; choose another seed (the report seed is {}, the tuning seeds {:?})",
+                path.display(),
+                EvalParams::default().seed,
+                evaluate.tuning_seeds
             ),
         )));
     }

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use unbolt_schemas::{
     EvalEpisodeRow, EvalSummary, Intervals, PAPER_STATIC, Primitive, Rates, difference_95,
-    wilson_95,
+    dynamic_condition, paper_dynamic, wilson_95, with_interval,
 };
 use unbolt_sim::ScenarioKind;
 use unbolt_symbols::{Bars, SearchMode, Series, plot_grouped_bars, plot_lines};
@@ -106,11 +106,6 @@ fn unnecessary_paragraph<'a>(
     )
 }
 
-/// "72.8 [69.1, 76.2]": a rate with its interval.
-fn with_interval(rate: f64, interval: [f64; 2]) -> String {
-    format!("{rate:.1} [{:.1}, {:.1}]", interval[0], interval[1])
-}
-
 /// A Markdown table of `a` − `b` for our policy, condition by condition (those both
 /// have): first, overall and rigorous success, each difference with its 95 % interval,
 /// marked where the interval excludes 0.
@@ -197,11 +192,7 @@ fn static_report(
     let ours = by_condition(rows, Policy::Ours);
     let baseline = by_condition(rows, Policy::Baseline);
     let (first_column, first_meaning) = mode.first_success_column();
-    let first_meaning = if first_meaning.is_empty() {
-        String::new()
-    } else {
-        format!(" {first_meaning}")
-    };
+    let first_meaning = first_meaning.map_or_else(String::new, |m| format!(" {m}"));
     let mut md = format!(
         "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.{first_meaning}\n\n| type | episodes | {first_column} | rectified SR | overall SR | RSR | strict RSR | below-threshold plans | budget exhausted | met an unfamiliar image (their overall SR) | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
@@ -230,20 +221,20 @@ fn static_report(
     ));
     let labels: Vec<String> = PAPER_STATIC.iter().map(|p| p.0.to_owned()).collect();
     let get = |m: &BTreeMap<String, Rates>, t: &str| m.get(t).cloned().unwrap_or_default();
-    let with_ci = |name: String, m: &BTreeMap<String, Rates>, first: bool| Bars {
+    // A bar per type of one rate, with its interval.
+    type Rate = fn(&Rates) -> (f64, [f64; 2]);
+    let with_ci = |name: String, m: &BTreeMap<String, Rates>, rate: Rate| Bars {
         name,
         values: PAPER_STATIC
             .iter()
             .map(|p| {
-                let r = get(m, p.0);
-                if first {
-                    (r.first, Some(r.wilson_95.first))
-                } else {
-                    (r.overall, Some(r.wilson_95.overall))
-                }
+                let (v, ci) = rate(&get(m, p.0));
+                (v, Some(ci))
             })
             .collect(),
     };
+    let first: Rate = |r| (r.first, r.wilson_95.first);
+    let overall: Rate = |r| (r.overall, r.wilson_95.overall);
     let paper = |name: &str, f: fn(&(&str, f64, f64, f64)) -> f64| Bars {
         name: name.into(),
         values: PAPER_STATIC.iter().map(|p| (f(p), None)).collect(),
@@ -255,9 +246,9 @@ fn static_report(
         &labels,
         105.0,
         &[
-            with_ci(format!("ours, {first_column}"), &ours, true),
-            with_ci("ours, overall SR".into(), &ours, false),
-            with_ci("baseline, SR".into(), &baseline, false),
+            with_ci(format!("ours, {first_column}"), &ours, first),
+            with_ci("ours, overall SR".into(), &ours, overall),
+            with_ci("baseline, SR".into(), &baseline, overall),
             paper("paper, first SR", |p| p.1),
             paper("paper, overall SR", |p| p.3),
         ],
@@ -361,7 +352,7 @@ fn scenario_report(rows: &[EvalEpisodeRow], scenario: ScenarioKind) -> ScenarioR
                 .or_default()
                 .push((sigma, v));
         }
-        let condition = format!("{scenario} σ={sigma}");
+        let condition = dynamic_condition(scenario, sigma);
         out.rates.push((Policy::Ours, condition.clone(), o));
         out.rates.push((Policy::Baseline, condition, b));
     }
@@ -373,8 +364,13 @@ fn scenario_report(rows: &[EvalEpisodeRow], scenario: ScenarioKind) -> ScenarioR
 }
 
 fn dynamic_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentError> {
-    let mut md = String::from(
-        "# Dynamic environment (paper Fig. 4: ours SSR 93 % / RSR 90 % with bolt shift, 99 % / 94 % with obstacles, on average)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| scenario | σ (mm) | episodes | ours SSR | ours RSR | ours strict RSR | ours budget exhausted | baseline SSR | baseline RSR | baseline strict RSR |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    let paper = |s: ScenarioKind| paper_dynamic(s.name()).unwrap_or_default();
+    let ((bs_ssr, bs_rsr), (ob_ssr, ob_rsr)) = (
+        paper(ScenarioKind::BoltShift),
+        paper(ScenarioKind::Obstacle),
+    );
+    let mut md = format!(
+        "# Dynamic environment (paper Fig. 4: ours SSR {bs_ssr} % / RSR {bs_rsr} % with bolt shift, {ob_ssr} % / {ob_rsr} % with obstacles, on average)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| scenario | σ (mm) | episodes | ours SSR | ours RSR | ours strict RSR | ours budget exhausted | baseline SSR | baseline RSR | baseline strict RSR |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut rates_out: BTreeMap<String, BTreeMap<String, Rates>> = BTreeMap::new();
     let mut series = Vec::new();
