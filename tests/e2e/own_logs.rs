@@ -58,44 +58,69 @@ fn run_with(run: &Path, config: &Path, command: &str, bag: &Path) -> assert_cmd:
 }
 
 /// Ingest refuses `bag` with exit 3 and a message holding both `needles`, writing no
-/// dataset.
+/// dataset; inspect, which must agree, says "not ready" with the same message and exits
+/// 3 too.
 fn assert_refused(run: &Path, config: &Path, bag: &Path, needles: [&str; 2]) {
-    run_with(run, config, "ingest", bag)
-        .code(3)
-        .stderr(predicate::str::contains(needles[0]).and(predicate::str::contains(needles[1])));
+    let both = || predicate::str::contains(needles[0]).and(predicate::str::contains(needles[1]));
+    run_with(run, config, "ingest", bag).code(3).stderr(both());
     assert!(!run.join("dataset").exists(), "nothing written");
+    run_with(run, config, "inspect", bag)
+        .code(3)
+        .stdout(predicate::str::contains("not ready: ingest fails").and(both()))
+        .stderr(both());
+    assert!(!run.join("dataset").exists(), "inspect wrote nothing");
 }
 
 #[test]
-fn inspect_runs_on_every_corpus_file_and_ingest_reads_it_or_names_the_problem() {
+fn inspect_agrees_with_ingest_on_every_corpus_file() {
     let Some(dir) = corpus() else { return };
     let files = corpus_files(&dir);
     assert!(files.len() >= 30, "{} corpus files", files.len());
     let mut ingested = Vec::new();
     for file in &files {
         let name = file.file_name().unwrap().to_string_lossy().into_owned();
-        let out = unbolt().arg("inspect").arg(file).assert().success();
+        let out = unbolt().arg("inspect").arg(file).assert();
         let text = String::from_utf8_lossy(&out.get_output().stdout).into_owned();
         assert!(
             text.contains("ingest (source unbolt)") && text.contains(&name),
             "{name}: {text}"
         );
-        let json = unbolt()
-            .args(["inspect", "--json"])
-            .arg(file)
-            .assert()
-            .success();
+        let json = unbolt().args(["inspect", "--json"]).arg(file).assert();
         let report: serde_json::Value = serde_json::from_slice(&json.get_output().stdout).unwrap();
-        assert!(report[0]["topics"].is_array(), "{name}");
+        assert!(report["bags"][0]["topics"].is_array(), "{name}");
+        let inspect_code = json.get_output().status.code();
+        assert_eq!(out.get_output().status.code(), inspect_code, "{name}");
 
         let run = tempfile::tempdir().unwrap();
         let result = unbolt_in(run.path()).arg("ingest").arg(file).assert();
         let output = result.get_output();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        // inspect agrees with ingest: the same exit code, "ready" exactly when ingest
+        // reads the file, and otherwise ingest's own message.
+        assert_eq!(
+            inspect_code,
+            output.status.code(),
+            "{name}: {stderr}\n{text}"
+        );
+        let verdict = &report["ingest"];
         if output.status.success() {
+            assert_eq!(verdict["status"], "ready", "{name}: {text}");
+            assert!(
+                stderr.contains(&format!(
+                    "wrote {} episodes, {} steps, {} images",
+                    verdict["episodes"], verdict["steps"], verdict["images"]
+                )),
+                "{name}: the counts agree: {stderr}\n{text}"
+            );
             ingested.push(name);
             continue;
         }
-        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(verdict["status"], "fails", "{name}: {text}");
+        let error = verdict["error"].as_str().unwrap();
+        assert!(
+            stderr.contains(error),
+            "{name}: inspect's verdict `{error}` is ingest's error: {stderr}"
+        );
         assert_eq!(output.status.code(), Some(3), "{name}: {stderr}");
         assert!(
             stderr.contains(&name),
@@ -223,7 +248,7 @@ fn the_real_gazebo_bag_ingests_with_a_labels_table_pixel_for_pixel() {
 /// compressed transport publishes it: sensor_msgs/msg/CompressedImage on
 /// `/camera/image_raw/compressed`, format "rgb8; png compressed bgr8" (the file holds
 /// the image as OpenCV writes a BGR image, an ordinary colour PNG); with "lz4" the
-/// chunks are lz4-compressed instead of zstd.
+/// chunks are lz4-compressed instead of zstd, with "plain" not compressed.
 const WRITE_STRING_BAG: &str = r#"
 import struct, sys, zlib
 from mcap_ros2.writer import Writer
@@ -263,8 +288,9 @@ names = [  # (time, topic, text)
 frames = [0.95, 1.12, 1.31, 2.05, 2.14, 2.33]
 from mcap.writer import CompressionType
 with open(sys.argv[1], "wb") as f:
-    lz4 = len(sys.argv) > 2 and sys.argv[2] == "lz4"
-    w = Writer(f, compression=CompressionType.LZ4 if lz4 else CompressionType.ZSTD)
+    mode = sys.argv[2] if len(sys.argv) > 2 else ""
+    compression = {"lz4": CompressionType.LZ4, "plain": CompressionType.NONE}.get(mode, CompressionType.ZSTD)
+    w = Writer(f, compression=compression)
     string = w.register_msgdef("std_msgs/msg/String", "string data")
     image = w.register_msgdef("sensor_msgs/msg/Image", IMAGE)
     compressed = w.register_msgdef("sensor_msgs/msg/CompressedImage", COMPRESSED)
@@ -397,6 +423,121 @@ fn a_bag_with_a_string_action_topic_from_the_python_writer_ingests() {
         &config,
         &bag,
         ["cell_run.mcap", "`unscrew` names no primitive"],
+    );
+}
+
+#[test]
+fn inspect_is_not_ready_wherever_ingest_would_fail() {
+    let Some(python) = interop_python() else {
+        eprintln!("SKIPPED: no Python with mcap-ros2-support (set UNBOLT_PYTHON)");
+        return;
+    };
+    let work = tempfile::tempdir().unwrap();
+    let bag = work.path().join("cell.mcap");
+    run_python(&python, WRITE_STRING_BAG, &[&bag]);
+    let config = work.path().join("unbolt.toml");
+    let labels_source = |table: &str, csv: &str| {
+        let path = work.path().join(table);
+        if !csv.is_empty() {
+            std::fs::write(&path, csv).unwrap();
+        }
+        format!(
+            "[ingest.source]\nkind = \"labels\"\nlabels = \"{}\"\n",
+            path.display()
+        )
+    };
+    let head = "bag,episode,primitive,start_time_ns,end_time_ns\n";
+    let cases: Vec<(String, [&str; 2])> = vec![
+        (labels_source("nope.csv", ""), ["nope.csv", "missing"]),
+        (
+            labels_source(
+                "nocol.csv",
+                "bag,episode,primitive,start_time_ns\ncell,1,Approach,1\n",
+            ),
+            ["nocol.csv", "no `end_time_ns` column"],
+        ),
+        (
+            labels_source("secs.csv", &format!("{head}cell,1,Approach,1.0,1.1\n")),
+            ["secs.csv", "`1.0` is not a time in ns"],
+        ),
+        (
+            labels_source(
+                "end.csv",
+                &format!(
+                    "{head}cell,1,Approach,1000000000,1100000000\ncell,1,Mate,1100000000,9300000000\n"
+                ),
+            ),
+            ["end.csv", "outside the bag's time range"],
+        ),
+        (
+            labels_source(
+                "unknown.csv",
+                &format!(
+                    "{head}cell,1,Approach,1000000000,1100000000\ncell,1,Wiggle,1100000000,1300000000\n"
+                ),
+            ),
+            ["unknown.csv", "`Wiggle` names no primitive"],
+        ),
+        (
+            labels_source("other.csv", &format!("{head}other_bag,1,Approach,1,2\n")),
+            ["other.csv", "bag `other_bag` is not among the inputs"],
+        ),
+        (
+            STRING_SOURCE.replace(
+                "image_tolerance_ms",
+                "action_field = \"name\"\nimage_tolerance_ms",
+            ),
+            ["cell.mcap", "has no field `name`"],
+        ),
+        (
+            STRING_SOURCE.replace("bolt_out = \"s2\"\n", ""),
+            ["cell.mcap", "`bolt_out` names no primitive"],
+        ),
+        // A topic named wrong is named as the topic without messages, with the ones
+        // the bag has, not as episodes without primitives.
+        (
+            STRING_SOURCE.replace("/cell/primitive", "/cell/primitives"),
+            [
+                "no messages on /cell/primitives ([ingest.source] action_topic)",
+                "/cell/primitive (12)",
+            ],
+        ),
+        (
+            STRING_SOURCE.replace("/cell/start", "/cell/begin"),
+            [
+                "no messages on /cell/begin ([ingest.source] episode_start_topic)",
+                "/cell/start (2)",
+            ],
+        ),
+    ];
+    for (i, (source, needles)) in cases.iter().enumerate() {
+        std::fs::write(&config, source).unwrap();
+        assert_refused(
+            &work.path().join(format!("run{i}")),
+            &config,
+            &bag,
+            *needles,
+        );
+    }
+
+    // Eight bytes overwritten inside a frame of an uncompressed chunk: the chunk's CRC
+    // no longer matches, and both refuse the file.
+    let plain = work.path().join("plain.mcap");
+    run_python(&python, WRITE_STRING_BAG, &[&plain, Path::new("plain")]);
+    let mut bytes = std::fs::read(&plain).unwrap();
+    let frame: Vec<u8> = (0..192u8).collect();
+    let at = bytes
+        .windows(frame.len())
+        .position(|w| w == frame.as_slice())
+        .expect("the first frame's pixels are in the file");
+    bytes[at + 64..at + 72].copy_from_slice(&[0xff; 8]);
+    std::fs::write(&plain, &bytes).unwrap();
+    std::fs::write(&config, STRING_SOURCE).unwrap();
+    assert_refused(
+        &work.path().join("crc"),
+        &config,
+        &plain,
+        ["plain.mcap", "CRC-32"],
     );
 }
 

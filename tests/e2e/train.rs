@@ -226,3 +226,33 @@ fn a_dataset_larger_than_the_loader_buffer_trains_from_windows() {
         .assert()
         .success();
 }
+
+#[test]
+fn a_dataset_too_small_for_the_defaults_says_why_at_each_stage() {
+    // Four demonstrations, 8 images: no independent pairs, and no class with the 12
+    // images state discovery needs.
+    let (dir, config) = prepared_with("4");
+    let run = dir.path().join("run");
+    let out = train(&run, &config, &["--device", "cpu"]).success();
+    let log = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+    assert!(log.contains("independent no validation pairs"), "{log}");
+    assert!(!log.contains("NaN"), "{log}");
+    unbolt_in(&run).args(["-q", "embed"]).assert().success();
+    unbolt_in(&run).arg("cluster").assert().code(3).stderr(
+        predicate::str::contains("cluster.discovery.min_class_images")
+            .and(predicate::str::contains("at least 12 images"))
+            .and(predicate::str::contains("has 4")),
+    );
+    // More states than the latents separate into: said, not only listed as sizes.
+    unbolt_in(&run)
+        .args([
+            "--set",
+            "cluster.rule=incorrect-sequences",
+            "--set",
+            "cluster.k=6",
+        ])
+        .arg("cluster")
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("clusters are empty"));
+}

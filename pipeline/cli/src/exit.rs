@@ -58,6 +58,23 @@ pub fn bad_config(error: anyhow::Error) -> anyhow::Error {
     failed_as(Failure::BadConfig, error, "reading the configuration")
 }
 
+/// The error and its causes on one line, joined by ": ", leaving out a cause whose text
+/// the line already holds (an error that writes its source into its own message).
+pub fn render(error: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
 /// The exit code of a failed command: the class of its innermost classified context,
 /// internal failure when none says.
 pub fn code(error: &anyhow::Error) -> ExitCode {
@@ -70,4 +87,40 @@ pub fn code(error: &anyhow::Error) -> ExitCode {
         Failure::BadInput => 3,
         Failure::Busy => 4,
     })
+}
+
+#[cfg(test)]
+mod render_tests {
+    /// An error that writes its source into its own message, and also gives it as its
+    /// source.
+    #[derive(Debug)]
+    struct Repeats {
+        source: std::io::Error,
+    }
+
+    impl std::fmt::Display for Repeats {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "x.mcap: not a readable MCAP file: {}", self.source)
+        }
+    }
+
+    impl std::error::Error for Repeats {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.source)
+        }
+    }
+
+    #[test]
+    fn a_cause_already_in_the_message_is_not_repeated() {
+        let repeats = Repeats {
+            source: std::io::Error::other("ended in the middle of a record"),
+        };
+        let err = anyhow::Error::new(repeats).context("running ingest");
+        assert_eq!(
+            super::render(&err),
+            "running ingest: x.mcap: not a readable MCAP file: ended in the middle of a record"
+        );
+        let plain = anyhow::anyhow!("disk full").context("writing y");
+        assert_eq!(super::render(&plain), "writing y: disk full");
+    }
 }

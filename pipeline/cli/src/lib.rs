@@ -110,7 +110,7 @@ pub fn run_light(cli: &Cli, config: &Config) -> anyhow::Result<()> {
         Command::Ingest(args) => {
             stages::ingest(global, config, &args.inputs, args.shards.sharding())?
         }
-        Command::Inspect(args) => stages::inspect(config, args)?,
+        Command::Inspect(args) => stages::inspect(global, config, args)?,
         Command::Relate => stages::relate(global, config)?,
         Command::Audit => stages::audit(global, true)?,
         Command::Cluster => stages::cluster(global, config)?,
@@ -143,7 +143,7 @@ pub fn finish(result: anyhow::Result<()>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", exit::render(&err));
             exit::code(&err)
         }
     }

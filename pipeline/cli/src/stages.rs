@@ -95,6 +95,22 @@ pub fn simulate(
     Ok(())
 }
 
+/// The `[ingest]` and `[topics]` config, with the labels table's path made absolute:
+/// like the inputs, it is relative to the working directory.
+fn ingest_config(config: &Config) -> anyhow::Result<unbolt_dataset::IngestConfig> {
+    let mut ingest = config.ingest.clone();
+    if !ingest.source.labels.is_empty() {
+        ingest.source.labels = std::path::absolute(&ingest.source.labels)
+            .with_context(|| format!("resolving {}", ingest.source.labels))?
+            .display()
+            .to_string();
+    }
+    Ok(unbolt_dataset::IngestConfig {
+        ingest,
+        topics: config.topics.clone(),
+    })
+}
+
 /// `unbolt ingest`.
 pub fn ingest(
     global: &GlobalArgs,
@@ -103,18 +119,7 @@ pub fn ingest(
     sharding: Option<Sharding>,
 ) -> anyhow::Result<()> {
     let bar = progress::bar(global.quiet, "ingest");
-    let mut ingest = config.ingest.clone();
-    if !ingest.source.labels.is_empty() {
-        // Like the inputs, the labels table is relative to the working directory.
-        ingest.source.labels = std::path::absolute(&ingest.source.labels)
-            .with_context(|| format!("resolving {}", ingest.source.labels))?
-            .display()
-            .to_string();
-    }
-    let params = unbolt_dataset::IngestConfig {
-        ingest,
-        topics: config.topics.clone(),
-    };
+    let params = ingest_config(config)?;
     // Paths on the command line are relative to the working directory, not to the run
     // directory the stage resolves its own inputs against.
     let inputs = inputs
@@ -238,6 +243,14 @@ pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
             ),
         ));
     }
+    let empty = s.cluster_sizes.iter().filter(|&&n| n == 0).count();
+    if empty > 0 {
+        tracing::warn!(
+            "cluster: {empty} of the {} clusters are empty ({} latents): the latents do not separate into that many states; train longer, record more demonstrations, or choose a smaller k (cluster.k)",
+            s.k,
+            s.latents
+        );
+    }
     let none = || "none under the threshold".to_owned();
     tracing::info!(
         "cluster: {verb} {} latents of {} demonstrations; k = {} ({}; incorrect-sequence rule: {}, entropy rule: {}, distinguishable classes: {}); cluster sizes {:?}, mean top PSG {:.3}; sweep plot {}\n{table}",
@@ -300,36 +313,30 @@ pub fn done_verb(ran: bool, did: &str, again: &str) -> String {
     }
 }
 
-/// `unbolt inspect`: a report per bag, as text or JSON; reads only the bags (and the
-/// labels table when the source is one). A bag's content never fails the command: what
-/// cannot be read is in the report.
-pub fn inspect(config: &Config, args: &crate::args::InspectArgs) -> anyhow::Result<()> {
+/// `unbolt inspect`: a report per bag, as text or JSON, with the verdict of ingest run
+/// on the bags without writing (reads only the bags and the labels table). Exit 0 when
+/// ingest would read them; when it would not, the report is still printed, and the
+/// command fails with ingest's own error and exit code.
+pub fn inspect(
+    global: &GlobalArgs,
+    config: &Config,
+    args: &crate::args::InspectArgs,
+) -> anyhow::Result<()> {
     let bags = unbolt_dataset::bags(&args.bags).map_err(|e| classified(e, "finding the bags"))?;
-    let source = &config.ingest.source;
-    let labels = match source.kind {
-        unbolt_dataset::SourceKind::Labels => {
-            match unbolt_dataset::read_labels(std::path::Path::new(&source.labels)) {
-                Ok(rows) => Some(rows),
-                Err(e) => {
-                    tracing::warn!("inspect: the labels table cannot be read: {e}");
-                    None
-                }
-            }
-        }
-        _ => None,
-    };
-    let reports: Vec<unbolt_dataset::BagReport> = bags
-        .iter()
-        .map(|bag| unbolt_dataset::inspect(bag, &config.topics, source, labels.as_deref()))
-        .collect();
+    let params = ingest_config(config)?;
+    unbolt_run::Params::check(&params)
+        .map_err(|e| crate::exit::failed_as(Failure::BadConfig, e.into(), "inspect"))?;
+    let bar = progress::bar(global.quiet, "inspect");
+    let inspection = unbolt_dataset::inspect_bags(&bags, &params, &bar);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&reports)?);
+        println!("{}", serde_json::to_string_pretty(&inspection)?);
     } else {
-        for r in &reports {
-            print!("{}", r.render());
-        }
+        print!("{}", inspection.render());
     }
-    Ok(())
+    inspection
+        .result
+        .map(|_| ())
+        .map_err(|e| classified(e, "inspect: ingest would fail on these bags"))
 }
 
 /// `unbolt report`: a record of the run's evaluations, or the results tables. Anything

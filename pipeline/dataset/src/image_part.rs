@@ -1,5 +1,6 @@
 //! One file's part of `dataset/images`: images are written a row group at a time, so at
-//! most [`IMAGE_ROWS_PER_GROUP`] of them wait in memory.
+//! most [`IMAGE_ROWS_PER_GROUP`] of them wait in memory. A part with no path (a dry run,
+//! as `inspect` makes) builds each batch as the written part would and then drops it.
 
 use std::path::{Path, PathBuf};
 
@@ -7,20 +8,22 @@ use unbolt_schemas::{IMAGE_ROWS_PER_GROUP, ImageRow, Table, TableWriter};
 
 use crate::DatasetError;
 
-/// Writes `dataset/images/part-NNNN.parquet`.
+/// Writes `dataset/images/part-NNNN.parquet`, or nothing.
 pub(crate) struct ImagePart {
     path: PathBuf,
-    writer: TableWriter,
+    writer: Option<TableWriter>,
     pending: Vec<ImageRow>,
 }
 
 impl ImagePart {
-    /// Creates the part at `path`.
-    pub(crate) fn create(path: &Path) -> Result<Self, DatasetError> {
-        let writer = TableWriter::create(path, ImageRow::schema(()), IMAGE_ROWS_PER_GROUP)
+    /// Creates the part at `path`; `None`: a part that writes nothing.
+    pub(crate) fn create(path: Option<&Path>) -> Result<Self, DatasetError> {
+        let writer = path
+            .map(|p| TableWriter::create(p, ImageRow::schema(()), IMAGE_ROWS_PER_GROUP))
+            .transpose()
             .map_err(DatasetError::WriteTable)?;
         Ok(Self {
-            path: path.to_path_buf(),
+            path: path.map_or_else(|| PathBuf::from("(dry run)"), Path::to_path_buf),
             writer,
             pending: Vec::new(),
         })
@@ -40,15 +43,18 @@ impl ImagePart {
         if !self.pending.is_empty() {
             self.flush()?;
         }
-        self.writer.finish().map_err(DatasetError::WriteTable)
+        match self.writer {
+            Some(writer) => writer.finish().map_err(DatasetError::WriteTable),
+            None => Ok(()),
+        }
     }
 
     fn flush(&mut self) -> Result<(), DatasetError> {
         let batch = ImageRow::to_batch(&self.pending, ())
             .map_err(|e| DatasetError::table(&self.path, e))?;
-        self.writer
-            .write(&batch)
-            .map_err(DatasetError::WriteTable)?;
+        if let Some(writer) = &mut self.writer {
+            writer.write(&batch).map_err(DatasetError::WriteTable)?;
+        }
         self.pending.clear();
         Ok(())
     }

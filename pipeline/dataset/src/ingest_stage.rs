@@ -209,11 +209,77 @@ impl Ingest<'_> {
         files: &[PathBuf],
         first: usize,
     ) -> Result<Vec<FileRows>, DatasetError> {
-        self.progress.set_length(files.len() as u64);
-        let parts: Vec<PathBuf> = (first..first + files.len())
-            .map(|i| ctx.output(layout::IMAGES.join(format!("part-{i:04}.parquet"))))
-            .collect::<Result<_, _>>()?;
-        let (ingest, topics) = (&self.params.ingest, &self.params.topics);
+        let parts = image_parts(ctx, first..first + files.len())?;
+        self.params.read_files(files, first, &parts, self.progress)
+    }
+
+    /// Reads the bags `part` of `bags` with the foreign source (in parallel), each
+    /// writing its own part of `dataset/images`; the labels table, when the source is
+    /// one, is read first and every row must belong to one of the bags.
+    fn read_bags(
+        &self,
+        ctx: &StageContext,
+        bags: &[Bag],
+        part: std::ops::Range<usize>,
+    ) -> Result<Vec<FileRows>, DatasetError> {
+        let labels = self
+            .params
+            .labels_for(&ctx.input(&self.params.ingest.source.labels), bags)?;
+        let parts = image_parts(ctx, part.clone())?;
+        self.params
+            .read_bags(bags, part, &labels, &parts, self.progress)
+    }
+}
+
+/// The image parts of files (or bags) `ordinals`, in the staging area.
+fn image_parts(
+    ctx: &StageContext,
+    ordinals: std::ops::Range<usize>,
+) -> Result<Vec<Option<PathBuf>>, DatasetError> {
+    ordinals
+        .map(|i| {
+            ctx.output(layout::IMAGES.join(format!("part-{i:04}.parquet")))
+                .map(Some)
+                .map_err(DatasetError::from)
+        })
+        .collect()
+}
+
+/// Every row of the labels table at `path` must belong to one of `bags`.
+pub(crate) fn check_label_bags(
+    path: &Path,
+    rows: &[LabelRow],
+    bags: &[Bag],
+) -> Result<(), DatasetError> {
+    match rows.iter().find(|r| !bags.iter().any(|b| b.name == r.bag)) {
+        None => Ok(()),
+        Some(r) => Err(DatasetError::File {
+            path: path.to_path_buf(),
+            problem: format!(
+                "row {}: bag `{}` is not among the inputs ({})",
+                r.row,
+                r.bag,
+                bags.iter()
+                    .map(|b| b.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        }),
+    }
+}
+
+impl IngestConfig {
+    /// Reads `files` (the unbolt source), the first being the `first`-th input, in
+    /// parallel; file `i`'s images go to `parts[i]` (none: a dry run).
+    pub(crate) fn read_files(
+        &self,
+        files: &[PathBuf],
+        first: usize,
+        parts: &[Option<PathBuf>],
+        progress: &ProgressBar,
+    ) -> Result<Vec<FileRows>, DatasetError> {
+        progress.set_length(files.len() as u64);
+        let (ingest, topics) = (&self.ingest, &self.topics);
         files
             .par_iter()
             .zip(parts.par_iter())
@@ -226,69 +292,57 @@ impl Ingest<'_> {
                     ingest.image,
                     ingest.skip_bad_episodes,
                 )
-                .run(part);
-                self.progress.inc(1);
+                .run(part.as_deref());
+                progress.inc(1);
                 rows
             })
             .collect()
     }
-}
 
-impl Ingest<'_> {
-    /// Reads the bags `part` of `bags` with the foreign source (in parallel), each
-    /// writing its own part of `dataset/images`; the labels table, when the source is
-    /// one, is read first and every row must belong to one of the bags.
-    fn read_bags(
+    /// The labels table at `path` when the source is one (every row must belong to one
+    /// of `bags`), else no rows.
+    pub(crate) fn labels_for(
         &self,
-        ctx: &StageContext,
+        path: &Path,
+        bags: &[Bag],
+    ) -> Result<Vec<LabelRow>, DatasetError> {
+        if self.ingest.source.kind != SourceKind::Labels {
+            return Ok(Vec::new());
+        }
+        let rows = read_labels(path)?;
+        check_label_bags(path, &rows, bags)?;
+        Ok(rows)
+    }
+
+    /// Reads the bags `part` of `bags` with the foreign source, in parallel; bag `i` of
+    /// the part writes its images to `parts[i]` (none: a dry run).
+    pub(crate) fn read_bags(
+        &self,
         bags: &[Bag],
         part: std::ops::Range<usize>,
+        labels: &[LabelRow],
+        parts: &[Option<PathBuf>],
+        progress: &ProgressBar,
     ) -> Result<Vec<FileRows>, DatasetError> {
-        let ingest = &self.params.ingest;
-        let labels: Vec<LabelRow> = match ingest.source.kind {
-            SourceKind::Labels => {
-                let path = ctx.input(&ingest.source.labels);
-                let rows = read_labels(&path)?;
-                if let Some(r) = rows.iter().find(|r| !bags.iter().any(|b| b.name == r.bag)) {
-                    return Err(DatasetError::File {
-                        path,
-                        problem: format!(
-                            "row {}: bag `{}` is not among the inputs ({})",
-                            r.row,
-                            r.bag,
-                            bags.iter()
-                                .map(|b| b.name.as_str())
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    });
-                }
-                rows
-            }
-            _ => Vec::new(),
-        };
-        self.progress.set_length(part.len() as u64);
+        let ingest = &self.ingest;
+        progress.set_length(part.len() as u64);
         let first = part.start;
-        let parts: Vec<PathBuf> = part
-            .clone()
-            .map(|i| ctx.output(layout::IMAGES.join(format!("part-{i:04}.parquet"))))
-            .collect::<Result<_, _>>()?;
         bags[part]
             .par_iter()
             .zip(parts.par_iter())
             .enumerate()
-            .map(|(i, (bag, part))| {
+            .map(|(i, (bag, out))| {
                 let reader = ForeignBag {
                     bag,
                     ordinal: (first + i) as u32,
                     source: &ingest.source,
-                    topics: &self.params.topics,
+                    topics: &self.topics,
                     prep: ingest.image,
                     skip_bad: ingest.skip_bad_episodes,
                     labels: labels.iter().filter(|r| r.bag == bag.name).collect(),
                 };
-                let rows = reader.run(part);
-                self.progress.inc(1);
+                let rows = reader.run(out.as_deref());
+                progress.inc(1);
                 rows
             })
             .collect()
@@ -306,7 +360,7 @@ pub(crate) struct Dataset {
 impl Dataset {
     /// Joins the files' rows and counts them; fails on an episode id in two files, or
     /// when nothing is left (unless this is one shard's part: the gather says so).
-    fn merge(
+    pub(crate) fn merge(
         root: &Path,
         files: &[PathBuf],
         results: Vec<FileRows>,

@@ -186,6 +186,12 @@ fn fails_with(
     let err = ingest(run.path(), inputs, false).unwrap_err();
     let text = chain(&err);
     assert!(expected(&err), "unexpected error: {err:?}");
+    // inspect's dry run fails with the very same error, and writes nothing either.
+    if let (Some(own), Ok(bags)) = (own(&err), crate::bags(inputs)) {
+        let dry = crate::dry_run::dry_run(&IngestConfig::default(), &bags, &ProgressBar::hidden());
+        let verdict = dry.overall.expect_err("the dry run fails too");
+        assert_eq!(verdict.to_string(), own.to_string());
+    }
     for needle in needles {
         assert!(text.contains(needle), "error lacks `{needle}`: {text}");
     }
@@ -244,6 +250,20 @@ fn simulated_bags_round_trip_into_the_tables() {
     assert!(done.ran);
     let summary = done.summary;
     assert_eq!(summary.files.len(), 3);
+    // inspect's dry run counts what ingest wrote.
+    let bags = crate::bags(&[run.path().join("raw")]).unwrap();
+    let dry = crate::dry_run::dry_run(&IngestConfig::default(), &bags, &ProgressBar::hidden())
+        .overall
+        .unwrap();
+    assert_eq!(
+        (dry.episodes, dry.steps, dry.images, dry.ground_truth_rows),
+        (
+            summary.episodes,
+            summary.steps,
+            summary.images,
+            summary.ground_truth_rows
+        )
+    );
 
     let episodes = read_rows::<EpisodeRow>(&run.path().join("dataset/episodes.parquet")).unwrap();
     let steps = read_rows::<StepRow>(&run.path().join("dataset/steps.parquet")).unwrap();
@@ -461,6 +481,25 @@ fn missing_topics() {
         |e| matches!(own(e), Some(DatasetError::Episode { .. })),
         &["noimg.mcap"],
     );
+}
+
+#[test]
+fn a_wrong_episode_start_topic_is_named_as_the_topic_without_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = Bag::new().episode("e").save(&dir.path().join("e.mcap"));
+    let mut config = IngestConfig::default();
+    config.topics.episode_start = "/cell/start".into();
+    let bar = ProgressBar::hidden();
+    let stage = Ingest::new(config, vec![path], &bar);
+    let run = RunDir::new(dir.path());
+    let err = unbolt_run::run(&run, &stage, &RunOptions::new("t", "")).unwrap_err();
+    let text = chain(&err);
+    assert!(
+        text.contains("no messages for: episode starts (/cell/start)"),
+        "{text}"
+    );
+    assert!(!text.contains("outside any episode"), "{text}");
+    assert!(!text.contains("--skip-bad-episodes"), "{text}");
 }
 
 #[test]

@@ -1,17 +1,22 @@
 //! `unbolt inspect`: what a bag holds (like `ros2 bag info`) and what ingest would make
-//! of it with the current config: which topic plays which role, and what is missing.
-//! A file that cannot be read to its end is reported as far as it was read, with the
-//! error; inspect never fails on a bag's content.
+//! of it with the current config: which topic plays which role, what is missing, and
+//! the verdict of a dry run of ingest itself ([`crate::dry_run`]), so that "ready"
+//! means ingest will read the bag. A file that cannot be read to its end is reported as
+//! far as it was read, with the error.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use indicatif::ProgressBar;
 use serde::Serialize;
 use unbolt_schemas::{CompressedImageMsg, ImageMsg, MessageType, Topics};
 
+use crate::DatasetError;
 use crate::assemble::{Kind, decode_cdr};
 use crate::bags::Bag;
+use crate::dry_run::{Verdict, dry_run};
 use crate::images::decode_compressed;
+use crate::ingest_stage::{IngestConfig, IngestSummary};
 use crate::labels::LabelRow;
 use crate::messages::{McapEvent, McapMessages};
 use crate::ros_types::{is_compressed, normalize_type, payload, unsupported_encoding};
@@ -84,8 +89,56 @@ pub struct IngestView {
     pub source: String,
     /// Role → topic (or the labels table), as the config says.
     pub roles: BTreeMap<String, String>,
-    /// What is missing or wrong; empty when ingest would read the bag.
+    /// What looks missing or wrong in the bag's topics and types, as hints to the
+    /// config; the verdict is the dry run's.
     pub problems: Vec<String>,
+    /// What ingest does with the bag: ready (with the counts) or the error it fails with.
+    pub verdict: Verdict,
+}
+
+/// Every bag's report, and what ingest would make of them all.
+#[derive(Debug, Serialize)]
+pub struct Inspection {
+    /// One report per bag, in input order.
+    pub bags: Vec<BagReport>,
+    /// The whole input (a failure may also be an episode in two bags, or nothing left
+    /// after skipping).
+    pub ingest: Verdict,
+    /// Ingest's own result, for the caller to classify.
+    #[serde(skip)]
+    pub result: Result<IngestSummary, DatasetError>,
+}
+
+/// Inspects `bags` with `config` (its `[topics]` and `[ingest]`), and runs ingest on
+/// them without writing; counts bags on `progress`.
+pub fn inspect_bags(bags: &[Bag], config: &IngestConfig, progress: &ProgressBar) -> Inspection {
+    let run = dry_run(config, bags, progress);
+    let source = &config.ingest.source;
+    let reports = bags
+        .iter()
+        .zip(run.bags)
+        .map(|(bag, verdict)| {
+            let mut report = inspect(bag, &config.topics, source, run.labels.as_deref());
+            report.ingest.verdict = verdict;
+            report
+        })
+        .collect();
+    let ingest = match &run.overall {
+        Ok(summary) => Verdict::Ready {
+            episodes: summary.episodes,
+            steps: summary.steps,
+            images: summary.images,
+            skipped: summary.skipped.clone(),
+        },
+        Err(e) => Verdict::Fails {
+            error: e.to_string(),
+        },
+    };
+    Inspection {
+        bags: reports,
+        ingest,
+        result: run.overall,
+    }
 }
 
 #[derive(Debug, Default)]
@@ -99,9 +152,10 @@ struct TopicAcc {
     first_image: Option<String>,
 }
 
-/// Inspects one bag with the current config; `labels` are the rows of the labels table
-/// when the source kind is `labels` and the table could be read.
-pub fn inspect(
+/// Inspects one bag's topics with the current config (the verdict is left to the dry
+/// run); `labels` are the rows of the labels table when the source kind is `labels`
+/// and the table could be read.
+fn inspect(
     bag: &Bag,
     topics: &Topics,
     source: &SourceParams,
@@ -138,6 +192,9 @@ pub fn inspect(
             source: String::new(),
             roles: BTreeMap::new(),
             problems: Vec::new(),
+            verdict: Verdict::Fails {
+                error: "not checked".into(),
+            },
         },
     };
     report.ingest = ingest_view(&mut report, topics, source, labels);
@@ -251,6 +308,7 @@ fn ingest_view(
             .unwrap_or_default(),
         roles: BTreeMap::new(),
         problems: Vec::new(),
+        verdict: report.ingest.verdict.clone(),
     };
     for f in &report.files {
         if let Some(e) = &f.error {
@@ -484,13 +542,55 @@ impl BagReport {
         for (role, topic) in &self.ingest.roles {
             out.push_str(&format!("    {role}: {topic}\n"));
         }
-        if self.ingest.problems.is_empty() {
-            out.push_str("    ready: ingest would read this bag\n");
+        // Hints are problems when ingest fails, notes when it reads the bag anyway.
+        let hint = if self.ingest.verdict.is_ready() {
+            "note"
         } else {
-            for p in &self.ingest.problems {
-                out.push_str(&format!("    problem: {p}\n"));
-            }
+            "problem"
+        };
+        for p in &self.ingest.problems {
+            out.push_str(&format!("    {hint}: {p}\n"));
         }
+        out.push_str(&format!("    {}\n", self.ingest.verdict.render()));
         out
+    }
+}
+
+impl Inspection {
+    /// Every bag's report, then the verdict on them all.
+    pub fn render(&self) -> String {
+        let mut out: String = self.bags.iter().map(BagReport::render).collect();
+        out.push_str(&format!(
+            "all {} bag(s): {}\n",
+            self.bags.len(),
+            self.ingest.render()
+        ));
+        out
+    }
+}
+
+impl Verdict {
+    /// "ready: ingest would write …", or "not ready: ingest fails: …".
+    pub fn render(&self) -> String {
+        match self {
+            Self::Ready {
+                episodes,
+                steps,
+                images,
+                skipped,
+            } => {
+                let mut text = format!(
+                    "ready: ingest would write {episodes} episodes, {steps} steps, {images} images"
+                );
+                for s in skipped {
+                    text.push_str(&format!(
+                        "\n    would skip episode {} of {}: {}",
+                        s.episode, s.file, s.reason
+                    ));
+                }
+                text
+            }
+            Self::Fails { error } => format!("not ready: ingest fails: {error}"),
+        }
     }
 }

@@ -13,6 +13,7 @@
 mod assemble;
 mod audit;
 mod bags;
+mod dry_run;
 mod foreign;
 mod image_part;
 mod images;
@@ -44,12 +45,13 @@ pub use audit::{
     render as render_audit,
 };
 pub use bags::{Bag, METADATA_FILE, bags};
+pub use dry_run::Verdict;
 pub use images::{
     ImageError, ImagePrep, crop_and_resize, decode_compressed, decode_raw, decode_raw_scaled,
     prepare,
 };
 pub use ingest_stage::{DATASET_DIR, Ingest, IngestConfig, IngestParams, IngestSummary, STAGE};
-pub use inspect::{BagReport, FileReport, IngestView, TopicReport, inspect};
+pub use inspect::{BagReport, FileReport, IngestView, Inspection, TopicReport, inspect_bags};
 pub use labels::{LabelRow, read_labels};
 pub use reader::mcap_files;
 pub use relate_stage::{

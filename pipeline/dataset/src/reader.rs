@@ -45,7 +45,8 @@ pub struct FileRows {
     pub bytes: u64,
 }
 
-/// Reads one file; images go to `images_out` (a Parquet part), rows are returned.
+/// Reads one file; images go to `images_out` (a Parquet part; none in a dry run), rows
+/// are returned.
 pub struct FileIngest<'a> {
     path: &'a Path,
     display: String,
@@ -84,7 +85,7 @@ impl<'a> FileIngest<'a> {
     }
 
     /// Reads the file.
-    pub fn run(&self, images_out: &Path) -> Result<FileRows, DatasetError> {
+    pub fn run(&self, images_out: Option<&Path>) -> Result<FileRows, DatasetError> {
         let messages = McapMessages::open(self.path)?;
         let mut rows = FileRows {
             bytes: messages.len_bytes(),
@@ -98,7 +99,8 @@ impl<'a> FileIngest<'a> {
             self.skip_bad,
         );
         let mut seen: Vec<Kind> = Vec::new();
-        for event in messages {
+        let mut messages = messages;
+        while let Some(event) = messages.next() {
             let msg = match event? {
                 McapEvent::Channel(channel) => {
                     self.check_channel(&channel)?;
@@ -128,7 +130,11 @@ impl<'a> FileIngest<'a> {
                 log_time_ns: i64::try_from(msg.log_time).unwrap_or(i64::MAX),
                 data: &data,
             };
-            match assembler.feed(&message).map_err(|f| self.fatal(f))? {
+            let fed = match assembler.feed(&message) {
+                Ok(fed) => fed,
+                Err(fatal) => return Err(self.fatal_or_missing(fatal, seen, &mut messages)),
+            };
+            match fed {
                 None => {}
                 Some(Assembled::Episode(episode)) => rows.add(episode, &mut images)?,
                 Some(Assembled::Bad(bad)) => self.skip_or_fail(&mut rows, bad)?,
@@ -196,6 +202,38 @@ impl<'a> FileIngest<'a> {
         kind.topic(&self.topics)
     }
 
+    /// A message outside any episode in a file that has no episode starts at all is a
+    /// topic missing (a wrong `[topics]` entry, a bag not recorded by unbolt), so the
+    /// rest of the file is scanned for the topics it has, and the missing ones are
+    /// named; otherwise the fatal error as it is.
+    fn fatal_or_missing(
+        &self,
+        fatal: Fatal,
+        mut seen: Vec<Kind>,
+        rest: &mut McapMessages,
+    ) -> DatasetError {
+        if !matches!(fatal, Fatal::OutsideEpisode { .. }) || seen.contains(&Kind::Start) {
+            return self.fatal(fatal);
+        }
+        for event in rest {
+            match event {
+                Ok(McapEvent::Message(msg)) => {
+                    if let Some(&kind) = self.kinds.get(&msg.channel.topic)
+                        && !seen.contains(&kind)
+                    {
+                        seen.push(kind);
+                    }
+                }
+                Ok(McapEvent::Channel(_)) => {}
+                Err(e) => return e,
+            }
+        }
+        match self.check_seen(&seen) {
+            Err(missing) => missing,
+            Ok(()) => self.fatal(fatal),
+        }
+    }
+
     fn fatal(&self, fatal: Fatal) -> DatasetError {
         let path = self.path.to_path_buf();
         match fatal {
@@ -249,7 +287,7 @@ impl IngestConfig {
             self.ingest.image,
             self.ingest.skip_bad_episodes,
         )
-        .run(images_out)
+        .run(Some(images_out))
     }
 }
 

@@ -54,9 +54,57 @@ impl ForeignBag<'_> {
                 cameras.join(" or ")
             )));
         }
+        self.check_topics_have_messages(&index)?;
         index.frames.sort_by_key(|f| (f.log_time_ns, f.key));
         index.marks.sort_by_key(|(t, _)| *t);
         Ok(index)
+    }
+
+    /// Each topic the string-topic source names has messages in the bag; a topic
+    /// without any is a wrong name in the config, said as such with the topics the bag
+    /// does have (not as episodes without primitives, which skipping cannot help).
+    fn check_topics_have_messages(&self, index: &Index) -> Result<(), DatasetError> {
+        let source = self.source;
+        if source.kind != SourceKind::StringTopic {
+            return Ok(());
+        }
+        let has = |want: fn(&Mark) -> bool| index.marks.iter().any(|(_, m)| want(m));
+        let named = [
+            (
+                "action_topic",
+                &source.action_topic,
+                has(|m| matches!(m, Mark::Word { .. })),
+            ),
+            (
+                "episode_start_topic",
+                &source.episode_start_topic,
+                has(|m| matches!(m, Mark::Start)),
+            ),
+            (
+                "episode_end_topic",
+                &source.episode_end_topic,
+                has(|m| matches!(m, Mark::End)),
+            ),
+        ];
+        let Some((key, topic, _)) = named
+            .iter()
+            .find(|(_, topic, present)| !topic.is_empty() && !present)
+        else {
+            return Ok(());
+        };
+        let others: Vec<String> = index
+            .ignored
+            .iter()
+            .map(|(t, n)| format!("{t} ({n})"))
+            .collect();
+        let others = if others.is_empty() {
+            "no other topics".to_owned()
+        } else {
+            format!("messages on {}", others.join(", "))
+        };
+        Err(self.bad(format!(
+            "no messages on {topic} ([ingest.source] {key}); the bag has {others}"
+        )))
     }
 }
 

@@ -111,8 +111,11 @@ impl ForeignBag<'_> {
         }
     }
 
-    /// Reads the bag: its episodes' rows, its images into `images_out`.
-    pub(crate) fn run(&self, images_out: &std::path::Path) -> Result<FileRows, DatasetError> {
+    /// Reads the bag: its episodes' rows, its images into `images_out` (none: a dry run).
+    pub(crate) fn run(
+        &self,
+        images_out: Option<&std::path::Path>,
+    ) -> Result<FileRows, DatasetError> {
         let index = self.index()?;
         let mut rows = FileRows {
             bytes: index.bytes,

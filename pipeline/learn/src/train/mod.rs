@@ -27,7 +27,7 @@ use crate::device::select_device;
 use unbolt_params::ArchParams;
 
 pub use checkpoint::{CONFIG_FILE, DataRecord, KEPT_CHECKPOINTS, LOG_FILE, WEIGHTS_FILE};
-pub use summary::TrainSummary;
+pub use summary::{TrainSummary, l1_change_text, l1_text};
 pub use unbolt_params::TrainParams;
 
 use checkpoint::{Checkpointer, ModelFiles};
@@ -222,16 +222,14 @@ impl TrainStage<'_> {
                 done / started.elapsed().as_secs_f64(),
             ));
             tracing::info!(
-                "train: epoch {epoch}/{}: loss {:.2} (recon {:.2}, kl {:.2}, relation {:.2}); val {:.2}; L1 inclusive {:.2} exclusive {:.2} independent {:.2}",
+                "train: epoch {epoch}/{}: loss {:.2} (recon {:.2}, kl {:.2}, relation {:.2}); val {:.2}; L1 {}",
                 p.epochs,
                 t[0],
                 t[1],
                 t[2],
                 t[3],
                 v.losses[0],
-                v.l1[0],
-                v.l1[1],
-                v.l1[2]
+                summary::l1_text(&v.l1)
             );
             let files = ModelFiles {
                 vs: trainer.vs(),

@@ -50,11 +50,17 @@ impl Split {
         let sampler = |keep: &dyn Fn(&str) -> bool| {
             PairSampler::new(images, classes, relations, keep, p.relation_mix)
         };
-        let train = sampler(&|e| !val(e))
-            .ok_or_else(|| no_pairs("the training split has no image pairs"))?;
         let val_images = (0..images.len())
             .filter(|&i| val(images.episode(i)))
             .count();
+        let train = sampler(&|e| !val(e)).ok_or_else(|| {
+            no_pairs(&format!(
+                "the training split has no image pairs: {} of the {} images are outside the validation split (train.validation_fraction = {}), and no two of them form a pair of the relation tables; record more demonstrations (a few per sequence type at least) or lower train.validation_fraction",
+                images.len() - val_images,
+                images.len(),
+                p.validation_fraction
+            ))
+        })?;
         let (val_sampler, val_is_train) = match sampler(&val) {
             Some(s) => (s, false),
             None => (

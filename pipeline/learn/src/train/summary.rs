@@ -40,9 +40,56 @@ pub struct TrainSummary {
     pub final_train_total: f64,
 }
 
+/// The mean L1 distance of μ per relation for a log line: "inclusive 0.02, exclusive
+/// 0.31, independent no validation pairs" (a relation without pairs was not measured).
+pub fn l1_text(l1: &[f64; 3]) -> String {
+    ["inclusive", "exclusive", "independent"]
+        .iter()
+        .zip(l1)
+        .map(|(relation, v)| {
+            if v.is_nan() {
+                format!("{relation} no validation pairs")
+            } else {
+                format!("{relation} {v:.2}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Before → after per relation, as [`l1_text`] writes each.
+pub fn l1_change_text(before: &[f64; 3], after: &[f64; 3]) -> String {
+    ["inclusive", "exclusive", "independent"]
+        .iter()
+        .zip(before.iter().zip(after))
+        .map(|(relation, (b, a))| {
+            if b.is_nan() && a.is_nan() {
+                format!("{relation} no validation pairs")
+            } else {
+                format!("{relation} {b:.2} → {a:.2}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_unmeasured_relation_is_said_so_in_the_log() {
+        let l1 = [0.02, 0.31, f64::NAN];
+        assert_eq!(
+            l1_text(&l1),
+            "inclusive 0.02, exclusive 0.31, independent no validation pairs"
+        );
+        assert_eq!(
+            l1_change_text(&[0.5, 0.25, f64::NAN], &l1),
+            "inclusive 0.50 → 0.02, exclusive 0.25 → 0.31, independent no validation pairs"
+        );
+        assert!(!l1_text(&l1).contains("NaN"));
+    }
 
     #[test]
     fn regression_a_summary_with_unmeasured_values_reads_back_from_json() {

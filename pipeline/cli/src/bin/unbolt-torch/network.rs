@@ -18,18 +18,13 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
     bar.finish_and_clear();
     let (s, verb) = (&done.summary, done_verb(done.ran, "trained", "train"));
     tracing::info!(
-        "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ inclusive {:.2} → {:.2}, exclusive {:.2} → {:.2}, independent {:.2} → {:.2}",
+        "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ {}",
         s.epochs,
         s.device,
         s.train_images,
         s.val_images,
         s.images_per_sec,
-        s.l1_before[0],
-        s.l1_after[0],
-        s.l1_before[1],
-        s.l1_after[1],
-        s.l1_before[2],
-        s.l1_after[2]
+        unbolt_learn::l1_change_text(&s.l1_before, &s.l1_after)
     );
     Ok(())
 }
