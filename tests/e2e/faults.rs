@@ -83,6 +83,50 @@ fn a_kill_at_every_step_of_a_commit_leaves_the_old_or_the_new_outputs_complete()
     }
 }
 
+/// `UNBOLT_FAULT_COMMIT_FAIL=N` fails the Nth step of the commit with ENOSPC, as a full
+/// disk would at the journal, a rename or the manifest. Before the manifest the command
+/// fails (exit 1), and the run directory holds the old `raw/` with the old manifest and
+/// nothing else, with no recovery needed; after it, the new version is committed.
+#[test]
+fn a_full_disk_at_every_step_of_a_commit_cleans_up_at_once() {
+    let template = tempfile::tempdir().unwrap();
+    let old = template.path().join("run");
+    simulate(&old, 0).assert().success();
+    let manifest_step = 4;
+    for step in 1..=7 {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        copy_tree(&old, &run);
+        let attempt = simulate(&run, 9)
+            .env(unbolt_run::FAULT_COMMIT_FAIL, step.to_string())
+            .assert();
+        let expected_seed = if step <= manifest_step {
+            attempt
+                .code(1)
+                .stderr(predicate::str::contains("No space left on device"));
+            0
+        } else {
+            attempt.success();
+            9
+        };
+        // Before any other command runs: the old version or the new, and nothing else
+        // when the failure came before the manifest.
+        if step <= manifest_step {
+            assert_eq!(leftovers(&run), Vec::<String>::new(), "step {step}");
+        }
+        let m = manifest(&run, "simulate");
+        assert_eq!(
+            m["config"]["simulate"]["seed"], expected_seed,
+            "step {step}"
+        );
+        simulate(&run, expected_seed)
+            .assert()
+            .success()
+            .stderr(predicate::str::contains("up to date"));
+        assert_eq!(leftovers(&run), Vec::<String>::new(), "step {step}");
+    }
+}
+
 /// A background `simulate` large enough to be caught in the act, and its pid once it
 /// holds the run directory's lock.
 fn start_long_simulate(run: &Path) -> (Child, u32) {

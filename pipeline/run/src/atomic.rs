@@ -1,5 +1,7 @@
 //! Files that appear whole or not at all: written under a temporary name beside their
-//! destination, synced, then renamed over it.
+//! destination, synced, renamed over it, and the directory synced, so that the new
+//! name survives a power loss once `commit` returns. Also the syncs of a staged tree
+//! that the commit of a stage's outputs makes before it is decided.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -36,10 +38,19 @@ impl AtomicFile {
         &self.dest
     }
 
-    /// Flushes, syncs and renames the file into place.
+    /// Flushes, syncs and renames the file into place, then syncs its directory. On
+    /// failure (a full disk, an I/O error) the temporary file is removed and the
+    /// destination is as it was.
     pub fn commit(mut self) -> Result<PathBuf, RunError> {
-        let writer = self.writer.take();
-        if let Some(writer) = writer {
+        let result = self.finish();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        result
+    }
+
+    fn finish(&mut self) -> Result<PathBuf, RunError> {
+        if let Some(writer) = self.writer.take() {
             let file = writer
                 .into_inner()
                 .map_err(|e| RunError::io("writing", &self.tmp, e.into_error()))?;
@@ -48,6 +59,7 @@ impl AtomicFile {
         }
         std::fs::rename(&self.tmp, &self.dest)
             .map_err(|e| RunError::io("renaming into place", &self.dest, e))?;
+        sync_dir(&parent_of(&self.dest))?;
         Ok(self.dest.clone())
     }
 }
@@ -86,7 +98,34 @@ pub fn write_atomic(dest: impl Into<PathBuf>, bytes: &[u8]) -> Result<PathBuf, R
     file.commit()
 }
 
-fn parent_of(path: &Path) -> PathBuf {
+/// Syncs a directory, so that the names created, renamed or removed in it so far
+/// survive a power loss.
+pub(crate) fn sync_dir(dir: &Path) -> Result<(), RunError> {
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| RunError::io("syncing directory", dir, e))
+}
+
+/// Syncs every file under `root` and every directory, `root` included: a staged tree
+/// is on disk before the commit that moves it in is decided.
+pub(crate) fn sync_tree(root: &Path) -> Result<(), RunError> {
+    let meta = std::fs::symlink_metadata(root).map_err(|e| RunError::io("reading", root, e))?;
+    if meta.is_dir() {
+        for entry in std::fs::read_dir(root).map_err(|e| RunError::io("listing", root, e))? {
+            let entry = entry.map_err(|e| RunError::io("listing", root, e))?;
+            sync_tree(&entry.path())?;
+        }
+        sync_dir(root)
+    } else if meta.is_file() {
+        File::open(root)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| RunError::io("syncing", root, e))
+    } else {
+        Ok(())
+    }
+}
+
+pub(crate) fn parent_of(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -130,6 +169,30 @@ mod tests {
             f.write_all(b"half").unwrap();
         }
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn a_failed_rename_leaves_no_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        // A file cannot be renamed over a non-empty directory.
+        let dest = dir.path().join("taken");
+        std::fs::create_dir_all(dest.join("inside")).unwrap();
+        let err = write_atomic(&dest, b"1").unwrap_err();
+        assert!(err.to_string().contains("renaming into place"), "{err}");
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["taken"], "the temporary file was left");
+    }
+
+    #[test]
+    fn a_tree_is_synced_file_by_file() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("a/b")).unwrap();
+        std::fs::write(dir.path().join("a/b/c"), b"x").unwrap();
+        sync_tree(dir.path()).unwrap();
+        assert!(sync_tree(&dir.path().join("missing")).is_err());
     }
 
     #[test]

@@ -72,24 +72,26 @@ impl CommitPaths {
 pub(crate) struct Faults {
     crash_at: Option<usize>,
     abort: bool,
+    /// At that step, an I/O error as a full disk gives, instead of a crash.
+    fail_at: Option<usize>,
     step: usize,
 }
-
-/// The commit stopped where a fault was injected; nothing was cleaned up.
-#[derive(Debug)]
-pub(crate) struct Injected;
 
 /// The environment variable that makes a process abort inside its next commit.
 pub const FAULT_COMMIT_STEP: &str = "UNBOLT_FAULT_COMMIT_STEP";
 
+/// The environment variable that makes the Nth step of a process's next commit fail
+/// with an I/O error (ENOSPC), as a full disk would, instead of aborting.
+pub const FAULT_COMMIT_FAIL: &str = "UNBOLT_FAULT_COMMIT_FAIL";
+
 impl Faults {
     /// Faults as the environment asks for (none unless [`FAULT_COMMIT_STEP`] is set).
     pub(crate) fn from_env() -> Self {
+        let step = |name| std::env::var(name).ok().and_then(|s| s.parse().ok());
         Self {
-            crash_at: std::env::var(FAULT_COMMIT_STEP)
-                .ok()
-                .and_then(|s| s.parse().ok()),
+            crash_at: step(FAULT_COMMIT_STEP),
             abort: true,
+            fail_at: step(FAULT_COMMIT_FAIL),
             step: 0,
         }
     }
@@ -99,19 +101,32 @@ impl Faults {
     pub(crate) fn stop_at(n: usize) -> Self {
         Self {
             crash_at: Some(n),
-            abort: false,
-            step: 0,
+            ..Self::default()
         }
     }
 
-    fn step(&mut self) -> Result<(), Injected> {
+    /// Fails step `n` with an I/O error, as a full disk would (unit tests).
+    #[cfg(test)]
+    pub(crate) fn fail_at(n: usize) -> Self {
+        Self {
+            fail_at: Some(n),
+            ..Self::default()
+        }
+    }
+
+    fn step(&mut self) -> Result<(), CommitError> {
         self.step += 1;
+        if self.fail_at == Some(self.step) {
+            let full = std::io::Error::from_raw_os_error(28);
+            let at = PathBuf::from(format!("(commit step {}, {FAULT_COMMIT_FAIL})", self.step));
+            return Err(CommitError::Run(RunError::io("writing", at, full)));
+        }
         if self.crash_at == Some(self.step) {
             if self.abort {
                 eprintln!("{FAULT_COMMIT_STEP}: aborting at commit step {}", self.step);
                 std::process::abort();
             }
-            return Err(Injected);
+            return Err(CommitError::Injected);
         }
         Ok(())
     }
@@ -120,21 +135,17 @@ impl Faults {
 /// Why a commit did not finish.
 #[derive(Debug)]
 pub(crate) enum CommitError {
-    /// The file system failed: the commit is rolled forward by the next recovery.
+    /// The file system failed: the commit was undone where it could be (the previous
+    /// outputs and manifest back, nothing of it left), else it is finished by the next
+    /// recovery.
     Run(RunError),
-    /// A test stopped it.
+    /// A test stopped it as a crash would: nothing was cleaned up.
     Injected,
 }
 
 impl From<RunError> for CommitError {
     fn from(e: RunError) -> Self {
         Self::Run(e)
-    }
-}
-
-impl From<Injected> for CommitError {
-    fn from(_: Injected) -> Self {
-        Self::Injected
     }
 }
 
@@ -145,7 +156,16 @@ pub(crate) fn steps_of(outputs: usize) -> usize {
     1 + 2 * outputs + 1 + 3
 }
 
-/// Commits the staged outputs of `journal` and writes its manifest.
+/// Commits the staged outputs of `journal` and writes its manifest. The staged tree is
+/// synced first, and every rename's directory after it, so that once the journal is on
+/// disk a power loss leaves what recovery needs.
+///
+/// When the file system fails (a full disk, an I/O error) before the manifest is
+/// written, the commit is undone: the previous outputs go back, and the journal, the
+/// staging area and the temporary files are removed, so the run directory holds the
+/// old version and nothing else. After the manifest the new version is complete; a
+/// failure to remove the commit's files is then only warned about (the next command's
+/// recovery removes them).
 pub(crate) fn commit(
     run: &RunDir,
     paths: &CommitPaths,
@@ -156,9 +176,45 @@ pub(crate) fn commit(
         path: paths.journal.clone(),
         source,
     })?;
-    faults.step()?;
-    crate::write_atomic(&paths.journal, &json)?;
-    roll_forward(run, paths, journal, faults)
+    let decided = faults
+        .step()
+        .and_then(|()| Ok(crate::atomic::sync_tree(&paths.staging)?))
+        .and_then(|()| Ok(crate::write_atomic(&paths.journal, &json)?));
+    if let Err(e) = decided {
+        if let CommitError::Run(_) = e {
+            // Not decided: the previous outputs were never touched.
+            let _ = remove_if_exists(&paths.journal);
+            let _ = remove_if_exists(&paths.staging);
+            let _ = remove_if_exists(&paths.aside);
+            if let Some(root) = paths.journal.parent() {
+                let _ = std::fs::remove_dir(root);
+            }
+        }
+        return Err(e);
+    }
+    match move_in(run, paths, journal, faults) {
+        Ok(()) => {}
+        Err(CommitError::Run(e)) => {
+            if let Err(undo) = undo(run, paths, journal) {
+                tracing::warn!(
+                    "the commit of `{}` failed and could not be undone ({undo}); the next command finishes it",
+                    journal.stage
+                );
+            }
+            return Err(CommitError::Run(e));
+        }
+        Err(injected) => return Err(injected),
+    }
+    match clean_up(paths, faults) {
+        Err(CommitError::Run(e)) => {
+            tracing::warn!(
+                "`{}` is committed, but its staging files could not be removed ({e}); the next command removes them",
+                journal.stage
+            );
+            Ok(())
+        }
+        other => other,
+    }
 }
 
 /// Moves every output not yet in place into place, writes the manifest, removes the
@@ -169,6 +225,18 @@ fn roll_forward(
     journal: &Journal,
     faults: &mut Faults,
 ) -> Result<(), CommitError> {
+    move_in(run, paths, journal, faults)?;
+    clean_up(paths, faults)
+}
+
+/// Each output not yet in place moved in (the previous one aside), then the manifest.
+fn move_in(
+    run: &RunDir,
+    paths: &CommitPaths,
+    journal: &Journal,
+    faults: &mut Faults,
+) -> Result<(), CommitError> {
+    use crate::atomic::{parent_of, sync_dir};
     for rel in &journal.outputs {
         let staged = paths.staging.join(rel);
         let dest = run.path(rel);
@@ -179,16 +247,56 @@ fn roll_forward(
             remove_if_exists(&aside)?;
             create_parent(&aside)?;
             std::fs::rename(&dest, &aside).map_err(|e| RunError::io("moving aside", &dest, e))?;
+            sync_dir(&parent_of(&aside))?;
         }
         faults.step()?;
         if staged.exists() {
             create_parent(&dest)?;
             std::fs::rename(&staged, &dest)
                 .map_err(|e| RunError::io("moving into place", &dest, e))?;
+            sync_dir(&parent_of(&dest))?;
         }
     }
     faults.step()?;
     journal.manifest.save(&run.manifest_path(&journal.stage))?;
+    Ok(())
+}
+
+/// Undoes a decided commit whose manifest was not written: each output already moved
+/// in goes back to the staging area and its previous version back into place; then the
+/// journal is removed (from there on the commit is undecided, and a crash leaves
+/// staged files that recovery removes) and the commit's files with it.
+fn undo(run: &RunDir, paths: &CommitPaths, journal: &Journal) -> Result<(), RunError> {
+    use crate::atomic::{parent_of, sync_dir};
+    for rel in journal.outputs.iter().rev() {
+        let staged = paths.staging.join(rel);
+        let dest = run.path(rel);
+        let aside = paths.aside.join(rel);
+        if !staged.exists() && dest.exists() {
+            create_parent(&staged)?;
+            std::fs::rename(&dest, &staged)
+                .map_err(|e| RunError::io("moving back out", &dest, e))?;
+        }
+        if aside.exists() {
+            create_parent(&dest)?;
+            std::fs::rename(&aside, &dest).map_err(|e| RunError::io("moving back", &dest, e))?;
+            sync_dir(&parent_of(&dest))?;
+        }
+    }
+    remove_if_exists(&paths.journal)?;
+    if let Some(root) = paths.journal.parent() {
+        sync_dir(root)?;
+    }
+    remove_if_exists(&paths.aside)?;
+    remove_if_exists(&paths.staging)?;
+    if let Some(root) = paths.journal.parent() {
+        let _ = std::fs::remove_dir(root);
+    }
+    Ok(())
+}
+
+/// The commit's files removed, the journal last.
+fn clean_up(paths: &CommitPaths, faults: &mut Faults) -> Result<(), CommitError> {
     faults.step()?;
     remove_if_exists(&paths.aside)?;
     faults.step()?;
@@ -567,6 +675,33 @@ mod tests {
             assert!(!done.is_empty(), "step {step}: recovery had nothing to do");
             let expected = if step == 1 { "old" } else { "new" };
             assert_eq!(version(&run), expected, "crash at step {step}");
+        }
+    }
+
+    #[test]
+    fn a_full_disk_at_any_step_of_a_commit_leaves_old_or_new_and_nothing_else() {
+        let manifest_step = 1 + 2 * OUTPUTS.len() + 1;
+        for step in 1..=steps_of(OUTPUTS.len()) {
+            let (dir, run, paths, journal) = prepared();
+            let result = commit(&run, &paths, &journal, &mut Faults::fail_at(step));
+            // Before the manifest is written the commit fails and is undone; after it,
+            // the new version is complete and the commit succeeds.
+            let expected = if step <= manifest_step {
+                assert!(matches!(result, Err(CommitError::Run(_))), "step {step}");
+                "old"
+            } else {
+                assert!(result.is_ok(), "step {step}: {result:?}");
+                "new"
+            };
+            if step > manifest_step {
+                // What could not be removed is removed by the next command.
+                recover(&run).unwrap();
+            }
+            assert_eq!(version(&run), expected, "a full disk at step {step}");
+            let mut temps = Vec::new();
+            collect_temp_files(dir.path(), &mut temps).unwrap();
+            assert!(temps.is_empty(), "step {step}: {temps:?}");
+            assert!(recover(&run).unwrap().is_empty(), "step {step}: left work");
         }
     }
 

@@ -18,7 +18,7 @@ mod shard;
 mod stage;
 
 pub use atomic::{AtomicFile, write_atomic};
-pub use commit::FAULT_COMMIT_STEP;
+pub use commit::{FAULT_COMMIT_FAIL, FAULT_COMMIT_STEP};
 pub use hash::hash_path;
 pub use layout::Artifact;
 pub use lock::{Holder, LOCK_FILE, RunLock};
