@@ -9,6 +9,7 @@ mod faults;
 mod learning_without_truth;
 mod operators;
 mod own_logs;
+mod read_only;
 mod regressions;
 mod report;
 mod shards;

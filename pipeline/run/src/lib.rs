@@ -106,6 +106,17 @@ pub enum RunError {
         #[source]
         source: std::io::Error,
     },
+    /// A stage that must run in a run directory it cannot write.
+    #[error("run directory {} cannot be written ({source}), and {what}: run it where the run directory is writable, or on a copy", .root.display())]
+    ReadOnly {
+        /// The run directory.
+        root: PathBuf,
+        /// What would have to write.
+        what: String,
+        /// Why it cannot be written.
+        #[source]
+        source: std::io::Error,
+    },
     /// A stage declared an output and did not write it.
     #[error("stage `{stage}` finished without writing its output {path}")]
     OutputNotWritten {

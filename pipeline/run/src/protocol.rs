@@ -40,7 +40,9 @@ impl Classify for RunError {
             | Self::BadJournal { .. }
             | Self::NotRecoverable { .. } => Failure::BadInput,
             Self::Busy { .. } => Failure::Busy,
-            Self::Io { .. } | Self::OutputNotWritten { .. } => Failure::Internal,
+            Self::Io { .. } | Self::ReadOnly { .. } | Self::OutputNotWritten { .. } => {
+                Failure::Internal
+            }
         }
     }
 }

@@ -246,7 +246,13 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
     body: impl FnOnce(&mut StageContext) -> Result<serde_json::Value, StageError<E>>,
 ) -> Result<(bool, Manifest), StageError<E>> {
     let _parent_lock = run.lock_parent(&format!("{} (a shard)", plan.name))?;
-    let _lock = run.lock(&plan.name)?;
+    let _lock = match run.lock(&plan.name) {
+        Ok(lock) => lock,
+        Err(RunError::Io { source, .. }) if unwritable(&source) => {
+            return skip_read_only(run, plan, source);
+        }
+        Err(e) => return Err(e.into()),
+    };
     let inputs = hash_inputs(run, plan)?;
     let shards = match &plan.gather {
         Some((count, command)) => check_shards(run, plan, *count, command, &inputs)?,
@@ -315,6 +321,40 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
         Err(CommitError::Injected) => unreachable!("faults from the environment abort"),
     }
     Ok((true, journal.manifest))
+}
+
+/// A run directory that cannot be written (read-only media, another user's files): a
+/// stage that is up to date there is skipped as anywhere else, since skipping writes
+/// nothing; one that would have to run, or a directory with an unfinished commit, is
+/// refused saying so.
+fn skip_read_only<E: std::error::Error + 'static>(
+    run: &RunDir,
+    plan: &Plan,
+    source: std::io::Error,
+) -> Result<(bool, Manifest), StageError<E>> {
+    let refuse = |what: String, source: std::io::Error| RunError::NotRecoverable {
+        root: run.root().to_path_buf(),
+        what,
+        source,
+    };
+    if let Some(what) = crate::commit::pending(run)? {
+        return Err(refuse(what, source).into());
+    }
+    let inputs = hash_inputs(run, plan)?;
+    if !plan.options.force
+        && plan.gather.is_none()
+        && let Some(previous) = run.manifest(&plan.name)?
+        && is_up_to_date(run, plan, &inputs, &previous)?
+    {
+        tracing::info!(stage = %plan.name, "up to date, skipped (the run directory is read-only)");
+        return Ok((false, previous));
+    }
+    Err(RunError::ReadOnly {
+        root: run.root().to_path_buf(),
+        what: format!("`{}`, which is not up to date, must write", plan.name),
+        source,
+    }
+    .into())
 }
 
 fn hash_inputs(run: &RunDir, plan: &Plan) -> Result<BTreeMap<String, String>, RunError> {
