@@ -248,7 +248,7 @@ fn a_full_disk_is_an_error_naming_the_file_and_leaves_nothing() {
     assert!(!run.join("model").exists());
 }
 
-fn copy_tree(from: &Path, to: &Path) {
+pub(crate) fn copy_tree(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for entry in std::fs::read_dir(from).unwrap() {
         let entry = entry.unwrap();

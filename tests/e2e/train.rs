@@ -256,3 +256,34 @@ fn a_dataset_too_small_for_the_defaults_says_why_at_each_stage() {
         .success()
         .stderr(predicate::str::contains("clusters are empty"));
 }
+
+/// A re-train killed at each point of its first checkpoint save (the new checkpoint
+/// written, moved into the place of the earlier run's, recorded in `latest.json`):
+/// the earlier checkpoint or the new one is always complete, and `--resume` resumes.
+#[test]
+fn a_kill_inside_a_checkpoint_save_leaves_a_checkpoint_to_resume_from() {
+    let (dir, config) = prepared();
+    let template = dir.path().join("run");
+    train(&template, &config, &["--device", "cpu"]).success();
+    for step in 1..=3 {
+        let work = tempfile::tempdir().unwrap();
+        let run = work.path().join("run");
+        crate::faults::copy_tree(&template, &run);
+        unbolt_in(&run)
+            .arg("--config")
+            .arg(&config)
+            .args(["--force", "train", "--device", "cpu", "--epochs", "2"])
+            .env("UNBOLT_FAULT_CHECKPOINT_STEP", step.to_string())
+            .assert()
+            .failure()
+            .stderr(predicate::str::contains(format!("checkpoint step {step}")));
+        train(
+            &run,
+            &config,
+            &["--device", "cpu", "--epochs", "2", "--resume"],
+        )
+        .success()
+        .stderr(predicate::str::contains("trained 2 epochs"));
+        assert_eq!(log_epochs(&run), 2, "step {step}");
+    }
+}

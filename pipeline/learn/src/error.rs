@@ -103,6 +103,18 @@ pub enum LearnError {
         /// The inputs that differ, or what is missing from the record.
         changed: String,
     },
+    /// The checkpoint record names a checkpoint that is not there.
+    #[error(
+        "checkpoint {}: the checkpoint it names has no weights ({} is missing); train without --resume to start again",
+        .path.display(),
+        .missing.display()
+    )]
+    MissingCheckpoint {
+        /// The checkpoint record.
+        path: PathBuf,
+        /// The weights file it needs.
+        missing: PathBuf,
+    },
     /// A model or checkpoint file cannot be read.
     #[error("checkpoint {}: cannot be read", .path.display())]
     Unreadable {
@@ -183,6 +195,7 @@ impl Classify for LearnError {
             | Self::BadWeights { .. }
             | Self::OtherConfig { .. }
             | Self::OtherData { .. }
+            | Self::MissingCheckpoint { .. }
             | Self::Unreadable { .. } => Failure::BadInput,
             Self::ReadTable(e) => e.failure(),
             Self::Io { .. }

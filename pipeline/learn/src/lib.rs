@@ -29,8 +29,9 @@ pub use loaded::{LoadedModel, load_model};
 pub use loss::{LossParams, LossTerms, Side, pair_loss, relation_code, relation_loss, vae_terms};
 pub use model::{Vae, VaeOutput, pair_pass};
 pub use train::{
-    CHECKPOINT_DIR, CONFIG_FILE, KEPT_CHECKPOINTS, LOG_FILE, MODEL_DIR, TRAIN_STAGE, TrainParams,
-    TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE, l1_change_text, l1_text,
+    CHECKPOINT_DIR, CONFIG_FILE, FAULT_CHECKPOINT_STEP, KEPT_CHECKPOINTS, LOG_FILE, MODEL_DIR,
+    TRAIN_STAGE, TrainParams, TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE,
+    l1_change_text, l1_text,
 };
 pub use unbolt_params::{ArchParams, Precision, Preset, Shapes};
 

@@ -98,6 +98,41 @@ pub fn write_atomic(dest: impl Into<PathBuf>, bytes: &[u8]) -> Result<PathBuf, R
     file.commit()
 }
 
+/// Puts the complete directory `new` at `dest`, so that `dest` names a complete
+/// directory at every moment, even across a crash: when `dest` exists the two are
+/// exchanged in one step (Linux `renameat2(RENAME_EXCHANGE)`) and the previous one, now
+/// at `new`, is removed. On a file system without the exchange, the previous one is
+/// moved aside first; a crash in that moment leaves it under a temporary name, which
+/// recovery removes.
+pub fn replace_dir(new: &Path, dest: &Path) -> Result<(), RunError> {
+    use rustix::fs::{CWD, RenameFlags, renameat_with};
+    let put = |e: io::Error| RunError::io("moving into place", dest, e);
+    if !dest.exists() {
+        std::fs::rename(new, dest).map_err(put)?;
+    } else {
+        match renameat_with(CWD, new, CWD, dest, RenameFlags::EXCHANGE) {
+            Ok(()) => {}
+            Err(e) if e == rustix::io::Errno::INVAL || e == rustix::io::Errno::NOSYS => {
+                let aside = temp_sibling(&parent_of(dest).join(format!(
+                    "{}.old",
+                    dest.file_name().unwrap_or_default().to_string_lossy()
+                )));
+                std::fs::rename(dest, &aside).map_err(put)?;
+                std::fs::rename(new, dest).map_err(put)?;
+                std::fs::rename(&aside, new).map_err(put)?;
+            }
+            Err(e) => return Err(put(e.into())),
+        }
+    }
+    sync_dir(&parent_of(dest))?;
+    match std::fs::remove_dir_all(new) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => {
+            Err(RunError::io("removing the previous version", new, e))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Syncs a directory, so that the names created, renamed or removed in it so far
 /// survive a power loss.
 pub(crate) fn sync_dir(dir: &Path) -> Result<(), RunError> {
@@ -108,7 +143,7 @@ pub(crate) fn sync_dir(dir: &Path) -> Result<(), RunError> {
 
 /// Syncs every file under `root` and every directory, `root` included: a staged tree
 /// is on disk before the commit that moves it in is decided.
-pub(crate) fn sync_tree(root: &Path) -> Result<(), RunError> {
+pub fn sync_tree(root: &Path) -> Result<(), RunError> {
     let meta = std::fs::symlink_metadata(root).map_err(|e| RunError::io("reading", root, e))?;
     if meta.is_dir() {
         for entry in std::fs::read_dir(root).map_err(|e| RunError::io("listing", root, e))? {
@@ -184,6 +219,25 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names, ["taken"], "the temporary file was left");
+    }
+
+    #[test]
+    fn a_directory_is_replaced_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let (new, dest) = (dir.path().join(".d.tmp-1"), dir.path().join("d"));
+        std::fs::create_dir_all(&new).unwrap();
+        std::fs::write(new.join("w"), b"1").unwrap();
+        replace_dir(&new, &dest).unwrap();
+        assert_eq!(std::fs::read(dest.join("w")).unwrap(), b"1");
+        std::fs::create_dir_all(&new).unwrap();
+        std::fs::write(new.join("w"), b"2").unwrap();
+        replace_dir(&new, &dest).unwrap();
+        assert_eq!(std::fs::read(dest.join("w")).unwrap(), b"2");
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["d"]);
     }
 
     #[test]

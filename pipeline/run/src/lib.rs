@@ -17,7 +17,7 @@ mod protocol;
 mod shard;
 mod stage;
 
-pub use atomic::{AtomicFile, write_atomic};
+pub use atomic::{AtomicFile, replace_dir, sync_tree, write_atomic};
 pub use commit::{FAULT_COMMIT_FAIL, FAULT_COMMIT_STEP};
 pub use hash::hash_path;
 pub use layout::Artifact;

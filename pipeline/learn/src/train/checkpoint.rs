@@ -124,6 +124,18 @@ fn remove_if_exists(path: &Path) -> std::io::Result<()> {
     }
 }
 
+/// The environment variable that aborts the process at point N (1: the new checkpoint
+/// written, 2: in place, 3: `latest.json` written) of its first checkpoint save, as a
+/// kill there would (the fault-injection tests).
+pub const FAULT_CHECKPOINT_STEP: &str = "UNBOLT_FAULT_CHECKPOINT_STEP";
+
+fn fault_point(n: u32) {
+    if std::env::var(FAULT_CHECKPOINT_STEP).is_ok_and(|v| v == n.to_string()) {
+        eprintln!("{FAULT_CHECKPOINT_STEP}: aborting at checkpoint step {n}");
+        std::process::abort();
+    }
+}
+
 fn epoch_dir(epoch: u32) -> String {
     format!("epoch-{epoch:04}")
 }
@@ -165,8 +177,13 @@ impl Checkpointer {
             let _ = remove_if_exists(&tmp);
             return Err(e);
         }
-        remove_if_exists(&dir).map_err(LearnError::io("removing", &dir))?;
-        std::fs::rename(&tmp, &dir).map_err(LearnError::io("moving into place", &dir))?;
+        // The files are on disk before the checkpoint takes the place of any other.
+        unbolt_run::sync_tree(&tmp)?;
+        fault_point(1);
+        // A checkpoint of the same epoch from an earlier run (a forced re-train) stays
+        // complete until the new one has taken its place.
+        unbolt_run::replace_dir(&tmp, &dir)?;
+        fault_point(2);
         let latest = Latest {
             epoch,
             dir: name,
@@ -179,6 +196,7 @@ impl Checkpointer {
             source,
         })?;
         write_atomic(&path, &bytes)?;
+        fault_point(3);
         if let Some(old) = epoch.checked_sub(self.keep) {
             let old = self.root.join(epoch_dir(old));
             // A checkpoint that cannot be removed costs disk space, not correctness.
@@ -225,6 +243,12 @@ impl Checkpointer {
         }
         let dir = self.root.join(&latest.dir);
         let weights = dir.join(WEIGHTS_FILE);
+        if !weights.is_file() {
+            return Err(LearnError::MissingCheckpoint {
+                path,
+                missing: weights,
+            });
+        }
         vs.load(&weights).map_err(|source| LearnError::BadWeights {
             path: weights.clone(),
             network: "this network",

@@ -26,7 +26,9 @@ use crate::data::ImageSet;
 use crate::device::select_device;
 use unbolt_params::ArchParams;
 
-pub use checkpoint::{CONFIG_FILE, DataRecord, KEPT_CHECKPOINTS, LOG_FILE, WEIGHTS_FILE};
+pub use checkpoint::{
+    CONFIG_FILE, DataRecord, FAULT_CHECKPOINT_STEP, KEPT_CHECKPOINTS, LOG_FILE, WEIGHTS_FILE,
+};
 pub use summary::{TrainSummary, l1_change_text, l1_text};
 pub use unbolt_params::TrainParams;
 
