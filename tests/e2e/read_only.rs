@@ -1,11 +1,12 @@
-//! A finished run on a read-only mount (an archive, a container volume, a colleague's
-//! run): every command that only reads, and every stage that is up to date, works there
-//! without writing; a stage that must run, and a directory holding an unfinished commit,
-//! are refused saying why. The mount is a real read-only bind mount made in a private
-//! user and mount namespace (`unshare -rm`), so no root is needed; where the system does
-//! not allow one, the test says it was skipped.
+//! Readers of a finished run. On a read-only mount (an archive, a container volume, a
+//! colleague's run) every command that only reads, and every stage that is up to date,
+//! works without writing; a stage that must run, and a directory holding an unfinished
+//! commit, are refused saying why. The mount is a real read-only bind mount made in a
+//! private user and mount namespace (`unshare -rm`), so no root is needed; where the
+//! system does not allow one, the test says it was skipped. And a reader that meets a
+//! commit in the middle reads the old version or the new, never half of each.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::support::unbolt_in;
@@ -64,8 +65,8 @@ fn on_read_only_mount(
     )
 }
 
-#[test]
-fn a_finished_run_on_a_read_only_mount_is_read_and_up_to_date_stages_skip() {
+/// A run through operators, with its config, in a temporary directory.
+fn finished_run() -> (tempfile::TempDir, PathBuf, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("unbolt.toml");
     std::fs::write(&config, CONFIG).unwrap();
@@ -82,6 +83,12 @@ fn a_finished_run_on_a_read_only_mount_is_read_and_up_to_date_stages_skip() {
             .assert()
             .success();
     }
+    (dir, run, config)
+}
+
+#[test]
+fn a_finished_run_on_a_read_only_mount_is_read_and_up_to_date_stages_skip() {
+    let (dir, run, config) = finished_run();
     let ro = dir.path().join("ro");
     std::fs::create_dir_all(&ro).unwrap();
     let rrd = dir.path().join("episode.rrd");
@@ -124,5 +131,51 @@ fn a_finished_run_on_a_read_only_mount_is_read_and_up_to_date_stages_skip() {
     assert!(
         err.contains("an unfinished commit") && err.contains("where it is writable"),
         "{err}"
+    );
+}
+
+/// `execute` started while `train` commits a new model, paused with the old model moved
+/// aside and the new one not yet in place (commit step 3: the journal, `model/` aside):
+/// it waits for the commit and plans with the new model, instead of failing on a
+/// missing `config.json`.
+#[test]
+fn a_reader_in_the_middle_of_a_commit_reads_a_whole_version() {
+    let (_dir, run, config) = finished_run();
+    let train = std::process::Command::new(env!("CARGO_BIN_EXE_unbolt"))
+        .arg("--run-dir")
+        .arg(&run)
+        .arg("--config")
+        .arg(&config)
+        .args(["-q", "--force", "train"])
+        .env("UNBOLT_FAULT_COMMIT_PAUSE", "3")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    let journal = |run: &Path| {
+        std::fs::read_dir(run.join(".staging")).is_ok_and(|entries| {
+            entries
+                .flatten()
+                .any(|e| e.file_name().to_string_lossy().ends_with(".commit.json"))
+        })
+    };
+    while !(journal(&run) && !run.join("model").exists()) {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(120),
+            "train never reached its commit"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    unbolt_in(&run)
+        .arg("--config")
+        .arg(&config)
+        .args(["execute", "--type", "AID", "--seed", "5"])
+        .assert()
+        .success();
+    let out = train.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
 }

@@ -74,11 +74,20 @@ pub(crate) struct Faults {
     abort: bool,
     /// At that step, an I/O error as a full disk gives, instead of a crash.
     fail_at: Option<usize>,
+    /// At that step, a pause of [`PAUSE`], so that a test can read in the middle.
+    pause_at: Option<usize>,
     step: usize,
 }
 
 /// The environment variable that makes a process abort inside its next commit.
 pub const FAULT_COMMIT_STEP: &str = "UNBOLT_FAULT_COMMIT_STEP";
+
+/// The environment variable that pauses a process's next commit for [`PAUSE`] at its
+/// Nth step, so that a test can read the run directory in the middle of the commit.
+pub const FAULT_COMMIT_PAUSE: &str = "UNBOLT_FAULT_COMMIT_PAUSE";
+
+/// How long [`FAULT_COMMIT_PAUSE`] pauses.
+const PAUSE: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// The environment variable that makes the Nth step of a process's next commit fail
 /// with an I/O error (ENOSPC), as a full disk would, instead of aborting.
@@ -92,6 +101,7 @@ impl Faults {
             crash_at: step(FAULT_COMMIT_STEP),
             abort: true,
             fail_at: step(FAULT_COMMIT_FAIL),
+            pause_at: step(FAULT_COMMIT_PAUSE),
             step: 0,
         }
     }
@@ -116,6 +126,10 @@ impl Faults {
 
     fn step(&mut self) -> Result<(), CommitError> {
         self.step += 1;
+        if self.pause_at == Some(self.step) {
+            eprintln!("{FAULT_COMMIT_PAUSE}: pausing at commit step {}", self.step);
+            std::thread::sleep(PAUSE);
+        }
         if self.fail_at == Some(self.step) {
             let full = std::io::Error::from_raw_os_error(28);
             let at = PathBuf::from(format!("(commit step {}, {FAULT_COMMIT_FAIL})", self.step));

@@ -14,11 +14,12 @@ pub mod layout;
 mod lock;
 mod manifest;
 mod protocol;
+mod read;
 mod shard;
 mod stage;
 
 pub use atomic::{AtomicFile, replace_dir, sync_tree, write_atomic};
-pub use commit::{FAULT_COMMIT_FAIL, FAULT_COMMIT_STEP};
+pub use commit::{FAULT_COMMIT_FAIL, FAULT_COMMIT_PAUSE, FAULT_COMMIT_STEP};
 pub use hash::hash_path;
 pub use layout::Artifact;
 pub use lock::{Holder, LOCK_FILE, RunLock};

@@ -33,17 +33,20 @@ fn top_states(names: &[String], s: &[f64]) -> String {
         .join(", ")
 }
 
-/// The learned operators and encoder of the run directory.
+/// The learned operators and encoder of the run directory, one consistent version of
+/// them even while a stage commits new ones.
 fn load_grounder(run: &RunDir, config: &Config) -> anyhow::Result<Grounder> {
-    Grounder::load(run, device(config)?).map_err(|e| {
-        unbolt::exit::classified(
-            e,
-            format!(
-                "loading the operators and encoder of {}",
-                run.root().display()
-            ),
-        )
-    })
+    let device = device(config)?;
+    run.read_consistently(|| Grounder::load(run, device))
+        .map_err(|e| {
+            unbolt::exit::classified(
+                e,
+                format!(
+                    "loading the operators and encoder of {}",
+                    run.root().display()
+                ),
+            )
+        })
 }
 
 /// `unbolt plan`: grounds one image and prints the plan with each prediction.
