@@ -159,7 +159,7 @@ fn a_reader_in_the_middle_of_a_commit_reads_a_whole_version() {
                 .any(|e| e.file_name().to_string_lossy().ends_with(".commit.json"))
         })
     };
-    while !(journal(&run) && !run.join("model").exists()) {
+    while !journal(&run) || run.join("model").exists() {
         assert!(
             started.elapsed() < std::time::Duration::from_secs(120),
             "train never reached its commit"
