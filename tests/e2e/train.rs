@@ -287,3 +287,37 @@ fn a_kill_inside_a_checkpoint_save_leaves_a_checkpoint_to_resume_from() {
         assert_eq!(log_epochs(&run), 2, "step {step}");
     }
 }
+
+/// A dataset ingested again with another image preparation after training: embed, a
+/// plan from a dataset image and the latents view refuse, naming both preparations and
+/// the way out, instead of mixing cropped latents with an uncropped model.
+#[test]
+fn a_dataset_prepared_otherwise_than_the_model_was_trained_on_is_refused() {
+    let (dir, config) = prepared();
+    let run = dir.path().join("run");
+    train(&run, &config, &["--device", "cpu"]).success();
+    unbolt_in(&run).args(["-q", "embed"]).assert().success();
+    unbolt_in(&run)
+        .args(["-q", "ingest", "--crop-px", "48", "--resize-px", "64"])
+        .assert()
+        .success();
+    let refused = || {
+        predicate::str::contains("was trained on images prepared as")
+            .and(predicate::str::contains("\"crop_px\":48"))
+            .and(predicate::str::contains("run `unbolt train` again"))
+    };
+    unbolt_in(&run)
+        .arg("embed")
+        .assert()
+        .code(3)
+        .stderr(refused());
+    unbolt_in(&run)
+        .args(["view", "training", "--save"])
+        .arg(dir.path().join("t.rrd"))
+        .assert()
+        .code(3)
+        .stderr(refused());
+    // Ingested again as the model was trained: accepted again.
+    unbolt_in(&run).args(["-q", "ingest"]).assert().success();
+    unbolt_in(&run).args(["-q", "embed"]).assert().success();
+}

@@ -91,6 +91,12 @@ impl Grounder {
         })
     }
 
+    /// Before grounding the dataset's own (already prepared) images: they must be
+    /// prepared as the model's were.
+    pub fn check_dataset(&self, run: &RunDir) -> Result<(), AgentError> {
+        Ok(self.model.check_image_prep(run, &run.path(MODEL_DIR))?)
+    }
+
     /// The operators.
     pub fn operators(&self) -> &Operators {
         &self.operators

@@ -153,7 +153,9 @@ impl Stage for EmbedStage<'_> {
 
     fn run(&self, ctx: &mut StageContext) -> Result<EmbedSummary, LearnError> {
         let device = select_device(self.params.embed.device)?;
-        let model = load_model(&ctx.input(layout::MODEL.path), device)?;
+        let model_dir = ctx.input(layout::MODEL.path);
+        let model = load_model(&model_dir, device)?;
+        model.check_image_prep(&unbolt_run::RunDir::new(ctx.input("")), &model_dir)?;
         let images = ImageSet::load(
             &ctx.input(layout::IMAGES.path),
             model.arch.input_px,

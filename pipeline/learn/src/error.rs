@@ -103,6 +103,19 @@ pub enum LearnError {
         /// The inputs that differ, or what is missing from the record.
         changed: String,
     },
+    /// The dataset's image preparation is not the one the model was trained on.
+    #[error(
+        "the model {} was trained on images prepared as {trained}, but the dataset is now prepared as {dataset} (ingested again with other [ingest.image] values): run `unbolt train` again, or ingest with the model's values",
+        .model_dir.display()
+    )]
+    OtherImagePrep {
+        /// The model directory.
+        model_dir: PathBuf,
+        /// `ingest.image` as the model records it.
+        trained: String,
+        /// `ingest.image` as the dataset is now.
+        dataset: String,
+    },
     /// The checkpoint record names a checkpoint that is not there.
     #[error(
         "checkpoint {}: the checkpoint it names has no weights ({} is missing); train without --resume to start again",
@@ -196,6 +209,7 @@ impl Classify for LearnError {
             | Self::OtherConfig { .. }
             | Self::OtherData { .. }
             | Self::MissingCheckpoint { .. }
+            | Self::OtherImagePrep { .. }
             | Self::Unreadable { .. } => Failure::BadInput,
             Self::ReadTable(e) => e.failure(),
             Self::Io { .. }

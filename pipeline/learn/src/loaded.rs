@@ -78,6 +78,38 @@ pub fn load_model(model_dir: &Path, device: tch::Device) -> Result<LoadedModel, 
 }
 
 impl LoadedModel {
+    /// The model must have been trained on images prepared as the run directory's
+    /// dataset is now (`ingest.image`: crop and resize): a dataset ingested again with
+    /// another preparation gives latents the model never learned, and grounding (which
+    /// prepares camera images as the model's data were) would no longer match them.
+    /// Models that do not record their data, and datasets without an ingest record,
+    /// are not compared.
+    pub fn check_image_prep(
+        &self,
+        run: &unbolt_run::RunDir,
+        model_dir: &Path,
+    ) -> Result<(), LearnError> {
+        let Some(trained) = self
+            .data
+            .as_ref()
+            .map(|d| &d.image)
+            .filter(|i| !i.is_null())
+        else {
+            return Ok(());
+        };
+        let Some(now) = crate::train::dataset_image_prep(run)? else {
+            return Ok(());
+        };
+        if &now == trained {
+            return Ok(());
+        }
+        Err(LearnError::OtherImagePrep {
+            model_dir: model_dir.to_path_buf(),
+            trained: trained.to_string(),
+            dataset: now.to_string(),
+        })
+    }
+
     /// One `px`×`px` RGB image (row-major bytes) as a 1×3×px×px tensor in [0, 1] on
     /// `device`; an image of another size is an error.
     fn input_tensor(&self, rgb: &[u8], device: tch::Device) -> Result<Tensor, LearnError> {

@@ -153,14 +153,21 @@ fn load_split(
     Ok((Arc::new(images), split))
 }
 
+/// The image preparation the run directory's dataset was made with (`ingest.image` in
+/// the ingest stage's record); none when it has no such record.
+pub fn dataset_image_prep(
+    run: &unbolt_run::RunDir,
+) -> Result<Option<serde_json::Value>, LearnError> {
+    Ok(run
+        .manifest(layout::stage::INGEST)?
+        .and_then(|m| m.config.get("ingest")?.get("image").cloned()))
+}
+
 /// What the model is trained on: the inputs' hashes, and the image preparation from the
 /// ingest stage's record (null when the run directory has none, as in tests that write
 /// the tables directly).
 fn data_record(ctx: &StageContext) -> Result<DataRecord, LearnError> {
-    let run = unbolt_run::RunDir::new(ctx.input(""));
-    let image = run
-        .manifest(layout::stage::INGEST)?
-        .and_then(|m| m.config.get("ingest")?.get("image").cloned())
+    let image = dataset_image_prep(&unbolt_run::RunDir::new(ctx.input("")))?
         .unwrap_or(serde_json::Value::Null);
     Ok(DataRecord {
         inputs: ctx.input_hashes().clone(),

@@ -138,6 +138,8 @@ fn ground_requested(
                 .with_context(|| format!("grounding {}", file.display()))
         }
         (None, Some(episode), Some(step)) => {
+            // The dataset's images are already prepared: as the model's were, or wrong.
+            grounder.check_dataset(run)?;
             let row = dataset_image(run, episode, step)?;
             Ok(grounder.ground_prepared(&row.data)?)
         }

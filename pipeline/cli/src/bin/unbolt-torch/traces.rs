@@ -129,6 +129,9 @@ pub fn training(
     });
     let device = unbolt_learn::select_device(config.embed.device)?;
     let model = unbolt_learn::load_model(&model_dir, device)?;
+    model
+        .check_image_prep(&run, &model_dir)
+        .map_err(|e| unbolt::exit::classified(e, "view training"))?;
     let px = model.arch.input_px as u32;
     let images_path = run.path(ImageRow::PATH);
     let mut picked: Vec<ImageRow> = Vec::new();
