@@ -12,6 +12,7 @@ fn unbolt() -> Command {
 const SUBCOMMANDS: &[&str] = &[
     "simulate",
     "ingest",
+    "inspect",
     "relate",
     "audit",
     "train",
@@ -226,4 +227,84 @@ fn a_missing_input_is_bad_input_and_exits_3() {
         .assert()
         .code(3)
         .stderr(predicate::str::contains("unbolt ingest"));
+}
+
+/// Every command, with arguments that get it past its usage checks: whether it writes
+/// the run directory (takes its lock) and whether it needs inputs a fresh run
+/// directory lacks.
+const COMMANDS: &[(&[&str], bool, bool)] = &[
+    (&["simulate", "--episodes", "2"], true, false),
+    (&["ingest"], true, true),
+    (&["inspect", "missing.mcap"], false, true),
+    (&["relate"], true, true),
+    (&["audit"], true, true),
+    (&["train"], true, true),
+    (&["embed"], true, true),
+    (&["cluster"], true, true),
+    (&["operators"], true, true),
+    (&["plan", "--image", "missing.png"], false, true),
+    (&["execute", "--type", "AID"], false, true),
+    (&["evaluate", "static"], true, true),
+    (&["view", "training", "--save", "t.rrd"], false, true),
+    (
+        &["report", "record", "--label", "x", "-o", "r.json"],
+        false,
+        true,
+    ),
+    (&["report", "tables", "missing.json"], false, true),
+    (&["config"], false, false),
+];
+
+/// The table of docs/guide/exit-codes.md, command by command: 2 for a bad config key,
+/// 3 for inputs that are not there, 4 for a writer while another process holds the run
+/// directory, 0 for what succeeds.
+#[test]
+fn every_command_exits_with_the_documented_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let in_run = |args: &[&str]| {
+        let mut cmd = unbolt();
+        cmd.current_dir(dir.path())
+            .arg("--run-dir")
+            .arg(&run)
+            .args(args);
+        cmd
+    };
+    for (args, _, needs_input) in COMMANDS {
+        let name = args.join(" ");
+        in_run(&["--set", "nonsense.key=1"])
+            .args(*args)
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains("nonsense"));
+        if *needs_input {
+            let out = in_run(args).assert().code(3);
+            let stderr = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+            assert!(stderr.starts_with("error: "), "{name}: {stderr}");
+        }
+    }
+    in_run(&["config"]).assert().success();
+
+    // Another process holds the run directory's lock (flock(1), as unbolt's own lock):
+    // every writer is refused with 4 before it reads anything; readers are not.
+    std::fs::create_dir_all(&run).unwrap();
+    let mut holder = std::process::Command::new("flock")
+        .arg(run.join(".lock"))
+        .args(["sleep", "60"])
+        .spawn()
+        .expect("flock(1) runs");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    for (args, writes, _) in COMMANDS {
+        let out = in_run(args).assert();
+        let code = out.get_output().status.code();
+        let stderr = String::from_utf8_lossy(&out.get_output().stderr).into_owned();
+        if *writes {
+            assert_eq!(code, Some(4), "{}: {stderr}", args.join(" "));
+            assert!(stderr.contains("in use"), "{}: {stderr}", args.join(" "));
+        } else {
+            assert_ne!(code, Some(4), "{}: {stderr}", args.join(" "));
+        }
+    }
+    holder.kill().unwrap();
+    let _ = holder.wait();
 }

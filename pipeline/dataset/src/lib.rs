@@ -250,6 +250,11 @@ impl Classify for DatasetError {
             Self::TooManyShards { .. } => Failure::BadConfig,
             Self::ReadTable(e) => e.failure(),
             Self::Run(e) => e.failure(),
+            // An input named on the command line that is not there is bad input; any
+            // other failure to read or write is the file system's.
+            Self::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+                Failure::BadInput
+            }
             Self::Io { .. } | Self::WriteTable(_) | Self::EncodeReport(_) => Failure::Internal,
         }
     }
