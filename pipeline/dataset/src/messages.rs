@@ -101,9 +101,13 @@ impl McapMessages {
         }
         // The reader checks the magic itself: start again from the beginning.
         let file = File::open(path).map_err(io)?;
+        // Chunks are decompressed and CRC-checked here (`decompress_chunk`); the reader
+        // checks the data and summary sections' CRCs where the writer recorded them.
         let options = LinearReaderOptions::default()
             .with_record_length_limit(MAX_RECORD_BYTES)
-            .with_emit_chunks(true);
+            .with_emit_chunks(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true);
         Ok(Self {
             path: path.to_path_buf(),
             file,
@@ -547,6 +551,42 @@ mod tests {
         assert!(err.contains("bad.mcap"), "{err}");
         assert!(
             err.contains("log time 7 ns is corrupt") && err.contains("CRC-32"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_data_section_whose_bytes_do_not_match_its_crc_is_refused() {
+        // No chunks, so only the data section's CRC covers the message.
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .use_chunks(false)
+            .calculate_data_section_crc(true)
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        let a = w.add_channel(0, "/a", "cdr", &BTreeMap::new()).unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: a,
+            sequence: 0,
+            log_time: 7,
+            publish_time: 7,
+        };
+        w.write_to_known_channel(&header, b"PIXELS-PIXELS").unwrap();
+        w.finish().unwrap();
+        let good = w.into_inner().into_inner();
+        let (_dir, path) = write("good.mcap", &good);
+        assert!(McapMessages::open(&path).unwrap().all(|e| e.is_ok()));
+        let mut bad = good.clone();
+        let at = good.windows(6).position(|w| w == b"PIXELS").unwrap();
+        bad[at..at + 8].copy_from_slice(b"XXXXXXXX");
+        let (_dir, path) = write("bad.mcap", &bad);
+        let err = McapMessages::open(&path)
+            .unwrap()
+            .find_map(Result::err)
+            .expect("the corrupt data section is an error")
+            .to_string();
+        assert!(
+            err.contains("bad.mcap") && err.to_lowercase().contains("crc"),
             "{err}"
         );
     }
