@@ -108,7 +108,9 @@ pub enum SymbolsError {
         min_class_images: usize,
     },
     /// Fewer points than clusters, or none.
-    #[error("cannot cluster {points} latents into {k} clusters")]
+    #[error(
+        "cannot cluster {points} latents into {k} clusters: k (cluster.k, or the sweep's cluster.k_max) can be at most the number of latents; lower it, or record more demonstrations"
+    )]
     TooFewPoints {
         /// Points.
         points: usize,
