@@ -1,6 +1,13 @@
 //! End-to-end tests: each runs the built `unbolt` binary the way a user would.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+// An end-to-end test reads as one scenario on one run directory, step after step;
+// split into functions it would only hide the order the steps depend on.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_lines,
+    missing_docs
+)]
 
 mod binaries;
 mod cli;

@@ -296,6 +296,30 @@ pub struct Bars {
     pub values: Vec<(f64, Option<[f64; 2]>)>,
 }
 
+/// A legend: per series a swatch of its palette colour and its name, top to bottom.
+fn draw_legend<'a>(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    names: impl Iterator<Item = &'a str>,
+) -> Result<(), String> {
+    let s = |e: &dyn std::fmt::Display| e.to_string();
+    for (j, name) in names.enumerate() {
+        let colour = Palette99::pick(j).to_rgba();
+        let y = 60 + 24 * j as i32;
+        area.draw(&Rectangle::new([(4, y - 6), (18, y + 6)], colour.filled()))
+            .map_err(|e| s(&e))?;
+        area.draw(&Text::new(
+            name.to_owned(),
+            (24, y),
+            ("sans-serif", 13)
+                .into_font()
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Left, VPos::Center)),
+        ))
+        .map_err(|e| s(&e))?;
+    }
+    Ok(())
+}
+
 /// A grouped bar chart: per category one bar of each series side by side, with an error
 /// bar where the series has an interval; y from 0 to `y_max`.
 pub fn plot_grouped_bars(
@@ -313,23 +337,7 @@ pub fn plot_grouped_bars(
     render(path, (1100, 520), |root| {
         let s = |e: &dyn std::fmt::Display| e.to_string();
         let (plot_area, legend_area) = root.split_horizontally(880);
-        for (j, bar) in series.iter().enumerate() {
-            let colour = Palette99::pick(j).to_rgba();
-            let y = 60 + 24 * j as i32;
-            legend_area
-                .draw(&Rectangle::new([(4, y - 6), (18, y + 6)], colour.filled()))
-                .map_err(|e| s(&e))?;
-            legend_area
-                .draw(&Text::new(
-                    bar.name.clone(),
-                    (24, y),
-                    ("sans-serif", 13)
-                        .into_font()
-                        .color(&BLACK)
-                        .pos(Pos::new(HPos::Left, VPos::Center)),
-                ))
-                .map_err(|e| s(&e))?;
-        }
+        draw_legend(&legend_area, series.iter().map(|b| b.name.as_str()))?;
         let mut chart = ChartBuilder::on(&plot_area)
             .caption(title, ("sans-serif", 20))
             .margin(14)

@@ -266,15 +266,9 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
     Ok(())
 }
 
-/// Prints an episode's trace: per step the primitive, what was observed and believed,
-/// the truth, and the plan in force; then the outcome.
-fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
-    println!(
-        "{} ({}, goal {:?})",
-        trace.episode_id,
-        policy.name(),
-        trace.goal
-    );
+/// One step of a trace: the primitive, what was observed and believed, the truth, and
+/// the plan in force.
+fn print_step(s: &unbolt_agent::StepRecord, names: &[String]) {
     let dist = |v: &[f64]| {
         if names.is_empty() {
             String::from("-")
@@ -292,50 +286,62 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
             None => doubt,
         }
     };
-    for s in &trace.steps {
-        println!(
-            "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}{}{}{}{}",
-            s.step,
-            s.action.name(),
-            s.observed,
-            dist(&s.observed_distribution),
-            s.familiarity
-                .filter(|f| f.unfamiliar)
-                .map_or(String::new(), |f| format!(
-                    "  UNFAMILIAR (log p {:.1})",
-                    f.log_likelihood
-                )),
-            s.kl_deviation
-                .map_or(String::new(), |d| format!("  KL {d:.2}")),
-            s.branch
-                .and_then(|j| names.get(j))
-                .map_or(String::new(), |b| format!("  branch {b}")),
-            believed(s),
-            if s.replanned { "  RE-PLAN" } else { "" },
-            s.truth.map_or(String::new(), |t| format!(
-                "  truth: {:.2} mm {}{}",
-                t.misalignment_mm,
-                if t.aligned { "aligned" } else { "misaligned" },
-                if t.blocked { ", blocked" } else { "" }
+    println!(
+        "  {:>2}. {:<12} observed {:<5} [{}]{}{}{}{}{}{}{}",
+        s.step,
+        s.action.name(),
+        s.observed,
+        dist(&s.observed_distribution),
+        s.familiarity
+            .filter(|f| f.unfamiliar)
+            .map_or(String::new(), |f| format!(
+                "  UNFAMILIAR (log p {:.1})",
+                f.log_likelihood
             )),
-            if s.necessary == Some(false) {
-                "  (unnecessary)"
+        s.kl_deviation
+            .map_or(String::new(), |d| format!("  KL {d:.2}")),
+        s.branch
+            .and_then(|j| names.get(j))
+            .map_or(String::new(), |b| format!("  branch {b}")),
+        believed(s),
+        if s.replanned { "  RE-PLAN" } else { "" },
+        s.truth.map_or(String::new(), |t| format!(
+            "  truth: {:.2} mm {}{}",
+            t.misalignment_mm,
+            if t.aligned { "aligned" } else { "misaligned" },
+            if t.blocked { ", blocked" } else { "" }
+        )),
+        if s.necessary == Some(false) {
+            "  (unnecessary)"
+        } else {
+            ""
+        },
+    );
+    if !s.plan.is_empty() {
+        let plan: Vec<&str> = s.plan.iter().map(|p| p.name()).collect();
+        println!(
+            "      plan: {}{}",
+            plan.join(" → "),
+            if s.plan_meets_goal {
+                String::new()
             } else {
-                ""
-            },
+                format!(" (below threshold, goal p {:.2})", s.plan_goal_probability)
+            }
         );
-        if !s.plan.is_empty() {
-            let plan: Vec<&str> = s.plan.iter().map(|p| p.name()).collect();
-            println!(
-                "      plan: {}{}",
-                plan.join(" → "),
-                if s.plan_meets_goal {
-                    String::new()
-                } else {
-                    format!(" (below threshold, goal p {:.2})", s.plan_goal_probability)
-                }
-            );
-        }
+    }
+}
+
+/// Prints an episode's trace: per step the primitive, what was observed and believed,
+/// the truth, and the plan in force; then the outcome.
+fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
+    println!(
+        "{} ({}, goal {:?})",
+        trace.episode_id,
+        policy.name(),
+        trace.goal
+    );
+    for s in &trace.steps {
+        print_step(s, names);
     }
     println!(
         "  {}: {} primitives (minimal {}, {} unnecessary), {} re-plans; first {}, rectified {}, rigorous {}, strict rigorous {}{}",
