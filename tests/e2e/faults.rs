@@ -302,3 +302,29 @@ fn values_that_would_poison_a_run_are_refused_naming_the_key() {
         );
     }
 }
+
+/// An empty (corrupt) commit journal stops every command, naming it and the ways out;
+/// a stage run with `--force` gives that commit up and runs.
+#[test]
+fn an_invalid_journal_is_named_and_given_up_under_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    simulate(&run, 0).assert().success();
+    let journal = run.join(".staging/simulate-1.commit.json");
+    std::fs::create_dir_all(run.join(".staging/simulate-1")).unwrap();
+    std::fs::write(&journal, b"").unwrap();
+    unbolt_in(&run).arg("ingest").assert().code(3).stderr(
+        predicate::str::contains("is not a valid commit journal")
+            .and(predicate::str::contains("--force"))
+            .and(predicate::str::contains("simulate-1.commit.json")),
+    );
+    assert!(journal.exists(), "nothing changed without --force");
+    unbolt_in(&run)
+        .args(["--force", "ingest"])
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "gave up the commit of the invalid journal",
+        ));
+    assert_eq!(leftovers(&run), Vec::<String>::new());
+}

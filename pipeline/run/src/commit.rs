@@ -325,15 +325,23 @@ fn clean_up(paths: &CommitPaths, faults: &mut Faults) -> Result<(), CommitError>
 }
 
 /// What a recovery found and did, one line each (empty: the run directory was clean).
-pub(crate) fn recover(run: &RunDir) -> Result<Vec<String>, RunError> {
-    match recover_with(run, &mut Faults::default()) {
+/// With `give_up_invalid` (a stage run with `--force`), a journal that cannot be read or
+/// names a path outside the run directory is given up: it is removed with its staging
+/// and aside directories (paths made from the journal's own file name, never from its
+/// content), instead of stopping the command.
+pub(crate) fn recover(run: &RunDir, give_up_invalid: bool) -> Result<Vec<String>, RunError> {
+    match recover_with(run, &mut Faults::default(), give_up_invalid) {
         Ok(done) => Ok(done),
         Err(CommitError::Run(e)) => Err(e),
         Err(CommitError::Injected) => unreachable!("no faults injected"),
     }
 }
 
-fn recover_with(run: &RunDir, faults: &mut Faults) -> Result<Vec<String>, CommitError> {
+fn recover_with(
+    run: &RunDir,
+    faults: &mut Faults,
+    give_up_invalid: bool,
+) -> Result<Vec<String>, CommitError> {
     let mut done = Vec::new();
     let staging_root = run.staging_root();
     let mut entries: Vec<PathBuf> = match std::fs::read_dir(&staging_root) {
@@ -349,7 +357,22 @@ fn recover_with(run: &RunDir, faults: &mut Faults) -> Result<Vec<String>, Commit
     // Every journal is read and checked before any is acted on.
     let mut journals = Vec::new();
     for journal_path in entries.iter().filter(|p| is_journal(p)) {
-        journals.push((journal_path, read_journal(run, journal_path)?));
+        match read_journal(run, journal_path) {
+            Ok(journal) => journals.push((journal_path, journal)),
+            Err(RunError::BadJournal { path, problem }) if give_up_invalid => {
+                let name = path.to_string_lossy();
+                let staging = PathBuf::from(name.trim_end_matches(".commit.json"));
+                let paths = CommitPaths::of(staging);
+                remove_if_exists(&paths.journal)?;
+                remove_if_exists(&paths.aside)?;
+                remove_if_exists(&paths.staging)?;
+                done.push(format!(
+                    "gave up the commit of the invalid journal {} ({problem}; --force): removed it and its staging area",
+                    path.display()
+                ));
+            }
+            Err(e) => return Err(e.into()),
+        }
     }
     for (journal_path, journal) in journals {
         let name = journal_path
@@ -606,7 +629,7 @@ mod tests {
             let mut planted = serde_json::to_value(&journal).unwrap();
             planted["outputs"] = serde_json::json!(["b.txt", bad]);
             leave_journal(&paths, &planted);
-            let err = recover(&run).unwrap_err();
+            let err = recover(&run, false).unwrap_err();
             assert!(
                 matches!(&err, RunError::BadJournal { path, .. } if *path == paths.journal),
                 "{bad}: {err}"
@@ -628,12 +651,27 @@ mod tests {
     }
 
     #[test]
+    fn with_force_an_invalid_journal_is_given_up_and_the_rest_recovered() {
+        let (_dir, run, paths, _journal) = prepared();
+        std::fs::create_dir_all(paths.journal.parent().unwrap()).unwrap();
+        std::fs::write(&paths.journal, b"").unwrap();
+        let done = recover(&run, true).unwrap();
+        assert!(
+            done[0].contains("gave up the commit of the invalid journal"),
+            "{done:?}"
+        );
+        assert!(!run.staging_root().exists(), "{done:?}");
+        // The outputs stay as the journal found them: the old version.
+        assert_eq!(version(&run), "old");
+    }
+
+    #[test]
     fn a_journal_naming_a_stage_that_is_a_path_is_refused() {
         let (_dir, run, paths, journal) = prepared();
         let mut planted = serde_json::to_value(&journal).unwrap();
         planted["stage"] = serde_json::json!("../../elsewhere");
         leave_journal(&paths, &planted);
-        let err = recover(&run).unwrap_err().to_string();
+        let err = recover(&run, false).unwrap_err().to_string();
         assert!(err.contains("not a plain name"), "{err}");
     }
 
@@ -642,7 +680,7 @@ mod tests {
         let (_dir, run, paths, _journal) = prepared();
         std::fs::create_dir_all(paths.journal.parent().unwrap()).unwrap();
         std::fs::write(&paths.journal, b"").unwrap();
-        let err = recover(&run).unwrap_err();
+        let err = recover(&run, false).unwrap_err();
         let text = err.to_string();
         assert!(text.starts_with("commit journal "), "{text}");
         assert!(text.contains("is not a valid commit journal"), "{text}");
@@ -685,7 +723,7 @@ mod tests {
             let (_dir, run, paths, journal) = prepared();
             let stopped = commit(&run, &paths, &journal, &mut Faults::stop_at(step));
             assert!(matches!(stopped, Err(CommitError::Injected)), "step {step}");
-            let done = recover(&run).unwrap();
+            let done = recover(&run, false).unwrap();
             assert!(!done.is_empty(), "step {step}: recovery had nothing to do");
             let expected = if step == 1 { "old" } else { "new" };
             assert_eq!(version(&run), expected, "crash at step {step}");
@@ -709,13 +747,16 @@ mod tests {
             };
             if step > manifest_step {
                 // What could not be removed is removed by the next command.
-                recover(&run).unwrap();
+                recover(&run, false).unwrap();
             }
             assert_eq!(version(&run), expected, "a full disk at step {step}");
             let mut temps = Vec::new();
             collect_temp_files(dir.path(), &mut temps).unwrap();
             assert!(temps.is_empty(), "step {step}: {temps:?}");
-            assert!(recover(&run).unwrap().is_empty(), "step {step}: left work");
+            assert!(
+                recover(&run, false).unwrap().is_empty(),
+                "step {step}: left work"
+            );
         }
     }
 
@@ -725,8 +766,8 @@ mod tests {
             for second in 1..=steps_of(OUTPUTS.len()) {
                 let (_dir, run, paths, journal) = prepared();
                 let _ = commit(&run, &paths, &journal, &mut Faults::stop_at(first));
-                let _ = recover_with(&run, &mut Faults::stop_at(second));
-                recover(&run).unwrap();
+                let _ = recover_with(&run, &mut Faults::stop_at(second), false);
+                recover(&run, false).unwrap();
                 assert_eq!(version(&run), "new", "crashes at {first}, then {second}");
             }
         }
@@ -746,7 +787,7 @@ mod tests {
         std::fs::write(dir.path().join("sub/.lock"), "").unwrap();
         std::fs::write(dir.path().join("sub/manifests/.x.json.tmp-3"), "{").unwrap();
         std::fs::write(dir.path().join("ckpt/.epoch-0002.tmp-5/w"), "half").unwrap();
-        let done = recover(&run).unwrap();
+        let done = recover(&run, false).unwrap();
         assert_eq!(done.len(), 4, "{done:?}");
         assert!(!dir.path().join("ckpt/.epoch-0002.tmp-5").exists());
         assert!(dir.path().join("sub/manifests/.x.json.tmp-3").exists());
@@ -754,7 +795,7 @@ mod tests {
         assert!(!dir.path().join("out/.a.txt.tmp-99").exists());
         assert!(!dir.path().join("manifests/.make.json.tmp-7").exists());
         assert!(
-            recover(&run).unwrap().is_empty(),
+            recover(&run, false).unwrap().is_empty(),
             "a second recovery finds nothing"
         );
     }

@@ -88,7 +88,7 @@ pub enum RunError {
     /// A commit journal that recovery will not act on: unreadable, or naming a path
     /// outside the run directory.
     #[error(
-        "commit journal {path} {problem}; nothing was changed. If no unbolt process is writing to this run directory, remove {path} and the staging directory beside it to give that commit up (the outputs stay as the journal found them)"
+        "commit journal {path} {problem}; nothing was changed. If no unbolt process is writing to this run directory, give that commit up: run the stage again with --force, or remove {path} and the staging directory beside it (the outputs stay as the journal found them)"
     )]
     BadJournal {
         /// The journal.

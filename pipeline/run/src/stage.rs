@@ -82,8 +82,14 @@ impl RunDir {
     /// whatever an interrupted run left (see the `commit` module), saying so once. Fails
     /// at once with [`RunError::Busy`] when another process holds the lock.
     pub fn lock(&self, what: &str) -> Result<RunLock, RunError> {
+        self.lock_forcing(what, false)
+    }
+
+    /// [`RunDir::lock`], and with `force` an invalid commit journal is given up (removed
+    /// with its staging area) instead of stopping the command.
+    fn lock_forcing(&self, what: &str, force: bool) -> Result<RunLock, RunError> {
         let lock = crate::lock::acquire(&self.root, what)?;
-        self.report_recovery()?;
+        self.report_recovery(force)?;
         Ok(lock)
     }
 
@@ -134,7 +140,7 @@ impl RunDir {
             return Ok(());
         };
         match crate::lock::try_acquire(&self.root, "settle") {
-            Ok(Some(_lock)) => self.report_recovery(),
+            Ok(Some(_lock)) => self.report_recovery(false),
             Ok(None) => Ok(()),
             Err(RunError::Io { source, .. }) if unwritable(&source) => {
                 Err(RunError::NotRecoverable {
@@ -147,8 +153,8 @@ impl RunDir {
         }
     }
 
-    fn report_recovery(&self) -> Result<(), RunError> {
-        for line in crate::commit::recover(self)? {
+    fn report_recovery(&self, give_up_invalid: bool) -> Result<(), RunError> {
+        for line in crate::commit::recover(self, give_up_invalid)? {
             tracing::warn!("run directory {}: {line}", self.root.display());
         }
         Ok(())
@@ -246,7 +252,7 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
     body: impl FnOnce(&mut StageContext) -> Result<serde_json::Value, StageError<E>>,
 ) -> Result<(bool, Manifest), StageError<E>> {
     let _parent_lock = run.lock_parent(&format!("{} (a shard)", plan.name))?;
-    let _lock = match run.lock(&plan.name) {
+    let _lock = match run.lock_forcing(&plan.name, plan.options.force) {
         Ok(lock) => lock,
         Err(RunError::Io { source, .. }) if unwritable(&source) => {
             return skip_read_only(run, plan, source);
