@@ -155,11 +155,11 @@ fn image_prep(run: &RunDir, recorded: Option<serde_json::Value>) -> Result<Image
             (image, run.path(MODEL_DIR).join(unbolt_learn::CONFIG_FILE))
         }
         _ => {
-            let path = run.manifest_path("ingest");
-            let manifest = run.manifest("ingest")?.ok_or_else(|| {
+            let path = run.manifest_path(unbolt_run::layout::stage::INGEST);
+            let image = unbolt_learn::dataset_image_prep(run)?.ok_or_else(|| {
                 bad(&path, "is missing: the model does not record its image preparation, and the ingest stage's record is gone (run `unbolt ingest`)".into())
             })?;
-            (manifest.config["ingest"]["image"].clone(), path)
+            (image, path)
         }
     };
     serde_json::from_value(image)

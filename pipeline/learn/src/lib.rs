@@ -31,7 +31,7 @@ pub use model::{Vae, VaeOutput, pair_pass};
 pub use train::{
     CHECKPOINT_DIR, CONFIG_FILE, FAULT_CHECKPOINT_STEP, KEPT_CHECKPOINTS, LOG_FILE, MODEL_DIR,
     TRAIN_STAGE, TrainParams, TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE,
-    l1_change_text, l1_text,
+    dataset_image_prep, l1_change_text, l1_text,
 };
 pub use unbolt_params::{ArchParams, Precision, Preset, Shapes};
 
