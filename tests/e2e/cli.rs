@@ -293,7 +293,22 @@ fn every_command_exits_with_the_documented_code() {
         .args(["sleep", "60"])
         .spawn()
         .expect("flock(1) runs");
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    // Until flock(1) holds it: a non-blocking try then fails.
+    let started = std::time::Instant::now();
+    while std::process::Command::new("flock")
+        .args(["-n"])
+        .arg(run.join(".lock"))
+        .arg("true")
+        .status()
+        .unwrap()
+        .success()
+    {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(30),
+            "flock(1) never held the lock"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     for (args, writes, _) in COMMANDS {
         let out = in_run(args).assert();
         let code = out.get_output().status.code();

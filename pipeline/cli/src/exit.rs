@@ -59,12 +59,13 @@ pub fn bad_config(error: anyhow::Error) -> anyhow::Error {
 }
 
 /// The error and its causes on one line, joined by ": ", leaving out a cause whose text
-/// the line already holds (an error that writes its source into its own message).
+/// the line already ends with (an error that writes its source into its own message).
 pub fn render(error: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in error.chain() {
         let text = cause.to_string();
-        if line.contains(&text) {
+        // An error that ends its own message with its source's text.
+        if line.ends_with(&text) {
             continue;
         }
         if !line.is_empty() {

@@ -38,9 +38,10 @@ impl AtomicFile {
         &self.dest
     }
 
-    /// Flushes, syncs and renames the file into place, then syncs its directory. On
-    /// failure (a full disk, an I/O error) the temporary file is removed and the
-    /// destination is as it was.
+    /// Flushes, syncs and renames the file into place, then syncs its directory. On a
+    /// failure before the rename (a full disk, an I/O error) the temporary file is
+    /// removed and the destination is as it was; when only the directory's sync fails,
+    /// the new file is already in place.
     pub fn commit(mut self) -> Result<PathBuf, RunError> {
         let result = self.finish();
         if result.is_err() {
@@ -101,9 +102,10 @@ pub fn write_atomic(dest: impl Into<PathBuf>, bytes: &[u8]) -> Result<PathBuf, R
 /// Puts the complete directory `new` at `dest`, so that `dest` names a complete
 /// directory at every moment, even across a crash: when `dest` exists the two are
 /// exchanged in one step (Linux `renameat2(RENAME_EXCHANGE)`) and the previous one, now
-/// at `new`, is removed. On a file system without the exchange, the previous one is
-/// moved aside first; a crash in that moment leaves it under a temporary name, which
-/// recovery removes.
+/// at `new`, is removed. On a file system without the exchange (some network and
+/// overlay file systems), the previous one is moved aside first and put back if the new
+/// one cannot take its place; a crash between those two renames leaves neither at
+/// `dest`, both under temporary names that recovery removes.
 pub fn replace_dir(new: &Path, dest: &Path) -> Result<(), RunError> {
     use rustix::fs::{CWD, RenameFlags, renameat_with};
     let put = |e: io::Error| RunError::io("moving into place", dest, e);
@@ -118,7 +120,10 @@ pub fn replace_dir(new: &Path, dest: &Path) -> Result<(), RunError> {
                     dest.file_name().unwrap_or_default().to_string_lossy()
                 )));
                 std::fs::rename(dest, &aside).map_err(put)?;
-                std::fs::rename(new, dest).map_err(put)?;
+                if let Err(e) = std::fs::rename(new, dest) {
+                    let _ = std::fs::rename(&aside, dest);
+                    return Err(put(e));
+                }
                 std::fs::rename(&aside, new).map_err(put)?;
             }
             Err(e) => return Err(put(e.into())),

@@ -208,6 +208,15 @@ pub(crate) fn commit(
     }
     match move_in(run, paths, journal, faults) {
         Ok(()) => {}
+        // The manifest was renamed into place and only its directory's sync failed: the
+        // new version is complete, and undoing it would pair the new manifest with the
+        // old outputs.
+        Err(CommitError::Run(e)) if manifest_in_place(run, journal) => {
+            tracing::warn!(
+                "`{}` is committed, but syncing its manifest failed ({e})",
+                journal.stage
+            );
+        }
         Err(CommitError::Run(e)) => {
             if let Err(undo) = undo(run, paths, journal) {
                 tracing::warn!(
@@ -274,6 +283,16 @@ fn move_in(
     faults.step()?;
     journal.manifest.save(&run.manifest_path(&journal.stage))?;
     Ok(())
+}
+
+/// Whether the stage's manifest on disk is the one `journal` writes.
+fn manifest_in_place(run: &RunDir, journal: &Journal) -> bool {
+    run.manifest(&journal.stage)
+        .ok()
+        .flatten()
+        .is_some_and(|m| {
+            serde_json::to_value(&m).ok() == serde_json::to_value(&journal.manifest).ok()
+        })
 }
 
 /// Undoes a decided commit whose manifest was not written: each output already moved
@@ -363,6 +382,18 @@ fn recover_with(
                 let name = path.to_string_lossy();
                 let staging = PathBuf::from(name.trim_end_matches(".commit.json"));
                 let paths = CommitPaths::of(staging);
+                // Outputs already moved aside are the only copy of their old version:
+                // giving the commit up would lose them, so that is left to a person.
+                if std::fs::read_dir(&paths.aside).is_ok_and(|mut d| d.next().is_some()) {
+                    return Err(RunError::BadJournal {
+                        path,
+                        problem: format!(
+                            "{problem}, and its commit has moved previous outputs aside into {} (--force does not give up such a commit: move them back by hand)",
+                            paths.aside.display()
+                        ),
+                    }
+                    .into());
+                }
                 remove_if_exists(&paths.journal)?;
                 remove_if_exists(&paths.aside)?;
                 remove_if_exists(&paths.staging)?;
@@ -663,6 +694,28 @@ mod tests {
         assert!(!run.staging_root().exists(), "{done:?}");
         // The outputs stay as the journal found them: the old version.
         assert_eq!(version(&run), "old");
+    }
+
+    #[test]
+    fn with_force_an_invalid_journal_that_moved_outputs_aside_is_still_refused() {
+        let (_dir, run, paths, journal) = prepared();
+        // A commit that moved its first output aside, then its journal was damaged.
+        let _ = commit(&run, &paths, &journal, &mut Faults::stop_at(3));
+        assert!(paths.aside.exists());
+        std::fs::write(&paths.journal, b"{").unwrap();
+        let err = recover(&run, true).unwrap_err().to_string();
+        assert!(err.contains("moved previous outputs aside"), "{err}");
+        assert!(paths.aside.exists(), "the only old copy is kept");
+    }
+
+    #[test]
+    fn a_manifest_in_place_is_recognised() {
+        let (_dir, run, _paths, journal) = prepared();
+        // The old manifest is in place: undoing is right.
+        assert!(!manifest_in_place(&run, &journal));
+        // As if the manifest's rename succeeded and its directory's sync failed.
+        journal.manifest.save(&run.manifest_path("make")).unwrap();
+        assert!(manifest_in_place(&run, &journal));
     }
 
     #[test]

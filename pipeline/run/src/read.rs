@@ -25,6 +25,9 @@ struct CommitState {
     committing: bool,
     /// Every manifest, by name, with its bytes: a commit ends by writing one.
     manifests: Vec<(PathBuf, Vec<u8>)>,
+    /// When the run directory and its staging area last changed: every commit creates
+    /// its journal there and renames outputs, even one that is undone before it ends.
+    changed: [Option<std::time::SystemTime>; 2],
 }
 
 impl RunDir {
@@ -44,9 +47,14 @@ impl RunDir {
                 })
                 .unwrap_or_default();
         manifests.sort();
+        let modified = |p: PathBuf| std::fs::metadata(p).and_then(|m| m.modified()).ok();
         CommitState {
             committing,
             manifests,
+            changed: [
+                modified(self.root().to_path_buf()),
+                modified(self.staging_root()),
+            ],
         }
     }
 
@@ -64,7 +72,6 @@ impl RunDir {
     /// new. An error `read` met during a commit is such a case too (an output moved
     /// aside for a moment): it is read again, and only an error that stays is returned.
     pub fn read_consistently<T, E>(&self, mut read: impl FnMut() -> Result<T, E>) -> Result<T, E> {
-        let mut result = None;
         for _ in 0..TRIES {
             let before = self.commit_state();
             let attempt = read();
@@ -76,10 +83,10 @@ impl RunDir {
                 "{} was committed to while it was read; reading it again",
                 self.root().display()
             );
-            result = Some(attempt);
             self.wait_for_commit();
         }
-        result.unwrap_or_else(read)
+        // Commits kept coming: read once more after the last one finished.
+        read()
     }
 }
 

@@ -102,8 +102,14 @@ impl ForeignBag<'_> {
         } else {
             format!("messages on {}", others.join(", "))
         };
+        // Starts without any end may also be a bag cut off inside its first episode.
+        let cut_off = if *key == "episode_end_topic" {
+            ", or the bag ends inside its first episode"
+        } else {
+            ""
+        };
         Err(self.bad(format!(
-            "no messages on {topic} ([ingest.source] {key}); the bag has {others}"
+            "no messages on {topic} ([ingest.source] {key}){cut_off}; the bag has {others}"
         )))
     }
 }
