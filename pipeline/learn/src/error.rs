@@ -129,7 +129,7 @@ pub enum LearnError {
         missing: PathBuf,
     },
     /// A model or checkpoint file cannot be read.
-    #[error("checkpoint {}: cannot be read", .path.display())]
+    #[error("{}: cannot be read", .path.display())]
     Unreadable {
         /// The file.
         path: PathBuf,
