@@ -86,7 +86,8 @@ pub enum Command {
     Ingest(IngestArgs),
     /// Show what bags hold (files, profile, writer, time range, compression, per topic
     /// its type, encoding, count, rate and first image) and what ingest would make of
-    /// them with the current config. Reads only the bags.
+    /// them with the current config: ingest runs on them without writing, and the
+    /// command exits as ingest would (0 ready, 3 not). Reads only the bags.
     Inspect(InspectArgs),
     /// Derive each image's class and group and the inclusive / exclusive / independent
     /// pair relations (dataset/ → relations/).
@@ -231,7 +232,7 @@ pub struct InspectArgs {
     /// MCAP files, rosbag2 bag directories, or directories of them.
     #[arg(value_name = "BAGS", required = true)]
     pub bags: Vec<std::path::PathBuf>,
-    /// Print the reports as JSON (one array) instead of text.
+    /// Print the reports as JSON (`{"bags": [...], "ingest": {...}}`) instead of text.
     #[arg(long)]
     pub json: bool,
 }

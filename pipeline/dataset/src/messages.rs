@@ -516,11 +516,11 @@ mod tests {
         assert!(reader.next().is_none(), "the reader stops after an error");
     }
 
-    #[test]
-    fn a_chunk_whose_records_do_not_match_its_crc_is_refused() {
-        let mut w = mcap::WriteOptions::new()
+    /// A ros2 MCAP file written with `options`, holding one message whose payload is
+    /// `PIXELS-PIXELS`, stored as it is (no compression).
+    fn one_message_file(options: mcap::WriteOptions) -> Vec<u8> {
+        let mut w = options
             .profile("ros2")
-            .compression(None)
             .create(Cursor::new(Vec::new()))
             .unwrap();
         let a = w.add_channel(0, "/a", "cdr", &BTreeMap::new()).unwrap();
@@ -532,7 +532,12 @@ mod tests {
         };
         w.write_to_known_channel(&header, b"PIXELS-PIXELS").unwrap();
         w.finish().unwrap();
-        let good = w.into_inner().into_inner();
+        w.into_inner().into_inner()
+    }
+
+    #[test]
+    fn a_chunk_whose_records_do_not_match_its_crc_is_refused() {
+        let good = one_message_file(mcap::WriteOptions::new().compression(None));
         let (_dir, path) = write("good.mcap", &good);
         assert!(McapMessages::open(&path).unwrap().all(|e| e.is_ok()));
         // Eight bytes overwritten inside the chunk's message payload.
@@ -558,22 +563,11 @@ mod tests {
     #[test]
     fn a_data_section_whose_bytes_do_not_match_its_crc_is_refused() {
         // No chunks, so only the data section's CRC covers the message.
-        let mut w = mcap::WriteOptions::new()
-            .profile("ros2")
-            .use_chunks(false)
-            .calculate_data_section_crc(true)
-            .create(Cursor::new(Vec::new()))
-            .unwrap();
-        let a = w.add_channel(0, "/a", "cdr", &BTreeMap::new()).unwrap();
-        let header = mcap::records::MessageHeader {
-            channel_id: a,
-            sequence: 0,
-            log_time: 7,
-            publish_time: 7,
-        };
-        w.write_to_known_channel(&header, b"PIXELS-PIXELS").unwrap();
-        w.finish().unwrap();
-        let good = w.into_inner().into_inner();
+        let good = one_message_file(
+            mcap::WriteOptions::new()
+                .use_chunks(false)
+                .calculate_data_section_crc(true),
+        );
         let (_dir, path) = write("good.mcap", &good);
         assert!(McapMessages::open(&path).unwrap().all(|e| e.is_ok()));
         let mut bad = good.clone();

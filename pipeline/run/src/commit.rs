@@ -512,7 +512,7 @@ fn read_journal(run: &RunDir, path: &Path) -> Result<Journal, RunError> {
     Ok(journal)
 }
 
-fn is_journal(path: &Path) -> bool {
+pub(crate) fn is_journal(path: &Path) -> bool {
     path.file_name()
         .is_some_and(|n| n.to_string_lossy().ends_with(".commit.json"))
 }

@@ -35,7 +35,7 @@ impl RunDir {
         let committing = std::fs::read_dir(self.staging_root()).is_ok_and(|entries| {
             entries
                 .flatten()
-                .any(|e| e.file_name().to_string_lossy().ends_with(".commit.json"))
+                .any(|e| crate::commit::is_journal(&e.path()))
         });
         let mut manifests: Vec<(PathBuf, Vec<u8>)> =
             std::fs::read_dir(self.root().join("manifests"))

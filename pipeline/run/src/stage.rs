@@ -264,10 +264,7 @@ pub(crate) fn execute<E: std::error::Error + 'static>(
         Some((count, command)) => check_shards(run, plan, *count, command, &inputs)?,
         None => Vec::new(),
     };
-    if !plan.options.force
-        && let Some(previous) = run.manifest(&plan.name)?
-        && is_up_to_date(run, plan, &inputs, &previous)?
-    {
+    if let Some(previous) = skippable(run, plan, &inputs)? {
         tracing::info!(stage = %plan.name, "up to date, skipped (use --force to run it again)");
         return Ok((false, previous));
     }
@@ -347,10 +344,8 @@ fn skip_read_only<E: std::error::Error + 'static>(
         return Err(refuse(what, source).into());
     }
     let inputs = hash_inputs(run, plan)?;
-    if !plan.options.force
-        && plan.gather.is_none()
-        && let Some(previous) = run.manifest(&plan.name)?
-        && is_up_to_date(run, plan, &inputs, &previous)?
+    if plan.gather.is_none()
+        && let Some(previous) = skippable(run, plan, &inputs)?
     {
         tracing::info!(stage = %plan.name, "up to date, skipped (the run directory is read-only)");
         return Ok((false, previous));
@@ -378,6 +373,21 @@ fn hash_inputs(run: &RunDir, plan: &Plan) -> Result<BTreeMap<String, String>, Ru
         inputs.insert(rel.to_string_lossy().into_owned(), hash_path(&path)?);
     }
     Ok(inputs)
+}
+
+/// The previous manifest when the stage may be skipped: not forced, and up to date.
+fn skippable(
+    run: &RunDir,
+    plan: &Plan,
+    inputs: &BTreeMap<String, String>,
+) -> Result<Option<Manifest>, RunError> {
+    if plan.options.force {
+        return Ok(None);
+    }
+    match run.manifest(&plan.name)? {
+        Some(previous) if is_up_to_date(run, plan, inputs, &previous)? => Ok(Some(previous)),
+        _ => Ok(None),
+    }
 }
 
 fn is_up_to_date(
