@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
+pub use crate::registry::Command;
+
 /// unbolt learns symbolic operators for robotic bolt removal from demonstrations and
 /// plans with them in closed loop.
 ///
@@ -75,105 +77,33 @@ pub struct GlobalArgs {
     pub verbose: u8,
 }
 
-/// The stages, in pipeline order, and the commands around them.
-#[derive(Debug, Subcommand)]
-pub enum Command {
-    /// Record expert demonstrations in the bolt-removal simulator as ROS 2 MCAP bags
-    /// (writes raw/).
-    Simulate(SimulateArgs),
-    /// Read MCAP bags (from the simulator or a real robot) into Parquet tables
-    /// (raw/ → dataset/).
-    Ingest(IngestArgs),
-    /// Show what bags hold (files, profile, writer, time range, compression, per topic
-    /// its type, encoding, count, rate and first image) and what ingest would make of
-    /// them with the current config: ingest runs on them without writing, and the
-    /// command exits as ingest would (0 ready, 3 not). Reads only the bags.
-    Inspect(InspectArgs),
-    /// Derive each image's class and group and the inclusive / exclusive / independent
-    /// pair relations (dataset/ → relations/).
-    Relate,
-    /// Report a dataset's sequence types, classes, relations and anomalies, in the
-    /// terminal and as Markdown (dataset/ + relations/ → audit/report.md, report.json).
-    Audit,
-    /// Train the augmented VAE on image pairs from the relation tables
-    /// (relations/ → model/).
-    Train(TrainArgs),
-    /// Encode every image into a latent vector with the trained VAE
-    /// (model/ → latents.parquet).
-    Embed,
-    /// Find the symbolic image states (by default the demonstrated classes the image can
-    /// tell apart; K-means with the paper's k rule by `cluster.rule`) and fit the mixture
-    /// that grounds images into them (latents.parquet → clusters/).
-    Cluster,
-    /// Learn the symbolic operators: per-primitive state-transition matrices
-    /// (clusters/ → operators.json).
-    Operators,
-    /// Plan a primitive sequence from one image or dataset step with the learned
-    /// operators.
-    Plan(PlanArgs),
-    /// Run one closed-loop episode in the simulator and print its trace.
-    Execute(ExecuteArgs),
-    /// Run the paper's experiments (static, k-sweep, dynamic) and write tables and plots
-    /// (eval/).
-    Evaluate(EvaluateArgs),
-    /// Show a dataset episode in Rerun (execution traces: `unbolt execute` with --spawn,
-    /// --save or --serve).
-    View(ViewArgs),
-    /// Run the whole chain on the configured defaults: simulate, ingest, relate, audit,
-    /// train, embed, cluster, operators, evaluate static.
-    Demo,
-    /// The results tables as Markdown, from evaluations: `report record` keeps a run's
-    /// evaluations as a small JSON record, `report tables` makes the tables (mean and
-    /// spread over demonstration sets, Wilson intervals, the paper's figures beside).
-    Report(ReportArgs),
-    /// Print the resolved configuration (defaults merged with --config) as TOML.
-    Config,
+/// The flags of the stages and commands that take none of their own (their config
+/// shortcuts, `flags::FLAGS`, are added to them by name).
+macro_rules! no_flags {
+    ($($(#[$doc:meta])* $name:ident,)*) => {
+        $(
+            $(#[$doc])*
+            #[derive(Debug, Clone, Default, Args)]
+            pub struct $name {}
+        )*
+    };
 }
 
-impl Command {
-    /// The subcommand's name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Simulate(_) => "simulate",
-            Self::Ingest(_) => "ingest",
-            Self::Inspect(_) => "inspect",
-            Self::Relate => "relate",
-            Self::Audit => "audit",
-            Self::Train(_) => "train",
-            Self::Embed => "embed",
-            Self::Cluster => "cluster",
-            Self::Operators => "operators",
-            Self::Plan(_) => "plan",
-            Self::Execute(_) => "execute",
-            Self::Evaluate(_) => "evaluate",
-            Self::View(_) => "view",
-            Self::Demo => "demo",
-            Self::Report(_) => "report",
-            Self::Config => "config",
-        }
-    }
-
-    /// Whether it runs the network (libtorch): those run in unbolt-torch.
-    pub fn runs_network(&self) -> bool {
-        match self {
-            Self::Train(_)
-            | Self::Embed
-            | Self::Plan(_)
-            | Self::Execute(_)
-            | Self::Evaluate(_)
-            | Self::Demo => true,
-            Self::View(v) => matches!(v.what, ViewWhat::Training { .. }),
-            Self::Simulate(_)
-            | Self::Ingest(_)
-            | Self::Inspect(_)
-            | Self::Relate
-            | Self::Audit
-            | Self::Cluster
-            | Self::Operators
-            | Self::Report(_)
-            | Self::Config => false,
-        }
-    }
+no_flags! {
+    /// `unbolt relate`.
+    RelateArgs,
+    /// `unbolt audit`.
+    AuditArgs,
+    /// `unbolt embed`.
+    EmbedArgs,
+    /// `unbolt cluster`.
+    ClusterArgs,
+    /// `unbolt operators`.
+    OperatorsArgs,
+    /// `unbolt demo`.
+    DemoArgs,
+    /// `unbolt config`.
+    ConfigArgs,
 }
 
 /// How a stage that can be split runs: whole (the default), one shard of it, or the
@@ -204,7 +134,7 @@ impl ShardArgs {
 }
 
 /// `unbolt simulate`: sharding; its other flags are `--set simulate.…` keys.
-#[derive(Debug, Args)]
+#[derive(Debug, Default, Args)]
 pub struct SimulateArgs {
     /// Shard I of N records whole MCAP files: those of a contiguous part of the
     /// episodes (file k holds episodes k·P..(k+1)·P, P = sim.recorder.episodes_per_file).
@@ -213,7 +143,7 @@ pub struct SimulateArgs {
 }
 
 /// `unbolt ingest`: the inputs; its other flags are shortcuts for `[ingest]` keys.
-#[derive(Debug, Args)]
+#[derive(Debug, Default, Args)]
 pub struct IngestArgs {
     /// MCAP files, rosbag2 bag directories (metadata.yaml and its splits) or
     /// directories of them (default: the run directory's raw/). Bags from other ROS 2
@@ -238,7 +168,7 @@ pub struct InspectArgs {
 }
 
 /// `unbolt train`: --resume; its other flags are shortcuts for `[train]` keys.
-#[derive(Debug, Args)]
+#[derive(Debug, Default, Args)]
 pub struct TrainArgs {
     /// Continue from the last checkpoint in checkpoints/train/ (it must have been made
     /// with the same config, apart from the number of epochs).
@@ -386,7 +316,7 @@ pub struct EvaluateArgs {
     #[arg(long, value_name = "DIR")]
     pub trace: Option<PathBuf>,
     /// How many episodes --trace records.
-    #[arg(long, value_name = "N", default_value_t = 5)]
+    #[arg(long, value_name = "N", default_value_t = TRACE_EPISODES)]
     pub trace_episodes: usize,
     /// Then compare with another result of the same experiment: a run directory, or a
     /// summary.json kept from another config. Prints this − OTHER per condition with
@@ -397,6 +327,23 @@ pub struct EvaluateArgs {
     /// condition, episode) and reports on those alone; the gather reports on all.
     #[command(flatten)]
     pub shards: ShardArgs,
+}
+
+/// How many episodes `evaluate --trace` records unless told.
+pub const TRACE_EPISODES: usize = 5;
+
+impl EvaluateArgs {
+    /// `unbolt evaluate <experiment>` with no other flag.
+    pub fn of(experiment: ExperimentArg) -> Self {
+        Self {
+            experiment,
+            episodes: None,
+            trace: None,
+            trace_episodes: TRACE_EPISODES,
+            compare: None,
+            shards: ShardArgs::default(),
+        }
+    }
 }
 
 /// `unbolt evaluate`'s experiments.

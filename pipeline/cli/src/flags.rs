@@ -8,7 +8,11 @@ use clap::builder::{PossibleValue, PossibleValuesParser};
 use clap::{Arg, ArgAction, ArgMatches, Command};
 use unbolt_schemas::Vocabulary;
 
+use crate::args::{
+    ClusterArgs, EmbedArgs, ExecuteArgs, IngestArgs, PlanArgs, RelateArgs, SimulateArgs, TrainArgs,
+};
 use crate::config::Config;
+use crate::registry::Verb;
 
 /// One flag that sets a config key.
 pub struct Flag {
@@ -137,21 +141,21 @@ use unbolt_symbols::KRule;
 /// Every flag that is a config shortcut.
 pub const FLAGS: &[Flag] = &[
     Flag::value(
-        "simulate",
+        SimulateArgs::NAME,
         "episodes",
         "simulate.episodes",
         "N",
         "Demonstrations to generate.",
     ),
     Flag::value(
-        "simulate",
+        SimulateArgs::NAME,
         "seed",
         "simulate.seed",
         "S",
         "Global seed; episode i is made from (seed, i) alone.",
     ),
     Flag::choice(
-        "simulate",
+        SimulateArgs::NAME,
         "scenario",
         "sim.scenario.kind",
         "KIND",
@@ -159,7 +163,7 @@ pub const FLAGS: &[Flag] = &[
         choices::<ScenarioKind>,
     ),
     Flag::choice(
-        "simulate",
+        SimulateArgs::NAME,
         "type",
         "sim.scenario.static_type",
         "TYPE",
@@ -167,21 +171,21 @@ pub const FLAGS: &[Flag] = &[
         choices::<StaticType>,
     ),
     Flag::value(
-        "simulate",
+        SimulateArgs::NAME,
         "sigma-mm",
         "sim.scenario.sigma_mm",
         "X",
         "σ of the bolt shift or obstacle placement, millimetres.",
     ),
     Flag::value(
-        "simulate",
+        SimulateArgs::NAME,
         "resolution-px",
         "sim.camera.resolution_px",
         "PX",
         "Camera resolution, pixels (square): 64 for the CPU, 256 is the paper's.",
     ),
     Flag::choice(
-        "simulate",
+        SimulateArgs::NAME,
         "encoding",
         "sim.camera.encoding",
         "ENCODING",
@@ -189,34 +193,34 @@ pub const FLAGS: &[Flag] = &[
         choices::<ImageEncoding>,
     ),
     Flag::switch(
-        "ingest",
+        IngestArgs::NAME,
         "skip-bad-episodes",
         "ingest.skip_bad_episodes",
         "Leave out incomplete or inconsistent episodes instead of failing; each skip is reported.",
     ),
     Flag::value(
-        "ingest",
+        IngestArgs::NAME,
         "crop-px",
         "ingest.image.crop_px",
         "PX",
         "Crop a centred square of this many pixels from every image (the paper crops 180).",
     ),
     Flag::value(
-        "ingest",
+        IngestArgs::NAME,
         "resize-px",
         "ingest.image.resize_px",
         "PX",
         "Resize every image to this square size after the crop (the paper resizes to 256).",
     ),
     Flag::value(
-        "relate",
+        RelateArgs::NAME,
         "pairs-cap",
         "relate.pairs_cap",
         "N",
         "Materialise every image pair up to this many; above it write a stratified sample of cap/3 per relation.",
     ),
     Flag::choice(
-        "relate",
+        RelateArgs::NAME,
         "retries",
         "relate.retries",
         "HOW",
@@ -224,14 +228,14 @@ pub const FLAGS: &[Flag] = &[
         choices::<unbolt_dataset::Retries>,
     ),
     Flag::value(
-        "train",
+        TrainArgs::NAME,
         "epochs",
         "train.epochs",
         "N",
         "Epochs (the paper trains 75).",
     ),
     Flag::choice(
-        "train",
+        TrainArgs::NAME,
         "device",
         "train.device",
         "DEVICE",
@@ -239,7 +243,7 @@ pub const FLAGS: &[Flag] = &[
         choices::<DeviceChoice>,
     ),
     Flag::choice(
-        "train",
+        TrainArgs::NAME,
         "precision",
         "train.precision",
         "PRECISION",
@@ -249,7 +253,7 @@ pub const FLAGS: &[Flag] = &[
     Flag {
         unsets: Some("train.arch"),
         ..Flag::choice(
-            "train",
+            TrainArgs::NAME,
             "preset",
             "train.preset",
             "PRESET",
@@ -258,14 +262,14 @@ pub const FLAGS: &[Flag] = &[
         )
     },
     Flag::value(
-        "train",
+        TrainArgs::NAME,
         "alpha",
         "train.loss.alpha",
         "X",
         "Weight of the relation loss; 0 trains a plain β-VAE, the ablation.",
     ),
     Flag::choice(
-        "embed",
+        EmbedArgs::NAME,
         "device",
         "embed.device",
         "DEVICE",
@@ -273,14 +277,14 @@ pub const FLAGS: &[Flag] = &[
         choices::<DeviceChoice>,
     ),
     Flag::value(
-        "cluster",
+        ClusterArgs::NAME,
         "k",
         "cluster.k",
         "K",
         "Use this number of clusters instead of the rule's choice.",
     ),
     Flag::choice(
-        "cluster",
+        ClusterArgs::NAME,
         "rule",
         "cluster.rule",
         "RULE",
@@ -288,28 +292,28 @@ pub const FLAGS: &[Flag] = &[
         choices::<KRule>,
     ),
     Flag::value(
-        "cluster",
+        ClusterArgs::NAME,
         "k-min",
         "cluster.k_min",
         "K",
         "Smallest k of the sweep.",
     ),
     Flag::value(
-        "cluster",
+        ClusterArgs::NAME,
         "k-max",
         "cluster.k_max",
         "K",
         "Largest k of the sweep.",
     ),
     Flag::value(
-        "cluster",
+        ClusterArgs::NAME,
         "threshold",
         "cluster.incorrect_threshold",
         "X",
         "Highest incorrect-sequence rate (0–1) a chosen k may have.",
     ),
     Flag::choice(
-        "execute",
+        ExecuteArgs::NAME,
         "scenario",
         "sim.scenario.kind",
         "KIND",
@@ -317,14 +321,14 @@ pub const FLAGS: &[Flag] = &[
         choices::<ScenarioKind>,
     ),
     Flag::value(
-        "execute",
+        ExecuteArgs::NAME,
         "seed",
         "evaluate.seed",
         "S",
         "Seed of the episode (the evaluation seed, apart from the training demonstrations' simulate.seed).",
     ),
     Flag::choice(
-        "execute",
+        ExecuteArgs::NAME,
         "type",
         "sim.scenario.static_type",
         "TYPE",
@@ -332,14 +336,14 @@ pub const FLAGS: &[Flag] = &[
         choices::<StaticType>,
     ),
     Flag::value(
-        "execute",
+        ExecuteArgs::NAME,
         "sigma-mm",
         "sim.scenario.sigma_mm",
         "X",
         "σ of the bolt shift or obstacle placement, millimetres.",
     ),
     Flag::choice(
-        "execute",
+        ExecuteArgs::NAME,
         "goal",
         "execute.goal",
         "GOAL",
@@ -347,7 +351,7 @@ pub const FLAGS: &[Flag] = &[
         choices::<Goal>,
     ),
     Flag::choice(
-        "plan",
+        PlanArgs::NAME,
         "goal",
         "execute.goal",
         "GOAL",
@@ -405,6 +409,18 @@ mod tests {
         unbolt_schemas::assert_serde_names::<KRule>();
         unbolt_schemas::assert_serde_names::<unbolt_dataset::Retries>();
         unbolt_schemas::assert_serde_names::<Goal>();
+    }
+
+    #[test]
+    fn every_flag_belongs_to_a_registered_command() {
+        for flag in FLAGS {
+            assert!(
+                crate::registry::Command::NAMES.contains(&flag.command),
+                "--{}: no command {}",
+                flag.long,
+                flag.command
+            );
+        }
     }
 
     #[test]

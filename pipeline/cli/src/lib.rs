@@ -9,7 +9,8 @@
 //!   view training).
 //!
 //! This library is what both need and never links libtorch: `args` (the command line as
-//! clap sees it), `config` (the configuration file), `flags` (config shortcuts and
+//! clap sees it), `registry` (every subcommand declared once, and the seam to the
+//! network), `config` (the configuration file), `flags` (config shortcuts and
 //! `--set`), `stages` (the commands of the stages without the network), `view` (Rerun
 //! recordings without the network), `exit` (exit codes), `logging`, `progress`.
 
@@ -19,6 +20,7 @@ pub mod exit;
 pub mod flags;
 pub mod logging;
 pub mod progress;
+pub mod registry;
 pub mod report;
 pub mod stages;
 pub mod view;
@@ -87,7 +89,7 @@ impl Invocation {
 }
 
 /// Readers take no lock, but finish an interrupted commit when nobody writes.
-pub fn settle_for_readers(cli: &Cli) -> anyhow::Result<()> {
+fn settle_for_readers(cli: &Cli) -> anyhow::Result<()> {
     if matches!(
         cli.command,
         Command::Plan(_) | Command::Execute(_) | Command::View(_)
@@ -100,42 +102,18 @@ pub fn settle_for_readers(cli: &Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs a command that never touches the network; a network command is a bug here
-/// (the front hands those over to unbolt-torch before).
-pub fn run_light(cli: &Cli, config: &Config) -> anyhow::Result<()> {
-    let global = &cli.global;
-    match &cli.command {
-        Command::Config => print!("{}", config.to_toml()?),
-        Command::Simulate(args) => stages::simulate(global, config, args.shards.sharding())?,
-        Command::Ingest(args) => {
-            stages::ingest(global, config, &args.inputs, args.shards.sharding())?
-        }
-        Command::Inspect(args) => stages::inspect(global, config, args)?,
-        Command::Relate => stages::relate(global, config)?,
-        Command::Audit => stages::audit(global, true)?,
-        Command::Cluster => stages::cluster(global, config)?,
-        Command::Operators => stages::operators(global)?,
-        Command::Report(args) => stages::report(global, &args.what)?,
-        Command::View(args) => match &args.what {
-            args::ViewWhat::Episode { id, out } => view::episode(global, id, view::sink_of(out))?,
-            args::ViewWhat::Latents { out } => view::latents(global, view::sink_of(out))?,
-            args::ViewWhat::Training { .. } => network_command(&cli.command)?,
-        },
-        Command::Demo
-        | Command::Train(_)
-        | Command::Embed
-        | Command::Plan(_)
-        | Command::Execute(_)
-        | Command::Evaluate(_) => network_command(&cli.command)?,
-    }
-    Ok(())
-}
-
-fn network_command(command: &Command) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "{} runs the network: it is {TORCH_BIN}'s to run (a bug: it should have been handed over)",
-        command.name()
-    )
+/// Runs the command of `cli` with `network` for what needs libtorch: the front binary
+/// passes [`registry::NoNetwork`] (and hands network commands over before), unbolt-torch
+/// its own.
+pub fn run(cli: &Cli, config: &Config, network: &dyn registry::Network) -> anyhow::Result<()> {
+    settle_for_readers(cli)?;
+    let cx = registry::Context {
+        global: &cli.global,
+        config,
+        network,
+        chained: false,
+    };
+    cli.command.run(&cx)
 }
 
 /// The exit code of a command's result, after printing its error.

@@ -12,10 +12,9 @@ fn main() -> ExitCode {
     if cli.command.runs_network() {
         return unbolt::finish(hand_over(cli.command.name()));
     }
-    let result = invocation.configure().and_then(|config| {
-        unbolt::settle_for_readers(cli)?;
-        unbolt::run_light(cli, &config)
-    });
+    let result = invocation
+        .configure()
+        .and_then(|config| unbolt::run(cli, &config, &unbolt::registry::NoNetwork));
     unbolt::finish(result)
 }
 

@@ -54,7 +54,7 @@ pub fn simulate(
     config: &Config,
     sharding: Option<Sharding>,
 ) -> anyhow::Result<()> {
-    let bar = progress::bar(global.quiet, "simulate");
+    let bar = progress::bar(global.quiet, layout::stage::SIMULATE);
     let stage = Simulate::new(
         SimulateConfig {
             simulate: config.simulate.clone(),
@@ -118,7 +118,7 @@ pub fn ingest(
     inputs: &[std::path::PathBuf],
     sharding: Option<Sharding>,
 ) -> anyhow::Result<()> {
-    let bar = progress::bar(global.quiet, "ingest");
+    let bar = progress::bar(global.quiet, layout::stage::INGEST);
     let params = ingest_config(config)?;
     // Paths on the command line are relative to the working directory, not to the run
     // directory the stage resolves its own inputs against.
@@ -129,7 +129,10 @@ pub fn ingest(
     let stage = unbolt_dataset::Ingest::new(params, inputs, &bar).sharded(sharding);
     let done = run(global, &stage)?;
     bar.finish_and_clear();
-    let (summary, verb) = (&done.summary, done_verb(done.ran, "wrote", "ingest"));
+    let (summary, verb) = (
+        &done.summary,
+        done_verb(done.ran, "wrote", layout::stage::INGEST),
+    );
     tracing::info!(
         "ingest: {verb} {} episodes, {} steps, {} images from {} file(s) ({:.1} MB) into {}",
         summary.episodes,
@@ -159,7 +162,10 @@ pub fn relate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         relate: config.relate,
     });
     let done = run(global, &stage)?;
-    let (s, verb) = (&done.summary, done_verb(done.ran, "wrote", "relate"));
+    let (s, verb) = (
+        &done.summary,
+        done_verb(done.ran, "wrote", layout::stage::RELATE),
+    );
     let counts: Vec<String> = s
         .pairs_total
         .iter()
@@ -202,13 +208,16 @@ pub fn audit(global: &GlobalArgs, print: bool) -> anyhow::Result<()> {
 
 /// `unbolt cluster`: the sweep as a table, the k chosen and how.
 pub fn cluster(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let bar = progress::bar(global.quiet, "cluster");
+    let bar = progress::bar(global.quiet, layout::stage::CLUSTER);
     let done = run(
         global,
         &unbolt_symbols::ClusterStage::new(config.cluster.clone(), &bar),
     )?;
     bar.finish_and_clear();
-    let (s, verb) = (&done.summary, done_verb(done.ran, "clustered", "cluster"));
+    let (s, verb) = (
+        &done.summary,
+        done_verb(done.ran, "clustered", layout::stage::CLUSTER),
+    );
     let mut table = String::from("   k   incorrect   rate   entropy (bits)   inertia");
     for r in &s.sweep {
         table.push_str(&format!(

@@ -2,11 +2,9 @@
 //! (`--spawn | --save | --serve`), `unbolt view episode` and `unbolt view latents`.
 //! Execution traces and `view training` are unbolt-torch's (`traces.rs`).
 
-use std::path::Path;
-
 use anyhow::Context;
 use unbolt_run::RunDir;
-use unbolt_run::layout::LATENTS;
+use unbolt_run::layout::{self, Artifact};
 use unbolt_schemas::{
     ClassRow, GroundTruthRow, ImageRow, LatentRow, PsgRow, StepRow, Table, for_each_batch,
     read_rows,
@@ -39,13 +37,19 @@ pub fn sink_of(args: &ViewSinkArgs) -> Option<Sink> {
     sink(&args.sink, args.grpc_port, args.web_port)
 }
 
-/// The rows of a table of the run, a missing or unreadable table being bad input that
-/// names the file and the command that makes it.
-pub fn read_table<T: Table>(path: &Path, made_by: &str) -> anyhow::Result<Vec<T>> {
-    read_rows::<T>(path).map_err(|e| {
+/// The rows of the table `artifact` of the run, a missing or unreadable table being
+/// bad input that names the file and the command that makes it.
+pub fn read_table<T: Table>(run: &RunDir, artifact: Artifact) -> anyhow::Result<Vec<T>> {
+    debug_assert_eq!(artifact.path, T::PATH, "{artifact:?} is not {}", T::PATH);
+    let path = run.path(artifact.path);
+    read_rows::<T>(&path).map_err(|e| {
         crate::exit::classified(
             e,
-            format!("reading {} (run `unbolt {made_by}`)", path.display()),
+            format!(
+                "reading {} (run `unbolt {}`)",
+                path.display(),
+                artifact.made_by
+            ),
         )
     })
 }
@@ -55,7 +59,7 @@ pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Res
     let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
     let run = RunDir::new(&global.run_dir);
     let steps_path = run.path(StepRow::PATH);
-    let mut steps: Vec<StepRow> = read_table::<StepRow>(&steps_path, "ingest")?
+    let mut steps: Vec<StepRow> = read_table::<StepRow>(&run, layout::STEPS)?
         .into_iter()
         .filter(|s| s.episode_id == id)
         .collect();
@@ -108,18 +112,16 @@ pub fn episode(global: &GlobalArgs, id: &str, sink: Option<Sink>) -> anyhow::Res
 pub fn latents(global: &GlobalArgs, sink: Option<Sink>) -> anyhow::Result<()> {
     let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
     let run = RunDir::new(&global.run_dir);
-    let read = |rel: &str| run.path(rel);
-    let latents = read_table::<LatentRow>(&read(LATENTS.path), "embed")?;
+    let latents = read_table::<LatentRow>(&run, layout::LATENTS)?;
     let classes: std::collections::HashMap<u64, String> =
-        read_table::<ClassRow>(&read(ClassRow::PATH), "relate")?
+        read_table::<ClassRow>(&run, layout::CLASSES)?
             .into_iter()
             .map(|c| (c.image_id, c.suffix))
             .collect();
-    let clusters: std::collections::HashMap<u64, u32> =
-        read_table::<PsgRow>(&read(PsgRow::PATH), "cluster")?
-            .into_iter()
-            .map(|r| (r.image_id, r.cluster))
-            .collect();
+    let clusters: std::collections::HashMap<u64, u32> = read_table::<PsgRow>(&run, layout::PSG)?
+        .into_iter()
+        .map(|r| (r.image_id, r.cluster))
+        .collect();
     let mus: Vec<Vec<f32>> = latents.iter().map(|l| l.mu.clone()).collect();
     let projection = Projection::fit(&mus).context("there are no latents")?;
     let points = latents

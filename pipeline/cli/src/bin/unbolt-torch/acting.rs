@@ -12,10 +12,11 @@ use unbolt_schemas::{ImageRow, Table, for_each_batch};
 use unbolt_sim::Simulator;
 use unbolt_symbols::{PlanOutcome, plan as plan_search};
 
-use unbolt::args::{ExecuteArgs, GlobalArgs, PlanArgs};
+use unbolt::args::{EvaluateArgs, ExecuteArgs, ExperimentArg, GlobalArgs, PlanArgs};
 use unbolt::config::Config;
 use unbolt::exit::classified;
 use unbolt::progress;
+use unbolt::registry::Context as CommandContext;
 
 fn device(config: &Config) -> anyhow::Result<tch::Device> {
     Ok(unbolt_learn::select_device(config.embed.device)?)
@@ -371,6 +372,43 @@ pub fn episodes_key(experiment: Experiment) -> &'static str {
     }
 }
 
+/// `unbolt evaluate`: its flags checked and applied, then the experiment (and the
+/// comparison), or the ablation.
+pub fn evaluate_command(cx: &CommandContext<'_>, args: &EvaluateArgs) -> anyhow::Result<()> {
+    let experiment = match args.experiment {
+        ExperimentArg::Static | ExperimentArg::Ablation => Experiment::Static,
+        ExperimentArg::KSweep => Experiment::KSweep,
+        ExperimentArg::Dynamic => Experiment::Dynamic,
+    };
+    let mut config = cx.config.clone();
+    if let Some(n) = args.episodes {
+        config
+            .set(episodes_key(experiment), &n.to_string())
+            .map_err(unbolt::exit::bad_config)?;
+    }
+    let sharding = args.shards.sharding();
+    if sharding.is_some() && (args.experiment == ExperimentArg::Ablation || args.compare.is_some())
+    {
+        return Err(unbolt::exit::bad_config(anyhow::anyhow!(
+            "--shard and --gather split static, k-sweep and dynamic; the ablation and --compare run whole"
+        )));
+    }
+    if args.shards.gather.is_some() && args.trace.is_some() {
+        return Err(unbolt::exit::bad_config(anyhow::anyhow!(
+            "--gather runs no episode, so it has no trace to save: give --trace to the shards (each saves its own first episodes) or to a whole run"
+        )));
+    }
+    if args.experiment == ExperimentArg::Ablation {
+        return ablation(&cx.step(cx.global, &config));
+    }
+    let trace = args.trace.as_deref().map(|dir| (dir, args.trace_episodes));
+    evaluate(cx.global, &config, experiment, trace, sharding)?;
+    if let Some(other) = &args.compare {
+        compare(cx.global, experiment, other)?;
+    }
+    Ok(())
+}
+
 /// `unbolt evaluate <experiment>`: runs it (or finds it up to date) and prints its table;
 /// with `trace` = (dir, n) it also saves the Rerun traces of our first n episodes into
 /// dir (and then runs even when up to date); `sharding` runs one shard of it or gathers
@@ -530,7 +568,8 @@ impl<'a> TraceRecorder<'a> {
 /// plain β-VAE (α = 0) trained, embedded, clustered and turned into operators in
 /// `<run-dir>/ablation-alpha0/` from a copy of this run's dataset and relations; both
 /// tables side by side in `eval/ablation/summary.md`.
-pub fn ablation(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+fn ablation(cx: &CommandContext<'_>) -> anyhow::Result<()> {
+    let (global, config) = (cx.global, cx.config);
     let run = RunDir::new(&global.run_dir);
     // It writes beside the stages (the copy, the table): one writer for all of it.
     let _lock = run
@@ -545,7 +584,8 @@ pub fn ablation(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
         run_dir: sub_dir.clone(),
         ..global.clone()
     };
-    crate::pipeline::run_steps(crate::pipeline::LEARN_AND_EVALUATE, &sub, &plain)?;
+    cx.step(&sub, &plain)
+        .run_chain(&unbolt::registry::learn_and_evaluate_chain())?;
     let read = |dir: &Path| read_summary(&dir.join(layout::EVAL.join("static/summary.json")));
     let (ours, plain_summary) = (read(run.root())?, read(&sub_dir)?);
     let k_plain = RunDir::new(&sub_dir)

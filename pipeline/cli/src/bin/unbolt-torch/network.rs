@@ -8,7 +8,7 @@ use unbolt_run::layout;
 
 /// `unbolt train`.
 pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Result<()> {
-    let bar = progress::bar(global.quiet, "train");
+    let bar = progress::bar(global.quiet, layout::stage::TRAIN);
     let stage = unbolt_learn::TrainStage::new(config.train.clone(), resume, &bar);
     let forced = GlobalArgs {
         force: global.force || stage.forces_run(),
@@ -16,7 +16,10 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
     };
     let done = run(&forced, &stage)?;
     bar.finish_and_clear();
-    let (s, verb) = (&done.summary, done_verb(done.ran, "trained", "train"));
+    let (s, verb) = (
+        &done.summary,
+        done_verb(done.ran, "trained", layout::stage::TRAIN),
+    );
     tracing::info!(
         "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ {}",
         s.epochs,
@@ -31,10 +34,13 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
 
 /// `unbolt embed`.
 pub fn embed(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
-    let bar = progress::bar(global.quiet, "embed");
+    let bar = progress::bar(global.quiet, layout::stage::EMBED);
     let done = run(global, &unbolt_learn::EmbedStage::new(config.embed, &bar))?;
     bar.finish_and_clear();
-    let (s, verb) = (&done.summary, done_verb(done.ran, "wrote", "embed"));
+    let (s, verb) = (
+        &done.summary,
+        done_verb(done.ran, "wrote", layout::stage::EMBED),
+    );
     tracing::info!(
         "embed: {verb} {} latents of {} dimensions on {} into {} (model {})",
         s.images,

@@ -110,9 +110,8 @@ pub fn training(
 ) -> anyhow::Result<()> {
     let sink = sink.context("say where to show it: --spawn, --save FILE.rrd or --serve")?;
     let run = RunDir::new(&global.run_dir);
-    let model_dir = run.path(unbolt_learn::MODEL_DIR);
-    let log_path = model_dir.join(unbolt_learn::LOG_FILE);
-    let log = unbolt::view::read_table::<TrainLogRow>(&log_path, "train")?;
+    let model_dir = run.path(unbolt_run::layout::MODEL.path);
+    let log = unbolt::view::read_table::<TrainLogRow>(&run, unbolt_run::layout::TRAINING_LOG)?;
     let epochs: Vec<u32> = log.iter().map(|r| r.epoch).collect();
     let series: Vec<(String, Vec<f64>)> = log.first().map_or_else(Vec::new, |first| {
         first
