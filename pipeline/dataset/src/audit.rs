@@ -5,7 +5,7 @@
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext, layout, write_atomic};
@@ -99,8 +99,8 @@ impl Stage for Audit {
         ]
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![PathBuf::from(AUDIT_DIR)]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![layout::AUDIT]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), DatasetError> {

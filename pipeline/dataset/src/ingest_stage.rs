@@ -164,8 +164,8 @@ impl Stage for Ingest<'_> {
         inputs
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![PathBuf::from(DATASET_DIR)]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![layout::DATASET]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<IngestSummary, DatasetError> {

@@ -1,7 +1,6 @@
 //! The `relate` stage: `dataset/` → `relations/` (classes, class relations, pairs).
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -119,8 +118,8 @@ impl Stage for Relate {
         ]
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![PathBuf::from(RELATIONS_DIR)]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![layout::RELATIONS]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<RelateSummary, DatasetError> {

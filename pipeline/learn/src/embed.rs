@@ -1,8 +1,6 @@
 //! The `embed` stage: every image through the trained encoder into the `latents` table
 //! (`image_id`, `mu`, `logvar`, the model's hash), in batches, on the CPU or a GPU.
 
-use std::path::PathBuf;
-
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
@@ -147,8 +145,8 @@ impl Stage for EmbedStage<'_> {
         vec![layout::MODEL.into(), layout::IMAGES.into()]
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![PathBuf::from(layout::LATENTS.path)]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![layout::LATENTS]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<EmbedSummary, LearnError> {

@@ -194,11 +194,32 @@ pub trait Stage {
     /// What it reads.
     fn inputs(&self) -> Vec<Input>;
 
-    /// What it writes, relative to the run directory (files or directories).
-    fn outputs(&self) -> Vec<PathBuf>;
+    /// What it writes: artifacts of the run directory (files or directories) that this
+    /// stage makes (`made_by` is [`Stage::NAME`]; the runner refuses any other).
+    fn outputs(&self) -> Vec<Artifact>;
 
     /// Does the work, writing every output through `ctx.output(…)`.
     fn run(&self, ctx: &mut StageContext) -> Result<Self::Summary, Self::Error>;
+}
+
+/// The paths of a stage's outputs. An output another stage makes is a bug in the
+/// declaration (two stages would commit the same path), so it stops the program.
+fn declared_outputs<S: Stage>(stage: &S) -> Vec<PathBuf> {
+    stage
+        .outputs()
+        .into_iter()
+        .map(|artifact| {
+            assert_eq!(
+                artifact.made_by,
+                S::NAME,
+                "stage `{}` declares {} as its output, which `{}` makes",
+                S::NAME,
+                artifact.path,
+                artifact.made_by
+            );
+            artifact.rel().to_path_buf()
+        })
+        .collect()
 }
 
 /// How the runner treats up-to-date stages, and which build runs them.
@@ -309,7 +330,8 @@ pub fn run<S: Stage>(
     };
     let mut config = serde_json::to_value(stage.params()).map_err(summary_error)?;
     let sharding = stage.sharding();
-    let (outputs, mut inputs) = (stage.outputs(), stage.inputs());
+    let outputs = declared_outputs(stage);
+    let mut inputs = stage.inputs();
     if let (Some(sharding), Some(map)) = (sharding, config.as_object_mut()) {
         map.insert(
             SHARDING_KEY.into(),

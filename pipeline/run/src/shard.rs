@@ -124,7 +124,6 @@ pub enum Sharding {
 
 #[cfg(test)]
 mod tests {
-    use std::path::PathBuf;
 
     use super::*;
     use crate::{
@@ -166,8 +165,8 @@ mod tests {
         fn inputs(&self) -> Vec<Input> {
             vec![Input::external("in.txt")]
         }
-        fn outputs(&self) -> Vec<PathBuf> {
-            vec![PathBuf::from("out")]
+        fn outputs(&self) -> Vec<crate::layout::Artifact> {
+            vec![crate::layout::Artifact::new(Self::NAME, "out")]
         }
         fn run(&self, ctx: &mut StageContext) -> Result<u64, std::io::Error> {
             let out = ctx

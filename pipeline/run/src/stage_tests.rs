@@ -24,6 +24,8 @@ struct Make {
     params: MakeParams,
     inputs: Vec<Input>,
     outputs: Vec<&'static str>,
+    /// The stage its outputs claim to be made by (None: this one).
+    made_by: Option<&'static str>,
     content: &'static str,
     fail: bool,
 }
@@ -34,6 +36,7 @@ impl Make {
             params: MakeParams { k },
             inputs: vec![],
             outputs: vec!["out"],
+            made_by: None,
             content,
             fail: false,
         }
@@ -53,8 +56,12 @@ impl Stage for Make {
     fn inputs(&self) -> Vec<Input> {
         self.inputs.clone()
     }
-    fn outputs(&self) -> Vec<PathBuf> {
-        self.outputs.iter().map(PathBuf::from).collect()
+    fn outputs(&self) -> Vec<crate::layout::Artifact> {
+        let made_by = self.made_by.unwrap_or(Self::NAME);
+        self.outputs
+            .iter()
+            .map(|p| crate::layout::Artifact::new(made_by, p))
+            .collect()
     }
     fn run(&self, ctx: &mut StageContext) -> Result<String, std::io::Error> {
         let path = ctx.output("out/a.txt").map_err(std::io::Error::other)?;
@@ -72,6 +79,17 @@ fn opts() -> RunOptions {
 
 fn ran(done: &Done<String>) -> bool {
     done.ran
+}
+
+#[test]
+#[should_panic(expected = "stage `make` declares out as its output, which `other` makes")]
+fn a_stage_cannot_declare_another_stages_artifact_as_its_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let stage = Make {
+        made_by: Some("other"),
+        ..Make::new(1, "x")
+    };
+    let _ = run(&RunDir::new(dir.path()), &stage, &opts());
 }
 
 #[test]

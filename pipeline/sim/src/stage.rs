@@ -224,8 +224,8 @@ impl Stage for Simulate<'_> {
         vec![]
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![PathBuf::from(RAW_DIR)]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![layout::RAW]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<SimulateSummary, SimError> {

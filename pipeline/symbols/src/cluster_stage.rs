@@ -6,7 +6,7 @@
 //! Writes `clusters/`: the sweep table and plot, the K-means labels of every k, the
 //! chosen states' PSG per image and the GMM.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use arrow::array::RecordBatch;
 use indicatif::ProgressBar;
@@ -378,8 +378,8 @@ impl Stage for ClusterStage<'_> {
         vec![LATENTS.into(), STEPS.into()]
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![CLUSTERS.rel().to_path_buf()]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![CLUSTERS]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<ClusterSummary, SymbolsError> {

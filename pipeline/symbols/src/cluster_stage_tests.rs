@@ -1,5 +1,7 @@
 //! Tests of `cluster_stage.rs`.
 
+use std::path::PathBuf;
+
 use unbolt_run::{Classify, RunDir, RunOptions, StageError};
 
 use super::*;
@@ -117,5 +119,5 @@ fn the_manifest_config_holds_every_value() {
             PathBuf::from("dataset/steps.parquet")
         ]
     );
-    assert_eq!(stage.outputs(), [PathBuf::from("clusters")]);
+    assert_eq!(stage.outputs(), [CLUSTERS]);
 }

@@ -264,8 +264,8 @@ impl Stage for OperatorsStage {
         ]
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![OPERATORS.rel().to_path_buf()]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![OPERATORS]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<OperatorsSummary, SymbolsError> {

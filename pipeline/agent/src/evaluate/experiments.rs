@@ -7,6 +7,7 @@ use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::{Deserialize, Serialize};
+use unbolt_run::layout::{self, Artifact};
 use unbolt_schemas::EvalEpisodeRow;
 use unbolt_sim::{ScenarioKind, SimParams, Simulator};
 use unbolt_symbols::{Operators, operators_for_k};
@@ -36,6 +37,24 @@ impl Experiment {
             Self::KSweep => "k-sweep",
             Self::Dynamic => "dynamic",
         }
+    }
+
+    /// Its directory under eval/, the evaluate stage's output.
+    pub fn artifact(self) -> Artifact {
+        let path = match self {
+            Self::Static => "eval/static",
+            Self::KSweep => "eval/k-sweep",
+            Self::Dynamic => "eval/dynamic",
+        };
+        Artifact::new(layout::stage::EVALUATE, path)
+    }
+}
+
+#[cfg(test)]
+#[test]
+fn an_experiments_directory_is_named_after_it_under_eval() {
+    for e in [Experiment::Static, Experiment::KSweep, Experiment::Dynamic] {
+        assert_eq!(e.artifact().rel(), layout::EVAL.join(e.name()));
     }
 }
 

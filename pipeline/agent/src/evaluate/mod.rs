@@ -200,8 +200,8 @@ impl Stage for EvaluateStage<'_> {
         inputs
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![self.dir()]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![self.params.experiment.artifact()]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<EvalSummary, AgentError> {
@@ -344,7 +344,7 @@ mod tests {
         let stage = |e| EvaluateStage::new(&run, config(e), tch::Device::Cpu, &bar);
         let s = stage(Experiment::KSweep);
         assert_eq!(s.manifest_name(), "evaluate-k-sweep");
-        assert_eq!(s.outputs(), [PathBuf::from("eval/k-sweep")]);
+        assert_eq!(s.outputs(), [Experiment::KSweep.artifact()]);
         assert!(s.inputs().contains(&Input::Artifact(STEPS)));
         assert!(s.inputs().contains(&Input::Artifact(LATENTS)));
         for experiment in [Experiment::Static, Experiment::Dynamic] {

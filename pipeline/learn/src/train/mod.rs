@@ -12,7 +12,6 @@ mod split;
 mod summary;
 mod trainer;
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -276,8 +275,8 @@ impl Stage for TrainStage<'_> {
         ]
     }
 
-    fn outputs(&self) -> Vec<PathBuf> {
-        vec![PathBuf::from(layout::MODEL.path)]
+    fn outputs(&self) -> Vec<layout::Artifact> {
+        vec![layout::MODEL]
     }
 
     fn run(&self, ctx: &mut StageContext) -> Result<TrainSummary, LearnError> {
