@@ -44,42 +44,9 @@ pub enum AgentError {
     /// A value of `[execute]` that makes no sense.
     #[error(transparent)]
     Param(#[from] unbolt_run::ParamError),
-    /// The run directory.
+    /// Reading or writing a table, a JSON file or the run directory.
     #[error(transparent)]
-    RunDir(#[from] unbolt_run::RunError),
-    /// A table could not be read.
-    #[error(transparent)]
-    Table(#[from] unbolt_schemas::TableIoError),
-    /// A table could not be written.
-    #[error(transparent)]
-    WriteTable(unbolt_schemas::TableIoError),
-    /// An output file could not be written.
-    #[error("writing {}", path.display())]
-    Write {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A summary that could not be written as JSON.
-    #[error("{}: cannot be written as JSON", path.display())]
-    Json {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: serde_json::Error,
-    },
-    /// Rows that do not fit their table's schema (a bug).
-    #[error("{}: the rows do not fit the table", path.display())]
-    Batch {
-        /// The table being written.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: unbolt_schemas::TableError,
-    },
+    Artifact(#[from] unbolt_run::ArtifactError),
     /// A file of the run that cannot be used.
     #[error("{}: {problem}", path.display())]
     Run {
@@ -101,6 +68,18 @@ pub enum AgentError {
     },
 }
 
+impl From<unbolt_schemas::TableIoError> for AgentError {
+    fn from(e: unbolt_schemas::TableIoError) -> Self {
+        Self::Artifact(e.into())
+    }
+}
+
+impl From<unbolt_run::RunError> for AgentError {
+    fn from(e: unbolt_run::RunError) -> Self {
+        Self::Artifact(e.into())
+    }
+}
+
 impl From<unbolt_learn::LearnError> for AgentError {
     fn from(e: unbolt_learn::LearnError) -> Self {
         Self::Learn(Box::new(e))
@@ -111,18 +90,11 @@ impl Classify for AgentError {
     fn failure(&self) -> Failure {
         match self {
             Self::Symbols(e) => e.failure(),
-            Self::RunDir(e) => e.failure(),
+            Self::Artifact(e) => e.failure(),
             Self::Sim(unbolt_sim::SimError::Param { .. }) | Self::Param(_) => Failure::BadConfig,
             Self::Learn(e) => e.failure(),
-            Self::Table(e) => e.failure(),
             Self::Run { .. } => Failure::BadInput,
-            Self::Sim(_)
-            | Self::WriteTable(_)
-            | Self::Batch { .. }
-            | Self::Write { .. }
-            | Self::Json { .. }
-            | Self::Image(_)
-            | Self::Trace { .. } => Failure::Internal,
+            Self::Sim(_) | Self::Image(_) | Self::Trace { .. } => Failure::Internal,
         }
     }
 }

@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 
 use unbolt_schemas::{IMAGE_ROWS_PER_GROUP, ImageRow, Table, TableWriter};
 
+use unbolt_run::ArtifactError;
+
 use crate::DatasetError;
 
 /// Writes `dataset/images/part-NNNN.parquet`, or nothing.
@@ -21,7 +23,7 @@ impl ImagePart {
         let writer = path
             .map(|p| TableWriter::create(p, ImageRow::schema(()), IMAGE_ROWS_PER_GROUP))
             .transpose()
-            .map_err(DatasetError::WriteTable)?;
+            .map_err(ArtifactError::WriteTable)?;
         Ok(Self {
             path: path.map_or_else(|| PathBuf::from("(dry run)"), Path::to_path_buf),
             writer,
@@ -44,16 +46,19 @@ impl ImagePart {
             self.flush()?;
         }
         match self.writer {
-            Some(writer) => writer.finish().map_err(DatasetError::WriteTable),
+            Some(writer) => Ok(writer.finish().map_err(ArtifactError::WriteTable)?),
             None => Ok(()),
         }
     }
 
     fn flush(&mut self) -> Result<(), DatasetError> {
-        let batch = ImageRow::to_batch(&self.pending, ())
-            .map_err(|e| DatasetError::table(&self.path, e))?;
+        let batch =
+            ImageRow::to_batch(&self.pending, ()).map_err(|source| ArtifactError::Batch {
+                path: self.path.clone(),
+                source,
+            })?;
         if let Some(writer) = &mut self.writer {
-            writer.write(&batch).map_err(DatasetError::WriteTable)?;
+            writer.write(&batch).map_err(ArtifactError::WriteTable)?;
         }
         self.pending.clear();
         Ok(())

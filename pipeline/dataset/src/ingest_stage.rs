@@ -7,7 +7,7 @@ use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use unbolt_run::{Input, ParamError, Params, Sharding, Stage, StageContext, layout};
-use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Table, Topics};
+use unbolt_schemas::{EpisodeRow, GroundTruthRow, StepRow, Topics};
 
 use crate::bags::{Bag, bags};
 use crate::foreign::ForeignBag;
@@ -15,7 +15,7 @@ use crate::images::ImagePrep;
 use crate::labels::{LabelRow, read_labels};
 use crate::reader::{FileIngest, FileRows, mcap_files};
 use crate::source::{SourceKind, SourceParams};
-use crate::{DatasetError, Skip, write_rows};
+use crate::{DatasetError, Skip};
 
 /// The stage's name.
 pub const STAGE: &str = layout::stage::INGEST;
@@ -437,22 +437,10 @@ impl Dataset {
 
     /// Writes the episodes, steps and (when logged) ground-truth tables.
     pub(crate) fn write(&self, ctx: &StageContext) -> Result<(), DatasetError> {
-        write_rows(
-            ctx,
-            EpisodeRow::PATH.into(),
-            EpisodeRow::to_batch(&self.episodes, ()),
-        )?;
-        write_rows(
-            ctx,
-            StepRow::PATH.into(),
-            StepRow::to_batch(&self.steps, ()),
-        )?;
+        ctx.write_rows(layout::EPISODES, &self.episodes, ())?;
+        ctx.write_rows(layout::STEPS, &self.steps, ())?;
         if !self.truth.is_empty() {
-            write_rows(
-                ctx,
-                GroundTruthRow::PATH.into(),
-                GroundTruthRow::to_batch(&self.truth, ()),
-            )?;
+            ctx.write_rows(layout::GROUND_TRUTH, &self.truth, ())?;
         }
         Ok(())
     }

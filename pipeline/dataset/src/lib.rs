@@ -67,9 +67,8 @@ pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, wr
 
 use std::path::{Path, PathBuf};
 
-use arrow::record_batch::RecordBatch;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Classify, Failure, RunError, StageContext};
+use unbolt_run::{ArtifactError, Classify, Failure, RunError};
 
 /// An episode left out under `--skip-bad-episodes`, and why.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -161,15 +160,10 @@ pub enum DatasetError {
         /// Where it was again.
         second: PathBuf,
     },
-    /// An input table could not be read (`?` on a read converts to this).
+    /// Reading or writing a table or the run directory (`?` on a table read converts
+    /// to this).
     #[error(transparent)]
-    ReadTable(#[from] unbolt_schemas::TableIoError),
-    /// An output table could not be written.
-    #[error(transparent)]
-    WriteTable(unbolt_schemas::TableIoError),
-    /// The run directory: a staging path could not be made, or a report not written.
-    #[error(transparent)]
-    Run(#[from] RunError),
+    Artifact(#[from] ArtifactError),
     /// The audit report could not be encoded as JSON.
     #[error("encoding the audit report as JSON")]
     EncodeReport(#[source] serde_json::Error),
@@ -224,13 +218,17 @@ impl DatasetError {
             source,
         }
     }
+}
 
-    /// Rows that do not fit the table they are written to.
-    pub(crate) fn table(path: &Path, source: unbolt_schemas::TableError) -> Self {
-        Self::WriteTable(unbolt_schemas::TableIoError::Table {
-            path: path.to_path_buf(),
-            source,
-        })
+impl From<unbolt_schemas::TableIoError> for DatasetError {
+    fn from(e: unbolt_schemas::TableIoError) -> Self {
+        Self::Artifact(e.into())
+    }
+}
+
+impl From<RunError> for DatasetError {
+    fn from(e: RunError) -> Self {
+        Self::Artifact(e.into())
     }
 }
 
@@ -248,26 +246,13 @@ impl Classify for DatasetError {
             | Self::NothingLeft { .. }
             | Self::ShardSummary { .. } => Failure::BadInput,
             Self::TooManyShards { .. } => Failure::BadConfig,
-            Self::ReadTable(e) => e.failure(),
-            Self::Run(e) => e.failure(),
+            Self::Artifact(e) => e.failure(),
             // An input named on the command line that is not there is bad input; any
             // other failure to read or write is the file system's.
             Self::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
                 Failure::BadInput
             }
-            Self::Io { .. } | Self::WriteTable(_) | Self::EncodeReport(_) => Failure::Internal,
+            Self::Io { .. } | Self::EncodeReport(_) => Failure::Internal,
         }
     }
-}
-
-/// Writes a table to the stage's output `rel` (relative to the run directory); `batch`
-/// is its rows converted, and a conversion error names the file.
-pub(crate) fn write_rows(
-    ctx: &StageContext,
-    rel: PathBuf,
-    batch: Result<RecordBatch, unbolt_schemas::TableError>,
-) -> Result<(), DatasetError> {
-    let path = ctx.output(rel)?;
-    let batch = batch.map_err(|e| DatasetError::table(&path, e))?;
-    write_table(&path, &batch).map_err(DatasetError::WriteTable)
 }

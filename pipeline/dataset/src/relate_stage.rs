@@ -1,18 +1,15 @@
 //! The `relate` stage: `dataset/` → `relations/` (classes, class relations, pairs).
 
 use std::collections::{BTreeMap, HashMap};
-use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
-use unbolt_schemas::{
-    ClassRelationRow, ClassRow, EpisodeRow, PairRow, Relation, SequenceType, StepRow, Table,
-};
+use unbolt_schemas::{ClassRelationRow, EpisodeRow, PairRow, Relation, SequenceType, StepRow};
 
 use crate::relations::{
     Classes, PairsInfo, Retries, class_relations, classify, pair_counts, pairs,
 };
-use crate::{DatasetError, read_rows, write_rows, write_table};
+use crate::{DatasetError, read_rows};
 
 /// The stage's name.
 pub const RELATE_STAGE: &str = layout::stage::RELATE;
@@ -166,28 +163,14 @@ fn write_tables(
     pair_rows: &[PairRow],
     sampled: bool,
 ) -> Result<(), DatasetError> {
-    write_rows(
-        ctx,
-        ClassRow::PATH.into(),
-        ClassRow::to_batch(&classes.rows, ()),
-    )?;
-    write_rows(
-        ctx,
-        ClassRelationRow::PATH.into(),
-        ClassRelationRow::to_batch(relations, ()),
-    )?;
-    let path = ctx.output(layout::PAIRS.path)?;
-    let batch = PairRow::to_batch(pair_rows, ()).map_err(|e| DatasetError::table(&path, e))?;
-    let mut metadata = batch.schema().metadata().clone();
-    metadata.insert(META_PAIRS_SAMPLED.to_owned(), sampled.to_string());
-    let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(metadata));
-    let batch = batch.with_schema(schema).map_err(|source| {
-        DatasetError::WriteTable(unbolt_schemas::TableIoError::Arrow {
-            path: path.clone(),
-            source,
-        })
-    })?;
-    write_table(&path, &batch).map_err(DatasetError::WriteTable)
+    ctx.write_rows(layout::CLASSES, &classes.rows, ())?;
+    ctx.write_rows(layout::CLASS_RELATIONS, relations, ())?;
+    Ok(unbolt_run::write_table_with_metadata(
+        &ctx.output(layout::PAIRS.path)?,
+        pair_rows,
+        (),
+        &[(META_PAIRS_SAMPLED, sampled.to_string())],
+    )?)
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@ use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
-use unbolt_schemas::{LatentRow, Table, TableIoError, write_table};
+use unbolt_schemas::LatentRow;
 
 use crate::LearnError;
 use crate::data::ImageSet;
@@ -160,14 +160,7 @@ impl Stage for EmbedStage<'_> {
             EMBED_BUFFER_BYTES,
         )?;
         let rows = self.encode_all(&model, &images, device)?;
-        let path = ctx.output(layout::LATENTS.path)?;
-        let batch = LatentRow::to_batch(&rows, model.arch.latent_dim as i32).map_err(|source| {
-            LearnError::WriteTable(TableIoError::Table {
-                path: path.clone(),
-                source,
-            })
-        })?;
-        write_table(&path, &batch).map_err(LearnError::WriteTable)?;
+        ctx.write_rows(layout::LATENTS, &rows, model.arch.latent_dim as i32)?;
         Ok(EmbedSummary {
             images: rows.len(),
             latent_dim: model.arch.latent_dim,

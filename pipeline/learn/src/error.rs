@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use unbolt_run::{Classify, Failure, ParamError, RunError};
+use unbolt_run::{ArtifactError, Classify, Failure, ParamError, RunError};
 use unbolt_schemas::TableIoError;
 
 /// Errors of the learning stages.
@@ -46,12 +46,6 @@ pub enum LearnError {
         /// The side the encoder expects.
         px: i64,
     },
-    /// A table could not be read (or is not the table it should be).
-    #[error(transparent)]
-    ReadTable(#[from] TableIoError),
-    /// A table could not be written.
-    #[error("writing a table")]
-    WriteTable(#[source] TableIoError),
     /// A checkpoint record or a model's config is not the JSON it should be.
     #[error("checkpoint {}: {what}", .path.display())]
     BadRecord {
@@ -148,15 +142,6 @@ pub enum LearnError {
         #[source]
         source: std::io::Error,
     },
-    /// A record could not be serialised.
-    #[error("serialising {}", .path.display())]
-    Serialise {
-        /// The file it was for.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: serde_json::Error,
-    },
     /// Weights could not be saved.
     #[error("saving the weights to {}", .path.display())]
     SaveWeights {
@@ -175,9 +160,22 @@ pub enum LearnError {
         #[source]
         source: tch::TchError,
     },
-    /// The run directory failed (an output path, a hash).
+    /// Reading or writing a table, a JSON file or the run directory (an output path,
+    /// a hash).
     #[error(transparent)]
-    Run(#[from] RunError),
+    Artifact(#[from] ArtifactError),
+}
+
+impl From<TableIoError> for LearnError {
+    fn from(e: TableIoError) -> Self {
+        Self::Artifact(e.into())
+    }
+}
+
+impl From<RunError> for LearnError {
+    fn from(e: RunError) -> Self {
+        Self::Artifact(e.into())
+    }
 }
 
 impl LearnError {
@@ -211,15 +209,12 @@ impl Classify for LearnError {
             | Self::MissingCheckpoint { .. }
             | Self::OtherImagePrep { .. }
             | Self::Unreadable { .. } => Failure::BadInput,
-            Self::ReadTable(e) => e.failure(),
             Self::Io { .. }
-            | Self::WriteTable(_)
-            | Self::Serialise { .. }
             | Self::Torch { .. }
             | Self::Autocast { .. }
             | Self::Loader { .. }
             | Self::SaveWeights { .. } => Failure::Internal,
-            Self::Run(e) => e.failure(),
+            Self::Artifact(e) => e.failure(),
         }
     }
 }

@@ -7,6 +7,7 @@
 //! succeeded, then writes the stage's manifest. A stage whose build, inputs, parameters
 //! and outputs are unchanged since its manifest was written is skipped unless forced.
 
+mod artifact;
 mod atomic;
 mod commit;
 mod hash;
@@ -18,6 +19,9 @@ mod read;
 mod shard;
 mod stage;
 
+pub use artifact::{
+    ArtifactError, read_json, read_table, write_json, write_table, write_table_with_metadata,
+};
 pub use atomic::{AtomicFile, replace_dir, sync_tree, write_atomic};
 pub use commit::{FAULT_COMMIT_FAIL, FAULT_COMMIT_PAUSE, FAULT_COMMIT_STEP};
 pub use hash::hash_path;

@@ -213,6 +213,17 @@ pub struct StageContext {
 }
 
 impl StageContext {
+    /// A context whose run directory and staging area are both `root`.
+    #[cfg(test)]
+    pub(crate) fn for_tests(root: &Path) -> Self {
+        Self {
+            run_root: root.to_path_buf(),
+            staging: root.to_path_buf(),
+            input_hashes: BTreeMap::new(),
+            shards: Vec::new(),
+        }
+    }
+
     /// Where to write the output `rel` (a declared output, or a file inside one). The
     /// path lies in a staging area; its parent directory exists.
     pub fn output(&self, rel: impl AsRef<Path>) -> Result<PathBuf, RunError> {

@@ -59,15 +59,6 @@ pub enum SimError {
     /// A message definition is incomplete.
     #[error(transparent)]
     Schema(#[from] unbolt_schemas::SchemaError),
-    /// A file operation failed.
-    #[error("writing {path}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
     /// Writing one of the recorded files failed (a full disk, say).
     #[error("writing {path}")]
     File {
@@ -77,9 +68,9 @@ pub enum SimError {
         #[source]
         source: Box<SimError>,
     },
-    /// The run directory could not be written.
+    /// A file or the run directory could not be written.
     #[error(transparent)]
-    Run(#[from] unbolt_run::RunError),
+    Artifact(#[from] unbolt_run::ArtifactError),
     /// Every generated episode was dropped.
     #[error(
         "all {generated} generated episodes were dropped (recorder.keep_repeated is off and every one retried a primitive)"
@@ -113,6 +104,12 @@ pub enum SimError {
     },
 }
 
+impl From<unbolt_run::RunError> for SimError {
+    fn from(e: unbolt_run::RunError) -> Self {
+        Self::Artifact(e.into())
+    }
+}
+
 impl unbolt_run::Classify for SimError {
     fn failure(&self) -> unbolt_run::Failure {
         use unbolt_run::Failure;
@@ -121,11 +118,9 @@ impl unbolt_run::Classify for SimError {
                 Failure::BadConfig
             }
             Self::ShardSummary { .. } => Failure::BadInput,
-            Self::Run(e) => e.failure(),
+            Self::Artifact(e) => e.failure(),
             Self::File { source, .. } => source.failure(),
-            Self::Mcap(_) | Self::Cdr(_) | Self::Png(_) | Self::Schema(_) | Self::Io { .. } => {
-                Failure::Internal
-            }
+            Self::Mcap(_) | Self::Cdr(_) | Self::Png(_) | Self::Schema(_) => Failure::Internal,
         }
     }
 }

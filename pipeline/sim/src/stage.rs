@@ -8,7 +8,9 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use unbolt_run::{Input, ParamError, Params, ShardRun, Sharding, Stage, StageContext, layout};
+use unbolt_run::{
+    ArtifactError, Input, ParamError, Params, ShardRun, Sharding, Stage, StageContext, layout,
+};
 use unbolt_schemas::Topics;
 
 use crate::SimError;
@@ -161,7 +163,7 @@ impl<'a> Simulate<'a> {
     /// The gather: every shard's files linked into `raw/`, their summaries added up.
     fn gather(&self, ctx: &StageContext) -> Result<SimulateSummary, SimError> {
         let raw = ctx.output(RAW_DIR)?;
-        std::fs::create_dir_all(&raw).map_err(|source| SimError::Io { path: raw, source })?;
+        std::fs::create_dir_all(&raw).map_err(ArtifactError::write(raw))?;
         let mut summary = SimulateSummary::default();
         for shard in ctx.shards() {
             let mut part: SimulateSummary =
@@ -174,9 +176,7 @@ impl<'a> Simulate<'a> {
             part.files = shard_files(shard)?;
             for file in &part.files {
                 let to = ctx.output(file)?;
-                shard
-                    .link(file, &to)
-                    .map_err(|source| SimError::Io { path: to, source })?;
+                shard.link(file, &to).map_err(ArtifactError::write(to))?;
             }
             summary.add(part);
         }
@@ -192,9 +192,11 @@ impl<'a> Simulate<'a> {
 /// The files of a shard's `raw/`, as `raw/<name>`, in name order.
 fn shard_files(shard: &ShardRun) -> Result<Vec<String>, SimError> {
     let dir = shard.root.join(RAW_DIR);
-    let io = |source| SimError::Io {
-        path: dir.clone(),
-        source,
+    let io = |source| {
+        SimError::from(ArtifactError::Read {
+            path: dir.clone(),
+            source,
+        })
     };
     let mut names = Vec::new();
     for entry in std::fs::read_dir(&dir).map_err(io)? {
@@ -236,7 +238,7 @@ impl Stage for Simulate<'_> {
         let episodes = self.episodes()?;
         self.progress.set_length(episodes.end - episodes.start);
         let raw = ctx.output(RAW_DIR)?;
-        std::fs::create_dir_all(&raw).map_err(|source| SimError::Io { path: raw, source })?;
+        std::fs::create_dir_all(&raw).map_err(ArtifactError::write(raw))?;
         let mut files = Files::new(ctx, &self.params);
         let mut summary = SimulateSummary::default();
         let mut start = episodes.start;
@@ -345,10 +347,7 @@ impl<'c> Files<'c> {
                     .write(true)
                     .create_new(true)
                     .open(&path)
-                    .map_err(|e| SimError::Io {
-                        path: path.clone(),
-                        source: e,
-                    })?;
+                    .map_err(ArtifactError::write(&path))?;
                 files.push(format!("{RAW_DIR}/{name}"));
                 self.path = path;
                 McapRecorder::new(

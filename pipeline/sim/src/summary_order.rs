@@ -21,9 +21,11 @@ const MAGIC_LEN: u64 = 8;
 /// within their groups keeps every group's start and length, so only the CRC changes.
 pub fn canonicalise_summary<F: Read + Write + Seek>(file: &mut F) -> Result<(), SimError> {
     use std::io::SeekFrom;
-    let io = |e: std::io::Error| SimError::Io {
-        path: "<mcap summary>".into(),
-        source: e,
+    let io = |e: std::io::Error| {
+        SimError::from(unbolt_run::ArtifactError::Write {
+            path: "<mcap summary>".into(),
+            source: e,
+        })
     };
     let end = file.seek(SeekFrom::End(0)).map_err(io)?;
     let footer_at = end

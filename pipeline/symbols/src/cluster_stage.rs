@@ -8,17 +8,12 @@
 
 use std::path::Path;
 
-use arrow::array::RecordBatch;
 use indicatif::ProgressBar;
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
-use unbolt_run::layout::{
-    self, Artifact, CLUSTER_LABELS, CLUSTER_SWEEP, CLUSTERS, LATENTS, PSG, STEPS,
-};
+use unbolt_run::layout::{self, CLUSTER_LABELS, CLUSTER_SWEEP, CLUSTERS, LATENTS, PSG, STEPS};
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, ensure};
-use unbolt_schemas::{
-    ClusterLabelRow, PsgRow, SweepTableRow, Table, TableError, Vocabulary, write_table,
-};
+use unbolt_schemas::{ClusterLabelRow, PsgRow, SweepTableRow, Vocabulary};
 
 use crate::SymbolsError;
 use crate::demos::{LatentSet, image_classes, load_episodes, load_latents, sweep_inputs};
@@ -419,12 +414,8 @@ fn write_sweep(ctx: &StageContext, swept: &Swept) -> Result<(), SymbolsError> {
             transition_entropy_bits: r.transition_entropy,
         })
         .collect();
-    write_rows(ctx, CLUSTER_SWEEP, SweepTableRow::to_batch(&rows, ()))?;
-    write_rows(
-        ctx,
-        CLUSTER_LABELS,
-        ClusterLabelRow::to_batch(&swept.labels, ()),
-    )
+    ctx.write_rows(CLUSTER_SWEEP, &rows, ())?;
+    Ok(ctx.write_rows(CLUSTER_LABELS, &swept.labels, ())?)
 }
 
 /// Every image's PSG and most probable cluster.
@@ -444,19 +435,7 @@ fn write_psg(
             psg: p.to_vec(),
         })
         .collect();
-    let batch = PsgRow::to_batch(&rows, clustering.choice.k as i32);
-    write_rows(ctx, PSG, batch)
-}
-
-/// Writes the table `table` from its rows made into a batch.
-fn write_rows(
-    ctx: &StageContext,
-    table: Artifact,
-    batch: Result<RecordBatch, TableError>,
-) -> Result<(), SymbolsError> {
-    let path = ctx.output(table.path)?;
-    let batch = batch.map_err(|e| SymbolsError::batch(&path, e))?;
-    write_table(&path, &batch).map_err(SymbolsError::WriteTable)
+    Ok(ctx.write_rows(PSG, &rows, clustering.choice.k as i32)?)
 }
 
 /// The GMM, with the k, how it was chosen and the encoder it belongs to.
@@ -474,7 +453,7 @@ fn write_gmm_file(
         discovery: clustering.discovery.clone(),
     };
     let path = ctx.output(CLUSTERS.join(GMM_FILE))?;
-    crate::write_json(&path, &file)
+    Ok(unbolt_run::write_json(&path, &file)?)
 }
 
 fn summarise(latents: &LatentSet, swept: Swept, clustering: Clustering) -> ClusterSummary {
@@ -513,7 +492,7 @@ fn summarise(latents: &LatentSet, swept: Swept, clustering: Clustering) -> Clust
 
 /// Reads a run's GMM file.
 pub(crate) fn load_gmm_file(path: &Path) -> Result<GmmFile, SymbolsError> {
-    crate::read_json(path)
+    Ok(unbolt_run::read_json(path)?)
 }
 
 #[cfg(test)]

@@ -25,9 +25,9 @@ mod planner;
 mod plots;
 mod sweep;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use unbolt_run::{Classify, Failure, ParamError};
+use unbolt_run::{ArtifactError, Classify, Failure, ParamError};
 
 pub use cluster_stage::{
     CLUSTER_STAGE, CLUSTERS_DIR, ClusterConfig, ClusterParams, ClusterStage, ClusterSummary,
@@ -157,64 +157,24 @@ pub enum SymbolsError {
         /// The hash the operators expect.
         expected: String,
     },
-    /// A table could not be read.
+    /// Reading or writing a table, a JSON file or the run directory.
     #[error(transparent)]
-    Table(#[from] unbolt_schemas::TableIoError),
-    /// A table could not be written.
-    #[error(transparent)]
-    WriteTable(unbolt_schemas::TableIoError),
-    /// Rows that do not fit their table's schema (a bug).
-    #[error("{}: the rows do not fit the table", path.display())]
-    Batch {
-        /// The table being written.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: unbolt_schemas::TableError,
-    },
-    /// A file could not be read or written.
-    #[error("{action} {}", path.display())]
-    Io {
-        /// What was being done: "reading", "writing".
-        action: &'static str,
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A JSON file that is not what it should be.
-    #[error("{}: not the expected JSON", path.display())]
-    Json {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: serde_json::Error,
-    },
-    /// A value that cannot be written as JSON (a bug).
-    #[error("{}: cannot be written as JSON", path.display())]
-    Serialise {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: serde_json::Error,
-    },
-    /// The run directory.
-    #[error(transparent)]
-    Run(#[from] unbolt_run::RunError),
+    Artifact(#[from] ArtifactError),
+}
+
+impl From<unbolt_schemas::TableIoError> for SymbolsError {
+    fn from(e: unbolt_schemas::TableIoError) -> Self {
+        Self::Artifact(e.into())
+    }
+}
+
+impl From<unbolt_run::RunError> for SymbolsError {
+    fn from(e: unbolt_run::RunError) -> Self {
+        Self::Artifact(e.into())
+    }
 }
 
 impl SymbolsError {
-    /// The error for rows that do not fit the table at `path`.
-    pub(crate) fn batch(path: &Path, source: unbolt_schemas::TableError) -> Self {
-        Self::Batch {
-            path: path.to_path_buf(),
-            source,
-        }
-    }
-
     /// A parameter check's error as the stage protocol's [`ParamError`], named by its
     /// config key (`key` when it names none: only [`SymbolsError::Param`] does).
     pub fn into_param_error(self, key: &str) -> ParamError {
@@ -235,41 +195,9 @@ impl Classify for SymbolsError {
             | Self::Dimension { .. }
             | Self::NoDemonstrations
             | Self::File { .. }
-            | Self::EncoderMismatch { .. }
-            | Self::Json { .. } => Failure::BadInput,
-            Self::Table(e) => e.failure(),
-            Self::KMeans { .. }
-            | Self::WriteTable(_)
-            | Self::Batch { .. }
-            | Self::Io { .. }
-            | Self::Serialise { .. } => Failure::Internal,
-            Self::Run(e) => e.failure(),
+            | Self::EncoderMismatch { .. } => Failure::BadInput,
+            Self::KMeans { .. } => Failure::Internal,
+            Self::Artifact(e) => e.failure(),
         }
     }
-}
-
-/// Reads a JSON file of the run.
-pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SymbolsError> {
-    let bytes = std::fs::read(path).map_err(|source| SymbolsError::Io {
-        action: "reading",
-        path: path.to_path_buf(),
-        source,
-    })?;
-    serde_json::from_slice(&bytes).map_err(|source| SymbolsError::Json {
-        path: path.to_path_buf(),
-        source,
-    })
-}
-
-/// Writes `value` as pretty JSON to `path` (a stage output in its staging area).
-pub(crate) fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), SymbolsError> {
-    let json = serde_json::to_vec_pretty(value).map_err(|source| SymbolsError::Serialise {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    std::fs::write(path, json).map_err(|source| SymbolsError::Io {
-        action: "writing",
-        path: path.to_path_buf(),
-        source,
-    })
 }

@@ -215,7 +215,7 @@ fn recorded_config(
 /// `{"train": …, "embed": …, "cluster": …}`.
 fn provenance(run: &RunDir) -> Result<serde_json::Value, SymbolsError> {
     let path = run.path(MODEL_CONFIG.path);
-    let model: serde_json::Value = crate::read_json(&path)?;
+    let model: serde_json::Value = unbolt_run::read_json(&path)?;
     let train = model
         .get("train")
         .cloned()
@@ -315,7 +315,7 @@ impl Stage for OperatorsStage {
 
 /// operators.json and a heatmap of P^a per primitive.
 fn write_outputs(ctx: &StageContext, operators: &Operators) -> Result<(), SymbolsError> {
-    crate::write_json(&ctx.output(layout::OPERATORS_FILE.path)?, operators.file())?;
+    unbolt_run::write_json(&ctx.output(layout::OPERATORS_FILE.path)?, operators.file())?;
     for primitive in Primitive::ALL {
         let path = ctx.output(OPERATORS.join(format!("P-{}.png", primitive.name())))?;
         plot_transition(

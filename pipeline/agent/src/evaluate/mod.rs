@@ -23,7 +23,7 @@ use indicatif::ProgressBar;
 use serde::Serialize;
 use unbolt_run::layout::{self, EPISODES, EVAL, LATENTS, MODEL, OPERATORS, STEPS};
 use unbolt_run::{Input, ParamError, Params, RunDir, Sharding, Stage, StageContext};
-use unbolt_schemas::{EpisodeRow, EvalEpisodeRow, Table, read_rows, write_table};
+use unbolt_schemas::{EpisodeRow, EvalEpisodeRow, Table, read_rows};
 use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
 
@@ -208,12 +208,7 @@ impl Stage for EvaluateStage<'_> {
         refuse_demonstration_seed(self.run, &self.params.evaluate)?;
         let rows = self.rows(ctx)?;
         let dir = self.dir();
-        let path = ctx.output(dir.join(EvalEpisodeRow::PATH))?;
-        let batch = EvalEpisodeRow::to_batch(&rows, ()).map_err(|source| AgentError::Batch {
-            path: path.clone(),
-            source,
-        })?;
-        write_table(&path, &batch).map_err(AgentError::WriteTable)?;
+        unbolt_run::write_table(&ctx.output(dir.join(EvalEpisodeRow::PATH))?, &rows, ())?;
         let summary = self.params.experiment.report(
             &rows,
             &ctx.output(dir.join("plot.png"))?,
@@ -223,12 +218,7 @@ impl Stage for EvaluateStage<'_> {
             &ctx.output(dir.join("summary.md"))?,
             summary.markdown.as_bytes(),
         )?;
-        let path = ctx.output(dir.join("summary.json"))?;
-        let json = serde_json::to_vec_pretty(&summary).map_err(|source| AgentError::Json {
-            path: path.clone(),
-            source,
-        })?;
-        write_file(&path, &json)?;
+        unbolt_run::write_json(&ctx.output(dir.join("summary.json"))?, &summary)?;
         Ok(summary)
     }
 }
@@ -264,10 +254,8 @@ fn refuse_demonstration_seed(run: &RunDir, evaluate: &EvalParams) -> Result<(), 
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), AgentError> {
-    std::fs::write(path, bytes).map_err(|source| AgentError::Write {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, bytes).map_err(unbolt_run::ArtifactError::write(path))?;
+    Ok(())
 }
 
 /// A config of `experiment` with `evaluate` and the defaults otherwise.

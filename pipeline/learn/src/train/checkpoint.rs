@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use tch::nn;
-use unbolt_run::write_atomic;
-use unbolt_schemas::{Table, TableIoError, TrainLogRow, read_rows, write_table};
+use unbolt_run::{ArtifactError, write_atomic};
+use unbolt_schemas::{TrainLogRow, read_rows};
 
 use crate::LearnError;
 use crate::train::TrainParams;
@@ -67,19 +67,8 @@ impl ModelFiles<'_> {
             "arch": self.params.arch(),
             "data": self.data,
         });
-        let bytes = serde_json::to_vec_pretty(&config).map_err(|source| LearnError::Serialise {
-            path: path.clone(),
-            source,
-        })?;
-        std::fs::write(&path, bytes).map_err(LearnError::io("writing", &path))?;
-        let path = dir.join(LOG_FILE);
-        let batch = TrainLogRow::to_batch(self.log, ()).map_err(|source| {
-            LearnError::WriteTable(TableIoError::Table {
-                path: path.clone(),
-                source,
-            })
-        })?;
-        write_table(&path, &batch).map_err(LearnError::WriteTable)
+        unbolt_run::write_json(&path, &config)?;
+        Ok(unbolt_run::write_table(&dir.join(LOG_FILE), self.log, ())?)
     }
 }
 
@@ -150,7 +139,7 @@ impl Checkpointer {
     ) -> Result<Self, LearnError> {
         let resume_key = params
             .resume_key()
-            .map_err(|source| LearnError::Serialise {
+            .map_err(|source| ArtifactError::Serialise {
                 path: root.join(LATEST_FILE),
                 source,
             })?;
@@ -191,10 +180,11 @@ impl Checkpointer {
             data: Some(self.data.clone()),
         };
         let path = self.root.join(LATEST_FILE);
-        let bytes = serde_json::to_vec_pretty(&latest).map_err(|source| LearnError::Serialise {
-            path: path.clone(),
-            source,
-        })?;
+        let bytes =
+            serde_json::to_vec_pretty(&latest).map_err(|source| ArtifactError::Serialise {
+                path: path.clone(),
+                source,
+            })?;
         write_atomic(&path, &bytes)?;
         fault_point(3);
         if let Some(old) = epoch.checked_sub(self.keep) {
