@@ -15,6 +15,8 @@ mod columns;
 mod eval_summary;
 mod eval_tables;
 mod learn_tables;
+mod markdown;
+mod params;
 mod relation_tables;
 mod ros;
 mod symbol_tables;
@@ -36,6 +38,8 @@ pub use eval_summary::{
 };
 pub use eval_tables::EvalEpisodeRow;
 pub use learn_tables::{LatentRow, TrainLogRow};
+pub use markdown::MarkdownTable;
+pub use params::{Documented, FieldDoc};
 pub use relation_tables::{ClassRelationRow, ClassRow, PairRow};
 pub use ros::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,

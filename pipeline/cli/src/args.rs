@@ -102,8 +102,15 @@ no_flags! {
     OperatorsArgs,
     /// `unbolt demo`.
     DemoArgs,
-    /// `unbolt config`.
-    ConfigArgs,
+}
+
+/// `unbolt config`.
+#[derive(Debug, Clone, Default, Args)]
+pub struct ConfigArgs {
+    /// Print the configuration reference instead (every table and key with its default
+    /// and meaning, as Markdown: what docs/guide/configuration.md holds).
+    #[arg(long)]
+    pub reference: bool,
 }
 
 /// How a stage that can be split runs: whole (the default), one shard of it, or the

@@ -115,7 +115,7 @@ impl Flag {
 }
 
 /// A config value as the help shows it: `600`, `0.5`, `static`, `[0.5, 1.0]`.
-fn render(v: &toml::Value) -> String {
+pub(crate) fn render(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => s.clone(),
         other => other.to_string(),

@@ -20,6 +20,7 @@ pub mod exit;
 pub mod flags;
 pub mod logging;
 pub mod progress;
+pub mod reference;
 pub mod registry;
 pub mod report;
 pub mod stages;

@@ -393,7 +393,11 @@ impl Verb for ConfigArgs {
         false
     }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
-        print!("{}", cx.config.to_toml()?);
+        if self.reference {
+            println!("{}", crate::reference::markdown()?);
+        } else {
+            print!("{}", cx.config.to_toml()?);
+        }
         Ok(())
     }
 }

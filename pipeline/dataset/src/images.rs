@@ -3,17 +3,17 @@
 //! and resize (the paper crops 180×180 and resizes to 256×256).
 
 use image::{RgbImage, imageops};
-use serde::{Deserialize, Serialize};
 use unbolt_schemas::{CompressedImageMsg, ImageMsg};
 
-/// What to do to every image after decoding.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ImagePrep {
-    /// Crop a centred square of this many pixels first. Default none.
-    pub crop_px: Option<u32>,
-    /// Then resize to this square size (triangle filter). Default none.
-    pub resize_px: Option<u32>,
+unbolt_schemas::params! {
+    /// What to do to every image after decoding (the `[ingest.image]` config table).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub struct ImagePrep {
+        /// Crop a centred square of this many pixels first (none: no crop).
+        pub crop_px: Option<u32> = None,
+        /// Then resize to this square size (triangle filter; none: no resize).
+        pub resize_px: Option<u32> = None,
+    }
 }
 
 /// Why a camera message is not a usable image.

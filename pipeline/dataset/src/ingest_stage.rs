@@ -24,19 +24,20 @@ pub const STAGE_VERSION: u32 = 1;
 /// Where the stage writes, relative to the run directory.
 pub const DATASET_DIR: &str = layout::DATASET.path;
 
-/// The `[ingest]` config table.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct IngestParams {
-    /// Centre crop and resize applied to every image (`[ingest.image]`).
-    pub image: ImagePrep,
-    /// Leave out episodes that are incomplete or inconsistent instead of failing;
-    /// every skip is reported. Default false.
-    pub skip_bad_episodes: bool,
-    /// Where episodes, primitives and images come from (`[ingest.source]`): unbolt's
-    /// own messages by default, or a String topic or a labels table for bags that
-    /// other software recorded.
-    pub source: SourceParams,
+unbolt_schemas::params! {
+    /// The `[ingest]` config table.
+    #[derive(Debug, Clone, PartialEq, Eq)]
+    pub struct IngestParams {
+        /// Centre crop and resize applied to every image (`[ingest.image]`).
+        pub image: ImagePrep = ImagePrep::default(),
+        /// Leave out episodes that are incomplete or inconsistent instead of failing;
+        /// every skip is reported.
+        pub skip_bad_episodes: bool = false,
+        /// Where episodes, primitives and images come from (`[ingest.source]`): unbolt's
+        /// own messages by default, or a String topic or a labels table for bags that
+        /// other software recorded.
+        pub source: SourceParams = SourceParams::default(),
+    }
 }
 
 /// What decides the dataset, as recorded in the manifest:

@@ -1,6 +1,7 @@
 //! The `relate` stage: `dataset/` → `relations/` (classes, class relations, pairs).
 
 use std::collections::{BTreeMap, HashMap};
+use unbolt_schemas::params;
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
@@ -20,27 +21,18 @@ pub const RELATIONS_DIR: &str = layout::RELATIONS.path;
 /// Metadata key on `relations/pairs`: "true" when the table is a stratified sample.
 pub const META_PAIRS_SAMPLED: &str = "unbolt.pairs_sampled";
 
-/// The `[relate]` config table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RelateParams {
-    /// Up to this many image pairs, `pairs` holds every pair; above it, a stratified
-    /// sample of cap/3 per relation. Default 1000000.
-    pub pairs_cap: u64,
-    /// Seed of the sample. Default 0.
-    pub seed: u64,
-    /// What a retried primitive (MMID, PPMID, …) does to an image's class. Default
-    /// collapsed (the paper's is distinct).
-    pub retries: Retries,
-}
-
-impl Default for RelateParams {
-    fn default() -> Self {
-        Self {
-            pairs_cap: 1_000_000,
-            seed: 0,
-            retries: Retries::default(),
-        }
+params! {
+    /// The `[relate]` config table.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub struct RelateParams {
+        /// Up to this many image pairs, `pairs` holds every pair; above it, a stratified sample of
+        /// cap/3 per relation.
+        pub pairs_cap: u64 = 1_000_000,
+        /// Seed of the sample.
+        pub seed: u64 = 0,
+        /// What a retried primitive (MMID, PPMID, …) does to an image's class (the paper's is
+        /// distinct).
+        pub retries: Retries = Retries::default(),
     }
 }
 

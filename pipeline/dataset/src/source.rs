@@ -3,6 +3,7 @@
 //! table beside the bags. The two foreign kinds are read by [`crate::foreign`].
 
 use std::collections::BTreeMap;
+use unbolt_schemas::params;
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::ParamError;
@@ -25,62 +26,45 @@ pub enum SourceKind {
     Labels,
 }
 
-/// `[ingest.source]`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SourceParams {
-    /// Where episodes and primitives come from. Default `unbolt`.
-    pub kind: SourceKind,
-    /// The camera topic (`sensor_msgs/msg/Image` or `CompressedImage`, either type
-    /// spelling). Empty: `topics.image` and `topics.compressed_image`. Foreign kinds.
-    pub camera_topic: String,
-    /// `string-topic`: the topic of primitive (and symbol) names: `std_msgs/msg/String`,
-    /// or any message type with a string field (`action_field`).
-    pub action_topic: String,
-    /// `string-topic`: the string field of the action topic's messages that holds the
-    /// name, dotted for a nested one (`result.label`). Default `data` (std_msgs String);
-    /// other types are read with the bag's own message definition.
-    pub action_field: String,
-    /// `string-topic`: a message on this topic starts an episode. Empty, with
-    /// `episode_end_topic` empty too: each bag is one episode.
-    pub episode_start_topic: String,
-    /// `string-topic`: a message on this topic ends the open episode.
-    pub episode_end_topic: String,
-    /// `labels`: the labels table, a `.csv` or `.parquet` file with the columns `bag`,
-    /// `episode`, `primitive`, `start_time_ns`, `end_time_ns` and optionally `symbol`
-    /// (log times in ns since the epoch; `bag` is a bag file's stem or a bag
-    /// directory's name). A relative path is taken from the working directory.
-    pub labels: String,
-    /// The image that follows a primitive is the first camera image logged at or after
-    /// the primitive's end, and at most this long after it. Default 500 ms.
-    pub image_tolerance_ms: u64,
-    /// 16-bit mono images (`mono16`, `16UC1`) are scaled to 8 bits as value × 255 /
-    /// this (clamped); 0, the default, refuses them, since no scale fits every camera.
-    pub mono16_max: u16,
-    /// Names in the bags or the labels → the task's primitives (`Approach`, `Mate`,
-    /// `Push`, `Insert`, `Disassemble`) or symbols (`s0`, `s1`, `s2`), e.g.
-    /// `approach_bolt = "Approach"`. A name not in the table is taken as it is (case
-    /// ignored, a primitive's letter too).
-    pub names: BTreeMap<String, String>,
-    /// The scenario recorded for these episodes. Default `recorded`.
-    pub scenario: String,
-}
-
-impl Default for SourceParams {
-    fn default() -> Self {
-        Self {
-            kind: SourceKind::Unbolt,
-            camera_topic: String::new(),
-            action_topic: String::new(),
-            action_field: "data".into(),
-            episode_start_topic: String::new(),
-            episode_end_topic: String::new(),
-            labels: String::new(),
-            image_tolerance_ms: 500,
-            mono16_max: 0,
-            names: BTreeMap::new(),
-            scenario: "recorded".into(),
-        }
+params! {
+    /// `[ingest.source]`.
+    #[derive(Debug, Clone, PartialEq, Eq)]
+    pub struct SourceParams {
+        /// Where episodes and primitives come from.
+        pub kind: SourceKind = SourceKind::Unbolt,
+        /// The camera topic (`sensor_msgs/msg/Image` or `CompressedImage`, either type spelling).
+        /// Empty: `topics.image` and `topics.compressed_image`. Foreign kinds.
+        pub camera_topic: String = String::new(),
+        /// `string-topic`: the topic of primitive (and symbol) names: `std_msgs/msg/String`, or any
+        /// message type with a string field (`action_field`).
+        pub action_topic: String = String::new(),
+        /// `string-topic`: the string field of the action topic's messages that holds the name,
+        /// dotted for a nested one (`result.label`). The default is std_msgs String's; other
+        /// types are read with the bag's own message definition.
+        pub action_field: String = "data".into(),
+        /// `string-topic`: a message on this topic starts an episode. Empty, with
+        /// `episode_end_topic` empty too: each bag is one episode.
+        pub episode_start_topic: String = String::new(),
+        /// `string-topic`: a message on this topic ends the open episode.
+        pub episode_end_topic: String = String::new(),
+        /// `labels`: the labels table, a `.csv` or `.parquet` file with the columns `bag`,
+        /// `episode`, `primitive`, `start_time_ns`, `end_time_ns` and optionally `symbol` (log
+        /// times in ns since the epoch; `bag` is a bag file's stem or a bag directory's name). A
+        /// relative path is taken from the working directory.
+        pub labels: String = String::new(),
+        /// The image that follows a primitive is the first camera image logged at or after the
+        /// primitive's end, and at most this long after it.
+        pub image_tolerance_ms: u64 = 500,
+        /// 16-bit mono images (`mono16`, `16UC1`) are scaled to 8 bits as value × 255 / this
+        /// (clamped); 0, the default, refuses them, since no scale fits every camera.
+        pub mono16_max: u16 = 0,
+        /// Names in the bags or the labels → the task's primitives (`Approach`, `Mate`, `Push`,
+        /// `Insert`, `Disassemble`) or symbols (`s0`, `s1`, `s2`), e.g. `approach_bolt =
+        /// "Approach"`. A name not in the table is taken as it is (case ignored, a primitive's
+        /// letter too).
+        pub names: BTreeMap<String, String> = BTreeMap::new(),
+        /// The scenario recorded for these episodes.
+        pub scenario: String = "recorded".into(),
     }
 }
 

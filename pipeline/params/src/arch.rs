@@ -27,7 +27,7 @@ unbolt_schemas::vocabulary!(Preset {
 pub struct ArchParams {
     /// Square input size in pixels. Small 64, paper 256.
     pub input_px: i64,
-    /// Channels of the conv header (C8 in the paper). Default 8.
+    /// Channels of the conv header (C8 in the paper). Both presets: 8.
     pub header_channels: i64,
     /// Residual attention modules in the encoder. Small 5, paper 6.
     pub encoder_modules: usize,
@@ -37,9 +37,9 @@ pub struct ArchParams {
     /// Kernel (and stride) of the average pool after the encoder. Small 2, paper 3
     /// (8 → 2 px).
     pub pool_kernel_px: i64,
-    /// Latent dimension (μ and log σ²). Default 64.
+    /// Latent dimension (μ and log σ²). Both presets: 64.
     pub latent_dim: i64,
-    /// Channel reduction of CBAM's channel-attention MLP. Default 8.
+    /// Channel reduction of CBAM's channel-attention MLP. Both presets: 8.
     pub cbam_reduction: i64,
 }
 

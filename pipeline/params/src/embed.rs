@@ -1,26 +1,18 @@
 //! The `[embed]` config table.
 
-use serde::{Deserialize, Serialize};
 use unbolt_run::{ParamError, ensure};
+use unbolt_schemas::params;
 
 use crate::device::DeviceChoice;
 
-/// The `[embed]` config table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EmbedParams {
-    /// Images per forward pass. Default 256.
-    pub batch_size: usize,
-    /// auto, cpu or cuda. Default auto.
-    pub device: DeviceChoice,
-}
-
-impl Default for EmbedParams {
-    fn default() -> Self {
-        Self {
-            batch_size: 256,
-            device: DeviceChoice::Auto,
-        }
+params! {
+    /// The `[embed]` config table.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub struct EmbedParams {
+        /// Images per forward pass.
+        pub batch_size: usize = 256,
+        /// auto, cpu or cuda.
+        pub device: DeviceChoice = DeviceChoice::Auto,
     }
 }
 

@@ -8,46 +8,32 @@
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{ParamError, Params, ensure};
+use unbolt_schemas::params;
 
-/// The `[evaluate]` config table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EvalParams {
-    /// Seed of the evaluation episodes. The default is the report seed, on which
-    /// nothing is chosen; a seed of the demonstrations (`simulate.seed`) is refused.
-    /// Default 3000.
-    pub seed: u64,
-    /// The tuning seeds: the evaluation seeds on which variants are compared and
-    /// defaults chosen (`--set evaluate.seed=1000`). A result on one of them is labelled
-    /// "tuning", any other "report". Default 1000, 2000.
-    pub tuning_seeds: Vec<u64>,
-    /// Episodes of the static experiment (types drawn with sim.scenario.static_mix).
-    /// Default 3000, about the paper's 3004.
-    pub static_episodes: usize,
-    /// Static episodes per k in the k sweep. Default 400.
-    pub k_sweep_episodes: usize,
-    /// k values of the k sweep. Default 2..=8.
-    pub k_sweep: Vec<usize>,
-    /// Episodes per σ in the dynamic experiment. Default 200.
-    pub dynamic_episodes: usize,
-    /// σ of the bolt shift (mm). Default 0.5, 1, 2, 3, 4.
-    pub bolt_shift_sigmas_mm: Vec<f64>,
-    /// σ of the obstacle position around the bolt (mm). Default 5, 10, 15, 20, 25.
-    pub obstacle_sigmas_mm: Vec<f64>,
-}
-
-impl Default for EvalParams {
-    fn default() -> Self {
-        Self {
-            seed: 3000,
-            tuning_seeds: vec![1000, 2000],
-            static_episodes: 3000,
-            k_sweep_episodes: 400,
-            k_sweep: (2..=8).collect(),
-            dynamic_episodes: 200,
-            bolt_shift_sigmas_mm: vec![0.5, 1.0, 2.0, 3.0, 4.0],
-            obstacle_sigmas_mm: vec![5.0, 10.0, 15.0, 20.0, 25.0],
-        }
+params! {
+    /// The `[evaluate]` config table.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct EvalParams {
+        /// Seed of the evaluation episodes. The default is the report seed, on which nothing is
+        /// chosen; a seed of the demonstrations (`simulate.seed`) is refused.
+        pub seed: u64 = 3000,
+        /// The tuning seeds: the evaluation seeds on which variants are compared and defaults
+        /// chosen (`--set evaluate.seed=1000`). A result on one of them is labelled "tuning", any
+        /// other "report".
+        pub tuning_seeds: Vec<u64> = vec![1000, 2000],
+        /// Episodes of the static experiment (types drawn with sim.scenario.static_mix); the
+        /// default is about the paper's 3004.
+        pub static_episodes: usize = 3000,
+        /// Static episodes per k in the k sweep.
+        pub k_sweep_episodes: usize = 400,
+        /// k values of the k sweep.
+        pub k_sweep: Vec<usize> = (2..=8).collect(),
+        /// Episodes per σ in the dynamic experiment.
+        pub dynamic_episodes: usize = 200,
+        /// σ of the bolt shift (mm).
+        pub bolt_shift_sigmas_mm: Vec<f64> = vec![0.5, 1.0, 2.0, 3.0, 4.0],
+        /// σ of the obstacle position around the bolt (mm).
+        pub obstacle_sigmas_mm: Vec<f64> = vec![5.0, 10.0, 15.0, 20.0, 25.0],
     }
 }
 

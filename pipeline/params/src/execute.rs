@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::Symbol;
+use unbolt_schemas::params;
 
 /// Which symbolic state ends an episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -57,29 +58,29 @@ unbolt_schemas::vocabulary!(LoopResponse {
     Escalate => "escalate": "doubt, and when the loop comes back on a doubted state, also doubt the trusted state believed most before it",
 });
 
-/// The `[execute]` config table.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ExecParams {
-    /// The goal. Default s1.
-    pub goal: Goal,
-    /// Most primitives per episode, Approach included. Default 10.
-    pub step_budget: usize,
-    /// Weight w of one observed transition, against the learned P^a row as one, when
-    /// planning again within an episode: row i of a becomes
-    /// (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ n^a\[i\]), n^a the episode's own counts.
-    /// 0: the learned P^a alone. Default 0.25.
-    pub experience_weight: f64,
-    /// After a primitive has left the grounded state unchanged this many times in an
-    /// episode, the episode responds by `execute.on_loop`; 0 never does. Default 3.
-    pub loop_fallback: usize,
-    /// The same count for Insert. Insert fits whenever the tool is aligned and nothing
-    /// blocks, so an Insert that leaves the grounded state unchanged has already shown
-    /// that the camera's reading of that state is wrong. The smaller of the two
-    /// applies, only while `execute.loop_fallback` > 0; 0 leaves it alone. Default 1.
-    pub insert_loop_fallback: usize,
-    /// What an episode does then. Default escalate.
-    pub on_loop: LoopResponse,
+params! {
+    /// The `[execute]` config table.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct ExecParams {
+        /// The goal.
+        pub goal: Goal = Goal::S1,
+        /// Most primitives per episode, Approach included.
+        pub step_budget: usize = 10,
+        /// Weight w of one observed transition, against the learned P^a row as one, when planning
+        /// again within an episode: row i of a becomes (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ
+        /// n^a\[i\]), n^a the episode's own counts. 0: the learned P^a alone.
+        pub experience_weight: f64 = 0.25,
+        /// After a primitive has left the grounded state unchanged this many times in an episode,
+        /// the episode responds by `execute.on_loop`; 0 never does.
+        pub loop_fallback: usize = 3,
+        /// The same count for Insert. Insert fits whenever the tool is aligned and nothing blocks,
+        /// so an Insert that leaves the grounded state unchanged has already shown that the
+        /// camera's reading of that state is wrong. The smaller of the two applies, only while
+        /// `execute.loop_fallback` > 0; 0 leaves it alone.
+        pub insert_loop_fallback: usize = 1,
+        /// What an episode does then.
+        pub on_loop: LoopResponse = LoopResponse::Escalate,
+    }
 }
 
 impl ExecParams {
@@ -98,18 +99,5 @@ impl ExecParams {
                 )
             },
         )
-    }
-}
-
-impl Default for ExecParams {
-    fn default() -> Self {
-        Self {
-            goal: Goal::S1,
-            step_budget: 10,
-            experience_weight: 0.25,
-            loop_fallback: 3,
-            insert_loop_fallback: 1,
-            on_loop: LoopResponse::Escalate,
-        }
     }
 }

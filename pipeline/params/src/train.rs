@@ -3,49 +3,51 @@
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{ParamError, ensure};
+use unbolt_schemas::params;
 
 use crate::arch::{ArchParams, Preset};
 use crate::device::DeviceChoice;
 
-/// The `[train]` config table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TrainParams {
-    /// Architecture preset: small (64×64, CPU) or paper (256×256). Default small.
-    pub preset: Preset,
-    /// Architecture values replacing the preset's (`[train.arch]`), if given.
-    pub arch: Option<ArchParams>,
-    /// Loss weights (`[train.loss]`).
-    pub loss: LossParams,
-    /// Epochs. Default 15 (the paper trains 75 on a GPU).
-    pub epochs: u32,
-    /// Pairs per batch. Default 24 (the paper's).
-    pub batch_size: usize,
-    /// Adam's learning rate. Default 5e-4: the paper's 1e-4 is for 75 epochs on a GPU;
-    /// with the CPU default's 15 epochs, 5e-4 separates the states far better (cluster
-    /// purity 0.89 against 0.52 at k = 4 on the demo data).
-    pub learning_rate: f64,
-    /// Pairs per epoch; 0 means as many as there are training images. Default 0.
-    pub pairs_per_epoch: usize,
-    /// Share of episodes held out for validation. Default 0.1.
-    pub validation_fraction: f64,
-    /// Weights of inclusive, exclusive and independent pairs in a batch. Default [1, 1, 1].
-    pub relation_mix: [f64; 3],
-    /// Colour jitter (`[train.jitter]`).
-    pub jitter: JitterParams,
-    /// Seed of initialisation, sampling and jitter. Default 0.
-    pub seed: u64,
-    /// auto, cpu or cuda. Default auto.
-    pub device: DeviceChoice,
-    /// Pixels the training loader holds in memory at once (MiB). When the dataset's
-    /// images fit, all are held and pairs are drawn from the whole split; when not, the
-    /// loader reads windows of row groups that fit, one after another, and draws each
-    /// window's share of the batches among its images. Default 512 (about 43 000
-    /// images at 64×64, 2 700 at 256×256).
-    pub loader_buffer_mib: usize,
-    /// fp32, or bf16: the forward passes in bfloat16 where libtorch's autocast lowers
-    /// them (weights, gradients, optimiser and loss stay fp32). Default fp32.
-    pub precision: Precision,
+params! {
+    /// The `[train]` config table.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct TrainParams {
+        /// Architecture preset: small (64×64, CPU) or paper (256×256).
+        pub preset: Preset = Preset::Small,
+        /// Architecture values replacing the preset's (`[train.arch]`), if given.
+        pub arch: Option<ArchParams> = None,
+        /// Loss weights (`[train.loss]`).
+        pub loss: LossParams = LossParams::default(),
+        /// Epochs (the paper trains 75 on a GPU).
+        pub epochs: u32 = 15,
+        /// Pairs per batch (the default is the paper's).
+        pub batch_size: usize = 24,
+        /// Adam's learning rate. The paper's 1e-4 is for 75 epochs on a GPU; with the CPU
+        /// default's 15 epochs, 5e-4 separates the states far better (cluster purity 0.89
+        /// against 0.52 at k = 4 on the demo data).
+        pub learning_rate: f64 = 5e-4,
+        /// Pairs per epoch; 0 means as many as there are training images.
+        pub pairs_per_epoch: usize = 0,
+        /// Share of episodes held out for validation.
+        pub validation_fraction: f64 = 0.1,
+        /// Weights of inclusive, exclusive and independent pairs in a batch.
+        pub relation_mix: [f64; 3] = [1.0, 1.0, 1.0],
+        /// Colour jitter (`[train.jitter]`).
+        pub jitter: JitterParams = JitterParams::default(),
+        /// Seed of initialisation, sampling and jitter.
+        pub seed: u64 = 0,
+        /// auto, cpu or cuda.
+        pub device: DeviceChoice = DeviceChoice::Auto,
+        /// Pixels the training loader holds in memory at once (MiB). When the dataset's images fit,
+        /// all are held and pairs are drawn from the whole split; when not, the loader reads
+        /// windows of row groups that fit, one after another, and draws each window's share of the
+        /// batches among its images. The default holds about 43 000 images at 64×64, 2 700 at
+        /// 256×256.
+        pub loader_buffer_mib: usize = 512,
+        /// fp32, or bf16: the forward passes in bfloat16 where libtorch's autocast lowers them
+        /// (weights, gradients, optimiser and loss stay fp32).
+        pub precision: Precision = Precision::Fp32,
+    }
 }
 
 /// The arithmetic of training's forward passes.
@@ -64,50 +66,21 @@ unbolt_schemas::vocabulary!(Precision {
     Bf16 => "bf16": "bfloat16 autocast for the forward passes (weights and loss fp32)",
 });
 
-impl Default for TrainParams {
-    fn default() -> Self {
-        Self {
-            preset: Preset::Small,
-            arch: None,
-            loss: LossParams::default(),
-            epochs: 15,
-            batch_size: 24,
-            learning_rate: 5e-4,
-            pairs_per_epoch: 0,
-            validation_fraction: 0.1,
-            relation_mix: [1.0, 1.0, 1.0],
-            jitter: JitterParams::default(),
-            seed: 0,
-            device: DeviceChoice::Auto,
-            loader_buffer_mib: 512,
-            precision: Precision::Fp32,
-        }
-    }
-}
-
-/// The loss weights (the `[train.loss]` config table).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LossParams {
-    /// Weight of the relation loss; 0 gives a plain β-VAE (the ablation). Default 10, so
-    /// that L_r is not drowned by a reconstruction term summed over 12 288 pixel values.
-    pub alpha: f64,
-    /// Weight of the KL term. Default 1.
-    pub beta: f64,
-    /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). Default 40,
-    /// above the L1 distance that independent pairs reach by reconstruction alone (20
-    /// is enough for that, 40 separates the four image states better:
-    /// docs/experiments/2026-12-15-relation-loss-margin.md).
-    pub margin_dm: f64,
-}
-
-impl Default for LossParams {
-    fn default() -> Self {
-        Self {
-            alpha: 10.0,
-            beta: 1.0,
-            margin_dm: 40.0,
-        }
+params! {
+    /// The loss weights (the `[train.loss]` config table).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct LossParams {
+        /// Weight of the relation loss; 0 gives a plain β-VAE (the ablation). The default is
+        /// high so that L_r is not drowned by a reconstruction term summed over 12 288 pixel
+        /// values.
+        pub alpha: f64 = 10.0,
+        /// Weight of the KL term.
+        pub beta: f64 = 1.0,
+        /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). The default is above
+        /// the L1 distance that independent pairs reach by reconstruction alone (20 is enough for
+        /// that, 40 separates the four image states better:
+        /// docs/experiments/2026-12-15-relation-loss-margin.md).
+        pub margin_dm: f64 = 40.0,
     }
 }
 
@@ -131,23 +104,15 @@ impl LossParams {
     }
 }
 
-/// Colour jitter applied to each training image (torchvision's ColorJitter semantics).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct JitterParams {
-    /// Brightness factor drawn from [1 − b, 1 + b]. Default 0.04 (the paper's).
-    pub brightness: f64,
-    /// Contrast factor drawn from [1 − c, 1 + c], around the image's mean grey. Default
-    /// 0.08 (the paper's).
-    pub contrast: f64,
-}
-
-impl Default for JitterParams {
-    fn default() -> Self {
-        Self {
-            brightness: 0.04,
-            contrast: 0.08,
-        }
+params! {
+    /// Colour jitter applied to each training image (torchvision's ColorJitter semantics).
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct JitterParams {
+        /// Brightness factor drawn from [1 − b, 1 + b] (the default is the paper's).
+        pub brightness: f64 = 0.04,
+        /// Contrast factor drawn from [1 − c, 1 + c], around the image's mean grey (the default is
+        /// the paper's).
+        pub contrast: f64 = 0.08,
     }
 }
 

@@ -5,6 +5,8 @@
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::Vocabulary;
 
+use unbolt_schemas::params;
+
 use crate::SimError;
 
 /// Everything the simulator is configured by (the `[simulate]` config table, less the
@@ -24,87 +26,55 @@ pub struct SimParams {
     pub recorder: RecorderParams,
 }
 
-/// Geometry of the cover, the bolt and the obstacle (millimetres).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct WorldParams {
-    /// The bolt's nominal position on the cover (what perception believes). Default
-    /// [120, 80].
-    pub bolt_nominal_mm: [f64; 2],
-    /// Bolt head size across flats. Default 10 (an M6 hex head).
-    pub bolt_across_flats_mm: f64,
-    /// Washer diameter. Default 15.
-    pub washer_diameter_mm: f64,
-    /// An obstacle closer than this to the bolt's axis blocks Insert (the socket's outer
-    /// radius plus a margin). Default 11.
-    pub clearance_radius_mm: f64,
-    /// Range of the wood block's length. Default [22, 34].
-    pub obstacle_length_mm: [f64; 2],
-    /// Range of the wood block's width. Default [9, 15].
-    pub obstacle_width_mm: [f64; 2],
-    /// Range of the distance from the target bolt to a neighbouring bolt. Default [19, 27].
-    pub neighbour_distance_mm: [f64; 2],
-}
-
-impl Default for WorldParams {
-    fn default() -> Self {
-        Self {
-            bolt_nominal_mm: [120.0, 80.0],
-            bolt_across_flats_mm: 10.0,
-            washer_diameter_mm: 15.0,
-            clearance_radius_mm: 11.0,
-            obstacle_length_mm: [22.0, 34.0],
-            obstacle_width_mm: [9.0, 15.0],
-            neighbour_distance_mm: [19.0, 27.0],
-        }
+params! {
+    /// Geometry of the cover, the bolt and the obstacle (millimetres).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct WorldParams {
+        /// The bolt's nominal position on the cover (what perception believes).
+        pub bolt_nominal_mm: [f64; 2] = [120.0, 80.0],
+        /// Bolt head size across flats (the default is an M6 hex head).
+        pub bolt_across_flats_mm: f64 = 10.0,
+        /// Washer diameter.
+        pub washer_diameter_mm: f64 = 15.0,
+        /// An obstacle closer than this to the bolt's axis blocks Insert (the socket's outer radius
+        /// plus a margin).
+        pub clearance_radius_mm: f64 = 11.0,
+        /// Range of the wood block's length.
+        pub obstacle_length_mm: [f64; 2] = [22.0, 34.0],
+        /// Range of the wood block's width.
+        pub obstacle_width_mm: [f64; 2] = [9.0, 15.0],
+        /// Range of the distance from the target bolt to a neighbouring bolt.
+        pub neighbour_distance_mm: [f64; 2] = [19.0, 27.0],
     }
 }
 
-/// Outcome models of the five primitives.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PrimitiveParams {
-    /// Approach lands at the nominal position plus N(0, σ²) per axis. Default 1.6 mm, so
-    /// that about a third of approaches are within tolerance.
-    pub approach_sigma_mm: f64,
-    /// Insert fits the socket when the misalignment is below this. Default 1.5 mm.
-    pub insert_tolerance_mm: f64,
-    /// Mate leaves a residual of N(0, σ²) per axis. Default 0.35 mm.
-    pub mate_residual_sigma_mm: f64,
-    /// Probability that Mate ends outside tolerance even with the bolt in view. Default
-    /// 0.08 (gives AMMID sequences).
-    pub mate_failure_rate: f64,
-    /// Mate only sees the bolt when it is within this distance of the image centre.
-    /// Default 11 mm.
-    pub mate_view_radius_mm: f64,
-    /// Probability that Push clears the obstacle out of the clearance zone; otherwise it
-    /// moves it only part of the way. Default 0.85.
-    pub push_success_rate: f64,
-    /// A cleared obstacle ends this much beyond the clearance radius (a uniform range).
-    /// Default [1, 6] mm.
-    pub push_clear_margin_mm: [f64; 2],
-    /// Probability that Push disturbs the tool position. Default 0.25.
-    pub push_disturb_rate: f64,
-    /// A disturbance moves the tool by N(0, σ²) per axis. Default 1.5 mm.
-    pub push_disturb_sigma_mm: f64,
-    /// The expert gives up after this many primitives. Default 12.
-    pub max_actions: u32,
-}
-
-impl Default for PrimitiveParams {
-    fn default() -> Self {
-        Self {
-            approach_sigma_mm: 1.6,
-            insert_tolerance_mm: 1.5,
-            mate_residual_sigma_mm: 0.35,
-            mate_failure_rate: 0.08,
-            mate_view_radius_mm: 11.0,
-            push_success_rate: 0.85,
-            push_clear_margin_mm: [1.0, 6.0],
-            push_disturb_rate: 0.25,
-            push_disturb_sigma_mm: 1.5,
-            max_actions: 12,
-        }
+params! {
+    /// Outcome models of the five primitives.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct PrimitiveParams {
+        /// Approach lands at the nominal position plus N(0, σ²) per axis. The default puts
+        /// about a third of approaches within the Insert tolerance.
+        pub approach_sigma_mm: f64 = 1.6,
+        /// Insert fits the socket when the misalignment is below this.
+        pub insert_tolerance_mm: f64 = 1.5,
+        /// Mate leaves a residual of N(0, σ²) per axis.
+        pub mate_residual_sigma_mm: f64 = 0.35,
+        /// Probability that Mate ends outside tolerance even with the bolt in view (what
+        /// gives AMMID sequences).
+        pub mate_failure_rate: f64 = 0.08,
+        /// Mate only sees the bolt when it is within this distance of the image centre.
+        pub mate_view_radius_mm: f64 = 11.0,
+        /// Probability that Push clears the obstacle out of the clearance zone; otherwise it moves
+        /// it only part of the way.
+        pub push_success_rate: f64 = 0.85,
+        /// A cleared obstacle ends this much beyond the clearance radius (a uniform range).
+        pub push_clear_margin_mm: [f64; 2] = [1.0, 6.0],
+        /// Probability that Push disturbs the tool position.
+        pub push_disturb_rate: f64 = 0.25,
+        /// A disturbance moves the tool by N(0, σ²) per axis.
+        pub push_disturb_sigma_mm: f64 = 1.5,
+        /// The expert gives up after this many primitives.
+        pub max_actions: u32 = 12,
     }
 }
 
@@ -124,35 +94,24 @@ unbolt_schemas::vocabulary!(ImageEncoding {
     Png => "png": "sensor_msgs/msg/CompressedImage, png",
 });
 
-/// The eye-in-hand camera, looking down the tool axis.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CameraParams {
-    /// Image width and height in pixels (square). Default 64 (CPU); the paper's preset is
-    /// 256.
-    pub resolution_px: u32,
-    /// Width of the cover area seen at the working distance. Default 28 mm.
-    pub field_of_view_mm: f64,
-    /// 0 (clean) to 1 (hard): scales sensor noise, lighting and contrast variation and
-    /// how often distractors appear. Default 0.5.
-    pub difficulty: f64,
-    /// How images are logged. Default rgb8.
-    pub encoding: ImageEncoding,
-    /// Every episode sees the same cover, brushing, neighbouring features and light
-    /// direction (only the state, the exposure jitter and the noise change), like one
-    /// battery pack in one cell. Default false: each episode has a look of its own.
-    pub fixed_scene: bool,
-}
-
-impl Default for CameraParams {
-    fn default() -> Self {
-        Self {
-            resolution_px: 64,
-            field_of_view_mm: 28.0,
-            difficulty: 0.5,
-            encoding: ImageEncoding::Rgb8,
-            fixed_scene: false,
-        }
+params! {
+    /// The eye-in-hand camera, looking down the tool axis.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct CameraParams {
+        /// Image width and height in pixels (square): the default is for the CPU, the
+        /// paper's preset is 256.
+        pub resolution_px: u32 = 64,
+        /// Width of the cover area seen at the working distance.
+        pub field_of_view_mm: f64 = 28.0,
+        /// 0 (clean) to 1 (hard): scales sensor noise, lighting and contrast variation and how
+        /// often distractors appear.
+        pub difficulty: f64 = 0.5,
+        /// How images are logged.
+        pub encoding: ImageEncoding = ImageEncoding::Rgb8,
+        /// Every episode sees the same cover, brushing, neighbouring features and light direction
+        /// (only the state, the exposure jitter and the noise change), like one battery pack in one
+        /// cell. Off, each episode has a look of its own.
+        pub fixed_scene: bool = false,
     }
 }
 
@@ -227,75 +186,50 @@ impl StaticType {
     }
 }
 
-/// Which episodes to make.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ScenarioParams {
-    /// The family. Default static.
-    pub kind: ScenarioKind,
-    /// For static episodes: one type for all, or none for the mix below. Default none.
-    pub static_type: Option<StaticType>,
-    /// For static episodes without a type: the weights of AI, API, AMI, APMI. Default
-    /// [1002, 523, 952, 527], the paper's Table 2 counts.
-    pub static_mix: [f64; 4],
-    /// σ of the bolt shift or of the obstacle placement. Default 3 mm.
-    pub sigma_mm: f64,
-    /// Share of static episodes whose misalignment after Approach lies within 20 % of
-    /// the Insert tolerance, the hard cases. Default 0.15.
-    pub near_tolerance_share: f64,
-    /// Probability that a clear static episode still has a wood block in view, outside
-    /// the clearance zone (a distractor). Scaled by the camera difficulty ×2. Default 0.3.
-    pub distractor_obstacle_rate: f64,
-    /// Share of blocked static episodes whose block lies over the bolt itself (the bolt
-    /// under the block, as the obstacle scenario places blocks at small σ) instead of
-    /// reaching into the clearance zone from outside the washer. 0 (the default here)
-    /// draws the episodes as they were before it existed. Not a config key of its own:
-    /// the demonstrations take it from `simulate.covering_block_share`, and evaluation
-    /// episodes leave it at 0.
-    #[serde(skip)]
-    pub covering_block_share: f64,
-}
-
-impl Default for ScenarioParams {
-    fn default() -> Self {
-        Self {
-            kind: ScenarioKind::Static,
-            static_type: None,
-            static_mix: [1002.0, 523.0, 952.0, 527.0],
-            sigma_mm: 3.0,
-            near_tolerance_share: 0.15,
-            distractor_obstacle_rate: 0.3,
-            covering_block_share: 0.0,
-        }
+params! {
+    /// Which episodes to make.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct ScenarioParams {
+        /// The family.
+        pub kind: ScenarioKind = ScenarioKind::Static,
+        /// For static episodes: one type for all, or none for the mix below.
+        pub static_type: Option<StaticType> = None,
+        /// For static episodes without a type: the weights of AI, API, AMI, APMI (the
+        /// default is the paper's Table 2 counts).
+        pub static_mix: [f64; 4] = [1002.0, 523.0, 952.0, 527.0],
+        /// σ of the bolt shift or of the obstacle placement.
+        pub sigma_mm: f64 = 3.0,
+        /// Share of static episodes whose misalignment after Approach lies within 20 % of the
+        /// Insert tolerance, the hard cases.
+        pub near_tolerance_share: f64 = 0.15,
+        /// Probability that a clear static episode still has a wood block in view, outside the
+        /// clearance zone (a distractor). Scaled by the camera difficulty ×2.
+        pub distractor_obstacle_rate: f64 = 0.3,
+        /// Share of blocked static episodes whose block lies over the bolt itself (the bolt under
+        /// the block, as the obstacle scenario places blocks at small σ) instead of reaching into
+        /// the clearance zone from outside the washer. 0 (the default here) draws the episodes as
+        /// they were before it existed. Not a config key of its own: the demonstrations take it
+        /// from `simulate.covering_block_share`, and evaluation episodes leave it at 0.
+        #[serde(skip)]
+        pub covering_block_share: f64 = 0.0,
     }
 }
 
-/// How episodes are laid out in MCAP files.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RecorderParams {
-    /// A new file is started after this many episodes. Default 250.
-    pub episodes_per_file: u32,
-    /// Uncompressed MCAP chunk size. Default 1048576 bytes.
-    pub chunk_size_bytes: u64,
-    /// Keep episodes with a retried primitive (AMMID, APPID, …). Default true.
-    pub keep_repeated: bool,
-    /// Log time of episode 0's start, nanoseconds since the Unix epoch; episode i starts
-    /// `episode_spacing_secs` × i later. Default 1767225600e9 (2026-01-01).
-    pub start_time_nanos: u64,
-    /// Time between episode starts. Default 120 s.
-    pub episode_spacing_secs: u64,
-}
-
-impl Default for RecorderParams {
-    fn default() -> Self {
-        Self {
-            episodes_per_file: 250,
-            chunk_size_bytes: 1 << 20,
-            keep_repeated: true,
-            start_time_nanos: 1_767_225_600_000_000_000,
-            episode_spacing_secs: 120,
-        }
+params! {
+    /// How episodes are laid out in MCAP files.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct RecorderParams {
+        /// A new file is started after this many episodes.
+        pub episodes_per_file: u32 = 250,
+        /// Uncompressed MCAP chunk size.
+        pub chunk_size_bytes: u64 = 1 << 20,
+        /// Keep episodes with a retried primitive (AMMID, APPID, …).
+        pub keep_repeated: bool = true,
+        /// Log time of episode 0's start, nanoseconds since the Unix epoch; episode i starts
+        /// `episode_spacing_secs` × i later. The default is 2026-01-01.
+        pub start_time_nanos: u64 = 1_767_225_600_000_000_000,
+        /// Time between episode starts.
+        pub episode_spacing_secs: u64 = 120,
     }
 }
 

@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::PathBuf;
+use unbolt_schemas::params;
 
 use indicatif::ProgressBar;
 use rayon::prelude::*;
@@ -26,30 +27,19 @@ pub const STAGE_VERSION: u32 = 3;
 /// Where the stage writes, relative to the run directory.
 pub const RAW_DIR: &str = layout::RAW.path;
 
-/// The `[simulate]` config table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SimulateParams {
-    /// Demonstrations to generate. Default 600.
-    pub episodes: u64,
-    /// The global seed; episode i comes from (seed, i) alone. Default 0.
-    pub seed: u64,
-    /// Share of the blocked static demonstrations whose block lies over the bolt itself,
-    /// as the obstacle scenario's blocks do at small σ, instead of reaching into the
-    /// clearance zone from outside the washer: without them the learned states have
-    /// never seen a covered bolt. Evaluation episodes never have it (the static
-    /// experiment stays the paper's Table 2). Default 0.3; 0 records the demonstrations
-    /// of before.
-    pub covering_block_share: f64,
-}
-
-impl Default for SimulateParams {
-    fn default() -> Self {
-        Self {
-            episodes: 600,
-            seed: 0,
-            covering_block_share: 0.3,
-        }
+params! {
+    /// The `[simulate]` config table.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct SimulateParams {
+        /// Demonstrations to generate.
+        pub episodes: u64 = 600,
+        /// The global seed; episode i comes from (seed, i) alone.
+        pub seed: u64 = 0,
+        /// Share of the blocked static demonstrations whose block lies over the bolt itself, as the
+        /// obstacle scenario's blocks do at small σ, instead of reaching into the clearance zone
+        /// from outside the washer: without them the learned states have never seen a covered bolt.
+        /// Evaluation episodes never have it (the static experiment stays the paper's Table 2).
+        pub covering_block_share: f64 = 0.3,
     }
 }
 

@@ -7,6 +7,7 @@
 //! chosen states' PSG per image and the GMM.
 
 use std::path::Path;
+use unbolt_schemas::params;
 
 use indicatif::ProgressBar;
 use ndarray::Array2;
@@ -54,41 +55,26 @@ unbolt_schemas::vocabulary!(KRule {
     TransitionEntropy => "transition-entropy": "among the k under the threshold, the most predictable transitions",
 });
 
-/// The `[cluster]` config table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ClusterParams {
-    /// Smallest k of the sweep. Default 2.
-    pub k_min: usize,
-    /// Largest k of the sweep. Default 8.
-    pub k_max: usize,
-    /// Use this k instead of a rule's choice (it need not lie in the sweep).
-    pub k: Option<usize>,
-    /// The rule that chooses the states. Default distinguishable-classes (the paper's is
-    /// incorrect-sequences).
-    pub rule: KRule,
-    /// Highest incorrect-sequence rate a k may have to be chosen. Default 0.2.
-    pub incorrect_threshold: f64,
-    /// Seed of K-means and the GMM. Default 0.
-    pub seed: u64,
-    /// The GMM of a k of the sweep (`[cluster.gmm]`).
-    pub gmm: GmmParams,
-    /// The state discovery (`[cluster.discovery]`).
-    pub discovery: DiscoveryParams,
-}
-
-impl Default for ClusterParams {
-    fn default() -> Self {
-        Self {
-            k_min: 2,
-            k_max: 8,
-            k: None,
-            rule: KRule::default(),
-            incorrect_threshold: 0.2,
-            seed: 0,
-            gmm: GmmParams::default(),
-            discovery: DiscoveryParams::default(),
-        }
+params! {
+    /// The `[cluster]` config table.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct ClusterParams {
+        /// Smallest k of the sweep.
+        pub k_min: usize = 2,
+        /// Largest k of the sweep.
+        pub k_max: usize = 8,
+        /// Use this k instead of a rule's choice (it need not lie in the sweep).
+        pub k: Option<usize> = None,
+        /// The rule that chooses the states (the paper's is incorrect-sequences).
+        pub rule: KRule = KRule::default(),
+        /// Highest incorrect-sequence rate a k may have to be chosen.
+        pub incorrect_threshold: f64 = 0.2,
+        /// Seed of K-means and the GMM.
+        pub seed: u64 = 0,
+        /// The GMM of a k of the sweep (`[cluster.gmm]`).
+        pub gmm: GmmParams = GmmParams::default(),
+        /// The state discovery (`[cluster.discovery]`).
+        pub discovery: DiscoveryParams = DiscoveryParams::default(),
     }
 }
 

@@ -16,6 +16,7 @@
 //! with a temperature fitted on held-out likelihood, is their grounding (PSG).
 
 use std::collections::{BTreeMap, HashMap};
+use unbolt_schemas::params;
 
 use ndarray::{Array2, Axis};
 use serde::{Deserialize, Serialize};
@@ -27,27 +28,18 @@ use crate::lda::{
     predictions,
 };
 
-/// The `[cluster.discovery]` config values.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DiscoveryParams {
-    /// Classes with fewer images take no part in the merging; their images get the
-    /// state the grounding gives them. Default 12.
-    pub min_class_images: usize,
-    /// Two groups of classes stay apart when a classifier tells them apart on held-out
-    /// demonstrations with at least this balanced accuracy (0.5 is chance). Default 0.65.
-    pub distinguishable: f64,
-    /// Folds of the held-out tests (demonstrations are never split). Default 5.
-    pub folds: usize,
-}
-
-impl Default for DiscoveryParams {
-    fn default() -> Self {
-        Self {
-            min_class_images: 12,
-            distinguishable: 0.65,
-            folds: 5,
-        }
+params! {
+    /// The `[cluster.discovery]` config values.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct DiscoveryParams {
+        /// Classes with fewer images take no part in the merging; their images get the state the
+        /// grounding gives them.
+        pub min_class_images: usize = 12,
+        /// Two groups of classes stay apart when a classifier tells them apart on held-out
+        /// demonstrations with at least this balanced accuracy (0.5 is chance).
+        pub distinguishable: f64 = 0.65,
+        /// Folds of the held-out tests (demonstrations are never split).
+        pub folds: usize = 5,
     }
 }
 

@@ -11,28 +11,20 @@ use ndarray::{Array1, Array2, ArrayView1, Axis};
 use rand_xoshiro::Xoshiro256Plus;
 use rand_xoshiro::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
+use unbolt_schemas::params;
 
 use crate::SymbolsError;
 
-/// The `[cluster.gmm]` config values.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GmmParams {
-    /// Added to every covariance's diagonal (in latent units squared). Default 1e-3.
-    pub reg_covariance: f64,
-    /// EM iterations at most. Default 200.
-    pub max_iterations: u64,
-    /// EM stops when the lower bound improves by less. Default 1e-4.
-    pub tolerance: f64,
-}
-
-impl Default for GmmParams {
-    fn default() -> Self {
-        Self {
-            reg_covariance: 1e-3,
-            max_iterations: 200,
-            tolerance: 1e-4,
-        }
+params! {
+    /// The `[cluster.gmm]` config values.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct GmmParams {
+        /// Added to every covariance's diagonal (in latent units squared).
+        pub reg_covariance: f64 = 1e-3,
+        /// EM iterations at most.
+        pub max_iterations: u64 = 200,
+        /// EM stops when the lower bound improves by less.
+        pub tolerance: f64 = 1e-4,
     }
 }
 

@@ -19,6 +19,7 @@
 
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
+use unbolt_schemas::params;
 
 use ndarray::{Array1, Array2, ArrayView1};
 use serde::{Deserialize, Serialize};
@@ -117,48 +118,32 @@ unbolt_schemas::vocabulary!(DeviationTest {
     Paper => "paper": "KL to the whole prediction, against plan.goal_epsilon (the paper's test)",
 });
 
-/// The `[plan]` config table.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PlannerParams {
-    /// Longest plan considered. Default 6.
-    pub max_depth: usize,
-    /// Goal test: D(goal ‖ predicted) ≤ this (nats). Default 0.1.
-    pub goal_epsilon: f64,
-    /// Deviation test: D(observed ‖ predicted) > this (nats) triggers a re-plan. Default 1.0.
-    pub deviation_epsilon: f64,
-    /// KL smoothing δ added to every probability. Default 1e-3.
-    pub smoothing_delta: f64,
-    /// Predictions with at least this mass on ⊥ are pruned. Default 0.95 (a mixture
-    /// that only half leads somewhere demonstrated is still worth acting on and
-    /// re-planning).
-    pub bottom_prune: f64,
-    /// Predictions within this L1 distance of one already reached are pruned. Default 1e-6.
-    pub repeat_tolerance: f64,
-    /// Search mode. Default breadth-first.
-    pub mode: SearchMode,
-    /// Contingent mode: outcomes less probable than this get no branch of their own
-    /// (observing one means planning again). Default 0.005: 0.02 left out Mate's 1.2 %
-    /// chance of showing the blocked cluster and cost 3.0 to 3.5 points of first-plan
-    /// success on each of three demonstration sets (docs/experiments/2026-12-14-planners.md).
-    pub branch_floor: f64,
-    /// How execution tests an observation against the prediction. Default conditioned.
-    pub deviation_test: DeviationTest,
-}
-
-impl Default for PlannerParams {
-    fn default() -> Self {
-        Self {
-            max_depth: 6,
-            goal_epsilon: 0.1,
-            deviation_epsilon: 1.0,
-            smoothing_delta: 1e-3,
-            bottom_prune: 0.95,
-            repeat_tolerance: 1e-6,
-            mode: SearchMode::BreadthFirst,
-            branch_floor: 0.005,
-            deviation_test: DeviationTest::Conditioned,
-        }
+params! {
+    /// The `[plan]` config table.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct PlannerParams {
+        /// Longest plan considered.
+        pub max_depth: usize = 6,
+        /// Goal test: D(goal ‖ predicted) ≤ this (nats).
+        pub goal_epsilon: f64 = 0.1,
+        /// Deviation test: D(observed ‖ predicted) > this (nats) triggers a re-plan.
+        pub deviation_epsilon: f64 = 1.0,
+        /// KL smoothing δ added to every probability.
+        pub smoothing_delta: f64 = 1e-3,
+        /// Predictions with at least this mass on ⊥ are pruned. The default is high: a mixture
+        /// that only half leads somewhere demonstrated is still worth acting on and re-planning.
+        pub bottom_prune: f64 = 0.95,
+        /// Predictions within this L1 distance of one already reached are pruned.
+        pub repeat_tolerance: f64 = 1e-6,
+        /// Search mode.
+        pub mode: SearchMode = SearchMode::BreadthFirst,
+        /// Contingent mode: outcomes less probable than this get no branch of their own (observing
+        /// one means planning again). A floor of 0.02 left out Mate's 1.2 % chance of showing
+        /// the blocked cluster and cost 3.0 to 3.5 points of first-plan success on each of three
+        /// demonstration sets (docs/experiments/2026-12-14-planners.md).
+        pub branch_floor: f64 = 0.005,
+        /// How execution tests an observation against the prediction.
+        pub deviation_test: DeviationTest = DeviationTest::Conditioned,
     }
 }
 
