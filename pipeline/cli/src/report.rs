@@ -19,8 +19,8 @@ use unbolt_params::EvalParams;
 use unbolt_run::RunDir;
 use unbolt_run::layout::{EPISODES, EVAL};
 use unbolt_schemas::{
-    EpisodeRow, EvalSummary, PAPER_STATIC, Policy, Rates, Vocabulary, dynamic_condition_sigma,
-    hits, paper_dynamic, read_rows, wilson_95, with_interval,
+    EpisodeRow, EvalSummary, MarkdownTable, PAPER_STATIC, Policy, Rates, Vocabulary,
+    dynamic_condition_sigma, hits, paper_dynamic, read_rows, wilson_95, with_interval,
 };
 use unbolt_sim::ScenarioKind;
 use unbolt_symbols::SearchMode;
@@ -344,7 +344,17 @@ fn provenance(records: &[ResultRecord]) -> anyhow::Result<String> {
 pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
     let groups = groups(records);
     let mut md = format!("{}\n\n", provenance(records)?);
-    md.push_str("| method | sets | first-plan SR | first-policy SR | overall SR | RSR | strict RSR | bolt shift SSR / RSR | obstacle SSR / RSR |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut table = MarkdownTable::new([
+        "method",
+        "sets",
+        "first-plan SR",
+        "first-policy SR",
+        "overall SR",
+        "RSR",
+        "strict RSR",
+        "bolt shift SSR / RSR",
+        "obstacle SSR / RSR",
+    ]);
     let dynamic_cell = |g: &Group, scenario: ScenarioKind, policy: &str| {
         let ssr = dynamic_average(g, scenario.name(), policy, |r| r.overall);
         let rsr = dynamic_average(g, scenario.name(), policy, |r| r.rigorous);
@@ -361,32 +371,33 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
             SearchMode::Contingent => ("—".to_owned(), first),
             SearchMode::BreadthFirst | SearchMode::BestFirst => (first, "—".to_owned()),
         };
-        writeln!(
-            md,
-            "| {} | {} | {first_plan} | {first_policy} | {} | {} | {} | {} | {} |",
+        table.row([
             g.name(),
-            g.records.len(),
+            g.records.len().to_string(),
+            first_plan,
+            first_policy,
             spread(&values(&s, |r| r.overall)),
             spread(&values(&s, |r| r.rigorous)),
             spread(&values(&s, |r| r.strict_rigorous)),
             dynamic_cell(g, ScenarioKind::BoltShift, Policy::Ours.name()),
             dynamic_cell(g, ScenarioKind::Obstacle, Policy::Ours.name()),
-        )?;
+        ]);
     }
     if let Some(g) =
         baseline_group(&groups, "static").or_else(|| baseline_group(&groups, "dynamic"))
     {
         let s = per_set(g, "static", Policy::Baseline.name(), "summary");
-        writeln!(
-            md,
-            "| pre-programmed baseline | {} | — | — | {} | {} | {} | {} | {} |",
-            g.records.len(),
+        table.row([
+            "pre-programmed baseline".to_owned(),
+            g.records.len().to_string(),
+            "—".to_owned(),
+            "—".to_owned(),
             spread(&values(&s, |r| r.overall)),
             spread(&values(&s, |r| r.rigorous)),
             spread(&values(&s, |r| r.strict_rigorous)),
             dynamic_cell(g, ScenarioKind::BoltShift, Policy::Baseline.name()),
             dynamic_cell(g, ScenarioKind::Obstacle, Policy::Baseline.name()),
-        )?;
+        ]);
     }
     let paper_static = PAPER_STATIC
         .iter()
@@ -395,14 +406,18 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
     let paper_cell = |scenario: ScenarioKind| {
         paper_dynamic(scenario.name()).map_or_else(|| "—".to_owned(), |(s, r)| format!("{s} / {r}"))
     };
-    writeln!(
-        md,
-        "| the paper (its Gazebo cell, as reported) | — | {} | — | {} | — | — | {} | {} |",
-        paper_static.1,
-        paper_static.3,
+    table.row([
+        "the paper (its Gazebo cell, as reported)".to_owned(),
+        "—".to_owned(),
+        paper_static.1.to_string(),
+        "—".to_owned(),
+        paper_static.3.to_string(),
+        "—".to_owned(),
+        "—".to_owned(),
         paper_cell(ScenarioKind::BoltShift),
         paper_cell(ScenarioKind::Obstacle),
-    )?;
+    ]);
+    md.push_str(&table.render());
     md.push_str("\nFirst-plan SR: the goal reached by Algorithm 1's first plan, with no re-plan (the paper's first success). First-policy SR: the goal reached by the contingent planner's first policy, without building a new one; a whole policy tree counts as one plan, so it is not comparable with first-plan SR. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence. Dynamic cells are averages over σ (SSR / RSR).\n");
     Ok(md)
 }
@@ -418,7 +433,16 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
     for g in &groups {
         static_table(&mut md, g)?;
     }
-    md.push_str("\n## Static environment, per demonstration set\n\nEach run's summary row with its own Wilson 95 % interval.\n\n| method | simulate seed | episodes | first SR | overall SR | RSR | strict RSR |\n|---|---|---|---|---|---|---|\n");
+    md.push_str("\n## Static environment, per demonstration set\n\nEach run's summary row with its own Wilson 95 % interval.\n\n");
+    let mut per_set_table = MarkdownTable::new([
+        "method",
+        "simulate seed",
+        "episodes",
+        "first SR",
+        "overall SR",
+        "RSR",
+        "strict RSR",
+    ]);
     for g in &groups {
         for r in &g.records {
             let Some(s) = r
@@ -429,65 +453,71 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
             };
             let seeds: Vec<String> = r.demonstration_seeds.iter().map(u64::to_string).collect();
             let (i, cell) = (&s.wilson_95, with_interval);
-            writeln!(
-                md,
-                "| {} | {} | {} | {} | {} | {} | {} |",
+            per_set_table.row([
                 g.name(),
                 seeds.join(", "),
-                s.episodes,
+                s.episodes.to_string(),
                 cell(s.first, i.first),
                 cell(s.overall, i.overall),
                 cell(s.rigorous, i.rigorous),
                 cell(s.strict_rigorous, i.strict_rigorous),
-            )?;
+            ]);
         }
     }
+    md.push_str(&per_set_table.render());
     md.push_str("\n## Dynamic environment (paper Fig. 4)\n");
     for g in &groups {
         dynamic_table(&mut md, g)?;
     }
-    md.push_str("\n## Dynamic averages over σ\n\n| method | bolt shift SSR | RSR | strict RSR | obstacle SSR | RSR | strict RSR |\n|---|---|---|---|---|---|---|\n");
-    let average_row =
-        |md: &mut String, name: &str, g: &Group, policy: &str| -> anyhow::Result<()> {
-            let mut cells = Vec::new();
-            for (scenario, _) in SCENARIOS {
-                let scenario = scenario.name();
-                for rate in [
-                    (|r: &Rates| r.overall) as fn(&Rates) -> f64,
-                    |r| r.rigorous,
-                    |r| r.strict_rigorous,
-                ] {
-                    cells.push(spread(&dynamic_average(g, scenario, policy, rate)));
-                }
+    md.push_str("\n## Dynamic averages over σ\n\n");
+    let mut averages = MarkdownTable::new([
+        "method",
+        "bolt shift SSR",
+        "RSR",
+        "strict RSR",
+        "obstacle SSR",
+        "RSR",
+        "strict RSR",
+    ]);
+    let average_row = |table: &mut MarkdownTable, name: &str, g: &Group, policy: &str| {
+        let mut cells = vec![name.to_owned()];
+        for (scenario, _) in SCENARIOS {
+            let scenario = scenario.name();
+            for rate in [
+                (|r: &Rates| r.overall) as fn(&Rates) -> f64,
+                |r| r.rigorous,
+                |r| r.strict_rigorous,
+            ] {
+                cells.push(spread(&dynamic_average(g, scenario, policy, rate)));
             }
-            writeln!(md, "| {name} | {} |", cells.join(" | "))?;
-            Ok(())
-        };
+        }
+        table.row(cells);
+    };
     for g in groups.iter().filter(|g| {
         g.records
             .iter()
             .any(|r| r.experiments.contains_key("dynamic"))
     }) {
-        average_row(&mut md, &g.name(), g, Policy::Ours.name())?;
+        average_row(&mut averages, &g.name(), g, Policy::Ours.name());
     }
     if let Some(g) = baseline_group(&groups, "dynamic") {
         average_row(
-            &mut md,
+            &mut averages,
             "pre-programmed baseline",
             g,
             Policy::Baseline.name(),
-        )?;
+        );
     }
-    let paper: Vec<String> = SCENARIOS
-        .iter()
-        .map(|(s, _)| {
-            paper_dynamic(s.name()).map_or_else(
-                || "— | — | —".into(),
-                |(ssr, rsr)| format!("{ssr} | {rsr} | —"),
-            )
-        })
-        .collect();
-    writeln!(md, "| the paper (as reported) | {} |", paper.join(" | "))?;
+    let mut paper = vec!["the paper (as reported)".to_owned()];
+    for (s, _) in SCENARIOS {
+        let (ssr, rsr) = paper_dynamic(s.name()).map_or_else(
+            || ("—".into(), "—".into()),
+            |(ssr, rsr)| (ssr.to_string(), rsr.to_string()),
+        );
+        paper.extend([ssr, rsr, "—".to_owned()]);
+    }
+    averages.row(paper);
+    md.push_str(&averages.render());
     Ok(md)
 }
 
@@ -497,30 +527,45 @@ fn static_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
     }
     let (first_column, first_meaning) = g.planner.first_success_column();
     let first_meaning = first_meaning.map_or_else(String::new, |m| format!("{m}\n\n"));
-    write!(
-        md,
-        "\n### {}\n\n{first_meaning}| type | episodes per set | {first_column} | rectified SR | overall SR | RSR | strict RSR | budget exhausted | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|\n",
-        g.name()
-    )?;
+    write!(md, "\n### {}\n\n{first_meaning}", g.name())?;
+    let mut table = MarkdownTable::new([
+        "type",
+        "episodes per set",
+        first_column,
+        "rectified SR",
+        "overall SR",
+        "RSR",
+        "strict RSR",
+        "budget exhausted",
+        "baseline SR",
+        "paper first / rectified / overall",
+    ]);
     for (t, pf, pr, po) in PAPER_STATIC {
         let s = per_set(g, "static", Policy::Ours.name(), t);
         let b = per_set(g, "static", Policy::Baseline.name(), t);
         let episodes: Vec<String> = s.iter().map(|r| r.episodes.to_string()).collect();
-        writeln!(
-            md,
-            "| {t} | {} | {} {} | {} | {} {} | {} | {} | {} | {} | {pf} / {pr} / {po} |",
+        table.row([
+            (*t).to_owned(),
             episodes.join(", "),
-            spread(&values(&s, |r| r.first)),
-            pooled(&s, |r| r.first),
+            format!(
+                "{} {}",
+                spread(&values(&s, |r| r.first)),
+                pooled(&s, |r| r.first)
+            ),
             spread(&values(&s, |r| r.rectified)),
-            spread(&values(&s, |r| r.overall)),
-            pooled(&s, |r| r.overall),
+            format!(
+                "{} {}",
+                spread(&values(&s, |r| r.overall)),
+                pooled(&s, |r| r.overall)
+            ),
             spread(&values(&s, |r| r.rigorous)),
             spread(&values(&s, |r| r.strict_rigorous)),
             spread(&values(&s, |r| r.budget_exhausted)),
             spread(&values(&b, |r| r.overall)),
-        )?;
+            format!("{pf} / {pr} / {po}"),
+        ]);
     }
+    md.push_str(&table.render());
     Ok(())
 }
 
@@ -536,26 +581,33 @@ fn dynamic_table(md: &mut String, g: &Group) -> anyhow::Result<()> {
     if rows.is_empty() {
         return Ok(());
     }
-    write!(
-        md,
-        "\n### {}\n\n| scenario | σ (mm) | episodes per set | ours SSR | ours RSR | ours strict RSR | baseline SSR | baseline RSR |\n|---|---|---|---|---|---|---|---|\n",
-        g.name()
-    )?;
+    write!(md, "\n### {}\n\n", g.name())?;
+    let mut table = MarkdownTable::new([
+        "scenario",
+        "σ (mm)",
+        "episodes per set",
+        "ours SSR",
+        "ours RSR",
+        "ours strict RSR",
+        "baseline SSR",
+        "baseline RSR",
+    ]);
     for (name, sigma, c) in rows {
         let s = per_set(g, "dynamic", Policy::Ours.name(), &c);
         let b = per_set(g, "dynamic", Policy::Baseline.name(), &c);
         let episodes: Vec<String> = s.iter().map(|r| r.episodes.to_string()).collect();
-        writeln!(
-            md,
-            "| {name} | {sigma} | {} | {} | {} | {} | {} | {} |",
+        table.row([
+            name.to_owned(),
+            sigma.to_string(),
             episodes.join(", "),
             spread(&values(&s, |r| r.overall)),
             spread(&values(&s, |r| r.rigorous)),
             spread(&values(&s, |r| r.strict_rigorous)),
             spread(&values(&b, |r| r.overall)),
             spread(&values(&b, |r| r.rigorous)),
-        )?;
+        ]);
     }
+    md.push_str(&table.render());
     Ok(())
 }
 

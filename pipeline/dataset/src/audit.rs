@@ -271,11 +271,11 @@ fn class_purity(by_class: &BTreeMap<String, BTreeMap<String, u64>>) -> Option<f6
 }
 
 fn table(out: &mut String, header: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
-    let _ = writeln!(out, "| {} |", header.join(" | "));
-    let _ = writeln!(out, "|{}", " --- |".repeat(header.len()));
+    let mut table = unbolt_schemas::MarkdownTable::new(header.iter().copied());
     for row in rows {
-        let _ = writeln!(out, "| {} |", row.join(" | "));
+        table.row(row);
     }
+    out.push_str(&table.render());
     out.push('\n');
 }
 

@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use unbolt_schemas::{
-    EvalEpisodeRow, EvalSummary, Intervals, PAPER_STATIC, Primitive, Rates, difference_95,
-    dynamic_condition, paper_dynamic, wilson_95, with_interval,
+    EvalEpisodeRow, EvalSummary, Intervals, MarkdownTable, PAPER_STATIC, Primitive, Rates,
+    difference_95, dynamic_condition, paper_dynamic, wilson_95, with_interval,
 };
 use unbolt_sim::ScenarioKind;
 use unbolt_symbols::{Bars, SearchMode, Series, plot_grouped_bars, plot_lines};
@@ -111,12 +111,19 @@ fn unnecessary_paragraph<'a>(
 /// marked where the interval excludes 0.
 pub fn compare(a: &EvalSummary, b: &EvalSummary, names: (&str, &str)) -> String {
     let ours = Policy::Ours.name();
-    let mut md = format!(
-        "# {} − {} ({})\n\nDifferences in percentage points with 95 % intervals (Newcombe's hybrid score); * where the interval excludes 0.\n\n| condition | episodes | first SR: a, b, a − b | overall SR: a, b, a − b | RSR: a, b, a − b |\n|---|---|---|---|---|\n",
+    let md = format!(
+        "# {} − {} ({})\n\nDifferences in percentage points with 95 % intervals (Newcombe's hybrid score); * where the interval excludes 0.\n\n",
         names.0, names.1, a.experiment
     );
+    let mut table = MarkdownTable::new([
+        "condition",
+        "episodes",
+        "first SR: a, b, a − b",
+        "overall SR: a, b, a − b",
+        "RSR: a, b, a − b",
+    ]);
     let (Some(ra), Some(rb)) = (a.rates.get(ours), b.rates.get(ours)) else {
-        return md;
+        return md + &table.render();
     };
     for (condition, x) in ra {
         let Some(y) = rb.get(condition) else {
@@ -127,16 +134,15 @@ pub fn compare(a: &EvalSummary, b: &EvalSummary, names: (&str, &str)) -> String 
             let mark = if lo > 0.0 || hi < 0.0 { " *" } else { "" };
             format!("{p:.1}, {q:.1}, {:+.1} [{lo:+.1}, {hi:+.1}]{mark}", p - q)
         };
-        md.push_str(&format!(
-            "| {condition} | {} / {} | {} | {} | {} |\n",
-            x.episodes,
-            y.episodes,
+        table.row([
+            condition.clone(),
+            format!("{} / {}", x.episodes, y.episodes),
             cell(x.first, y.first),
             cell(x.overall, y.overall),
             cell(x.rigorous, y.rigorous),
-        ));
+        ]);
     }
-    md
+    md + &table.render()
 }
 
 impl Experiment {
@@ -194,26 +200,42 @@ fn static_report(
     let (first_column, first_meaning) = mode.first_success_column();
     let first_meaning = first_meaning.map_or_else(String::new, |m| format!(" {m}"));
     let mut md = format!(
-        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.{first_meaning}\n\n| type | episodes | {first_column} | rectified SR | overall SR | RSR | strict RSR | below-threshold plans | budget exhausted | met an unfamiliar image (their overall SR) | baseline SR | paper first / rectified / overall |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.{first_meaning}\n\n",
     );
+    let mut table = MarkdownTable::new([
+        "type",
+        "episodes",
+        first_column,
+        "rectified SR",
+        "overall SR",
+        "RSR",
+        "strict RSR",
+        "below-threshold plans",
+        "budget exhausted",
+        "met an unfamiliar image (their overall SR)",
+        "baseline SR",
+        "paper first / rectified / overall",
+    ]);
     for (t, pf, pr, po) in PAPER_STATIC {
         let r = ours.get(t).cloned().unwrap_or_default();
         let b = baseline.get(t).map_or(0.0, |b| b.overall);
         let i = &r.wilson_95;
-        md.push_str(&format!(
-            "| {t} | {} | {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} ({:.1}) | {b:.1} | {pf} / {pr} / {po} |\n",
-            r.episodes,
+        table.row([
+            (*t).to_owned(),
+            r.episodes.to_string(),
             with_interval(r.first, i.first),
-            r.rectified,
+            format!("{:.1}", r.rectified),
             with_interval(r.overall, i.overall),
-            r.rigorous,
-            r.strict_rigorous,
-            r.below_threshold,
-            r.budget_exhausted,
-            r.met_unfamiliar,
-            r.overall_when_unfamiliar,
-        ));
+            format!("{:.1}", r.rigorous),
+            format!("{:.1}", r.strict_rigorous),
+            format!("{:.1}", r.below_threshold),
+            format!("{:.1}", r.budget_exhausted),
+            format!("{:.1} ({:.1})", r.met_unfamiliar, r.overall_when_unfamiliar),
+            format!("{b:.1}"),
+            format!("{pf} / {pr} / {po}"),
+        ]);
     }
+    md.push_str(&table.render());
     md.push_str(&unnecessary_paragraph(
         PAPER_STATIC
             .iter()
@@ -266,20 +288,29 @@ fn k_sweep_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
         per_k.entry(r.k).or_default().push(r);
     }
     let per_k: BTreeMap<u32, Rates> = per_k.into_iter().map(|(k, v)| (k, rates(v))).collect();
-    let mut md = String::from(
-        "# Success rate vs k (paper Fig. 5b: both rates best at k = 4 or 5)\n\nRates in %, with Wilson 95 % intervals in brackets.\n\n| k | episodes | first SR | overall SR | RSR | strict RSR | budget exhausted |\n|---|---|---|---|---|---|---|\n",
-    );
+    let mut table = MarkdownTable::new([
+        "k",
+        "episodes",
+        "first SR",
+        "overall SR",
+        "RSR",
+        "strict RSR",
+        "budget exhausted",
+    ]);
     for (k, r) in &per_k {
-        md.push_str(&format!(
-            "| {k} | {} | {} | {} | {:.1} | {:.1} | {:.1} |\n",
-            r.episodes,
+        table.row([
+            k.to_string(),
+            r.episodes.to_string(),
             with_interval(r.first, r.wilson_95.first),
             with_interval(r.overall, r.wilson_95.overall),
-            r.rigorous,
-            r.strict_rigorous,
-            r.budget_exhausted,
-        ));
+            format!("{:.1}", r.rigorous),
+            format!("{:.1}", r.strict_rigorous),
+            format!("{:.1}", r.budget_exhausted),
+        ]);
     }
+    let md = format!(
+        "# Success rate vs k (paper Fig. 5b: both rates best at k = 4 or 5)\n\nRates in %, with Wilson 95 % intervals in brackets.\n\n{table}"
+    );
     let line = |name: &str, f: fn(&Rates) -> f64| Series {
         name: name.into(),
         points: per_k.iter().map(|(k, r)| (f64::from(*k), f(r))).collect(),
@@ -299,10 +330,10 @@ fn k_sweep_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
     Ok((BTreeMap::from([(Policy::Ours.name().into(), ours)]), md))
 }
 
-/// The dynamic experiment's rows of one scenario: its Markdown rows, its rates per
+/// The dynamic experiment's rows of one scenario: its table rows, its rates per
 /// policy, and its plot's lines.
 struct ScenarioReport {
-    markdown: String,
+    rows: Vec<[String; 10]>,
     rates: Vec<(Policy, String, Rates)>,
     series: Vec<Series>,
 }
@@ -317,7 +348,7 @@ fn scenario_report(rows: &[EvalEpisodeRow], scenario: ScenarioKind) -> ScenarioR
     sigmas.sort_by(f64::total_cmp);
     sigmas.dedup();
     let mut out = ScenarioReport {
-        markdown: String::new(),
+        rows: Vec::new(),
         rates: Vec::new(),
         series: Vec::new(),
     };
@@ -330,17 +361,18 @@ fn scenario_report(rows: &[EvalEpisodeRow], scenario: ScenarioKind) -> ScenarioR
                 }))
             };
         let (o, b) = (of(Policy::Ours), of(Policy::Baseline));
-        out.markdown.push_str(&format!(
-            "| {scenario} | {sigma} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
-            o.episodes,
+        out.rows.push([
+            scenario.to_owned(),
+            sigma.to_string(),
+            o.episodes.to_string(),
             with_interval(o.overall, o.wilson_95.overall),
             with_interval(o.rigorous, o.wilson_95.rigorous),
-            o.strict_rigorous,
-            o.budget_exhausted,
-            b.overall,
-            b.rigorous,
-            b.strict_rigorous,
-        ));
+            format!("{:.1}", o.strict_rigorous),
+            format!("{:.1}", o.budget_exhausted),
+            format!("{:.1}", b.overall),
+            format!("{:.1}", b.rigorous),
+            format!("{:.1}", b.strict_rigorous),
+        ]);
         for (name, v) in [
             ("ours SSR", o.overall),
             ("ours RSR", o.rigorous),
@@ -370,14 +402,28 @@ fn dynamic_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
         paper(ScenarioKind::Obstacle),
     );
     let mut md = format!(
-        "# Dynamic environment (paper Fig. 4: ours SSR {bs_ssr} % / RSR {bs_rsr} % with bolt shift, {ob_ssr} % / {ob_rsr} % with obstacles, on average)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n| scenario | σ (mm) | episodes | ours SSR | ours RSR | ours strict RSR | ours budget exhausted | baseline SSR | baseline RSR | baseline strict RSR |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Dynamic environment (paper Fig. 4: ours SSR {bs_ssr} % / RSR {bs_rsr} % with bolt shift, {ob_ssr} % / {ob_rsr} % with obstacles, on average)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.\n\n",
     );
+    let mut table = MarkdownTable::new([
+        "scenario",
+        "σ (mm)",
+        "episodes",
+        "ours SSR",
+        "ours RSR",
+        "ours strict RSR",
+        "ours budget exhausted",
+        "baseline SSR",
+        "baseline RSR",
+        "baseline strict RSR",
+    ]);
     let mut rates_out: BTreeMap<String, BTreeMap<String, Rates>> = BTreeMap::new();
     let mut series = Vec::new();
     let scenarios = [ScenarioKind::BoltShift, ScenarioKind::Obstacle];
     for scenario in scenarios {
         let report = scenario_report(rows, scenario);
-        md.push_str(&report.markdown);
+        for row in report.rows {
+            table.row(row);
+        }
         for (policy, condition, r) in report.rates {
             rates_out
                 .entry(policy.name().into())
@@ -386,6 +432,7 @@ fn dynamic_report(rows: &[EvalEpisodeRow], plot: &Path) -> Result<Report, AgentE
         }
         series.extend(report.series);
     }
+    md.push_str(&table.render());
     let per_scenario: Vec<(&str, BTreeMap<String, usize>)> = scenarios
         .iter()
         .map(|s| {

@@ -599,9 +599,15 @@ fn ablation(cx: &CommandContext<'_>) -> anyhow::Result<()> {
 
 /// The ablation's Markdown table: ours against the plain β-VAE per type.
 fn ablation_table(alpha: f64, ours: &EvalSummary, plain: &EvalSummary, k_plain: u64) -> String {
-    let mut md = format!(
-        "# Ablation: the relation loss (α = {alpha}) against a plain β-VAE (α = 0), static environment\n\n| type | episodes | ours first % | ours overall % | plain VAE first % | plain VAE overall % | plain VAE k |\n|---|---|---|---|---|---|---|\n"
-    );
+    let mut table = unbolt_schemas::MarkdownTable::new([
+        "type",
+        "episodes",
+        "ours first %",
+        "ours overall %",
+        "plain VAE first %",
+        "plain VAE overall %",
+        "plain VAE k",
+    ]);
     let rates = |s: &EvalSummary, t: &str| {
         s.rates
             .get(Policy::Ours.name())
@@ -611,12 +617,19 @@ fn ablation_table(alpha: f64, ours: &EvalSummary, plain: &EvalSummary, k_plain: 
     };
     for t in ["AI", "API", "AMI", "APMI", "summary"] {
         let (x, y) = (rates(ours, t), rates(plain, t));
-        md.push_str(&format!(
-            "| {t} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {k_plain} |\n",
-            x.episodes, x.first, x.overall, y.first, y.overall
-        ));
+        table.row([
+            t.to_owned(),
+            x.episodes.to_string(),
+            format!("{:.1}", x.first),
+            format!("{:.1}", x.overall),
+            format!("{:.1}", y.first),
+            format!("{:.1}", y.overall),
+            k_plain.to_string(),
+        ]);
     }
-    md
+    format!(
+        "# Ablation: the relation loss (α = {alpha}) against a plain β-VAE (α = 0), static environment\n\n{table}"
+    )
 }
 
 /// Copies this run's dataset, relations and their manifests into `sub_dir`.
