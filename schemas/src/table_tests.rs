@@ -42,9 +42,9 @@ fn render<T: Table>(shape: T::Shape) -> String {
     s
 }
 
-#[test]
-fn regression_schemas_unchanged() {
-    let rendered = [
+/// Every table's rendered schema, in pin order.
+fn all_schemas() -> Vec<String> {
+    vec![
         render::<EpisodeRow>(()),
         render::<StepRow>(()),
         render::<ImageRow>(()),
@@ -59,8 +59,53 @@ fn regression_schemas_unchanged() {
         render::<PsgRow>(3),
         render::<EvalEpisodeRow>(()),
     ]
-    .concat();
-    assert_eq!(rendered, include_str!("../pinned/schemas.txt"));
+}
+
+#[test]
+fn regression_schemas_unchanged() {
+    assert_eq!(
+        all_schemas().concat(),
+        include_str!("../pinned/schemas.txt")
+    );
+}
+
+/// The rule for renewing `schemas/pinned/schemas.txt`: the columns of a table at one
+/// schema version never change. `schema_versions.txt` is append-only history, one line
+/// per (table, version) with the BLAKE3 of its column lines; a renewal that changes a
+/// table's columns without a new `TABLE_SCHEMA_VERSION` would need a second hash for the
+/// same version, which this refuses.
+#[test]
+fn a_changed_schema_comes_with_a_new_schema_version() {
+    let history = include_str!("../pinned/schema_versions.txt");
+    let mut known = std::collections::BTreeMap::new();
+    for line in history
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
+        let parts: Vec<&str> = line.split_whitespace().collect();
+        let [table, version, hash] = parts[..] else {
+            panic!("schema_versions.txt: `{line}` is not `table version hash`");
+        };
+        let earlier = known.insert((table, version), hash);
+        assert!(
+            earlier.is_none_or(|h| h == hash),
+            "schema_versions.txt gives {table} two layouts at schema version {version}: bump TABLE_SCHEMA_VERSION instead"
+        );
+    }
+    for rendered in all_schemas() {
+        let (head, columns) = rendered.split_once('\n').unwrap();
+        let table = head.split_whitespace().next().unwrap();
+        let hash = blake3::hash(columns.as_bytes()).to_hex().to_string();
+        match known.get(&(table, TABLE_SCHEMA_VERSION)) {
+            Some(h) if *h == hash => {}
+            Some(_) => panic!(
+                "the columns of {table} changed at schema version {TABLE_SCHEMA_VERSION}: bump TABLE_SCHEMA_VERSION and append `{table} <new version> <hash>` lines to schemas/pinned/schema_versions.txt"
+            ),
+            None => panic!(
+                "schemas/pinned/schema_versions.txt has no line for {table} at version {TABLE_SCHEMA_VERSION}: append `{table} {TABLE_SCHEMA_VERSION} {hash}`"
+            ),
+        }
+    }
 }
 
 fn parquet_hash<T: Table>(rows: &[T], shape: T::Shape) -> String {
