@@ -434,6 +434,18 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
         static_table(&mut md, g)?;
     }
     md.push_str("\n## Static environment, per demonstration set\n\nEach run's summary row with its own Wilson 95 % interval.\n\n");
+    md.push_str(&per_set_table(&groups).render());
+    md.push_str("\n## Dynamic environment (paper Fig. 4)\n");
+    for g in &groups {
+        dynamic_table(&mut md, g)?;
+    }
+    md.push_str("\n## Dynamic averages over σ\n\n");
+    md.push_str(&dynamic_averages(&groups).render());
+    Ok(md)
+}
+
+/// Each run's static summary row with its own interval.
+fn per_set_table(groups: &[Group]) -> MarkdownTable {
     let mut per_set_table = MarkdownTable::new([
         "method",
         "simulate seed",
@@ -443,7 +455,7 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
         "RSR",
         "strict RSR",
     ]);
-    for g in &groups {
+    for g in groups {
         for r in &g.records {
             let Some(s) = r
                 .rates("static", Policy::Ours.name())
@@ -464,12 +476,11 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
             ]);
         }
     }
-    md.push_str(&per_set_table.render());
-    md.push_str("\n## Dynamic environment (paper Fig. 4)\n");
-    for g in &groups {
-        dynamic_table(&mut md, g)?;
-    }
-    md.push_str("\n## Dynamic averages over σ\n\n");
+    per_set_table
+}
+
+/// Every configuration's dynamic rates averaged over σ, the baseline's and the paper's.
+fn dynamic_averages(groups: &[Group]) -> MarkdownTable {
     let mut averages = MarkdownTable::new([
         "method",
         "bolt shift SSR",
@@ -500,7 +511,7 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
     }) {
         average_row(&mut averages, &g.name(), g, Policy::Ours.name());
     }
-    if let Some(g) = baseline_group(&groups, "dynamic") {
+    if let Some(g) = baseline_group(groups, "dynamic") {
         average_row(
             &mut averages,
             "pre-programmed baseline",
@@ -517,8 +528,7 @@ pub fn results_page(records: &[ResultRecord], command: &str) -> anyhow::Result<S
         paper.extend([ssr, rsr, "—".to_owned()]);
     }
     averages.row(paper);
-    md.push_str(&averages.render());
-    Ok(md)
+    averages
 }
 
 fn static_table(md: &mut String, g: &Group) -> anyhow::Result<()> {

@@ -190,18 +190,13 @@ fn by_condition(rows: &[EvalEpisodeRow], policy: Policy) -> BTreeMap<String, Rat
     out
 }
 
-fn static_report(
-    rows: &[EvalEpisodeRow],
-    plot: &Path,
-    mode: SearchMode,
-) -> Result<Report, AgentError> {
-    let ours = by_condition(rows, Policy::Ours);
-    let baseline = by_condition(rows, Policy::Baseline);
-    let (first_column, first_meaning) = mode.first_success_column();
-    let first_meaning = first_meaning.map_or_else(String::new, |m| format!(" {m}"));
-    let mut md = format!(
-        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.{first_meaning}\n\n",
-    );
+/// The static experiment's table: a row per type, ours against the baseline and the
+/// paper.
+fn static_table(
+    ours: &BTreeMap<String, Rates>,
+    baseline: &BTreeMap<String, Rates>,
+    first_column: &str,
+) -> MarkdownTable {
     let mut table = MarkdownTable::new([
         "type",
         "episodes",
@@ -235,7 +230,22 @@ fn static_report(
             format!("{pf} / {pr} / {po}"),
         ]);
     }
-    md.push_str(&table.render());
+    table
+}
+
+fn static_report(
+    rows: &[EvalEpisodeRow],
+    plot: &Path,
+    mode: SearchMode,
+) -> Result<Report, AgentError> {
+    let ours = by_condition(rows, Policy::Ours);
+    let baseline = by_condition(rows, Policy::Baseline);
+    let (first_column, first_meaning) = mode.first_success_column();
+    let first_meaning = first_meaning.map_or_else(String::new, |m| format!(" {m}"));
+    let mut md = format!(
+        "# Static environment (paper Table 2)\n\nRates in %, with Wilson 95 % intervals in brackets. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence.{first_meaning}\n\n",
+    );
+    md.push_str(&static_table(&ours, &baseline, first_column).render());
     md.push_str(&unnecessary_paragraph(
         PAPER_STATIC
             .iter()
