@@ -15,7 +15,7 @@ use arrow::array::{
 };
 use arrow::datatypes::{DataType, Field};
 
-use crate::{ObservationKind, ParseError, Policy, Primitive, Relation, SequenceType, Symbol, col};
+use crate::{ObservationKind, ParseError, Policy, Primitive, Relation, SequenceType, Symbol};
 
 /// Why a cell could not be written or read.
 #[derive(Debug)]
@@ -221,5 +221,5 @@ list_cells! {
 }
 
 fn item_field(data_type: DataType) -> Arc<Field> {
-    Arc::new(Field::new(col::ITEM, data_type, false))
+    Arc::new(Field::new(crate::columns::LIST_ITEM, data_type, false))
 }

@@ -1,7 +1,7 @@
 //! The evaluation's table: one row per executed episode, in `eval/<experiment>/`.
 
 use crate::table::table;
-use crate::{Policy, Primitive, col};
+use crate::{Policy, Primitive};
 
 table! {
     /// One evaluated episode.
@@ -11,51 +11,51 @@ table! {
         // Under `eval/<experiment>/`: the file name alone.
         const PATH = "episodes.parquet";
         /// static, k-sweep, dynamic.
-        experiment: String = col::EXPERIMENT,
+        experiment: String,
         /// Who decided the primitives.
-        policy: Policy = col::POLICY,
+        policy: Policy,
         /// static, bolt-shift or obstacle.
-        scenario: String = col::SCENARIO,
+        scenario: String,
         /// The condition: the static type (AI, …) or the σ as text.
-        condition: String = col::CONDITION,
+        condition: String,
         /// The simulator's episode id.
-        episode_id: String = col::EPISODE_ID,
+        episode_id: String,
         /// The scenario's σ (mm), 0 for static episodes.
-        sigma_mm: f64 = col::SIGMA_MM,
+        sigma_mm: f64,
         /// Goal reached.
-        success: bool = col::SUCCESS,
+        success: bool,
         /// Reached with the first plan.
-        first_success: bool = col::FIRST_SUCCESS,
+        first_success: bool,
         /// Reached after re-planning.
-        rectified_success: bool = col::RECTIFIED_SUCCESS,
+        rectified_success: bool,
         /// Reached with no unnecessary primitive (each one what the expert would have done
         /// in the true state it was taken in).
-        rigorous_success: bool = col::RIGOROUS_SUCCESS,
+        rigorous_success: bool,
         /// Reached with no more primitives than the minimal sequence fixed after Approach.
-        strict_rigorous_success: bool = col::STRICT_RIGOROUS_SUCCESS,
+        strict_rigorous_success: bool,
         /// The planner found no plan.
-        no_plan: bool = col::NO_PLAN,
+        no_plan: bool,
         /// Number of clusters of the operators used (0 for the baseline).
-        k: u32 = col::K,
+        k: u32,
         /// Primitives executed.
-        actions: u32 = col::ACTIONS,
+        actions: u32,
         /// Their letters in order, an unnecessary one in lower case: `APpMID` is an
         /// episode whose second Push was not needed.
-        sequence: String = col::SEQUENCE,
+        sequence: String,
         /// Primitives that were not necessary in the true state they were taken in.
-        unnecessary_actions: u32 = col::UNNECESSARY_ACTIONS,
+        unnecessary_actions: u32,
         /// The true minimal number of primitives.
-        minimal_actions: u32 = col::MINIMAL_ACTIONS,
+        minimal_actions: u32,
         /// Re-plans.
-        replans: u32 = col::REPLANS,
+        replans: u32,
         /// Plans below the goal threshold.
-        below_threshold_plans: u32 = col::BELOW_THRESHOLD_PLANS,
+        below_threshold_plans: u32,
         /// The step budget ran out before the goal.
-        budget_exhausted: bool = col::BUDGET_EXHAUSTED,
+        budget_exhausted: bool,
         /// Images grounded as unfamiliar (log p(μ) below the operators' floor).
-        unfamiliar_images: u32 = col::UNFAMILIAR_IMAGES,
+        unfamiliar_images: u32,
         /// States whose camera reading the episode came to doubt (`execute.on_loop`).
-        doubted_states: u32 = col::DOUBTED_STATES,
+        doubted_states: u32,
     }
 }
 

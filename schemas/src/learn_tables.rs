@@ -1,7 +1,7 @@
 //! The learning stages' tables: the training log (one row per epoch, made by train) and
 //! the latents (one row per image, made by embed).
 
-use crate::col;
+use crate::table::column;
 use crate::table::table;
 
 table! {
@@ -14,31 +14,31 @@ table! {
         const NAME = "training_log";
         const PATH = "model/training_log.parquet";
         /// 0 = before training.
-        epoch: u32 = col::EPOCH,
+        epoch: u32,
         /// Mean total loss on the training pairs.
-        train_total: f64 = col::TRAIN_TOTAL,
+        train_total: f64,
         /// Mean reconstruction loss on the training pairs.
-        train_reconstruction: f64 = col::TRAIN_RECONSTRUCTION,
+        train_reconstruction: f64,
         /// Mean KL term on the training pairs.
-        train_kl: f64 = col::TRAIN_KL,
+        train_kl: f64,
         /// Mean relation loss on the training pairs.
-        train_relation: f64 = col::TRAIN_RELATION,
+        train_relation: f64,
         /// Mean total loss on the validation pairs.
-        val_total: f64 = col::VAL_TOTAL,
+        val_total: f64,
         /// Mean reconstruction loss on the validation pairs.
-        val_reconstruction: f64 = col::VAL_RECONSTRUCTION,
+        val_reconstruction: f64,
         /// Mean KL term on the validation pairs.
-        val_kl: f64 = col::VAL_KL,
+        val_kl: f64,
         /// Mean relation loss on the validation pairs.
-        val_relation: f64 = col::VAL_RELATION,
+        val_relation: f64,
         /// Mean L1 distance of μ over inclusive validation pairs.
-        l1_inclusive: f64 = col::L1_INCLUSIVE,
+        l1_inclusive: f64,
         /// Mean L1 distance of μ over exclusive validation pairs.
-        l1_exclusive: f64 = col::L1_EXCLUSIVE,
+        l1_exclusive: f64,
         /// Mean L1 distance of μ over independent validation pairs.
-        l1_independent: f64 = col::L1_INDEPENDENT,
+        l1_independent: f64,
         /// Images per second of training.
-        images_per_sec: f64 = col::IMAGES_PER_SEC,
+        images_per_sec: f64,
     }
 }
 
@@ -46,18 +46,24 @@ impl TrainLogRow {
     /// Every measured value with its column name, in column order (for plotting).
     pub fn measures(&self) -> [(&'static str, f64); 12] {
         [
-            (col::TRAIN_TOTAL, self.train_total),
-            (col::TRAIN_RECONSTRUCTION, self.train_reconstruction),
-            (col::TRAIN_KL, self.train_kl),
-            (col::TRAIN_RELATION, self.train_relation),
-            (col::VAL_TOTAL, self.val_total),
-            (col::VAL_RECONSTRUCTION, self.val_reconstruction),
-            (col::VAL_KL, self.val_kl),
-            (col::VAL_RELATION, self.val_relation),
-            (col::L1_INCLUSIVE, self.l1_inclusive),
-            (col::L1_EXCLUSIVE, self.l1_exclusive),
-            (col::L1_INDEPENDENT, self.l1_independent),
-            (col::IMAGES_PER_SEC, self.images_per_sec),
+            (column::<Self>("train_total"), self.train_total),
+            (
+                column::<Self>("train_reconstruction"),
+                self.train_reconstruction,
+            ),
+            (column::<Self>("train_kl"), self.train_kl),
+            (column::<Self>("train_relation"), self.train_relation),
+            (column::<Self>("val_total"), self.val_total),
+            (
+                column::<Self>("val_reconstruction"),
+                self.val_reconstruction,
+            ),
+            (column::<Self>("val_kl"), self.val_kl),
+            (column::<Self>("val_relation"), self.val_relation),
+            (column::<Self>("l1_inclusive"), self.l1_inclusive),
+            (column::<Self>("l1_exclusive"), self.l1_exclusive),
+            (column::<Self>("l1_independent"), self.l1_independent),
+            (column::<Self>("images_per_sec"), self.images_per_sec),
         ]
     }
 }
@@ -70,12 +76,12 @@ table! {
         const PATH = "latents.parquet";
         type Shape = i32;
         /// The image.
-        image_id: u64 = col::IMAGE_ID,
+        image_id: u64,
         /// Posterior mean.
-        mu: Vec<f32> = col::MU,
+        mu: Vec<f32>,
         /// Posterior log-variance.
-        logvar: Vec<f32> = col::LOGVAR,
+        logvar: Vec<f32>,
         /// BLAKE3 hash of the model file that made it.
-        model_hash: String = col::MODEL_HASH,
+        model_hash: String,
     }
 }

@@ -31,7 +31,7 @@ mod task;
 mod topics;
 mod vocabulary;
 
-pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError, col};
+pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError};
 pub use eval_summary::{
     EvalSummary, Intervals, PAPER_DYNAMIC, PAPER_STATIC, Rates, difference_95, dynamic_condition,
     dynamic_condition_sigma, hits, paper_dynamic, wilson_95, with_interval,
@@ -46,7 +46,7 @@ pub use ros::{
     HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,
 };
 pub use symbol_tables::{ClusterLabelRow, PsgRow, SweepTableRow};
-pub use table::Table;
+pub use table::{Table, column};
 pub use table_io::{
     IMAGE_ROWS_PER_GROUP, RowGroup, TableIoError, TableWriter, for_each_batch, read_row_group,
     read_rows, row_groups, table_files, write_rows, write_table,

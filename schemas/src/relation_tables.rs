@@ -2,7 +2,7 @@
 //! relation of every class pair, and materialised image pairs.
 
 use crate::table::table;
-use crate::{Relation, SequenceType, col};
+use crate::{Relation, SequenceType};
 
 table! {
     /// One row of `relations/classes`.
@@ -11,22 +11,22 @@ table! {
         const NAME = "classes";
         const PATH = "relations/classes.parquet";
         /// The image.
-        image_id: u64 = col::IMAGE_ID,
+        image_id: u64,
         /// Its episode.
-        episode_id: String = col::EPISODE_ID,
+        episode_id: String,
         /// Its step.
-        step: u32 = col::STEP,
+        step: u32,
         /// Its subsequent action letters (the class name; empty after the last
         /// primitive).
-        suffix: String = col::SUFFIX,
+        suffix: String,
         /// Class id (index of the suffix in sorted order).
-        class_id: u32 = col::CLASS_ID,
+        class_id: u32,
         /// Its episode's sequence type.
-        sequence_type: SequenceType = col::SEQUENCE_TYPE,
+        sequence_type: SequenceType,
         /// Its position in the demonstration (the step).
-        position: u32 = col::POSITION,
+        position: u32,
         /// Group id (index of (sequence type, position) in sorted order).
-        group_id: u32 = col::GROUP_ID,
+        group_id: u32,
     }
 }
 
@@ -37,17 +37,17 @@ table! {
         const NAME = "class_relations";
         const PATH = "relations/class_relations.parquet";
         /// The first class (class_a ≤ class_b).
-        class_a: u32 = col::CLASS_A,
+        class_a: u32,
         /// The second class.
-        class_b: u32 = col::CLASS_B,
+        class_b: u32,
         /// class_a's suffix.
-        suffix_a: String = col::SUFFIX_A,
+        suffix_a: String,
         /// class_b's suffix.
-        suffix_b: String = col::SUFFIX_B,
+        suffix_b: String,
         /// How the two classes relate.
-        relation: Relation = col::RELATION,
+        relation: Relation,
         /// Unordered image pairs it stands for.
-        image_pairs: u64 = col::IMAGE_PAIRS,
+        image_pairs: u64,
     }
 }
 
@@ -58,10 +58,10 @@ table! {
         const NAME = "pairs";
         const PATH = "relations/pairs.parquet";
         /// The smaller image id.
-        image_a: u64 = col::IMAGE_A,
+        image_a: u64,
         /// The larger image id.
-        image_b: u64 = col::IMAGE_B,
+        image_b: u64,
         /// How the two images relate.
-        relation: Relation = col::RELATION,
+        relation: Relation,
     }
 }

@@ -2,7 +2,6 @@
 //! labels of every k (one row per k and image) and the chosen clustering's PSG (one row
 //! per image).
 
-use crate::col;
 use crate::table::table;
 
 table! {
@@ -12,15 +11,15 @@ table! {
         const NAME = "cluster_sweep";
         const PATH = "clusters/sweep.parquet";
         /// Number of clusters.
-        k: u32 = col::K,
+        k: u32,
         /// K-means inertia (mean squared distance to the nearest centroid).
-        inertia: f64 = col::INERTIA,
+        inertia: f64,
         /// Demonstrations with two images in one cluster.
-        incorrect: u64 = col::INCORRECT,
+        incorrect: u64,
         /// The same as a share of the demonstrations that have images.
-        incorrect_rate: f64 = col::INCORRECT_RATE,
+        incorrect_rate: f64,
         /// H(S_{t+1} | S_t, a) of the demonstrated transitions from images, in bits.
-        transition_entropy_bits: f64 = col::TRANSITION_ENTROPY_BITS,
+        transition_entropy_bits: f64,
     }
 }
 
@@ -31,11 +30,11 @@ table! {
         const NAME = "cluster_labels";
         const PATH = "clusters/labels.parquet";
         /// Number of clusters of that fit.
-        k: u32 = col::K,
+        k: u32,
         /// The image.
-        image_id: u64 = col::IMAGE_ID,
+        image_id: u64,
         /// Its cluster, 0..k.
-        cluster: u32 = col::CLUSTER,
+        cluster: u32,
     }
 }
 
@@ -48,10 +47,10 @@ table! {
         const PATH = "clusters/psg.parquet";
         type Shape = i32;
         /// The image.
-        image_id: u64 = col::IMAGE_ID,
+        image_id: u64,
         /// The most probable cluster.
-        cluster: u32 = col::CLUSTER,
+        cluster: u32,
         /// The posterior, one probability per cluster.
-        psg: Vec<f64> = col::PSG,
+        psg: Vec<f64>,
     }
 }

@@ -22,6 +22,8 @@ pub trait Table: Sized {
     /// What the schema depends on besides the declaration: `()`, or the length of the
     /// table's fixed-size lists (the latent dimension, the number of clusters).
     type Shape: Copy;
+    /// Its column names, in column order: each field's name.
+    const COLUMNS: &'static [&'static str];
     /// The Arrow schema.
     fn schema(shape: Self::Shape) -> SchemaRef;
     /// Rows to a batch.
@@ -146,8 +148,8 @@ fn saturated(n: usize) -> u32 {
     u32::try_from(n).unwrap_or(u32::MAX)
 }
 
-/// Declares a table: the row struct (one field per column, in column order, each with
-/// its column name from [`crate::col`]) and its [`Table`] impl. `type Shape = i32;`
+/// Declares a table: the row struct (one field per column, in column order; a column is
+/// named after its field) and its [`Table`] impl. `type Shape = i32;`
 /// gives the length of its fixed-size list columns at run time; it is `()` otherwise.
 macro_rules! table {
     (
@@ -156,7 +158,7 @@ macro_rules! table {
             const NAME = $table:literal;
             const PATH = $path:literal;
             type Shape = $shape:ty;
-            $( $(#[$field_meta:meta])* $field:ident : $ty:ty = $column:expr ),+ $(,)?
+            $( $(#[$field_meta:meta])* $field:ident : $ty:ty ),+ $(,)?
         }
     ) => {
         $(#[$meta])*
@@ -168,11 +170,12 @@ macro_rules! table {
             const NAME: &'static str = $table;
             const PATH: &'static str = $path;
             type Shape = $shape;
+            const COLUMNS: &'static [&'static str] = &[$(stringify!($field)),+];
 
             fn schema(shape: $shape) -> ::arrow::datatypes::SchemaRef {
                 $crate::table::schema(
                     $table,
-                    vec![$( $crate::table::field::<$ty, $shape>($column, shape) ),+],
+                    vec![$( $crate::table::field::<$ty, $shape>(stringify!($field), shape) ),+],
                 )
             }
 
@@ -182,7 +185,7 @@ macro_rules! table {
             ) -> Result<::arrow::array::RecordBatch, $crate::TableError> {
                 let columns = vec![$(
                     $crate::table::encode::<$ty, $shape>(
-                        $table, $column, shape, rows.iter().map(|r| &r.$field),
+                        $table, stringify!($field), shape, rows.iter().map(|r| &r.$field),
                     )?
                 ),+];
                 $crate::table::batch($table, Self::schema(shape), columns)
@@ -191,11 +194,11 @@ macro_rules! table {
             fn from_batch(
                 batch: &::arrow::array::RecordBatch,
             ) -> Result<Vec<Self>, $crate::TableError> {
-                $( let $field = $crate::table::array::<$ty>(batch, $table, $column)?; )+
+                $( let $field = $crate::table::array::<$ty>(batch, $table, stringify!($field))?; )+
                 (0..batch.num_rows())
                     .map(|row| {
                         Ok(Self {
-                            $( $field: $crate::table::decode::<$ty>($field, $table, $column, row)?, )+
+                            $( $field: $crate::table::decode::<$ty>($field, $table, stringify!($field), row)?, )+
                         })
                     })
                     .collect()
@@ -222,6 +225,16 @@ macro_rules! table {
     };
 }
 pub(crate) use table;
+
+/// The column `name` of table `T`, checked: a name that is not one of its columns is a
+/// bug and stops the program.
+pub fn column<T: Table>(name: &str) -> &'static str {
+    T::COLUMNS
+        .iter()
+        .copied()
+        .find(|c| *c == name)
+        .unwrap_or_else(|| panic!("table {} has no column {name}", T::NAME))
+}
 
 /// Round-trips rows through a batch and a Parquet file, for the tables' tests.
 #[cfg(test)]

@@ -80,7 +80,7 @@ pub const IMAGE_ROWS_PER_GROUP: usize = 64;
 /// no two images share their bytes, so the writer would build a dictionary only to drop
 /// it, and min/max of pixel blobs help no reader.
 fn properties(max_row_group_rows: usize) -> WriterProperties {
-    let pixels = ColumnPath::from(crate::col::DATA);
+    let pixels = ColumnPath::from(crate::table::column::<crate::ImageRow>("data"));
     WriterProperties::builder()
         .set_max_row_group_row_count(Some(max_row_group_rows.max(1)))
         .set_column_dictionary_enabled(pixels.clone(), false)

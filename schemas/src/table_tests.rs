@@ -173,23 +173,20 @@ fn measures_are_named_after_their_columns() {
 
 fn steps_batch(step: UInt32Array, action: StringArray) -> RecordBatch {
     let columns: Vec<(&str, ArrayRef)> = vec![
-        (col::EPISODE_ID, Arc::new(StringArray::from(vec!["e", "e"]))),
-        (col::STEP, Arc::new(step)),
-        (col::ACTION, Arc::new(action)),
+        ("episode_id", Arc::new(StringArray::from(vec!["e", "e"]))),
+        ("step", Arc::new(step)),
+        ("action", Arc::new(action)),
         (
-            col::OBSERVATION,
+            "observation",
             Arc::new(StringArray::from(vec!["symbol", "image"])),
         ),
         (
-            col::SYMBOL,
+            "symbol",
             Arc::new(StringArray::from(vec![Some("s0"), None])),
         ),
+        ("image_id", Arc::new(UInt64Array::from(vec![None, Some(4)]))),
         (
-            col::IMAGE_ID,
-            Arc::new(UInt64Array::from(vec![None, Some(4)])),
-        ),
-        (
-            col::LOG_TIME_NS,
+            "log_time_ns",
             Arc::new(arrow::array::Int64Array::from(vec![1, 2])),
         ),
     ];
@@ -235,11 +232,11 @@ fn a_wrong_column_type_is_named() {
     assert!(err.to_string().contains("source_file"), "{err}");
     // A list column of other items is not read as one.
     let schema = Arc::new(Schema::new(vec![
-        Field::new(col::IMAGE_ID, DataType::UInt64, false),
-        Field::new(col::CLUSTER, DataType::UInt32, false),
+        Field::new("image_id", DataType::UInt64, false),
+        Field::new("cluster", DataType::UInt32, false),
         Field::new(
-            col::PSG,
-            DataType::FixedSizeList(Arc::new(Field::new(col::ITEM, DataType::Float32, false)), 2),
+            "psg",
+            DataType::FixedSizeList(Arc::new(Field::new("item", DataType::Float32, false)), 2),
             false,
         ),
     ]));

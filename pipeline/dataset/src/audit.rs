@@ -10,8 +10,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use unbolt_run::{Input, ParamError, Params, RunDir, Stage, StageContext, layout, write_atomic};
 use unbolt_schemas::{
-    ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, ObservationKind, Relation, StepRow,
-    Symbol, col,
+    ClassRelationRow, ClassRow, EpisodeRow, GroundTruthRow, ImageRow, ObservationKind, Relation,
+    StepRow, Symbol,
 };
 
 use crate::relations::pair_counts;
@@ -144,7 +144,7 @@ fn image_ids(images: &Path) -> Result<HashSet<u64>, DatasetError> {
     let mut ids: HashSet<u64> = HashSet::new();
     for_each_batch(images, |b| -> Result<(), DatasetError> {
         let column = b
-            .column_by_name(col::IMAGE_ID)
+            .column_by_name(unbolt_schemas::column::<ImageRow>("image_id"))
             .and_then(|c| c.as_any().downcast_ref::<arrow::array::UInt64Array>())
             .ok_or_else(|| DatasetError::File {
                 path: images.to_path_buf(),
