@@ -227,13 +227,31 @@ macro_rules! table {
 pub(crate) use table;
 
 /// The column `name` of table `T`, checked: a name that is not one of its columns is a
-/// bug and stops the program.
-pub fn column<T: Table>(name: &str) -> &'static str {
-    T::COLUMNS
-        .iter()
-        .copied()
-        .find(|c| *c == name)
-        .unwrap_or_else(|| panic!("table {} has no column {name}", T::NAME))
+/// bug and stops the program (at compile time in a `const`).
+pub const fn column<T: Table>(name: &str) -> &'static str {
+    let mut i = 0;
+    while i < T::COLUMNS.len() {
+        if same(T::COLUMNS[i], name) {
+            return T::COLUMNS[i];
+        }
+        i += 1;
+    }
+    panic!("the table has no such column")
+}
+
+const fn same(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
 }
 
 /// Round-trips rows through a batch and a Parquet file, for the tables' tests.

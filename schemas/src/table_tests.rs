@@ -298,3 +298,11 @@ fn regression_table_paths_unchanged() {
          clusters/labels.parquet clusters/psg.parquet episodes.parquet"
     );
 }
+
+#[test]
+fn a_column_is_named_after_its_field_and_looked_up_checked() {
+    assert_eq!(StepRow::COLUMNS[1], "step");
+    assert_eq!(column::<ImageRow>("image_id"), "image_id");
+    let missing = std::panic::catch_unwind(|| column::<ImageRow>("imageid"));
+    assert!(missing.is_err());
+}

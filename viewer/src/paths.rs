@@ -2,15 +2,15 @@
 //! blueprints and the tests agree. Timelines that carry a table column are named after
 //! it.
 
-use unbolt_schemas::col;
+use unbolt_schemas::{StepRow, TrainLogRow, column};
 
 /// The step of an episode (0 = the initial reading).
-pub const STEP: &str = col::STEP;
+pub const STEP: &str = column::<StepRow>("step");
 /// The log time of a dataset episode's step (ns).
-pub const LOG_TIME_NS: &str = col::LOG_TIME_NS;
+pub const LOG_TIME_NS: &str = column::<StepRow>("log_time_ns");
 
 /// The training epoch (0 = before training).
-pub const EPOCH: &str = col::EPOCH;
+pub const EPOCH: &str = column::<TrainLogRow>("epoch");
 /// Training: loss terms and L1 distances under `training/<name>`, reconstructions under
 /// `training/reconstruction/<i>/{input,output}`.
 pub const TRAINING: &str = "training";
