@@ -12,6 +12,7 @@ use ndarray::Array2;
 use tch::{Device, nn};
 use unbolt_agent::{AgentError, ExecParams, Ground, Grounding, Policy, run_episode};
 use unbolt_learn::{ArchParams, LoadedModel, Vae};
+use unbolt_run::Check;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::{RgbImage, SimParams, Simulator};
 use unbolt_symbols::{
@@ -50,7 +51,7 @@ fn setup() -> Bench {
     // Operators over 4 clusters fitted on latents of rendered images.
     let mut latents = Vec::new();
     for i in 0..200 {
-        let mut sim = Simulator::start(&SimParams::default(), 5, i).unwrap();
+        let mut sim = Simulator::start(&SimParams::default().checked().unwrap(), 5, i).unwrap();
         if let unbolt_sim::Observation::Image(img) = sim.apply(Primitive::Approach) {
             latents.extend(
                 model
@@ -109,7 +110,7 @@ fn setup() -> Bench {
 fn bench_decide(c: &mut Criterion) {
     tch::set_num_threads(2);
     let b = setup();
-    let mut sim = Simulator::start(&SimParams::default(), 9, 0).unwrap();
+    let mut sim = Simulator::start(&SimParams::default().checked().unwrap(), 9, 0).unwrap();
     let unbolt_sim::Observation::Image(img) = sim.apply(Primitive::Approach) else {
         panic!()
     };
@@ -121,18 +122,16 @@ fn bench_decide(c: &mut Criterion) {
         })
     });
     let mut index = 0;
+    let sim_params = SimParams::default().checked().unwrap();
+    let (exec, planner) = (
+        ExecParams::default().checked().unwrap(),
+        PlannerParams::default().checked().unwrap(),
+    );
     c.bench_function("evaluation_episode_ours_static", |bench| {
         bench.iter(|| {
             index += 1;
-            let mut sim = Simulator::start(&SimParams::default(), 1000, index).unwrap();
-            run_episode(
-                &mut sim,
-                Policy::Ours,
-                Some(&b),
-                &ExecParams::default(),
-                &PlannerParams::default(),
-            )
-            .unwrap()
+            let mut sim = Simulator::start(&sim_params, 1000, index).unwrap();
+            run_episode(&mut sim, Policy::Ours, Some(&b), &exec, &planner).unwrap()
         })
     });
 }

@@ -3,6 +3,7 @@
 //! planning again, and the record of every step.
 
 use ndarray::Array1;
+use unbolt_run::{Check, Checked};
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::Observation;
 use unbolt_symbols::{
@@ -37,7 +38,7 @@ pub(crate) struct Episode<'a> {
     policy: Policy,
     ops: Option<&'a dyn Ground>,
     exec: &'a ExecParams,
-    planner: &'a PlannerParams,
+    planner: &'a Checked<PlannerParams>,
     space: StateSpace,
     goal_symbol: Symbol,
     goal: Array1<f64>,
@@ -61,7 +62,7 @@ impl<'a> Episode<'a> {
         policy: Policy,
         grounder: Option<&'a dyn Ground>,
         exec: &'a ExecParams,
-        planner: &'a PlannerParams,
+        planner: &'a Checked<PlannerParams>,
     ) -> Result<Self, AgentError> {
         let ops = match (policy, grounder) {
             (Policy::Ours, Some(g)) => Some(g),
@@ -285,7 +286,7 @@ impl<'a> Episode<'a> {
     fn make_plan_with(
         &self,
         s: &Array1<f64>,
-        planner: &PlannerParams,
+        planner: &Checked<PlannerParams>,
     ) -> Result<Option<Following>, AgentError> {
         let outcome = plan(
             s.view(),
@@ -386,8 +387,9 @@ impl<'a> Episode<'a> {
         if looping && matches!(self.following, Some(Following::Tree { .. })) {
             let sequence = PlannerParams {
                 mode: SearchMode::BreadthFirst,
-                ..*self.planner
-            };
+                ..**self.planner
+            }
+            .checked()?;
             let fresh = self.make_plan_with(distribution, &sequence)?;
             return Ok(self.adopt(fresh));
         }

@@ -18,6 +18,7 @@
 //! Disassemble for s2), and whether the step budget ran out.
 
 use serde::{Deserialize, Serialize};
+use unbolt_run::Checked;
 use unbolt_schemas::Primitive;
 use unbolt_sim::Simulator;
 
@@ -213,11 +214,9 @@ pub fn run_episode(
     sim: &mut Simulator,
     policy: Policy,
     grounder: Option<&dyn Ground>,
-    exec: &ExecParams,
-    planner: &PlannerParams,
+    exec: &Checked<ExecParams>,
+    planner: &Checked<PlannerParams>,
 ) -> Result<EpisodeTrace, AgentError> {
-    planner.check()?;
-    exec.check()?;
     let mut episode = Episode::new(
         sim.info().episode_id.clone(),
         policy,

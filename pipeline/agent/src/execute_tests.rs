@@ -2,6 +2,7 @@
 
 use std::cell::RefCell;
 use std::collections::VecDeque;
+use unbolt_run::{Check, Checked};
 use unbolt_schemas::Symbol;
 
 use ndarray::{Array1, Array2};
@@ -145,10 +146,18 @@ impl Ground for Scripted {
     }
 }
 
+/// `p`, checked (the tests' parameters are valid).
+fn checked<P: Check>(p: P) -> Checked<P>
+where
+    P::Error: std::fmt::Debug,
+{
+    p.checked().unwrap()
+}
+
 fn sim(ty: StaticType, index: u64) -> Simulator {
     let mut p = SimParams::default();
     p.scenario.static_type = Some(ty);
-    Simulator::start(&p, 77, index).unwrap()
+    Simulator::start(&checked(p), 77, index).unwrap()
 }
 
 #[test]
@@ -224,8 +233,8 @@ fn ami(g: &Scripted, exec: &ExecParams, planner: &PlannerParams) -> EpisodeTrace
         &mut sim(StaticType::Ami, 0),
         Policy::Ours,
         Some(g),
-        exec,
-        planner,
+        &checked(*exec),
+        &checked(*planner),
     )
     .unwrap()
 }
@@ -376,8 +385,8 @@ fn a_loop_that_comes_back_on_a_doubted_state_escalates_the_doubt() {
             &mut sim,
             Policy::Ours,
             Some(&misread()),
-            &exec,
-            &contingent(),
+            &checked(exec),
+            &checked(contingent()),
         )
         .unwrap()
     };
@@ -424,8 +433,8 @@ fn a_failed_insert_doubts_the_reading_at_once() {
             &mut sim(StaticType::Api, 0),
             Policy::Ours,
             Some(&misread),
-            &exec,
-            &PlannerParams::default(),
+            &checked(exec),
+            &checked(PlannerParams::default()),
         )
         .unwrap()
     };
@@ -446,7 +455,7 @@ fn a_failed_insert_doubts_the_reading_at_once() {
 #[test]
 fn the_last_trusted_state_is_never_doubted() {
     let g = scripted(false, &[0]);
-    let (exec, planner) = (ExecParams::default(), PlannerParams::default());
+    let (exec, planner) = (ExecParams::default(), checked(PlannerParams::default()));
     let mut episode = Episode::new("e".into(), Policy::Ours, Some(&g), &exec, &planner).unwrap();
     assert!(episode.doubt_for_test(0), "c0 of two clusters");
     assert!(!episode.doubt_for_test(0), "c0 again");
@@ -488,7 +497,7 @@ fn what_an_episode_shows_updates_its_transition_model() {
     // twice, with w = 0.25 the row is (e_c1 + 0.25·2·e_c0) / (1 + 0.25·2).
     let g = scripted(false, &[0]);
     let exec = ExecParams::default();
-    let planner = PlannerParams::default();
+    let planner = checked(PlannerParams::default());
     let mut episode = Episode::new("e".into(), Policy::Ours, Some(&g), &exec, &planner).unwrap();
     let space = g.operators.space();
     let c0 = space.one_hot(0);
@@ -517,8 +526,8 @@ fn a_state_with_no_demonstrated_way_out_ends_with_no_plan() {
         &mut sim(StaticType::Ai, 1),
         Policy::Ours,
         Some(&g),
-        &ExecParams::default(),
-        &PlannerParams::default(),
+        &checked(ExecParams::default()),
+        &checked(PlannerParams::default()),
     )
     .unwrap();
     assert!(t.no_plan && !t.success);
@@ -532,8 +541,8 @@ fn the_baseline_never_looks() {
             &mut sim(t, 2),
             policy,
             None,
-            &ExecParams::default(),
-            &PlannerParams::default(),
+            &checked(ExecParams::default()),
+            &checked(PlannerParams::default()),
         )
     };
     let ai = run(StaticType::Ai, Policy::Baseline).unwrap();

@@ -209,7 +209,7 @@ pub(crate) fn simulate_into(
     episodes: u64,
     per_file: u32,
     seed: u64,
-) -> unbolt_sim::SimParams {
+) -> unbolt_run::Checked<unbolt_sim::SimParams> {
     let sim = unbolt_sim::SimParams {
         recorder: unbolt_sim::RecorderParams {
             episodes_per_file: per_file,
@@ -227,7 +227,7 @@ pub(crate) fn simulate_into(
         topics: Topics::default(),
     };
     // The simulator the demonstrations come from (the covering blocks included).
-    let demonstrations = simulate.demonstration_sim();
+    let demonstrations = simulate.demonstration_sim().unwrap();
     let bar = ProgressBar::hidden();
     let stage = unbolt_sim::Simulate::new(simulate, &bar);
     unbolt_run::run(&RunDir::new(run), &stage, &RunOptions::new("t", "")).unwrap();

@@ -83,9 +83,11 @@ params! {
     }
 }
 
-impl ExecParams {
+impl unbolt_run::Check for ExecParams {
+    type Error = unbolt_run::ParamError;
+
     /// Validates the values.
-    pub fn check(&self) -> Result<(), unbolt_run::ParamError> {
+    fn check(&self) -> Result<(), unbolt_run::ParamError> {
         unbolt_run::ensure(self.step_budget > 0, "execute.step_budget", || {
             "must be at least 1 (Approach is a primitive)".into()
         })?;

@@ -9,6 +9,7 @@
 
 mod artifact;
 mod atomic;
+mod checked;
 mod commit;
 mod hash;
 pub mod layout;
@@ -23,6 +24,7 @@ pub use artifact::{
     ArtifactError, read_json, read_table, write_json, write_table, write_table_with_metadata,
 };
 pub use atomic::{AtomicFile, replace_dir, sync_tree, write_atomic};
+pub use checked::{Check, Checked};
 pub use commit::{FAULT_COMMIT_FAIL, FAULT_COMMIT_PAUSE, FAULT_COMMIT_STEP};
 pub use hash::hash_path;
 pub use layout::Artifact;

@@ -3,6 +3,7 @@
 
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use unbolt_run::Checked;
 use unbolt_schemas::{Primitive, SequenceType, Symbol};
 
 use crate::SimError;
@@ -73,9 +74,8 @@ pub struct Simulator {
 }
 
 impl Simulator {
-    /// Starts episode `index` under `seed`, at s0. The parameters are validated first.
-    pub fn start(params: &SimParams, seed: u64, index: u64) -> Result<Self, SimError> {
-        params.check()?;
+    /// Starts episode `index` under `seed`, at s0.
+    pub fn start(params: &Checked<SimParams>, seed: u64, index: u64) -> Result<Self, SimError> {
         let setup = setup_episode(params, seed, index);
         let kind = params.scenario.kind;
         let info = EpisodeInfo {
@@ -91,7 +91,7 @@ impl Simulator {
             requested_type: setup.requested_type,
         };
         Ok(Self {
-            params: params.clone(),
+            params: SimParams::clone(params),
             info,
             world: setup.world,
             scene: setup.scene,
@@ -237,7 +237,11 @@ impl EpisodeLog {
 
 /// Runs the expert on episode `index` under `seed` until the bolt is removed or
 /// `max_actions` primitives have been applied.
-pub fn demonstrate(params: &SimParams, seed: u64, index: u64) -> Result<EpisodeLog, SimError> {
+pub fn demonstrate(
+    params: &Checked<SimParams>,
+    seed: u64,
+    index: u64,
+) -> Result<EpisodeLog, SimError> {
     let mut sim = Simulator::start(params, seed, index)?;
     let mut steps = vec![StepLog {
         step: 0,
@@ -265,6 +269,11 @@ pub fn demonstrate(params: &SimParams, seed: u64, index: u64) -> Result<EpisodeL
 mod tests {
     use super::*;
     use std::collections::BTreeMap;
+    use unbolt_run::Check;
+
+    fn checked(params: &SimParams) -> Checked<SimParams> {
+        params.clone().checked().unwrap()
+    }
 
     #[test]
     fn static_types_give_their_sequences() {
@@ -280,7 +289,7 @@ mod tests {
         ] {
             params.scenario.static_type = Some(ty);
             for index in 0..40 {
-                let log = demonstrate(&params, 5, index).unwrap();
+                let log = demonstrate(&checked(&params), 5, index).unwrap();
                 assert_eq!(
                     log.sequence_type().to_string(),
                     expected,
@@ -294,7 +303,7 @@ mod tests {
     #[test]
     fn observations_follow_table_1() {
         let params = SimParams::default();
-        let log = demonstrate(&params, 11, 3).unwrap();
+        let log = demonstrate(&checked(&params), 11, 3).unwrap();
         assert_eq!(log.steps[0].observation, Observation::Symbol(Symbol::S0));
         for pair in log.steps.windows(2) {
             let after = &pair[1];
@@ -324,7 +333,7 @@ mod tests {
         let n = 600;
         let mut counts: BTreeMap<String, usize> = BTreeMap::new();
         for index in 0..n {
-            let log = demonstrate(&params, 0, index).unwrap();
+            let log = demonstrate(&checked(&params), 0, index).unwrap();
             assert!(
                 log.completed(),
                 "static episodes always finish: {}",
@@ -352,12 +361,12 @@ mod tests {
     fn the_same_seed_and_index_replay_exactly() {
         let params = SimParams::default();
         assert_eq!(
-            demonstrate(&params, 42, 7).unwrap(),
-            demonstrate(&params, 42, 7).unwrap()
+            demonstrate(&checked(&params), 42, 7).unwrap(),
+            demonstrate(&checked(&params), 42, 7).unwrap()
         );
         assert_ne!(
-            demonstrate(&params, 42, 7).unwrap().steps,
-            demonstrate(&params, 42, 8).unwrap().steps
+            demonstrate(&checked(&params), 42, 7).unwrap().steps,
+            demonstrate(&checked(&params), 42, 8).unwrap().steps
         );
     }
 }

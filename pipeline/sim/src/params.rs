@@ -278,9 +278,11 @@ fn ensure(ok: bool, name: &'static str, reason: impl FnOnce() -> String) -> Resu
     }
 }
 
-impl SimParams {
+impl unbolt_run::Check for SimParams {
+    type Error = SimError;
+
     /// Validates every value; the error names the parameter and the problem.
-    pub fn check(&self) -> Result<(), SimError> {
+    fn check(&self) -> Result<(), SimError> {
         self.world.check()?;
         self.primitives.check()?;
         self.camera.check()?;
@@ -411,6 +413,7 @@ impl RecorderParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use unbolt_run::Check;
 
     #[test]
     fn choice_names_are_the_config_names() {

@@ -10,7 +10,8 @@ use indicatif::ProgressBar;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use unbolt_run::{
-    ArtifactError, Input, ParamError, Params, ShardRun, Sharding, Stage, StageContext, layout,
+    ArtifactError, Check, Checked, Input, ParamError, Params, ShardRun, Sharding, Stage,
+    StageContext, layout,
 };
 use unbolt_schemas::Topics;
 
@@ -78,7 +79,7 @@ pub struct SimulateConfig {
 
 impl Params for SimulateConfig {
     fn check(&self) -> Result<(), ParamError> {
-        self.sim.check().map_err(|e| match e {
+        unbolt_run::Check::check(&self.sim).map_err(|e| match e {
             SimError::Param { name, reason } => ParamError::new(format!("sim.{name}"), reason),
             other => ParamError::new("sim", other.to_string()),
         })?;
@@ -96,11 +97,11 @@ impl Params for SimulateConfig {
 
 impl SimulateConfig {
     /// The simulator the demonstrations are drawn from: `sim` with the covering blocks
-    /// of `simulate.covering_block_share`.
-    pub fn demonstration_sim(&self) -> SimParams {
+    /// of `simulate.covering_block_share`, checked.
+    pub fn demonstration_sim(&self) -> Result<Checked<SimParams>, SimError> {
         let mut sim = self.sim.clone();
         sim.scenario.covering_block_share = self.simulate.covering_block_share;
-        sim
+        sim.checked()
     }
 }
 
@@ -224,7 +225,7 @@ impl Stage for Simulate<'_> {
         if let Some(Sharding::Gather { .. }) = self.sharding {
             return self.gather(ctx);
         }
-        let (sim, params) = (&self.params.demonstration_sim(), &self.params.simulate);
+        let (sim, params) = (&self.params.demonstration_sim()?, &self.params.simulate);
         let episodes = self.episodes()?;
         self.progress.set_length(episodes.end - episodes.start);
         let raw = ctx.output(RAW_DIR)?;

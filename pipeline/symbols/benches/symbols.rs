@@ -15,6 +15,7 @@ use ndarray::{Array1, Array2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_xoshiro::Xoshiro256Plus;
+use unbolt_run::Check;
 use unbolt_schemas::Vocabulary;
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_symbols::{
@@ -215,7 +216,9 @@ fn bench_plan(c: &mut Criterion) {
                 goal_epsilon: 1e-9,
                 mode,
                 ..PlannerParams::default()
-            };
+            }
+            .checked()
+            .unwrap();
             let once = || plan(start.view(), goal.view(), &mats, m.space.bottom(), &params);
             // Median and p99 of single calls, which criterion's mean does not give.
             if !selected(&format!("{name}/{depth}")) {

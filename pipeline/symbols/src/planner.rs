@@ -19,6 +19,7 @@
 
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
+use unbolt_run::Checked;
 use unbolt_schemas::params;
 
 use ndarray::{Array1, Array2, ArrayView1};
@@ -147,9 +148,11 @@ params! {
     }
 }
 
-impl PlannerParams {
+impl unbolt_run::Check for PlannerParams {
+    type Error = SymbolsError;
+
     /// Validates the values.
-    pub fn check(&self) -> Result<(), SymbolsError> {
+    fn check(&self) -> Result<(), SymbolsError> {
         let bad = |name, reason: String| Err(SymbolsError::Param { name, reason });
         if self.max_depth == 0 || self.max_depth > 20 {
             return bad(
@@ -181,7 +184,9 @@ impl PlannerParams {
         }
         Ok(())
     }
+}
 
+impl PlannerParams {
     /// The deviation of `observed` from `predicted` by the configured test, and whether
     /// it calls for a new plan.
     pub fn deviation(
@@ -352,9 +357,8 @@ pub fn plan(
     goal: ArrayView1<f64>,
     actions: &[(Primitive, &Array2<f64>)],
     bottom: usize,
-    params: &PlannerParams,
+    params: &Checked<PlannerParams>,
 ) -> Result<PlanOutcome, SymbolsError> {
-    params.check()?;
     if params.mode == SearchMode::Contingent {
         let policy = plan_contingent(start, goal, actions, bottom, params);
         return Ok(if policy.root.is_none() && !policy.meets_goal {
@@ -454,6 +458,7 @@ mod tests {
     use super::*;
     use Primitive::*;
     use ndarray::array;
+    use unbolt_run::Check;
 
     #[test]
     fn kl_edge_cases() {
@@ -492,7 +497,14 @@ mod tests {
             goal_epsilon: 0.2,
             ..PlannerParams::default()
         };
-        plan(start.view(), goal.view(), &refs, 4, &params).unwrap()
+        plan(
+            start.view(),
+            goal.view(),
+            &refs,
+            4,
+            &params.checked().unwrap(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -558,8 +570,14 @@ mod tests {
         let refs: Vec<(Primitive, &Array2<f64>)> = ms.iter().map(|(a, p)| (*a, p)).collect();
         let goal = array![0.0, 0.0, 0.0, 1.0, 0.0];
         let start = array![1.0, 0.0, 0.0, 0.0, 0.0];
-        let PlanOutcome::Plan(p) = plan(start.view(), goal.view(), &refs, 4, &no_prune).unwrap()
-        else {
+        let PlanOutcome::Plan(p) = plan(
+            start.view(),
+            goal.view(),
+            &refs,
+            4,
+            &no_prune.checked().unwrap(),
+        )
+        .unwrap() else {
             panic!()
         };
         assert_eq!(p.actions, [Mate, Insert]);

@@ -7,12 +7,14 @@ use std::ops::Range;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::{Deserialize, Serialize};
+use unbolt_params::ExecParams;
 use unbolt_run::layout::{self, Artifact};
+use unbolt_run::{Check, Checked, ParamError};
 use unbolt_schemas::EvalEpisodeRow;
 use unbolt_sim::{ScenarioKind, SimParams, Simulator};
-use unbolt_symbols::{Operators, operators_for_k};
+use unbolt_symbols::{Operators, PlannerParams, operators_for_k};
 
-use super::{EvalConfig, EvaluateStage, TraceHook};
+use super::{EvalConfig, EvaluateStage, TraceHook, sim_param_error};
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, Policy, run_episode};
 use crate::grounding::Grounder;
@@ -85,7 +87,11 @@ pub enum OperatorsFor {
 #[derive(Debug, Clone)]
 pub struct Condition {
     /// The simulator's parameters.
-    pub sim: SimParams,
+    pub sim: Checked<SimParams>,
+    /// How episodes are executed.
+    pub execute: Checked<ExecParams>,
+    /// How ours plans.
+    pub plan: Checked<PlannerParams>,
     /// The episode indices (with `evaluate.seed`, what each episode is).
     pub episodes: Range<u64>,
     /// The rows' condition.
@@ -108,20 +114,41 @@ impl EvalConfig {
         sim
     }
 
-    /// What the experiment runs, in order.
-    pub fn conditions(&self) -> Vec<Condition> {
+    /// What the experiment runs, in order, with every condition's parameters checked
+    /// (the error names the key).
+    pub fn conditions(&self) -> Result<Vec<Condition>, ParamError> {
+        let execute = self.execute.checked()?;
+        let plan = self
+            .plan
+            .checked()
+            .map_err(|e| e.into_param_error("plan"))?;
+        let condition = |sim: SimParams, episodes, label, policies, operators| {
+            Ok(Condition {
+                sim: sim.checked().map_err(sim_param_error)?,
+                execute: execute.clone(),
+                plan: plan.clone(),
+                episodes,
+                label,
+                policies,
+                operators,
+            })
+        };
         let e = &self.evaluate;
-        let static_condition = |n: usize, policies, operators| Condition {
-            sim: self.sim_for(ScenarioKind::Static),
-            episodes: 0..n as u64,
-            label: Label::RequestedType,
-            policies,
-            operators,
+        let static_condition = |n: usize, policies, operators| {
+            condition(
+                self.sim_for(ScenarioKind::Static),
+                0..n as u64,
+                Label::RequestedType,
+                policies,
+                operators,
+            )
         };
         match self.experiment {
-            Experiment::Static => {
-                vec![static_condition(e.static_episodes, BOTH, OperatorsFor::Run)]
-            }
+            Experiment::Static => Ok(vec![static_condition(
+                e.static_episodes,
+                BOTH,
+                OperatorsFor::Run,
+            )?]),
             Experiment::KSweep => e
                 .k_sweep
                 .iter()
@@ -142,13 +169,13 @@ impl EvalConfig {
                     .map(|(i, (kind, sigma))| {
                         let mut sim = self.sim_for(kind);
                         sim.scenario.sigma_mm = sigma;
-                        Condition {
+                        condition(
                             sim,
-                            episodes: i * n..(i + 1) * n,
-                            label: Label::Fixed(format!("{sigma}")),
-                            policies: BOTH,
-                            operators: OperatorsFor::Run,
-                        }
+                            i * n..(i + 1) * n,
+                            Label::Fixed(format!("{sigma}")),
+                            BOTH,
+                            OperatorsFor::Run,
+                        )
                     })
                     .collect()
             }
@@ -412,7 +439,13 @@ fn episode_row(
         Label::Fixed(label) => label.clone(),
     };
     let ground = Some(grounder as &dyn crate::Ground);
-    let trace = run_episode(&mut sim, policy, ground, &p.execute, &p.plan)?;
+    let trace = run_episode(
+        &mut sim,
+        policy,
+        ground,
+        &condition.execute,
+        &condition.plan,
+    )?;
     let k = match policy {
         Policy::Ours => {
             if let Some(hook) = hook {
@@ -444,7 +477,7 @@ mod tests {
             obstacle_sigmas_mm: vec![5.0],
             ..EvalParams::default()
         };
-        let c = config(Experiment::Static, e.clone()).conditions();
+        let c = config(Experiment::Static, e.clone()).conditions().unwrap();
         assert_eq!(c.len(), 1);
         assert_eq!(c[0].episodes, 0..5);
         assert_eq!(c[0].policies, [Policy::Ours, Policy::Baseline]);
@@ -455,7 +488,7 @@ mod tests {
         assert_eq!(c[0].sim.scenario.kind, ScenarioKind::Static);
         assert_eq!(c[0].sim.scenario.static_type, None);
 
-        let c = config(Experiment::KSweep, e.clone()).conditions();
+        let c = config(Experiment::KSweep, e.clone()).conditions().unwrap();
         let ks: Vec<_> = c
             .iter()
             .map(|c| (c.operators, c.episodes.clone()))
@@ -463,7 +496,7 @@ mod tests {
         assert_eq!(ks, [(OperatorsFor::K(4), 0..3), (OperatorsFor::K(2), 0..3)]);
         assert!(c.iter().all(|c| c.policies == [Policy::Ours]));
 
-        let c = config(Experiment::Dynamic, e).conditions();
+        let c = config(Experiment::Dynamic, e).conditions().unwrap();
         let got: Vec<_> = c
             .iter()
             .map(|c| {
@@ -498,7 +531,7 @@ mod tests {
             obstacle_sigmas_mm: vec![5.0],
             ..EvalParams::default()
         };
-        let all = config(Experiment::Dynamic, e).conditions();
+        let all = config(Experiment::Dynamic, e).conditions().unwrap();
         let parts: Vec<Vec<(f64, std::ops::Range<u64>)>> = unbolt_run::Shard::all(5)
             .map(|s| {
                 shard_of(all.clone(), s)

@@ -58,7 +58,7 @@ pub struct EvalConfig {
 }
 
 /// A simulator parameter's error, named by its config key.
-fn sim_param_error(e: SimError) -> ParamError {
+pub(crate) fn sim_param_error(e: SimError) -> ParamError {
     match e {
         SimError::Param { name, reason } => ParamError::new(format!("sim.{name}"), reason),
         other => ParamError::new("sim", other.to_string()),
@@ -68,15 +68,10 @@ fn sim_param_error(e: SimError) -> ParamError {
 impl Params for EvalConfig {
     fn check(&self) -> Result<(), ParamError> {
         self.evaluate.check()?;
-        self.execute.check()?;
-        self.plan.check().map_err(|e| e.into_param_error("plan"))?;
         self.gmm
             .check()
             .map_err(|e| e.into_param_error("cluster.gmm"))?;
-        for condition in self.conditions() {
-            condition.sim.check().map_err(sim_param_error)?;
-        }
-        Ok(())
+        self.conditions().map(|_| ())
     }
 }
 
@@ -128,9 +123,9 @@ impl<'a> EvaluateStage<'a> {
     /// The rows: the episodes run here (all, or a shard's), or the shards' joined.
     fn rows(&self, ctx: &StageContext) -> Result<Vec<EvalEpisodeRow>, AgentError> {
         match self.sharding {
-            None => self.run_conditions(&self.params.conditions()),
+            None => self.run_conditions(&self.params.conditions()?),
             Some(Sharding::Part(shard)) => {
-                let conditions = experiments::shard_of(self.params.conditions(), shard)?;
+                let conditions = experiments::shard_of(self.params.conditions()?, shard)?;
                 self.run_conditions(&conditions)
             }
             Some(Sharding::Gather { .. }) => {

@@ -7,7 +7,7 @@ use anyhow::Context;
 use unbolt_agent::{
     EpisodeTrace, EvalConfig, EvalSummary, EvaluateStage, Experiment, Grounder, Policy, run_episode,
 };
-use unbolt_run::{RunDir, layout};
+use unbolt_run::{Check, RunDir, layout};
 use unbolt_schemas::{ImageRow, Table, for_each_batch};
 use unbolt_sim::Simulator;
 use unbolt_symbols::{PlanOutcome, plan as plan_search};
@@ -52,6 +52,10 @@ fn load_grounder(run: &RunDir, config: &Config) -> anyhow::Result<Grounder> {
 
 /// `unbolt plan`: grounds one image and prints the plan with each prediction.
 pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Result<()> {
+    let planner = config
+        .plan
+        .checked()
+        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
     if let Some(path) = &args.json {
         unbolt::stages::check_output_file(path, "--json")?;
     }
@@ -80,7 +84,7 @@ pub fn plan(global: &GlobalArgs, config: &Config, args: &PlanArgs) -> anyhow::Re
         goal.view(),
         &ops.transitions(),
         space.bottom(),
-        &config.plan,
+        &planner,
     )?;
     print_plan(&outcome, goal_symbol, names);
     if let Some(path) = &args.json {
@@ -214,18 +218,14 @@ fn print_plan(outcome: &PlanOutcome, goal_symbol: impl std::fmt::Display, names:
 
 /// `unbolt execute`: one closed-loop episode, its trace printed.
 pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyhow::Result<()> {
-    config
-        .execute
-        .check()
-        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
-    config
-        .plan
-        .check()
-        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
-    config
+    let bad_config = |e: anyhow::Error| unbolt::exit::bad_config(e);
+    let exec = config.execute.checked().map_err(|e| bad_config(e.into()))?;
+    let planner = config.plan.checked().map_err(|e| bad_config(e.into()))?;
+    let sim_params = config
         .sim
-        .check()
-        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
+        .clone()
+        .checked()
+        .map_err(|e| bad_config(e.into()))?;
     if let Some(path) = &args.json {
         unbolt::stages::check_output_file(path, "--json")?;
     }
@@ -239,14 +239,14 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         Policy::Ours => Some(load_grounder(&run, config)?),
         Policy::Baseline => None,
     };
-    let mut sim = Simulator::start(&config.sim, config.evaluate.seed, args.index)
+    let mut sim = Simulator::start(&sim_params, config.evaluate.seed, args.index)
         .map_err(|e| unbolt::exit::classified(e, "starting the simulated cell"))?;
     let trace = run_episode(
         &mut sim,
         policy,
         grounder.as_ref().map(|g| g as &dyn unbolt_agent::Ground),
-        &config.execute,
-        &config.plan,
+        &exec,
+        &planner,
     )?;
     let names = grounder
         .as_ref()
