@@ -14,6 +14,7 @@ mod cells;
 mod columns;
 mod eval_summary;
 mod eval_tables;
+mod image_prep;
 mod learn_tables;
 mod markdown;
 mod params;
@@ -37,6 +38,7 @@ pub use eval_summary::{
     dynamic_condition_sigma, hits, paper_dynamic, wilson_95, with_interval,
 };
 pub use eval_tables::EvalEpisodeRow;
+pub use image_prep::ImagePrep;
 pub use learn_tables::{LatentRow, TrainLogRow};
 pub use markdown::MarkdownTable;
 pub use params::{Documented, FieldDoc};

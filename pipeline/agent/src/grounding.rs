@@ -81,7 +81,7 @@ impl Grounder {
         let model_dir = run.path(MODEL_DIR);
         let model = load_model(&model_dir, device)?;
         operators.check_encoder(&model.hash, &model_dir)?;
-        let recorded = model.data.as_ref().map(|d| d.image.clone());
+        let recorded = model.data.as_ref().and_then(|d| d.image);
         let prep = image_prep(run, recorded)?;
         Ok(Self {
             model,
@@ -145,25 +145,14 @@ impl Grounder {
 /// (`data.image` in `model/config.json`), so that a dataset ingested again with another
 /// crop after training does not change what grounding does; the ingest stage's record
 /// for models trained before they recorded it.
-fn image_prep(run: &RunDir, recorded: Option<serde_json::Value>) -> Result<ImagePrep, AgentError> {
-    let bad = |path: &std::path::Path, problem: String| AgentError::Run {
-        path: path.to_path_buf(),
-        problem,
-    };
-    let (image, path) = match recorded {
-        Some(image) if !image.is_null() => {
-            (image, run.path(MODEL_DIR).join(unbolt_learn::CONFIG_FILE))
-        }
-        _ => {
-            let path = run.manifest_path(unbolt_run::layout::stage::INGEST);
-            let image = unbolt_learn::dataset_image_prep(run)?.ok_or_else(|| {
-                bad(&path, "is missing: the model does not record its image preparation, and the ingest stage's record is gone (run `unbolt ingest`)".into())
-            })?;
-            (image, path)
-        }
-    };
-    serde_json::from_value(image)
-        .map_err(|e| bad(&path, format!("has no usable image preparation: {e}")))
+fn image_prep(run: &RunDir, recorded: Option<ImagePrep>) -> Result<ImagePrep, AgentError> {
+    if let Some(prep) = recorded {
+        return Ok(prep);
+    }
+    unbolt_learn::dataset_image_prep(run)?.ok_or_else(|| AgentError::Run {
+        path: run.manifest_path(unbolt_run::layout::stage::INGEST),
+        problem: "is missing: the model does not record its image preparation, and the ingest stage's record is gone (run `unbolt ingest`)".into(),
+    })
 }
 
 #[cfg(test)]
@@ -194,7 +183,10 @@ mod tests {
     fn the_image_preparation_is_the_models_own_record() {
         let dir = tempfile::tempdir().unwrap();
         let run = RunDir::new(dir.path());
-        let recorded = serde_json::json!({ "crop_px": 48, "resize_px": 32 });
+        let recorded = ImagePrep {
+            crop_px: Some(48),
+            resize_px: Some(32),
+        };
         ingest_recorded_crop(&run, 40);
         let prep = image_prep(&run, Some(recorded)).unwrap();
         assert_eq!((prep.crop_px, prep.resize_px), (Some(48), Some(32)));

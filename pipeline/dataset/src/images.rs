@@ -5,16 +5,7 @@
 use image::{RgbImage, imageops};
 use unbolt_schemas::{CompressedImageMsg, ImageMsg};
 
-unbolt_schemas::params! {
-    /// What to do to every image after decoding (the `[ingest.image]` config table).
-    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub struct ImagePrep {
-        /// Crop a centred square of this many pixels first (none: no crop).
-        pub crop_px: Option<u32> = None,
-        /// Then resize to this square size (triangle filter; none: no resize).
-        pub resize_px: Option<u32> = None,
-    }
-}
+pub use unbolt_schemas::ImagePrep;
 
 /// Why a camera message is not a usable image.
 #[derive(Debug, thiserror::Error)]

@@ -89,18 +89,13 @@ impl LoadedModel {
         run: &unbolt_run::RunDir,
         model_dir: &Path,
     ) -> Result<(), LearnError> {
-        let Some(trained) = self
-            .data
-            .as_ref()
-            .map(|d| &d.image)
-            .filter(|i| !i.is_null())
-        else {
+        let Some(trained) = self.data.as_ref().and_then(|d| d.image) else {
             return Ok(());
         };
         let Some(now) = crate::train::dataset_image_prep(run)? else {
             return Ok(());
         };
-        if &now == trained {
+        if now == trained {
             return Ok(());
         }
         Err(LearnError::OtherImagePrep {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::nn;
 use unbolt_run::{ArtifactError, write_atomic};
-use unbolt_schemas::{TrainLogRow, read_rows};
+use unbolt_schemas::{ImagePrep, TrainLogRow, read_rows};
 
 use crate::LearnError;
 use crate::train::TrainParams;
@@ -47,8 +47,9 @@ pub(crate) struct ModelFiles<'a> {
 pub struct DataRecord {
     /// Input path → content hash.
     pub inputs: BTreeMap<String, String>,
-    /// `ingest.image` as the dataset was made with.
-    pub image: serde_json::Value,
+    /// `ingest.image` as the dataset was made with (none when the run directory had no
+    /// ingest record, as in tests that write the tables directly).
+    pub image: Option<ImagePrep>,
 }
 
 impl ModelFiles<'_> {

@@ -18,7 +18,7 @@ use std::time::Instant;
 use indicatif::ProgressBar;
 use serde::Serialize;
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
-use unbolt_schemas::{ClassRelationRow, ClassRow, TrainLogRow, read_rows};
+use unbolt_schemas::{ClassRelationRow, ClassRow, ImagePrep, TrainLogRow, read_rows};
 
 use crate::LearnError;
 use crate::data::ImageSet;
@@ -154,20 +154,27 @@ fn load_split(
 
 /// The image preparation the run directory's dataset was made with (`ingest.image` in
 /// the ingest stage's record); none when it has no such record.
-pub fn dataset_image_prep(
-    run: &unbolt_run::RunDir,
-) -> Result<Option<serde_json::Value>, LearnError> {
-    Ok(run
-        .manifest(layout::stage::INGEST)?
-        .and_then(|m| m.config.get("ingest")?.get("image").cloned()))
+pub fn dataset_image_prep(run: &unbolt_run::RunDir) -> Result<Option<ImagePrep>, LearnError> {
+    let Some(manifest) = run.manifest(layout::stage::INGEST)? else {
+        return Ok(None);
+    };
+    let Some(image) = manifest.config.get("ingest").and_then(|i| i.get("image")) else {
+        return Ok(None);
+    };
+    let prep = serde_json::from_value(image.clone()).map_err(|source| {
+        unbolt_run::ArtifactError::Json {
+            path: run.manifest_path(layout::stage::INGEST),
+            source,
+        }
+    })?;
+    Ok(Some(prep))
 }
 
 /// What the model is trained on: the inputs' hashes, and the image preparation from the
 /// ingest stage's record (null when the run directory has none, as in tests that write
 /// the tables directly).
 fn data_record(ctx: &StageContext) -> Result<DataRecord, LearnError> {
-    let image = dataset_image_prep(&unbolt_run::RunDir::new(ctx.input("")))?
-        .unwrap_or(serde_json::Value::Null);
+    let image = dataset_image_prep(&unbolt_run::RunDir::new(ctx.input("")))?;
     Ok(DataRecord {
         inputs: ctx.input_hashes().clone(),
         image,
