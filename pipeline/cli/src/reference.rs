@@ -131,12 +131,10 @@ mod tests {
                 .iter()
                 .map(move |f| (format!("{name}.{}", f.key), f.ty))
         }) {
-            // Optional keys are unset by default, nested tables have their own section;
-            // the scenario's covering share is not a key of its own (simulate's is).
+            // Optional keys are unset by default, nested tables have their own section.
             let known = keys.contains(&key)
                 || ty.starts_with("Option<")
-                || tables().iter().any(|(name, _)| *name == key)
-                || key == "sim.scenario.covering_block_share";
+                || tables().iter().any(|(name, _)| *name == key);
             assert!(known, "{key} is documented but not a key of the config");
         }
     }

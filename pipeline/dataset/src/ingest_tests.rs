@@ -209,7 +209,7 @@ pub(crate) fn simulate_into(
     episodes: u64,
     per_file: u32,
     seed: u64,
-) -> unbolt_run::Checked<unbolt_sim::SimParams> {
+) -> unbolt_sim::Demonstrations {
     let sim = unbolt_sim::SimParams {
         recorder: unbolt_sim::RecorderParams {
             episodes_per_file: per_file,
@@ -227,7 +227,7 @@ pub(crate) fn simulate_into(
         topics: Topics::default(),
     };
     // The simulator the demonstrations come from (the covering blocks included).
-    let demonstrations = simulate.demonstration_sim().unwrap();
+    let demonstrations = simulate.demonstrations().unwrap();
     let bar = ProgressBar::hidden();
     let stage = unbolt_sim::Simulate::new(simulate, &bar);
     unbolt_run::run(&RunDir::new(run), &stage, &RunOptions::new("t", "")).unwrap();
@@ -270,7 +270,7 @@ fn simulated_bags_round_trip_into_the_tables() {
     let images = read_rows::<ImageRow>(&run.path().join("dataset/images")).unwrap();
     assert_eq!(episodes.len(), 12);
     for (i, e) in episodes.iter().enumerate() {
-        let log = unbolt_sim::demonstrate(&sim, 4, i as u64).unwrap();
+        let log = sim.demonstrate(4, i as u64).unwrap();
         assert_eq!(e.episode_id, log.info.episode_id);
         assert_eq!(e.sequence_type, log.sequence_type());
         assert_eq!(e.num_steps as usize, log.steps.len());

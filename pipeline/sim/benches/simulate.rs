@@ -23,7 +23,7 @@ fn simulate_and_record(params: &SimParams) -> usize {
     .unwrap();
     let checked = unbolt_run::Check::checked(params.clone()).unwrap();
     for i in 0..EPISODES {
-        let log = demonstrate(&checked, 0, i).unwrap();
+        let log = demonstrate(&checked, 0.0, 0, i).unwrap();
         rec.write_episode(&log, 1_000_000_000_000 + i * 120_000_000_000)
             .unwrap();
     }

@@ -10,7 +10,9 @@ use crate::SimError;
 use crate::expert::expert_action;
 use crate::params::{ScenarioKind, SimParams, StaticType};
 use crate::render::{RgbImage, render};
-use crate::scenario::{Scene, Stream, episode_rng, setup_episode};
+use crate::scenario::{
+    EpisodeSetup, Scene, Stream, episode_rng, setup_demonstration, setup_episode,
+};
 use crate::world::{Obstacle, Vec2, World, sub};
 
 /// What identifies an episode and how it was made.
@@ -74,9 +76,30 @@ pub struct Simulator {
 }
 
 impl Simulator {
-    /// Starts episode `index` under `seed`, at s0.
+    /// Starts episode `index` under `seed`, at s0, as evaluation draws it.
     pub fn start(params: &Checked<SimParams>, seed: u64, index: u64) -> Result<Self, SimError> {
-        let setup = setup_episode(params, seed, index);
+        Self::start_drawn(params, setup_episode(params, seed, index), seed, index)
+    }
+
+    /// Starts episode `index` under `seed`, at s0, as the demonstrations draw it (a
+    /// blocked static episode's block over the bolt with probability
+    /// `covering_block_share`).
+    pub fn start_demonstration(
+        params: &Checked<SimParams>,
+        covering_block_share: f64,
+        seed: u64,
+        index: u64,
+    ) -> Result<Self, SimError> {
+        let setup = setup_demonstration(params, covering_block_share, seed, index);
+        Self::start_drawn(params, setup, seed, index)
+    }
+
+    fn start_drawn(
+        params: &Checked<SimParams>,
+        setup: EpisodeSetup,
+        seed: u64,
+        index: u64,
+    ) -> Result<Self, SimError> {
         let kind = params.scenario.kind;
         let info = EpisodeInfo {
             episode_id: format!("{}-s{seed}-e{index:06}", kind.name()),
@@ -235,14 +258,16 @@ impl EpisodeLog {
     }
 }
 
-/// Runs the expert on episode `index` under `seed` until the bolt is removed or
-/// `max_actions` primitives have been applied.
+/// Runs the expert on episode `index` under `seed`, drawn as the demonstrations are
+/// (`covering_block_share`: see [`Simulator::start_demonstration`]), until the bolt is
+/// removed or `max_actions` primitives have been applied.
 pub fn demonstrate(
     params: &Checked<SimParams>,
+    covering_block_share: f64,
     seed: u64,
     index: u64,
 ) -> Result<EpisodeLog, SimError> {
-    let mut sim = Simulator::start(params, seed, index)?;
+    let mut sim = Simulator::start_demonstration(params, covering_block_share, seed, index)?;
     let mut steps = vec![StepLog {
         step: 0,
         action: None,
@@ -289,7 +314,7 @@ mod tests {
         ] {
             params.scenario.static_type = Some(ty);
             for index in 0..40 {
-                let log = demonstrate(&checked(&params), 5, index).unwrap();
+                let log = demonstrate(&checked(&params), 0.0, 5, index).unwrap();
                 assert_eq!(
                     log.sequence_type().to_string(),
                     expected,
@@ -303,7 +328,7 @@ mod tests {
     #[test]
     fn observations_follow_table_1() {
         let params = SimParams::default();
-        let log = demonstrate(&checked(&params), 11, 3).unwrap();
+        let log = demonstrate(&checked(&params), 0.0, 11, 3).unwrap();
         assert_eq!(log.steps[0].observation, Observation::Symbol(Symbol::S0));
         for pair in log.steps.windows(2) {
             let after = &pair[1];
@@ -333,7 +358,7 @@ mod tests {
         let n = 600;
         let mut counts: BTreeMap<String, usize> = BTreeMap::new();
         for index in 0..n {
-            let log = demonstrate(&checked(&params), 0, index).unwrap();
+            let log = demonstrate(&checked(&params), 0.0, 0, index).unwrap();
             assert!(
                 log.completed(),
                 "static episodes always finish: {}",
@@ -361,12 +386,12 @@ mod tests {
     fn the_same_seed_and_index_replay_exactly() {
         let params = SimParams::default();
         assert_eq!(
-            demonstrate(&checked(&params), 42, 7).unwrap(),
-            demonstrate(&checked(&params), 42, 7).unwrap()
+            demonstrate(&checked(&params), 0.0, 42, 7).unwrap(),
+            demonstrate(&checked(&params), 0.0, 42, 7).unwrap()
         );
         assert_ne!(
-            demonstrate(&checked(&params), 42, 7).unwrap().steps,
-            demonstrate(&checked(&params), 42, 8).unwrap().steps
+            demonstrate(&checked(&params), 0.0, 42, 7).unwrap().steps,
+            demonstrate(&checked(&params), 0.0, 42, 8).unwrap().steps
         );
     }
 }

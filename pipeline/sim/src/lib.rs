@@ -27,9 +27,10 @@ pub use params::{
 };
 pub use record::{CAMERA_FRAME, McapRecorder};
 pub use render::RgbImage;
-pub use scenario::{EpisodeSetup, Scene, Streak, setup_episode};
+pub use scenario::{EpisodeSetup, Scene, Streak, setup_demonstration, setup_episode};
 pub use stage::{
-    RAW_DIR, STAGE, STAGE_VERSION, Simulate, SimulateConfig, SimulateParams, SimulateSummary,
+    Demonstrations, RAW_DIR, STAGE, STAGE_VERSION, Simulate, SimulateConfig, SimulateParams,
+    SimulateSummary,
 };
 pub use summary_order::canonicalise_summary;
 pub use world::{Obstacle, Vec2, World};

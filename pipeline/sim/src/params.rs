@@ -205,13 +205,6 @@ params! {
         /// Probability that a clear static episode still has a wood block in view, outside the
         /// clearance zone (a distractor). Scaled by the camera difficulty ×2.
         pub distractor_obstacle_rate: f64 = 0.3,
-        /// Share of blocked static episodes whose block lies over the bolt itself (the bolt under
-        /// the block, as the obstacle scenario places blocks at small σ) instead of reaching into
-        /// the clearance zone from outside the washer. 0 (the default here) draws the episodes as
-        /// they were before it existed. Not a config key of its own: the demonstrations take it
-        /// from `simulate.covering_block_share`, and evaluation episodes leave it at 0.
-        #[serde(skip)]
-        pub covering_block_share: f64 = 0.0,
     }
 }
 
@@ -384,8 +377,7 @@ impl ScenarioParams {
         probability(
             "scenario.distractor_obstacle_rate",
             s.distractor_obstacle_rate,
-        )?;
-        probability("scenario.covering_block_share", s.covering_block_share)
+        )
     }
 }
 

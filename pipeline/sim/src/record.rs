@@ -252,7 +252,7 @@ mod tests {
     fn record(params: &SimParams, episodes: u64) -> (Vec<u8>, Vec<EpisodeLog>) {
         let params = unbolt_run::Check::checked(params.clone()).unwrap();
         let logs: Vec<EpisodeLog> = (0..episodes)
-            .map(|i| demonstrate(&params, 8, i).unwrap())
+            .map(|i| demonstrate(&params, 0.0, 8, i).unwrap())
             .collect();
         let mut rec = McapRecorder::new(
             Cursor::new(Vec::new()),

@@ -94,8 +94,20 @@ pub struct EpisodeSetup {
     pub requested_type: Option<StaticType>,
 }
 
-/// Draws episode `index` under `seed`.
+/// Draws episode `index` under `seed`, as evaluation draws it (no block over the bolt).
 pub fn setup_episode(params: &SimParams, seed: u64, index: u64) -> EpisodeSetup {
+    setup_demonstration(params, 0.0, seed, index)
+}
+
+/// Draws episode `index` under `seed` as the demonstrations do: a blocked static
+/// episode's block lies over the bolt itself with probability `covering_block_share`
+/// (`simulate.covering_block_share`); 0 draws what [`setup_episode`] draws.
+pub fn setup_demonstration(
+    params: &SimParams,
+    covering_block_share: f64,
+    seed: u64,
+    index: u64,
+) -> EpisodeSetup {
     let mut rng = episode_rng(seed, index, Stream::Setup);
     let nominal = params.world.bolt_nominal_mm;
     let s = &params.scenario;
@@ -109,7 +121,7 @@ pub fn setup_episode(params: &SimParams, seed: u64, index: u64) -> EpisodeSetup 
             let washer_r = params.world.washer_diameter_mm / 2.0;
             let obstacle = if ty.blocked() {
                 // Drawn only when asked for, so that share 0 keeps every episode as it was.
-                let covering = s.covering_block_share > 0.0 && rng.gen_bool(s.covering_block_share);
+                let covering = covering_block_share > 0.0 && rng.gen_bool(covering_block_share);
                 Some(if covering {
                     cover_bolt(params, nominal, &mut rng)
                 } else {
@@ -325,24 +337,23 @@ mod tests {
         params.scenario.static_type = Some(StaticType::Api);
         let washer_r = params.world.washer_diameter_mm / 2.0;
         let clearance = params.world.clearance_radius_mm;
-        let gap = |p: &SimParams, index| {
-            let world = setup_episode(p, 9, index).world;
+        let gap = |share: f64, index| {
+            let world = setup_demonstration(&params, share, 9, index).world;
             assert!(world.blocked(clearance), "episode {index}");
             world.obstacle.unwrap().distance_to(world.bolt_true_mm)
         };
         for index in 0..50 {
-            assert!(gap(&params, index) > washer_r, "episode {index}");
+            assert!(gap(0.0, index) > washer_r, "episode {index}");
         }
         let before: Vec<_> = (0..20).map(|i| setup_episode(&params, 9, i)).collect();
-        params.scenario.covering_block_share = 1.0;
         for index in 0..50 {
-            assert_eq!(gap(&params, index), 0.0, "episode {index}");
+            assert_eq!(gap(1.0, index), 0.0, "episode {index}");
         }
-        params.scenario.covering_block_share = 0.0;
-        let after: Vec<_> = (0..20).map(|i| setup_episode(&params, 9, i)).collect();
+        let after: Vec<_> = (0..20)
+            .map(|i| setup_demonstration(&params, 0.0, 9, i))
+            .collect();
         assert_eq!(before, after);
-        params.scenario.covering_block_share = 0.5;
-        let covered = (0..200).filter(|&i| gap(&params, i) == 0.0).count();
+        let covered = (0..200).filter(|&i| gap(0.5, i) == 0.0).count();
         assert!((70..130).contains(&covered), "{covered} of 200");
     }
 

@@ -96,12 +96,29 @@ impl Params for SimulateConfig {
 }
 
 impl SimulateConfig {
-    /// The simulator the demonstrations are drawn from: `sim` with the covering blocks
-    /// of `simulate.covering_block_share`, checked.
-    pub fn demonstration_sim(&self) -> Result<Checked<SimParams>, SimError> {
-        let mut sim = self.sim.clone();
-        sim.scenario.covering_block_share = self.simulate.covering_block_share;
-        sim.checked()
+    /// What the demonstrations are drawn from: `sim`, checked, with the covering blocks
+    /// of `simulate.covering_block_share`.
+    pub fn demonstrations(&self) -> Result<Demonstrations, SimError> {
+        Ok(Demonstrations {
+            sim: self.sim.clone().checked()?,
+            covering_block_share: self.simulate.covering_block_share,
+        })
+    }
+}
+
+/// The simulator the demonstrations come from and what only they draw.
+#[derive(Debug, Clone)]
+pub struct Demonstrations {
+    /// The simulator's parameters, checked.
+    pub sim: Checked<SimParams>,
+    /// Share of blocked static episodes whose block lies over the bolt.
+    pub covering_block_share: f64,
+}
+
+impl Demonstrations {
+    /// The expert's demonstration of episode `index` under `seed`.
+    pub fn demonstrate(&self, seed: u64, index: u64) -> Result<EpisodeLog, SimError> {
+        demonstrate(&self.sim, self.covering_block_share, seed, index)
     }
 }
 
@@ -225,7 +242,8 @@ impl Stage for Simulate<'_> {
         if let Some(Sharding::Gather { .. }) = self.sharding {
             return self.gather(ctx);
         }
-        let (sim, params) = (&self.params.demonstration_sim()?, &self.params.simulate);
+        let (demonstrations, params) = (&self.params.demonstrations()?, &self.params.simulate);
+        let sim = &demonstrations.sim;
         let episodes = self.episodes()?;
         self.progress.set_length(episodes.end - episodes.start);
         let raw = ctx.output(RAW_DIR)?;
@@ -237,7 +255,7 @@ impl Stage for Simulate<'_> {
             let end = (start + BATCH).min(episodes.end);
             let logs: Vec<EpisodeLog> = (start..end)
                 .into_par_iter()
-                .map(|i| demonstrate(sim, params.seed, i))
+                .map(|i| demonstrations.demonstrate(params.seed, i))
                 .collect::<Result<_, _>>()?;
             for log in logs {
                 summary.episodes_generated += 1;
