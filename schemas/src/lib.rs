@@ -51,7 +51,7 @@ pub use symbol_tables::{ClusterLabelRow, PsgRow, SweepTableRow};
 pub use table::{Table, column};
 pub use table_io::{
     IMAGE_ROWS_PER_GROUP, RowGroup, TableIoError, TableWriter, for_each_batch, read_row_group,
-    read_rows, row_groups, table_files, write_rows, write_table,
+    read_rows, row_groups, table_files, write_rows, write_rows_with_metadata, write_table,
 };
 pub use tables::{EpisodeRow, GroundTruthRow, ImageRow, StepRow};
 pub use task::{ObservationKind, ParseError, Policy, Primitive, Relation, SequenceType, Symbol};

@@ -250,9 +250,31 @@ pub fn read_rows<T: Table>(path: &Path) -> Result<Vec<T>, TableIoError> {
 
 /// Writes rows as a whole table file.
 pub fn write_rows<T: Table>(path: &Path, rows: &[T], shape: T::Shape) -> Result<(), TableIoError> {
-    let batch = T::to_batch(rows, shape).map_err(|e| TableIoError::Table {
+    write_rows_with_metadata(path, rows, shape, &[])
+}
+
+/// Writes rows as a whole table file, with `metadata` (key, value) added to the
+/// schema's own.
+pub fn write_rows_with_metadata<T: Table>(
+    path: &Path,
+    rows: &[T],
+    shape: T::Shape,
+    metadata: &[(&str, String)],
+) -> Result<(), TableIoError> {
+    let mut batch = T::to_batch(rows, shape).map_err(|e| TableIoError::Table {
         path: path.to_path_buf(),
         source: e,
     })?;
+    if !metadata.is_empty() {
+        let mut all = batch.schema().metadata().clone();
+        all.extend(metadata.iter().map(|(k, v)| ((*k).to_owned(), v.clone())));
+        let schema = std::sync::Arc::new(batch.schema().as_ref().clone().with_metadata(all));
+        batch = batch
+            .with_schema(schema)
+            .map_err(|source| TableIoError::Arrow {
+                path: path.to_path_buf(),
+                source,
+            })?;
+    }
     write_table(path, &batch)
 }

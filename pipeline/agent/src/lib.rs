@@ -68,17 +68,7 @@ pub enum AgentError {
     },
 }
 
-impl From<unbolt_schemas::TableIoError> for AgentError {
-    fn from(e: unbolt_schemas::TableIoError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
-
-impl From<unbolt_run::RunError> for AgentError {
-    fn from(e: unbolt_run::RunError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
+unbolt_run::artifact_sources!(AgentError);
 
 impl From<unbolt_learn::LearnError> for AgentError {
     fn from(e: unbolt_learn::LearnError) -> Self {

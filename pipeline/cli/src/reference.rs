@@ -41,12 +41,6 @@ pub fn tables() -> Vec<(&'static str, &'static [FieldDoc])> {
     ]
 }
 
-/// Whether `key` of `table` is itself a documented table (its own section).
-fn is_table(table: &str, key: &str) -> bool {
-    let dotted = format!("{table}.{key}");
-    tables().iter().any(|(name, _)| *name == dotted)
-}
-
 /// The reference, as the guide holds it between the markers.
 pub fn markdown() -> anyhow::Result<String> {
     let defaults = Config::default();
@@ -54,9 +48,15 @@ pub fn markdown() -> anyhow::Result<String> {
         "The tables and keys, generated from their declarations (`unbolt config --reference`). \
          Defaults are as `unbolt config` prints them; a key without one is unset by default.\n",
     );
-    for (name, fields) in tables() {
+    let tables = tables();
+    // A key that is a table of its own has its own section.
+    let is_table = |dotted: &str| tables.iter().any(|(name, _)| *name == dotted);
+    for &(name, fields) in &tables {
         let mut table = MarkdownTable::new(["key", "default", "meaning"]);
-        for field in fields.iter().filter(|f| !is_table(name, f.key)) {
+        for field in fields
+            .iter()
+            .filter(|f| !is_table(&format!("{name}.{}", f.key)))
+        {
             let key = format!("{name}.{}", field.key);
             let default = match defaults.get(&key)? {
                 Some(v) => format!("`{}`", crate::flags::render(&v)),

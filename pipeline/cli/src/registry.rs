@@ -22,8 +22,14 @@ pub trait Verb {
     /// The subcommand's name (a stage's is its manifest name, `layout::stage`).
     const NAME: &'static str;
 
-    /// Whether this invocation runs the network (libtorch): those run in unbolt-torch.
-    fn runs_network(&self) -> bool;
+    /// Whether the command runs the network (libtorch): those run in unbolt-torch.
+    const NETWORK: bool = false;
+
+    /// Whether this invocation runs the network: [`Verb::NETWORK`] unless it depends
+    /// on the flags.
+    fn runs_network(&self) -> bool {
+        Self::NETWORK
+    }
 
     /// Runs it.
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()>;
@@ -226,9 +232,6 @@ pub fn learn_and_evaluate_chain() -> Vec<Command> {
 
 impl Verb for SimulateArgs {
     const NAME: &'static str = stage::SIMULATE;
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::simulate(cx.global, cx.config, self.shards.sharding())
     }
@@ -236,9 +239,6 @@ impl Verb for SimulateArgs {
 
 impl Verb for IngestArgs {
     const NAME: &'static str = stage::INGEST;
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::ingest(cx.global, cx.config, &self.inputs, self.shards.sharding())
     }
@@ -246,9 +246,6 @@ impl Verb for IngestArgs {
 
 impl Verb for InspectArgs {
     const NAME: &'static str = "inspect";
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::inspect(cx.global, cx.config, self)
     }
@@ -256,9 +253,6 @@ impl Verb for InspectArgs {
 
 impl Verb for RelateArgs {
     const NAME: &'static str = stage::RELATE;
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::relate(cx.global, cx.config)
     }
@@ -266,9 +260,6 @@ impl Verb for RelateArgs {
 
 impl Verb for AuditArgs {
     const NAME: &'static str = stage::AUDIT;
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::audit(cx.global, !cx.chained)
     }
@@ -276,9 +267,7 @@ impl Verb for AuditArgs {
 
 impl Verb for TrainArgs {
     const NAME: &'static str = stage::TRAIN;
-    fn runs_network(&self) -> bool {
-        true
-    }
+    const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         cx.network.train(cx, self)
     }
@@ -286,9 +275,7 @@ impl Verb for TrainArgs {
 
 impl Verb for EmbedArgs {
     const NAME: &'static str = stage::EMBED;
-    fn runs_network(&self) -> bool {
-        true
-    }
+    const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         cx.network.embed(cx, self)
     }
@@ -296,9 +283,6 @@ impl Verb for EmbedArgs {
 
 impl Verb for ClusterArgs {
     const NAME: &'static str = stage::CLUSTER;
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::cluster(cx.global, cx.config)
     }
@@ -306,9 +290,6 @@ impl Verb for ClusterArgs {
 
 impl Verb for OperatorsArgs {
     const NAME: &'static str = stage::OPERATORS;
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::operators(cx.global)
     }
@@ -316,9 +297,7 @@ impl Verb for OperatorsArgs {
 
 impl Verb for PlanArgs {
     const NAME: &'static str = "plan";
-    fn runs_network(&self) -> bool {
-        true
-    }
+    const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         cx.network.plan(cx, self)
     }
@@ -326,9 +305,7 @@ impl Verb for PlanArgs {
 
 impl Verb for ExecuteArgs {
     const NAME: &'static str = "execute";
-    fn runs_network(&self) -> bool {
-        true
-    }
+    const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         cx.network.execute(cx, self)
     }
@@ -336,9 +313,7 @@ impl Verb for ExecuteArgs {
 
 impl Verb for EvaluateArgs {
     const NAME: &'static str = stage::EVALUATE;
-    fn runs_network(&self) -> bool {
-        true
-    }
+    const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         cx.network.evaluate(cx, self)
     }
@@ -360,9 +335,7 @@ impl Verb for ViewArgs {
 
 impl Verb for DemoArgs {
     const NAME: &'static str = "demo";
-    fn runs_network(&self) -> bool {
-        true
-    }
+    const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         // One writer for the whole chain: no other process slips in between stages.
         let run_dir = unbolt_run::RunDir::new(&cx.global.run_dir);
@@ -379,9 +352,6 @@ impl Verb for DemoArgs {
 
 impl Verb for ReportArgs {
     const NAME: &'static str = "report";
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::report(cx.global, &self.what)
     }
@@ -389,9 +359,6 @@ impl Verb for ReportArgs {
 
 impl Verb for ConfigArgs {
     const NAME: &'static str = "config";
-    fn runs_network(&self) -> bool {
-        false
-    }
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         if self.reference {
             println!("{}", crate::reference::markdown()?);

@@ -105,10 +105,10 @@ impl Stage for Audit {
 
     fn run(&self, ctx: &mut StageContext) -> Result<(), DatasetError> {
         let input = |a: layout::Artifact| ctx.input(a.path);
-        let episodes = read_rows::<EpisodeRow>(&input(layout::EPISODES))?;
-        let steps = read_rows::<StepRow>(&input(layout::STEPS))?;
-        let classes = read_rows::<ClassRow>(&input(layout::CLASSES))?;
-        let class_rel = read_rows::<ClassRelationRow>(&input(layout::CLASS_RELATIONS))?;
+        let episodes: Vec<EpisodeRow> = ctx.read_rows(layout::EPISODES)?;
+        let steps: Vec<StepRow> = ctx.read_rows(layout::STEPS)?;
+        let classes: Vec<ClassRow> = ctx.read_rows(layout::CLASSES)?;
+        let class_rel: Vec<ClassRelationRow> = ctx.read_rows(layout::CLASS_RELATIONS)?;
         let truth_path = input(layout::GROUND_TRUTH);
         let truth = if truth_path.exists() {
             Some(read_rows::<GroundTruthRow>(&truth_path)?)

@@ -52,11 +52,12 @@ impl ImagePart {
     }
 
     fn flush(&mut self) -> Result<(), DatasetError> {
-        let batch =
-            ImageRow::to_batch(&self.pending, ()).map_err(|source| ArtifactError::Batch {
+        let batch = ImageRow::to_batch(&self.pending, ()).map_err(|source| {
+            ArtifactError::WriteTable(unbolt_schemas::TableIoError::Table {
                 path: self.path.clone(),
                 source,
-            })?;
+            })
+        })?;
         if let Some(writer) = &mut self.writer {
             writer.write(&batch).map_err(ArtifactError::WriteTable)?;
         }

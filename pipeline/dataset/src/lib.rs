@@ -68,7 +68,7 @@ pub use unbolt_schemas::{TableWriter, for_each_batch, read_rows, table_files, wr
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{ArtifactError, Classify, Failure, RunError};
+use unbolt_run::{ArtifactError, Classify, Failure};
 
 /// An episode left out under `--skip-bad-episodes`, and why.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -220,17 +220,7 @@ impl DatasetError {
     }
 }
 
-impl From<unbolt_schemas::TableIoError> for DatasetError {
-    fn from(e: unbolt_schemas::TableIoError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
-
-impl From<RunError> for DatasetError {
-    fn from(e: RunError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
+unbolt_run::artifact_sources!(DatasetError);
 
 impl Classify for DatasetError {
     fn failure(&self) -> Failure {

@@ -114,7 +114,7 @@ impl Stage for Relate {
     fn run(&self, ctx: &mut StageContext) -> Result<RelateSummary, DatasetError> {
         let steps_path = ctx.input(layout::STEPS.path);
         let steps = read_rows::<StepRow>(&steps_path)?;
-        let episodes = read_rows::<EpisodeRow>(&ctx.input(layout::EPISODES.path))?;
+        let episodes: Vec<EpisodeRow> = ctx.read_rows(layout::EPISODES)?;
         let types: HashMap<String, SequenceType> = episodes
             .into_iter()
             .map(|e| (e.episode_id, e.sequence_type))

@@ -2,8 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use unbolt_run::{ArtifactError, Classify, Failure, ParamError, RunError};
-use unbolt_schemas::TableIoError;
+use unbolt_run::{ArtifactError, Classify, Failure, ParamError};
 
 /// Errors of the learning stages.
 #[derive(Debug, thiserror::Error)]
@@ -166,17 +165,7 @@ pub enum LearnError {
     Artifact(#[from] ArtifactError),
 }
 
-impl From<TableIoError> for LearnError {
-    fn from(e: TableIoError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
-
-impl From<RunError> for LearnError {
-    fn from(e: RunError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
+unbolt_run::artifact_sources!(LearnError);
 
 impl LearnError {
     /// The error for an I/O failure on `path` while doing `action`.

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use unbolt_schemas::{Table, TableError, TableIoError};
+use unbolt_schemas::{Table, TableIoError};
 
 use crate::layout::Artifact;
 use crate::protocol::{Classify, Failure};
@@ -21,18 +21,9 @@ pub enum ArtifactError {
     /// A table that cannot be read: missing, unreadable or not of its schema.
     #[error(transparent)]
     ReadTable(#[from] TableIoError),
-    /// A table that could not be written.
+    /// A table that could not be written (or rows that do not fit it, a bug).
     #[error(transparent)]
     WriteTable(TableIoError),
-    /// Rows that do not fit their table's schema (a bug).
-    #[error("{}: the rows do not fit the table", path.display())]
-    Batch {
-        /// The table being written.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: TableError,
-    },
     /// A file that could not be read.
     #[error("reading {}", path.display())]
     Read {
@@ -85,6 +76,26 @@ impl ArtifactError {
     }
 }
 
+/// The `From` conversions that let `?` turn the run directory's and a table read's
+/// errors into a crate's error through its `Artifact(ArtifactError)` variant:
+/// `unbolt_run::artifact_sources!(SymbolsError);`.
+#[macro_export]
+macro_rules! artifact_sources {
+    ($error:ty) => {
+        impl From<$crate::RunError> for $error {
+            fn from(e: $crate::RunError) -> Self {
+                Self::Artifact(e.into())
+            }
+        }
+
+        impl From<$crate::TableIoError> for $error {
+            fn from(e: $crate::TableIoError) -> Self {
+                Self::Artifact(e.into())
+            }
+        }
+    };
+}
+
 impl Classify for ArtifactError {
     fn failure(&self) -> Failure {
         match self {
@@ -96,7 +107,6 @@ impl Classify for ArtifactError {
             Self::Json { .. } => Failure::BadInput,
             Self::Read { .. }
             | Self::WriteTable(_)
-            | Self::Batch { .. }
             | Self::Write { .. }
             | Self::Serialise { .. } => Failure::Internal,
         }
@@ -125,23 +135,8 @@ pub fn write_table_with_metadata<T: Table>(
     shape: T::Shape,
     metadata: &[(&str, String)],
 ) -> Result<(), ArtifactError> {
-    let batch_error = |source| ArtifactError::Batch {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut batch = T::to_batch(rows, shape).map_err(batch_error)?;
-    if !metadata.is_empty() {
-        let mut all = batch.schema().metadata().clone();
-        all.extend(metadata.iter().map(|(k, v)| ((*k).to_owned(), v.clone())));
-        let schema = std::sync::Arc::new(batch.schema().as_ref().clone().with_metadata(all));
-        batch = batch.with_schema(schema).map_err(|e| {
-            ArtifactError::WriteTable(TableIoError::Arrow {
-                path: path.to_path_buf(),
-                source: e,
-            })
-        })?;
-    }
-    unbolt_schemas::write_table(path, &batch).map_err(ArtifactError::WriteTable)
+    unbolt_schemas::write_rows_with_metadata(path, rows, shape, metadata)
+        .map_err(ArtifactError::WriteTable)
 }
 
 /// Reads the JSON file at `path`.

@@ -35,6 +35,8 @@ pub use protocol::{
 };
 pub use shard::{SHARDING_KEY, SHARDS_DIR, Shard, ShardParseError, Sharding};
 pub use stage::{RunDir, ShardRun, StageContext};
+/// The table I/O error, for [`artifact_sources!`].
+pub use unbolt_schemas::TableIoError;
 
 use std::path::PathBuf;
 

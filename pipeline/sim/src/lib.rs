@@ -105,11 +105,7 @@ pub enum SimError {
     },
 }
 
-impl From<unbolt_run::RunError> for SimError {
-    fn from(e: unbolt_run::RunError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
+unbolt_run::artifact_sources!(SimError);
 
 impl unbolt_run::Classify for SimError {
     fn failure(&self) -> unbolt_run::Failure {

@@ -162,17 +162,7 @@ pub enum SymbolsError {
     Artifact(#[from] ArtifactError),
 }
 
-impl From<unbolt_schemas::TableIoError> for SymbolsError {
-    fn from(e: unbolt_schemas::TableIoError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
-
-impl From<unbolt_run::RunError> for SymbolsError {
-    fn from(e: unbolt_run::RunError) -> Self {
-        Self::Artifact(e.into())
-    }
-}
+unbolt_run::artifact_sources!(SymbolsError);
 
 impl SymbolsError {
     /// A parameter check's error as the stage protocol's [`ParamError`], named by its

@@ -18,7 +18,7 @@ use std::time::Instant;
 use indicatif::ProgressBar;
 use serde::Serialize;
 use unbolt_run::{Input, ParamError, Params, Stage, StageContext, layout};
-use unbolt_schemas::{ClassRelationRow, ClassRow, ImagePrep, TrainLogRow, read_rows};
+use unbolt_schemas::{ClassRelationRow, ClassRow, ImagePrep, TrainLogRow};
 
 use crate::LearnError;
 use crate::data::ImageSet;
@@ -141,8 +141,8 @@ fn load_split(
             images.windows(None).len()
         );
     }
-    let classes = read_rows::<ClassRow>(&ctx.input(layout::CLASSES.path))?;
-    let relations = read_rows::<ClassRelationRow>(&ctx.input(layout::CLASS_RELATIONS.path))?;
+    let classes: Vec<ClassRow> = ctx.read_rows(layout::CLASSES)?;
+    let relations: Vec<ClassRelationRow> = ctx.read_rows(layout::CLASS_RELATIONS)?;
     let split = Split::new(&images, &classes, &relations, p)?;
     if split.val_is_train {
         tracing::warn!(
