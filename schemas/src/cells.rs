@@ -10,8 +10,8 @@ use std::sync::Arc;
 use arrow::array::{
     Array, ArrayRef, BinaryArray, BinaryBuilder, BooleanArray, BooleanBuilder, FixedSizeListArray,
     FixedSizeListBuilder, Float32Array, Float32Builder, Float64Array, Float64Builder, Int64Array,
-    Int64Builder, StringArray, StringBuilder, UInt32Array, UInt32Builder, UInt64Array,
-    UInt64Builder,
+    Int64Builder, ListArray, ListBuilder, StringArray, StringBuilder, UInt32Array, UInt32Builder,
+    UInt64Array, UInt64Builder,
 };
 use arrow::datatypes::{DataType, Field};
 
@@ -218,6 +218,53 @@ macro_rules! list_cells {
 list_cells! {
     f32 => Float32, Float32Array, Float32Builder;
     f64 => Float64, Float64Array, Float64Builder;
+}
+
+/// One number per step of an episode: a column of lists whose length is the row's own
+/// (Arrow `List<Float64>` of non-null items named `item`), as the per-step belief
+/// entropy of an evaluated episode.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PerStep(pub Vec<f64>);
+
+impl Cell for PerStep {
+    type Shape = ();
+    type Array = ListArray;
+    const ARROW: &'static str = "List<Float64>";
+    fn data_type((): ()) -> DataType {
+        DataType::List(item_field(DataType::Float64))
+    }
+    fn encode<'a>(
+        values: impl Iterator<Item = Option<&'a Self>>,
+        (): (),
+    ) -> Result<ArrayRef, AtRow> {
+        let mut b =
+            ListBuilder::new(Float64Builder::new()).with_field(item_field(DataType::Float64));
+        for v in values {
+            match v {
+                Some(v) => {
+                    b.values().append_slice(&v.0);
+                    b.append(true);
+                }
+                None => b.append(false),
+            }
+        }
+        Ok(Arc::new(b.finish()))
+    }
+    fn holds(array: &ListArray) -> bool {
+        array.values().as_any().is::<Float64Array>()
+    }
+    fn decode(array: &ListArray, row: usize) -> Result<Self, Problem> {
+        let items = array.value(row);
+        if items.null_count() > 0 {
+            return Err(Problem::Null);
+        }
+        // `holds` checked the items' type when the column was read.
+        let values = items
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .map_or(&[][..], |a| a.values());
+        Ok(Self(values.to_vec()))
+    }
 }
 
 fn item_field(data_type: DataType) -> Arc<Field> {

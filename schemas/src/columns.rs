@@ -4,7 +4,7 @@
 use crate::ParseError;
 
 /// The version of the table layouts below; written into every table's metadata.
-pub const TABLE_SCHEMA_VERSION: &str = "1";
+pub const TABLE_SCHEMA_VERSION: &str = "2";
 /// Metadata key of the schema version.
 pub const META_SCHEMA_VERSION: &str = "unbolt.schema_version";
 /// Metadata key of the table's name.

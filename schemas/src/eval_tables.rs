@@ -1,7 +1,7 @@
 //! The evaluation's table: one row per executed episode, in `eval/<experiment>/`.
 
 use crate::table::table;
-use crate::{Policy, Primitive};
+use crate::{PerStep, Policy, Primitive};
 
 table! {
     /// One evaluated episode.
@@ -56,6 +56,10 @@ table! {
         unfamiliar_images: u32,
         /// States whose camera reading the episode came to doubt (`execute.on_loop`).
         doubted_states: u32,
+        /// Per step, the entropy (bits) of the belief the episode planned from after it
+        /// (`execute.belief`): where the episode was unsure of the state. Empty for the
+        /// baseline, which never looks.
+        belief_entropy_bits: PerStep,
     }
 }
 

@@ -32,6 +32,7 @@ mod task;
 mod topics;
 mod vocabulary;
 
+pub use cells::PerStep;
 pub use columns::{META_SCHEMA_VERSION, META_TABLE, TABLE_SCHEMA_VERSION, TableError};
 pub use eval_summary::{
     EvalSummary, Intervals, PAPER_DYNAMIC, PAPER_STATIC, Rates, difference_95, dynamic_condition,

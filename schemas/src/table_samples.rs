@@ -276,6 +276,7 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         budget_exhausted: false,
         unfamiliar_images: 1,
         doubted_states: 1,
+        belief_entropy_bits: PerStep(vec![0.2, 1.1, 0.4, 0.0, 0.0]),
     };
     let baseline = EvalEpisodeRow {
         experiment: "dynamic".into(),
@@ -300,6 +301,7 @@ pub(crate) fn evaluations() -> Vec<EvalEpisodeRow> {
         budget_exhausted: true,
         unfamiliar_images: 0,
         doubted_states: 0,
+        belief_entropy_bits: PerStep::default(),
     };
     vec![ours, baseline]
 }

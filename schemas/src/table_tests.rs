@@ -25,6 +25,16 @@ fn render_type(t: &DataType) -> String {
                 "not null"
             }
         ),
+        DataType::List(item) => format!(
+            "List({} {:?} {})",
+            item.name(),
+            item.data_type(),
+            if item.is_nullable() {
+                "null"
+            } else {
+                "not null"
+            }
+        ),
         other => format!("{other:?}"),
     }
 }
@@ -252,6 +262,39 @@ fn a_wrong_column_type_is_named() {
     .unwrap();
     let err = PsgRow::from_batch(&b).unwrap_err().to_string();
     assert!(err.contains("`psg`") && err.contains("Float64"), "{err}");
+}
+
+#[test]
+fn a_null_step_in_a_per_step_list_is_an_error() {
+    let b = EvalEpisodeRow::to_batch(&evaluations(), ()).unwrap();
+    let mut list = arrow::array::ListBuilder::new(arrow::array::Float64Builder::new());
+    list.values().append_slice(&[0.2, 1.1]);
+    list.values().append_null();
+    list.append(true);
+    list.append(true);
+    let list: arrow::array::ArrayRef = Arc::new(list.finish());
+    let schema = b.schema();
+    let columns = schema.fields().iter().zip(b.columns()).map(|(f, c)| {
+        let c = if f.name() == "belief_entropy_bits" {
+            list.clone()
+        } else {
+            c.clone()
+        };
+        (f.name().clone(), c)
+    });
+    let b = RecordBatch::try_from_iter(columns).unwrap();
+    let err = EvalEpisodeRow::from_batch(&b).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            TableError::Null {
+                table: "eval_episodes",
+                column: "belief_entropy_bits",
+                row: 0
+            }
+        ),
+        "{err}"
+    );
 }
 
 #[test]

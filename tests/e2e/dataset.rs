@@ -145,7 +145,10 @@ fn duckdb_and_polars_reproduce_the_audit_counts() {
             "{engine} images"
         );
     }
-    assert_eq!(queried["pyarrow"]["schema_versions"]["pairs"], "1");
+    assert_eq!(
+        queried["pyarrow"]["schema_versions"]["pairs"],
+        unbolt_schemas::TABLE_SCHEMA_VERSION
+    );
 }
 
 #[test]

@@ -514,6 +514,10 @@ fn cluster_and_operators_write_checked_artifacts() {
         "/latent/mu",
         "/distribution/observed",
         "/distribution/believed",
+        "/belief/prediction",
+        "/belief/likelihood",
+        "/belief/posterior",
+        "/belief/entropy_bits",
         "/plan",
         "/events",
         "/truth/aligned",
@@ -531,6 +535,22 @@ fn cluster_and_operators_write_checked_artifacts() {
     assert_eq!(rrd.steps["/events"], executed);
     assert_eq!(rrd.steps["/distribution/observed"], executed);
     assert_eq!(rrd.steps["/distribution/believed"], executed);
+    // The belief's update is drawn at every step, as the trace records it.
+    for entity in [
+        "/belief/prediction",
+        "/belief/likelihood",
+        "/belief/posterior",
+    ] {
+        assert_eq!(rrd.steps[entity], executed, "{entity}");
+    }
+    assert!(
+        trace["steps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|s| s["belief"]["posterior"].is_array()),
+        "{trace}"
+    );
 
     let training_rrd = run.join("training.rrd");
     stage(

@@ -6,8 +6,9 @@ use rerun::blueprint::{
 };
 
 use crate::paths::{
-    ACTIONS, CAMERA, EPOCH, EVENTS, KL_DEVIATION, LATENT_MU, LATENTS_BY_CLASS, LATENTS_BY_CLUSTER,
-    PLAN, PSG_BELIEVED, PSG_OBSERVED, PSG_PREDICTED, READINGS, STEP, TRAINING,
+    ACTIONS, BELIEF_ENTROPY, BELIEF_LIKELIHOOD, BELIEF_POSTERIOR, BELIEF_PREDICTION, CAMERA, EPOCH,
+    EVENTS, KL_DEVIATION, LATENT_MU, LATENTS_BY_CLASS, LATENTS_BY_CLUSTER, PLAN, PSG_BELIEVED,
+    PSG_OBSERVED, PSG_PREDICTED, READINGS, STEP, TRAINING,
 };
 
 /// A dataset episode: the camera beside the primitives, readings and ground truth.
@@ -32,8 +33,8 @@ pub fn episode() -> Blueprint {
     .with_time_panel(TimePanel::new().with_timeline(STEP))
 }
 
-/// An execution trace: camera and latent space on the left; distributions, KL, plan
-/// and events on the right.
+/// An execution trace: camera and latent space on the left; distributions, the belief's
+/// update (prediction, likelihood, posterior), KL, plan and events on the right.
 pub fn trace() -> Blueprint {
     Blueprint::new(Horizontal::new([
         Vertical::new([
@@ -58,11 +59,27 @@ pub fn trace() -> Blueprint {
                     .into(),
             ])
             .into(),
+            Horizontal::new([
+                BarChartView::new("belief: prediction b·P^a")
+                    .with_origin(format!("/{BELIEF_PREDICTION}"))
+                    .into(),
+                BarChartView::new("belief: the image's likelihood")
+                    .with_origin(format!("/{BELIEF_LIKELIHOOD}"))
+                    .into(),
+                BarChartView::new("belief: posterior (planned from)")
+                    .with_origin(format!("/{BELIEF_POSTERIOR}"))
+                    .into(),
+            ])
+            .into(),
             BarChartView::new("latent μ")
                 .with_origin(format!("/{LATENT_MU}"))
                 .into(),
-            TimeSeriesView::new("KL deviation and ground truth")
-                .with_contents([format!("/{KL_DEVIATION}"), "/truth/**".to_owned()])
+            TimeSeriesView::new("KL deviation, belief entropy (bits) and ground truth")
+                .with_contents([
+                    format!("/{KL_DEVIATION}"),
+                    format!("/{BELIEF_ENTROPY}"),
+                    "/truth/**".to_owned(),
+                ])
                 .into(),
             StateTimelineView::new("primitives")
                 .with_origin(format!("/{ACTIONS}"))

@@ -25,7 +25,7 @@ pub use episode::{EpisodeView, log_episode};
 pub use latents::{LatentPoint, log_latents};
 pub use projection::Projection;
 pub use sink::{RERUN_VERSION, Recording, Sink, open};
-pub use trace::{LatentSpace, TraceFrame, TraceTruth, TraceView, log_trace};
+pub use trace::{LatentSpace, TraceBelief, TraceFrame, TraceTruth, TraceView, log_trace};
 pub use training::{TrainingView, log_training};
 
 /// What can go wrong while logging.

@@ -36,6 +36,14 @@ pub const PSG_PREDICTED: &str = "distribution/predicted";
 /// What the episode took the observation to be (the observed distribution, or, while it
 /// doubts the camera's reading of some states, its belief over the others).
 pub const PSG_BELIEVED: &str = "distribution/believed";
+/// The belief filter's prediction b·P^a after the primitive, over the states.
+pub const BELIEF_PREDICTION: &str = "belief/prediction";
+/// The observation's likelihood over the states (normalised).
+pub const BELIEF_LIKELIHOOD: &str = "belief/likelihood";
+/// The belief the episode planned from after the step.
+pub const BELIEF_POSTERIOR: &str = "belief/posterior";
+/// The entropy of that belief (bits) per step.
+pub const BELIEF_ENTROPY: &str = "belief/entropy_bits";
 /// The state names of the distribution bar charts, as text.
 pub const STATE_NAMES: &str = "distribution/states";
 /// D(observed ‖ predicted) per step.

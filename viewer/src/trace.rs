@@ -1,5 +1,7 @@
 //! An execution trace in Rerun: per step the camera image, μ as a bar chart, the
-//! observed and predicted distributions as bar charts over named states, the KL
+//! observed and predicted distributions and the belief's update (the filter's
+//! prediction, the image's likelihood, the posterior) as bar charts over named states,
+//! the belief's entropy and the KL
 //! deviation as a time series, the plan as Markdown, re-plans in a text log, the
 //! primitive on a state timeline, the ground truth, and the latent in a 2-D projection
 //! of the training latents (coloured by cluster, with the cluster centres and the path
@@ -9,9 +11,10 @@ use rerun::RecordingStream;
 
 use crate::ViewerError;
 use crate::paths::{
-    ACTIONS, CAMERA, EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_BELIEVED, PSG_OBSERVED,
-    PSG_PREDICTED, SPACE_CENTRES, SPACE_CURRENT, SPACE_PATH, SPACE_TRAINING, STATE_NAMES, STEP,
-    TRUTH_ALIGNED, TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
+    ACTIONS, BELIEF_ENTROPY, BELIEF_LIKELIHOOD, BELIEF_POSTERIOR, BELIEF_PREDICTION, CAMERA,
+    EVENTS, KL_DEVIATION, LATENT_MU, PLAN, PSG_BELIEVED, PSG_OBSERVED, PSG_PREDICTED,
+    SPACE_CENTRES, SPACE_CURRENT, SPACE_PATH, SPACE_TRAINING, STATE_NAMES, STEP, TRUTH_ALIGNED,
+    TRUTH_BLOCKED, TRUTH_MISALIGNMENT,
 };
 use crate::projection::Projection;
 
@@ -34,6 +37,8 @@ pub struct TraceFrame {
     pub believed_distribution: Option<Vec<f64>>,
     /// The state whose reading the episode began to doubt at this step.
     pub doubted: Option<String>,
+    /// The belief's update at this step (ours).
+    pub belief: Option<TraceBelief>,
     /// The distribution the plan predicted for this step.
     pub predicted: Option<Vec<f64>>,
     /// D(observed ‖ predicted).
@@ -48,6 +53,20 @@ pub struct TraceFrame {
     pub plan_meets_goal: bool,
     /// The cell's ground truth after the step, where it is known (a simulated cell).
     pub truth: Option<TraceTruth>,
+}
+
+/// The belief's update at a step: the filter's prediction, the observation's
+/// likelihood and the posterior the episode planned from, each over the states.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TraceBelief {
+    /// b·P^a after the primitive.
+    pub prediction: Vec<f64>,
+    /// The observation's likelihood (normalised).
+    pub likelihood: Vec<f64>,
+    /// The belief after the step.
+    pub posterior: Vec<f64>,
+    /// Its entropy (bits).
+    pub entropy_bits: f64,
 }
 
 /// The cell's ground truth at a step.
@@ -186,6 +205,18 @@ fn log_distributions(rec: &RecordingStream, f: &TraceFrame) -> Result<(), Viewer
     }
     if let Some(kl) = f.kl_deviation {
         rec.log(KL_DEVIATION, &rerun::Scalars::single(kl))?;
+    }
+    if let Some(b) = &f.belief {
+        rec.log(
+            BELIEF_PREDICTION,
+            &rerun::BarChart::new(b.prediction.clone()),
+        )?;
+        rec.log(
+            BELIEF_LIKELIHOOD,
+            &rerun::BarChart::new(b.likelihood.clone()),
+        )?;
+        rec.log(BELIEF_POSTERIOR, &rerun::BarChart::new(b.posterior.clone()))?;
+        rec.log(BELIEF_ENTROPY, &rerun::Scalars::single(b.entropy_bits))?;
     }
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! planning again, and the record of every step.
 
 use ndarray::Array1;
+use unbolt_belief::{Filter, Update, entropy_bits};
 use unbolt_run::{Check, Checked};
 use unbolt_schemas::{Primitive, Symbol};
 use unbolt_sim::Observation;
@@ -13,7 +14,9 @@ use unbolt_symbols::{
 use crate::AgentError;
 use crate::cell::Cell;
 use crate::episode_model::EpisodeModel;
-use crate::execute::{EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord};
+use crate::execute::{
+    BeliefRecord, EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord,
+};
 use crate::following::Following;
 use crate::grounding::Ground;
 
@@ -46,8 +49,11 @@ pub(crate) struct Episode<'a> {
     /// The baseline's fixed sequence.
     baseline: Vec<Primitive>,
     following: Option<Following>,
-    /// The distribution of the last observation (s0 at the start).
+    /// What the episode believes the state is (s0 at the start): the last observation,
+    /// or the filter's posterior (`execute.belief.mode`).
     belief: Array1<f64>,
+    /// The belief's filter (ours).
+    filter: Option<Filter>,
     /// How often each (grounded state, primitive) left the grounded state unchanged.
     loops: std::collections::HashMap<(usize, Primitive), usize>,
     /// Per cluster: the episode doubts the camera's reading of it (`execute.on_loop`).
@@ -84,6 +90,15 @@ impl<'a> Episode<'a> {
             ],
         };
         let learned = ops.map(|g| g.operators().transitions()).unwrap_or_default();
+        let filter = match ops {
+            Some(g) => Some(Filter::new(
+                &exec.belief.checked()?,
+                &g.operators().file().gmm.weights,
+                space.len(),
+                space.bottom(),
+            )?),
+            None => None,
+        };
         Ok(Self {
             policy,
             ops,
@@ -100,6 +115,7 @@ impl<'a> Episode<'a> {
             } else {
                 Array1::zeros(0)
             },
+            filter,
             loops: std::collections::HashMap::new(),
             doubted: vec![false; space.k],
             plans_made: 0,
@@ -277,6 +293,33 @@ impl<'a> Episode<'a> {
         }
     }
 
+    /// The filter's prediction of the state after `action` from the belief, with the
+    /// episode's P^action (None for the baseline).
+    fn predict_belief(&self, action: Primitive) -> Result<Option<Array1<f64>>, AgentError> {
+        let (Some(filter), Some(p)) = (&self.filter, self.model.transition(action)) else {
+            return Ok(None);
+        };
+        Ok(Some(filter.predict(self.belief.view(), p.view())?))
+    }
+
+    /// The belief after `seen`, taken as `observed` (its PSG, or what a doubt takes it
+    /// to be), from the filter's `prediction`: a symbol is read exactly, an image
+    /// corrects the prediction by its likelihood (None for the baseline).
+    fn correct(
+        &self,
+        prediction: Option<&Array1<f64>>,
+        seen: &Seen,
+        observed: &Array1<f64>,
+    ) -> Option<Update> {
+        let (filter, prediction) = (self.filter.as_ref()?, prediction?.clone());
+        Some(if seen.image.is_some() {
+            let unfamiliar = seen.familiarity.is_some_and(|f| f.unfamiliar);
+            filter.image(prediction, observed.view(), unfamiliar)
+        } else {
+            filter.symbol(prediction, argmax(seen.distribution.view()))
+        })
+    }
+
     /// A plan from `s` to the goal, or None when there is none.
     fn make_plan(&self, s: &Array1<f64>) -> Result<Option<Following>, AgentError> {
         self.make_plan_with(s, self.planner)
@@ -441,11 +484,16 @@ impl<'a> Episode<'a> {
         self.trace.actions += 1;
         let seen = self.see(observation)?;
         let mut believed = self.believed(&seen, action, None);
-        let mut distribution = believed.as_ref().unwrap_or(&seen.distribution).clone();
+        let observed = believed.as_ref().unwrap_or(&seen.distribution).clone();
+        let filtered = self.predict_belief(action)?;
+        let mut update = self.correct(filtered.as_ref(), &seen, &observed);
+        let mut distribution = update
+            .as_ref()
+            .map_or_else(|| observed.clone(), |u| u.posterior.clone());
         let judged = self.judge(&distribution, predicted.as_ref());
         let (mut looping, mut doubted) = (false, None);
         if self.policy == Policy::Ours {
-            self.model.observe(action, &self.belief, &distribution);
+            self.model.observe(action, &self.belief, &observed);
             let from = argmax(self.belief.view());
             if from == argmax(distribution.view()) {
                 let fallback = self.loop_fallback(action);
@@ -457,11 +505,20 @@ impl<'a> Episode<'a> {
                 doubted = Some(state);
                 believed = taken_as;
                 if let Some(b) = &believed {
-                    distribution.assign(b);
+                    update = self.correct(filtered.as_ref(), &seen, b);
+                    distribution = update
+                        .as_ref()
+                        .map_or_else(|| b.clone(), |u| u.posterior.clone());
                 }
             }
             self.belief = distribution.clone();
         }
+        let belief = update.map(|u| BeliefRecord {
+            prediction: u.prediction.to_vec(),
+            likelihood: u.likelihood.to_vec(),
+            entropy_bits: entropy_bits(distribution.view()),
+            posterior: distribution.to_vec(),
+        });
         let replanned = if !seen.reached && self.policy == Policy::Ours {
             self.follow(&distribution, judged.deviates, looping, doubted.is_some())?
         } else {
@@ -485,6 +542,7 @@ impl<'a> Episode<'a> {
             observed_distribution: seen.distribution.to_vec(),
             believed_distribution: believed.map(|b| b.to_vec()),
             doubted,
+            belief,
             predicted: predicted.map(|p| p.to_vec()),
             kl_deviation: judged.kl,
             branch: judged.branch,

@@ -79,6 +79,10 @@ pub struct StepRecord {
     /// The state the episode began to doubt at this step, if any.
     #[serde(default)]
     pub doubted: Option<usize>,
+    /// The belief after this step (ours): the filter's prediction, the observation's
+    /// likelihood and the belief planned from (`execute.belief`).
+    #[serde(default)]
+    pub belief: Option<BeliefRecord>,
     /// What the plan predicted for this step, if it came from a plan.
     pub predicted: Option<Vec<f64>>,
     /// The deviation of the observation by `plan.deviation_test` (nats): from the
@@ -97,6 +101,21 @@ pub struct StepRecord {
     /// The true state after the step, from the evaluator (None where the cell's truth
     /// is not known).
     pub truth: Option<TruthRecord>,
+}
+
+/// The belief's update at one step ([`unbolt_belief::Filter`]): in `last-image` mode the
+/// belief is the observation itself, and the prediction and likelihood are what the
+/// filter would have combined.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BeliefRecord {
+    /// The filter's prediction b·P^a after the primitive, over every state.
+    pub prediction: Vec<f64>,
+    /// The observation's likelihood over every state (normalised to sum to 1).
+    pub likelihood: Vec<f64>,
+    /// The belief the episode planned from after the step.
+    pub posterior: Vec<f64>,
+    /// Its entropy (bits): 0 when the episode was sure of the state.
+    pub entropy_bits: f64,
 }
 
 /// A whole episode.

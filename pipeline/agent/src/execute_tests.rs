@@ -13,6 +13,7 @@ use unbolt_symbols::{
 
 use super::*;
 use crate::grounding::Grounding;
+use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};
 
 /// Operators over two clusters, c0 "misaligned" and c1 "aligned", from AID and AMID
 /// demonstrations.
@@ -217,7 +218,91 @@ const LEARNED_ONLY: ExecParams = ExecParams {
     loop_fallback: 3,
     insert_loop_fallback: 0,
     on_loop: LoopResponse::Sequence,
+    belief: LAST_IMAGE,
 };
+
+/// The belief of the paper: the last observation.
+const LAST_IMAGE: BeliefParams = BeliefParams {
+    mode: BeliefMode::LastImage,
+    trust: 0.5,
+    bottom: BottomRule::Stay,
+    unfamiliar_weight: 0.5,
+};
+
+/// The learned P^a alone, the belief filtered with trust `trust`.
+fn filtered(trust: f64) -> ExecParams {
+    ExecParams {
+        belief: BeliefParams {
+            mode: BeliefMode::Filter,
+            trust,
+            ..LAST_IMAGE
+        },
+        ..LEARNED_ONLY
+    }
+}
+
+/// AMI, in truth aligned after the first Mate; the camera reads the image after it as
+/// 0.6 misaligned, then the one after a second Mate as aligned.
+const UNSURE_AFTER_MATE: [[f64; 2]; 3] = [[0.9, 0.1], [0.6, 0.4], [0.1, 0.9]];
+
+#[test]
+fn the_filter_trusts_the_operators_over_an_unsure_image() {
+    use Primitive::*;
+    let planner = PlannerParams::default();
+    let alone = ami(
+        &scripted_psg(false, &UNSURE_AFTER_MATE),
+        &LEARNED_ONLY,
+        &planner,
+    );
+    assert_eq!(alone.sequence(), "AMmI", "{alone:#?}");
+    // Mate from a misaligned state always aligned in the demonstrations: with trust
+    // 0.8 the belief after it is aligned, whatever the unsure image says.
+    let t = ami(
+        &scripted_psg(false, &UNSURE_AFTER_MATE),
+        &filtered(0.8),
+        &planner,
+    );
+    let actions: Vec<Primitive> = t.steps.iter().map(|s| s.action).collect();
+    assert_eq!(actions, [Approach, Mate, Insert], "{t:#?}");
+    assert!(t.rigorous_success && t.first_success);
+    let after_mate = t.steps[1].belief.as_ref().unwrap();
+    assert!(after_mate.prediction[1] > 0.99, "{after_mate:?}");
+    assert!(after_mate.likelihood[0] > after_mate.likelihood[1]);
+    assert!(after_mate.posterior[1] > 0.8, "{after_mate:?}");
+    assert!((after_mate.posterior.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+    assert_eq!(
+        t.steps[1].observed_distribution[0], 0.6,
+        "the camera's reading is kept"
+    );
+    // s1 is read exactly: the belief is sure.
+    assert_eq!(t.steps[2].belief.as_ref().unwrap().entropy_bits, 0.0);
+}
+
+#[test]
+fn a_filter_with_no_trust_decides_as_the_last_image() {
+    let planner = PlannerParams::default();
+    let alone = ami(
+        &scripted_psg(false, &UNSURE_AFTER_MATE),
+        &LEARNED_ONLY,
+        &planner,
+    );
+    let untrusting = ami(
+        &scripted_psg(false, &UNSURE_AFTER_MATE),
+        &filtered(0.0),
+        &planner,
+    );
+    assert_eq!(alone.sequence(), untrusting.sequence());
+    for (a, b) in alone.steps.iter().zip(&untrusting.steps) {
+        let (pa, pb) = (
+            &a.belief.as_ref().unwrap().posterior,
+            &b.belief.as_ref().unwrap().posterior,
+        );
+        assert!(
+            pa.iter().zip(pb).all(|(x, y)| (x - y).abs() < 1e-9),
+            "{pa:?} {pb:?}"
+        );
+    }
+}
 
 /// The default planner settings in contingent mode.
 fn contingent() -> PlannerParams {

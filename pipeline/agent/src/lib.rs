@@ -25,7 +25,8 @@ pub use evaluate::{
     OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,
 };
 pub use execute::{
-    EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord, run_episode,
+    BeliefRecord, EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord,
+    run_episode,
 };
 pub use grounding::{Ground, Grounder, Grounding};
 
@@ -41,6 +42,9 @@ pub enum AgentError {
     /// The simulator.
     #[error(transparent)]
     Sim(#[from] unbolt_sim::SimError),
+    /// The belief's filter does not fit the operators' state space.
+    #[error(transparent)]
+    Belief(#[from] unbolt_belief::FilterError),
     /// A value of `[execute]` that makes no sense.
     #[error(transparent)]
     Param(#[from] unbolt_run::ParamError),
@@ -84,7 +88,9 @@ impl Classify for AgentError {
             Self::Sim(unbolt_sim::SimError::Param { .. }) | Self::Param(_) => Failure::BadConfig,
             Self::Learn(e) => e.failure(),
             Self::Run { .. } => Failure::BadInput,
-            Self::Sim(_) | Self::Image(_) | Self::Trace { .. } => Failure::Internal,
+            Self::Sim(_) | Self::Image(_) | Self::Trace { .. } | Self::Belief(_) => {
+                Failure::Internal
+            }
         }
     }
 }

@@ -37,6 +37,7 @@ pub fn tables() -> Vec<(&'static str, &'static [FieldDoc])> {
         ("cluster.discovery", unbolt_symbols::DiscoveryParams::FIELDS),
         ("plan", unbolt_symbols::PlannerParams::FIELDS),
         ("execute", unbolt_params::ExecParams::FIELDS),
+        ("execute.belief", unbolt_params::BeliefParams::FIELDS),
         ("evaluate", unbolt_params::EvalParams::FIELDS),
     ]
 }

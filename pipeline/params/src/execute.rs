@@ -1,7 +1,8 @@
-//! The `[execute]` config table: the goal, the step budget and what an episode's own
-//! experience weighs when planning again.
+//! The `[execute]` config table: the goal, the step budget, what an episode's own
+//! experience weighs when planning again, and its belief (`[execute.belief]`).
 
 use serde::{Deserialize, Serialize};
+use unbolt_belief::BeliefParams;
 use unbolt_schemas::Symbol;
 use unbolt_schemas::params;
 
@@ -80,6 +81,8 @@ params! {
         pub insert_loop_fallback: usize = 1,
         /// What an episode does then.
         pub on_loop: LoopResponse = LoopResponse::Escalate,
+        /// What the episode plans from after each observation (`[execute.belief]`).
+        pub belief: BeliefParams = BeliefParams::default(),
     }
 }
 
@@ -100,6 +103,7 @@ impl unbolt_run::Check for ExecParams {
                     self.experience_weight
                 )
             },
-        )
+        )?;
+        self.belief.check()
     }
 }

@@ -22,3 +22,4 @@ pub use embed::EmbedParams;
 pub use evaluate::{EvalParams, SeedRole};
 pub use execute::{ExecParams, Goal, LoopResponse};
 pub use train::{JitterParams, LossParams, Precision, TrainParams};
+pub use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use unbolt_params::ExecParams;
 use unbolt_run::layout::{self, Artifact};
 use unbolt_run::{Check, Checked, ParamError};
-use unbolt_schemas::EvalEpisodeRow;
+use unbolt_schemas::{EvalEpisodeRow, PerStep};
 use unbolt_sim::{ScenarioKind, SimParams, Simulator};
 use unbolt_symbols::{Operators, PlannerParams, operators_for_k};
 
@@ -247,6 +247,13 @@ fn row(
         budget_exhausted: trace.budget_exhausted,
         unfamiliar_images: trace.unfamiliar_images as u32,
         doubted_states: trace.doubted_states as u32,
+        belief_entropy_bits: PerStep(
+            trace
+                .steps
+                .iter()
+                .filter_map(|s| s.belief.as_ref().map(|b| b.entropy_bits))
+                .collect(),
+        ),
         no_plan: trace.no_plan,
     }
 }

@@ -26,6 +26,7 @@ fn ep(first: bool, rectified: bool, rigorous: bool, below: u32) -> EvalEpisodeRo
         budget_exhausted: !(first || rectified),
         unfamiliar_images: u32::from(below > 0),
         doubted_states: 0,
+        belief_entropy_bits: unbolt_schemas::PerStep::default(),
     }
 }
 

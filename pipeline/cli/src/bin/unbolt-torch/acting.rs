@@ -282,9 +282,20 @@ fn print_step(s: &unbolt_agent::StepRecord, names: &[String]) {
             .doubted
             .and_then(|j| names.get(j))
             .map_or(String::new(), |d| format!("  DOUBT {d}"));
-        match &s.believed_distribution {
+        let taken_as = match &s.believed_distribution {
             Some(b) => format!("{doubt}  taken as [{}]", dist(b)),
             None => doubt,
+        };
+        let taken = s
+            .believed_distribution
+            .as_ref()
+            .unwrap_or(&s.observed_distribution);
+        // The filter's posterior, where it moved the belief off what was observed.
+        match &s.belief {
+            Some(b) if b.posterior != *taken => {
+                format!("{taken_as}  belief [{}]", dist(&b.posterior))
+            }
+            _ => taken_as,
         }
     };
     println!(

@@ -72,6 +72,12 @@ pub fn trace(
             observed_distribution: s.observed_distribution.clone(),
             believed_distribution: s.believed_distribution.clone(),
             doubted: s.doubted.and_then(|j| names.get(j).cloned()),
+            belief: s.belief.as_ref().map(|b| unbolt_viewer::TraceBelief {
+                prediction: b.prediction.clone(),
+                likelihood: b.likelihood.clone(),
+                posterior: b.posterior.clone(),
+                entropy_bits: b.entropy_bits,
+            }),
             predicted: s.predicted.clone(),
             kl_deviation: s.kl_deviation,
             replanned: s.replanned,
