@@ -157,7 +157,7 @@ fn a_tuning_seed_is_named_as_such() {
 
 #[test]
 fn results_page_has_every_table() {
-    let md = results_page(&three_sets(), "unbolt report tables x").unwrap();
+    let md = results_page(&three_sets(), "unbolt report tables x", "design.md").unwrap();
     for heading in [
         "## Summary",
         "## Static environment (paper Table 2)",
@@ -214,4 +214,20 @@ fn a_record_round_trips_through_json() {
     assert!(json.contains(r#""planner":"breadth-first""#), "{json}");
     assert!(json.contains(r#""seed_role":"report""#), "{json}");
     assert_eq!(serde_json::from_str::<ResultRecord>(&json).unwrap(), r);
+}
+
+#[test]
+fn the_page_links_to_the_design_from_where_it_is_written() {
+    use std::path::Path;
+    assert_eq!(design_link(Some(Path::new("docs/results.md"))), "design.md");
+    assert_eq!(
+        design_link(Some(Path::new("docs/experiments/x/static.md"))),
+        "../../design.md"
+    );
+    assert_eq!(
+        design_link(Some(Path::new("out/page.md"))),
+        "../docs/design.md"
+    );
+    assert_eq!(design_link(Some(Path::new("page.md"))), "docs/design.md");
+    assert_eq!(design_link(None), "docs/design.md");
 }

@@ -390,7 +390,14 @@ pub fn report(global: &GlobalArgs, what: &crate::args::ReportWhat) -> anyhow::Re
                 .map_err(|e| bad_input(e, "reading the records".into()))?;
             let command = tables_command(sources, out.as_deref(), readme.as_deref());
             if out.is_none() && readme.is_none() {
-                print!("{}", crate::report::results_page(&records, &command)?);
+                print!(
+                    "{}",
+                    crate::report::results_page(
+                        &records,
+                        &command,
+                        &crate::report::design_link(None),
+                    )?
+                );
                 return Ok(());
             }
             let files = outputs(&records, &command, out.as_deref(), readme.as_deref())
