@@ -8,7 +8,7 @@ a PNG, and stops the server. The screenshot goes where you say (default
 
   pip install playwright            # the Python package; its own browser download is not needed
   apt-get install chromium          # or any Chromium; pass its path with --chromium
-  python3 tools/screenshot_trace.py --run-dir data/runs/default [--out FILE.png]
+  python3 tools/screenshot_trace.py --run-dir data/runs/default [--out FILE.png] [--set KEY=VALUE …]
 
 The run directory must have been through `unbolt demo` (or train … operators). The
 viewer renders with SwiftShader (software WebGL), so it needs no GPU.
@@ -30,10 +30,13 @@ def main() -> int:
     ap.add_argument("--type", default="APMI", help="static episode type to execute")
     ap.add_argument("--seed", default="7")
     ap.add_argument("--wait-s", type=float, default=45.0, help="how long the viewer gets to load and draw")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config key for the execution, as unbolt's --set (repeatable)")
+    ap.add_argument("--height", type=int, default=1000, help="the viewport's height in pixels")
     args = ap.parse_args()
 
     server = subprocess.Popen(
-        [args.unbolt, "--run-dir", args.run_dir, "execute", "--type", args.type, "--seed", args.seed, "--serve"],
+        [args.unbolt, "--run-dir", args.run_dir, *(a for kv in args.set for a in ("--set", kv)), "execute", "--type", args.type, "--seed", args.seed, "--serve"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -59,7 +62,7 @@ def main() -> int:
                 executable_path=args.chromium,
                 args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist"],
             )
-            page = browser.new_page(viewport={"width": 1600, "height": 1000})
+            page = browser.new_page(viewport={"width": 1600, "height": args.height})
             page.goto(url)
             page.wait_for_timeout(args.wait_s * 1000)
             page.screenshot(path=args.out)

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Compares ways of keeping the episode's belief ([execute.belief], execute.on_loop) on a
+# tuning seed, over three demonstration sets: for each set (simulate seeds 0, 11, 22) the
+# defaults are learned once (`unbolt demo`), then every variant evaluates the same
+# operators (static and dynamic) in a hard-linked copy of the run, and is kept as a
+# record; `unbolt report tables` makes the tables from the records.
+#
+#   tools/belief_variants.sh VARIANTS            # VARIANTS: one variant per line,
+#                                                # `slug|label|--set k=v --set …`
+#   SEED=2000 SETS="0" tools/belief_variants.sh VARIANTS
+#   env: UNBOLT (binary), RUNS (run directories, default data/runs/belief),
+#        RECORDS (record files, default $RUNS/records), SEED (default 1000, a tuning seed),
+#        EXPERIMENTS (default "static dynamic")
+#
+# A variant whose record exists already is skipped, so an interrupted sweep picks up where
+# it stopped. Results are per CPU type (docs/guide/libtorch-and-gpus.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+variants="${1:?usage: tools/belief_variants.sh VARIANTS-FILE}"
+unbolt="${UNBOLT:-target/release/unbolt}"
+runs="${RUNS:-data/runs/belief}"
+records="${RECORDS:-$runs/records}"
+seed="${SEED:-1000}"
+mkdir -p "$records"
+
+for set in ${SETS:-0 11 22}; do
+  defaults="$runs/defaults-s$set"
+  if [ ! -f "$defaults/operators/operators.json" ]; then
+    "$unbolt" -q --run-dir "$defaults" --set simulate.seed="$set" demo > /dev/null
+  fi
+  while IFS='|' read -r slug label flags; do
+    case "$slug" in ''|'#'*) continue ;; esac
+    record="$records/$slug-e$seed-s$set.json"
+    [ -f "$record" ] && continue
+    run="$runs/$slug-e$seed-s$set"
+    rm -rf "$run"
+    cp -al "$defaults" "$run"
+    rm -f "$run/.lock"
+    for experiment in ${EXPERIMENTS:-static dynamic}; do
+      # shellcheck disable=SC2086 # the flags are words
+      "$unbolt" -q --run-dir "$run" --set simulate.seed="$set" --set evaluate.seed="$seed" \
+        $flags evaluate "$experiment" > /dev/null
+    done
+    "$unbolt" --run-dir "$run" report record --label "$label" -o "$record"
+  done < "$variants"
+done

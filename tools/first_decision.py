@@ -1,0 +1,37 @@
+#!/usr/bin/env python3
+"""Where an evaluation's unnecessary primitives happen: at the first decision (the
+primitive right after Approach, chosen on the first image's belief) or later.
+
+  python3 tools/first_decision.py RUN_DIR [RUN_DIR …]    # needs polars
+
+Reads each run's eval/static/episodes.parquet (the `sequence` column writes an
+unnecessary primitive in lower case) and prints, for the learned policy, how many
+unnecessary primitives there were and how many episodes spent one at the first decision.
+No filter over later observations can undo those: they bound rigorous success from above
+unless the first image is grounded better.
+"""
+import sys
+
+import polars as pl
+
+
+def main() -> int:
+    if len(sys.argv) < 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    for run in sys.argv[1:]:
+        path = f"{run}/eval/static/episodes.parquet"
+        df = pl.read_parquet(path).filter(pl.col("policy") == "ours")
+        sequences = df["sequence"].to_list()
+        wasted = sum(sum(c.islower() for c in s) for s in sequences)
+        first = sum(1 for s in sequences if len(s) > 1 and s[1].islower())
+        print(
+            f"{run}: {len(sequences)} episodes, {wasted} unnecessary primitives, "
+            f"{first} at the first decision ({100 * first / len(sequences):.1f} % of episodes), "
+            f"{wasted - first} later"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
