@@ -130,10 +130,11 @@ impl Filter {
             let prior = trust * prediction[c] + (1.0 - trust) * self.prior[c];
             posterior[c] = likelihood[c] * prior;
         }
-        let observed = normalised(psg.to_owned());
+        // In last-image mode the posterior is the observation as it is, to the bit.
         let posterior = match (self.filters(), posterior.sum()) {
+            (false, _) => psg.to_owned(),
             (true, total) if total.is_finite() && total > 0.0 => posterior / total,
-            _ => observed,
+            _ => normalised(psg.to_owned()),
         };
         Update {
             prediction,

@@ -65,6 +65,13 @@ fn the_last_image_mode_plans_from_the_psg_whatever_the_prediction() {
     let u = f.image(array![0.0, 1.0, 0.0, 0.0, 0.0, 0.0], psg(0.8).view(), false);
     assert!(close(&u.posterior, &psg(0.8)));
     assert!(!f.filters());
+    // The observation as it is, bit for bit, even where it does not quite sum to 1.
+    let reading = array![0.1, 0.2, 0.3, 0.0, 0.0, 0.0];
+    assert_eq!(
+        f.image(array![0.0, 1.0, 0.0, 0.0, 0.0, 0.0], reading.view(), false)
+            .posterior,
+        reading
+    );
 }
 
 #[test]
