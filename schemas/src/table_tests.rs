@@ -14,27 +14,17 @@ use crate::table_samples::*;
 use crate::*;
 
 fn render_type(t: &DataType) -> String {
+    let item = |item: &Field| {
+        let null = if item.is_nullable() {
+            "null"
+        } else {
+            "not null"
+        };
+        format!("{} {:?} {null}", item.name(), item.data_type())
+    };
     match t {
-        DataType::FixedSizeList(item, len) => format!(
-            "FixedSizeList({len} x {} {:?} {})",
-            item.name(),
-            item.data_type(),
-            if item.is_nullable() {
-                "null"
-            } else {
-                "not null"
-            }
-        ),
-        DataType::List(item) => format!(
-            "List({} {:?} {})",
-            item.name(),
-            item.data_type(),
-            if item.is_nullable() {
-                "null"
-            } else {
-                "not null"
-            }
-        ),
+        DataType::FixedSizeList(i, len) => format!("FixedSizeList({len} x {})", item(i)),
+        DataType::List(i) => format!("List({})", item(i)),
         other => format!("{other:?}"),
     }
 }
