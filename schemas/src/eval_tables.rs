@@ -57,8 +57,8 @@ table! {
         /// States whose camera reading the episode came to doubt (`execute.on_loop`).
         doubted_states: u32,
         /// Per step, the entropy (bits) of the belief the episode planned from after it
-        /// (`execute.belief`): where the episode was unsure of the state. Empty for the
-        /// baseline, which never looks.
+        /// (`execute.belief`): where the episode was unsure of the state. NaN at a step
+        /// whose primitive has no learned P^a; empty for the baseline, which never looks.
         belief_entropy_bits: PerStep,
     }
 }
