@@ -462,6 +462,22 @@ fn episode_row(
     Ok(row(p.experiment, &trace, &sim, label, k))
 }
 
+/// The belief's entropy at every step of `trace`, NaN at a step whose primitive has no
+/// learned P^a (no filter update); empty for an episode that kept no belief (the
+/// baseline), so that the list lines up with the steps or is absent.
+fn belief_entropy_per_step(trace: &EpisodeTrace) -> PerStep {
+    if trace.steps.iter().all(|s| s.belief.is_none()) {
+        return PerStep::default();
+    }
+    PerStep(
+        trace
+            .steps
+            .iter()
+            .map(|s| s.belief.as_ref().map_or(f64::NAN, |b| b.entropy_bits))
+            .collect(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -557,20 +573,4 @@ mod tests {
         let err = shard_of(all, unbolt_run::Shard::new(0, 13).unwrap()).unwrap_err();
         assert_eq!(err.key, "--shard");
     }
-}
-
-/// The belief's entropy at every step of `trace`, NaN at a step whose primitive has no
-/// learned P^a (no filter update); empty for an episode that kept no belief (the
-/// baseline), so that the list lines up with the steps or is absent.
-fn belief_entropy_per_step(trace: &EpisodeTrace) -> PerStep {
-    if trace.steps.iter().all(|s| s.belief.is_none()) {
-        return PerStep::default();
-    }
-    PerStep(
-        trace
-            .steps
-            .iter()
-            .map(|s| s.belief.as_ref().map_or(f64::NAN, |b| b.entropy_bits))
-            .collect(),
-    )
 }
