@@ -6,8 +6,9 @@
 # machine).
 #
 #   usage: tools/bench_stages.sh [SIZE] [RUN_DIR] [OUT.md]
-#     SIZE: demo (600 demonstrations, 15 epochs, 3000 static episodes; the default),
-#           small (120 demonstrations, 2 epochs, 300 episodes: a quick check)
+#     SIZE: demo (600 demonstrations, the configured training, 3000 static episodes: what
+#           `unbolt demo` runs; the default), small (120 demonstrations, 2 epochs, 300
+#           episodes: a quick check)
 #   env:   UNBOLT_BIN (default $CARGO_TARGET_DIR/release/unbolt), JOBS (evaluate's -j)
 # Needs /usr/bin/time (Debian: apt install time).
 set -euo pipefail
@@ -16,7 +17,7 @@ run="${2:-/tmp/unbolt-bench-stages}"
 out="${3:-$run/bench.md}"
 bin="${UNBOLT_BIN:-${CARGO_TARGET_DIR:-target}/release/unbolt}"
 case "$size" in
-  demo)  episodes=600; epochs=15; eval_episodes=3000 ;;
+  demo)  episodes=600; epochs=; eval_episodes=3000 ;;
   small) episodes=120; epochs=2;  eval_episodes=300 ;;
   *) echo "unknown size $size (demo, small)" >&2; exit 2 ;;
 esac
@@ -70,19 +71,26 @@ stage simulate simulate --episodes "$episodes"
 stage ingest ingest
 stage relate relate
 stage audit audit
-stage train train --epochs "$epochs"
+stage train train ${epochs:+--epochs "$epochs"}
 stage embed embed
 stage cluster cluster
 stage operators operators
 stage evaluate "${jobs[@]}" evaluate static --episodes "$eval_episodes"
 
+trained=$(python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["summary"]; print(str(s["epochs"]) + " epochs in " + (s.get("precision") or "fp32"))' "$run/manifests/train.json")
+total=$(awk -F' [|] ' '{ t += $2 } END { printf "%.0f", t }' "$table")
+cpu=$(lscpu | awk -F': *' '/^Model name/ { print $2; exit }')
+if grep -qw avx512_bf16 /proc/cpuinfo; then units="AVX512-BF16"
+elif grep -qw avx512f /proc/cpuinfo; then units="AVX-512 without bf16"
+else units="no AVX-512"; fi
 {
-  echo "# unbolt stages, size \`$size\` ($episodes demonstrations, $epochs epochs, $eval_episodes static episodes)"
+  echo "# unbolt stages, size \`$size\` ($episodes demonstrations, $trained, $eval_episodes static episodes)"
   echo
-  echo "$(uname -m), $(nproc) cores, $(awk '/MemTotal/ { printf "%.0f GiB", $2 / 1048576 }' /proc/meminfo); $("$bin" --version)"
+  echo "$cpu ($units), $(nproc) cores, $(awk '/MemTotal/ { printf "%.0f GiB", $2 / 1048576 }' /proc/meminfo); $("$bin" --version)"
   echo
   echo "| stage | wall s | CPU s | peak RSS MiB | throughput |"
   echo "| --- | --- | --- | --- | --- |"
   cat "$table"
+  echo "| all stages | $total | | | |"
 } > "$out"
 cat "$out"

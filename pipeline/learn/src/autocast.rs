@@ -59,14 +59,39 @@ impl Drop for Region {
     }
 }
 
-/// Runs `f` at `precision` on `device`: fp32 plainly, bf16 in an autocast region.
+/// Whether this CPU has bfloat16 dot-product units (AVX512-BF16; every CPU with AMX has
+/// them too), where bf16 autocast is faster than fp32. On CPUs without them libtorch
+/// emulates bf16 and a training epoch runs about ten times slower.
+pub fn cpu_has_bf16() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512bf16")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The precision `precision` stands for on `device`: auto is bf16 on a CUDA device or a
+/// CPU with bfloat16 units, fp32 elsewhere; fp32 and bf16 are themselves.
+pub fn resolve_precision(precision: Precision, device: Device) -> Precision {
+    match precision {
+        Precision::Auto if device.is_cuda() || cpu_has_bf16() => Precision::Bf16,
+        Precision::Auto => Precision::Fp32,
+        p => p,
+    }
+}
+
+/// Runs `f` at `precision` on `device`: fp32 plainly, bf16 in an autocast region (auto as
+/// [`resolve_precision`] says).
 pub fn at_precision<T>(
     precision: Precision,
     device: Device,
     f: impl FnOnce() -> T,
 ) -> Result<T, LearnError> {
-    match precision {
-        Precision::Fp32 => Ok(f()),
+    match resolve_precision(precision, device) {
+        Precision::Fp32 | Precision::Auto => Ok(f()),
         Precision::Bf16 => {
             let _region = Region::enter(device)?;
             Ok(f())

@@ -18,7 +18,7 @@ mod loss;
 mod model;
 mod train;
 
-pub use autocast::at_precision;
+pub use autocast::{at_precision, cpu_has_bf16, resolve_precision};
 pub use data::{ImageSet, JitterParams, PairSampler, is_validation};
 pub use device::{DeviceChoice, select_device};
 pub use embed::{

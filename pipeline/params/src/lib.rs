@@ -21,5 +21,5 @@ pub use device::DeviceChoice;
 pub use embed::EmbedParams;
 pub use evaluate::{EvalParams, SeedRole};
 pub use execute::{ExecParams, Goal, LoopResponse};
-pub use train::{JitterParams, LossParams, Precision, TrainParams};
+pub use train::{JitterParams, LossParams, Precision, Schedule, TrainParams};
 pub use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};

@@ -45,8 +45,67 @@ params! {
         /// 256×256.
         pub loader_buffer_mib: usize = 512,
         /// fp32, or bf16: the forward passes in bfloat16 where libtorch's autocast lowers them
-        /// (weights, gradients, optimiser and loss stay fp32).
+        /// (weights, gradients, optimiser and loss stay fp32); auto picks bf16 on a CUDA device
+        /// or a CPU with bfloat16 units (AVX512-BF16), else fp32.
         pub precision: Precision = Precision::Fp32,
+        /// How the learning rate moves over the steps: constant, or one-cycle (up from
+        /// learning_rate / 25 to learning_rate over `warmup_share` of the steps, then down to
+        /// learning_rate / 250 000, both along a cosine, as PyTorch's OneCycleLR).
+        pub schedule: Schedule = Schedule::Constant,
+        /// The one-cycle schedule's share of the steps spent rising to the peak.
+        pub warmup_share: f64 = 0.3,
+        /// Epochs without a lower validation relation loss after which training stops (the
+        /// model is the last epoch's, as at the end of `epochs`); 0 trains every epoch.
+        pub patience: u32 = 0,
+    }
+}
+
+/// How training's learning rate moves over the steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Schedule {
+    /// `train.learning_rate` at every step.
+    #[default]
+    Constant,
+    /// Warm-up to `train.learning_rate`, then cosine annealing to nearly zero.
+    OneCycle,
+}
+
+unbolt_schemas::vocabulary!(Schedule {
+    Constant => "constant": "the learning rate at every step",
+    OneCycle => "one-cycle": "cosine warm-up to the learning rate, then cosine annealing to nearly zero",
+});
+
+/// PyTorch's OneCycleLR defaults: the first step's rate is the peak over 25, the last
+/// step's the first's over 10 000.
+const ONE_CYCLE_DIV: f64 = 25.0;
+const ONE_CYCLE_FINAL_DIV: f64 = 1e4;
+
+impl Schedule {
+    /// The learning rate of step `step` (0-based) of `steps`, for peak rate `peak` and a
+    /// warm-up over `warmup_share` of the steps.
+    pub fn rate(self, peak: f64, warmup_share: f64, step: usize, steps: usize) -> f64 {
+        match self {
+            Schedule::Constant => peak,
+            Schedule::OneCycle => {
+                let first = peak / ONE_CYCLE_DIV;
+                let last = first / ONE_CYCLE_FINAL_DIV;
+                let last_step = steps.saturating_sub(1) as f64;
+                // PyTorch: the warm-up ends at step pct_start·total − 1.
+                let rise = (warmup_share * steps as f64 - 1.0).max(0.0);
+                let at = step as f64;
+                let cos = |from: f64, to: f64, t: f64| {
+                    to + (from - to) * (1.0 + (std::f64::consts::PI * t.clamp(0.0, 1.0)).cos()) / 2.0
+                };
+                if at <= rise && rise > 0.0 {
+                    cos(first, peak, at / rise)
+                } else if last_step > rise {
+                    cos(peak, last, (at - rise) / (last_step - rise))
+                } else {
+                    peak
+                }
+            }
+        }
     }
 }
 
@@ -59,11 +118,14 @@ pub enum Precision {
     Fp32,
     /// bfloat16 autocast for the forward passes.
     Bf16,
+    /// bf16 on a CUDA device or a CPU with bfloat16 units, else fp32.
+    Auto,
 }
 
 unbolt_schemas::vocabulary!(Precision {
     Fp32 => "fp32": "32-bit floats throughout",
     Bf16 => "bf16": "bfloat16 autocast for the forward passes (weights and loss fp32)",
+    Auto => "auto": "bf16 on a CUDA device or a CPU with AVX512-BF16, else fp32",
 });
 
 params! {
@@ -132,6 +194,11 @@ impl TrainParams {
     /// Validates everything before any work; the error names the config key.
     pub fn check(&self) -> Result<(), ParamError> {
         self.arch().check().map_err(under("train"))?;
+        ensure(
+            self.warmup_share > 0.0 && self.warmup_share < 1.0,
+            "train.warmup_share",
+            || "must be in (0, 1)".into(),
+        )?;
         self.loss.check().map_err(under("train"))?;
         ensure(self.epochs > 0, "train.epochs", || {
             "must be at least 1".into()
@@ -168,11 +235,14 @@ impl TrainParams {
         )
     }
 
-    /// The part of the config a checkpoint must match to be resumed from (all but the
-    /// number of epochs).
+    /// The part of the config a checkpoint must match to be resumed from: all but the
+    /// number of epochs under a constant learning rate; everything under a schedule, whose
+    /// rate at a step depends on the number of steps.
     pub fn resume_key(&self) -> Result<serde_json::Value, serde_json::Error> {
         let mut key = self.clone();
-        key.epochs = 0;
+        if self.schedule == Schedule::Constant {
+            key.epochs = 0;
+        }
         serde_json::to_value(key)
     }
 }
@@ -226,5 +296,34 @@ mod tests {
         assert_eq!(a.resume_key().unwrap(), b.resume_key().unwrap());
         b.seed = 1;
         assert_ne!(a.resume_key().unwrap(), b.resume_key().unwrap());
+    }
+
+    #[test]
+    fn under_a_schedule_the_resume_key_keeps_the_epochs() {
+        let a = TrainParams {
+            schedule: Schedule::OneCycle,
+            ..TrainParams::default()
+        };
+        let mut b = a.clone();
+        b.epochs = 99;
+        assert_ne!(a.resume_key().unwrap(), b.resume_key().unwrap());
+    }
+
+    #[test]
+    fn one_cycle_rises_to_the_peak_and_falls_as_pytorch_does() {
+        let s = Schedule::OneCycle;
+        let (peak, steps) = (1e-3, 100);
+        let rate = |step| s.rate(peak, 0.3, step, steps);
+        // PyTorch's OneCycleLR(max_lr=1e-3, total_steps=100): step 0 at max_lr / 25, the
+        // peak at step 29, the last step at max_lr / 25 / 1e4.
+        assert!((rate(0) - 4e-5).abs() < 1e-12);
+        assert!((rate(29) - peak).abs() < 1e-12);
+        assert!((rate(99) - 4e-9).abs() < 1e-15);
+        // Halfway up the cosine (step 1 of a warm-up that ends at step 2) gives the mean
+        // of the two ends.
+        assert!((s.rate(peak, 0.6, 1, 5) - (4e-5 + peak) / 2.0).abs() < 1e-12);
+        assert!((1..30).all(|i| rate(i) > rate(i - 1)));
+        assert!((30..100).all(|i| rate(i) < rate(i - 1)));
+        assert_eq!(Schedule::Constant.rate(peak, 0.3, 57, steps), peak);
     }
 }

@@ -181,6 +181,23 @@ fn data_record(ctx: &StageContext) -> Result<DataRecord, LearnError> {
     })
 }
 
+/// Whether the log's last epoch is `patience` epochs after the one with the lowest
+/// validation relation loss (never when `patience` is 0 or nothing was trained).
+fn patience_ran_out(log: &[TrainLogRow], patience: u32) -> bool {
+    if patience == 0 {
+        return false;
+    }
+    let trained = log.iter().filter(|r| r.epoch > 0);
+    let best = trained
+        .clone()
+        .filter(|r| !r.val_relation.is_nan())
+        .min_by(|a, b| a.val_relation.total_cmp(&b.val_relation));
+    match (best, trained.last()) {
+        (Some(best), Some(last)) => last.epoch - best.epoch >= patience,
+        _ => false,
+    }
+}
+
 impl TrainStage<'_> {
     /// The epoch to start after and the log so far: the latest checkpoint's when
     /// resuming from one, else epoch 0 with the L1 distances before training.
@@ -220,6 +237,14 @@ impl TrainStage<'_> {
             .set_length(u64::from(epochs_to_run) * trainer.batches() as u64);
         let started = Instant::now();
         for epoch in start + 1..=p.epochs {
+            if patience_ran_out(&log, p.patience) {
+                tracing::info!(
+                    "train: stopping after epoch {}: no lower validation relation loss for {} epochs",
+                    epoch - 1,
+                    p.patience
+                );
+                break;
+            }
             let at = Instant::now();
             let t = trainer.epoch(epoch, self.progress)?;
             let trained = at.elapsed();
@@ -316,12 +341,15 @@ impl Stage for TrainStage<'_> {
         files.write(&model_dir)?;
         let l1 = |r: &TrainLogRow| [r.l1_inclusive, r.l1_exclusive, r.l1_independent];
         let last = log.last();
+        let last_epoch = last.map_or(0, |r| r.epoch);
         Ok(TrainSummary {
             device: format!("{device:?}"),
             train_images: split.train_images,
             val_images: split.val_images,
             resumed_from_epoch: start,
-            epochs: p.epochs,
+            epochs: last_epoch,
+            stopped_early: last_epoch < p.epochs,
+            precision: unbolt_schemas::Vocabulary::name(trainer.precision()).to_owned(),
             images_per_sec: last.map_or(f64::NAN, |r| r.images_per_sec),
             l1_before: log.first().map_or([f64::NAN; 3], l1),
             l1_after: last.map_or([f64::NAN; 3], l1),

@@ -25,6 +25,12 @@ pub struct TrainSummary {
     pub resumed_from_epoch: u32,
     /// The last epoch.
     pub epochs: u32,
+    /// Whether training stopped before `train.epochs` (`train.patience`).
+    #[serde(default)]
+    pub stopped_early: bool,
+    /// The precision the forward passes ran at (`train.precision` resolved on this machine).
+    #[serde(default)]
+    pub precision: String,
     /// Training images per second over the epochs run (two per pair).
     #[serde(deserialize_with = "null_as_nan")]
     pub images_per_sec: f64,

@@ -114,7 +114,8 @@ fn regression_the_recorded_config_keeps_its_shape() {
         "jitter": {"brightness": 0.04, "contrast": 0.08}, "learning_rate": 0.0005,
         "loss": {"alpha": 10.0, "beta": 1.0, "margin_dm": 40.0}, "pairs_per_epoch": 0,
         "preset": "small", "relation_mix": [1.0, 1.0, 1.0], "seed": 0,
-        "validation_fraction": 0.1, "loader_buffer_mib": 512, "precision": "fp32"
+        "validation_fraction": 0.1, "loader_buffer_mib": 512, "precision": "fp32",
+        "schedule": "constant", "warmup_share": 0.3, "patience": 0
     }});
     let bar = ProgressBar::hidden();
     let stage = TrainStage::new(TrainParams::default(), false, &bar);
@@ -192,4 +193,97 @@ fn regression_a_skipped_stage_reports_the_summary_it_ran_with() {
         serde_json::to_value(&skipped.summary).unwrap(),
         serde_json::to_value(&ran).unwrap()
     );
+}
+
+#[test]
+fn a_one_cycle_schedule_trains_other_weights_and_resumes_only_for_the_same_epochs() {
+    let one_cycle = |epochs| TrainParams {
+        schedule: unbolt_params::Schedule::OneCycle,
+        ..fixture::train_params(epochs)
+    };
+    let (_a, constant) = fixture::run_dir();
+    train(&constant, fixture::train_params(2), false).unwrap();
+    let (_b, run) = fixture::run_dir();
+    let s = train(&run, one_cycle(2), false).unwrap();
+    assert!(s.final_train_total.is_finite());
+    assert_ne!(
+        bytes(&constant, "model/vae.safetensors"),
+        bytes(&run, "model/vae.safetensors"),
+        "the schedule changes the steps"
+    );
+    let (_c, again) = fixture::run_dir();
+    train(&again, one_cycle(2), false).unwrap();
+    assert_eq!(
+        bytes(&run, "model/vae.safetensors"),
+        bytes(&again, "model/vae.safetensors"),
+        "the same seed, the same weights"
+    );
+    // Under a schedule the rate at a step depends on the number of epochs, so a
+    // checkpoint of a two-epoch run does not continue into a four-epoch one.
+    let err = train(&run, one_cycle(4), true).unwrap_err();
+    assert!(
+        matches!(fixture::stage_failure(&err), LearnError::OtherConfig { .. }),
+        "{err}"
+    );
+}
+
+fn log_row(epoch: u32, val_relation: f64) -> TrainLogRow {
+    TrainLogRow {
+        epoch,
+        val_relation,
+        ..before_row([0.0; 3])
+    }
+}
+
+#[test]
+fn patience_runs_out_that_many_epochs_after_the_lowest_validation_relation_loss() {
+    let log: Vec<TrainLogRow> = [(0, f64::NAN), (1, 5.0), (2, 3.0), (3, 4.0), (4, 3.5)]
+        .into_iter()
+        .map(|(e, v)| log_row(e, v))
+        .collect();
+    assert!(!patience_ran_out(&log, 0), "0 trains every epoch");
+    assert!(!patience_ran_out(&log, 3), "the best was two epochs ago");
+    assert!(patience_ran_out(&log, 2));
+    assert!(patience_ran_out(&log, 1));
+    assert!(!patience_ran_out(&log[..3], 1), "the last epoch is the best");
+    assert!(!patience_ran_out(&log[..1], 1), "nothing trained yet");
+}
+
+#[test]
+fn a_run_that_stops_early_ends_where_its_patience_ran_out() {
+    let (_dir, run) = fixture::run_dir();
+    let p = TrainParams {
+        patience: 1,
+        ..fixture::train_params(6)
+    };
+    let s = train(&run, p, false).unwrap();
+    let log = read_rows::<TrainLogRow>(&run.path("model/training_log.parquet")).unwrap();
+    let last = log.last().unwrap().epoch;
+    assert_eq!(s.epochs, last);
+    assert_eq!(s.stopped_early, last < 6);
+    // Patience is looked at before each epoch: it had not run out before any epoch that
+    // ran, and had after the last one when training stopped early.
+    for end in 1..log.len() {
+        assert!(!patience_ran_out(&log[..end], 1), "before epoch {end}");
+    }
+    if s.stopped_early {
+        assert!(patience_ran_out(&log, 1));
+    }
+}
+
+#[test]
+fn the_summary_names_the_precision_auto_resolved_to() {
+    let (_dir, run) = fixture::run_dir();
+    let p = TrainParams {
+        precision: unbolt_params::Precision::Auto,
+        ..fixture::train_params(1)
+    };
+    let s = train(&run, p, false).unwrap();
+    // The kernel's own list of the CPU's features, not the detection the stage uses.
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let has_bf16 = cpuinfo
+        .lines()
+        .filter(|l| l.starts_with("flags"))
+        .any(|l| l.split_whitespace().any(|f| f == "avx512_bf16"));
+    assert_eq!(s.precision, if has_bf16 { "bf16" } else { "fp32" });
 }

@@ -13,7 +13,7 @@ use crate::loss::LossParams;
 use crate::model::{Vae, pair_pass};
 use crate::train::TrainParams;
 use crate::train::split::ValPairs;
-use unbolt_params::{ArchParams, Precision};
+use unbolt_params::{ArchParams, Precision, Schedule};
 
 /// Mean loss terms: total, reconstruction, KL, relation.
 pub(crate) type LossMeans = [f64; 4];
@@ -42,11 +42,16 @@ pub(crate) struct Trainer {
     batch_size: usize,
     batches: usize,
     precision: Precision,
+    schedule: Schedule,
+    peak_rate: f64,
+    warmup_share: f64,
+    steps: usize,
 }
 
 impl Trainer {
     /// Seeds libtorch's global generator with `train.seed` (once, here) and builds the
-    /// network and Adam; an epoch is `batches` batches of `train.batch_size` pairs.
+    /// network and Adam; an epoch is `batches` batches of `train.batch_size` pairs, and the
+    /// learning rate follows `train.schedule` over `train.epochs` such epochs.
     pub(crate) fn new(
         p: &TrainParams,
         arch: &ArchParams,
@@ -56,7 +61,8 @@ impl Trainer {
         batches: usize,
     ) -> Result<Self, LearnError> {
         // An autocast region that cannot be entered fails here, before any training.
-        crate::autocast::at_precision(p.precision, device, || ())?;
+        let precision = crate::autocast::resolve_precision(p.precision, device);
+        crate::autocast::at_precision(precision, device, || ())?;
         tch::manual_seed(p.seed as i64);
         let vs = nn::VarStore::new(device);
         let vae = Vae::new(&vs.root(), arch)?;
@@ -76,7 +82,11 @@ impl Trainer {
             seed: p.seed,
             batch_size: p.batch_size,
             batches,
-            precision: p.precision,
+            precision,
+            schedule: p.schedule,
+            peak_rate: p.learning_rate,
+            warmup_share: p.warmup_share,
+            steps: batches * p.epochs as usize,
         })
     }
 
@@ -88,6 +98,11 @@ impl Trainer {
     /// The weights, to load a checkpoint into.
     pub(crate) fn vs_mut(&mut self) -> &mut nn::VarStore {
         &mut self.vs
+    }
+
+    /// The precision the forward passes run at (`train.precision` resolved on this machine).
+    pub(crate) fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// Batches per epoch.
@@ -118,8 +133,13 @@ impl Trainer {
         let (px, device) = (self.px, self.device);
         let mut sums = [0f64; 4];
         let mut served = 0usize;
+        let first_step = (epoch as usize).saturating_sub(1) * self.batches;
         for b in rx {
             let b = b?;
+            let rate = self
+                .schedule
+                .rate(self.peak_rate, self.warmup_share, first_step + served, self.steps);
+            self.opt.set_lr(rate);
             served += 1;
             let n = b.relation.len() as i64;
             let x1 = Tensor::from_slice(&b.x1)
