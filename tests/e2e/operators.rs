@@ -272,7 +272,8 @@ fn cluster_and_operators_write_checked_artifacts() {
     stage(&run, &config, &["evaluate", "static", "--episodes", "8"])
         .success()
         .stderr(predicate::str::contains("up to date"));
-    // Any number of workers gives the same rows, byte for byte.
+    // Any number of workers gives the same rows, byte for byte (on one machine: the
+    // grounding runs libtorch, whose last bits are per CPU type).
     let table = |jobs: &str| {
         stage(
             &run,

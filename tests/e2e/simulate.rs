@@ -40,6 +40,8 @@ fn simulate_records_mcap_with_a_manifest_and_skips_when_unchanged() {
         .stderr(predicate::str::contains("recorded 9 episodes"));
 }
 
+/// What this guarantees: the same seed and config record the same MCAP bytes, on the
+/// machine the test runs on, whatever the run directory.
 #[test]
 fn the_same_seed_gives_the_same_bytes_in_another_run_directory() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());

@@ -203,7 +203,14 @@ fn a_dataset_larger_than_the_loader_buffer_trains_from_windows() {
     // About 1.5 MiB of 64×64 images, above the 1 MiB buffer.
     let (dir, config) = prepared_with("60");
     let run = dir.path().join("run");
-    let small_buffer = ["--device", "cpu", "--set", "train.loader_buffer_mib=1"];
+    let small_buffer = [
+        "--device",
+        "cpu",
+        "--precision",
+        "fp32",
+        "--set",
+        "train.loader_buffer_mib=1",
+    ];
     train(&run, &config, &small_buffer)
         .success()
         .stderr(predicate::str::contains(
@@ -216,7 +223,12 @@ fn a_dataset_larger_than_the_loader_buffer_trains_from_windows() {
     train(
         &run,
         &config,
-        &[&small_buffer[..], &["--precision", "bf16"]].concat(),
+        &[
+            &small_buffer[..2],
+            &small_buffer[4..],
+            &["--precision", "bf16"],
+        ]
+        .concat(),
     )
     .success()
     .stderr(predicate::str::contains("trained 1 epochs"));

@@ -107,6 +107,8 @@ pub(crate) fn train_params(epochs: u32) -> TrainParams {
         pairs_per_epoch: 8,
         validation_fraction: 0.3,
         device: crate::DeviceChoice::Cpu,
+        // The unit tests train alike on every CPU; bf16 has tests of its own.
+        precision: unbolt_params::Precision::Fp32,
         ..TrainParams::default()
     }
 }

@@ -18,14 +18,16 @@ params! {
         pub arch: Option<ArchParams> = None,
         /// Loss weights (`[train.loss]`).
         pub loss: LossParams = LossParams::default(),
-        /// Epochs (the paper trains 75 on a GPU).
-        pub epochs: u32 = 15,
+        /// Epochs (the paper trains 75 on a GPU; 10 at the CPU default's learning rate reach the
+        /// states 15 reached at 5e-4: docs/experiments/2026-12-25-training-time-to-quality.md).
+        pub epochs: u32 = 10,
         /// Pairs per batch (the default is the paper's).
         pub batch_size: usize = 24,
-        /// Adam's learning rate. The paper's 1e-4 is for 75 epochs on a GPU; with the CPU
-        /// default's 15 epochs, 5e-4 separates the states far better (cluster purity 0.89
-        /// against 0.52 at k = 4 on the demo data).
-        pub learning_rate: f64 = 5e-4,
+        /// Adam's learning rate. The paper's 1e-4 is for 75 epochs on a GPU; on the CPU default's
+        /// few epochs a higher rate separates the states far better (5e-4 against 1e-4: cluster
+        /// purity 0.89 against 0.52 at k = 4 on the demo data; 1e-3 in 10 epochs as 5e-4 in 15;
+        /// 2e-3 is too high).
+        pub learning_rate: f64 = 1e-3,
         /// Pairs per epoch; 0 means as many as there are training images.
         pub pairs_per_epoch: usize = 0,
         /// Share of episodes held out for validation.
@@ -47,7 +49,7 @@ params! {
         /// fp32, or bf16: the forward passes in bfloat16 where libtorch's autocast lowers them
         /// (weights, gradients, optimiser and loss stay fp32); auto picks bf16 on a CUDA device
         /// or a CPU with bfloat16 units (AVX512-BF16), else fp32.
-        pub precision: Precision = Precision::Fp32,
+        pub precision: Precision = Precision::Auto,
         /// How the learning rate moves over the steps: constant, or one-cycle (up from
         /// learning_rate / 25 to learning_rate over `warmup_share` of the steps, then down to
         /// learning_rate / 250 000, both along a cosine, as PyTorch's OneCycleLR).
@@ -95,7 +97,8 @@ impl Schedule {
                 let rise = (warmup_share * steps as f64 - 1.0).max(0.0);
                 let at = step as f64;
                 let cos = |from: f64, to: f64, t: f64| {
-                    to + (from - to) * (1.0 + (std::f64::consts::PI * t.clamp(0.0, 1.0)).cos()) / 2.0
+                    to + (from - to) * (1.0 + (std::f64::consts::PI * t.clamp(0.0, 1.0)).cos())
+                        / 2.0
                 };
                 if at <= rise && rise > 0.0 {
                     cos(first, peak, at / rise)
@@ -114,11 +117,11 @@ impl Schedule {
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     /// 32-bit floats throughout.
-    #[default]
     Fp32,
     /// bfloat16 autocast for the forward passes.
     Bf16,
     /// bf16 on a CUDA device or a CPU with bfloat16 units, else fp32.
+    #[default]
     Auto,
 }
 

@@ -187,12 +187,12 @@ fn patience_ran_out(log: &[TrainLogRow], patience: u32) -> bool {
     if patience == 0 {
         return false;
     }
-    let trained = log.iter().filter(|r| r.epoch > 0);
+    let mut trained = log.iter().filter(|r| r.epoch > 0);
     let best = trained
         .clone()
         .filter(|r| !r.val_relation.is_nan())
         .min_by(|a, b| a.val_relation.total_cmp(&b.val_relation));
-    match (best, trained.last()) {
+    match (best, trained.next_back()) {
         (Some(best), Some(last)) => last.epoch - best.epoch >= patience,
         _ => false,
     }

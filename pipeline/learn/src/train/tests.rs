@@ -44,6 +44,10 @@ fn log_values(run: &RunDir, rel: &str) -> Vec<(u32, Vec<u64>)> {
         .collect()
 }
 
+/// What this guarantees: on one machine, the same seed, config and build train the same
+/// weights to the bit (libtorch on the CPU, in one process or two). Not across CPU types:
+/// libtorch picks its kernels by what the CPU has, so another CPU trains other last bits
+/// (docs/guide/libtorch-and-gpus.md, results across machines).
 #[test]
 fn regression_training_is_bit_identical_for_one_seed() {
     let (_a, run_a) = fixture::run_dir();
@@ -110,11 +114,11 @@ fn regression_the_recorded_config_keeps_its_shape() {
     // The manifest's config as the closure-API stage recorded it for default parameters
     // (d_m 40).
     let expected = serde_json::json!({"train": {
-        "arch": null, "batch_size": 24, "device": "auto", "epochs": 15,
-        "jitter": {"brightness": 0.04, "contrast": 0.08}, "learning_rate": 0.0005,
+        "arch": null, "batch_size": 24, "device": "auto", "epochs": 10,
+        "jitter": {"brightness": 0.04, "contrast": 0.08}, "learning_rate": 0.001,
         "loss": {"alpha": 10.0, "beta": 1.0, "margin_dm": 40.0}, "pairs_per_epoch": 0,
         "preset": "small", "relation_mix": [1.0, 1.0, 1.0], "seed": 0,
-        "validation_fraction": 0.1, "loader_buffer_mib": 512, "precision": "fp32",
+        "validation_fraction": 0.1, "loader_buffer_mib": 512, "precision": "auto",
         "schedule": "constant", "warmup_share": 0.3, "patience": 0
     }});
     let bar = ProgressBar::hidden();
@@ -245,7 +249,10 @@ fn patience_runs_out_that_many_epochs_after_the_lowest_validation_relation_loss(
     assert!(!patience_ran_out(&log, 3), "the best was two epochs ago");
     assert!(patience_ran_out(&log, 2));
     assert!(patience_ran_out(&log, 1));
-    assert!(!patience_ran_out(&log[..3], 1), "the last epoch is the best");
+    assert!(
+        !patience_ran_out(&log[..3], 1),
+        "the last epoch is the best"
+    );
     assert!(!patience_ran_out(&log[..1], 1), "nothing trained yet");
 }
 

@@ -136,9 +136,12 @@ impl Trainer {
         let first_step = (epoch as usize).saturating_sub(1) * self.batches;
         for b in rx {
             let b = b?;
-            let rate = self
-                .schedule
-                .rate(self.peak_rate, self.warmup_share, first_step + served, self.steps);
+            let rate = self.schedule.rate(
+                self.peak_rate,
+                self.warmup_share,
+                first_step + served,
+                self.steps,
+            );
             self.opt.set_lr(rate);
             served += 1;
             let n = b.relation.len() as i64;
