@@ -6,7 +6,8 @@
 # the report seed (evaluate.seed's default, 3000): static and dynamic. Each evaluation
 # is kept as a record in docs/results/, then `unbolt report tables` writes the tables.
 #
-#   tools/reproduce_results.sh                  # about 45 minutes on two idle CPU cores
+#   tools/reproduce_results.sh                  # about 25 minutes on two idle CPU cores
+#                                               # with AVX512-BF16 (bf16 training)
 #   SETS="0" tools/reproduce_results.sh         # one set
 #   UNBOLT=path/to/unbolt RUNS=/scratch/runs tools/reproduce_results.sh
 #
