@@ -22,26 +22,17 @@ unbolt="${UNBOLT:-target/release/unbolt}"
 runs="${RUNS:-data/runs/belief}"
 records="${RECORDS:-$runs/records}"
 seed="${SEED:-1000}"
-mkdir -p "$records"
+# shellcheck source=tools/lib/variants.sh
+. tools/lib/variants.sh
 
-for set in ${SETS:-0 11 22}; do
-  defaults="$runs/defaults-s$set"
-  if [ ! -f "$defaults/operators/operators.json" ]; then
-    "$unbolt" -q --run-dir "$defaults" --set simulate.seed="$set" demo > /dev/null
-  fi
-  while IFS='|' read -r slug label flags; do
-    case "$slug" in ''|'#'*) continue ;; esac
-    record="$records/$slug-e$seed-s$set.json"
-    [ -f "$record" ] && continue
-    run="$runs/$slug-e$seed-s$set"
-    rm -rf "$run"
-    cp -al "$defaults" "$run"
-    rm -f "$run/.lock"
-    for experiment in ${EXPERIMENTS:-static dynamic}; do
-      # shellcheck disable=SC2086 # the flags are words
-      "$unbolt" -q --run-dir "$run" --set simulate.seed="$set" --set evaluate.seed="$seed" \
-        $flags evaluate "$experiment" > /dev/null
-    done
-    "$unbolt" --run-dir "$run" report record --label "$label" -o "$record"
-  done < "$variants"
-done
+# The variant's flags on the defaults' operators: the experiments only.
+variant() {
+  local set="$1" run="$2" flags="$3" experiment
+  for experiment in ${EXPERIMENTS:-static dynamic}; do
+    # shellcheck disable=SC2086 # the flags are words
+    "$unbolt" -q --run-dir "$run" --set simulate.seed="$set" --set evaluate.seed="$seed" \
+      $flags evaluate "$experiment" > /dev/null
+  done
+}
+
+each_variant "$variants"

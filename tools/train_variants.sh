@@ -27,26 +27,20 @@ states="${STATES:-target/release/examples/states}"
 runs="${RUNS:-data/runs/training}"
 records="${RECORDS:-$runs/records}"
 seed="${SEED:-1000}"
-mkdir -p "$records"
+# shellcheck source=tools/lib/variants.sh
+. tools/lib/variants.sh
 
-for set in ${SETS:-0 11 22}; do
-  defaults="$runs/defaults-s$set"
-  if [ ! -f "$defaults/operators/operators.json" ]; then
-    "$unbolt" -q --run-dir "$defaults" --set simulate.seed="$set" demo > /dev/null
-  fi
-  while IFS='|' read -r slug label flags; do
-    case "$slug" in ''|'#'*) continue ;; esac
-    record="$records/$slug-e$seed-s$set.json"
-    [ -f "$record" ] && continue
-    run="$runs/$slug-e$seed-s$set"
-    rm -rf "$run"
-    cp -al "$defaults" "$run"
-    rm -rf "$run/.lock" "$run/checkpoints"
-    # shellcheck disable=SC2086 # the flags are words
-    "$unbolt" -q --run-dir "$run" --set simulate.seed="$set" --set evaluate.seed="$seed" \
-      $flags demo > /dev/null
-    "$states" "$run" > "$records/$slug-e$seed-s$set.states.md"
-    cp "$run/manifests/train.json" "$records/$slug-e$seed-s$set.train.json"
-    "$unbolt" --run-dir "$run" report record --label "$label" -o "$record"
-  done < "$variants"
-done
+# The variant's flags retrain from the defaults' demonstrations (`demo` runs train and
+# what follows, and skips the rest); the states example and the train manifest are kept
+# beside the record.
+variant() {
+  local set="$1" run="$2" flags="$3" stem="$4"
+  rm -rf "$run/checkpoints"
+  # shellcheck disable=SC2086 # the flags are words
+  "$unbolt" -q --run-dir "$run" --set simulate.seed="$set" --set evaluate.seed="$seed" \
+    $flags demo > /dev/null
+  "$states" "$run" > "$stem.states.md"
+  cp "$run/manifests/train.json" "$stem.train.json"
+}
+
+each_variant "$variants"
