@@ -257,7 +257,7 @@ pub const FLAGS: &[Flag] = &[
             "preset",
             "train.preset",
             "PRESET",
-            "Architecture preset; replaces any [train.arch] values. It changes the network only (input size, modules): the paper's recipe also needs --epochs 75 --set train.learning_rate=1e-4 (batch 24 is the default), simulate --resolution-px 256 and ingest --resize-px 256 --crop-px 180.",
+            "Architecture preset; replaces any [train.arch] values. It changes the network only (input size, modules): the paper's recipe also needs --epochs 75 --set train.learning_rate=1e-4 --precision fp32 (batch 24 is the default), simulate --resolution-px 256 and ingest --resize-px 256 --crop-px 180.",
             choices::<Preset>,
         )
     },

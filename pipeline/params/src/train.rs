@@ -25,8 +25,8 @@ params! {
         pub batch_size: usize = 24,
         /// Adam's learning rate. The paper's 1e-4 is for 75 epochs on a GPU; on the CPU default's
         /// few epochs a higher rate separates the states far better (5e-4 against 1e-4: cluster
-        /// purity 0.89 against 0.52 at k = 4 on the demo data; 1e-3 in 10 epochs as 5e-4 in 15;
-        /// 2e-3 is too high).
+        /// purity 0.89 against 0.52 at k = 4 on the demo data; over three demonstration sets 1e-3
+        /// in 10 epochs learns the states of 5e-4 in 15; 2e-3 collapsed them on the one set tried).
         pub learning_rate: f64 = 1e-3,
         /// Pairs per epoch; 0 means as many as there are training images.
         pub pairs_per_epoch: usize = 0,
