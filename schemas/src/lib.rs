@@ -45,8 +45,9 @@ pub use markdown::MarkdownTable;
 pub use params::{Documented, FieldDoc};
 pub use relation_tables::{ClassRelationRow, ClassRow, PairRow};
 pub use ros::{
-    ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
-    HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg, schema_text,
+    ActionPrimitiveMsg, BeliefMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg,
+    GroundTruthMsg, HeaderMsg, ImageMsg, MessageType, SchemaError, SymbolicReadingMsg, TimeMsg,
+    schema_text,
 };
 pub use symbol_tables::{ClusterLabelRow, PsgRow, SweepTableRow};
 pub use table::{Table, column};

@@ -41,9 +41,11 @@ impl MessageType {
     pub const EPISODE_END: Self = msg_file!("unbolt_msgs", "EpisodeEnd", "");
     /// `unbolt_msgs/msg/GroundTruth`.
     pub const GROUND_TRUTH: Self = msg_file!("unbolt_msgs", "GroundTruth", "");
+    /// `unbolt_msgs/msg/Belief`.
+    pub const BELIEF: Self = msg_file!("unbolt_msgs", "Belief", "");
 
     /// Every type this crate knows.
-    pub const ALL: [Self; 9] = [
+    pub const ALL: [Self; 10] = [
         Self::TIME,
         Self::HEADER,
         Self::IMAGE,
@@ -53,6 +55,7 @@ impl MessageType {
         Self::EPISODE_START,
         Self::EPISODE_END,
         Self::GROUND_TRUTH,
+        Self::BELIEF,
     ];
 
     /// The type called `name` (`pkg/msg/Type` or `pkg/Type`).
@@ -311,6 +314,43 @@ pub struct GroundTruthMsg {
     pub obstacle_width_mm: f64,
     /// Obstacle yaw (rad).
     pub obstacle_yaw_rad: f64,
+}
+
+/// `unbolt_msgs/msg/Belief`: what the agent believes and plans after a step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BeliefMsg {
+    /// When the step's observation was grounded.
+    pub stamp: TimeMsg,
+    /// The episode.
+    pub episode_id: String,
+    /// The step it follows (1 for the first primitive).
+    pub step: u32,
+    /// The primitive just run.
+    pub primitive: String,
+    /// "image", or the symbolic reading.
+    pub observed: String,
+    /// The symbolic states, in the order of the distributions.
+    pub states: Vec<String>,
+    /// The filter's prediction (empty without the filter).
+    pub prediction: Vec<f64>,
+    /// The observation's likelihood (empty without the filter).
+    pub likelihood: Vec<f64>,
+    /// The belief planned from.
+    pub posterior: Vec<f64>,
+    /// Its entropy (bits).
+    pub entropy_bits: f64,
+    /// The image's log density under the operators' mixture (0 for a reading).
+    pub log_density: f64,
+    /// Below the floor of the images the operators were learned from.
+    pub unfamiliar: bool,
+    /// A new plan was made after this step.
+    pub replanned: bool,
+    /// The plan in force (what remains to run).
+    pub plan: Vec<String>,
+    /// The goal probability it predicts.
+    pub plan_goal_probability: f64,
+    /// The primitive run next; empty when the episode ends.
+    pub next_primitive: String,
 }
 
 #[cfg(test)]

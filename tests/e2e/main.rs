@@ -19,6 +19,7 @@ mod own_logs;
 mod read_only;
 mod regressions;
 mod report;
+mod ros;
 mod shards;
 mod simulate;
 mod support;

@@ -480,7 +480,7 @@ impl<'a> Episode<'a> {
         action: Primitive,
     ) -> Result<bool, AgentError> {
         let predicted = self.prediction();
-        let observation = cell.apply(action);
+        let observation = cell.apply(action)?;
         self.trace.actions += 1;
         let seen = self.see(observation)?;
         let mut believed = self.believed(&seen, action, None);

@@ -22,7 +22,7 @@ use unbolt_run::Checked;
 use unbolt_schemas::Primitive;
 use unbolt_sim::Simulator;
 
-use crate::cell::SimulatedCell;
+use crate::cell::{Cell, CellFault, SimulatedCell};
 use unbolt_symbols::{Familiarity, PlannerParams};
 
 pub use unbolt_params::{ExecParams, Goal, LoopResponse};
@@ -252,21 +252,84 @@ pub fn run_episode(
         let necessary = sim.expert_action() == action;
         let reached = episode.step(&mut SimulatedCell::new(sim), action)?;
         assess_step(&mut episode.trace, sim, necessary, exec.goal);
-        if reached {
-            episode.trace.success = true;
-            break;
-        }
-        if episode.trace.no_plan {
+        if episode_over(&mut episode.trace, reached) {
             break;
         }
     }
-    let mut trace = episode.trace;
+    Ok(finish(episode.trace, exec.step_budget))
+}
+
+/// An episode run in a cell whose truth is not known (a robot over ROS 2): its trace,
+/// and the fault that ended it early, if one did.
+#[derive(Debug, Clone)]
+pub struct CellRun {
+    /// The steps taken (the truth's fields stay empty: `necessary`, `truth`,
+    /// `unnecessary_actions` and `minimal_actions`).
+    pub trace: EpisodeTrace,
+    /// What ended the episode before it reached the goal or gave up, if anything did.
+    pub fault: Option<CellFault>,
+}
+
+/// Runs one episode `episode_id` with `policy` in `cell`, as [`run_episode`] runs it in
+/// the simulator, calling `on_step` after each step with the step and the primitive
+/// the episode will run next (None when it stops). A fault of the cell ends the
+/// episode, with the steps before it kept.
+pub fn run_in_cell(
+    cell: &mut dyn Cell,
+    episode_id: String,
+    policy: Policy,
+    grounder: Option<&dyn Ground>,
+    exec: &Checked<ExecParams>,
+    planner: &Checked<PlannerParams>,
+    on_step: &mut dyn FnMut(&StepRecord, Option<Primitive>),
+) -> Result<CellRun, AgentError> {
+    let mut episode = Episode::new(episode_id, policy, grounder, exec, planner)?;
+    let mut next = episode.next_action();
+    let mut fault = None;
+    while let Some(action) = next
+        && episode.trace.actions < exec.step_budget
+    {
+        let reached = match episode.step(cell, action) {
+            Ok(reached) => reached,
+            Err(AgentError::Cell(f)) => {
+                fault = Some(f);
+                break;
+            }
+            Err(e) => return Err(e),
+        };
+        let over = episode_over(&mut episode.trace, reached);
+        next = if over || episode.trace.actions >= exec.step_budget {
+            None
+        } else {
+            episode.next_action()
+        };
+        if let Some(step) = episode.trace.steps.last() {
+            on_step(step, next);
+        }
+    }
+    Ok(CellRun {
+        trace: finish(episode.trace, exec.step_budget),
+        fault,
+    })
+}
+
+/// Whether the step just taken ends the episode: the goal was observed (a success) or
+/// no plan was left.
+fn episode_over(trace: &mut EpisodeTrace, reached: bool) -> bool {
+    if reached {
+        trace.success = true;
+    }
+    reached || trace.no_plan
+}
+
+/// The episode's outcome flags from its steps.
+fn finish(mut trace: EpisodeTrace, step_budget: usize) -> EpisodeTrace {
     trace.first_success = trace.success && trace.replans == 0;
     trace.rectified_success = trace.success && trace.replans > 0;
     trace.rigorous_success = trace.success && trace.unnecessary_actions == 0;
     trace.strict_rigorous_success = trace.success && trace.actions <= trace.minimal_actions;
-    trace.budget_exhausted = !trace.success && !trace.no_plan && trace.actions >= exec.step_budget;
-    Ok(trace)
+    trace.budget_exhausted = !trace.success && !trace.no_plan && trace.actions >= step_budget;
+    trace
 }
 
 #[cfg(test)]

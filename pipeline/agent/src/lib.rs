@@ -19,14 +19,14 @@ use std::path::PathBuf;
 
 use unbolt_run::{Classify, Failure};
 
-pub use cell::{Cell, SimulatedCell};
+pub use cell::{Cell, CellFault, FaultKind, SimulatedCell};
 pub use evaluate::{
     Condition, EvalConfig, EvalParams, EvalSummary, EvaluateStage, Experiment, Intervals, Label,
     OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,
 };
 pub use execute::{
-    BeliefRecord, EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord, TruthRecord,
-    run_episode,
+    BeliefRecord, CellRun, EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord,
+    TruthRecord, run_episode, run_in_cell,
 };
 pub use grounding::{Ground, Grounder, Grounding};
 
@@ -59,6 +59,9 @@ pub enum AgentError {
         /// What is wrong.
         problem: String,
     },
+    /// The cell could not run a primitive or show what followed it.
+    #[error("the cell: {0}")]
+    Cell(#[from] CellFault),
     /// A camera image that cannot be used.
     #[error("camera image: {0}")]
     Image(String),
@@ -87,7 +90,7 @@ impl Classify for AgentError {
             Self::Artifact(e) => e.failure(),
             Self::Sim(unbolt_sim::SimError::Param { .. }) | Self::Param(_) => Failure::BadConfig,
             Self::Learn(e) => e.failure(),
-            Self::Run { .. } => Failure::BadInput,
+            Self::Run { .. } | Self::Cell(_) => Failure::BadInput,
             Self::Sim(_) | Self::Image(_) | Self::Trace { .. } | Self::Belief(_) => {
                 Failure::Internal
             }

@@ -201,6 +201,38 @@ pub struct ExecuteArgs {
     pub sink: SinkArgs,
 }
 
+/// `unbolt cell`: the simulator as a ROS 2 cell; --scenario, --seed, --sigma-mm,
+/// --domain-id and --camera are shortcuts for config keys.
+#[derive(Debug, Args)]
+pub struct CellArgs {}
+
+/// `unbolt agent`: which episodes to ask the cell for and where the run's record goes;
+/// --domain-id, --camera and --goal are shortcuts for config keys.
+#[derive(Debug, Args)]
+pub struct AgentArgs {
+    /// How many episodes to run.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub episodes: u64,
+    /// The index of the first episode asked for (a simulated cell starts episode I under
+    /// its seed; a real cell may ignore it).
+    #[arg(long, value_name = "I", default_value_t = 0)]
+    pub first: u64,
+    /// Run the pre-programmed baseline (Approach, Insert, Disassemble; no image).
+    #[arg(long)]
+    pub baseline: bool,
+    /// Record the run as a ROS 2 MCAP bag in the demonstration format, plus the
+    /// agent's belief topic (`unbolt ingest` reads it).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub bag: Option<PathBuf>,
+    /// Write the run's summary (every episode's sequence, success and fault; the
+    /// latencies) as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Where the Rerun recording of the episodes goes.
+    #[command(flatten)]
+    pub sink: SinkArgs,
+}
+
 /// Where a Rerun recording goes (at most one).
 #[derive(Debug, Clone, Args)]
 #[group(multiple = false)]

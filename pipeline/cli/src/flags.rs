@@ -9,7 +9,8 @@ use clap::{Arg, ArgAction, ArgMatches, Command};
 use unbolt_schemas::Vocabulary;
 
 use crate::args::{
-    ClusterArgs, EmbedArgs, ExecuteArgs, IngestArgs, PlanArgs, RelateArgs, SimulateArgs, TrainArgs,
+    AgentArgs, CellArgs, ClusterArgs, EmbedArgs, ExecuteArgs, IngestArgs, PlanArgs, RelateArgs,
+    SimulateArgs, TrainArgs,
 };
 use crate::config::Config;
 use crate::registry::Verb;
@@ -134,7 +135,7 @@ pub fn choices<T: Vocabulary>() -> Vec<PossibleValue> {
         .collect()
 }
 
-use unbolt_params::{DeviceChoice, Goal, Precision, Preset};
+use unbolt_params::{CameraTransport, DeviceChoice, Goal, Precision, Preset};
 use unbolt_sim::{ImageEncoding, ScenarioKind, StaticType};
 use unbolt_symbols::KRule;
 
@@ -344,6 +345,66 @@ pub const FLAGS: &[Flag] = &[
     ),
     Flag::choice(
         ExecuteArgs::NAME,
+        "goal",
+        "execute.goal",
+        "GOAL",
+        "The goal.",
+        choices::<Goal>,
+    ),
+    Flag::choice(
+        CellArgs::NAME,
+        "scenario",
+        "sim.scenario.kind",
+        "KIND",
+        "Scenario family.",
+        choices::<ScenarioKind>,
+    ),
+    Flag::value(
+        CellArgs::NAME,
+        "seed",
+        "evaluate.seed",
+        "S",
+        "Seed of the cell's episodes: episode I is the episode evaluate runs as I under this seed.",
+    ),
+    Flag::value(
+        CellArgs::NAME,
+        "sigma-mm",
+        "sim.scenario.sigma_mm",
+        "X",
+        "σ of the bolt shift or obstacle placement, millimetres.",
+    ),
+    Flag::value(
+        CellArgs::NAME,
+        "domain-id",
+        "ros.domain_id",
+        "D",
+        "ROS 2 domain id.",
+    ),
+    Flag::choice(
+        CellArgs::NAME,
+        "camera",
+        "ros.camera",
+        "TRANSPORT",
+        "How the camera's images travel.",
+        choices::<CameraTransport>,
+    ),
+    Flag::value(
+        AgentArgs::NAME,
+        "domain-id",
+        "ros.domain_id",
+        "D",
+        "ROS 2 domain id.",
+    ),
+    Flag::choice(
+        AgentArgs::NAME,
+        "camera",
+        "ros.camera",
+        "TRANSPORT",
+        "How the camera's images travel.",
+        choices::<CameraTransport>,
+    ),
+    Flag::choice(
+        AgentArgs::NAME,
         "goal",
         "execute.goal",
         "GOAL",

@@ -39,6 +39,7 @@ pub fn tables() -> Vec<(&'static str, &'static [FieldDoc])> {
         ("execute", unbolt_params::ExecParams::FIELDS),
         ("execute.belief", unbolt_params::BeliefParams::FIELDS),
         ("evaluate", unbolt_params::EvalParams::FIELDS),
+        ("ros", unbolt_params::RosParams::FIELDS),
     ]
 }
 

@@ -9,9 +9,9 @@
 //! is true reaches the network only through that trait.
 
 use crate::args::{
-    AuditArgs, ClusterArgs, ConfigArgs, DemoArgs, EmbedArgs, EvaluateArgs, ExecuteArgs,
-    ExperimentArg, GlobalArgs, IngestArgs, InspectArgs, OperatorsArgs, PlanArgs, RelateArgs,
-    ReportArgs, SimulateArgs, TrainArgs, ViewArgs, ViewSinkArgs, ViewWhat,
+    AgentArgs, AuditArgs, CellArgs, ClusterArgs, ConfigArgs, DemoArgs, EmbedArgs, EvaluateArgs,
+    ExecuteArgs, ExperimentArg, GlobalArgs, IngestArgs, InspectArgs, OperatorsArgs, PlanArgs,
+    RelateArgs, ReportArgs, SimulateArgs, TrainArgs, ViewArgs, ViewSinkArgs, ViewWhat,
 };
 use crate::config::Config;
 use crate::{stages, view};
@@ -88,6 +88,14 @@ pub trait Network {
     }
     /// `unbolt evaluate`.
     fn evaluate(&self, cx: &Context<'_>, args: &EvaluateArgs) -> anyhow::Result<()> {
+        not_here(cx, args)
+    }
+    /// `unbolt cell`.
+    fn cell(&self, cx: &Context<'_>, args: &CellArgs) -> anyhow::Result<()> {
+        not_here(cx, args)
+    }
+    /// `unbolt agent`.
+    fn agent(&self, cx: &Context<'_>, args: &AgentArgs) -> anyhow::Result<()> {
         not_here(cx, args)
     }
     /// `unbolt view training`.
@@ -192,6 +200,13 @@ registry! {
     /// Run the paper's experiments (static, k-sweep, dynamic) and write tables and plots
     /// (eval/).
     Evaluate(EvaluateArgs),
+    /// The simulator as a ROS 2 cell: the camera topic, the RunPrimitive action and the
+    /// StartEpisode service that a cell driver exposes (loopback only unless
+    /// `ros.network` says otherwise; until Ctrl-C).
+    Cell(CellArgs),
+    /// Run episodes against a ROS 2 cell (`unbolt cell` or a robot's driver) with the
+    /// run's model and operators, publishing the belief and plan after every step.
+    Agent(AgentArgs),
     /// Show a dataset episode in Rerun (execution traces: `unbolt execute` with --spawn,
     /// --save or --serve).
     View(ViewArgs),
@@ -316,6 +331,23 @@ impl Verb for EvaluateArgs {
     const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         cx.network.evaluate(cx, self)
+    }
+}
+
+impl Verb for CellArgs {
+    const NAME: &'static str = "cell";
+    // unbolt-ros links the agent, hence libtorch.
+    const NETWORK: bool = true;
+    fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
+        cx.network.cell(cx, self)
+    }
+}
+
+impl Verb for AgentArgs {
+    const NAME: &'static str = "agent";
+    const NETWORK: bool = true;
+    fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
+        cx.network.agent(cx, self)
     }
 }
 

@@ -25,7 +25,7 @@ pub use params::{
     CameraParams, ImageEncoding, PrimitiveParams, RecorderParams, ScenarioKind, ScenarioParams,
     SimParams, StaticType, WorldParams,
 };
-pub use record::{CAMERA_FRAME, McapRecorder};
+pub use record::{CAMERA_FRAME, McapRecorder, Ros2Bag};
 pub use render::RgbImage;
 pub use scenario::{EpisodeSetup, Scene, Streak, setup_demonstration, setup_episode};
 pub use stage::{

@@ -44,60 +44,48 @@ struct Channels {
     truth: u16,
 }
 
-/// Writes episodes into one MCAP file.
-pub struct McapRecorder<W: Write + Seek> {
+/// A ROS 2 MCAP file as `ros2 bag record -s mcap` writes it: profile `ros2`, one
+/// `ros2msg` schema per channel's type, CDR messages, rosbag2's QoS metadata on every
+/// channel, zstd chunks compressed on one thread (the bytes do not depend on the
+/// machine).
+pub struct Ros2Bag<W: Write + Seek> {
     writer: mcap::Writer<W>,
-    channels: Channels,
-    encoding: ImageEncoding,
     sequence: u32,
 }
 
-impl<W: Write + Seek> McapRecorder<W> {
-    /// Starts a file on `out`, registering the schemas and channels.
-    pub fn new(
-        out: W,
-        topics: &Topics,
-        encoding: ImageEncoding,
-        chunk_size_bytes: u64,
-    ) -> Result<Self, SimError> {
+impl<W: Write + Seek> Ros2Bag<W> {
+    /// Starts a file on `out`, written by `library` (e.g. "unbolt-sim 0.1.0").
+    pub fn new(out: W, library: &str, chunk_size_bytes: u64) -> Result<Self, SimError> {
         let options = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(concat!("unbolt-sim ", env!("CARGO_PKG_VERSION")))
+            .library(library)
             .compression(Some(mcap::Compression::Zstd))
             // One compression thread: the output must not depend on the machine.
             .compression_threads(0)
             .chunk_size(Some(chunk_size_bytes));
-        let mut writer = mcap::Writer::with_options(out, options)?;
-        let metadata = BTreeMap::from([(
-            "offered_qos_profiles".to_owned(),
-            OFFERED_QOS_PROFILES.to_owned(),
-        )]);
-        let mut channel = |ty: MessageType, topic: &str| -> Result<u16, SimError> {
-            let schema = schema_text(ty)?;
-            let schema_id = writer.add_schema(ty.name, "ros2msg", schema.as_bytes())?;
-            Ok(writer.add_channel(schema_id, topic, "cdr", &metadata)?)
-        };
-        let image = match encoding {
-            ImageEncoding::Rgb8 => channel(MessageType::IMAGE, &topics.image)?,
-            ImageEncoding::Png => channel(MessageType::COMPRESSED_IMAGE, &topics.compressed_image)?,
-        };
-        let channels = Channels {
-            image,
-            action: channel(MessageType::ACTION_PRIMITIVE, &topics.action)?,
-            symbol: channel(MessageType::SYMBOLIC_READING, &topics.symbol)?,
-            start: channel(MessageType::EPISODE_START, &topics.episode_start)?,
-            end: channel(MessageType::EPISODE_END, &topics.episode_end)?,
-            truth: channel(MessageType::GROUND_TRUTH, &topics.ground_truth)?,
-        };
         Ok(Self {
-            writer,
-            channels,
-            encoding,
+            writer: mcap::Writer::with_options(out, options)?,
             sequence: 0,
         })
     }
 
-    fn write<T: Serialize>(
+    /// Registers a channel of `ty` on `topic` and returns its id.
+    pub fn channel(&mut self, ty: MessageType, topic: &str) -> Result<u16, SimError> {
+        let metadata = BTreeMap::from([(
+            "offered_qos_profiles".to_owned(),
+            OFFERED_QOS_PROFILES.to_owned(),
+        )]);
+        let schema = schema_text(ty)?;
+        let schema_id = self
+            .writer
+            .add_schema(ty.name, "ros2msg", schema.as_bytes())?;
+        Ok(self
+            .writer
+            .add_channel(schema_id, topic, "cdr", &metadata)?)
+    }
+
+    /// Writes `msg` on `channel_id`, logged and published at `t_nanos`.
+    pub fn write<T: Serialize>(
         &mut self,
         channel_id: u16,
         t_nanos: u64,
@@ -114,6 +102,63 @@ impl<W: Write + Seek> McapRecorder<W> {
         };
         self.writer.write_to_known_channel(&header, &data)?;
         Ok(())
+    }
+
+    /// Writes the summary and returns the output.
+    pub fn finish(mut self) -> Result<W, SimError> {
+        self.writer.finish()?;
+        Ok(self.writer.into_inner())
+    }
+}
+
+/// Writes episodes into one MCAP file.
+pub struct McapRecorder<W: Write + Seek> {
+    bag: Ros2Bag<W>,
+    channels: Channels,
+    encoding: ImageEncoding,
+}
+
+impl<W: Write + Seek> McapRecorder<W> {
+    /// Starts a file on `out`, registering the schemas and channels.
+    pub fn new(
+        out: W,
+        topics: &Topics,
+        encoding: ImageEncoding,
+        chunk_size_bytes: u64,
+    ) -> Result<Self, SimError> {
+        let mut bag = Ros2Bag::new(
+            out,
+            concat!("unbolt-sim ", env!("CARGO_PKG_VERSION")),
+            chunk_size_bytes,
+        )?;
+        let image = match encoding {
+            ImageEncoding::Rgb8 => bag.channel(MessageType::IMAGE, &topics.image)?,
+            ImageEncoding::Png => {
+                bag.channel(MessageType::COMPRESSED_IMAGE, &topics.compressed_image)?
+            }
+        };
+        let channels = Channels {
+            image,
+            action: bag.channel(MessageType::ACTION_PRIMITIVE, &topics.action)?,
+            symbol: bag.channel(MessageType::SYMBOLIC_READING, &topics.symbol)?,
+            start: bag.channel(MessageType::EPISODE_START, &topics.episode_start)?,
+            end: bag.channel(MessageType::EPISODE_END, &topics.episode_end)?,
+            truth: bag.channel(MessageType::GROUND_TRUTH, &topics.ground_truth)?,
+        };
+        Ok(Self {
+            bag,
+            channels,
+            encoding,
+        })
+    }
+
+    fn write<T: Serialize>(
+        &mut self,
+        channel_id: u16,
+        t_nanos: u64,
+        msg: &T,
+    ) -> Result<(), SimError> {
+        self.bag.write(channel_id, t_nanos, msg)
     }
 
     fn write_image(&mut self, t_nanos: u64, image: &RgbImage) -> Result<(), SimError> {
@@ -234,9 +279,8 @@ impl<W: Write + Seek> McapRecorder<W> {
     }
 
     /// Writes the summary and returns the output.
-    pub fn finish(mut self) -> Result<W, SimError> {
-        self.writer.finish()?;
-        Ok(self.writer.into_inner())
+    pub fn finish(self) -> Result<W, SimError> {
+        self.bag.finish()
     }
 }
 

@@ -3,6 +3,7 @@ project(unbolt_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(builtin_interfaces REQUIRED)
+find_package(action_msgs REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
@@ -11,7 +12,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EpisodeStart.msg"
   "msg/EpisodeEnd.msg"
   "msg/GroundTruth.msg"
-  DEPENDENCIES builtin_interfaces
+  "msg/Belief.msg"
+  "action/RunPrimitive.action"
+  "srv/StartEpisode.srv"
+  DEPENDENCIES builtin_interfaces action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -36,7 +36,7 @@ fn top_states(names: &[String], s: &[f64]) -> String {
 
 /// The learned operators and encoder of the run directory, one consistent version of
 /// them even while a stage commits new ones.
-fn load_grounder(run: &RunDir, config: &Config) -> anyhow::Result<Grounder> {
+pub fn load_grounder(run: &RunDir, config: &Config) -> anyhow::Result<Grounder> {
     let device = device(config)?;
     run.read_consistently(|| Grounder::load(run, device))
         .map_err(|e| {

@@ -4,11 +4,14 @@
 
 mod acting;
 mod network;
+mod ros;
 mod traces;
 
 use std::process::ExitCode;
 
-use unbolt::args::{EmbedArgs, EvaluateArgs, ExecuteArgs, PlanArgs, TrainArgs, ViewSinkArgs};
+use unbolt::args::{
+    AgentArgs, CellArgs, EmbedArgs, EvaluateArgs, ExecuteArgs, PlanArgs, TrainArgs, ViewSinkArgs,
+};
 use unbolt::registry::{Context, Network};
 use unbolt::view;
 
@@ -42,6 +45,14 @@ impl Network for Torch {
 
     fn evaluate(&self, cx: &Context<'_>, args: &EvaluateArgs) -> anyhow::Result<()> {
         acting::evaluate_command(cx, args)
+    }
+
+    fn cell(&self, cx: &Context<'_>, args: &CellArgs) -> anyhow::Result<()> {
+        ros::cell(cx, args)
+    }
+
+    fn agent(&self, cx: &Context<'_>, args: &AgentArgs) -> anyhow::Result<()> {
+        ros::agent(cx, args)
     }
 
     fn view_training(&self, cx: &Context<'_>, out: &ViewSinkArgs) -> anyhow::Result<()> {

@@ -1,0 +1,118 @@
+//! The `[ros]` config table: how `unbolt cell` and `unbolt agent` meet over ROS 2
+//! (docs/guide/ros2.md).
+
+use std::net::IpAddr;
+
+use serde::{Deserialize, Serialize};
+use unbolt_run::{Check, ParamError, ensure};
+use unbolt_schemas::params;
+
+/// Which network interfaces DDS may use.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RosNetwork {
+    /// 127.0.0.1 only: discovery by unicast to the local host, no multicast. Nodes on
+    /// other machines cannot see this one.
+    #[default]
+    Loopback,
+    /// The interfaces whose addresses `ros.interfaces` lists (a cell's network):
+    /// discovery by multicast on them, as ROS 2 nodes do by default.
+    Interfaces,
+}
+
+unbolt_schemas::vocabulary!(RosNetwork {
+    Loopback => "loopback": "127.0.0.1 only, unicast discovery on this host, no multicast",
+    Interfaces => "interfaces": "the addresses in ros.interfaces (a cell's network, multicast discovery on them)",
+});
+
+/// How the camera's images travel.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraTransport {
+    /// `sensor_msgs/msg/Image` on `topics.image`.
+    #[default]
+    Raw,
+    /// `sensor_msgs/msg/CompressedImage` (PNG or JPEG) on `topics.compressed_image`.
+    Compressed,
+}
+
+unbolt_schemas::vocabulary!(CameraTransport {
+    Raw => "raw": "sensor_msgs/msg/Image on topics.image",
+    Compressed => "compressed": "sensor_msgs/msg/CompressedImage on topics.compressed_image",
+});
+
+params! {
+    /// The `[ros]` config table.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct RosParams {
+        /// The ROS 2 domain id (ROS_DOMAIN_ID); the cell and the agent must share it.
+        pub domain_id: u16 = 0,
+        /// The namespace of the interface's own names: the primitive action
+        /// (`<namespace>/run_primitive`), the episode service (`<namespace>/start_episode`)
+        /// and the agent's belief topic (`<namespace>/belief`).
+        pub namespace: String = "/unbolt".into(),
+        /// Which network DDS uses.
+        pub network: RosNetwork = RosNetwork::Loopback,
+        /// With `ros.network = "interfaces"`: the local addresses of the interfaces DDS may
+        /// use (e.g. ["192.168.10.2"]).
+        pub interfaces: Vec<IpAddr> = Vec::new(),
+        /// How the camera's images travel.
+        pub camera: CameraTransport = CameraTransport::Raw,
+        /// The simulated cell's camera rate (Hz): it publishes the current frame at this rate,
+        /// each with its own stamp, as a camera streams.
+        pub camera_rate_hz: f64 = 20.0,
+        /// How long the agent waits for the camera's first image after a primitive (s).
+        pub camera_timeout_s: f64 = 5.0,
+        /// How long the agent waits for a primitive's result before it cancels the goal (s).
+        pub primitive_timeout_s: f64 = 60.0,
+        /// How long the agent waits for the cell to answer a new episode (s).
+        pub start_timeout_s: f64 = 60.0,
+        /// How long the agent waits to discover the cell's service and action (s).
+        pub discovery_timeout_s: f64 = 30.0,
+    }
+}
+
+impl Check for RosParams {
+    type Error = ParamError;
+
+    fn check(&self) -> Result<(), ParamError> {
+        ensure(self.domain_id <= 232, "ros.domain_id", || {
+            format!(
+                "must be 0..=232 (DDS ports run out above), got {}",
+                self.domain_id
+            )
+        })?;
+        ensure(
+            self.namespace.starts_with('/')
+                && (self.namespace.len() == 1 || !self.namespace.ends_with('/'))
+                && self
+                    .namespace
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/'),
+            "ros.namespace",
+            || {
+                format!(
+                    "must be an absolute ROS 2 name (/a/b: letters, digits, _), got {:?}",
+                    self.namespace
+                )
+            },
+        )?;
+        ensure(
+            self.network == RosNetwork::Loopback || !self.interfaces.is_empty(),
+            "ros.interfaces",
+            || "ros.network = \"interfaces\" needs at least one address".into(),
+        )?;
+        for (key, s) in [
+            ("ros.camera_rate_hz", self.camera_rate_hz),
+            ("ros.camera_timeout_s", self.camera_timeout_s),
+            ("ros.primitive_timeout_s", self.primitive_timeout_s),
+            ("ros.start_timeout_s", self.start_timeout_s),
+            ("ros.discovery_timeout_s", self.discovery_timeout_s),
+        ] {
+            ensure(s.is_finite() && s > 0.0, key, || {
+                format!("must be finite and > 0, got {s}")
+            })?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,227 @@
+//! unbolt over ROS 2: `unbolt cell` and `unbolt agent` as separate processes talking
+//! DDS. Every test that runs DDS runs inside a network namespace of its own that holds
+//! only the loopback interface (`unshare --net`, then `ip link set lo up`), so that no
+//! DDS packet can leave the machine whatever interface a DDS implementation picks, and
+//! tests running side by side cannot see each other's nodes.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use unbolt_schemas::{EvalEpisodeRow, Policy, read_rows};
+
+use crate::support::unbolt_in;
+
+const TINY: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 4\ncbam_reduction = 4\n[cluster]\nk_min = 2\nk_max = 4\n[cluster.gmm]\nreg_covariance = 0.01\n";
+
+/// A run directory with a tiny model and its operators, and its config file.
+fn trained_run(dir: &Path) -> (PathBuf, PathBuf) {
+    let config = dir.join("unbolt.toml");
+    std::fs::write(&config, TINY).unwrap();
+    let run = dir.join("run");
+    unbolt_in(&run)
+        .args(["-q", "simulate", "--episodes", "30"])
+        .assert()
+        .success();
+    for stage in ["ingest", "relate", "train", "embed", "cluster", "operators"] {
+        unbolt_in(&run)
+            .arg("-q")
+            .arg("--config")
+            .arg(&config)
+            .arg(stage)
+            .assert()
+            .success();
+    }
+    (run, config)
+}
+
+/// Runs `script` with `sh` in a new network namespace holding only loopback; `$UNBOLT`
+/// is the binary. Fails the test when the namespace cannot be made (root is needed).
+fn in_loopback_namespace(script: &str, env: &[(&str, &str)]) -> Output {
+    let mut cmd = std::process::Command::new("unshare");
+    cmd.args(["--net", "sh", "-c"])
+        .arg(format!(
+            "ip link set lo up || exit 97\n[ \"$(ip -o link show | wc -l)\" = 1 ] || exit 98\n{script}"
+        ))
+        .env("UNBOLT", env!("CARGO_BIN_EXE_unbolt"))
+        .env_remove("RUST_LOG");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let out = cmd.output().expect("running unshare (util-linux)");
+    assert!(
+        !matches!(out.status.code(), Some(97 | 98)),
+        "the loopback-only network namespace could not be set up"
+    );
+    out
+}
+
+/// The cell in the background, the agent with `agent_args`, then the cell stopped; the
+/// script's status is the agent's, and the cell's must be 0.
+fn cell_and_agent(run: &Path, config: &Path, agent_args: &str, env: &[(&str, &str)]) -> Output {
+    let common = format!(
+        "\"$UNBOLT\" -q --run-dir '{}' --config '{}'",
+        run.display(),
+        config.display()
+    );
+    let cell_err = run.with_file_name("cell.err");
+    let cell_err = cell_err.display();
+    let script = format!(
+        "{common} cell 2> '{cell_err}' & cell=$!\n{common} agent {agent_args}\nrc=$?\nkill -TERM $cell\nwait $cell || {{ echo \"the cell exited with $?\" >&2; cat '{cell_err}' >&2; exit 99; }}\nexit $rc"
+    );
+    in_loopback_namespace(&script, env)
+}
+
+fn read_summary(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+fn show(out: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+#[test]
+fn the_loop_over_dds_runs_the_episodes_evaluate_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, config) = trained_run(dir.path());
+    let episodes = 200;
+    unbolt_in(&run)
+        .arg("-q")
+        .arg("--config")
+        .arg(&config)
+        .args(["evaluate", "static", "--episodes", &episodes.to_string()])
+        .assert()
+        .success();
+    let rows = read_rows::<EvalEpisodeRow>(&run.join("eval/static/episodes.parquet")).unwrap();
+    let in_process: BTreeMap<String, (String, bool)> = rows
+        .into_iter()
+        .filter(|r| r.policy == Policy::Ours)
+        .map(|r| (r.episode_id, (r.sequence.to_uppercase(), r.success)))
+        .collect();
+    assert_eq!(in_process.len(), episodes);
+
+    let summary = dir.path().join("agent.json");
+    let bag = dir.path().join("live.mcap");
+    let out = cell_and_agent(
+        &run,
+        &config,
+        &format!(
+            "--episodes {episodes} --json '{}' --bag '{}'",
+            summary.display(),
+            bag.display()
+        ),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    let summary = read_summary(&summary);
+    let over_dds: BTreeMap<String, (String, bool)> = summary["outcomes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| {
+            assert!(o["fault"].is_null(), "{o}");
+            (
+                o["episode_id"].as_str().unwrap().to_owned(),
+                (
+                    o["sequence"].as_str().unwrap().to_owned(),
+                    o["success"].as_bool().unwrap(),
+                ),
+            )
+        })
+        .collect();
+    assert_eq!(over_dds, in_process, "the same sequences and successes");
+    assert!(summary["decide"]["steps"].as_u64().unwrap() > 0);
+
+    // The live run's bag reads like a demonstration: ingest, relate, audit.
+    let live = dir.path().join("live-run");
+    for args in [
+        vec!["ingest", bag.to_str().unwrap()],
+        vec!["relate"],
+        vec!["audit"],
+    ] {
+        unbolt_in(&live).arg("-q").args(&args).assert().success();
+    }
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(live.join("audit/report.json")).unwrap()).unwrap();
+    assert_eq!(report["episodes"], episodes, "{report}");
+}
+
+/// One fault of the cell: the first episode ends with `kind` and the agent goes on.
+fn ends_first_episode_with(run: &Path, config: &Path, dir: &Path, fault: &str, kind: &str) {
+    let summary = dir.join(format!("{fault}.json"));
+    let out = cell_and_agent(
+        run,
+        config,
+        &format!(
+            "--episodes 2 --json '{}' --set ros.camera_timeout_s=1 --set ros.primitive_timeout_s=2",
+            summary.display()
+        ),
+        &[("UNBOLT_CELL_FAULT", fault)],
+    );
+    assert!(out.status.success(), "{fault}: {}", show(&out));
+    let summary = read_summary(&summary);
+    let outcomes = summary["outcomes"].as_array().unwrap();
+    assert_eq!(outcomes.len(), 2, "{fault}: the agent went on: {summary}");
+    assert_eq!(outcomes[0]["fault"], kind, "{fault}: {summary}");
+    assert!(
+        outcomes[0]["reason"].as_str().unwrap().len() > 10,
+        "{summary}"
+    );
+    assert!(outcomes[1]["fault"].is_null(), "{fault}: {summary}");
+}
+
+#[test]
+fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, config) = trained_run(dir.path());
+    for (fault, kind) in [
+        ("camera-silent@1", "camera-silent"),
+        ("no-answer@2", "primitive-unanswered"),
+        ("malformed-image@1", "malformed-image"),
+        ("restart@2", "cell-restarted"),
+    ] {
+        ends_first_episode_with(&run, &config, dir.path(), fault, kind);
+    }
+    // Images by stamp, not by arrival: a stale image before the right one and a
+    // duplicate of it change nothing.
+    let plain = dir.path().join("plain.json");
+    let out = cell_and_agent(
+        &run,
+        &config,
+        &format!("--episodes 3 --json '{}'", plain.display()),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    // No cell at all: a clear error, exit 3 (bad input), no hang.
+    let out = in_loopback_namespace(
+        &format!(
+            "\"$UNBOLT\" -q --run-dir '{}' --config '{}' agent --set ros.discovery_timeout_s=2",
+            run.display(),
+            config.display()
+        ),
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(3), "{}", show(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no cell answered"), "{stderr}");
+    for fault in ["stale-image@1", "duplicate-image@1", "stale-image@3"] {
+        let path = dir.path().join(format!("{fault}.json"));
+        let out = cell_and_agent(
+            &run,
+            &config,
+            &format!("--episodes 3 --json '{}'", path.display()),
+            &[("UNBOLT_CELL_FAULT", fault)],
+        );
+        assert!(out.status.success(), "{fault}: {}", show(&out));
+        assert_eq!(
+            read_summary(&path)["outcomes"],
+            read_summary(&plain)["outcomes"],
+            "{fault}"
+        );
+    }
+}
