@@ -225,3 +225,107 @@ fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
         );
     }
 }
+
+/// A Python with Eclipse Cyclone DDS (`cyclonedds`): `$UNBOLT_PYTHON` when set (CI
+/// installs it there, and then the test must run), else `python3` if it has it.
+fn cyclone_python() -> Option<String> {
+    if let Ok(python) = std::env::var("UNBOLT_PYTHON") {
+        return Some(python);
+    }
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import cyclonedds"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    ok.then(|| "python3".to_owned())
+}
+
+#[test]
+fn cyclone_dds_relays_the_camera_the_agent_grounds_and_reads_its_topics() {
+    let Some(python) = cyclone_python() else {
+        eprintln!("SKIPPED: no Python with cyclonedds (set UNBOLT_PYTHON)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (run, config) = trained_run(dir.path());
+    let episodes = 10;
+    let direct = dir.path().join("direct.json");
+    let out = cell_and_agent(
+        &run,
+        &config,
+        &format!("--episodes {episodes} --json '{}'", direct.display()),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    // The simulated cell publishes its camera on /sim/camera; Cyclone DDS reads it and
+    // publishes every image again on the agent's camera topic, and listens to the agent.
+    let script = crate::support::repo_root().join("tests/e2e/cyclone_interop.py");
+    let heard = dir.path().join("heard.json");
+    let relayed = dir.path().join("relayed.json");
+    let common = format!(
+        "\"$UNBOLT\" -q --run-dir '{}' --config '{}'",
+        run.display(),
+        config.display()
+    );
+    let out = in_loopback_namespace(
+        &format!(
+            "{common} --set topics.image=/sim/camera cell & cell=$!\n\
+             '{python}' '{}' /sim/camera /camera/image_raw {episodes} 120 '{}' & cyclone=$!\n\
+             sleep 3\n\
+             {common} agent --episodes {episodes} --json '{}' || exit 1\n\
+             wait $cyclone || exit 2\n\
+             kill -TERM $cell; wait $cell || exit 3",
+            script.display(),
+            heard.display(),
+            relayed.display()
+        ),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    let (direct, relayed) = (read_summary(&direct), read_summary(&relayed));
+    assert_eq!(
+        relayed["outcomes"], direct["outcomes"],
+        "the images Cyclone DDS published are the cell's, pixel for pixel"
+    );
+    let heard = read_summary(&heard);
+    assert!(heard["images_relayed"].as_u64().unwrap() > 0);
+    let ends: Vec<(String, String)> = heard["ends"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["episode_id"].as_str().unwrap().to_owned(),
+                e["sequence_type"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
+    let expected: Vec<(String, String)> = direct["outcomes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| {
+            (
+                o["episode_id"].as_str().unwrap().to_owned(),
+                o["sequence"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
+    assert_eq!(ends, expected, "EpisodeEnd decoded by Cyclone DDS");
+    let beliefs = heard["beliefs"].as_array().unwrap();
+    let steps: u64 = direct["outcomes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["actions"].as_u64().unwrap())
+        .sum();
+    assert_eq!(beliefs.len() as u64, steps, "one Belief per step");
+    for b in beliefs {
+        let posterior: Vec<f64> = serde_json::from_value(b["posterior"].clone()).unwrap();
+        assert_eq!(
+            posterior.len(),
+            b["states"].as_array().unwrap().len(),
+            "{b}"
+        );
+        assert!((posterior.iter().sum::<f64>() - 1.0).abs() < 1e-6, "{b}");
+    }
+}
