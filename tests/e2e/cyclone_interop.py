@@ -2,7 +2,8 @@
 PyPI) between unbolt's cell and agent: it subscribes to the simulated cell's camera on
 IN_TOPIC and publishes every image again on OUT_TOPIC (the camera topic the agent
 grounds), and it listens to the agent's Belief and EpisodeEnd topics, decoding each by
-its ROS 2 type name. It exits once EPISODES EpisodeEnd messages have arrived (status 0)
+its ROS 2 type name, and the RunPrimitive action's goal requests and result replies on
+their service topics. It exits once EPISODES EpisodeEnd messages have arrived (status 0)
 or after TIMEOUT seconds (status 1), writing what it heard to OUT as JSON.
 
 Cyclone is kept on the loopback interface: interface lo, no multicast, the peer
@@ -28,7 +29,7 @@ os.environ["CYCLONEDDS_URI"] = (
 from cyclonedds.core import Policy, Qos  # noqa: E402
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.idl import IdlStruct  # noqa: E402
-from cyclonedds.idl.types import float64, int32, sequence, uint8, uint32  # noqa: E402
+from cyclonedds.idl.types import array, float64, int8, int32, sequence, uint8, uint32  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
@@ -87,6 +88,43 @@ class EpisodeEnd(IdlStruct, typename="unbolt_msgs::msg::dds_::EpisodeEnd_"):
     final_symbol: str
 
 
+@dataclass
+class UUID(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
+    uuid: array[uint8, 16]
+
+
+@dataclass
+class Goal(IdlStruct, typename="unbolt_msgs::action::dds_::RunPrimitive_Goal_"):
+    episode_id: str
+    step: uint32
+    primitive: str
+
+
+@dataclass
+class SendGoalRequest(
+    IdlStruct, typename="unbolt_msgs::action::dds_::RunPrimitive_SendGoal_Request_"
+):
+    goal_id: UUID
+    goal: Goal
+
+
+@dataclass
+class Result(IdlStruct, typename="unbolt_msgs::action::dds_::RunPrimitive_Result_"):
+    done: bool
+    fault: str
+    reason: str
+    reading: str
+    settled: Time
+
+
+@dataclass
+class GetResultResponse(
+    IdlStruct, typename="unbolt_msgs::action::dds_::RunPrimitive_GetResult_Response_"
+):
+    status: int8
+    result: Result
+
+
 def main():
     in_topic, out_topic, episodes, timeout, out = sys.argv[1:6]
     episodes, timeout = int(episodes), float(timeout)
@@ -97,7 +135,16 @@ def main():
     camera_out = DataWriter(dp, Topic(dp, "rt" + out_topic, Image), qos=sensor)
     beliefs = DataReader(dp, Topic(dp, "rt/unbolt/belief", Belief), qos=reliable)
     ends = DataReader(dp, Topic(dp, "rt/unbolt/episode_end", EpisodeEnd), qos=reliable)
-    heard = {"images_relayed": 0, "beliefs": [], "ends": []}
+    # The action's goal requests and result replies, on the service topics rosidl names
+    # (rq/<action>/_action/send_goalRequest, rr/<action>/_action/get_resultReply).
+    action = "/unbolt/run_primitive/_action/"
+    goals = DataReader(
+        dp, Topic(dp, "rq" + action + "send_goalRequest", SendGoalRequest), qos=reliable
+    )
+    results = DataReader(
+        dp, Topic(dp, "rr" + action + "get_resultReply", GetResultResponse), qos=reliable
+    )
+    heard = {"images_relayed": 0, "beliefs": [], "ends": [], "goals": [], "results": []}
     deadline = time.monotonic() + timeout
     print("ready", flush=True)
     while len(heard["ends"]) < episodes and time.monotonic() < deadline:
@@ -133,6 +180,16 @@ def main():
                     "final_symbol": e.final_symbol,
                 }
             )
+        for g in goals.take(N=10):
+            if isinstance(g, SendGoalRequest):
+                heard["goals"].append(
+                    {"episode_id": g.goal.episode_id, "step": g.goal.step, "primitive": g.goal.primitive}
+                )
+        for r in results.take(N=10):
+            if isinstance(r, GetResultResponse):
+                heard["results"].append(
+                    {"status": r.status, "done": r.result.done, "reading": r.result.reading}
+                )
         time.sleep(0.002)
     with open(out, "w") as f:
         json.dump(heard, f)
