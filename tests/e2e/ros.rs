@@ -197,6 +197,44 @@ fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
         &[],
     );
     assert!(out.status.success(), "{}", show(&out));
+    // Ctrl-C: the agent stops, writing the bag and summary with every episode so far,
+    // and the bag ingests.
+    let (bag, interrupted) = (dir.path().join("cut.mcap"), dir.path().join("cut.json"));
+    let common = format!(
+        "\"$UNBOLT\" -q --run-dir '{}' --config '{}'",
+        run.display(),
+        config.display()
+    );
+    let out = in_loopback_namespace(
+        &format!(
+            "{common} cell & cell=$!\n\
+             {common} agent --episodes 100000 --bag '{}' --json '{}' & agent=$!\n\
+             sleep 6; kill -INT $agent; wait $agent; rc=$?\n\
+             kill -TERM $cell; wait $cell; exit $rc",
+            bag.display(),
+            interrupted.display()
+        ),
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(130), "{}", show(&out));
+    let summary = read_summary(&interrupted);
+    assert_eq!(summary["interrupted"], true, "{summary}");
+    let ran = summary["episodes"].as_u64().unwrap();
+    assert!(ran >= 1, "{summary}");
+    let cut = dir.path().join("cut-run");
+    unbolt_in(&cut)
+        .args(["-q", "ingest"])
+        .arg(&bag)
+        .assert()
+        .success();
+    let episodes =
+        read_rows::<unbolt_schemas::EpisodeRow>(&cut.join("dataset/episodes.parquet")).unwrap();
+    assert_eq!(
+        episodes.len() as u64,
+        ran,
+        "every episode the summary names is in the bag"
+    );
+
     // No cell at all: a clear error, exit 3 (bad input), no hang.
     let out = in_loopback_namespace(
         &format!(

@@ -137,8 +137,15 @@ pub fn agent(cx: &Context<'_>, args: &AgentArgs) -> anyhow::Result<()> {
         unbolt_run::write_atomic(path, &json)
             .with_context(|| format!("writing the summary to {}", path.display()))?;
     }
+    if summary.interrupted {
+        // Everything is written; the shell's convention for a run ended by Ctrl-C.
+        std::process::exit(INTERRUPTED_EXIT_CODE);
+    }
     Ok(())
 }
+
+/// The exit code of an agent stopped by Ctrl-C or SIGTERM (128 + SIGINT).
+const INTERRUPTED_EXIT_CODE: i32 = 130;
 
 /// The sink of one episode's recording: with several episodes, `--save FILE.rrd` becomes
 /// one file per episode beside it (`FILE-<episode>.rrd`).
