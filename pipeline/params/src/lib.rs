@@ -22,6 +22,6 @@ pub use device::DeviceChoice;
 pub use embed::EmbedParams;
 pub use evaluate::{EvalParams, SeedRole};
 pub use execute::{ExecParams, Goal, LoopResponse};
-pub use ros::{CameraTransport, RosNetwork, RosParams};
+pub use ros::{CameraTransport, RosNetwork, RosParams, ServiceMapping};
 pub use train::{JitterParams, LossParams, Precision, Schedule, TrainParams};
 pub use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};

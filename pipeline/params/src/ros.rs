@@ -41,6 +41,23 @@ unbolt_schemas::vocabulary!(CameraTransport {
     Compressed => "compressed": "sensor_msgs/msg/CompressedImage on topics.compressed_image",
 });
 
+/// How ROS 2 services and actions carry a request's identity over DDS: each ROS 2
+/// middleware does it its own way, and the cell's driver and the agent must agree.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ServiceMapping {
+    /// rmw_fastrtps (ROS 2's default middleware): the request id in the sample identity.
+    #[default]
+    Enhanced,
+    /// rmw_cyclonedds: the request id in a header before the request.
+    Cyclone,
+}
+
+unbolt_schemas::vocabulary!(ServiceMapping {
+    Enhanced => "enhanced": "as rmw_fastrtps, ROS 2's default middleware",
+    Cyclone => "cyclone": "as rmw_cyclonedds",
+});
+
 params! {
     /// The `[ros]` config table.
     #[derive(Debug, Clone, PartialEq)]
@@ -58,6 +75,9 @@ params! {
         pub interfaces: Vec<IpAddr> = Vec::new(),
         /// How the camera's images travel.
         pub camera: CameraTransport = CameraTransport::Raw,
+        /// How the action and the service carry request ids: as the middleware of the cell's
+        /// driver does (both unbolt nodes use the same).
+        pub service_mapping: ServiceMapping = ServiceMapping::Enhanced,
         /// The simulated cell's camera rate (Hz): it publishes the current frame at this rate,
         /// each with its own stamp, as a camera streams.
         pub camera_rate_hz: f64 = 20.0,

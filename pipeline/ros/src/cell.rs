@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use futures::{FutureExt as _, StreamExt as _};
 use ros2_client::action::{AsyncActionServer, GoalEndStatus};
-use ros2_client::{Node, NodeName, NodeOptions, Publisher, ServiceMapping};
+use ros2_client::{Node, NodeName, NodeOptions, Publisher};
 use smol::future::FutureExt as _;
 use unbolt_params::{CameraTransport, RosParams};
 use unbolt_run::Checked;
@@ -160,7 +160,7 @@ pub fn serve_cell(
         camera: Camera::new(&mut node, &names)?,
         episodes: node
             .create_server(
-                ServiceMapping::Enhanced,
+                crate::interface::service_mapping(&options.ros),
                 &names.start_episode,
                 &start_episode_type(),
                 reliable_qos(10),
@@ -169,7 +169,7 @@ pub fn serve_cell(
             .map_err(|e| RosError::dds(format!("the service {}", names.start_episode), e))?,
         primitives: AsyncActionServer::new(
             node.create_action_server(
-                ServiceMapping::Enhanced,
+                crate::interface::service_mapping(&options.ros),
                 &names.run_primitive,
                 &run_primitive_type(),
                 action_server_qos(),

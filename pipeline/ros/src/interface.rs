@@ -166,6 +166,14 @@ pub fn message_type(full: &str) -> MessageTypeName {
     MessageTypeName::new(package, name)
 }
 
+/// ros2-client's mapping for `ros.service_mapping`.
+pub fn service_mapping(ros: &RosParams) -> ros2_client::ServiceMapping {
+    match ros.service_mapping {
+        unbolt_params::ServiceMapping::Enhanced => ros2_client::ServiceMapping::Enhanced,
+        unbolt_params::ServiceMapping::Cyclone => ros2_client::ServiceMapping::Cyclone,
+    }
+}
+
 /// `unbolt_msgs/action/RunPrimitive`.
 pub fn run_primitive_type() -> ActionTypeName {
     ActionTypeName::new(PACKAGE, "RunPrimitive")

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use ros2_client::action::ActionClient;
-use ros2_client::{Client, Node, ServiceMapping, Subscription};
+use ros2_client::{Client, Node, Subscription};
 use smol::future::FutureExt as _;
 use unbolt_agent::{Cell, CellFault, FaultKind};
 use unbolt_params::{CameraTransport, RosParams};
@@ -67,7 +67,7 @@ impl Link {
     ) -> Result<Self, RosError> {
         let episodes = node
             .create_client(
-                ServiceMapping::Enhanced,
+                crate::interface::service_mapping(&ros),
                 &names.start_episode,
                 &start_episode_type(),
                 reliable_qos(10),
@@ -76,7 +76,7 @@ impl Link {
             .map_err(|e| RosError::dds(format!("the client of {}", names.start_episode), e))?;
         let primitives = node
             .create_action_client(
-                ServiceMapping::Enhanced,
+                crate::interface::service_mapping(&ros),
                 &names.run_primitive,
                 &run_primitive_type(),
                 action_client_qos(),
