@@ -235,6 +235,43 @@ fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
         "every episode the summary names is in the bag"
     );
 
+    // A dry run beside a real one: it decides on the camera's images and sends nothing
+    // (the cell counts only the real agent's goals).
+    let (dry, real) = (dir.path().join("dry.json"), dir.path().join("real.json"));
+    let out = in_loopback_namespace(
+        &format!(
+            "{common} cell 2> '{err}' & cell=$!\n\
+             {common} agent --dry-run --json '{}' > /dev/null & dry=$!\n\
+             sleep 2\n\
+             {common} agent --episodes 10 --json '{}' > /dev/null || exit 1\n\
+             kill -INT $dry; wait $dry || exit 2\n\
+             kill -TERM $cell; wait $cell; cat '{err}'",
+            dry.display(),
+            real.display(),
+            err = dir.path().join("dry-cell.err").display()
+        ),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    let decisions = read_summary(&dry)["decisions"].clone();
+    let decisions = decisions.as_array().unwrap();
+    assert!(!decisions.is_empty(), "the dry run saw the camera");
+    assert!(
+        decisions.iter().any(|d| d["next_primitive"].is_string()),
+        "{decisions:?}"
+    );
+    let real_steps: u64 = read_summary(&real)["outcomes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["actions"].as_u64().unwrap())
+        .sum();
+    let cell_said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        cell_said.contains(&format!("10 episodes started, {real_steps} goals")),
+        "{cell_said}"
+    );
+
     // No cell at all: a clear error, exit 3 (bad input), no hang.
     let out = in_loopback_namespace(
         &format!(

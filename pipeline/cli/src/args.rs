@@ -218,8 +218,16 @@ pub struct AgentArgs {
     #[arg(long, value_name = "I", default_value_t = 0)]
     pub first: u64,
     /// Run the pre-programmed baseline (Approach, Insert, Disassemble; no image).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "dry_run")]
     pub baseline: bool,
+    /// Send nothing to the cell: ground the camera's newest image, plan from it and
+    /// publish the Belief with the primitive the agent would run, image after image (a
+    /// first run next to a real robot). --images says how many.
+    #[arg(long, conflicts_with_all = ["bag", "episodes", "first"])]
+    pub dry_run: bool,
+    /// With --dry-run: how many images to decide on (0: until Ctrl-C).
+    #[arg(long, value_name = "N", default_value_t = 0, requires = "dry_run")]
+    pub images: u64,
     /// Record the run as a ROS 2 MCAP bag in the demonstration format, plus the
     /// agent's belief topic (`unbolt ingest` reads it).
     #[arg(long, value_name = "FILE.mcap")]

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use ros2_client::{Node, NodeName, NodeOptions, Publisher};
+use ros2_client::{Context, Node, NodeName, NodeOptions, Publisher};
 use serde::Serialize;
 use unbolt_agent::{CellRun, EpisodeTrace, ExecParams, Ground, Policy, StepRecord, run_in_cell};
 use unbolt_params::RosParams;
@@ -121,8 +121,9 @@ pub struct AgentSummary {
 }
 
 /// The agent's publishers.
-struct Monitor {
-    belief: Publisher<BeliefMsg>,
+pub(crate) struct Monitor {
+    /// `Belief`.
+    pub belief: Publisher<BeliefMsg>,
     start: Publisher<EpisodeStartMsg>,
     end: Publisher<EpisodeEndMsg>,
     action: Publisher<ActionPrimitiveMsg>,
@@ -143,7 +144,7 @@ fn publisher<T: Serialize>(
 }
 
 impl Monitor {
-    fn new(node: &mut Node, names: &Names) -> Result<Self, RosError> {
+    pub(crate) fn new(node: &mut Node, names: &Names) -> Result<Self, RosError> {
         Ok(Self {
             belief: publisher(node, &names.belief, MessageType::BELIEF)?,
             start: publisher(node, &names.episode_start, MessageType::EPISODE_START)?,
@@ -155,10 +156,25 @@ impl Monitor {
 }
 
 /// Publishes `msg`; monitoring is best kept going, so a failure is logged only.
-fn publish<T: Serialize>(publisher: &Publisher<T>, msg: T, topic: &str) {
+pub(crate) fn publish<T: Serialize>(publisher: &Publisher<T>, msg: T, topic: &str) {
     if let Err(e) = publisher.publish(msg) {
         tracing::warn!(topic, "publishing failed: {e}");
     }
+}
+
+/// The agent's context, names and node.
+pub(crate) fn agent_node(options: &AgentOptions) -> Result<(Context, Names, Node), RosError> {
+    let context = crate::open_context(&options.ros)?;
+    let names = Names::new(&options.ros, &options.topics)
+        .map_err(|e| RosError::dds("the interface's names", e))?;
+    let node = context
+        .new_node(
+            NodeName::new(&options.ros.namespace, "agent")
+                .map_err(|e| RosError::dds("the agent's node name", e))?,
+            NodeOptions::new().enable_rosout(false),
+        )
+        .map_err(|e| RosError::dds("creating the agent's node", e))?;
+    Ok((context, names, node))
 }
 
 /// Runs the episodes of `options` against the cell, grounding with `grounder`;
@@ -170,16 +186,7 @@ pub fn run_agent(
     stop: &AtomicBool,
     on_episode: &mut dyn FnMut(&EpisodeTrace) -> Result<(), RosError>,
 ) -> Result<AgentSummary, RosError> {
-    let context = crate::open_context(&options.ros)?;
-    let names = Names::new(&options.ros, &options.topics)
-        .map_err(|e| RosError::dds("the interface's names", e))?;
-    let mut node = context
-        .new_node(
-            NodeName::new(&options.ros.namespace, "agent")
-                .map_err(|e| RosError::dds("the agent's node name", e))?,
-            NodeOptions::new().enable_rosout(false),
-        )
-        .map_err(|e| RosError::dds("creating the agent's node", e))?;
+    let (_context, names, mut node) = agent_node(options)?;
     let spinner = node
         .spinner()
         .map_err(|e| RosError::dds("the agent's spinner", e))?;

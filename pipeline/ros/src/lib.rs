@@ -3,7 +3,8 @@
 //! service, the agent's `Belief` topic, their QoS), the DDS participant kept on the
 //! loopback interface unless a cell's network is configured (`network`), the simulator
 //! as a cell node (`cell`), and the agent node that runs Algorithm 2 against any cell
-//! (`agent`, with `remote`: the cell as the episode sees it, over DDS).
+//! (`agent`, with `remote`: the cell as the episode sees it, over DDS; `dry_run`: the
+//! agent deciding on the camera's images without acting).
 //!
 //! The client is ros2-client over RustDDS: pure Rust, so neither a ROS installation nor
 //! a C toolchain is needed, and it speaks the ROS 2 wire conventions (topic prefixes,
@@ -14,6 +15,7 @@ mod agent;
 mod bag;
 mod cell;
 mod clock;
+mod dry_run;
 mod fault;
 mod interface;
 mod network;
@@ -21,6 +23,7 @@ mod remote;
 
 pub use agent::{AgentOptions, AgentSummary, EpisodeOutcome, run_agent};
 pub use cell::{CellOptions, CellSummary, serve_cell};
+pub use dry_run::{DryDecision, DrySummary, run_dry};
 pub use fault::{FAULT_VAR, InjectedFault, InjectedKind};
 pub use interface::{
     Names, PACKAGE, Refusal, RunPrimitiveFeedback, RunPrimitiveGoal, RunPrimitiveResult,

@@ -314,6 +314,28 @@ impl Link {
         }
     }
 
+    /// The newest camera image, waiting up to `ros.camera_timeout_s` for one: the image
+    /// and its stamp.
+    pub(crate) fn newest_image(&self, stop: &AtomicBool) -> Result<(RgbImage, TimeMsg), CellFault> {
+        let timeout = Duration::from_secs_f64(self.ros.camera_timeout_s);
+        let first = wait(stop, timeout, self.take_image())?.ok_or_else(|| {
+            CellFault::new(
+                FaultKind::CameraSilent,
+                format!(
+                    "no image on {} within {} s",
+                    self.names.camera, self.ros.camera_timeout_s
+                ),
+            )
+        })?;
+        let mut image = first.map_err(|e| CellFault::new(FaultKind::MalformedImage, e))?;
+        // Whatever else is already there is newer: the last one counts.
+        while let Some(Ok(newer)) = wait(stop, Duration::ZERO, self.take_image())? {
+            image = newer;
+        }
+        let stamp = image.stamp();
+        decode(image).map(|i| (i, stamp))
+    }
+
     async fn take_image(&self) -> Result<CameraImage, String> {
         match &self.camera {
             CameraSubscription::Raw(s) => s

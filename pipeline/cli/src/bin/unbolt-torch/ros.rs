@@ -112,6 +112,9 @@ pub fn agent(cx: &Context<'_>, args: &AgentArgs) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     on_stop("the agent", move || flag.store(true, Ordering::Relaxed))?;
+    if args.dry_run {
+        return dry_run(&options, &grounder, args, &stop);
+    }
     let sink = unbolt::view::sink(&args.sink, 9876, 9090);
     let space = sink
         .as_ref()
@@ -146,6 +149,31 @@ pub fn agent(cx: &Context<'_>, args: &AgentArgs) -> anyhow::Result<()> {
 
 /// The exit code of an agent stopped by Ctrl-C or SIGTERM (128 + SIGINT).
 const INTERRUPTED_EXIT_CODE: i32 = 130;
+
+/// `unbolt agent --dry-run`.
+fn dry_run(
+    options: &unbolt_ros::AgentOptions,
+    grounder: &unbolt_agent::Grounder,
+    args: &AgentArgs,
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
+    let summary = unbolt_ros::run_dry(options, grounder, args.images, stop)
+        .map_err(|e| unbolt::exit::classified(e, "the agent's dry run"))?;
+    for d in &summary.decisions {
+        println!(
+            "image {}: {} → {}",
+            d.stamp_ns,
+            d.state,
+            d.next_primitive.as_deref().unwrap_or("nothing to run")
+        );
+    }
+    if let Some(path) = &args.json {
+        let json = serde_json::to_vec_pretty(&summary)?;
+        unbolt_run::write_atomic(path, &json)
+            .with_context(|| format!("writing the summary to {}", path.display()))?;
+    }
+    Ok(())
+}
 
 /// The sink of one episode's recording: with several episodes, `--save FILE.rrd` becomes
 /// one file per episode beside it (`FILE-<episode>.rrd`).
