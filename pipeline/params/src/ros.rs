@@ -136,3 +136,35 @@ impl Check for RosParams {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_pass_and_each_bad_value_is_named() {
+        assert!(RosParams::default().checked().is_ok());
+        let bad = |f: fn(&mut RosParams)| {
+            let mut p = RosParams::default();
+            f(&mut p);
+            p.check().unwrap_err().key
+        };
+        assert_eq!(bad(|p| p.domain_id = 233), "ros.domain_id");
+        assert_eq!(bad(|p| p.namespace = "unbolt".into()), "ros.namespace");
+        assert_eq!(bad(|p| p.namespace = "/unbolt/".into()), "ros.namespace");
+        assert_eq!(bad(|p| p.namespace = "/un-bolt".into()), "ros.namespace");
+        assert_eq!(
+            bad(|p| p.network = RosNetwork::Interfaces),
+            "ros.interfaces"
+        );
+        assert_eq!(bad(|p| p.camera_timeout_s = 0.0), "ros.camera_timeout_s");
+        assert_eq!(
+            bad(|p| p.primitive_timeout_s = f64::NAN),
+            "ros.primitive_timeout_s"
+        );
+        let mut lan = RosParams::default();
+        lan.network = RosNetwork::Interfaces;
+        lan.interfaces = vec!["192.168.10.2".parse().unwrap()];
+        assert!(lan.check().is_ok());
+    }
+}

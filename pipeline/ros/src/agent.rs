@@ -443,3 +443,20 @@ fn record(
     }
     bag.end(end)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_are_nearest_rank() {
+        let l = Latency::of((1..=100).map(f64::from).collect());
+        assert_eq!(
+            (l.steps, l.p50_ms, l.p99_ms, l.max_ms),
+            (100, 50.0, 99.0, 100.0)
+        );
+        let one = Latency::of(vec![3.0]);
+        assert_eq!((one.p50_ms, one.p99_ms), (3.0, 3.0));
+        assert_eq!(Latency::of(Vec::new()), Latency::default());
+    }
+}

@@ -241,3 +241,36 @@ impl CameraImage {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refusals_read_back_and_an_unknown_word_is_a_failure() {
+        for r in [
+            Refusal::UnknownEpisode,
+            Refusal::WrongStep,
+            Refusal::UnknownPrimitive,
+            Refusal::Failed,
+        ] {
+            assert_eq!(Refusal::parse(r.name()), r);
+        }
+        assert_eq!(Refusal::parse("jammed"), Refusal::Failed);
+    }
+
+    #[test]
+    fn the_default_names_are_the_documented_ones() {
+        let names = Names::new(&RosParams::default(), &Topics::default()).unwrap();
+        assert_eq!(names.camera.to_string(), "/camera/image_raw");
+        assert_eq!(names.run_primitive.to_string(), "/unbolt/run_primitive");
+        assert_eq!(names.start_episode.to_string(), "/unbolt/start_episode");
+        assert_eq!(names.belief.to_string(), "/unbolt/belief");
+        let image = message_type("sensor_msgs/msg/Image");
+        assert_eq!(image.dds_msg_type(), "sensor_msgs::msg::dds_::Image_");
+        assert_eq!(
+            message_type(unbolt_schemas::MessageType::BELIEF.name).dds_msg_type(),
+            "unbolt_msgs::msg::dds_::Belief_"
+        );
+    }
+}
