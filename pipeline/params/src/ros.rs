@@ -162,9 +162,11 @@ mod tests {
             bad(|p| p.primitive_timeout_s = f64::NAN),
             "ros.primitive_timeout_s"
         );
-        let mut lan = RosParams::default();
-        lan.network = RosNetwork::Interfaces;
-        lan.interfaces = vec!["192.168.10.2".parse().unwrap()];
+        let lan = RosParams {
+            network: RosNetwork::Interfaces,
+            interfaces: vec!["192.168.10.2".parse().unwrap()],
+            ..RosParams::default()
+        };
         assert!(lan.check().is_ok());
     }
 }
