@@ -184,6 +184,7 @@ fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
         ("no-answer@2", "primitive-unanswered"),
         ("malformed-image@1", "malformed-image"),
         ("restart@2", "cell-restarted"),
+        ("abort@3", "primitive-failed"),
     ] {
         ends_first_episode_with(&run, &config, dir.path(), fault, kind);
     }
@@ -233,6 +234,46 @@ fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
         episodes.len() as u64,
         ran,
         "every episode the summary names is in the bag"
+    );
+
+    // The cell's process killed mid-run and started again: at most the episode in
+    // progress ends with a fault, and the run goes on against the new process.
+    let restarted = dir.path().join("restarted.json");
+    let out = in_loopback_namespace(
+        &format!(
+            "{common} cell & cell=$!\n\
+             {common} agent --episodes 400 --json '{}' --set ros.primitive_timeout_s=3 --set ros.camera_timeout_s=2 > /dev/null & agent=$!\n\
+             sleep 3; kill -KILL $cell; wait $cell\n\
+             {common} cell 2> '{second}' & cell=$!\n\
+             wait $agent; rc=$?\n\
+             kill -TERM $cell; wait $cell; cat '{second}'; exit $rc",
+            restarted.display(),
+            second = dir.path().join("second-cell.err").display()
+        ),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    let second = String::from_utf8_lossy(&out.stdout);
+    let goals: u64 = second
+        .split(" goals")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(goals > 0, "the restart came while the agent ran: {second}");
+    let summary = read_summary(&restarted);
+    let outcomes = summary["outcomes"].as_array().unwrap();
+    assert_eq!(outcomes.len(), 400, "{summary}");
+    let faults: Vec<&str> = outcomes
+        .iter()
+        .filter_map(|o| o["fault"].as_str())
+        .collect();
+    assert!(faults.len() <= 1, "{faults:?}");
+    assert!(
+        faults
+            .iter()
+            .all(|f| ["cell-restarted", "primitive-unanswered", "camera-silent"].contains(f)),
+        "{faults:?}"
     );
 
     // A dry run beside a real one: it decides on the camera's images and sends nothing

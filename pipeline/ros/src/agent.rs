@@ -214,7 +214,11 @@ pub fn run_agent(
             run.interrupted = true;
             break;
         }
-        let start = link.start_episode(index)?.start;
+        let Some(start) = link.start_episode(index, stop)? else {
+            run.interrupted = true;
+            break;
+        };
+        let start = start.start;
         publish(&monitor.start, start.clone(), "episode_start");
         let mut cell = RemoteCell {
             link: &link,

@@ -314,7 +314,15 @@ impl<'a> CellLoop<'a> {
             self.running = None;
             self.frame = None;
         }
-        let result = match self.run_goal(&goal) {
+        let outcome = if strikes(InjectedKind::Abort) {
+            Err((
+                Refusal::Failed,
+                "injected fault: the primitive failed".to_owned(),
+            ))
+        } else {
+            self.run_goal(&goal)
+        };
+        let result = match outcome {
             Ok(observation) => self.show(observation, n)?,
             Err((refusal, reason)) => {
                 self.summary.refused += 1;

@@ -28,16 +28,19 @@ pub enum InjectedKind {
     StaleImage,
     /// The image after the primitive arrives twice with one stamp.
     DuplicateImage,
+    /// The cell tries the primitive and fails (the goal is aborted).
+    Abort,
 }
 
 impl InjectedKind {
-    const ALL: [(Self, &'static str); 6] = [
+    const ALL: [(Self, &'static str); 7] = [
         (Self::CameraSilent, "camera-silent"),
         (Self::NoAnswer, "no-answer"),
         (Self::MalformedImage, "malformed-image"),
         (Self::Restart, "restart"),
         (Self::StaleImage, "stale-image"),
         (Self::DuplicateImage, "duplicate-image"),
+        (Self::Abort, "abort"),
     ];
 }
 

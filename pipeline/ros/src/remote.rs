@@ -32,6 +32,10 @@ enum CameraSubscription {
 /// How often a wait looks at the stop flag.
 const POLL: Duration = Duration::from_millis(50);
 
+/// How long the agent waits for an answer to one StartEpisode request before it sends
+/// the request again.
+const START_RETRY: Duration = Duration::from_secs(2);
+
 /// The agent's end of the interface.
 pub(crate) struct Link {
     names: Names,
@@ -146,33 +150,48 @@ impl Link {
         )
     }
 
-    /// Asks the cell for episode `index`.
-    pub(crate) fn start_episode(&self, index: u64) -> Result<StartEpisodeResponse, RosError> {
+    /// Asks the cell for episode `index`; None when `stop` was set meanwhile. The
+    /// request is sent again every [`START_RETRY`] until `ros.start_timeout_s`: a cell
+    /// that restarted between episodes never saw the first one.
+    pub(crate) fn start_episode(
+        &self,
+        index: u64,
+        stop: &AtomicBool,
+    ) -> Result<Option<StartEpisodeResponse>, RosError> {
         let seconds = self.ros.start_timeout_s;
         let service = self.names.start_episode.to_string();
-        let response = smol::block_on(
-            async {
-                self.episodes
-                    .async_call_service(StartEpisodeRequest { index })
-                    .await
-                    .map_err(|e| RosError::dds(format!("calling {service}"), format!("{e:?}")))
-            }
-            .or(async {
-                smol::Timer::after(Duration::from_secs_f64(seconds)).await;
-                Err(RosError::NoCell {
-                    service: service.clone(),
+        let deadline = Instant::now() + Duration::from_secs_f64(seconds);
+        let response = loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(RosError::NoCell {
+                    service,
                     domain_id: self.ros.domain_id,
                     seconds,
-                })
-            }),
-        )?;
+                });
+            }
+            let call = self
+                .episodes
+                .async_call_service(StartEpisodeRequest { index });
+            match wait(stop, START_RETRY.min(left), call) {
+                Ok(Some(Ok(response))) => break response,
+                Ok(Some(Err(e))) => {
+                    return Err(RosError::dds(
+                        format!("calling {service}"),
+                        format!("{e:?}"),
+                    ));
+                }
+                Ok(None) => tracing::info!(%service, "no answer yet; asking again"),
+                Err(_) => return Ok(None),
+            }
+        };
         if !response.accepted {
             return Err(RosError::Refused {
                 index,
                 reason: response.reason,
             });
         }
-        Ok(response)
+        Ok(Some(response))
     }
 
     /// Runs `goal` and returns what followed it, or the fault.
