@@ -188,6 +188,34 @@ fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
     ] {
         ends_first_episode_with(&run, &config, dir.path(), fault, kind);
     }
+    // The Rerun trace of each episode, as `execute --save` writes one.
+    let traces = dir.path().join("traces");
+    std::fs::create_dir_all(&traces).unwrap();
+    let outcomes = dir.path().join("traced.json");
+    let out = cell_and_agent(
+        &run,
+        &config,
+        &format!(
+            "--episodes 2 --json '{}' --save '{}'",
+            outcomes.display(),
+            traces.join("run.rrd").display()
+        ),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    for o in read_summary(&outcomes)["outcomes"].as_array().unwrap() {
+        let id = o["episode_id"].as_str().unwrap();
+        let rrd = crate::support::read_rrd(&traces.join(format!("run-{id}.rrd")));
+        for entity in ["/camera/image", "/belief/posterior", "/plan", "/events"] {
+            assert!(
+                rrd.entities.contains(entity),
+                "{entity} in {:?}",
+                rrd.entities
+            );
+        }
+        assert_eq!(rrd.steps["/events"], o["actions"].as_u64().unwrap());
+    }
+
     // Images by stamp, not by arrival: a stale image before the right one and a
     // duplicate of it change nothing.
     let plain = dir.path().join("plain.json");
