@@ -341,18 +341,38 @@ fn each_fault_of_the_cell_ends_its_episode_with_the_reason() {
         "{cell_said}"
     );
 
-    // No cell at all: a clear error, exit 3 (bad input), no hang.
+    // No cell on the agent's domain (the cell is on domain 0, the agent on 7): a clear
+    // error, exit 3 (bad input), no hang.
     let out = in_loopback_namespace(
         &format!(
-            "\"$UNBOLT\" -q --run-dir '{}' --config '{}' agent --set ros.discovery_timeout_s=2",
-            run.display(),
-            config.display()
+            "{common} cell & cell=$!\n\
+             {common} agent --domain-id 7 --set ros.discovery_timeout_s=2; rc=$?\n\
+             kill -TERM $cell; wait $cell; exit $rc"
         ),
         &[],
     );
     assert_eq!(out.status.code(), Some(3), "{}", show(&out));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("no cell answered"), "{stderr}");
+    // The camera as CompressedImage (PNG, lossless): the same episodes.
+    let compressed = dir.path().join("compressed.json");
+    let compressed_config = dir.path().join("compressed.toml");
+    std::fs::write(
+        &compressed_config,
+        format!("{TINY}[ros]\ncamera = \"compressed\"\n"),
+    )
+    .unwrap();
+    let out = cell_and_agent(
+        &run,
+        &compressed_config,
+        &format!("--episodes 3 --json '{}'", compressed.display()),
+        &[],
+    );
+    assert!(out.status.success(), "{}", show(&out));
+    assert_eq!(
+        read_summary(&compressed)["outcomes"],
+        read_summary(&plain)["outcomes"]
+    );
     for fault in ["stale-image@1", "duplicate-image@1", "stale-image@3"] {
         let path = dir.path().join(format!("{fault}.json"));
         let out = cell_and_agent(
