@@ -98,10 +98,14 @@ fn the_loop_over_dds_runs_the_episodes_evaluate_runs() {
         .assert()
         .success();
     let rows = read_rows::<EvalEpisodeRow>(&run.join("eval/static/episodes.parquet")).unwrap();
-    let in_process: BTreeMap<String, (String, bool)> = rows
+    type Outcome = (String, String, bool, bool);
+    let in_process: BTreeMap<String, Outcome> = rows
         .into_iter()
         .filter(|r| r.policy == Policy::Ours)
-        .map(|r| (r.episode_id, (r.sequence.to_uppercase(), r.success)))
+        .map(|r| {
+            let outcome = (r.condition, r.sequence.to_uppercase(), r.success, r.first_success);
+            (r.episode_id, outcome)
+        })
         .collect();
     assert_eq!(in_process.len(), episodes);
 
@@ -119,22 +123,35 @@ fn the_loop_over_dds_runs_the_episodes_evaluate_runs() {
     );
     assert!(out.status.success(), "{}", show(&out));
     let summary = read_summary(&summary);
-    let over_dds: BTreeMap<String, (String, bool)> = summary["outcomes"]
+    let over_dds: BTreeMap<String, Outcome> = summary["outcomes"]
         .as_array()
         .unwrap()
         .iter()
         .map(|o| {
             assert!(o["fault"].is_null(), "{o}");
-            (
-                o["episode_id"].as_str().unwrap().to_owned(),
-                (
-                    o["sequence"].as_str().unwrap().to_owned(),
-                    o["success"].as_bool().unwrap(),
-                ),
-            )
+            let text = |k: &str| o[k].as_str().unwrap().to_owned();
+            let flag = |k: &str| o[k].as_bool().unwrap();
+            let outcome = (
+                text("condition"),
+                text("sequence"),
+                flag("success"),
+                flag("first_success"),
+            );
+            (text("episode_id"), outcome)
         })
         .collect();
-    assert_eq!(over_dds, in_process, "the same sequences and successes");
+    assert_eq!(over_dds, in_process, "the same conditions, sequences and successes");
+    // The experiment's rates through the cell are the in-process ones.
+    let eval: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(run.join("eval/static/summary.json")).unwrap())
+            .unwrap();
+    let all = summary["conditions"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(all["condition"], "all");
+    let ours = &eval["rates"]["ours"]["summary"];
+    for key in ["first", "rectified", "overall"] {
+        let (a, b) = (all[key].as_f64().unwrap(), ours[key].as_f64().unwrap());
+        assert!((a - b).abs() < 1e-9, "{key}: {a} over DDS, {b} in process ({eval})");
+    }
     assert!(summary["decide"]["steps"].as_u64().unwrap() > 0);
 
     // The live run's bag reads like a demonstration: ingest, relate, audit.

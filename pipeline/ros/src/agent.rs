@@ -53,10 +53,15 @@ pub struct EpisodeOutcome {
     pub index: u64,
     /// The cell's id of it.
     pub episode_id: String,
+    /// Its condition: the requested static type (AI, API, AMI, APMI), else the
+    /// scenario and σ the cell reported (`obstacle σ=10`), else the scenario's name.
+    pub condition: String,
     /// The primitives' initials, e.g. AMPI.
     pub sequence: String,
     /// The goal was observed.
     pub success: bool,
+    /// With the first plan.
+    pub first_success: bool,
     /// Primitives run.
     pub actions: usize,
     /// Plans made after the first.
@@ -99,6 +104,67 @@ impl Latency {
     }
 }
 
+/// Success rates of one condition (%), each with its Wilson 95 % interval.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConditionRates {
+    /// The condition ("all" for every episode).
+    pub condition: String,
+    /// Episodes.
+    pub episodes: usize,
+    /// Reached with the first plan.
+    pub first: f64,
+    /// Reached after planning again.
+    pub rectified: f64,
+    /// Reached.
+    pub overall: f64,
+    /// The intervals of first, rectified and overall.
+    pub wilson_95: [[f64; 2]; 3],
+}
+
+impl ConditionRates {
+    fn of(condition: &str, outcomes: &[&EpisodeOutcome]) -> Self {
+        let n = outcomes.len();
+        let count = |f: &dyn Fn(&EpisodeOutcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
+        let (first, overall) = (count(&|o| o.first_success), count(&|o| o.success));
+        let rectified = overall - first;
+        let pct = |k: usize| {
+            if n == 0 {
+                0.0
+            } else {
+                100.0 * k as f64 / n as f64
+            }
+        };
+        Self {
+            condition: condition.to_owned(),
+            episodes: n,
+            first: pct(first),
+            rectified: pct(rectified),
+            overall: pct(overall),
+            wilson_95: [first, rectified, overall].map(|k| unbolt_schemas::wilson_95(k, n)),
+        }
+    }
+
+    /// Per condition in order of first appearance, then "all".
+    fn table(outcomes: &[EpisodeOutcome]) -> Vec<Self> {
+        let mut names: Vec<&str> = Vec::new();
+        for o in outcomes {
+            if !names.contains(&o.condition.as_str()) {
+                names.push(&o.condition);
+            }
+        }
+        let mut rows: Vec<Self> = names
+            .iter()
+            .map(|c| {
+                let of: Vec<&EpisodeOutcome> =
+                    outcomes.iter().filter(|o| o.condition == *c).collect();
+                Self::of(c, &of)
+            })
+            .collect();
+        rows.push(Self::of("all", &outcomes.iter().collect::<Vec<_>>()));
+        rows
+    }
+}
+
 /// What the run did.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AgentSummary {
@@ -116,6 +182,9 @@ pub struct AgentSummary {
     pub round_trip: Latency,
     /// The bag written, if any.
     pub bag: Option<PathBuf>,
+    /// Per condition (and "all" last): first, rectified and overall success, as the
+    /// static experiment reports them (without the rates that need the simulator's truth).
+    pub conditions: Vec<ConditionRates>,
     /// Every episode.
     pub outcomes: Vec<EpisodeOutcome>,
 }
@@ -249,7 +318,7 @@ pub fn run_agent(
         }
         publish_steps(&monitor, &start.episode_id, &episode.trace, &cell.timing);
         on_episode(&episode.trace)?;
-        run.add(index, &start.episode_id, &episode, &cell.timing);
+        run.add(index, &start, &episode, &cell.timing);
         if matches!(&episode.fault, Some(f) if f.kind == unbolt_agent::FaultKind::Interrupted) {
             run.interrupted = true;
             break;
@@ -269,7 +338,14 @@ struct Run {
 }
 
 impl Run {
-    fn add(&mut self, index: u64, id: &str, episode: &CellRun, timing: &[StepTiming]) {
+    fn add(
+        &mut self,
+        index: u64,
+        start: &EpisodeStartMsg,
+        episode: &CellRun,
+        timing: &[StepTiming],
+    ) {
+        let id = start.episode_id.as_str();
         let ms = |a: Instant, b: Instant| b.saturating_duration_since(a).as_secs_f64() * 1e3;
         for t in timing {
             if let Some(received) = t.image_received {
@@ -283,8 +359,10 @@ impl Run {
         self.outcomes.push(EpisodeOutcome {
             index,
             episode_id: id.to_owned(),
+            condition: condition(start),
             sequence: trace.sequence(),
             success: trace.success,
+            first_success: trace.first_success,
             actions: trace.actions,
             replans: trace.replans,
             images: trace
@@ -314,8 +392,20 @@ impl Run {
             decide: Latency::of(self.decide_ms),
             round_trip: Latency::of(self.round_trip_ms),
             bag,
+            conditions: ConditionRates::table(&self.outcomes),
             outcomes: self.outcomes,
         }
+    }
+}
+
+/// An episode's condition, from what the cell said when it started it.
+fn condition(start: &EpisodeStartMsg) -> String {
+    if !start.requested_type.is_empty() {
+        start.requested_type.clone()
+    } else if start.sigma_mm > 0.0 {
+        format!("{} σ={}", start.scenario, start.sigma_mm)
+    } else {
+        start.scenario.clone()
     }
 }
 

@@ -21,7 +21,7 @@ mod interface;
 mod network;
 mod remote;
 
-pub use agent::{AgentOptions, AgentSummary, EpisodeOutcome, run_agent};
+pub use agent::{AgentOptions, AgentSummary, ConditionRates, EpisodeOutcome, Latency, run_agent};
 pub use cell::{CellOptions, CellSummary, serve_cell};
 pub use dry_run::{DryDecision, DrySummary, run_dry};
 pub use fault::{FAULT_VAR, InjectedFault, InjectedKind};

@@ -205,6 +205,24 @@ fn print_summary(s: &unbolt_ros::AgentSummary) {
             if o.success { "success" } else { "failure" }
         );
     }
+    let mut table = unbolt_schemas::MarkdownTable::new([
+        "condition",
+        "episodes",
+        "first %",
+        "rectified %",
+        "overall %",
+    ]);
+    for c in &s.conditions {
+        let [first, rectified, overall] = c.wilson_95;
+        table.row([
+            c.condition.clone(),
+            c.episodes.to_string(),
+            unbolt_schemas::with_interval(c.first, first),
+            unbolt_schemas::with_interval(c.rectified, rectified),
+            unbolt_schemas::with_interval(c.overall, overall),
+        ]);
+    }
+    println!("\n{table}");
     println!(
         "{} episodes, {} successes, {} ended by a fault{}",
         s.episodes,
