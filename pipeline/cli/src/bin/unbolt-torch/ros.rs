@@ -17,7 +17,7 @@ use unbolt_viewer::Sink;
 /// What Ctrl-C or SIGTERM sets.
 fn on_stop(what: &'static str, act: impl Fn() + Send + 'static) -> anyhow::Result<()> {
     ctrlc::set_handler(move || {
-        eprintln!("stopping {what} (Ctrl-C)");
+        eprintln!("stopping {what}");
         act();
     })
     .context("installing the Ctrl-C handler")
