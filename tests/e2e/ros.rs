@@ -103,7 +103,12 @@ fn the_loop_over_dds_runs_the_episodes_evaluate_runs() {
         .into_iter()
         .filter(|r| r.policy == Policy::Ours)
         .map(|r| {
-            let outcome = (r.condition, r.sequence.to_uppercase(), r.success, r.first_success);
+            let outcome = (
+                r.condition,
+                r.sequence.to_uppercase(),
+                r.success,
+                r.first_success,
+            );
             (r.episode_id, outcome)
         })
         .collect();
@@ -140,17 +145,28 @@ fn the_loop_over_dds_runs_the_episodes_evaluate_runs() {
             (text("episode_id"), outcome)
         })
         .collect();
-    assert_eq!(over_dds, in_process, "the same conditions, sequences and successes");
+    assert_eq!(
+        over_dds, in_process,
+        "the same conditions, sequences and successes"
+    );
     // The experiment's rates through the cell are the in-process ones.
     let eval: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run.join("eval/static/summary.json")).unwrap())
             .unwrap();
-    let all = summary["conditions"].as_array().unwrap().last().unwrap().clone();
+    let all = summary["conditions"]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap()
+        .clone();
     assert_eq!(all["condition"], "all");
     let ours = &eval["rates"]["ours"]["summary"];
     for key in ["first", "rectified", "overall"] {
         let (a, b) = (all[key].as_f64().unwrap(), ours[key].as_f64().unwrap());
-        assert!((a - b).abs() < 1e-9, "{key}: {a} over DDS, {b} in process ({eval})");
+        assert!(
+            (a - b).abs() < 1e-9,
+            "{key}: {a} over DDS, {b} in process ({eval})"
+        );
     }
     assert!(summary["decide"]["steps"].as_u64().unwrap() > 0);
 
