@@ -245,6 +245,8 @@ const COMMANDS: &[(&[&str], bool, bool)] = &[
     (&["plan", "--image", "missing.png"], false, true),
     (&["execute", "--type", "AID"], false, true),
     (&["evaluate", "static"], true, true),
+    (&["agent"], false, true),
+    (&["export", "lerobot", "out"], false, true),
     (&["view", "training", "--save", "t.rrd"], false, true),
     (
         &["report", "record", "--label", "x", "-o", "r.json"],
@@ -284,6 +286,12 @@ fn every_command_exits_with_the_documented_code() {
         }
     }
     in_run(&["config"]).assert().success();
+    // `unbolt cell` runs until stopped: only its config check is run here (the ROS 2
+    // tests run it, in a network namespace of their own).
+    in_run(&["--set", "nonsense.key=1", "cell"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("nonsense"));
 
     // Another process holds the run directory's lock (flock(1), as unbolt's own lock):
     // every writer is refused with 4 before it reads anything; readers are not.

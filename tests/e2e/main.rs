@@ -14,6 +14,7 @@ mod cli;
 mod dataset;
 mod faults;
 mod learning_without_truth;
+mod lerobot;
 mod operators;
 mod own_logs;
 mod read_only;

@@ -104,6 +104,25 @@ no_flags! {
     DemoArgs,
 }
 
+/// `unbolt export`: what to export the run's dataset as.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The format.
+    #[command(subcommand)]
+    pub format: ExportFormat,
+}
+
+/// The formats `unbolt export` writes.
+#[derive(Debug, Subcommand)]
+pub enum ExportFormat {
+    /// A LeRobot dataset (format v3.0, as the `lerobot` package 0.4.4 reads it): one
+    /// frame per camera image, the primitive run next as the action (docs/guide/lerobot.md).
+    Lerobot {
+        /// The dataset's directory (must not exist).
+        out: PathBuf,
+    },
+}
+
 /// `unbolt config`.
 #[derive(Debug, Clone, Default, Args)]
 pub struct ConfigArgs {

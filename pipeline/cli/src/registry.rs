@@ -10,8 +10,8 @@
 
 use crate::args::{
     AgentArgs, AuditArgs, CellArgs, ClusterArgs, ConfigArgs, DemoArgs, EmbedArgs, EvaluateArgs,
-    ExecuteArgs, ExperimentArg, GlobalArgs, IngestArgs, InspectArgs, OperatorsArgs, PlanArgs,
-    RelateArgs, ReportArgs, SimulateArgs, TrainArgs, ViewArgs, ViewSinkArgs, ViewWhat,
+    ExecuteArgs, ExperimentArg, ExportArgs, GlobalArgs, IngestArgs, InspectArgs, OperatorsArgs,
+    PlanArgs, RelateArgs, ReportArgs, SimulateArgs, TrainArgs, ViewArgs, ViewSinkArgs, ViewWhat,
 };
 use crate::config::Config;
 use crate::{stages, view};
@@ -217,6 +217,9 @@ registry! {
     /// evaluations as a small JSON record, `report tables` makes the tables (mean and
     /// spread over demonstration sets, Wilson intervals, the paper's figures beside).
     Report(ReportArgs),
+    /// Export the run's dataset (simulated demonstrations or ingested bags) in another
+    /// tool's format: `export lerobot OUT` (dataset/ → OUT).
+    Export(ExportArgs),
     /// Print the resolved configuration (defaults merged with --config) as TOML.
     Config(ConfigArgs),
 }
@@ -386,6 +389,15 @@ impl Verb for ReportArgs {
     const NAME: &'static str = "report";
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         stages::report(cx.global, &self.what)
+    }
+}
+
+impl Verb for ExportArgs {
+    const NAME: &'static str = "export";
+    fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
+        match &self.format {
+            crate::args::ExportFormat::Lerobot { out } => stages::export_lerobot(cx.global, out),
+        }
     }
 }
 

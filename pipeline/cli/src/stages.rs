@@ -479,3 +479,38 @@ pub fn check_output_file(path: &Path, flag: &str) -> anyhow::Result<()> {
         format!("checking {flag}"),
     ))
 }
+
+/// `unbolt export lerobot OUT`: the run's dataset as a LeRobot dataset.
+pub fn export_lerobot(global: &GlobalArgs, out: &Path) -> anyhow::Result<()> {
+    let run = RunDir::new(&global.run_dir);
+    let dataset = run.path(unbolt_dataset::DATASET_DIR);
+    if !dataset.join("episodes.parquet").exists() {
+        return Err(crate::exit::failed_as(
+            Failure::BadInput,
+            anyhow::anyhow!(
+                "{} has no dataset: run `unbolt ingest` first",
+                run.root().display()
+            ),
+            "exporting a LeRobot dataset",
+        ));
+    }
+    let summary = unbolt_dataset::export_lerobot(&dataset, out).map_err(|e| {
+        classified(
+            e,
+            format!("exporting {} as a LeRobot dataset", dataset.display()),
+        )
+    })?;
+    eprintln!(
+        "wrote {}: {} episodes, {} frames ({} without a next primitive){}",
+        out.display(),
+        summary.episodes,
+        summary.frames,
+        summary.frames_without_action,
+        if summary.ground_truth {
+            ", with the ground truth"
+        } else {
+            ""
+        }
+    );
+    Ok(())
+}

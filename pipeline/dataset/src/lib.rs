@@ -21,6 +21,7 @@ mod ingest_shards;
 mod ingest_stage;
 mod inspect;
 mod labels;
+mod lerobot;
 mod messages;
 mod reader;
 mod relate_stage;
@@ -53,6 +54,7 @@ pub use images::{
 pub use ingest_stage::{DATASET_DIR, Ingest, IngestConfig, IngestParams, IngestSummary, STAGE};
 pub use inspect::{BagReport, FileReport, IngestView, Inspection, TopicReport, inspect_bags};
 pub use labels::{LabelRow, read_labels};
+pub use lerobot::{LeRobotSummary, export_lerobot};
 pub use reader::mcap_files;
 pub use relate_stage::{
     META_PAIRS_SAMPLED, RELATE_STAGE, RELATIONS_DIR, Relate, RelateConfig, RelateParams,
