@@ -170,6 +170,27 @@ fn the_loop_over_dds_runs_the_episodes_evaluate_runs() {
     }
     assert!(summary["decide"]["steps"].as_u64().unwrap() > 0);
 
+    // The reference MCAP readers decode every message of the live bag, the agent's
+    // Belief included, from its schema text alone.
+    if let Some(python) = crate::support::interop_python() {
+        let out = std::process::Command::new(python)
+            .arg(crate::support::repo_root().join("tools/mcap_interop_check.py"))
+            .arg(&bag)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", show(&out));
+        let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(report["episodes"], episodes);
+        let steps: u64 = summary["outcomes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o["actions"].as_u64().unwrap())
+            .sum();
+        assert_eq!(report["messages_per_topic"]["/unbolt/belief"], steps);
+    } else {
+        eprintln!("SKIPPED: the reference MCAP readers (set UNBOLT_PYTHON)");
+    }
     // The live run's bag reads like a demonstration: ingest, relate, audit.
     let live = dir.path().join("live-run");
     for args in [

@@ -55,6 +55,9 @@ pub struct LeRobotSummary {
 
 /// One frame, before it becomes a row.
 struct Frame {
+    image_id: u64,
+    width: u32,
+    height: u32,
     png: Vec<u8>,
     last_primitive: i64,
     action: i64,
@@ -96,7 +99,7 @@ pub fn export_lerobot(dataset_dir: &Path, out: &Path) -> Result<LeRobotSummary, 
         std::process::id()
     ));
     let _ = std::fs::remove_dir_all(&tmp);
-    let written = write_dataset(&tmp, &episodes, &frames, truth.is_some());
+    let written = write_dataset(&tmp, &episodes, &frames, &images, truth.is_some());
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(&tmp);
         return Err(e);
@@ -158,6 +161,9 @@ fn frames(
             let next = steps.get(k + 1);
             let next_action = next.and_then(|n| n.action);
             frames.push(Frame {
+                image_id: image.image_id,
+                width: image.width,
+                height: image.height,
                 png: png(image)?,
                 last_primitive: step.action.map_or(-1, |a| index_of(&Primitive::ALL, &a)),
                 action: next_action.map_or(-1, |a| index_of(&Primitive::ALL, &a)),
@@ -202,9 +208,14 @@ fn write_dataset(
     root: &Path,
     episodes: &[EpisodeRow],
     frames: &[Frame],
+    images: &[ImageRow],
     with_truth: bool,
 ) -> Result<(), DatasetError> {
-    let (height, width) = first_size(root, frames)?;
+    let first = frames.first().ok_or_else(|| DatasetError::File {
+        path: root.to_path_buf(),
+        problem: "the dataset has no camera image to export".into(),
+    })?;
+    let (height, width) = (first.height, first.width);
     write_parquet(
         &root.join("data/chunk-000/file-000.parquet"),
         data_batch(frames, with_truth)?,
@@ -229,20 +240,8 @@ fn write_dataset(
     write_json(&root.join("meta/info.json"), &info)?;
     write_json(
         &root.join("meta/stats.json"),
-        &stats_json(frames, with_truth),
+        &stats_json(frames, images, with_truth),
     )
-}
-
-fn first_size(root: &Path, frames: &[Frame]) -> Result<(u32, u32), DatasetError> {
-    let first = frames.first().ok_or_else(|| DatasetError::File {
-        path: root.to_path_buf(),
-        problem: "the dataset has no camera image to export".into(),
-    })?;
-    let img = image::load_from_memory(&first.png).map_err(|e| DatasetError::File {
-        path: root.to_path_buf(),
-        problem: e.to_string(),
-    })?;
-    Ok((img.height(), img.width()))
 }
 
 fn write_json(path: &Path, value: &Value) -> Result<(), DatasetError> {
@@ -477,9 +476,9 @@ fn moments(values: impl Iterator<Item = f64>) -> Value {
     json!({"min": [min], "max": [max], "mean": [mean], "std": [var.sqrt()], "count": [v.len()]})
 }
 
-fn stats_json(frames: &[Frame], with_truth: bool) -> Value {
+fn stats_json(frames: &[Frame], images: &[ImageRow], with_truth: bool) -> Value {
     let mut stats = serde_json::Map::new();
-    stats.insert("observation.image".into(), image_stats(frames));
+    stats.insert("observation.image".into(), image_stats(frames, images));
     let int_stats = |f: fn(&Frame) -> i64| moments(frames.iter().map(|x| f(x) as f64));
     stats.insert(
         "observation.last_primitive".into(),
@@ -507,18 +506,20 @@ fn stats_json(frames: &[Frame], with_truth: bool) -> Value {
     Value::Object(stats)
 }
 
-/// Per channel over every pixel, scaled to 0..1, each as shape (3, 1, 1).
-fn image_stats(frames: &[Frame]) -> Value {
+/// Per channel over every pixel of the frames' images (their RGB bytes, not the PNGs
+/// again), scaled to 0..1, each as shape (3, 1, 1).
+fn image_stats(frames: &[Frame], images: &[ImageRow]) -> Value {
+    let pixels: BTreeMap<u64, &[u8]> = images
+        .iter()
+        .map(|i| (i.image_id, i.data.as_slice()))
+        .collect();
     let mut sum = [0.0_f64; 3];
     let mut sq = [0.0_f64; 3];
     let mut min = [f64::INFINITY; 3];
     let mut max = [f64::NEG_INFINITY; 3];
     let mut n = 0_u64;
-    for f in frames {
-        let Ok(img) = image::load_from_memory(&f.png) else {
-            continue;
-        };
-        for p in img.to_rgb8().pixels() {
+    for rgb in frames.iter().filter_map(|f| pixels.get(&f.image_id)) {
+        for p in rgb.chunks_exact(3) {
             for c in 0..3 {
                 let x = f64::from(p[c]) / 255.0;
                 sum[c] += x;

@@ -11,8 +11,8 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use unbolt_schemas::{
-    ActionPrimitiveMsg, BeliefMsg, EpisodeEndMsg, EpisodeStartMsg, HeaderMsg, ImageMsg,
-    MessageType, SymbolicReadingMsg, TimeMsg, Topics,
+    ActionPrimitiveMsg, BeliefMsg, EpisodeEndMsg, EpisodeStartMsg, HeaderMsg, MessageType,
+    SymbolicReadingMsg, TimeMsg, Topics,
 };
 use unbolt_sim::{CAMERA_FRAME, RgbImage, Ros2Bag};
 
@@ -92,18 +92,10 @@ impl LiveBag {
 
     /// The image the agent grounded, stamped `stamp`.
     pub(crate) fn image(&mut self, image: &RgbImage, stamp: TimeMsg) -> Result<(), RosError> {
-        let msg = ImageMsg {
-            header: HeaderMsg {
-                stamp,
-                frame_id: CAMERA_FRAME.to_owned(),
-            },
-            height: image.height,
-            width: image.width,
-            encoding: "rgb8".into(),
-            is_bigendian: 0,
-            step: image.width * 3,
-            data: image.data.clone(),
-        };
+        let msg = image.to_image_msg(HeaderMsg {
+            stamp,
+            frame_id: CAMERA_FRAME.to_owned(),
+        });
         Ok(self
             .bag
             .write(self.channels.image, stamp.to_nanos(), &msg)?)

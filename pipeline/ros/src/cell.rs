@@ -14,16 +14,15 @@ use smol::future::FutureExt as _;
 use unbolt_params::{CameraTransport, RosParams};
 use unbolt_run::Checked;
 use unbolt_schemas::{
-    CompressedImageMsg, EpisodeStartMsg, HeaderMsg, ImageMsg, MessageType, Primitive, TimeMsg,
-    Topics,
+    CompressedImageMsg, EpisodeStartMsg, HeaderMsg, ImageMsg, Primitive, TimeMsg, Topics,
 };
 use unbolt_sim::{CAMERA_FRAME, Observation, RgbImage, SimParams, Simulator};
 
 use crate::fault::{InjectedFault, InjectedKind};
 use crate::interface::{
     Names, Refusal, RunPrimitiveFeedback, RunPrimitiveGoal, RunPrimitiveResult,
-    StartEpisodeRequest, StartEpisodeResponse, action_server_qos, camera_qos, message_type,
-    reliable_qos, run_primitive_type, start_episode_type,
+    StartEpisodeRequest, StartEpisodeResponse, action_server_qos, camera_topic, reliable_qos,
+    run_primitive_type, start_episode_type,
 };
 use crate::{RosError, clock};
 
@@ -76,27 +75,12 @@ enum Camera {
 
 impl Camera {
     fn new(node: &mut Node, names: &Names) -> Result<Self, RosError> {
-        let what = || format!("the camera topic {}", names.camera);
-        let qos = camera_qos();
+        let topic = camera_topic(node, names)?;
+        let failed = |e| RosError::dds(format!("the camera topic {}", names.camera), e);
         Ok(match names.camera_transport {
-            CameraTransport::Raw => {
-                let topic = node
-                    .create_topic(&names.camera, message_type(MessageType::IMAGE.name), &qos)
-                    .map_err(|e| RosError::dds(what(), e))?;
-                Self::Raw(
-                    node.create_publisher(&topic, None)
-                        .map_err(|e| RosError::dds(what(), e))?,
-                )
-            }
+            CameraTransport::Raw => Self::Raw(node.create_publisher(&topic, None).map_err(failed)?),
             CameraTransport::Compressed => {
-                let ty = message_type(MessageType::COMPRESSED_IMAGE.name);
-                let topic = node
-                    .create_topic(&names.camera, ty, &qos)
-                    .map_err(|e| RosError::dds(what(), e))?;
-                Self::Compressed(
-                    node.create_publisher(&topic, None)
-                        .map_err(|e| RosError::dds(what(), e))?,
-                )
+                Self::Compressed(node.create_publisher(&topic, None).map_err(failed)?)
             }
         })
     }
@@ -109,20 +93,11 @@ impl Camera {
         };
         let sent = match self {
             Self::Raw(p) => {
-                let mut data = image.data.clone();
+                let mut msg = image.to_image_msg(header);
                 if malformed {
-                    data.truncate(data.len() / 2);
+                    msg.data.truncate(msg.data.len() / 2);
                 }
-                p.publish(ImageMsg {
-                    header,
-                    height: image.height,
-                    width: image.width,
-                    encoding: "rgb8".into(),
-                    is_bigendian: 0,
-                    step: image.width * 3,
-                    data,
-                })
-                .map_err(|e| e.to_string())
+                p.publish(msg).map_err(|e| e.to_string())
             }
             Self::Compressed(p) => {
                 let mut data = image.to_png()?;

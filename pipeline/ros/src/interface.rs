@@ -10,7 +10,7 @@ use ros2_client::{
 };
 use serde::{Deserialize, Serialize};
 use unbolt_params::{CameraTransport, RosParams};
-use unbolt_schemas::{CompressedImageMsg, EpisodeStartMsg, ImageMsg, TimeMsg, Topics};
+use unbolt_schemas::{CompressedImageMsg, EpisodeStartMsg, ImageMsg, MessageType, TimeMsg, Topics};
 
 /// The ROS 2 package of unbolt's own types.
 pub const PACKAGE: &str = "unbolt_msgs";
@@ -182,6 +182,19 @@ pub fn run_primitive_type() -> ActionTypeName {
 /// `unbolt_msgs/srv/StartEpisode`.
 pub fn start_episode_type() -> ServiceTypeName {
     ServiceTypeName::new(PACKAGE, "StartEpisode")
+}
+
+/// The camera's topic on `node`, of the type `names.camera_transport` says.
+pub fn camera_topic(
+    node: &mut ros2_client::Node,
+    names: &Names,
+) -> Result<ros2_client::dds::rustdds::Topic, crate::RosError> {
+    let ty = match names.camera_transport {
+        CameraTransport::Raw => MessageType::IMAGE,
+        CameraTransport::Compressed => MessageType::COMPRESSED_IMAGE,
+    };
+    node.create_topic(&names.camera, message_type(ty.name), &camera_qos())
+        .map_err(|e| crate::RosError::dds(format!("the camera topic {}", names.camera), e))
 }
 
 /// The camera's QoS: ROS 2's sensor-data profile (best effort, volatile, the last five

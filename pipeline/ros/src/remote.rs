@@ -13,14 +13,14 @@ use smol::future::FutureExt as _;
 use unbolt_agent::{Cell, CellFault, FaultKind};
 use unbolt_params::{CameraTransport, RosParams};
 use unbolt_run::Checked;
-use unbolt_schemas::{CompressedImageMsg, ImageMsg, MessageType, Primitive, Symbol, TimeMsg};
+use unbolt_schemas::{CompressedImageMsg, ImageMsg, Primitive, Symbol, TimeMsg};
 use unbolt_sim::{Observation, RgbImage};
 
 use crate::RosError;
 use crate::interface::{
     CameraImage, Names, Refusal, RunPrimitiveFeedback, RunPrimitiveGoal, RunPrimitiveResult,
-    StartEpisodeRequest, StartEpisodeResponse, action_client_qos, camera_qos, message_type,
-    reliable_qos, run_primitive_type, start_episode_type,
+    StartEpisodeRequest, StartEpisodeResponse, action_client_qos, camera_topic, reliable_qos,
+    run_primitive_type, start_episode_type,
 };
 
 /// The camera's subscription, raw or compressed.
@@ -86,28 +86,15 @@ impl Link {
                 action_client_qos(),
             )
             .map_err(|e| RosError::dds(format!("the client of {}", names.run_primitive), e))?;
-        let what = || format!("the camera topic {}", names.camera);
-        let qos = camera_qos();
+        let topic = camera_topic(node, &names)?;
+        let failed = |e| RosError::dds(format!("the camera topic {}", names.camera), e);
         let camera = match names.camera_transport {
             CameraTransport::Raw => {
-                let topic = node
-                    .create_topic(&names.camera, message_type(MessageType::IMAGE.name), &qos)
-                    .map_err(|e| RosError::dds(what(), e))?;
-                CameraSubscription::Raw(
-                    node.create_subscription(&topic, None)
-                        .map_err(|e| RosError::dds(what(), e))?,
-                )
+                CameraSubscription::Raw(node.create_subscription(&topic, None).map_err(failed)?)
             }
-            CameraTransport::Compressed => {
-                let ty = message_type(MessageType::COMPRESSED_IMAGE.name);
-                let topic = node
-                    .create_topic(&names.camera, ty, &qos)
-                    .map_err(|e| RosError::dds(what(), e))?;
-                CameraSubscription::Compressed(
-                    node.create_subscription(&topic, None)
-                        .map_err(|e| RosError::dds(what(), e))?,
-                )
-            }
+            CameraTransport::Compressed => CameraSubscription::Compressed(
+                node.create_subscription(&topic, None).map_err(failed)?,
+            ),
         };
         Ok(Self {
             names,

@@ -8,7 +8,7 @@ use std::io::{Seek, Write};
 use serde::Serialize;
 use unbolt_schemas::{
     ActionPrimitiveMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg, GroundTruthMsg,
-    HeaderMsg, ImageMsg, MessageType, Primitive, SymbolicReadingMsg, TimeMsg, Topics, schema_text,
+    HeaderMsg, MessageType, Primitive, SymbolicReadingMsg, TimeMsg, Topics, schema_text,
 };
 
 use crate::SimError;
@@ -168,15 +168,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         };
         match self.encoding {
             ImageEncoding::Rgb8 => {
-                let msg = ImageMsg {
-                    header,
-                    height: image.height,
-                    width: image.width,
-                    encoding: "rgb8".into(),
-                    is_bigendian: 0,
-                    step: image.width * 3,
-                    data: image.data.clone(),
-                };
+                let msg = image.to_image_msg(header);
                 self.write(self.channels.image, t_nanos, &msg)
             }
             ImageEncoding::Png => {
@@ -292,6 +284,7 @@ mod tests {
     use crate::summary_order::canonicalise_summary;
     use std::collections::BTreeMap;
     use std::io::Cursor;
+    use unbolt_schemas::ImageMsg;
 
     fn record(params: &SimParams, episodes: u64) -> (Vec<u8>, Vec<EpisodeLog>) {
         let params = unbolt_run::Check::checked(params.clone()).unwrap();

@@ -27,6 +27,19 @@ pub struct RgbImage {
 }
 
 impl RgbImage {
+    /// The image as a `sensor_msgs/msg/Image` (rgb8) with `header`.
+    pub fn to_image_msg(&self, header: unbolt_schemas::HeaderMsg) -> unbolt_schemas::ImageMsg {
+        unbolt_schemas::ImageMsg {
+            header,
+            height: self.height,
+            width: self.width,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: self.width * 3,
+            data: self.data.clone(),
+        }
+    }
+
     /// The image as PNG bytes.
     pub fn to_png(&self) -> Result<Vec<u8>, SimError> {
         let mut out = Vec::new();
