@@ -340,7 +340,46 @@ fn cluster_and_operators_write_checked_artifacts() {
     )
     .success()
     .stdout(predicate::str::contains("| summary | 8 / 8 |"));
-    assert!(run.join("eval/static/compare.md").exists());
+    // The comparison is a stage of its own: its table and manifest beside the
+    // experiment's, which it leaves as it was.
+    assert!(run.join("eval/static-compare/compare.md").exists());
+    assert!(!run.join("eval/static/compare.md").exists());
+    let manifest = json(&run.join("manifests/evaluate-static-compare.json"));
+    assert!(
+        manifest["inputs"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .any(|k| k.ends_with("linear-summary.json")),
+        "{manifest}"
+    );
+    // The ablation: the same static experiment from a plain β-VAE trained on a copy of
+    // the dataset, and its table as a stage with a manifest; this run's experiment is up
+    // to date, so it is not run again.
+    stage(
+        &run,
+        &config,
+        &[
+            "--set",
+            "plan.mode=contingent",
+            "evaluate",
+            "ablation",
+            "--episodes",
+            "8",
+        ],
+    )
+    .success()
+    .stdout(predicate::str::contains("plain VAE overall %"));
+    assert!(run.join("ablation-alpha0/manifests/train.json").exists());
+    assert_eq!(
+        json(&run.join("ablation-alpha0/manifests/train.json"))["config"]["train"]["loss"]["alpha"],
+        0.0
+    );
+    let table = std::fs::read_to_string(run.join("eval/ablation/summary.md")).unwrap();
+    assert!(table.contains("| summary | 8 |"), "{table}");
+    let ablation = json(&run.join("manifests/evaluate-ablation.json"));
+    assert_eq!(ablation["config"]["alpha"], 10.0, "{ablation}");
+    assert!(ablation["summary"]["k_plain"].as_u64().unwrap() >= 1);
     let contingent = json(&run.join("eval/static/summary.json"));
     let summary = &contingent["rates"]["ours"]["summary"];
     assert_eq!(summary["episodes"], 8);

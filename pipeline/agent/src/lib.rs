@@ -21,8 +21,10 @@ use unbolt_run::{Classify, Failure};
 
 pub use cell::{Cell, CellFault, FaultKind, SimulatedCell};
 pub use evaluate::{
-    Condition, EvalConfig, EvalParams, EvalSummary, EvaluateStage, Experiment, Intervals, Label,
-    OperatorsFor, Rates, TraceHook, compare, difference_95, rates, wilson_95,
+    ABLATION, AblationParams, AblationStage, AblationSummary, CompareParams, CompareStage,
+    CompareSummary, Condition, EvalConfig, EvalParams, EvalSummary, EvaluateStage, Experiment,
+    Intervals, Label, OperatorsFor, Rates, TraceHook, compare, compare_artifact, difference_95,
+    rates, wilson_95,
 };
 pub use execute::{
     BeliefRecord, CellRun, EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord,

@@ -386,7 +386,8 @@ pub struct EvaluateArgs {
     pub trace_episodes: usize,
     /// Then compare with another result of the same experiment: a run directory, or a
     /// summary.json kept from another config. Prints this − OTHER per condition with
-    /// 95 % intervals and writes it to eval/<experiment>/compare.md.
+    /// 95 % intervals and writes it to eval/<experiment>-compare/compare.md (a stage of its
+    /// own, skipped when neither result changed).
     #[arg(long, value_name = "OTHER")]
     pub compare: Option<PathBuf>,
     /// Shard I of N runs a contiguous part of the experiment's episodes (in the order

@@ -15,6 +15,7 @@
 
 mod experiments;
 mod report;
+mod tables;
 
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
@@ -29,6 +30,10 @@ use unbolt_symbols::{GmmParams, PlannerParams};
 
 pub use experiments::{Condition, Experiment, Label, OperatorsFor};
 pub use report::{compare, rates};
+pub use tables::{
+    ABLATION, AblationParams, AblationStage, AblationSummary, CompareParams, CompareStage,
+    CompareSummary, compare_artifact,
+};
 pub use unbolt_params::EvalParams;
 pub use unbolt_schemas::{EvalSummary, Intervals, Rates, difference_95, wilson_95};
 

@@ -5,7 +5,8 @@ use std::path::Path;
 
 use anyhow::Context;
 use unbolt_agent::{
-    EpisodeTrace, EvalConfig, EvalSummary, EvaluateStage, Experiment, Grounder, Policy, run_episode,
+    ABLATION, AblationParams, AblationStage, CompareParams, CompareStage, EpisodeTrace, EvalConfig,
+    EvaluateStage, Experiment, Grounder, Policy, compare_artifact, run_episode,
 };
 use unbolt_run::{Check, RunDir, layout};
 use unbolt_schemas::{ImageRow, Table, for_each_batch};
@@ -484,53 +485,35 @@ pub fn evaluate(
 }
 
 /// `unbolt evaluate <experiment> --compare OTHER`: this run's result minus OTHER's (a
-/// run directory, or a summary.json), printed and written to `compare.md`.
+/// run directory, or a summary.json), printed and written to
+/// `eval/<experiment>-compare/compare.md` by the comparison's stage.
 pub fn compare(global: &GlobalArgs, experiment: Experiment, other: &Path) -> anyhow::Result<()> {
-    let run = RunDir::new(&global.run_dir);
-    let dir = layout::EVAL.join(experiment.name());
-    let ours_path = run.path(dir.join("summary.json"));
-    let other_path = if other.is_dir() {
-        other.join(&dir).join("summary.json")
-    } else {
-        other.to_path_buf()
+    let params = CompareParams {
+        experiment,
+        other: std::path::absolute(other)
+            .with_context(|| format!("resolving {}", other.display()))?,
+        names: (
+            global.run_dir.display().to_string(),
+            other.display().to_string(),
+        ),
     };
-    let (ours, theirs) = (read_summary(&ours_path)?, read_summary(&other_path)?);
-    anyhow::ensure!(
-        theirs.experiment == ours.experiment,
-        "{} is a {} result, not {}",
-        other_path.display(),
-        theirs.experiment,
-        ours.experiment
-    );
-    let names = (
-        global.run_dir.display().to_string(),
-        other.display().to_string(),
-    );
-    let md = unbolt_agent::compare(&ours, &theirs, (&names.0, &names.1));
+    let stage = CompareStage::new(params);
+    let done = unbolt::stages::run(global, &stage)?;
     publish(
         global,
-        &run.path(dir.join("compare.md")),
-        &md,
+        &done.summary.markdown,
         "evaluate: comparison",
-    )
-}
-
-/// Writes a Markdown table to `out`, prints it unless quiet, and says where it is.
-fn publish(global: &GlobalArgs, out: &Path, md: &str, what: &str) -> anyhow::Result<()> {
-    unbolt_run::write_atomic(out, md.as_bytes())
-        .with_context(|| format!("writing {}", out.display()))?;
-    if !global.quiet {
-        println!("{md}");
-    }
-    tracing::info!("{what} in {}", out.display());
+        &unbolt::stages::written_to(global, &stage, compare_artifact(experiment).path),
+    );
     Ok(())
 }
 
-/// An experiment's `summary.json`.
-fn read_summary(path: &Path) -> anyhow::Result<EvalSummary> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_slice(&bytes)
-        .with_context(|| format!("{} is not a valid summary.json", path.display()))
+/// Prints a stage's Markdown table unless quiet, and says where it is.
+fn publish(global: &GlobalArgs, md: &str, what: &str, dir: &Path) {
+    if !global.quiet {
+        println!("{md}");
+    }
+    tracing::info!("{what} in {}", dir.display());
 }
 
 /// Saves the Rerun traces of the first episodes of our policy, with the latent-space
@@ -597,50 +580,18 @@ fn ablation(cx: &CommandContext<'_>) -> anyhow::Result<()> {
     };
     cx.step(&sub, &plain)
         .run_chain(&unbolt::registry::learn_and_evaluate_chain())?;
-    let read = |dir: &Path| read_summary(&dir.join(layout::EVAL.join("static/summary.json")));
-    let (ours, plain_summary) = (read(run.root())?, read(&sub_dir)?);
-    let k_plain = RunDir::new(&sub_dir)
-        .manifest(layout::stage::CLUSTER)?
-        .and_then(|m| m.summary["k"].as_u64())
-        .context("the ablation's cluster manifest has no k")?;
-    let md = ablation_table(config.train.loss.alpha, &ours, &plain_summary, k_plain);
-    let out = run.path(layout::EVAL.join("ablation/summary.md"));
-    publish(global, &out, &md, "evaluate ablation: table")
-}
-
-/// The ablation's Markdown table: ours against the plain β-VAE per type.
-fn ablation_table(alpha: f64, ours: &EvalSummary, plain: &EvalSummary, k_plain: u64) -> String {
-    let mut table = unbolt_schemas::MarkdownTable::new([
-        "type",
-        "episodes",
-        "ours first %",
-        "ours overall %",
-        "plain VAE first %",
-        "plain VAE overall %",
-        "plain VAE k",
-    ]);
-    let rates = |s: &EvalSummary, t: &str| {
-        s.rates
-            .get(Policy::Ours.name())
-            .and_then(|r| r.get(t))
-            .cloned()
-            .unwrap_or_default()
-    };
-    for t in ["AI", "API", "AMI", "APMI", "summary"] {
-        let (x, y) = (rates(ours, t), rates(plain, t));
-        table.row([
-            t.to_owned(),
-            x.episodes.to_string(),
-            format!("{:.1}", x.first),
-            format!("{:.1}", x.overall),
-            format!("{:.1}", y.first),
-            format!("{:.1}", y.overall),
-            k_plain.to_string(),
-        ]);
-    }
-    format!(
-        "# Ablation: the relation loss (α = {alpha}) against a plain β-VAE (α = 0), static environment\n\n{table}"
-    )
+    let stage = AblationStage::new(AblationParams {
+        alpha: config.train.loss.alpha,
+        plain_run: sub_dir,
+    });
+    let done = unbolt::stages::run(global, &stage)?;
+    publish(
+        global,
+        &done.summary.markdown,
+        "evaluate ablation: table",
+        &unbolt::stages::written_to(global, &stage, ABLATION.path),
+    );
+    Ok(())
 }
 
 /// Copies this run's dataset, relations and their manifests into `sub_dir`.
