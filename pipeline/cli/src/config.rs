@@ -106,6 +106,51 @@ impl Config {
     }
 }
 
+/// A config key reached through its field: its dotted name and typed access, made by
+/// [`key!`](crate::key) from the field's path, so a flag that names a key the config does
+/// not have does not compile, and its value is parsed as the field's own type.
+#[derive(Clone, Copy)]
+pub struct Key {
+    /// The dotted name (`train.epochs`), as `--set` and the config file spell it.
+    pub name: &'static str,
+    /// Sets the field from its text on the command line (see [`set_field`]).
+    pub set: fn(&mut Config, &str) -> anyhow::Result<()>,
+    /// The field's value as TOML; `None` for an optional value that is unset.
+    pub get: fn(&Config) -> Option<toml::Value>,
+}
+
+/// The [`Key`] of a field of [`Config`]: `key!(train.loss.alpha)`.
+#[macro_export]
+macro_rules! key {
+    ($first:ident $(. $rest:ident)*) => {
+        $crate::config::Key {
+            name: concat!(stringify!($first) $(, ".", stringify!($rest))*),
+            set: |c, raw| $crate::config::set_field(&mut c.$first $(.$rest)*, raw),
+            get: |c| $crate::config::field_value(&c.$first $(.$rest)*),
+        }
+    };
+}
+
+/// Sets a field from its text on the command line, read as the field's type: a TOML
+/// value (`600`, `0.5`, `true`, `[1, 2]`), else the text as a string (`static`, `AMID`,
+/// and a name that looks like a number where the field is text). On failure the field is
+/// unchanged.
+pub fn set_field<T: serde::de::DeserializeOwned>(slot: &mut T, raw: &str) -> anyhow::Result<()> {
+    let typed = parse_value(raw).try_into::<T>();
+    *slot = match typed {
+        Ok(v) => v,
+        Err(e) => toml::Value::String(raw.to_owned())
+            .try_into::<T>()
+            .map_err(|_| anyhow::anyhow!("`{raw}` is not a valid value: {}", e.message()))?,
+    };
+    Ok(())
+}
+
+/// A field's value as TOML (`None` for an unset optional value).
+pub fn field_value<T: Serialize>(v: &T) -> Option<toml::Value> {
+    toml::Value::try_from(v).ok()
+}
+
 /// A command-line value as TOML: what parses as a TOML value is one, anything else is a
 /// string.
 fn parse_value(raw: &str) -> toml::Value {
@@ -141,6 +186,29 @@ mod tests {
         let err = format!("{:#}", c.set("simulate.episodes.x", "1").unwrap_err());
         assert!(err.contains("not a table"), "{err}");
         assert_eq!(c.simulate.episodes, 12, "a failed set changes nothing");
+    }
+
+    #[test]
+    fn a_key_sets_its_field_as_its_type() {
+        let mut c = Config::default();
+        let episodes = crate::key!(simulate.episodes);
+        assert_eq!(episodes.name, "simulate.episodes");
+        (episodes.set)(&mut c, "12").unwrap();
+        assert_eq!(c.simulate.episodes, 12);
+        assert_eq!((episodes.get)(&c), Some(toml::Value::Integer(12)));
+        let err = format!("{:#}", (episodes.set)(&mut c, "many").unwrap_err());
+        assert!(err.contains("`many` is not a valid value"), "{err}");
+        assert_eq!(c.simulate.episodes, 12, "a failed set changes nothing");
+        let kind = crate::key!(sim.scenario.kind);
+        (kind.set)(&mut c, "bolt-shift").unwrap();
+        assert_eq!(c.sim.scenario.kind, unbolt_sim::ScenarioKind::BoltShift);
+        let k = crate::key!(cluster.k);
+        assert_eq!((k.get)(&c), None, "an unset optional value");
+        (k.set)(&mut c, "4").unwrap();
+        assert_eq!(c.cluster.k, Some(4));
+        // A text field takes a name that looks like a number.
+        (crate::key!(ros.namespace).set)(&mut c, "7").unwrap();
+        assert_eq!(c.ros.namespace, "7");
     }
 
     #[test]

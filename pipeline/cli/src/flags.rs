@@ -1,8 +1,9 @@
 //! Flags that are shortcuts for config keys, declared once: each names the subcommand
-//! that takes it, its long name and the config key it sets. Its help ends with the key
-//! and the key's default, taken from `Config::default()`, so the help cannot disagree
-//! with the code; its value is applied through [`Config::set`], so its type is the
-//! config's own. `--set KEY=VALUE` reaches every other key the same way.
+//! that takes it, its long name and the config field it sets (`key!(train.epochs)`, a
+//! typed setter: a flag naming a field the config does not have does not compile). Its
+//! help ends with the key and the key's default, taken from `Config::default()`, so the
+//! help cannot disagree with the code; its value is parsed as the field's own type.
+//! `--set KEY=VALUE` reaches every other key by its dotted name ([`Config::set`]).
 
 use clap::builder::{PossibleValue, PossibleValuesParser};
 use clap::{Arg, ArgAction, ArgMatches, Command};
@@ -12,7 +13,8 @@ use crate::args::{
     AgentArgs, CellArgs, ClusterArgs, EmbedArgs, ExecuteArgs, IngestArgs, PlanArgs, RelateArgs,
     SimulateArgs, TrainArgs,
 };
-use crate::config::Config;
+use crate::config::{Config, Key};
+use crate::key;
 use crate::registry::Verb;
 
 /// One flag that sets a config key.
@@ -22,22 +24,22 @@ pub struct Flag {
     /// Its long name (`--episodes`).
     pub long: &'static str,
     /// The config key it sets.
-    pub key: &'static str,
+    pub key: Key,
     /// The value's placeholder in the help (empty for a switch).
     pub value_name: &'static str,
     /// What it does.
     pub help: &'static str,
     /// The values it accepts, when they are a fixed set.
     pub choices: Option<fn() -> Vec<PossibleValue>>,
-    /// A config key its use unsets (the preset replaces `[train.arch]`).
-    pub unsets: Option<&'static str>,
+    /// What its use unsets (the preset replaces `[train.arch]`).
+    pub unsets: Option<fn(&mut Config)>,
 }
 
 impl Flag {
     const fn value(
         command: &'static str,
         long: &'static str,
-        key: &'static str,
+        key: Key,
         value_name: &'static str,
         help: &'static str,
     ) -> Self {
@@ -55,7 +57,7 @@ impl Flag {
     const fn choice(
         command: &'static str,
         long: &'static str,
-        key: &'static str,
+        key: Key,
         value_name: &'static str,
         help: &'static str,
         choices: fn() -> Vec<PossibleValue>,
@@ -69,7 +71,7 @@ impl Flag {
     const fn switch(
         command: &'static str,
         long: &'static str,
-        key: &'static str,
+        key: Key,
         help: &'static str,
     ) -> Self {
         Self::value(command, long, key, "", help)
@@ -93,11 +95,11 @@ impl Flag {
 
     /// The clap argument, its help ending with `[config: KEY, default: VALUE]`.
     fn arg(&self, defaults: &Config) -> Arg {
-        let default = match defaults.get(self.key) {
-            Ok(Some(v)) => render(&v),
-            _ => "none".to_owned(),
-        };
-        let help = format!("{} [config: {}, default: {default}]", self.help, self.key);
+        let default = (self.key.get)(defaults).map_or_else(|| "none".to_owned(), |v| render(&v));
+        let help = format!(
+            "{} [config: {}, default: {default}]",
+            self.help, self.key.name
+        );
         let arg = Arg::new(self.long)
             .long(self.long)
             .help(help)
@@ -144,21 +146,21 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         SimulateArgs::NAME,
         "episodes",
-        "simulate.episodes",
+        key!(simulate.episodes),
         "N",
         "Demonstrations to generate.",
     ),
     Flag::value(
         SimulateArgs::NAME,
         "seed",
-        "simulate.seed",
+        key!(simulate.seed),
         "S",
         "Global seed; episode i is made from (seed, i) alone.",
     ),
     Flag::choice(
         SimulateArgs::NAME,
         "scenario",
-        "sim.scenario.kind",
+        key!(sim.scenario.kind),
         "KIND",
         "Scenario family.",
         choices::<ScenarioKind>,
@@ -166,7 +168,7 @@ pub const FLAGS: &[Flag] = &[
     Flag::choice(
         SimulateArgs::NAME,
         "type",
-        "sim.scenario.static_type",
+        key!(sim.scenario.static_type),
         "TYPE",
         "For static episodes, make every episode this type instead of the paper's mix (the full sequence is accepted too: AMID = AMI).",
         choices::<StaticType>,
@@ -174,21 +176,21 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         SimulateArgs::NAME,
         "sigma-mm",
-        "sim.scenario.sigma_mm",
+        key!(sim.scenario.sigma_mm),
         "X",
         "σ of the bolt shift or obstacle placement, millimetres.",
     ),
     Flag::value(
         SimulateArgs::NAME,
         "resolution-px",
-        "sim.camera.resolution_px",
+        key!(sim.camera.resolution_px),
         "PX",
         "Camera resolution, pixels (square): 64 for the CPU, 256 is the paper's.",
     ),
     Flag::choice(
         SimulateArgs::NAME,
         "encoding",
-        "sim.camera.encoding",
+        key!(sim.camera.encoding),
         "ENCODING",
         "How images are logged.",
         choices::<ImageEncoding>,
@@ -196,34 +198,34 @@ pub const FLAGS: &[Flag] = &[
     Flag::switch(
         IngestArgs::NAME,
         "skip-bad-episodes",
-        "ingest.skip_bad_episodes",
+        key!(ingest.skip_bad_episodes),
         "Leave out incomplete or inconsistent episodes instead of failing; each skip is reported.",
     ),
     Flag::value(
         IngestArgs::NAME,
         "crop-px",
-        "ingest.image.crop_px",
+        key!(ingest.image.crop_px),
         "PX",
         "Crop a centred square of this many pixels from every image (the paper crops 180).",
     ),
     Flag::value(
         IngestArgs::NAME,
         "resize-px",
-        "ingest.image.resize_px",
+        key!(ingest.image.resize_px),
         "PX",
         "Resize every image to this square size after the crop (the paper resizes to 256).",
     ),
     Flag::value(
         RelateArgs::NAME,
         "pairs-cap",
-        "relate.pairs_cap",
+        key!(relate.pairs_cap),
         "N",
         "Materialise every image pair up to this many; above it write a stratified sample of cap/3 per relation.",
     ),
     Flag::choice(
         RelateArgs::NAME,
         "retries",
-        "relate.retries",
+        key!(relate.retries),
         "HOW",
         "What a retried primitive (MMID, PPMID) does to an image's class.",
         choices::<unbolt_dataset::Retries>,
@@ -231,14 +233,14 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         TrainArgs::NAME,
         "epochs",
-        "train.epochs",
+        key!(train.epochs),
         "N",
         "Epochs (the paper trains 75).",
     ),
     Flag::choice(
         TrainArgs::NAME,
         "device",
-        "train.device",
+        key!(train.device),
         "DEVICE",
         "Where to train: auto picks CUDA when libtorch sees a device.",
         choices::<DeviceChoice>,
@@ -246,17 +248,17 @@ pub const FLAGS: &[Flag] = &[
     Flag::choice(
         TrainArgs::NAME,
         "precision",
-        "train.precision",
+        key!(train.precision),
         "PRECISION",
         "The forward passes' arithmetic: bf16 runs convolutions and matrix products in bfloat16 (libtorch autocast; weights, gradients and loss stay fp32).",
         choices::<Precision>,
     ),
     Flag {
-        unsets: Some("train.arch"),
+        unsets: Some(|c| c.train.arch = None),
         ..Flag::choice(
             TrainArgs::NAME,
             "preset",
-            "train.preset",
+            key!(train.preset),
             "PRESET",
             "Architecture preset; replaces any [train.arch] values. It changes the network only (input size, modules): the paper's recipe also needs --epochs 75 --set train.learning_rate=1e-4 --precision fp32 (batch 24 is the default), simulate --resolution-px 256 and ingest --resize-px 256 --crop-px 180.",
             choices::<Preset>,
@@ -265,14 +267,14 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         TrainArgs::NAME,
         "alpha",
-        "train.loss.alpha",
+        key!(train.loss.alpha),
         "X",
         "Weight of the relation loss; 0 trains a plain β-VAE, the ablation.",
     ),
     Flag::choice(
         EmbedArgs::NAME,
         "device",
-        "embed.device",
+        key!(embed.device),
         "DEVICE",
         "Where to run the encoder.",
         choices::<DeviceChoice>,
@@ -280,14 +282,14 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         ClusterArgs::NAME,
         "k",
-        "cluster.k",
+        key!(cluster.k),
         "K",
         "Use this number of clusters instead of the rule's choice.",
     ),
     Flag::choice(
         ClusterArgs::NAME,
         "rule",
-        "cluster.rule",
+        key!(cluster.rule),
         "RULE",
         "The rule that chooses the states.",
         choices::<KRule>,
@@ -295,28 +297,28 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         ClusterArgs::NAME,
         "k-min",
-        "cluster.k_min",
+        key!(cluster.k_min),
         "K",
         "Smallest k of the sweep.",
     ),
     Flag::value(
         ClusterArgs::NAME,
         "k-max",
-        "cluster.k_max",
+        key!(cluster.k_max),
         "K",
         "Largest k of the sweep.",
     ),
     Flag::value(
         ClusterArgs::NAME,
         "threshold",
-        "cluster.incorrect_threshold",
+        key!(cluster.incorrect_threshold),
         "X",
         "Highest incorrect-sequence rate (0–1) a chosen k may have.",
     ),
     Flag::choice(
         ExecuteArgs::NAME,
         "scenario",
-        "sim.scenario.kind",
+        key!(sim.scenario.kind),
         "KIND",
         "Scenario family.",
         choices::<ScenarioKind>,
@@ -324,14 +326,14 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         ExecuteArgs::NAME,
         "seed",
-        "evaluate.seed",
+        key!(evaluate.seed),
         "S",
         "Seed of the episode (the evaluation seed, apart from the training demonstrations' simulate.seed).",
     ),
     Flag::choice(
         ExecuteArgs::NAME,
         "type",
-        "sim.scenario.static_type",
+        key!(sim.scenario.static_type),
         "TYPE",
         "For static episodes, this type instead of one drawn from the paper's mix.",
         choices::<StaticType>,
@@ -339,14 +341,14 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         ExecuteArgs::NAME,
         "sigma-mm",
-        "sim.scenario.sigma_mm",
+        key!(sim.scenario.sigma_mm),
         "X",
         "σ of the bolt shift or obstacle placement, millimetres.",
     ),
     Flag::choice(
         ExecuteArgs::NAME,
         "goal",
-        "execute.goal",
+        key!(execute.goal),
         "GOAL",
         "The goal.",
         choices::<Goal>,
@@ -354,7 +356,7 @@ pub const FLAGS: &[Flag] = &[
     Flag::choice(
         CellArgs::NAME,
         "scenario",
-        "sim.scenario.kind",
+        key!(sim.scenario.kind),
         "KIND",
         "Scenario family.",
         choices::<ScenarioKind>,
@@ -362,28 +364,28 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         CellArgs::NAME,
         "seed",
-        "evaluate.seed",
+        key!(evaluate.seed),
         "S",
         "Seed of the cell's episodes: episode I is the episode evaluate runs as I under this seed.",
     ),
     Flag::value(
         CellArgs::NAME,
         "sigma-mm",
-        "sim.scenario.sigma_mm",
+        key!(sim.scenario.sigma_mm),
         "X",
         "σ of the bolt shift or obstacle placement, millimetres.",
     ),
     Flag::value(
         CellArgs::NAME,
         "domain-id",
-        "ros.domain_id",
+        key!(ros.domain_id),
         "D",
         "ROS 2 domain id.",
     ),
     Flag::choice(
         CellArgs::NAME,
         "camera",
-        "ros.camera",
+        key!(ros.camera),
         "TRANSPORT",
         "How the camera's images travel.",
         choices::<CameraTransport>,
@@ -391,14 +393,14 @@ pub const FLAGS: &[Flag] = &[
     Flag::value(
         AgentArgs::NAME,
         "domain-id",
-        "ros.domain_id",
+        key!(ros.domain_id),
         "D",
         "ROS 2 domain id.",
     ),
     Flag::choice(
         AgentArgs::NAME,
         "camera",
-        "ros.camera",
+        key!(ros.camera),
         "TRANSPORT",
         "How the camera's images travel.",
         choices::<CameraTransport>,
@@ -406,7 +408,7 @@ pub const FLAGS: &[Flag] = &[
     Flag::choice(
         AgentArgs::NAME,
         "goal",
-        "execute.goal",
+        key!(execute.goal),
         "GOAL",
         "The goal.",
         choices::<Goal>,
@@ -414,7 +416,7 @@ pub const FLAGS: &[Flag] = &[
     Flag::choice(
         PlanArgs::NAME,
         "goal",
-        "execute.goal",
+        key!(execute.goal),
         "GOAL",
         "The goal.",
         choices::<Goal>,
@@ -448,12 +450,12 @@ pub fn apply(config: &mut Config, sets: &[String], matches: &ArgMatches) -> anyh
                 .map(|raw| flag.canonical(raw))
         };
         if let Some(raw) = raw {
-            if let Some(key) = flag.unsets {
-                config.set(key, "")?;
+            if let Some(unset) = flag.unsets {
+                unset(config);
             }
-            config
-                .set(flag.key, &raw)
-                .map_err(|e| e.context(format!("--{} {raw}", flag.long)))?;
+            (flag.key.set)(config, &raw).map_err(|e| {
+                e.context(format!("--{} {raw} (config: {})", flag.long, flag.key.name))
+            })?;
         }
     }
     Ok(())
@@ -484,19 +486,42 @@ mod tests {
         }
     }
 
+    /// The name a flag's key shows (in its help, and that `--set` takes) is its field's:
+    /// the typed setter and `--set NAME=…` give the same configuration.
     #[test]
-    fn every_flag_names_a_key_of_the_config() {
+    fn every_flag_key_is_named_as_its_field() {
         let defaults = Config::default();
         for flag in FLAGS {
-            let mut c = defaults.clone();
-            // Setting the key to its own default (or any accepted value) must work.
-            let raw = match (defaults.get(flag.key).unwrap(), flag.choices) {
-                (_, Some(choices)) => choices()[0].get_name().to_owned(),
+            let name = flag.key.name;
+            assert_eq!(
+                defaults.get(name).unwrap(),
+                (flag.key.get)(&defaults),
+                "--{}: {name}",
+                flag.long
+            );
+            let raw = match ((flag.key.get)(&defaults), flag.choices) {
+                (_, Some(choices)) => choices()[1.min(choices().len() - 1)].get_name().to_owned(),
+                (Some(v), None) if flag.is_switch() => (!v.as_bool().unwrap_or(false)).to_string(),
                 (Some(v), None) => render(&v),
                 (None, None) => "1".to_owned(),
             };
-            c.set(flag.key, &raw)
-                .unwrap_or_else(|e| panic!("--{} ({}): {e:#}", flag.long, flag.key));
+            let (mut typed, mut by_name) = (defaults.clone(), defaults.clone());
+            (flag.key.set)(&mut typed, &raw)
+                .unwrap_or_else(|e| panic!("--{} {raw} ({name}): {e:#}", flag.long));
+            by_name
+                .set(name, &raw)
+                .unwrap_or_else(|e| panic!("--set {name}={raw}: {e:#}"));
+            assert_eq!(typed, by_name, "--{} {raw}", flag.long);
         }
+    }
+
+    #[test]
+    fn the_preset_flag_unsets_the_architecture() {
+        let defaults = Config::default();
+        let mut c = defaults.clone();
+        c.train.arch = Some(unbolt_params::ArchParams::preset(Preset::Paper));
+        let preset = FLAGS.iter().find(|f| f.long == "preset").unwrap();
+        (preset.unsets.unwrap())(&mut c);
+        assert_eq!(c.train.arch, None);
     }
 }

@@ -375,12 +375,13 @@ fn print_trace(trace: &EpisodeTrace, policy: Policy, names: &[String]) {
     );
 }
 
-/// The config key of an experiment's episode count (what `evaluate --episodes` sets).
-pub fn episodes_key(experiment: Experiment) -> &'static str {
+/// The config field of an experiment's episode count (what `evaluate --episodes` sets).
+fn episodes_of(config: &mut Config, experiment: Experiment) -> &mut usize {
+    let e = &mut config.evaluate;
     match experiment {
-        Experiment::Static => "evaluate.static_episodes",
-        Experiment::KSweep => "evaluate.k_sweep_episodes",
-        Experiment::Dynamic => "evaluate.dynamic_episodes",
+        Experiment::Static => &mut e.static_episodes,
+        Experiment::KSweep => &mut e.k_sweep_episodes,
+        Experiment::Dynamic => &mut e.dynamic_episodes,
     }
 }
 
@@ -394,9 +395,7 @@ pub fn evaluate_command(cx: &CommandContext<'_>, args: &EvaluateArgs) -> anyhow:
     };
     let mut config = cx.config.clone();
     if let Some(n) = args.episodes {
-        config
-            .set(episodes_key(experiment), &n.to_string())
-            .map_err(unbolt::exit::bad_config)?;
+        *episodes_of(&mut config, experiment) = n;
     }
     let sharding = args.shards.sharding();
     if sharding.is_some() && (args.experiment == ExperimentArg::Ablation || args.compare.is_some())
