@@ -5,11 +5,11 @@
 crate::params! {
     /// What to do to every image after decoding (the `[ingest.image]` config table).
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub struct ImagePrep {
+    pub struct ImagePrep in "ingest.image" {
         /// Crop a centred square of this many pixels first (none: no crop).
-        pub crop_px: Option<u32> = None,
+        pub crop_px: Option<u32> = None; valid: crate::Valid::AtLeast(1.0),
         /// Then resize to this square size (triangle filter; none: no resize).
-        pub resize_px: Option<u32> = None,
+        pub resize_px: Option<u32> = None; valid: crate::Valid::AtLeast(1.0),
     }
 }
 

@@ -42,7 +42,9 @@ pub use eval_tables::EvalEpisodeRow;
 pub use image_prep::ImagePrep;
 pub use learn_tables::{LatentRow, TrainLogRow};
 pub use markdown::MarkdownTable;
-pub use params::{Documented, FieldDoc};
+#[doc(hidden)]
+pub use params::test_declared as __test_declared;
+pub use params::{Documented, FieldDoc, Number, OutOfRange, Valid};
 pub use relation_tables::{ClassRelationRow, ClassRow, PairRow};
 pub use ros::{
     ActionPrimitiveMsg, BeliefMsg, CompressedImageMsg, EpisodeEndMsg, EpisodeStartMsg,

@@ -4,7 +4,7 @@
 crate::params! {
     /// Topic names, with the defaults the simulator records on.
     #[derive(Debug, Clone, PartialEq, Eq)]
-    pub struct Topics {
+    pub struct Topics in "topics" {
         /// Camera images as `sensor_msgs/msg/Image`.
         pub image: String = "/camera/image_raw".into(),
         /// Camera images as `sensor_msgs/msg/CompressedImage`.

@@ -2,8 +2,8 @@
 //! observations, and the filter's settings.
 
 use serde::{Deserialize, Serialize};
-use unbolt_run::{ParamError, ensure};
-use unbolt_schemas::params;
+use unbolt_run::ParamError;
+use unbolt_schemas::{Valid, params};
 
 /// What the episode plans from after each observation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -43,20 +43,20 @@ unbolt_schemas::vocabulary!(BottomRule {
 params! {
     /// The `[execute.belief]` config table.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct BeliefParams {
+    pub struct BeliefParams in "execute.belief" {
         /// What the episode plans from after each observation: last-image (the PSG of the
         /// last observation, the paper) or filter (the Bayes filter over the learned P^a).
         pub mode: BeliefMode = BeliefMode::LastImage,
         /// τ in [0, 1]: how much the filter trusts the operators' prediction against the
         /// camera. Its prior is τ·(b·P^a) + (1 − τ)·π, π the states' prior; 0 is the PSG of
         /// the image alone.
-        pub trust: f64 = 0.7,
+        pub trust: f64 = 0.7; valid: Valid::Probability,
         /// What a prediction into ⊥ (a primitive never demonstrated from a state) means:
         /// stay (the state is unchanged) or prior (anywhere, by the states' prior).
         pub bottom: BottomRule = BottomRule::Stay,
         /// The exponent in [0, 1] of an unfamiliar image's likelihood (log p(μ) below the
         /// operators' floor): 1 weighs it as a familiar one, 0 makes it tell nothing.
-        pub unfamiliar_weight: f64 = 0.5,
+        pub unfamiliar_weight: f64 = 0.5; valid: Valid::Probability,
     }
 }
 
@@ -65,15 +65,7 @@ impl unbolt_run::Check for BeliefParams {
 
     /// Validates the values.
     fn check(&self) -> Result<(), ParamError> {
-        let unit = |v: f64| v.is_finite() && (0.0..=1.0).contains(&v);
-        ensure(unit(self.trust), "execute.belief.trust", || {
-            format!("must be a number in [0, 1], got {}", self.trust)
-        })?;
-        ensure(
-            unit(self.unfamiliar_weight),
-            "execute.belief.unfamiliar_weight",
-            || format!("must be a number in [0, 1], got {}", self.unfamiliar_weight),
-        )
+        Ok(self.check_declared()?)
     }
 }
 

@@ -1,6 +1,7 @@
 //! The configuration reference (`docs/guide/configuration.md`, between its
 //! `config:reference` markers), generated from the `params!` declarations: every
-//! table, every key with its default (as `unbolt config` prints it) and its doc.
+//! table, every key with its default (as `unbolt config` prints it), the values it may
+//! take where its declaration gives a range, and its doc.
 //! `unbolt config --reference` prints it; a test keeps the guide current.
 
 use unbolt_schemas::{Documented, FieldDoc, MarkdownTable};
@@ -17,30 +18,35 @@ pub const END: &str = "<!-- config:reference:end -->";
 /// `ArchParams`.)
 pub fn tables() -> Vec<(&'static str, &'static [FieldDoc])> {
     vec![
-        ("topics", unbolt_schemas::Topics::FIELDS),
-        ("sim.world", unbolt_sim::WorldParams::FIELDS),
-        ("sim.primitives", unbolt_sim::PrimitiveParams::FIELDS),
-        ("sim.camera", unbolt_sim::CameraParams::FIELDS),
-        ("sim.scenario", unbolt_sim::ScenarioParams::FIELDS),
-        ("sim.recorder", unbolt_sim::RecorderParams::FIELDS),
-        ("simulate", unbolt_sim::SimulateParams::FIELDS),
-        ("ingest", unbolt_dataset::IngestParams::FIELDS),
-        ("ingest.image", unbolt_dataset::ImagePrep::FIELDS),
-        ("ingest.source", unbolt_dataset::SourceParams::FIELDS),
-        ("relate", unbolt_dataset::RelateParams::FIELDS),
-        ("train", unbolt_params::TrainParams::FIELDS),
-        ("train.loss", unbolt_params::LossParams::FIELDS),
-        ("train.jitter", unbolt_params::JitterParams::FIELDS),
-        ("embed", unbolt_params::EmbedParams::FIELDS),
-        ("cluster", unbolt_symbols::ClusterParams::FIELDS),
-        ("cluster.gmm", unbolt_symbols::GmmParams::FIELDS),
-        ("cluster.discovery", unbolt_symbols::DiscoveryParams::FIELDS),
-        ("plan", unbolt_symbols::PlannerParams::FIELDS),
-        ("execute", unbolt_params::ExecParams::FIELDS),
-        ("execute.belief", unbolt_params::BeliefParams::FIELDS),
-        ("evaluate", unbolt_params::EvalParams::FIELDS),
-        ("ros", unbolt_params::RosParams::FIELDS),
+        table::<unbolt_schemas::Topics>(),
+        table::<unbolt_sim::WorldParams>(),
+        table::<unbolt_sim::PrimitiveParams>(),
+        table::<unbolt_sim::CameraParams>(),
+        table::<unbolt_sim::ScenarioParams>(),
+        table::<unbolt_sim::RecorderParams>(),
+        table::<unbolt_sim::SimulateParams>(),
+        table::<unbolt_dataset::IngestParams>(),
+        table::<unbolt_dataset::ImagePrep>(),
+        table::<unbolt_dataset::SourceParams>(),
+        table::<unbolt_dataset::RelateParams>(),
+        table::<unbolt_params::TrainParams>(),
+        table::<unbolt_params::LossParams>(),
+        table::<unbolt_params::JitterParams>(),
+        table::<unbolt_params::EmbedParams>(),
+        table::<unbolt_symbols::ClusterParams>(),
+        table::<unbolt_symbols::GmmParams>(),
+        table::<unbolt_symbols::DiscoveryParams>(),
+        table::<unbolt_symbols::PlannerParams>(),
+        table::<unbolt_params::ExecParams>(),
+        table::<unbolt_params::BeliefParams>(),
+        table::<unbolt_params::EvalParams>(),
+        table::<unbolt_params::RosParams>(),
     ]
+}
+
+/// A table's dotted name and keys, from its declaration.
+fn table<T: Documented>() -> (&'static str, &'static [FieldDoc]) {
+    (T::TABLE, T::FIELDS)
 }
 
 /// The reference, as the guide holds it between the markers.
@@ -54,7 +60,7 @@ pub fn markdown() -> anyhow::Result<String> {
     // A key that is a table of its own has its own section.
     let is_table = |dotted: &str| tables.iter().any(|(name, _)| *name == dotted);
     for &(name, fields) in &tables {
-        let mut table = MarkdownTable::new(["key", "default", "meaning"]);
+        let mut table = MarkdownTable::new(["key", "default", "valid", "meaning"]);
         for field in fields
             .iter()
             .filter(|f| !is_table(&format!("{name}.{}", f.key)))
@@ -64,7 +70,13 @@ pub fn markdown() -> anyhow::Result<String> {
                 Some(v) => format!("`{}`", crate::flags::render(&v)),
                 None => "unset".to_owned(),
             };
-            table.row([format!("`{}`", field.key), default, one_line(field.doc)]);
+            let valid = field.valid.map_or_else(String::new, |v| v.to_string());
+            table.row([
+                format!("`{}`", field.key),
+                default,
+                valid,
+                one_line(field.doc),
+            ]);
         }
         out.push_str(&format!("\n### `[{name}]`\n\n{table}"));
     }

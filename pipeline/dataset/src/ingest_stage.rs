@@ -27,7 +27,7 @@ pub const DATASET_DIR: &str = layout::DATASET.path;
 unbolt_schemas::params! {
     /// The `[ingest]` config table.
     #[derive(Debug, Clone, PartialEq, Eq)]
-    pub struct IngestParams {
+    pub struct IngestParams in "ingest" {
         /// Centre crop and resize applied to every image (`[ingest.image]`).
         pub image: ImagePrep = ImagePrep::default(),
         /// Leave out episodes that are incomplete or inconsistent instead of failing;
@@ -52,13 +52,7 @@ pub struct IngestConfig {
 
 impl Params for IngestConfig {
     fn check(&self) -> Result<(), ParamError> {
-        let image = &self.ingest.image;
-        for (key, px) in [
-            ("ingest.image.crop_px", image.crop_px),
-            ("ingest.image.resize_px", image.resize_px),
-        ] {
-            unbolt_run::ensure(px != Some(0), key, || "must be at least 1 px".into())?;
-        }
+        self.ingest.image.check_declared()?;
         self.ingest.source.check()?;
         check_topics(&self.topics)
     }

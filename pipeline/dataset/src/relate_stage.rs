@@ -24,7 +24,7 @@ pub const META_PAIRS_SAMPLED: &str = "unbolt.pairs_sampled";
 params! {
     /// The `[relate]` config table.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub struct RelateParams {
+    pub struct RelateParams in "relate" {
         /// Up to this many image pairs, `pairs` holds every pair; above it, a stratified sample of
         /// cap/3 per relation.
         pub pairs_cap: u64 = 1_000_000,

@@ -29,7 +29,7 @@ pub enum SourceKind {
 params! {
     /// `[ingest.source]`.
     #[derive(Debug, Clone, PartialEq, Eq)]
-    pub struct SourceParams {
+    pub struct SourceParams in "ingest.source" {
         /// Where episodes and primitives come from.
         pub kind: SourceKind = SourceKind::Unbolt,
         /// The camera topic (`sensor_msgs/msg/Image` or `CompressedImage`, either type spelling).

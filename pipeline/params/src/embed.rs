@@ -1,16 +1,16 @@
 //! The `[embed]` config table.
 
-use unbolt_run::{ParamError, ensure};
-use unbolt_schemas::params;
+use unbolt_run::ParamError;
+use unbolt_schemas::{Valid, params};
 
 use crate::device::DeviceChoice;
 
 params! {
     /// The `[embed]` config table.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub struct EmbedParams {
+    pub struct EmbedParams in "embed" {
         /// Images per forward pass.
-        pub batch_size: usize = 256,
+        pub batch_size: usize = 256; valid: Valid::AtLeast(1.0),
         /// auto, cpu or cuda.
         pub device: DeviceChoice = DeviceChoice::Auto,
     }
@@ -19,8 +19,6 @@ params! {
 impl EmbedParams {
     /// Validates the values; the error names the config key.
     pub fn check(&self) -> Result<(), ParamError> {
-        ensure(self.batch_size > 0, "embed.batch_size", || {
-            "must be at least 1".into()
-        })
+        Ok(self.check_declared()?)
     }
 }

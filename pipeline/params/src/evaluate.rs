@@ -8,12 +8,12 @@
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{ParamError, Params, ensure};
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 params! {
     /// The `[evaluate]` config table.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct EvalParams {
+    pub struct EvalParams in "evaluate" {
         /// Seed of the evaluation episodes. The default is the report seed, on which nothing is
         /// chosen; a seed of the demonstrations (`simulate.seed`) is refused.
         pub seed: u64 = 3000,
@@ -23,13 +23,13 @@ params! {
         pub tuning_seeds: Vec<u64> = vec![1000, 2000],
         /// Episodes of the static experiment (types drawn with sim.scenario.static_mix); the
         /// default is about the paper's 3004.
-        pub static_episodes: usize = 3000,
+        pub static_episodes: usize = 3000; valid: Valid::AtLeast(1.0),
         /// Static episodes per k in the k sweep.
-        pub k_sweep_episodes: usize = 400,
+        pub k_sweep_episodes: usize = 400; valid: Valid::AtLeast(1.0),
         /// k values of the k sweep.
         pub k_sweep: Vec<usize> = (2..=8).collect(),
         /// Episodes per σ in the dynamic experiment.
-        pub dynamic_episodes: usize = 200,
+        pub dynamic_episodes: usize = 200; valid: Valid::AtLeast(1.0),
         /// σ of the bolt shift (mm).
         pub bolt_shift_sigmas_mm: Vec<f64> = vec![0.5, 1.0, 2.0, 3.0, 4.0],
         /// σ of the obstacle position around the bolt (mm).
@@ -65,15 +65,7 @@ impl EvalParams {
 
 impl Params for EvalParams {
     fn check(&self) -> Result<(), ParamError> {
-        for (key, n) in [
-            ("evaluate.static_episodes", self.static_episodes),
-            ("evaluate.k_sweep_episodes", self.k_sweep_episodes),
-            ("evaluate.dynamic_episodes", self.dynamic_episodes),
-        ] {
-            ensure(n > 0, key, || {
-                "every episode count must be at least 1".into()
-            })?;
-        }
+        self.check_declared()?;
         ensure(
             !(self.k_sweep.is_empty() || self.k_sweep.contains(&0)),
             "evaluate.k_sweep",

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use unbolt_belief::BeliefParams;
 use unbolt_schemas::Symbol;
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 /// Which symbolic state ends an episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -62,15 +62,15 @@ unbolt_schemas::vocabulary!(LoopResponse {
 params! {
     /// The `[execute]` config table.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct ExecParams {
+    pub struct ExecParams in "execute" {
         /// The goal.
         pub goal: Goal = Goal::S1,
         /// Most primitives per episode, Approach included.
-        pub step_budget: usize = 10,
+        pub step_budget: usize = 10; valid: Valid::AtLeast(1.0),
         /// Weight w of one observed transition, against the learned P^a row as one, when planning
         /// again within an episode: row i of a becomes (P^a\[i\] + w·n^a\[i\]) / (1 + w·Σ
         /// n^a\[i\]), n^a the episode's own counts. 0: the learned P^a alone.
-        pub experience_weight: f64 = 0.25,
+        pub experience_weight: f64 = 0.25; valid: Valid::NonNegative,
         /// After a primitive has left the grounded state unchanged this many times in an episode,
         /// the episode responds by `execute.on_loop`; 0 never does.
         pub loop_fallback: usize = 3,
@@ -91,19 +91,7 @@ impl unbolt_run::Check for ExecParams {
 
     /// Validates the values.
     fn check(&self) -> Result<(), unbolt_run::ParamError> {
-        unbolt_run::ensure(self.step_budget > 0, "execute.step_budget", || {
-            "must be at least 1 (Approach is a primitive)".into()
-        })?;
-        unbolt_run::ensure(
-            self.experience_weight.is_finite() && self.experience_weight >= 0.0,
-            "execute.experience_weight",
-            || {
-                format!(
-                    "must be a finite number >= 0, got {}",
-                    self.experience_weight
-                )
-            },
-        )?;
+        self.check_declared()?;
         self.belief.check()
     }
 }

@@ -5,7 +5,7 @@ use std::net::IpAddr;
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{Check, ParamError, ensure};
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 /// Which network interfaces DDS may use.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -61,9 +61,10 @@ unbolt_schemas::vocabulary!(ServiceMapping {
 params! {
     /// The `[ros]` config table.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct RosParams {
-        /// The ROS 2 domain id (ROS_DOMAIN_ID); the cell and the agent must share it.
-        pub domain_id: u16 = 0,
+    pub struct RosParams in "ros" {
+        /// The ROS 2 domain id (ROS_DOMAIN_ID); the cell and the agent must share it. DDS's
+        /// ports run out above 232.
+        pub domain_id: u16 = 0; valid: Valid::Between(0.0, 232.0),
         /// The namespace of the interface's own names: the primitive action
         /// (`<namespace>/run_primitive`), the episode service (`<namespace>/start_episode`)
         /// and the agent's belief topic (`<namespace>/belief`).
@@ -80,15 +81,15 @@ params! {
         pub service_mapping: ServiceMapping = ServiceMapping::Enhanced,
         /// The simulated cell's camera rate (Hz): it publishes the current frame at this rate,
         /// each with its own stamp, as a camera streams.
-        pub camera_rate_hz: f64 = 20.0,
+        pub camera_rate_hz: f64 = 20.0; valid: Valid::Positive,
         /// How long the agent waits for the camera's first image after a primitive (s).
-        pub camera_timeout_s: f64 = 5.0,
+        pub camera_timeout_s: f64 = 5.0; valid: Valid::Positive,
         /// How long the agent waits for a primitive's result before it cancels the goal (s).
-        pub primitive_timeout_s: f64 = 60.0,
+        pub primitive_timeout_s: f64 = 60.0; valid: Valid::Positive,
         /// How long the agent waits for the cell to answer a new episode (s).
-        pub start_timeout_s: f64 = 60.0,
+        pub start_timeout_s: f64 = 60.0; valid: Valid::Positive,
         /// How long the agent waits to discover the cell's service and action (s).
-        pub discovery_timeout_s: f64 = 30.0,
+        pub discovery_timeout_s: f64 = 30.0; valid: Valid::Positive,
     }
 }
 
@@ -96,12 +97,7 @@ impl Check for RosParams {
     type Error = ParamError;
 
     fn check(&self) -> Result<(), ParamError> {
-        ensure(self.domain_id <= 232, "ros.domain_id", || {
-            format!(
-                "must be 0..=232 (DDS ports run out above), got {}",
-                self.domain_id
-            )
-        })?;
+        self.check_declared()?;
         ensure(
             self.namespace.starts_with('/')
                 && (self.namespace.len() == 1 || !self.namespace.ends_with('/'))
@@ -122,17 +118,6 @@ impl Check for RosParams {
             "ros.interfaces",
             || "ros.network = \"interfaces\" needs at least one address".into(),
         )?;
-        for (key, s) in [
-            ("ros.camera_rate_hz", self.camera_rate_hz),
-            ("ros.camera_timeout_s", self.camera_timeout_s),
-            ("ros.primitive_timeout_s", self.primitive_timeout_s),
-            ("ros.start_timeout_s", self.start_timeout_s),
-            ("ros.discovery_timeout_s", self.discovery_timeout_s),
-        ] {
-            ensure(s.is_finite() && s > 0.0, key, || {
-                format!("must be finite and > 0, got {s}")
-            })?;
-        }
         Ok(())
     }
 }

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use unbolt_run::{ParamError, ensure};
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 use crate::arch::{ArchParams, Preset};
 use crate::device::DeviceChoice;
@@ -11,7 +11,7 @@ use crate::device::DeviceChoice;
 params! {
     /// The `[train]` config table.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct TrainParams {
+    pub struct TrainParams in "train" {
         /// Architecture preset: small (64×64, CPU) or paper (256×256).
         pub preset: Preset = Preset::Small,
         /// Architecture values replacing the preset's (`[train.arch]`), if given.
@@ -20,18 +20,18 @@ params! {
         pub loss: LossParams = LossParams::default(),
         /// Epochs (the paper trains 75 on a GPU; 10 at the CPU default's learning rate reach the
         /// states 15 reached at 5e-4: docs/experiments/2026-12-25-training-time-to-quality.md).
-        pub epochs: u32 = 10,
-        /// Pairs per batch (the default is the paper's).
-        pub batch_size: usize = 24,
+        pub epochs: u32 = 10; valid: Valid::AtLeast(1.0),
+        /// Pairs per batch (the default is the paper's; batch norm needs more than one).
+        pub batch_size: usize = 24; valid: Valid::AtLeast(2.0),
         /// Adam's learning rate. The paper's 1e-4 is for 75 epochs on a GPU; on the CPU default's
         /// few epochs a higher rate separates the states far better (5e-4 against 1e-4: cluster
         /// purity 0.89 against 0.52 at k = 4 on the demo data; over three demonstration sets 1e-3
         /// in 10 epochs learns the states of 5e-4 in 15; 2e-3 collapsed them on the one set tried).
-        pub learning_rate: f64 = 1e-3,
+        pub learning_rate: f64 = 1e-3; valid: Valid::Positive,
         /// Pairs per epoch; 0 means as many as there are training images.
         pub pairs_per_epoch: usize = 0,
         /// Share of episodes held out for validation.
-        pub validation_fraction: f64 = 0.1,
+        pub validation_fraction: f64 = 0.1; valid: Valid::From(0.0, 1.0),
         /// Weights of inclusive, exclusive and independent pairs in a batch.
         pub relation_mix: [f64; 3] = [1.0, 1.0, 1.0],
         /// Colour jitter (`[train.jitter]`).
@@ -45,7 +45,7 @@ params! {
         /// windows of row groups that fit, one after another, and draws each window's share of the
         /// batches among its images. The default holds about 43 000 images at 64×64, 2 700 at
         /// 256×256.
-        pub loader_buffer_mib: usize = 512,
+        pub loader_buffer_mib: usize = 512; valid: Valid::Between(1.0, 1_048_576.0),
         /// fp32, or bf16: the forward passes in bfloat16 where libtorch's autocast lowers them
         /// (weights, gradients, optimiser and loss stay fp32); auto picks bf16 on a CUDA device
         /// or a CPU with bfloat16 units (AVX512-BF16), else fp32.
@@ -55,7 +55,7 @@ params! {
         /// learning_rate / 250 000, both along a cosine, as PyTorch's OneCycleLR).
         pub schedule: Schedule = Schedule::Constant,
         /// The one-cycle schedule's share of the steps spent rising to the peak.
-        pub warmup_share: f64 = 0.3,
+        pub warmup_share: f64 = 0.3; valid: Valid::Open(0.0, 1.0),
         /// Epochs without a lower validation relation loss after which training stops (the
         /// model is the last epoch's, as at the end of `epochs`); 0 trains every epoch.
         pub patience: u32 = 0,
@@ -134,50 +134,30 @@ unbolt_schemas::vocabulary!(Precision {
 params! {
     /// The loss weights (the `[train.loss]` config table).
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct LossParams {
+    pub struct LossParams in "train.loss" {
         /// Weight of the relation loss; 0 gives a plain β-VAE (the ablation). The default is
         /// high so that L_r is not drowned by a reconstruction term summed over 12 288 pixel
         /// values.
-        pub alpha: f64 = 10.0,
+        pub alpha: f64 = 10.0; valid: Valid::NonNegative,
         /// Weight of the KL term.
-        pub beta: f64 = 1.0,
+        pub beta: f64 = 1.0; valid: Valid::NonNegative,
         /// The margin d_m in L1 latent distance (exclusive pairs get 2·d_m). The default is above
         /// the L1 distance that independent pairs reach by reconstruction alone (20 is enough for
         /// that, 40 separates the four image states better:
         /// docs/experiments/2026-12-15-relation-loss-margin.md).
-        pub margin_dm: f64 = 40.0,
-    }
-}
-
-impl LossParams {
-    /// Validates the weights; the error names the key inside `[train.loss]`
-    /// (`loss.alpha`).
-    pub fn check(&self) -> Result<(), ParamError> {
-        for (name, v) in [
-            ("loss.alpha", self.alpha),
-            ("loss.beta", self.beta),
-            ("loss.margin_dm", self.margin_dm),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ParamError::new(
-                    name,
-                    format!("must be a finite number >= 0, got {v}"),
-                ));
-            }
-        }
-        Ok(())
+        pub margin_dm: f64 = 40.0; valid: Valid::NonNegative,
     }
 }
 
 params! {
     /// Colour jitter applied to each training image (torchvision's ColorJitter semantics).
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct JitterParams {
+    pub struct JitterParams in "train.jitter" {
         /// Brightness factor drawn from [1 − b, 1 + b] (the default is the paper's).
-        pub brightness: f64 = 0.04,
+        pub brightness: f64 = 0.04; valid: Valid::From(0.0, 1.0),
         /// Contrast factor drawn from [1 − c, 1 + c], around the image's mean grey (the default is
         /// the paper's).
-        pub contrast: f64 = 0.08,
+        pub contrast: f64 = 0.08; valid: Valid::From(0.0, 1.0),
     }
 }
 
@@ -196,45 +176,15 @@ impl TrainParams {
 
     /// Validates everything before any work; the error names the config key.
     pub fn check(&self) -> Result<(), ParamError> {
+        self.check_declared()?;
+        self.loss.check_declared()?;
+        self.jitter.check_declared()?;
         self.arch().check().map_err(under("train"))?;
-        ensure(
-            self.warmup_share > 0.0 && self.warmup_share < 1.0,
-            "train.warmup_share",
-            || "must be in (0, 1)".into(),
-        )?;
-        self.loss.check().map_err(under("train"))?;
-        ensure(self.epochs > 0, "train.epochs", || {
-            "must be at least 1".into()
-        })?;
-        ensure(self.batch_size >= 2, "train.batch_size", || {
-            "must be at least 2 (batch norm needs more than one sample)".into()
-        })?;
-        ensure(
-            self.learning_rate.is_finite() && self.learning_rate > 0.0,
-            "train.learning_rate",
-            || "must be a positive number".into(),
-        )?;
-        ensure(
-            (0.0..1.0).contains(&self.validation_fraction),
-            "train.validation_fraction",
-            || "must be in [0, 1)".into(),
-        )?;
-        ensure(
-            (1..=1 << 20).contains(&self.loader_buffer_mib),
-            "train.loader_buffer_mib",
-            || "must be between 1 MiB and 1 TiB".into(),
-        )?;
         let mix = &self.relation_mix;
         ensure(
             mix.iter().all(|w| w.is_finite() && *w >= 0.0) && mix.iter().sum::<f64>() > 0.0,
             "train.relation_mix",
             || "must be three non-negative weights with a positive sum".into(),
-        )?;
-        let j = &self.jitter;
-        ensure(
-            (0.0..1.0).contains(&j.brightness) && (0.0..1.0).contains(&j.contrast),
-            "train.jitter",
-            || "brightness and contrast must be in [0, 1)".into(),
         )
     }
 
@@ -278,7 +228,7 @@ mod tests {
             key(|p| p.relation_mix = [1.0, -1.0, 1.0]),
             "train.relation_mix"
         );
-        assert_eq!(key(|p| p.jitter.contrast = 1.0), "train.jitter");
+        assert_eq!(key(|p| p.jitter.contrast = 1.0), "train.jitter.contrast");
         assert_eq!(key(|p| p.loss.beta = -1.0), "train.loss.beta");
         assert_eq!(
             key(|p| {

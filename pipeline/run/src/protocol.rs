@@ -95,6 +95,12 @@ impl ParamError {
     }
 }
 
+impl From<unbolt_schemas::OutOfRange> for ParamError {
+    fn from(e: unbolt_schemas::OutOfRange) -> Self {
+        Self::new(e.key, e.reason)
+    }
+}
+
 /// Fails with a [`ParamError`] for `key` unless `ok`.
 pub fn ensure(ok: bool, key: &str, reason: impl FnOnce() -> String) -> Result<(), ParamError> {
     if ok {

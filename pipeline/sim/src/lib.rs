@@ -41,7 +41,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     /// A parameter is out of range.
-    #[error("simulator parameter {name} {reason}")]
+    #[error("simulator parameter {name}: {reason}")]
     Param {
         /// The parameter's config path.
         name: &'static str,
@@ -106,6 +106,15 @@ pub enum SimError {
 }
 
 unbolt_run::artifact_sources!(SimError);
+
+impl From<unbolt_schemas::OutOfRange> for SimError {
+    fn from(e: unbolt_schemas::OutOfRange) -> Self {
+        Self::Param {
+            name: e.key,
+            reason: e.reason,
+        }
+    }
+}
 
 impl unbolt_run::Classify for SimError {
     fn failure(&self) -> unbolt_run::Failure {

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use unbolt_schemas::Vocabulary;
 
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 use crate::SimError;
 
@@ -29,16 +29,16 @@ pub struct SimParams {
 params! {
     /// Geometry of the cover, the bolt and the obstacle (millimetres).
     #[derive(Debug, Clone, PartialEq)]
-    pub struct WorldParams {
+    pub struct WorldParams in "sim.world" {
         /// The bolt's nominal position on the cover (what perception believes).
         pub bolt_nominal_mm: [f64; 2] = [120.0, 80.0],
         /// Bolt head size across flats (the default is an M6 hex head).
-        pub bolt_across_flats_mm: f64 = 10.0,
+        pub bolt_across_flats_mm: f64 = 10.0; valid: Valid::Positive,
         /// Washer diameter.
-        pub washer_diameter_mm: f64 = 15.0,
+        pub washer_diameter_mm: f64 = 15.0; valid: Valid::Positive,
         /// An obstacle closer than this to the bolt's axis blocks Insert (the socket's outer radius
         /// plus a margin).
-        pub clearance_radius_mm: f64 = 11.0,
+        pub clearance_radius_mm: f64 = 11.0; valid: Valid::Positive,
         /// Range of the wood block's length.
         pub obstacle_length_mm: [f64; 2] = [22.0, 34.0],
         /// Range of the wood block's width.
@@ -51,30 +51,30 @@ params! {
 params! {
     /// Outcome models of the five primitives.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct PrimitiveParams {
+    pub struct PrimitiveParams in "sim.primitives" {
         /// Approach lands at the nominal position plus N(0, σ²) per axis. The default puts
         /// about a third of approaches within the Insert tolerance.
-        pub approach_sigma_mm: f64 = 1.6,
+        pub approach_sigma_mm: f64 = 1.6; valid: Valid::Positive,
         /// Insert fits the socket when the misalignment is below this.
-        pub insert_tolerance_mm: f64 = 1.5,
+        pub insert_tolerance_mm: f64 = 1.5; valid: Valid::Positive,
         /// Mate leaves a residual of N(0, σ²) per axis.
-        pub mate_residual_sigma_mm: f64 = 0.35,
+        pub mate_residual_sigma_mm: f64 = 0.35; valid: Valid::Positive,
         /// Probability that Mate ends outside tolerance even with the bolt in view (what
         /// gives AMMID sequences).
-        pub mate_failure_rate: f64 = 0.08,
+        pub mate_failure_rate: f64 = 0.08; valid: Valid::Probability,
         /// Mate only sees the bolt when it is within this distance of the image centre.
-        pub mate_view_radius_mm: f64 = 11.0,
+        pub mate_view_radius_mm: f64 = 11.0; valid: Valid::Positive,
         /// Probability that Push clears the obstacle out of the clearance zone; otherwise it moves
         /// it only part of the way.
-        pub push_success_rate: f64 = 0.85,
+        pub push_success_rate: f64 = 0.85; valid: Valid::Probability,
         /// A cleared obstacle ends this much beyond the clearance radius (a uniform range).
         pub push_clear_margin_mm: [f64; 2] = [1.0, 6.0],
         /// Probability that Push disturbs the tool position.
-        pub push_disturb_rate: f64 = 0.25,
+        pub push_disturb_rate: f64 = 0.25; valid: Valid::Probability,
         /// A disturbance moves the tool by N(0, σ²) per axis.
-        pub push_disturb_sigma_mm: f64 = 1.5,
+        pub push_disturb_sigma_mm: f64 = 1.5; valid: Valid::Positive,
         /// The expert gives up after this many primitives.
-        pub max_actions: u32 = 12,
+        pub max_actions: u32 = 12; valid: Valid::AtLeast(2.0),
     }
 }
 
@@ -97,15 +97,15 @@ unbolt_schemas::vocabulary!(ImageEncoding {
 params! {
     /// The eye-in-hand camera, looking down the tool axis.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct CameraParams {
+    pub struct CameraParams in "sim.camera" {
         /// Image width and height in pixels (square): the default is for the CPU, the
         /// paper's preset is 256.
-        pub resolution_px: u32 = 64,
+        pub resolution_px: u32 = 64; valid: Valid::Between(16.0, 1024.0),
         /// Width of the cover area seen at the working distance.
-        pub field_of_view_mm: f64 = 28.0,
+        pub field_of_view_mm: f64 = 28.0; valid: Valid::Positive,
         /// 0 (clean) to 1 (hard): scales sensor noise, lighting and contrast variation and how
         /// often distractors appear.
-        pub difficulty: f64 = 0.5,
+        pub difficulty: f64 = 0.5; valid: Valid::Probability,
         /// How images are logged.
         pub encoding: ImageEncoding = ImageEncoding::Rgb8,
         /// Every episode sees the same cover, brushing, neighbouring features and light direction
@@ -189,7 +189,7 @@ impl StaticType {
 params! {
     /// Which episodes to make.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct ScenarioParams {
+    pub struct ScenarioParams in "sim.scenario" {
         /// The family.
         pub kind: ScenarioKind = ScenarioKind::Static,
         /// For static episodes: one type for all, or none for the mix below.
@@ -198,31 +198,31 @@ params! {
         /// default is the paper's Table 2 counts).
         pub static_mix: [f64; 4] = [1002.0, 523.0, 952.0, 527.0],
         /// σ of the bolt shift or of the obstacle placement.
-        pub sigma_mm: f64 = 3.0,
+        pub sigma_mm: f64 = 3.0; valid: Valid::NonNegative,
         /// Share of static episodes whose misalignment after Approach lies within 20 % of the
         /// Insert tolerance, the hard cases.
-        pub near_tolerance_share: f64 = 0.15,
+        pub near_tolerance_share: f64 = 0.15; valid: Valid::Probability,
         /// Probability that a clear static episode still has a wood block in view, outside the
         /// clearance zone (a distractor). Scaled by the camera difficulty ×2.
-        pub distractor_obstacle_rate: f64 = 0.3,
+        pub distractor_obstacle_rate: f64 = 0.3; valid: Valid::Probability,
     }
 }
 
 params! {
     /// How episodes are laid out in MCAP files.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct RecorderParams {
+    pub struct RecorderParams in "sim.recorder" {
         /// A new file is started after this many episodes.
-        pub episodes_per_file: u32 = 250,
+        pub episodes_per_file: u32 = 250; valid: Valid::AtLeast(1.0),
         /// Uncompressed MCAP chunk size.
-        pub chunk_size_bytes: u64 = 1 << 20,
+        pub chunk_size_bytes: u64 = 1 << 20; valid: Valid::AtLeast(1024.0),
         /// Keep episodes with a retried primitive (AMMID, APPID, …).
         pub keep_repeated: bool = true,
         /// Log time of episode 0's start, nanoseconds since the Unix epoch; episode i starts
         /// `episode_spacing_secs` × i later. The default is 2026-01-01.
         pub start_time_nanos: u64 = 1_767_225_600_000_000_000,
         /// Time between episode starts.
-        pub episode_spacing_secs: u64 = 120,
+        pub episode_spacing_secs: u64 = 120; valid: Valid::AtLeast(1.0),
     }
 }
 
@@ -233,17 +233,6 @@ fn positive(name: &'static str, value: f64) -> Result<(), SimError> {
         Err(SimError::Param {
             name,
             reason: format!("must be a positive number, got {value}"),
-        })
-    }
-}
-
-fn probability(name: &'static str, value: f64) -> Result<(), SimError> {
-    if (0.0..=1.0).contains(&value) {
-        Ok(())
-    } else {
-        Err(SimError::Param {
-            name,
-            reason: format!("must be a probability in [0, 1], got {value}"),
         })
     }
 }
@@ -287,17 +276,15 @@ impl unbolt_run::Check for SimParams {
 impl WorldParams {
     fn check(&self) -> Result<(), SimError> {
         let w = self;
+        w.check_declared()?;
         ensure(
             w.bolt_nominal_mm.iter().all(|v| v.is_finite()),
-            "world.bolt_nominal_mm",
+            "sim.world.bolt_nominal_mm",
             || "must be finite".into(),
         )?;
-        positive("world.bolt_across_flats_mm", w.bolt_across_flats_mm)?;
-        positive("world.washer_diameter_mm", w.washer_diameter_mm)?;
-        positive("world.clearance_radius_mm", w.clearance_radius_mm)?;
         ensure(
             w.clearance_radius_mm > w.washer_diameter_mm / 2.0,
-            "world.clearance_radius_mm",
+            "sim.world.clearance_radius_mm",
             || {
                 format!(
                     "must exceed the washer radius ({} mm)",
@@ -305,100 +292,59 @@ impl WorldParams {
                 )
             },
         )?;
-        range("world.obstacle_length_mm", w.obstacle_length_mm)?;
-        range("world.obstacle_width_mm", w.obstacle_width_mm)?;
-        range("world.neighbour_distance_mm", w.neighbour_distance_mm)?;
-        positive("world.obstacle_length_mm[0]", w.obstacle_length_mm[0])?;
-        positive("world.obstacle_width_mm[0]", w.obstacle_width_mm[0])
+        range("sim.world.obstacle_length_mm", w.obstacle_length_mm)?;
+        range("sim.world.obstacle_width_mm", w.obstacle_width_mm)?;
+        range("sim.world.neighbour_distance_mm", w.neighbour_distance_mm)?;
+        positive("sim.world.obstacle_length_mm[0]", w.obstacle_length_mm[0])?;
+        positive("sim.world.obstacle_width_mm[0]", w.obstacle_width_mm[0])
     }
 }
 
 impl PrimitiveParams {
     fn check(&self) -> Result<(), SimError> {
         let p = self;
-        positive("primitives.approach_sigma_mm", p.approach_sigma_mm)?;
-        positive("primitives.insert_tolerance_mm", p.insert_tolerance_mm)?;
-        positive(
-            "primitives.mate_residual_sigma_mm",
-            p.mate_residual_sigma_mm,
-        )?;
-        probability("primitives.mate_failure_rate", p.mate_failure_rate)?;
-        positive("primitives.mate_view_radius_mm", p.mate_view_radius_mm)?;
+        p.check_declared()?;
         ensure(
             p.mate_view_radius_mm > 2.0 * p.insert_tolerance_mm,
-            "primitives.mate_view_radius_mm",
+            "sim.primitives.mate_view_radius_mm",
             || {
                 "must exceed twice the Insert tolerance, or misaligned static episodes cannot be made".into()
             },
         )?;
-        probability("primitives.push_success_rate", p.push_success_rate)?;
-        range("primitives.push_clear_margin_mm", p.push_clear_margin_mm)?;
-        probability("primitives.push_disturb_rate", p.push_disturb_rate)?;
-        positive("primitives.push_disturb_sigma_mm", p.push_disturb_sigma_mm)?;
-        ensure(p.max_actions >= 2, "primitives.max_actions", || {
-            "must be at least 2".into()
-        })
+        range(
+            "sim.primitives.push_clear_margin_mm",
+            p.push_clear_margin_mm,
+        )
     }
 }
 
 impl CameraParams {
     fn check(&self) -> Result<(), SimError> {
-        let c = self;
-        ensure(
-            (16..=1024).contains(&c.resolution_px),
-            "camera.resolution_px",
-            || format!("must be between 16 and 1024, got {}", c.resolution_px),
-        )?;
-        positive("camera.field_of_view_mm", c.field_of_view_mm)?;
-        probability("camera.difficulty", c.difficulty)
+        Ok(self.check_declared()?)
     }
 }
 
 impl ScenarioParams {
     fn check(&self) -> Result<(), SimError> {
         let s = self;
+        s.check_declared()?;
         ensure(
             s.static_mix.iter().all(|w| w.is_finite() && *w >= 0.0)
                 && s.static_mix.iter().sum::<f64>() > 0.0,
-            "scenario.static_mix",
+            "sim.scenario.static_mix",
             || {
                 format!(
                     "must be four non-negative weights with a positive sum, got {:?}",
                     s.static_mix
                 )
             },
-        )?;
-        ensure(
-            s.sigma_mm.is_finite() && s.sigma_mm >= 0.0,
-            "scenario.sigma_mm",
-            || format!("must be >= 0, got {}", s.sigma_mm),
-        )?;
-        probability("scenario.near_tolerance_share", s.near_tolerance_share)?;
-        probability(
-            "scenario.distractor_obstacle_rate",
-            s.distractor_obstacle_rate,
         )
     }
 }
 
 impl RecorderParams {
     fn check(&self) -> Result<(), SimError> {
-        let r = self;
-        ensure(
-            r.episodes_per_file > 0,
-            "recorder.episodes_per_file",
-            || "must be at least 1".into(),
-        )?;
-        ensure(
-            r.chunk_size_bytes >= 1024,
-            "recorder.chunk_size_bytes",
-            || "must be at least 1024".into(),
-        )?;
-        ensure(
-            r.episode_spacing_secs > 0,
-            "recorder.episode_spacing_secs",
-            || "must be at least 1".into(),
-        )
+        Ok(self.check_declared()?)
     }
 }
 
@@ -428,7 +374,7 @@ mod tests {
             p.check()
                 .unwrap_err()
                 .to_string()
-                .contains("primitives.mate_failure_rate")
+                .contains("sim.primitives.mate_failure_rate")
         );
         let mut p = SimParams::default();
         p.camera.resolution_px = 3;
@@ -436,7 +382,7 @@ mod tests {
             p.check()
                 .unwrap_err()
                 .to_string()
-                .contains("camera.resolution_px")
+                .contains("sim.camera.resolution_px")
         );
         let mut p = SimParams::default();
         p.scenario.static_mix = [0.0; 4];
@@ -444,7 +390,7 @@ mod tests {
             p.check()
                 .unwrap_err()
                 .to_string()
-                .contains("scenario.static_mix")
+                .contains("sim.scenario.static_mix")
         );
     }
 }

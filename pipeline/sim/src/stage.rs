@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::PathBuf;
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 use indicatif::ProgressBar;
 use rayon::prelude::*;
@@ -31,16 +31,16 @@ pub const RAW_DIR: &str = layout::RAW.path;
 params! {
     /// The `[simulate]` config table.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct SimulateParams {
+    pub struct SimulateParams in "simulate" {
         /// Demonstrations to generate.
-        pub episodes: u64 = 600,
+        pub episodes: u64 = 600; valid: Valid::AtLeast(1.0),
         /// The global seed; episode i comes from (seed, i) alone.
         pub seed: u64 = 0,
         /// Share of the blocked static demonstrations whose block lies over the bolt itself, as the
         /// obstacle scenario's blocks do at small σ, instead of reaching into the clearance zone
         /// from outside the washer: without them the learned states have never seen a covered bolt.
         /// Evaluation episodes never have it (the static experiment stays the paper's Table 2).
-        pub covering_block_share: f64 = 0.3,
+        pub covering_block_share: f64 = 0.3; valid: Valid::Probability,
     }
 }
 
@@ -80,18 +80,10 @@ pub struct SimulateConfig {
 impl Params for SimulateConfig {
     fn check(&self) -> Result<(), ParamError> {
         unbolt_run::Check::check(&self.sim).map_err(|e| match e {
-            SimError::Param { name, reason } => ParamError::new(format!("sim.{name}"), reason),
+            SimError::Param { name, reason } => ParamError::new(name, reason),
             other => ParamError::new("sim", other.to_string()),
         })?;
-        unbolt_run::ensure(self.simulate.episodes > 0, "simulate.episodes", || {
-            "must be at least 1".into()
-        })?;
-        let share = self.simulate.covering_block_share;
-        unbolt_run::ensure(
-            (0.0..=1.0).contains(&share),
-            "simulate.covering_block_share",
-            || format!("must be a probability in [0, 1], got {share}"),
-        )
+        Ok(self.simulate.check_declared()?)
     }
 }
 

@@ -7,7 +7,7 @@
 //! chosen states' PSG per image and the GMM.
 
 use std::path::Path;
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 use indicatif::ProgressBar;
 use ndarray::Array2;
@@ -58,17 +58,17 @@ unbolt_schemas::vocabulary!(KRule {
 params! {
     /// The `[cluster]` config table.
     #[derive(Debug, Clone, PartialEq)]
-    pub struct ClusterParams {
+    pub struct ClusterParams in "cluster" {
         /// Smallest k of the sweep.
         pub k_min: usize = 2,
         /// Largest k of the sweep.
         pub k_max: usize = 8,
         /// Use this k instead of a rule's choice (it need not lie in the sweep).
-        pub k: Option<usize> = None,
+        pub k: Option<usize> = None; valid: Valid::AtLeast(1.0),
         /// The rule that chooses the states (the paper's is incorrect-sequences).
         pub rule: KRule = KRule::default(),
         /// Highest incorrect-sequence rate a k may have to be chosen.
-        pub incorrect_threshold: f64 = 0.2,
+        pub incorrect_threshold: f64 = 0.2; valid: Valid::Probability,
         /// Seed of K-means and the GMM.
         pub seed: u64 = 0,
         /// The GMM of a k of the sweep (`[cluster.gmm]`).
@@ -80,6 +80,7 @@ params! {
 
 impl Params for ClusterParams {
     fn check(&self) -> Result<(), ParamError> {
+        self.check_declared()?;
         ensure(
             self.k_min >= 1 && self.k_max >= self.k_min,
             "cluster.k_min/k_max",
@@ -89,14 +90,6 @@ impl Params for ClusterParams {
                     self.k_min, self.k_max
                 )
             },
-        )?;
-        ensure(self.k != Some(0), "cluster.k", || {
-            "must be at least 1".into()
-        })?;
-        ensure(
-            (0.0..=1.0).contains(&self.incorrect_threshold),
-            "cluster.incorrect_threshold",
-            || format!("must lie in [0, 1], got {}", self.incorrect_threshold),
         )?;
         self.gmm
             .check()

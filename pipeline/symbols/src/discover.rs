@@ -16,7 +16,7 @@
 //! with a temperature fitted on held-out likelihood, is their grounding (PSG).
 
 use std::collections::{BTreeMap, HashMap};
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 use ndarray::{Array2, Axis};
 use serde::{Deserialize, Serialize};
@@ -31,41 +31,22 @@ use crate::lda::{
 params! {
     /// The `[cluster.discovery]` config values.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct DiscoveryParams {
+    pub struct DiscoveryParams in "cluster.discovery" {
         /// Classes with fewer images take no part in the merging; their images get the state the
         /// grounding gives them.
-        pub min_class_images: usize = 12,
+        pub min_class_images: usize = 12; valid: Valid::AtLeast(2.0),
         /// Two groups of classes stay apart when a classifier tells them apart on held-out
         /// demonstrations with at least this balanced accuracy (0.5 is chance).
-        pub distinguishable: f64 = 0.65,
+        pub distinguishable: f64 = 0.65; valid: Valid::Between(0.5, 1.0),
         /// Folds of the held-out tests (demonstrations are never split).
-        pub folds: usize = 5,
+        pub folds: usize = 5; valid: Valid::AtLeast(2.0),
     }
 }
 
 impl DiscoveryParams {
     /// Validates the values.
     pub fn check(&self) -> Result<(), SymbolsError> {
-        let bad = |name, reason: String| Err(SymbolsError::Param { name, reason });
-        if self.min_class_images < 2 {
-            return bad(
-                "cluster.discovery.min_class_images",
-                format!("must be at least 2, got {}", self.min_class_images),
-            );
-        }
-        if !(0.5..=1.0).contains(&self.distinguishable) {
-            return bad(
-                "cluster.discovery.distinguishable",
-                format!("must lie in [0.5, 1], got {}", self.distinguishable),
-            );
-        }
-        if self.folds < 2 {
-            return bad(
-                "cluster.discovery.folds",
-                format!("must be at least 2, got {}", self.folds),
-            );
-        }
-        Ok(())
+        Ok(self.check_declared()?)
     }
 }
 

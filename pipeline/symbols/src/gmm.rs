@@ -11,45 +11,27 @@ use ndarray::{Array1, Array2, ArrayView1, Axis};
 use rand_xoshiro::Xoshiro256Plus;
 use rand_xoshiro::rand_core::SeedableRng;
 use serde::{Deserialize, Serialize};
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 use crate::SymbolsError;
 
 params! {
     /// The `[cluster.gmm]` config values.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct GmmParams {
+    pub struct GmmParams in "cluster.gmm" {
         /// Added to every covariance's diagonal (in latent units squared).
-        pub reg_covariance: f64 = 1e-3,
+        pub reg_covariance: f64 = 1e-3; valid: Valid::Positive,
         /// EM iterations at most.
-        pub max_iterations: u64 = 200,
+        pub max_iterations: u64 = 200; valid: Valid::AtLeast(1.0),
         /// EM stops when the lower bound improves by less.
-        pub tolerance: f64 = 1e-4,
+        pub tolerance: f64 = 1e-4; valid: Valid::Positive,
     }
 }
 
 impl GmmParams {
     /// Validates the values.
     pub fn check(&self) -> Result<(), SymbolsError> {
-        if !(self.reg_covariance.is_finite() && self.reg_covariance > 0.0) {
-            return Err(SymbolsError::Param {
-                name: "cluster.gmm.reg_covariance",
-                reason: format!("must be a finite number > 0, got {}", self.reg_covariance),
-            });
-        }
-        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err(SymbolsError::Param {
-                name: "cluster.gmm.tolerance",
-                reason: format!("must be a finite number > 0, got {}", self.tolerance),
-            });
-        }
-        if self.max_iterations == 0 {
-            return Err(SymbolsError::Param {
-                name: "cluster.gmm.max_iterations",
-                reason: "must be at least 1".into(),
-            });
-        }
-        Ok(())
+        Ok(self.check_declared()?)
     }
 }
 

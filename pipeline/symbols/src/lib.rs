@@ -175,6 +175,15 @@ impl SymbolsError {
     }
 }
 
+impl From<unbolt_schemas::OutOfRange> for SymbolsError {
+    fn from(e: unbolt_schemas::OutOfRange) -> Self {
+        Self::Param {
+            name: e.key,
+            reason: e.reason,
+        }
+    }
+}
+
 impl Classify for SymbolsError {
     fn failure(&self) -> Failure {
         match self {

@@ -20,7 +20,7 @@
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, VecDeque};
 use unbolt_run::Checked;
-use unbolt_schemas::params;
+use unbolt_schemas::{Valid, params};
 
 use ndarray::{Array1, Array2, ArrayView1};
 use serde::{Deserialize, Serialize};
@@ -122,27 +122,27 @@ unbolt_schemas::vocabulary!(DeviationTest {
 params! {
     /// The `[plan]` config table.
     #[derive(Debug, Clone, Copy, PartialEq)]
-    pub struct PlannerParams {
+    pub struct PlannerParams in "plan" {
         /// Longest plan considered.
-        pub max_depth: usize = 6,
+        pub max_depth: usize = 6; valid: Valid::Between(1.0, 20.0),
         /// Goal test: D(goal ‖ predicted) ≤ this (nats).
-        pub goal_epsilon: f64 = 0.1,
+        pub goal_epsilon: f64 = 0.1; valid: Valid::Positive,
         /// Deviation test: D(observed ‖ predicted) > this (nats) triggers a re-plan.
-        pub deviation_epsilon: f64 = 1.0,
+        pub deviation_epsilon: f64 = 1.0; valid: Valid::Positive,
         /// KL smoothing δ added to every probability.
-        pub smoothing_delta: f64 = 1e-3,
+        pub smoothing_delta: f64 = 1e-3; valid: Valid::Positive,
         /// Predictions with at least this mass on ⊥ are pruned. The default is high: a mixture
         /// that only half leads somewhere demonstrated is still worth acting on and re-planning.
-        pub bottom_prune: f64 = 0.95,
+        pub bottom_prune: f64 = 0.95; valid: Valid::Above(0.0, 1.0),
         /// Predictions within this L1 distance of one already reached are pruned.
-        pub repeat_tolerance: f64 = 1e-6,
+        pub repeat_tolerance: f64 = 1e-6; valid: Valid::Positive,
         /// Search mode.
         pub mode: SearchMode = SearchMode::BreadthFirst,
         /// Contingent mode: outcomes less probable than this get no branch of their own (observing
         /// one means planning again). A floor of 0.02 left out Mate's 1.2 % chance of showing
         /// the blocked cluster and cost 3.0 to 3.5 points of first-plan success on each of three
         /// demonstration sets (docs/experiments/2026-12-14-planners.md).
-        pub branch_floor: f64 = 0.005,
+        pub branch_floor: f64 = 0.005; valid: Valid::Open(0.0, 1.0),
         /// How execution tests an observation against the prediction.
         pub deviation_test: DeviationTest = DeviationTest::Conditioned,
     }
@@ -153,36 +153,7 @@ impl unbolt_run::Check for PlannerParams {
 
     /// Validates the values.
     fn check(&self) -> Result<(), SymbolsError> {
-        let bad = |name, reason: String| Err(SymbolsError::Param { name, reason });
-        if self.max_depth == 0 || self.max_depth > 20 {
-            return bad(
-                "plan.max_depth",
-                format!("must lie in 1..=20, got {}", self.max_depth),
-            );
-        }
-        for (name, v) in [
-            ("plan.goal_epsilon", self.goal_epsilon),
-            ("plan.deviation_epsilon", self.deviation_epsilon),
-            ("plan.smoothing_delta", self.smoothing_delta),
-            ("plan.repeat_tolerance", self.repeat_tolerance),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(name, format!("must be a finite number > 0, got {v}"));
-            }
-        }
-        if !(self.branch_floor > 0.0 && self.branch_floor < 1.0) {
-            return bad(
-                "plan.branch_floor",
-                format!("must lie in (0, 1), got {}", self.branch_floor),
-            );
-        }
-        if !(self.bottom_prune > 0.0 && self.bottom_prune <= 1.0) {
-            return bad(
-                "plan.bottom_prune",
-                format!("must lie in (0, 1], got {}", self.bottom_prune),
-            );
-        }
-        Ok(())
+        Ok(self.check_declared()?)
     }
 }
 

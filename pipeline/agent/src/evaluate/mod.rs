@@ -65,7 +65,7 @@ pub struct EvalConfig {
 /// A simulator parameter's error, named by its config key.
 pub(crate) fn sim_param_error(e: SimError) -> ParamError {
     match e {
-        SimError::Param { name, reason } => ParamError::new(format!("sim.{name}"), reason),
+        SimError::Param { name, reason } => ParamError::new(name, reason),
         other => ParamError::new("sim", other.to_string()),
     }
 }
