@@ -163,6 +163,9 @@ words! {
         Ours = "ours",
         /// Approach, Insert (, Disassemble), blind.
         Baseline = "baseline",
+        /// Behaviour cloning: a network trained on the same demonstrations maps the image
+        /// and the primitive just run to the next primitive (`unbolt imitate`).
+        Imitation = "imitation",
     }
 }
 
@@ -263,7 +266,10 @@ mod tests {
             names(&ObservationKind::ALL.map(ObservationKind::name)),
             "image symbol"
         );
-        assert_eq!(names(&Policy::ALL.map(Policy::name)), "ours baseline");
+        assert_eq!(
+            names(&Policy::ALL.map(Policy::name)),
+            "ours baseline imitation"
+        );
         let err = "S0".parse::<Symbol>().unwrap_err();
         assert_eq!(
             err.to_string(),

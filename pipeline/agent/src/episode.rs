@@ -78,6 +78,11 @@ impl<'a> Episode<'a> {
                 ));
             }
             (Policy::Baseline, _) => None,
+            (Policy::Imitation, _) => {
+                return Err(AgentError::Image(
+                    "the imitation policy runs its own episode (run_imitation_episode)".into(),
+                ));
+            }
         };
         let goal_symbol = exec.goal.symbol();
         let space = ops.map_or(StateSpace { k: 0 }, |g| g.operators().space());
@@ -129,7 +134,7 @@ impl<'a> Episode<'a> {
             (Policy::Baseline, _) => self.baseline.get(self.trace.actions).copied(),
             (Policy::Ours, _) if self.trace.actions == 0 => Some(Primitive::Approach),
             (Policy::Ours, Some(f)) => f.action(),
-            (Policy::Ours, None) => None,
+            (Policy::Ours, None) | (Policy::Imitation, _) => None,
         }
     }
 

@@ -201,7 +201,7 @@ impl EpisodeTrace {
 /// The evaluator's part of a step just taken: whether its primitive was necessary in
 /// the true state, the true state after it, and (after Approach) the minimal number of
 /// primitives from there.
-fn assess_step(trace: &mut EpisodeTrace, sim: &Simulator, necessary: bool, goal: Goal) {
+pub(crate) fn assess_step(trace: &mut EpisodeTrace, sim: &Simulator, necessary: bool, goal: Goal) {
     let t = sim.truth();
     if !necessary {
         trace.unnecessary_actions += 1;
@@ -323,7 +323,7 @@ fn episode_over(trace: &mut EpisodeTrace, reached: bool) -> bool {
 }
 
 /// The episode's outcome flags from its steps.
-fn finish(mut trace: EpisodeTrace, step_budget: usize) -> EpisodeTrace {
+pub(crate) fn finish(mut trace: EpisodeTrace, step_budget: usize) -> EpisodeTrace {
     trace.first_success = trace.success && trace.replans == 0;
     trace.rectified_success = trace.success && trace.replans > 0;
     trace.rigorous_success = trace.success && trace.unnecessary_actions == 0;

@@ -5,6 +5,7 @@
 //!   and operators (checked to belong together);
 //! - `execute`: one episode in the simulator, ours or the baseline, every step recorded
 //!   (`episode`: the episode in progress, step by step);
+//! - `imitation`: the behaviour-cloning baseline's episode (`unbolt imitate`'s policy);
 //! - `evaluate`: the static, k-sweep and dynamic experiments as stages writing eval/.
 
 mod cell;
@@ -14,6 +15,7 @@ mod evaluate;
 mod execute;
 mod following;
 mod grounding;
+mod imitation;
 
 use std::path::PathBuf;
 
@@ -31,6 +33,7 @@ pub use execute::{
     TruthRecord, run_episode, run_in_cell,
 };
 pub use grounding::{Ground, Grounder, Grounding};
+pub use imitation::{Imitate, Imitator, run_imitation_episode};
 
 /// What can go wrong while acting.
 #[derive(Debug, thiserror::Error)]

@@ -96,6 +96,8 @@ no_flags! {
     AuditArgs,
     /// `unbolt embed`.
     EmbedArgs,
+    /// `unbolt imitate`.
+    ImitateArgs,
     /// `unbolt cluster`.
     ClusterArgs,
     /// `unbolt operators`.
@@ -212,6 +214,9 @@ pub struct ExecuteArgs {
     /// Run the pre-programmed baseline (Approach, Insert, Disassemble; no image).
     #[arg(long)]
     pub baseline: bool,
+    /// Run the behaviour-cloning policy (`unbolt imitate`'s imitation/).
+    #[arg(long, conflicts_with = "baseline")]
+    pub imitation: bool,
     /// Also write the trace as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,

@@ -34,6 +34,8 @@ pub struct Config {
     pub execute: unbolt_params::ExecParams,
     /// The experiments (`[evaluate]`).
     pub evaluate: unbolt_params::EvalParams,
+    /// The behaviour-cloning baseline (`[imitate]`, `[imitate.jitter]`).
+    pub imitate: unbolt_params::ImitateParams,
     /// How `unbolt cell` and `unbolt agent` meet over ROS 2 (`[ros]`).
     pub ros: unbolt_params::RosParams,
 }

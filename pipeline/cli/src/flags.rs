@@ -10,8 +10,8 @@ use clap::{Arg, ArgAction, ArgMatches, Command};
 use unbolt_schemas::Vocabulary;
 
 use crate::args::{
-    AgentArgs, CellArgs, ClusterArgs, EmbedArgs, ExecuteArgs, IngestArgs, PlanArgs, RelateArgs,
-    SimulateArgs, TrainArgs,
+    AgentArgs, CellArgs, ClusterArgs, EmbedArgs, EvaluateArgs, ExecuteArgs, ImitateArgs,
+    IngestArgs, PlanArgs, RelateArgs, SimulateArgs, TrainArgs,
 };
 use crate::config::{Config, Key};
 use crate::key;
@@ -278,6 +278,27 @@ pub const FLAGS: &[Flag] = &[
         "DEVICE",
         "Where to run the encoder.",
         choices::<DeviceChoice>,
+    ),
+    Flag::value(
+        ImitateArgs::NAME,
+        "epochs",
+        key!(imitate.epochs),
+        "N",
+        "Epochs of the behaviour-cloning policy.",
+    ),
+    Flag::choice(
+        ImitateArgs::NAME,
+        "device",
+        key!(imitate.device),
+        "DEVICE",
+        "Where to train it.",
+        choices::<DeviceChoice>,
+    ),
+    Flag::switch(
+        EvaluateArgs::NAME,
+        "imitation",
+        key!(evaluate.imitation),
+        "Also run the behaviour-cloning policy (`unbolt imitate`) on every static and dynamic episode.",
     ),
     Flag::value(
         ClusterArgs::NAME,

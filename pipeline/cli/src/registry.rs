@@ -10,8 +10,9 @@
 
 use crate::args::{
     AgentArgs, AuditArgs, CellArgs, ClusterArgs, ConfigArgs, DemoArgs, EmbedArgs, EvaluateArgs,
-    ExecuteArgs, ExperimentArg, ExportArgs, GlobalArgs, IngestArgs, InspectArgs, OperatorsArgs,
-    PlanArgs, RelateArgs, ReportArgs, SimulateArgs, TrainArgs, ViewArgs, ViewSinkArgs, ViewWhat,
+    ExecuteArgs, ExperimentArg, ExportArgs, GlobalArgs, ImitateArgs, IngestArgs, InspectArgs,
+    OperatorsArgs, PlanArgs, RelateArgs, ReportArgs, SimulateArgs, TrainArgs, ViewArgs,
+    ViewSinkArgs, ViewWhat,
 };
 use crate::config::Config;
 use crate::{stages, view};
@@ -76,6 +77,10 @@ pub trait Network {
     }
     /// `unbolt embed`.
     fn embed(&self, cx: &Context<'_>, args: &EmbedArgs) -> anyhow::Result<()> {
+        not_here(cx, args)
+    }
+    /// `unbolt imitate`.
+    fn imitate(&self, cx: &Context<'_>, args: &ImitateArgs) -> anyhow::Result<()> {
         not_here(cx, args)
     }
     /// `unbolt plan`.
@@ -192,6 +197,10 @@ registry! {
     /// Learn the symbolic operators: per-primitive state-transition matrices
     /// (clusters/ → operators.json).
     Operators(OperatorsArgs),
+    /// Train the behaviour-cloning baseline on the same demonstrations: a network from
+    /// the image and the primitive just run to the expert's next primitive
+    /// (dataset/ → imitation/; `evaluate.imitation` runs it beside ours).
+    Imitate(ImitateArgs),
     /// Plan a primitive sequence from one image or dataset step with the learned
     /// operators.
     Plan(PlanArgs),
@@ -296,6 +305,14 @@ impl Verb for EmbedArgs {
     const NETWORK: bool = true;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
         cx.network.embed(cx, self)
+    }
+}
+
+impl Verb for ImitateArgs {
+    const NAME: &'static str = stage::IMITATE;
+    const NETWORK: bool = true;
+    fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
+        cx.network.imitate(cx, self)
     }
 }
 

@@ -383,6 +383,27 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
             dynamic_cell(g, ScenarioKind::Obstacle, Policy::Ours.name()),
         ]);
     }
+    // The behaviour-cloning policy, where a configuration's records ran it: it is
+    // trained on each set's demonstrations, so each configuration has its own.
+    let imitation = Policy::Imitation.name();
+    for g in groups.iter().filter(|g| {
+        g.records
+            .iter()
+            .any(|r| r.rates("static", imitation).is_some())
+    }) {
+        let s = per_set(g, "static", imitation, "summary");
+        table.row([
+            format!("behaviour cloning on {}'s demonstrations", g.name()),
+            s.len().to_string(),
+            "—".to_owned(),
+            "—".to_owned(),
+            spread(&values(&s, |r| r.overall)),
+            spread(&values(&s, |r| r.rigorous)),
+            spread(&values(&s, |r| r.strict_rigorous)),
+            dynamic_cell(g, ScenarioKind::BoltShift, imitation),
+            dynamic_cell(g, ScenarioKind::Obstacle, imitation),
+        ]);
+    }
     if let Some(g) =
         baseline_group(&groups, "static").or_else(|| baseline_group(&groups, "dynamic"))
     {

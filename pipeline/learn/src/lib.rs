@@ -3,7 +3,8 @@
 //! The config tables (`TrainParams`, `EmbedParams`, `ArchParams`, …) live in unbolt-params
 //! and are re-exported here. `model` (the network), `loss`
 //! (the pair loss), `data` (images, split, pair sampling, jitter, loader thread),
-//! `train` and `embed` (the stages), `loaded` (a trained model from its directory),
+//! `train` and `embed` (the stages), `imitation` (the behaviour-cloning baseline: its
+//! network, stage and loaded policy), `loaded` (a trained model from its directory),
 //! `error` (the crate's error and its failure classes).
 
 mod autocast;
@@ -13,6 +14,7 @@ mod embed;
 mod error;
 #[cfg(test)]
 mod fixture;
+mod imitation;
 mod loaded;
 mod loss;
 mod model;
@@ -25,6 +27,10 @@ pub use embed::{
     EMBED_STAGE, EmbedParams, EmbedStage, EmbedStageParams, EmbedSummary, LATENTS_FILE,
 };
 pub use error::LearnError;
+pub use imitation::{
+    ImitateEpoch, ImitateStage, ImitateStageParams, ImitateSummary, LoadedPolicy, POLICY_CONFIG,
+    POLICY_WEIGHTS, PolicyRecord, SymbolRules,
+};
 pub use loaded::{LoadedModel, load_model};
 pub use loss::{LossParams, LossTerms, Side, pair_loss, relation_code, relation_loss, vae_terms};
 pub use model::{Vae, VaeOutput, pair_pass};
@@ -33,7 +39,7 @@ pub use train::{
     TRAIN_STAGE, TrainParams, TrainStage, TrainStageParams, TrainSummary, WEIGHTS_FILE,
     dataset_image_prep, l1_change_text, l1_text,
 };
-pub use unbolt_params::{ArchParams, Precision, Preset, Shapes};
+pub use unbolt_params::{ArchParams, ImitateParams, Precision, Preset, Shapes};
 
 /// libtorch's random generator is global: tests that seed it take this lock so that
 /// tests running in parallel threads do not draw from each other's stream.

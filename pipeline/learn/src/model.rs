@@ -207,26 +207,20 @@ impl VaeOutput {
     }
 }
 
-/// The augmented VAE.
+/// The encoder's trunk: the conv header, the residual attention modules, the average
+/// pool and the FC residual module, up to the flat features the μ and log σ² heads read
+/// (the behaviour-cloning policy reads them too).
 #[derive(Debug)]
-pub struct Vae {
+pub(crate) struct Encoder {
     header: nn::Conv2D,
     encoder: Vec<ResidualModule>,
     pool_kernel_px: i64,
     frm: FcResidual,
-    mu: nn::Linear,
-    logvar: nn::Linear,
-    dec_fc: nn::Linear,
-    decoder: Vec<ResidualModule>,
-    out: nn::Conv2D,
-    shapes: Shapes,
-    input_px: i64,
 }
 
-impl Vae {
-    /// Builds the network under `p` (validated first).
-    pub fn new(p: &nn::Path<'_>, arch: &ArchParams) -> Result<Self, LearnError> {
-        let shapes = arch.check()?;
+impl Encoder {
+    /// Builds it under `p` (`header`, `encoder/<i>`, `fc/frm`) for a checked `arch`.
+    pub(crate) fn new(p: &nn::Path<'_>, arch: &ArchParams, shapes: Shapes) -> Self {
         let conv = nn::ConvConfig {
             padding: 1,
             ..Default::default()
@@ -250,8 +244,52 @@ impl Vae {
             ));
             channels = c_out;
         }
+        let frm = FcResidual::new(p / "fc" / "frm", shapes.flat_dim);
+        Self {
+            header,
+            encoder,
+            pool_kernel_px: arch.pool_kernel_px,
+            frm,
+        }
+    }
+
+    /// Images (N×3×H×W, values in [0, 1]) → features (N×flat_dim).
+    pub(crate) fn forward_t(&self, x: &Tensor, train: bool) -> Tensor {
+        let mut h = x.apply(&self.header);
+        for m in &self.encoder {
+            h = m.forward_t(&h, train);
+        }
+        let k = self.pool_kernel_px;
+        let h = h
+            .avg_pool2d([k, k], [k, k], [0, 0], false, true, None)
+            .flatten(1, -1);
+        self.frm.forward_t(&h, train)
+    }
+}
+
+/// The augmented VAE.
+#[derive(Debug)]
+pub struct Vae {
+    encoder: Encoder,
+    mu: nn::Linear,
+    logvar: nn::Linear,
+    dec_fc: nn::Linear,
+    decoder: Vec<ResidualModule>,
+    out: nn::Conv2D,
+    shapes: Shapes,
+    input_px: i64,
+}
+
+impl Vae {
+    /// Builds the network under `p` (validated first).
+    pub fn new(p: &nn::Path<'_>, arch: &ArchParams) -> Result<Self, LearnError> {
+        let shapes = arch.check()?;
+        let conv = nn::ConvConfig {
+            padding: 1,
+            ..Default::default()
+        };
+        let encoder = Encoder::new(p, arch, shapes);
         let enc_p = p / "fc";
-        let frm = FcResidual::new(&enc_p / "frm", shapes.flat_dim);
         let mu = nn::linear(
             &enc_p / "mu",
             shapes.flat_dim,
@@ -285,10 +323,7 @@ impl Vae {
         }
         let out = nn::conv2d(p / "out", channels, 3, 3, conv);
         Ok(Self {
-            header,
             encoder,
-            pool_kernel_px: arch.pool_kernel_px,
-            frm,
             mu,
             logvar,
             dec_fc,
@@ -311,15 +346,7 @@ impl Vae {
 
     /// Images (N×3×H×W, values in [0, 1]) → (μ, log σ²).
     pub fn encode(&self, x: &Tensor, train: bool) -> (Tensor, Tensor) {
-        let mut h = x.apply(&self.header);
-        for m in &self.encoder {
-            h = m.forward_t(&h, train);
-        }
-        let k = self.pool_kernel_px;
-        let h = h
-            .avg_pool2d([k, k], [k, k], [0, 0], false, true, None)
-            .flatten(1, -1);
-        let h = self.frm.forward_t(&h, train);
+        let h = self.encoder.forward_t(x, train);
         (h.apply(&self.mu), h.apply(&self.logvar))
     }
 

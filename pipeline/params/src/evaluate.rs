@@ -34,6 +34,9 @@ params! {
         pub bolt_shift_sigmas_mm: Vec<f64> = vec![0.5, 1.0, 2.0, 3.0, 4.0],
         /// σ of the obstacle position around the bolt (mm).
         pub obstacle_sigmas_mm: Vec<f64> = vec![5.0, 10.0, 15.0, 20.0, 25.0],
+        /// Also run the behaviour-cloning policy (`unbolt imitate`'s `imitation/`) on every
+        /// episode of the static and dynamic experiments, beside ours and the baseline.
+        pub imitation: bool = false,
     }
 }
 

@@ -1,6 +1,6 @@
 //! The config tables of the stages that run the network or the closed loop — `[train]`
 //! (with `[train.arch]`, `[train.loss]`, `[train.jitter]`), `[embed]`, `[execute]`,
-//! `[evaluate]` and `[ros]` — with their defaults and checks, apart from the code that runs them.
+//! `[evaluate]`, `[imitate]` and `[ros]` — with their defaults and checks, apart from the code that runs them.
 //!
 //! They live here, not beside their stages in unbolt-learn and unbolt-agent, so that the
 //! commands that never run the network (the front binary `unbolt`) read, check and print
@@ -14,6 +14,7 @@ mod device;
 mod embed;
 mod evaluate;
 mod execute;
+mod imitate;
 mod ros;
 mod train;
 
@@ -22,6 +23,7 @@ pub use device::DeviceChoice;
 pub use embed::EmbedParams;
 pub use evaluate::{EvalParams, SeedRole};
 pub use execute::{ExecParams, Goal, LoopResponse};
+pub use imitate::ImitateParams;
 pub use ros::{CameraTransport, RosNetwork, RosParams, ServiceMapping};
 pub use train::{JitterParams, LossParams, Precision, Schedule, TrainParams};
 pub use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};

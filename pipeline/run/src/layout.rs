@@ -56,6 +56,8 @@ pub mod stage {
     pub const OPERATORS: &str = "operators";
     /// The experiments.
     pub const EVALUATE: &str = "evaluate";
+    /// The behaviour-cloning baseline policy.
+    pub const IMITATE: &str = "imitate";
 }
 
 /// `raw/`: demonstrations as ROS 2 MCAP bags.
@@ -102,5 +104,7 @@ pub const PSG: Artifact = Artifact::new(stage::CLUSTER, PsgRow::PATH);
 pub const OPERATORS: Artifact = Artifact::new(stage::OPERATORS, "operators");
 /// `operators/operators.json`.
 pub const OPERATORS_FILE: Artifact = Artifact::new(stage::OPERATORS, "operators/operators.json");
+/// `imitation/`: the behaviour-cloning baseline's weights and config.
+pub const IMITATION: Artifact = Artifact::new(stage::IMITATE, "imitation");
 /// `eval/`: one directory per experiment.
 pub const EVAL: Artifact = Artifact::new(stage::EVALUATE, "eval");

@@ -18,6 +18,7 @@ use super::{EvalConfig, EvaluateStage, TraceHook, sim_param_error};
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, Policy, run_episode};
 use crate::grounding::Grounder;
+use crate::imitation::{Imitator, run_imitation_episode};
 
 /// The experiments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -62,6 +63,8 @@ fn an_experiments_directory_is_named_after_it_under_eval() {
 
 /// Both policies, ours first.
 const BOTH: &[Policy] = &[Policy::Ours, Policy::Baseline];
+/// Those and the behaviour-cloning policy (`evaluate.imitation`).
+const WITH_IMITATION: &[Policy] = &[Policy::Ours, Policy::Baseline, Policy::Imitation];
 /// Ours alone.
 const OURS: &[Policy] = &[Policy::Ours];
 
@@ -134,6 +137,7 @@ impl EvalConfig {
             })
         };
         let e = &self.evaluate;
+        let compared = if e.imitation { WITH_IMITATION } else { BOTH };
         let static_condition = |n: usize, policies, operators| {
             condition(
                 self.sim_for(ScenarioKind::Static),
@@ -146,7 +150,7 @@ impl EvalConfig {
         match self.experiment {
             Experiment::Static => Ok(vec![static_condition(
                 e.static_episodes,
-                BOTH,
+                compared,
                 OperatorsFor::Run,
             )?]),
             Experiment::KSweep => e
@@ -173,7 +177,7 @@ impl EvalConfig {
                             sim,
                             i * n..(i + 1) * n,
                             Label::Fixed(format!("{sigma}")),
-                            BOTH,
+                            compared,
                             OperatorsFor::Run,
                         )
                     })
@@ -279,6 +283,7 @@ impl EvaluateStage<'_> {
 
     fn run_in_sequence(&self, conditions: &[Condition]) -> Result<Vec<EvalEpisodeRow>, AgentError> {
         let mut grounder = Grounder::load(self.run, self.device)?;
+        let imitator = self.imitator(conditions)?;
         let mut rows = Vec::new();
         // The grounder starts with the run's operators; those of a k are learned again
         // for every condition that asks for them.
@@ -291,7 +296,11 @@ impl EvaluateStage<'_> {
             }
             for index in condition.episodes.clone() {
                 for &policy in condition.policies {
-                    rows.push(self.episode(condition, index, policy, &grounder)?);
+                    let policies = Policies {
+                        grounder: &grounder,
+                        imitator: imitator.as_ref(),
+                    };
+                    rows.push(self.episode(condition, index, policy, policies)?);
                 }
                 self.progress.inc(1);
             }
@@ -321,6 +330,7 @@ impl EvaluateStage<'_> {
         let (run, device, params, progress) = (self.run, self.device, &self.params, self.progress);
         let worker = || -> Result<Vec<(usize, EvalEpisodeRow)>, AgentError> {
             let mut grounder = Grounder::load(run, device)?;
+            let imitator = imitator_for(run, device, conditions)?;
             let mut current: Option<usize> = None;
             let mut rows = Vec::new();
             loop {
@@ -333,7 +343,11 @@ impl EvaluateStage<'_> {
                     grounder.set_operators(operators[c].clone())?;
                     current = Some(c);
                 }
-                let row = episode_row(params, condition, index, policy, &grounder, None);
+                let policies = Policies {
+                    grounder: &grounder,
+                    imitator: imitator.as_ref(),
+                };
+                let row = episode_row(params, condition, index, policy, policies, None);
                 match row {
                     Ok(row) => rows.push((at, row)),
                     Err(e) => {
@@ -408,17 +422,43 @@ impl EvaluateStage<'_> {
         condition: &Condition,
         index: u64,
         policy: Policy,
-        grounder: &Grounder,
+        policies: Policies<'_>,
     ) -> Result<EvalEpisodeRow, AgentError> {
         episode_row(
             &self.params,
             condition,
             index,
             policy,
-            grounder,
+            policies,
             self.on_trace,
         )
     }
+
+    /// The behaviour-cloning policy, loaded when a condition runs it.
+    fn imitator(&self, conditions: &[Condition]) -> Result<Option<Imitator>, AgentError> {
+        imitator_for(self.run, self.device, conditions)
+    }
+}
+
+/// What the learned policies act with: ours grounds through the run's encoder and
+/// operators, the behaviour-cloning policy (where a condition runs it) through its own
+/// network.
+#[derive(Clone, Copy)]
+struct Policies<'a> {
+    grounder: &'a Grounder,
+    imitator: Option<&'a Imitator>,
+}
+
+/// The run's behaviour-cloning policy when one of `conditions` runs it.
+fn imitator_for(
+    run: &unbolt_run::RunDir,
+    device: tch::Device,
+    conditions: &[Condition],
+) -> Result<Option<Imitator>, AgentError> {
+    let wanted = conditions
+        .iter()
+        .any(|c| c.policies.contains(&Policy::Imitation));
+    wanted.then(|| Imitator::load(run, device)).transpose()
 }
 
 /// One episode of `condition` under `policy`: its row, and the trace handed to `hook`
@@ -428,9 +468,10 @@ fn episode_row(
     condition: &Condition,
     index: u64,
     policy: Policy,
-    grounder: &Grounder,
+    policies: Policies<'_>,
     hook: Option<&TraceHook<'_>>,
 ) -> Result<EvalEpisodeRow, AgentError> {
+    let grounder = policies.grounder;
     let mut sim = Simulator::start(&condition.sim, p.evaluate.seed, index)?;
     let label = match &condition.label {
         Label::RequestedType => sim
@@ -439,14 +480,23 @@ fn episode_row(
             .map_or_else(String::new, |t| t.name().to_owned()),
         Label::Fixed(label) => label.clone(),
     };
-    let ground = Some(grounder as &dyn crate::Ground);
-    let trace = run_episode(
-        &mut sim,
-        policy,
-        ground,
-        &condition.execute,
-        &condition.plan,
-    )?;
+    let trace = match (policy, policies.imitator) {
+        (Policy::Imitation, Some(imitator)) => {
+            run_imitation_episode(&mut sim, imitator, &condition.execute)?
+        }
+        (Policy::Imitation, None) => {
+            return Err(AgentError::Image(
+                "the imitation policy was not loaded for a condition that runs it".into(),
+            ));
+        }
+        _ => run_episode(
+            &mut sim,
+            policy,
+            Some(grounder as &dyn crate::Ground),
+            &condition.execute,
+            &condition.plan,
+        )?,
+    };
     let k = match policy {
         Policy::Ours => {
             if let Some(hook) = hook {
@@ -457,7 +507,7 @@ fn episode_row(
             }
             grounder.operators().space().k
         }
-        Policy::Baseline => 0,
+        Policy::Baseline | Policy::Imitation => 0,
     };
     Ok(row(p.experiment, &trace, &sim, label, k))
 }

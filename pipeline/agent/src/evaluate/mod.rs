@@ -191,6 +191,9 @@ impl Stage for EvaluateStage<'_> {
 
     fn inputs(&self) -> Vec<Input> {
         let mut inputs = vec![OPERATORS.into(), MODEL.into()];
+        if self.params.evaluate.imitation && self.params.experiment != Experiment::KSweep {
+            inputs.push(layout::IMITATION.into());
+        }
         if self.params.experiment == Experiment::KSweep {
             // Operators for every k are learned again from the latents and the
             // demonstrations; the other experiments use the run's operators only.

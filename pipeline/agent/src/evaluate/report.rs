@@ -155,17 +155,78 @@ impl Experiment {
         plot: &Path,
         mode: SearchMode,
     ) -> Result<EvalSummary, AgentError> {
-        let (rates, markdown) = match self {
+        let (mut rates, mut markdown) = match self {
             Self::Static => static_report(rows, plot, mode)?,
             Self::KSweep => k_sweep_report(rows, plot)?,
             Self::Dynamic => dynamic_report(rows, plot)?,
         };
+        if let Some((imitation, md)) = imitation_report(rows) {
+            rates.insert(Policy::Imitation.name().into(), imitation);
+            markdown.push_str(&md);
+        }
         Ok(EvalSummary {
             experiment: self.name().into(),
             rates,
             markdown,
         })
     }
+}
+
+/// The behaviour-cloning policy's rates per condition (the static experiment's types,
+/// the dynamic experiment's scenario and σ) and over all its episodes, beside ours, and
+/// their Markdown table; None when the rows have none of its episodes.
+fn imitation_report(rows: &[EvalEpisodeRow]) -> Option<(BTreeMap<String, Rates>, String)> {
+    if !rows.iter().any(|r| is_policy(r, Policy::Imitation)) {
+        return None;
+    }
+    let key = |r: &EvalEpisodeRow| {
+        if r.scenario == ScenarioKind::Static.name() {
+            r.condition.clone()
+        } else {
+            dynamic_condition(&r.scenario, r.sigma_mm)
+        }
+    };
+    let group = |policy| {
+        let mut groups: BTreeMap<String, Vec<&EvalEpisodeRow>> = BTreeMap::new();
+        for r in rows.iter().filter(|r| is_policy(r, policy)) {
+            groups.entry(key(r)).or_default().push(r);
+        }
+        let mut out: BTreeMap<String, Rates> =
+            groups.into_iter().map(|(c, v)| (c, rates(v))).collect();
+        out.insert(
+            "summary".into(),
+            rates(rows.iter().filter(|r| is_policy(r, policy))),
+        );
+        out
+    };
+    let (imitation, ours) = (group(Policy::Imitation), group(Policy::Ours));
+    let mut table = MarkdownTable::new([
+        "condition",
+        "episodes",
+        "imitation SR",
+        "imitation RSR",
+        "imitation strict RSR",
+        "imitation budget exhausted",
+        "ours SR",
+        "ours RSR",
+    ]);
+    for (condition, r) in &imitation {
+        let o = ours.get(condition).cloned().unwrap_or_default();
+        table.row([
+            condition.clone(),
+            r.episodes.to_string(),
+            with_interval(r.overall, r.wilson_95.overall),
+            with_interval(r.rigorous, r.wilson_95.rigorous),
+            format!("{:.1}", r.strict_rigorous),
+            format!("{:.1}", r.budget_exhausted),
+            with_interval(o.overall, o.wilson_95.overall),
+            with_interval(o.rigorous, o.wilson_95.rigorous),
+        ]);
+    }
+    let md = format!(
+        "\n## Behaviour cloning (`unbolt imitate`) on the same episodes\n\nA network trained on the same demonstrations maps the image and the primitive just run to the next primitive; it never plans, so its first success is its success. Rates in %, with Wilson 95 % intervals in brackets.\n\n{table}"
+    );
+    Some((imitation, md))
 }
 
 /// Rates per policy and condition, and the Markdown table.

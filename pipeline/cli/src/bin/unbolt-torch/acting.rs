@@ -6,7 +6,8 @@ use std::path::Path;
 use anyhow::Context;
 use unbolt_agent::{
     ABLATION, AblationParams, AblationStage, CompareParams, CompareStage, EpisodeTrace, EvalConfig,
-    EvaluateStage, Experiment, Grounder, Policy, compare_artifact, run_episode,
+    EvaluateStage, Experiment, Grounder, Imitator, Policy, compare_artifact, run_episode,
+    run_imitation_episode,
 };
 use unbolt_run::{Check, RunDir, layout};
 use unbolt_schemas::{ImageRow, Table, for_each_batch};
@@ -231,24 +232,30 @@ pub fn execute(global: &GlobalArgs, config: &Config, args: &ExecuteArgs) -> anyh
         unbolt::stages::check_output_file(path, "--json")?;
     }
     let run = RunDir::new(&global.run_dir);
-    let policy = if args.baseline {
-        Policy::Baseline
-    } else {
-        Policy::Ours
+    let policy = match (args.baseline, args.imitation) {
+        (true, _) => Policy::Baseline,
+        (_, true) => Policy::Imitation,
+        _ => Policy::Ours,
     };
     let grounder = match policy {
         Policy::Ours => Some(load_grounder(&run, config)?),
-        Policy::Baseline => None,
+        Policy::Baseline | Policy::Imitation => None,
     };
     let mut sim = Simulator::start(&sim_params, config.evaluate.seed, args.index)
         .map_err(|e| unbolt::exit::classified(e, "starting the simulated cell"))?;
-    let trace = run_episode(
-        &mut sim,
-        policy,
-        grounder.as_ref().map(|g| g as &dyn unbolt_agent::Ground),
-        &exec,
-        &planner,
-    )?;
+    let trace = if policy == Policy::Imitation {
+        let imitator = Imitator::load(&run, device(config)?)
+            .map_err(|e| classified(e, "loading the behaviour-cloning policy"))?;
+        run_imitation_episode(&mut sim, &imitator, &exec)?
+    } else {
+        run_episode(
+            &mut sim,
+            policy,
+            grounder.as_ref().map(|g| g as &dyn unbolt_agent::Ground),
+            &exec,
+            &planner,
+        )?
+    };
     let names = grounder
         .as_ref()
         .map(|g| g.operators().display_names())

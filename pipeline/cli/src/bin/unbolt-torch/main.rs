@@ -10,7 +10,8 @@ mod traces;
 use std::process::ExitCode;
 
 use unbolt::args::{
-    AgentArgs, CellArgs, EmbedArgs, EvaluateArgs, ExecuteArgs, PlanArgs, TrainArgs, ViewSinkArgs,
+    AgentArgs, CellArgs, EmbedArgs, EvaluateArgs, ExecuteArgs, ImitateArgs, PlanArgs, TrainArgs,
+    ViewSinkArgs,
 };
 use unbolt::registry::{Context, Network};
 use unbolt::view;
@@ -33,6 +34,10 @@ impl Network for Torch {
 
     fn embed(&self, cx: &Context<'_>, _: &EmbedArgs) -> anyhow::Result<()> {
         network::embed(cx.global, cx.config)
+    }
+
+    fn imitate(&self, cx: &Context<'_>, _: &ImitateArgs) -> anyhow::Result<()> {
+        network::imitate(cx.global, cx.config)
     }
 
     fn plan(&self, cx: &Context<'_>, args: &PlanArgs) -> anyhow::Result<()> {

@@ -1,4 +1,4 @@
-//! The stages that run the network: train and embed.
+//! The stages that run the network: train, embed and imitate.
 
 use unbolt::args::GlobalArgs;
 use unbolt::config::Config;
@@ -28,6 +28,28 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
         s.val_images,
         s.images_per_sec,
         unbolt_learn::l1_change_text(&s.l1_before, &s.l1_after)
+    );
+    Ok(())
+}
+
+/// `unbolt imitate`.
+pub fn imitate(global: &GlobalArgs, config: &Config) -> anyhow::Result<()> {
+    let bar = progress::bar(global.quiet, layout::stage::IMITATE);
+    let stage = unbolt_learn::ImitateStage::new(config.imitate.clone(), &bar);
+    let done = run(global, &stage)?;
+    bar.finish_and_clear();
+    let s = &done.summary;
+    let last = s.log.last();
+    tracing::info!(
+        "imitate: {} {} epochs on {} training and {} validation examples in {:.0} s; accuracy {:.3}, validation {:.3}; policy in {}",
+        done_verb(done.ran, "trained", layout::stage::IMITATE),
+        s.log.len(),
+        s.train_examples,
+        s.val_examples,
+        s.train_secs,
+        last.map_or(f64::NAN, |r| r.train_accuracy),
+        last.map_or(f64::NAN, |r| r.val_accuracy),
+        global.run_dir.join(layout::IMITATION.path).display()
     );
     Ok(())
 }
