@@ -13,6 +13,7 @@ mod binaries;
 mod cli;
 mod dataset;
 mod faults;
+mod imitation;
 mod learning_without_truth;
 mod lerobot;
 mod operators;
