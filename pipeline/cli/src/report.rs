@@ -393,7 +393,7 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
     }) {
         let s = per_set(g, "static", imitation, "summary");
         table.row([
-            format!("behaviour cloning on {}'s demonstrations", g.name()),
+            format!("{}: behaviour cloning", g.name()),
             s.len().to_string(),
             "—".to_owned(),
             "—".to_owned(),

@@ -134,6 +134,36 @@ fn headline_groups_by_label_and_planner_and_keeps_first_policy_apart() {
 }
 
 #[test]
+fn a_configuration_whose_records_ran_the_clone_gets_its_row() {
+    let mut records = three_sets();
+    assert!(!headline(&records).unwrap().contains("behaviour cloning"));
+    // Sets 0 and 11 of Algorithm 1 ran the behaviour-cloning policy (60 and 50 %).
+    for (r, rate) in records[1..3].iter_mut().zip([60.0, 50.0]) {
+        let statics: BTreeMap<String, Rates> = PAPER_STATIC
+            .iter()
+            .map(|p| (p.0.to_owned(), rates(rate, 100)))
+            .collect();
+        r.experiments
+            .get_mut("static")
+            .unwrap()
+            .insert(Policy::Imitation.name().to_owned(), statics);
+    }
+    let md = headline(&records).unwrap();
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| defaults, Algorithm 1: behaviour cloning |"))
+        .unwrap_or_else(|| panic!("no clone row in\n{md}"));
+    // Two sets; no first-plan or first-policy figure; its static and no dynamic rates.
+    assert!(
+        row.starts_with(
+            "| defaults, Algorithm 1: behaviour cloning | 2 | — | — | 55.0 (50.0–60.0) | 45.0 (40.0–50.0) |"
+        ),
+        "{row}"
+    );
+    assert!(row.ends_with("| — | — |"), "{row}");
+}
+
+#[test]
 fn records_of_different_seeds_do_not_share_a_table() {
     let mut records = three_sets();
     records[1].evaluate_seed = 1000;
