@@ -3,10 +3,12 @@
 # for each of three demonstration sets (simulate seeds 0, 11, 22), today's defaults
 # (Algorithm 1 and the contingent planner) and the paper's method
 # (configs/paper-method.toml), each trained on its own demonstrations and evaluated on
-# the report seed (evaluate.seed's default, 3000): static and dynamic. Each evaluation
+# the report seed (evaluate.seed's default, 3000): static and dynamic, the defaults' run
+# with the behaviour-cloning baseline trained on the same demonstrations beside ours
+# (`unbolt imitate`, `evaluate --imitation`). Each evaluation
 # is kept as a record in docs/results/, then `unbolt report tables` writes the tables.
 #
-#   tools/reproduce_results.sh                  # about 25 minutes on two idle CPU cores
+#   tools/reproduce_results.sh                  # about 35 minutes on two idle CPU cores
 #                                               # with AVX512-BF16 (bf16 training)
 #   SETS="0" tools/reproduce_results.sh         # one set
 #   UNBOLT=path/to/unbolt RUNS=/scratch/runs tools/reproduce_results.sh
@@ -25,7 +27,10 @@ records=docs/results
 for seed in ${SETS:-0 11 22}; do
   defaults="$runs/defaults-s$seed"
   "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" demo
-  "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate dynamic
+  "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" imitate
+  for experiment in static dynamic; do
+    "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate "$experiment" --imitation
+  done
   "$unbolt" --run-dir "$defaults" report record --label "unbolt defaults" -o "$records/defaults-s$seed.json"
 
   # The contingent planner on the same operators: a hard-linked copy of the run (stages
