@@ -16,8 +16,10 @@ params! {
         /// The encoder's architecture preset (the VAE's encoder family: header, residual modules
         /// with CBAM, pooling, the fully connected residual module).
         pub preset: Preset = Preset::Small,
-        /// Epochs.
-        pub epochs: u32 = 10; valid: Valid::AtLeast(1.0),
+        /// Epochs. Against 10, 20 kept the same success within the spread of three
+        /// demonstration sets and took fewer unnecessary primitives on each
+        /// (docs/experiments/2026-12-25-behaviour-cloning.md).
+        pub epochs: u32 = 20; valid: Valid::AtLeast(1.0),
         /// Examples (image, primitive just run → next primitive) per batch; batch norm needs
         /// more than one.
         pub batch_size: usize = 24; valid: Valid::AtLeast(2.0),
