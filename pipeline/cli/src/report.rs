@@ -386,14 +386,16 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
     // The behaviour-cloning policy, where a configuration's records ran it: it is
     // trained on each set's demonstrations, so each configuration has its own.
     let imitation = Policy::Imitation.name();
+    let mut cloned = false;
     for g in groups.iter().filter(|g| {
         g.records
             .iter()
             .any(|r| r.rates("static", imitation).is_some())
     }) {
         let s = per_set(g, "static", imitation, "summary");
+        cloned = true;
         table.row([
-            format!("{}: behaviour cloning", g.name()),
+            format!("behaviour cloning on the demonstrations of {}", g.label),
             s.len().to_string(),
             "—".to_owned(),
             "—".to_owned(),
@@ -439,7 +441,11 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
         paper_cell(ScenarioKind::Obstacle),
     ]);
     md.push_str(&table.render());
-    md.push_str("\nFirst-plan SR: the goal reached by Algorithm 1's first plan, with no re-plan (the paper's first success). First-policy SR: the goal reached by the contingent planner's first policy, without building a new one; a whole policy tree counts as one plan, so it is not comparable with first-plan SR. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence. Dynamic cells are averages over σ (SSR / RSR).\n");
+    md.push_str("\nFirst-plan SR: the goal reached by Algorithm 1's first plan, with no re-plan (the paper's first success). First-policy SR: the goal reached by the contingent planner's first policy, without building a new one; a whole policy tree counts as one plan, so it is not comparable with first-plan SR. RSR: no unnecessary primitive; strict RSR: no more primitives than the minimal sequence. Dynamic cells are averages over σ (SSR / RSR).");
+    if cloned {
+        md.push_str(" Behaviour cloning: a network trained on the same demonstrations to map the image and the primitive just run to the next primitive (`unbolt imitate`); it never plans, so it has no first-plan figure.");
+    }
+    md.push('\n');
     Ok(md)
 }
 

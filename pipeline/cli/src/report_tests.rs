@@ -151,12 +151,12 @@ fn a_configuration_whose_records_ran_the_clone_gets_its_row() {
     let md = headline(&records).unwrap();
     let row = md
         .lines()
-        .find(|l| l.starts_with("| defaults, Algorithm 1: behaviour cloning |"))
+        .find(|l| l.starts_with("| behaviour cloning on the demonstrations of defaults |"))
         .unwrap_or_else(|| panic!("no clone row in\n{md}"));
     // Two sets; no first-plan or first-policy figure; its static and no dynamic rates.
     assert!(
         row.starts_with(
-            "| defaults, Algorithm 1: behaviour cloning | 2 | — | — | 55.0 (50.0–60.0) | 45.0 (40.0–50.0) |"
+            "| behaviour cloning on the demonstrations of defaults | 2 | — | — | 55.0 (50.0–60.0) | 45.0 (40.0–50.0) |"
         ),
         "{row}"
     );
