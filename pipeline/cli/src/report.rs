@@ -339,6 +339,34 @@ fn provenance(records: &[ResultRecord]) -> anyhow::Result<String> {
     ))
 }
 
+/// A headline cell of `policy`'s dynamic averages in `scenario` (SSR / RSR), or "—".
+fn dynamic_cell(g: &Group, scenario: ScenarioKind, policy: &str) -> String {
+    let ssr = dynamic_average(g, scenario.name(), policy, |r| r.overall);
+    let rsr = dynamic_average(g, scenario.name(), policy, |r| r.rigorous);
+    if ssr.is_empty() {
+        "—".to_owned()
+    } else {
+        format!("{} / {}", spread(&ssr), spread(&rsr))
+    }
+}
+
+/// The headline row of a policy that never plans (the pre-programmed baseline, the
+/// behaviour-cloning policy): no first-plan or first-policy figure.
+fn unplanned_row(name: String, sets: usize, g: &Group, policy: &str) -> [String; 9] {
+    let s = per_set(g, "static", policy, "summary");
+    [
+        name,
+        sets.to_string(),
+        "—".to_owned(),
+        "—".to_owned(),
+        spread(&values(&s, |r| r.overall)),
+        spread(&values(&s, |r| r.rigorous)),
+        spread(&values(&s, |r| r.strict_rigorous)),
+        dynamic_cell(g, ScenarioKind::BoltShift, policy),
+        dynamic_cell(g, ScenarioKind::Obstacle, policy),
+    ]
+}
+
 /// The headline table: every configuration's static summary and dynamic averages, the
 /// baseline's, and the paper's.
 pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
@@ -355,15 +383,6 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
         "bolt shift SSR / RSR",
         "obstacle SSR / RSR",
     ]);
-    let dynamic_cell = |g: &Group, scenario: ScenarioKind, policy: &str| {
-        let ssr = dynamic_average(g, scenario.name(), policy, |r| r.overall);
-        let rsr = dynamic_average(g, scenario.name(), policy, |r| r.rigorous);
-        if ssr.is_empty() {
-            "—".to_owned()
-        } else {
-            format!("{} / {}", spread(&ssr), spread(&rsr))
-        }
-    };
     for g in &groups {
         let s = per_set(g, "static", Policy::Ours.name(), "summary");
         let first = spread(&values(&s, |r| r.first));
@@ -392,35 +411,21 @@ pub fn headline(records: &[ResultRecord]) -> anyhow::Result<String> {
             .iter()
             .any(|r| r.rates("static", imitation).is_some())
     }) {
-        let s = per_set(g, "static", imitation, "summary");
+        let sets = per_set(g, "static", imitation, "summary").len();
         cloned = true;
-        table.row([
-            format!("behaviour cloning on the demonstrations of {}", g.label),
-            s.len().to_string(),
-            "—".to_owned(),
-            "—".to_owned(),
-            spread(&values(&s, |r| r.overall)),
-            spread(&values(&s, |r| r.rigorous)),
-            spread(&values(&s, |r| r.strict_rigorous)),
-            dynamic_cell(g, ScenarioKind::BoltShift, imitation),
-            dynamic_cell(g, ScenarioKind::Obstacle, imitation),
-        ]);
+        let name = format!("behaviour cloning on the demonstrations of {}", g.label);
+        table.row(unplanned_row(name, sets, g, imitation));
     }
     if let Some(g) =
         baseline_group(&groups, "static").or_else(|| baseline_group(&groups, "dynamic"))
     {
-        let s = per_set(g, "static", Policy::Baseline.name(), "summary");
-        table.row([
-            "pre-programmed baseline".to_owned(),
-            g.records.len().to_string(),
-            "—".to_owned(),
-            "—".to_owned(),
-            spread(&values(&s, |r| r.overall)),
-            spread(&values(&s, |r| r.rigorous)),
-            spread(&values(&s, |r| r.strict_rigorous)),
-            dynamic_cell(g, ScenarioKind::BoltShift, Policy::Baseline.name()),
-            dynamic_cell(g, ScenarioKind::Obstacle, Policy::Baseline.name()),
-        ]);
+        let name = "pre-programmed baseline".to_owned();
+        table.row(unplanned_row(
+            name,
+            g.records.len(),
+            g,
+            Policy::Baseline.name(),
+        ));
     }
     let paper_static = PAPER_STATIC
         .iter()
