@@ -301,6 +301,9 @@ mod tests {
                 "k_sweep": [2, 3, 4, 5, 6, 7, 8], "dynamic_episodes": 200,
                 "bolt_shift_sigmas_mm": [0.5, 1.0, 2.0, 3.0, 4.0],
                 "obstacle_sigmas_mm": [5.0, 10.0, 15.0, 20.0, 25.0],
+                // Since the behaviour-cloning baseline: an experiment recorded before it
+                // runs once more, with the same rows.
+                "imitation": false,
             })
         );
     }
