@@ -219,6 +219,18 @@ fn a_bad_flag_value_names_the_flag_and_exits_2() {
 }
 
 #[test]
+fn config_refuses_a_value_the_stages_would_refuse() {
+    unbolt()
+        .args(["--set", "execute.belief.trust=1.7", "config"])
+        .assert()
+        .code(2)
+        .stdout(predicate::str::is_empty())
+        .stderr(predicate::str::contains(
+            "execute.belief.trust: must be a probability in [0, 1], got 1.7",
+        ));
+}
+
+#[test]
 fn a_missing_input_is_bad_input_and_exits_3() {
     let dir = tempfile::tempdir().unwrap();
     unbolt()

@@ -51,6 +51,34 @@ impl Config {
         toml::from_str(&text).with_context(|| format!("config {} is not valid", path.display()))
     }
 
+    /// Checks every table as the stage that reads it checks it before it runs; the error
+    /// names the first key whose value makes no sense.
+    pub fn check(&self) -> Result<(), unbolt_run::ParamError> {
+        use unbolt_run::{Check, ParamError, Params};
+        Check::check(&self.sim).map_err(|e| match e {
+            unbolt_sim::SimError::Param { name, reason } => ParamError::new(name, reason),
+            other => ParamError::new("sim", other.to_string()),
+        })?;
+        self.simulate.check_declared()?;
+        unbolt_dataset::IngestConfig {
+            ingest: self.ingest.clone(),
+            topics: self.topics.clone(),
+        }
+        .check()?;
+        unbolt_dataset::RelateConfig {
+            relate: self.relate,
+        }
+        .check()?;
+        self.train.check()?;
+        self.embed.check()?;
+        Params::check(&self.cluster)?;
+        Check::check(&self.plan).map_err(|e| e.into_param_error("plan"))?;
+        Check::check(&self.execute)?;
+        Params::check(&self.evaluate)?;
+        self.imitate.check()?;
+        Check::check(&self.ros)
+    }
+
     /// The configuration as TOML.
     pub fn to_toml(&self) -> anyhow::Result<String> {
         toml::to_string_pretty(self).context("rendering the configuration as TOML")
@@ -211,6 +239,23 @@ mod tests {
         // A text field takes a name that looks like a number.
         (crate::key!(ros.namespace).set)(&mut c, "7").unwrap();
         assert_eq!(c.ros.namespace, "7");
+    }
+
+    #[test]
+    fn the_defaults_pass_every_check_and_a_bad_value_is_named() {
+        Config::default().check().unwrap();
+        for (key, raw) in [
+            ("execute.belief.trust", "1.7"),
+            ("sim.camera.resolution_px", "3"),
+            ("relate.pairs_cap", "2"),
+            ("plan.max_depth", "0"),
+            ("imitate.epochs", "0"),
+            ("ros.domain_id", "300"),
+        ] {
+            let mut c = Config::default();
+            c.set(key, raw).unwrap();
+            assert_eq!(c.check().unwrap_err().key, key, "{key} = {raw}");
+        }
     }
 
     #[test]

@@ -229,7 +229,8 @@ registry! {
     /// Export the run's dataset (simulated demonstrations or ingested bags) in another
     /// tool's format: `export lerobot OUT` (dataset/ → OUT).
     Export(ExportArgs),
-    /// Print the resolved configuration (defaults merged with --config) as TOML.
+    /// Print the resolved configuration (defaults merged with --config) as TOML, after
+    /// checking every value as the stages would (a bad one exits 2, naming its key).
     Config(ConfigArgs),
 }
 
@@ -424,6 +425,9 @@ impl Verb for ConfigArgs {
         if self.reference {
             println!("{}", crate::reference::markdown()?);
         } else {
+            cx.config
+                .check()
+                .map_err(|e| crate::exit::bad_config(e.into()))?;
             print!("{}", cx.config.to_toml()?);
         }
         Ok(())
