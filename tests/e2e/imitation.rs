@@ -52,8 +52,8 @@ fn a_policy_cloned_from_the_demonstrations_runs_beside_ours() {
     assert_eq!(summary["log"].as_array().unwrap().len(), 2);
     let examples =
         summary["train_examples"].as_u64().unwrap() + summary["val_examples"].as_u64().unwrap();
-    // Every image but the last of an episode is followed by a primitive: as many
-    // examples as images less episodes that end on an image (none: they end on s1).
+    // An image followed by a primitive is an example: at most one per image (an episode
+    // that ran out of actions ends on an image that has none).
     let images = json(&run.join("manifests/ingest.json"))["summary"]["images"]
         .as_u64()
         .unwrap();

@@ -111,20 +111,7 @@ impl Grounder {
 
     /// The camera image prepared as ingest prepares images, its μ and its distribution.
     pub fn ground(&self, image: &RgbImage) -> Result<Grounding, AgentError> {
-        let unchanged = self.prep.crop_px.is_none()
-            && self
-                .prep
-                .resize_px
-                .is_none_or(|r| r == image.width && r == image.height);
-        if unchanged {
-            // Nothing to prepare (the CPU default): no copy of the image on the loop's path.
-            return self.ground_prepared(&image.data);
-        }
-        let img = image::RgbImage::from_raw(image.width, image.height, image.data.clone())
-            .ok_or_else(|| {
-                AgentError::Image("the camera image's buffer does not match its size".into())
-            })?;
-        self.ground_decoded(img)
+        self.ground_prepared(&prepared_rgb(image, self.prep)?)
     }
 
     /// A decoded image (any size), prepared as ingest prepares images, then grounded.
@@ -139,6 +126,28 @@ impl Grounder {
         let grounded = self.operators.ground_familiar(&mu)?;
         Ok(Grounding::new(mu, grounded))
     }
+}
+
+/// A camera image's RGB bytes prepared as ingest prepared the dataset's images (`prep`:
+/// crop, then resize). Where there is nothing to prepare (the CPU default) the bytes
+/// are the image's own, with no copy on the loop's path.
+pub(crate) fn prepared_rgb(
+    image: &RgbImage,
+    prep: ImagePrep,
+) -> Result<std::borrow::Cow<'_, [u8]>, AgentError> {
+    let unchanged = prep.crop_px.is_none()
+        && prep
+            .resize_px
+            .is_none_or(|r| r == image.width && r == image.height);
+    if unchanged {
+        return Ok(std::borrow::Cow::Borrowed(&image.data));
+    }
+    let img = image::RgbImage::from_raw(image.width, image.height, image.data.clone()).ok_or_else(
+        || AgentError::Image("the camera image's buffer does not match its size".into()),
+    )?;
+    Ok(std::borrow::Cow::Owned(
+        prepare(img, prep).map_err(AgentError::Image)?.into_raw(),
+    ))
 }
 
 /// The image preparation the model's images had: the model's own record of its data

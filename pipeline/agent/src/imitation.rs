@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use unbolt_dataset::{ImagePrep, prepare};
+use unbolt_dataset::ImagePrep;
 use unbolt_learn::LoadedPolicy;
 use unbolt_run::{Checked, RunDir, layout};
 use unbolt_schemas::{Primitive, Symbol};
@@ -16,6 +16,7 @@ use unbolt_sim::{Observation, RgbImage, Simulator};
 
 use crate::AgentError;
 use crate::execute::{EpisodeTrace, ExecParams, Policy, StepRecord, assess_step, finish};
+use crate::grounding::prepared_rgb;
 
 /// What the episode needs of an imitation policy.
 pub trait Imitate {
@@ -47,20 +48,8 @@ impl Imitator {
 
 impl Imitate for Imitator {
     fn choose(&self, image: &RgbImage, previous: Primitive) -> Result<Primitive, AgentError> {
-        let unchanged = self.prep.crop_px.is_none()
-            && self
-                .prep
-                .resize_px
-                .is_none_or(|r| r == image.width && r == image.height);
-        if unchanged {
-            return Ok(self.policy.choose(&image.data, previous)?);
-        }
-        let img = image::RgbImage::from_raw(image.width, image.height, image.data.clone())
-            .ok_or_else(|| {
-                AgentError::Image("the camera image's buffer does not match its size".into())
-            })?;
-        let img = prepare(img, self.prep).map_err(AgentError::Image)?;
-        Ok(self.policy.choose(img.as_raw(), previous)?)
+        let rgb = prepared_rgb(image, self.prep)?;
+        Ok(self.policy.choose(&rgb, previous)?)
     }
 
     fn after_symbol(&self, symbol: Symbol) -> Option<Primitive> {
@@ -82,16 +71,20 @@ pub fn run_imitation_episode(
         && trace.actions < exec.step_budget
     {
         let necessary = sim.expert_action() == action;
-        let observation = sim.apply(action);
         trace.actions += 1;
-        let (observed, image, reached) = match &observation {
-            Observation::Symbol(s) => (s.name().to_owned(), None, *s == goal),
-            Observation::Image(img) => ("image".to_owned(), Some(img.clone()), false),
-        };
-        next = match &observation {
-            _ if reached => None,
-            Observation::Symbol(s) => policy.after_symbol(*s),
-            Observation::Image(img) => Some(policy.choose(img, action)?),
+        let (observed, image, reached) = match sim.apply(action) {
+            Observation::Symbol(s) => {
+                next = if s == goal {
+                    None
+                } else {
+                    policy.after_symbol(s)
+                };
+                (s.name().to_owned(), None, s == goal)
+            }
+            Observation::Image(img) => {
+                next = Some(policy.choose(&img, action)?);
+                ("image".to_owned(), Some(img), false)
+            }
         };
         trace.steps.push(StepRecord {
             step: trace.actions,

@@ -283,7 +283,7 @@ impl EvaluateStage<'_> {
 
     fn run_in_sequence(&self, conditions: &[Condition]) -> Result<Vec<EvalEpisodeRow>, AgentError> {
         let mut grounder = Grounder::load(self.run, self.device)?;
-        let imitator = self.imitator(conditions)?;
+        let imitator = imitator_for(self.run, self.device, conditions)?;
         let mut rows = Vec::new();
         // The grounder starts with the run's operators; those of a k are learned again
         // for every condition that asks for them.
@@ -432,11 +432,6 @@ impl EvaluateStage<'_> {
             policies,
             self.on_trace,
         )
-    }
-
-    /// The behaviour-cloning policy, loaded when a condition runs it.
-    fn imitator(&self, conditions: &[Condition]) -> Result<Option<Imitator>, AgentError> {
-        imitator_for(self.run, self.device, conditions)
     }
 }
 

@@ -243,6 +243,16 @@ fn batch(
     )
 }
 
+/// How many rows of `logits` score their label `y` highest.
+fn hits_of(logits: &Tensor, y: &Tensor) -> f64 {
+    logits
+        .argmax(1, false)
+        .eq_tensor(y)
+        .to_kind(Kind::Float)
+        .sum(Kind::Float)
+        .double_value(&[])
+}
+
 /// Mean loss and accuracy of `net` on `examples` (evaluation mode, no jitter).
 fn measure(
     net: &ImitationNet,
@@ -259,12 +269,7 @@ fn measure(
         let (x, prev, y) = batch(pixels, chunk, px, device, None);
         let logits = tch::no_grad(|| net.forward_t(&x, &prev, false));
         loss += logits.cross_entropy_for_logits(&y).double_value(&[]) * chunk.len() as f64;
-        hits += logits
-            .argmax(1, false)
-            .eq_tensor(&y)
-            .to_kind(Kind::Float)
-            .sum(Kind::Float)
-            .double_value(&[]);
+        hits += hits_of(&logits, &y);
     }
     let n = examples.len() as f64;
     (loss / n, hits / n)
@@ -305,12 +310,7 @@ fn train_policy(
             let l = logits.cross_entropy_for_logits(&y);
             opt.backward_step(&l);
             loss += l.double_value(&[]) * chunk.len() as f64;
-            hits += logits
-                .argmax(1, false)
-                .eq_tensor(&y)
-                .to_kind(Kind::Float)
-                .sum(Kind::Float)
-                .double_value(&[]);
+            hits += hits_of(&logits, &y);
             progress.inc(1);
         }
         let n = order.len() as f64;
