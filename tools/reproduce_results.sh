@@ -5,11 +5,13 @@
 # (configs/paper-method.toml), each trained on its own demonstrations and evaluated on
 # the report seed (evaluate.seed's default, 3000): static and dynamic, the defaults' run
 # with the behaviour-cloning baseline trained on the same demonstrations beside ours
-# (`unbolt imitate`, `evaluate --imitation`). Each evaluation
+# (`unbolt imitate`, `evaluate --imitation`) and the learning curve of both
+# (`evaluate learning-curve`). Each evaluation
 # is kept as a record in docs/results/, then `unbolt report tables` writes the tables.
 #
-#   tools/reproduce_results.sh                  # about 35 minutes on two idle CPU cores
+#   tools/reproduce_results.sh                  # about 2.5 hours on two idle CPU cores
 #                                               # with AVX512-BF16 (bf16 training)
+#   CURVES=0 tools/reproduce_results.sh         # without the learning curves: 35 minutes
 #   SETS="0" tools/reproduce_results.sh         # one set
 #   UNBOLT=path/to/unbolt RUNS=/scratch/runs tools/reproduce_results.sh
 #
@@ -31,6 +33,11 @@ for seed in ${SETS:-0 11 22}; do
   for experiment in static dynamic; do
     "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate "$experiment" --imitation
   done
+  # The learning curve (25 to 1200 demonstrations, both policies): about 40 minutes a
+  # set; its point of 600 is this run. CURVES=0 leaves it out.
+  if [ "${CURVES:-1}" != 0 ]; then
+    "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate learning-curve
+  fi
   "$unbolt" --run-dir "$defaults" report record --label "unbolt defaults" -o "$records/defaults-s$seed.json"
 
   # The contingent planner on the same operators: a hard-linked copy of the run (stages

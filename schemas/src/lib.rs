@@ -16,6 +16,7 @@ mod eval_summary;
 mod eval_tables;
 mod image_prep;
 mod learn_tables;
+mod learning_curve;
 mod markdown;
 mod params;
 mod relation_tables;
@@ -41,6 +42,10 @@ pub use eval_summary::{
 pub use eval_tables::EvalEpisodeRow;
 pub use image_prep::ImagePrep;
 pub use learn_tables::{LatentRow, TrainLogRow};
+pub use learning_curve::{
+    CURVE_CELLS, CurvePanel, CurvePoint, CurveRates, CurveSeries, LearningCurve, curve_plot,
+    curve_table, findings,
+};
 pub use markdown::MarkdownTable;
 #[doc(hidden)]
 pub use params::test_declared as __test_declared;

@@ -14,6 +14,7 @@ mod cli;
 mod dataset;
 mod faults;
 mod imitation;
+mod learning_curve;
 mod learning_without_truth;
 mod lerobot;
 mod operators;

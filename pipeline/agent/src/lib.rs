@@ -24,9 +24,9 @@ use unbolt_run::{Classify, Failure};
 pub use cell::{Cell, CellFault, FaultKind, SimulatedCell};
 pub use evaluate::{
     ABLATION, AblationParams, AblationStage, AblationSummary, CompareParams, CompareStage,
-    CompareSummary, Condition, EvalConfig, EvalParams, EvalSummary, EvaluateStage, Experiment,
-    Intervals, Label, OperatorsFor, Rates, TraceHook, compare, compare_artifact, difference_95,
-    rates, wilson_95,
+    CompareSummary, Condition, CurveParams, CurveSummary, EvalConfig, EvalParams, EvalSummary,
+    EvaluateStage, Experiment, Intervals, LEARNING_CURVE, Label, LearningCurveStage, OperatorsFor,
+    Rates, TraceHook, compare, compare_artifact, difference_95, point_dir, rates, wilson_95,
 };
 pub use execute::{
     BeliefRecord, CellRun, EpisodeTrace, ExecParams, Goal, LoopResponse, Policy, StepRecord,

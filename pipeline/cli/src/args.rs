@@ -430,6 +430,11 @@ pub enum ExperimentArg {
     /// The static table with a plain β-VAE (α = 0) beside ours: trains, embeds,
     /// clusters and learns operators again in <run-dir>/ablation-alpha0/.
     Ablation,
+    /// Ours and the behaviour-cloning baseline against the number of demonstrations:
+    /// for each count of `learning_curve.demonstrations`, records that many, learns both
+    /// and runs static and dynamic in <run-dir>/learning-curve/n<N>/, then the table and
+    /// plot in eval/learning-curve/. --shard splits the counts, --gather makes the table.
+    LearningCurve,
 }
 
 /// `unbolt plan`'s flags: one image, from a file or from the dataset.

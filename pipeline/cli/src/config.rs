@@ -34,6 +34,8 @@ pub struct Config {
     pub execute: unbolt_params::ExecParams,
     /// The experiments (`[evaluate]`).
     pub evaluate: unbolt_params::EvalParams,
+    /// The demonstration counts of `evaluate learning-curve` (`[learning_curve]`).
+    pub learning_curve: unbolt_params::LearningCurveParams,
     /// The behaviour-cloning baseline (`[imitate]`, `[imitate.jitter]`).
     pub imitate: unbolt_params::ImitateParams,
     /// How `unbolt cell` and `unbolt agent` meet over ROS 2 (`[ros]`).
@@ -75,6 +77,7 @@ impl Config {
         Check::check(&self.plan).map_err(|e| e.into_param_error("plan"))?;
         Check::check(&self.execute)?;
         Params::check(&self.evaluate)?;
+        self.learning_curve.check()?;
         self.imitate.check()?;
         Check::check(&self.ros)
     }

@@ -40,6 +40,7 @@ pub fn tables() -> Vec<(&'static str, &'static [FieldDoc])> {
         table::<unbolt_params::ExecParams>(),
         table::<unbolt_params::BeliefParams>(),
         table::<unbolt_params::EvalParams>(),
+        table::<unbolt_params::LearningCurveParams>(),
         table::<unbolt_params::ImitateParams>(),
         table::<unbolt_params::RosParams>(),
     ]

@@ -258,6 +258,19 @@ pub fn learn_and_evaluate_chain() -> Vec<Command> {
         .collect()
 }
 
+/// What `evaluate learning-curve` runs in each point's run directory: the demonstrations
+/// recorded and ingested, ours and the clone learned, both experiments evaluated.
+pub fn learning_curve_chain() -> Vec<Command> {
+    let mut chain: Vec<Command> = demo_chain()
+        .into_iter()
+        .filter(|c| !matches!(c, Command::Audit(_) | Command::Evaluate(_)))
+        .collect();
+    chain.push(Command::Imitate(ImitateArgs::default()));
+    chain.push(Command::Evaluate(EvaluateArgs::of(ExperimentArg::Static)));
+    chain.push(Command::Evaluate(EvaluateArgs::of(ExperimentArg::Dynamic)));
+    chain
+}
+
 impl Verb for SimulateArgs {
     const NAME: &'static str = stage::SIMULATE;
     fn run(&self, cx: &Context<'_>) -> anyhow::Result<()> {
@@ -473,6 +486,34 @@ mod tests {
                 stage::EVALUATE
             ]
         );
+    }
+
+    #[test]
+    fn a_learning_curve_point_learns_both_policies_and_runs_both_experiments() {
+        let names: Vec<&str> = learning_curve_chain().iter().map(Command::name).collect();
+        assert_eq!(
+            names,
+            [
+                stage::SIMULATE,
+                stage::INGEST,
+                stage::RELATE,
+                stage::TRAIN,
+                stage::EMBED,
+                stage::CLUSTER,
+                stage::OPERATORS,
+                stage::IMITATE,
+                stage::EVALUATE,
+                stage::EVALUATE
+            ]
+        );
+        let experiments: Vec<ExperimentArg> = learning_curve_chain()
+            .iter()
+            .filter_map(|c| match c {
+                Command::Evaluate(a) => Some(a.experiment),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(experiments, [ExperimentArg::Static, ExperimentArg::Dynamic]);
     }
 
     #[test]

@@ -19,8 +19,9 @@ use unbolt_params::EvalParams;
 use unbolt_run::RunDir;
 use unbolt_run::layout::{EPISODES, EVAL};
 use unbolt_schemas::{
-    EpisodeRow, EvalSummary, MarkdownTable, PAPER_STATIC, Policy, Rates, Vocabulary,
-    dynamic_condition_sigma, hits, paper_dynamic, read_rows, wilson_95, with_interval,
+    CURVE_CELLS, EpisodeRow, EvalSummary, LearningCurve, MarkdownTable, PAPER_STATIC, Policy,
+    Rates, Vocabulary, curve_plot, curve_table, dynamic_condition_sigma, findings, hits,
+    paper_dynamic, read_rows, wilson_95, with_interval,
 };
 use unbolt_sim::ScenarioKind;
 use unbolt_symbols::SearchMode;
@@ -57,6 +58,9 @@ pub struct ResultRecord {
     pub demonstration_seeds: Vec<u64>,
     /// Per experiment (`static`, `dynamic`), the rates per policy and condition.
     pub experiments: BTreeMap<String, PolicyRates>,
+    /// The run's learning curve (`evaluate learning-curve`), where it has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learning_curve: Option<LearningCurve>,
 }
 
 impl ResultRecord {
@@ -91,6 +95,19 @@ impl ResultRecord {
                 run.path(EVAL.rel()).display()
             );
         };
+        let curve_path = run.path(EVAL.join("learning-curve/summary.json"));
+        let learning_curve: Option<LearningCurve> = if curve_path.exists() {
+            let curve: LearningCurve = read_json(&curve_path)?;
+            ensure!(
+                curve.evaluate_seed == evaluate_seed,
+                "{}: the learning curve was evaluated on seed {}, the run's experiments on {evaluate_seed}: a record holds one seed",
+                curve_path.display(),
+                curve.evaluate_seed
+            );
+            Some(curve)
+        } else {
+            None
+        };
         Ok(Self {
             label: label.to_owned(),
             planner,
@@ -98,6 +115,7 @@ impl ResultRecord {
             seed_role,
             demonstration_seeds: demonstration_seeds(run)?,
             experiments,
+            learning_curve,
         })
     }
 
@@ -494,7 +512,34 @@ pub fn results_page(
     }
     md.push_str("\n## Dynamic averages over σ\n\n");
     md.push_str(&dynamic_averages(&groups).render());
+    for (g, curves) in curve_groups(&groups) {
+        write!(
+            md,
+            "\n## Learning curve: {} against behaviour cloning\n\nFrom `unbolt evaluate learning-curve` in each set's run: at each count, ours and the clone learned from the first N demonstrations of the set and evaluated on the static and dynamic experiments. {CURVE_CELLS}\n\n![The learning curves]({LEARNING_CURVE_PNG})\n\n{}\n{}",
+            g.name(),
+            curve_table(&curves).render(),
+            findings(&curves)
+        )?;
+    }
     Ok(md)
+}
+
+/// The plot of the first group's learning curve, beside the results page.
+const LEARNING_CURVE_PNG: &str = "learning-curve.png";
+
+/// The groups whose records have learning curves, with those curves.
+fn curve_groups<'a, 'b>(groups: &'b [Group<'a>]) -> Vec<(&'b Group<'a>, Vec<&'a LearningCurve>)> {
+    groups
+        .iter()
+        .filter_map(|g| {
+            let curves: Vec<&LearningCurve> = g
+                .records
+                .iter()
+                .filter_map(|r| r.learning_curve.as_ref())
+                .collect();
+            (!curves.is_empty()).then_some((g, curves))
+        })
+        .collect()
 }
 
 /// Each run's static summary row with its own interval.
@@ -691,24 +736,30 @@ pub fn with_headline(readme: &str, table: &str, path: &Path) -> anyhow::Result<S
     Ok(format!("{}\n{table}{}", &readme[..start], &readme[end..]))
 }
 
-/// What `report tables` writes: (path, new text) for each file asked for.
+/// What `report tables` writes: (path, new content) for each file asked for; with the
+/// results page, the learning curve's plot beside it where a record has a curve.
 pub fn outputs(
     records: &[ResultRecord],
     command: &str,
     out: Option<&Path>,
     readme: Option<&Path>,
-) -> anyhow::Result<Vec<(PathBuf, String)>> {
+) -> anyhow::Result<Vec<(PathBuf, Vec<u8>)>> {
     let mut files = Vec::new();
     if let Some(path) = out {
         let page = results_page(records, command, &design_link(Some(path)))?;
-        files.push((path.to_path_buf(), page));
+        files.push((path.to_path_buf(), page.into_bytes()));
+        if let Some((_, curves)) = curve_groups(&groups(records)).first() {
+            let png = unbolt_symbols::plot_curves("demonstrations", &curve_plot(curves))
+                .map_err(|e| anyhow::anyhow!("drawing the learning curve: {e}"))?;
+            files.push((path.with_file_name(LEARNING_CURVE_PNG), png));
+        }
     }
     if let Some(path) = readme {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         files.push((
             path.to_path_buf(),
-            with_headline(&text, &headline(records)?, path)?,
+            with_headline(&text, &headline(records)?, path)?.into_bytes(),
         ));
     }
     Ok(files)

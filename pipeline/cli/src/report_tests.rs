@@ -63,6 +63,7 @@ fn record(label: &str, planner: SearchMode, simulate_seed: u64, rate: f64) -> Re
                 ]),
             ),
         ]),
+        learning_curve: None,
     }
 }
 
@@ -260,4 +261,66 @@ fn the_page_links_to_the_design_from_where_it_is_written() {
     );
     assert_eq!(design_link(Some(Path::new("page.md"))), "docs/design.md");
     assert_eq!(design_link(None), "docs/design.md");
+}
+
+/// A learning curve of one set: ours at `ours` % and the clone 5 points below, at 25 and
+/// 100 demonstrations.
+fn curve(simulate_seed: u64, ours: f64) -> LearningCurve {
+    let text = format!(
+        r#"{{"evaluate_seed": 3000, "simulate_seed": {simulate_seed}, "points": [{}]}}"#,
+        [25, 100]
+            .map(|n| {
+                let r = |v: f64| {
+                    format!(r#"{{"episodes": 100, "first": {v}, "overall": {v}, "rigorous": {v}}}"#)
+                };
+                let both = format!(r#"{{"ours": {}, "imitation": {}}}"#, r(ours), r(ours - 5.0));
+                format!(
+                    r#"{{"demonstrations": {n}, "demonstrations_kept": {n}, "images": {}, "ours_learning_secs": 10.0, "imitation_learning_secs": 5.0, "rates": {{"static": {both}, "bolt-shift": {both}, "obstacle": {both}}}}}"#,
+                    2 * n
+                )
+            })
+            .join(", ")
+    );
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn records_with_learning_curves_get_their_table_and_the_plot_beside_the_page() {
+    let mut records = three_sets();
+    for (r, ours) in records.iter_mut().skip(1).zip([90.0, 99.5, 95.0]) {
+        let seed = r.demonstration_seeds[0];
+        r.learning_curve = Some(curve(seed, ours));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let page = dir.path().join("results.md");
+    let files = outputs(&records, "unbolt report tables", Some(&page), None).unwrap();
+    assert_eq!(files.len(), 2);
+    let md = String::from_utf8(files[0].1.clone()).unwrap();
+    assert!(
+        md.contains("## Learning curve: defaults, Algorithm 1 against behaviour cloning"),
+        "{md}"
+    );
+    assert!(
+        md.contains("![The learning curves](learning-curve.png)"),
+        "{md}"
+    );
+    // Three sets of 100 episodes at 90, 99.5 and 95 %: the mean and the spread.
+    assert!(md.contains("| 25 | 3 | 50 | 94.8 (90.0–99.5) ["), "{md}");
+    assert!(md.contains("does not reach 99 %"), "{md}");
+    assert_eq!(files[1].0, dir.path().join("learning-curve.png"));
+    assert_eq!(&files[1].1[1..4], b"PNG");
+    // A record keeps its curve through its file.
+    let json = serde_json::to_string(&records[1]).unwrap();
+    assert_eq!(
+        serde_json::from_str::<ResultRecord>(&json).unwrap(),
+        records[1]
+    );
+    // Records without curves make no plot and keep their files as they were.
+    let plain = outputs(&three_sets(), "unbolt report tables", Some(&page), None).unwrap();
+    assert_eq!(plain.len(), 1);
+    assert!(
+        !serde_json::to_string(&three_sets()[0])
+            .unwrap()
+            .contains("learning_curve")
+    );
 }

@@ -404,7 +404,7 @@ pub fn report(global: &GlobalArgs, what: &crate::args::ReportWhat) -> anyhow::Re
                 .map_err(|e| bad_input(e, "making the tables".into()))?;
             for (path, text) in files {
                 if *check {
-                    let now = std::fs::read_to_string(&path).unwrap_or_default();
+                    let now = std::fs::read(&path).unwrap_or_default();
                     if now != text {
                         return Err(bad_input(
                             anyhow::anyhow!(
@@ -416,7 +416,7 @@ pub fn report(global: &GlobalArgs, what: &crate::args::ReportWhat) -> anyhow::Re
                     }
                     tracing::info!("report: {} is up to date", path.display());
                 } else {
-                    unbolt_run::write_atomic(&path, text.as_bytes())
+                    unbolt_run::write_atomic(&path, &text)
                         .with_context(|| format!("writing {}", path.display()))?;
                     tracing::info!("report: wrote {}", path.display());
                 }

@@ -1,6 +1,6 @@
 //! The config tables of the stages that run the network or the closed loop — `[train]`
 //! (with `[train.arch]`, `[train.loss]`, `[train.jitter]`), `[embed]`, `[execute]`,
-//! `[evaluate]`, `[imitate]` and `[ros]` — with their defaults and checks, apart from the code that runs them.
+//! `[evaluate]`, `[learning_curve]`, `[imitate]` and `[ros]` — with their defaults and checks, apart from the code that runs them.
 //!
 //! They live here, not beside their stages in unbolt-learn and unbolt-agent, so that the
 //! commands that never run the network (the front binary `unbolt`) read, check and print
@@ -15,6 +15,7 @@ mod embed;
 mod evaluate;
 mod execute;
 mod imitate;
+mod learning_curve;
 mod ros;
 mod train;
 
@@ -24,6 +25,7 @@ pub use embed::EmbedParams;
 pub use evaluate::{EvalParams, SeedRole};
 pub use execute::{ExecParams, Goal, LoopResponse};
 pub use imitate::ImitateParams;
+pub use learning_curve::{CurveTraining, LearningCurveParams};
 pub use ros::{CameraTransport, RosNetwork, RosParams, ServiceMapping};
 pub use train::{JitterParams, LossParams, Precision, Schedule, TrainParams};
 pub use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};

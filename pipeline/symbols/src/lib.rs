@@ -59,7 +59,7 @@ pub use operators_stage::{
 pub use planner::{
     DeviationTest, Plan, PlanOutcome, PlannerParams, SearchMode, deviation, kl_divergence, plan,
 };
-pub use plots::{Bars, Series, plot_grouped_bars, plot_lines};
+pub use plots::{Bars, Series, plot_curves, plot_grouped_bars, plot_lines};
 pub use sweep::{
     KMEANS_RESTART_SAMPLE, KMEANS_RESTARTS, KMeansFit, Successor, SweepRow, Transition,
     choose_k_by_entropy, choose_k_by_incorrect, demonstrations, incorrect_sequences, kmeans, sweep,

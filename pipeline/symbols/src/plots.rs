@@ -1,4 +1,4 @@
-//! PNG plots of the symbolic stages, drawn with plotters into an RGB buffer and encoded
+//! PNG plots of the symbolic stages and the learning curves, drawn with plotters into an RGB buffer and encoded
 //! with `image`: the k sweep (the paper's Fig. 5a, with the transition entropy beside
 //! it) and a heatmap of each primitive's P^a.
 
@@ -9,7 +9,7 @@ use ndarray::Array2;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use unbolt_schemas::Primitive;
+use unbolt_schemas::{CurvePanel, Primitive};
 
 use crate::SymbolsError;
 use crate::sweep::SweepRow;
@@ -34,28 +34,160 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> SymbolsError {
     }
 }
 
+/// A drawing function on the whole image.
+type Draw<'f> =
+    dyn FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), String> + 'f;
+
 /// Draws into a `width`×`height` RGB buffer with `draw` and writes it as PNG.
 fn render(
     path: &Path,
-    (width, height): (u32, u32),
+    size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), String>,
 ) -> Result<(), SymbolsError> {
+    let png = render_png(size, Box::new(draw)).map_err(|e| plot_error(path, e))?;
+    std::fs::write(path, png).map_err(|e| plot_error(path, e))
+}
+
+/// Draws into a `width`×`height` RGB buffer with `draw` and encodes it as PNG.
+fn render_png((width, height): (u32, u32), draw: Box<Draw<'_>>) -> Result<Vec<u8>, String> {
     register_font();
     let mut buffer = vec![255u8; (width * height * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, (width, height)).into_drawing_area();
-        draw(&root).map_err(|e| plot_error(path, e))?;
-        root.present().map_err(|e| plot_error(path, e))?;
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
     }
-    image::save_buffer_with_format(
-        path,
+    let mut png = std::io::Cursor::new(Vec::new());
+    image::write_buffer_with_format(
+        &mut png,
         &buffer,
         width,
         height,
         image::ExtendedColorType::Rgb8,
         image::ImageFormat::Png,
     )
-    .map_err(|e| plot_error(path, e))
+    .map_err(|e| e.to_string())?;
+    Ok(png.into_inner())
+}
+
+/// Panels side by side in rows of two, each with a logarithmic x axis labelled by the x
+/// values of its lines (demonstration counts, say), as PNG bytes.
+pub fn plot_curves(x_desc: &str, panels: &[CurvePanel]) -> Result<Vec<u8>, String> {
+    let rows = panels.len().div_ceil(2).max(1);
+    let size = (1200, 420 * rows as u32);
+    render_png(
+        size,
+        Box::new(move |root| {
+            let areas = root.split_evenly((rows, 2));
+            for (panel, area) in panels.iter().zip(&areas) {
+                draw_curve_panel(area, x_desc, panel)?;
+            }
+            Ok(())
+        }),
+    )
+}
+
+fn draw_curve_panel(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    x_desc: &str,
+    panel: &CurvePanel,
+) -> Result<(), String> {
+    let s = |e: &dyn std::fmt::Display| e.to_string();
+    let mut xs: Vec<f64> = panel
+        .series
+        .iter()
+        .flat_map(|l| l.points.iter().map(|p| p.0))
+        .filter(|x| *x > 0.0)
+        .collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    let (x_lo, x_hi) = match (xs.first(), xs.last()) {
+        (Some(lo), Some(hi)) => (lo / 1.3, hi * 1.3),
+        _ => (1.0, 10.0),
+    };
+    let values = panel.series.iter().flat_map(|l| {
+        l.points
+            .iter()
+            .flat_map(|(_, v, r)| std::iter::once(*v).chain(r.iter().flatten().copied()))
+    });
+    let (v_lo, v_hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let (y_lo, y_hi) = if !v_lo.is_finite() {
+        (0.0, 1.0)
+    } else if panel.percent {
+        (((v_lo - 2.0) / 10.0).floor().clamp(0.0, 9.0) * 10.0, 100.5)
+    } else {
+        (0.0, (v_hi * 1.1).max(1e-9))
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d((x_lo..x_hi).log_scale(), y_lo..y_hi)
+        .map_err(|e| s(&e))?;
+    let ticks = xs.clone();
+    let label = move |x: &f64| {
+        ticks
+            .iter()
+            .find(|t| ((**t - x) / **t).abs() < 1e-6)
+            .map_or_else(String::new, |t| format!("{t}"))
+    };
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(&panel.y_desc)
+        .x_labels(0)
+        .disable_x_mesh()
+        .draw()
+        .map_err(|e| s(&e))?;
+    // The x axis is labelled at the values the lines have, not at plotters' decades.
+    for x in &xs {
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label(x),
+                (*x, y_lo),
+                ("sans-serif", 13)
+                    .into_font()
+                    .color(&BLACK)
+                    .pos(Pos::new(HPos::Center, VPos::Top)),
+            )))
+            .map_err(|e| s(&e))?;
+    }
+    for (i, line) in panel.series.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        let points: Vec<(f64, f64)> = line.points.iter().map(|p| (p.0, p.1)).collect();
+        chart
+            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+            .map_err(|e| s(&e))?
+            .label(line.name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        chart
+            .draw_series(points.iter().map(|p| Circle::new(*p, 4, colour.filled())))
+            .map_err(|e| s(&e))?;
+        chart
+            .draw_series(line.points.iter().filter_map(|(x, _, r)| {
+                let [lo, hi] = (*r)?;
+                // A whisker of ±3 % of x is the same width everywhere on a log axis.
+                let (l, r) = (x / 1.03, x * 1.03);
+                Some(PathElement::new(
+                    vec![(l, lo), (r, lo), (*x, lo), (*x, hi), (l, hi), (r, hi)],
+                    colour.stroke_width(1),
+                ))
+            }))
+            .map_err(|e| s(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| s(&e))?;
+    Ok(())
 }
 
 /// The sweep: incorrect sequences (share of demonstrations) and transition entropy vs

@@ -14,6 +14,7 @@
 //! into the summary and the plot.
 
 mod experiments;
+mod learning_curve;
 mod report;
 mod tables;
 
@@ -29,6 +30,9 @@ use unbolt_sim::{SimError, SimParams};
 use unbolt_symbols::{GmmParams, PlannerParams};
 
 pub use experiments::{Condition, Experiment, Label, OperatorsFor};
+pub use learning_curve::{
+    CurveParams, CurveSummary, LEARNING_CURVE, LearningCurveStage, point_dir,
+};
 pub use report::{compare, rates};
 pub use tables::{
     ABLATION, AblationParams, AblationStage, AblationSummary, CompareParams, CompareStage,

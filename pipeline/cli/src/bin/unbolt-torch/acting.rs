@@ -5,9 +5,9 @@ use std::path::Path;
 
 use anyhow::Context;
 use unbolt_agent::{
-    ABLATION, AblationParams, AblationStage, CompareParams, CompareStage, EpisodeTrace, EvalConfig,
-    EvaluateStage, Experiment, Grounder, Imitator, Policy, compare_artifact, run_episode,
-    run_imitation_episode,
+    ABLATION, AblationParams, AblationStage, CompareParams, CompareStage, CurveParams,
+    EpisodeTrace, EvalConfig, EvaluateStage, Experiment, Grounder, Imitator, LEARNING_CURVE,
+    LearningCurveStage, Policy, compare_artifact, point_dir, run_episode, run_imitation_episode,
 };
 use unbolt_run::{Check, RunDir, layout};
 use unbolt_schemas::{ImageRow, Table, for_each_batch};
@@ -395,8 +395,17 @@ fn episodes_of(config: &mut Config, experiment: Experiment) -> &mut usize {
 /// `unbolt evaluate`: its flags checked and applied, then the experiment (and the
 /// comparison), or the ablation.
 pub fn evaluate_command(cx: &CommandContext<'_>, args: &EvaluateArgs) -> anyhow::Result<()> {
+    if args.experiment == ExperimentArg::LearningCurve {
+        if args.episodes.is_some() || args.trace.is_some() || args.compare.is_some() {
+            return Err(unbolt::exit::bad_config(anyhow::anyhow!(
+                "--episodes, --trace and --compare are for one experiment: the learning curve runs static and dynamic at each point with evaluate.static_episodes and evaluate.dynamic_episodes (--set)"
+            )));
+        }
+        return learning_curve(cx, args.shards.sharding());
+    }
     let experiment = match args.experiment {
         ExperimentArg::Static | ExperimentArg::Ablation => Experiment::Static,
+        ExperimentArg::LearningCurve => unreachable!("the learning curve returned above"),
         ExperimentArg::KSweep => Experiment::KSweep,
         ExperimentArg::Dynamic => Experiment::Dynamic,
     };
@@ -598,6 +607,154 @@ fn ablation(cx: &CommandContext<'_>) -> anyhow::Result<()> {
         &unbolt::stages::written_to(global, &stage, ABLATION.path),
     );
     Ok(())
+}
+
+/// `unbolt evaluate learning-curve`: each point of `learning_curve.demonstrations` (this
+/// shard's, with --shard) taken through [`unbolt::registry::learning_curve_chain`] in
+/// its own run directory, then (unless a shard) the curve's table and plot. The point
+/// whose count is this run's own starts from hard links to this run's stages, so what
+/// the run learned is not learned again.
+fn learning_curve(
+    cx: &CommandContext<'_>,
+    sharding: Option<unbolt_run::Sharding>,
+) -> anyhow::Result<()> {
+    let (global, config) = (cx.global, cx.config);
+    config
+        .learning_curve
+        .check()
+        .map_err(|e| unbolt::exit::bad_config(e.into()))?;
+    let run = RunDir::new(&global.run_dir);
+    let counts = &config.learning_curve.demonstrations;
+    let mine: Vec<u64> = match sharding {
+        None => counts.clone(),
+        Some(unbolt_run::Sharding::Gather { .. }) => Vec::new(),
+        Some(unbolt_run::Sharding::Part(shard)) => counts
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i as u32 % shard.count == shard.index)
+            .map(|(_, n)| *n)
+            .collect(),
+    };
+    for (i, n) in mine.iter().enumerate() {
+        tracing::info!(
+            "learning curve: {n} demonstrations (point {} of {})",
+            i + 1,
+            mine.len()
+        );
+        let dir = run.path(point_dir(*n));
+        if *n == config.simulate.episodes && !dir.exists() {
+            link_stages(&run, &dir)?;
+        }
+        let mut point = config.clone();
+        let (training, own) = (config.learning_curve.training, config.simulate.episodes);
+        point.simulate.episodes = *n;
+        point.train.epochs = training.epochs(config.train.epochs, *n, own);
+        point.imitate.epochs = training.epochs(config.imitate.epochs, *n, own);
+        point.evaluate.imitation = true;
+        let sub = GlobalArgs {
+            run_dir: dir,
+            ..global.clone()
+        };
+        cx.step(&sub, &point)
+            .run_chain(&unbolt::registry::learning_curve_chain())
+            .with_context(|| format!("the learning curve's point of {n} demonstrations"))?;
+    }
+    if matches!(sharding, Some(unbolt_run::Sharding::Part(_))) {
+        tracing::info!(
+            "learning curve: this shard's points are done; `evaluate learning-curve --gather N` makes the table"
+        );
+        return Ok(());
+    }
+    let stage = LearningCurveStage::new(CurveParams {
+        demonstrations: counts.clone(),
+        root: run.root().to_path_buf(),
+    });
+    let done = unbolt::stages::run(global, &stage)?;
+    publish(
+        global,
+        &done.summary.markdown,
+        "evaluate learning-curve: table, plot and summary.json",
+        &unbolt::stages::written_to(global, &stage, LEARNING_CURVE.path),
+    );
+    Ok(())
+}
+
+/// Starts the run directory `to` from hard links to `run`'s stages before evaluate
+/// (their outputs and manifests; copies where a link cannot be made). Stages replace
+/// their outputs by renaming, so what runs in `to` never changes `run`'s files; a stage
+/// whose config differs from the one that made the link runs again.
+fn link_stages(run: &RunDir, to: &Path) -> anyhow::Result<()> {
+    let _lock = run
+        .lock("evaluate learning-curve")
+        .map_err(|e| classified(e, format!("locking {}", run.root().display())))?;
+    let staging = to.with_extension("linking");
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging)
+            .with_context(|| format!("removing {}", staging.display()))?;
+    }
+    let skipped = [
+        "eval",
+        "learning-curve",
+        "ablation-alpha0",
+        "shards",
+        "manifests",
+    ];
+    for entry in std::fs::read_dir(run.root())
+        .with_context(|| format!("reading {}", run.root().display()))?
+    {
+        let entry = entry?;
+        let name = entry.file_name();
+        let name_text = name.to_string_lossy();
+        if name_text.starts_with('.') || skipped.contains(&name_text.as_ref()) {
+            continue;
+        }
+        link_tree(&entry.path(), &staging.join(&name)).with_context(|| {
+            format!(
+                "linking {} into {}",
+                entry.path().display(),
+                staging.display()
+            )
+        })?;
+    }
+    let manifests = run.manifest_path(layout::stage::SIMULATE);
+    if let Some(dir) = manifests.parent().filter(|d| d.is_dir()) {
+        let into = staging.join(dir.strip_prefix(run.root()).unwrap_or(dir));
+        std::fs::create_dir_all(&into).with_context(|| format!("creating {}", into.display()))?;
+        for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+            let entry = entry?;
+            if !entry
+                .file_name()
+                .to_string_lossy()
+                .starts_with(layout::stage::EVALUATE)
+            {
+                link_tree(&entry.path(), &into.join(entry.file_name()))?;
+            }
+        }
+    }
+    std::fs::rename(&staging, to)
+        .with_context(|| format!("moving {} to {}", staging.display(), to.display()))?;
+    tracing::info!(
+        "learning curve: {} starts from this run's stages (hard links)",
+        to.display()
+    );
+    Ok(())
+}
+
+/// Hard-links the files of a tree (or one file) from `from` to `to`, copying where a
+/// link cannot be made (another file system).
+fn link_tree(from: &Path, to: &Path) -> std::io::Result<()> {
+    if from.is_dir() {
+        std::fs::create_dir_all(to)?;
+        for entry in std::fs::read_dir(from)? {
+            let entry = entry?;
+            link_tree(&entry.path(), &to.join(entry.file_name()))?;
+        }
+        return Ok(());
+    }
+    if let Some(parent) = to.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    std::fs::hard_link(from, to).or_else(|_| std::fs::copy(from, to).map(|_| ()))
 }
 
 /// Copies this run's dataset, relations and their manifests into `sub_dir`.
