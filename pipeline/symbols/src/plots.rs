@@ -139,6 +139,8 @@ fn draw_curve_panel(
         .x_desc(x_desc)
         .y_desc(&panel.y_desc)
         .x_labels(0)
+        // A log axis labels its decades whatever x_labels says: blank them.
+        .x_label_formatter(&|_| String::new())
         .disable_x_mesh()
         .draw()
         .map_err(|e| s(&e))?;
