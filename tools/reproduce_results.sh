@@ -9,7 +9,7 @@
 # (`evaluate learning-curve`). Each evaluation
 # is kept as a record in docs/results/, then `unbolt report tables` writes the tables.
 #
-#   tools/reproduce_results.sh                  # about 2.5 hours on two idle CPU cores
+#   tools/reproduce_results.sh                  # about 3 hours on two idle CPU cores
 #                                               # with AVX512-BF16 (bf16 training)
 #   CURVES=0 tools/reproduce_results.sh         # without the learning curves: 35 minutes
 #   SETS="0" tools/reproduce_results.sh         # one set
@@ -33,7 +33,7 @@ for seed in ${SETS:-0 11 22}; do
   for experiment in static dynamic; do
     "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate "$experiment" --imitation
   done
-  # The learning curve (25 to 1200 demonstrations, both policies): about 40 minutes a
+  # The learning curve (25 to 1200 demonstrations, both policies): about 45 minutes a
   # set; its point of 600 is this run. CURVES=0 leaves it out.
   if [ "${CURVES:-1}" != 0 ]; then
     "$unbolt" --run-dir "$defaults" --set simulate.seed="$seed" evaluate learning-curve
