@@ -87,12 +87,9 @@ pub fn plot_curves(x_desc: &str, panels: &[CurvePanel]) -> Result<Vec<u8>, Strin
     )
 }
 
-fn draw_curve_panel(
-    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    x_desc: &str,
-    panel: &CurvePanel,
-) -> Result<(), String> {
-    let s = |e: &dyn std::fmt::Display| e.to_string();
+/// A panel's x values (sorted, distinct), its x range on the log axis and its y range.
+#[allow(clippy::type_complexity)]
+fn curve_ranges(panel: &CurvePanel) -> (Vec<f64>, (f64, f64), (f64, f64)) {
     let mut xs: Vec<f64> = panel
         .series
         .iter()
@@ -101,7 +98,7 @@ fn draw_curve_panel(
         .collect();
     xs.sort_by(f64::total_cmp);
     xs.dedup();
-    let (x_lo, x_hi) = match (xs.first(), xs.last()) {
+    let x_range = match (xs.first(), xs.last()) {
         (Some(lo), Some(hi)) => (lo / 1.3, hi * 1.3),
         _ => (1.0, 10.0),
     };
@@ -113,13 +110,23 @@ fn draw_curve_panel(
     let (v_lo, v_hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
     });
-    let (y_lo, y_hi) = if !v_lo.is_finite() {
+    let y_range = if !v_lo.is_finite() {
         (0.0, 1.0)
     } else if panel.percent {
         (((v_lo - 2.0) / 10.0).floor().clamp(0.0, 9.0) * 10.0, 100.5)
     } else {
         (0.0, (v_hi * 1.1).max(1e-9))
     };
+    (xs, x_range, y_range)
+}
+
+fn draw_curve_panel(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    x_desc: &str,
+    panel: &CurvePanel,
+) -> Result<(), String> {
+    let s = |e: &dyn std::fmt::Display| e.to_string();
+    let (xs, (x_lo, x_hi), (y_lo, y_hi)) = curve_ranges(panel);
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 18))
         .margin(12)
