@@ -147,8 +147,10 @@ fn mean_range(values: &[f64]) -> Option<(f64, f64, f64)> {
     Some((mean, lo, hi))
 }
 
-/// A cell: mean (lowest–highest), or the one value.
-fn spread(values: &[f64]) -> String {
+/// A rate over the demonstration sets: the mean, the lowest and highest set in
+/// parentheses (just the value when every set has the same, as one set does; "—" for
+/// none). The cell of every table over sets.
+pub fn spread(values: &[f64]) -> String {
     match mean_range(values) {
         None => "—".into(),
         Some((mean, lo, hi)) if format!("{lo:.1}") == format!("{hi:.1}") => format!("{mean:.1}"),
@@ -228,7 +230,11 @@ pub fn curve_table(curves: &[&LearningCurve]) -> MarkdownTable {
         );
         table.row([
             n.to_string(),
-            point_values(curves, n, |_| 0.0).len().to_string(),
+            curves
+                .iter()
+                .filter(|c| c.point(n).is_some())
+                .count()
+                .to_string(),
             count_spread(&point_values(curves, n, |p| p.images as f64)),
             rate_cell(&ours("static"), |r| r.overall),
             rate_cell(&clone("static"), |r| r.overall),

@@ -44,7 +44,7 @@ pub use image_prep::ImagePrep;
 pub use learn_tables::{LatentRow, TrainLogRow};
 pub use learning_curve::{
     CURVE_CELLS, CurvePanel, CurvePoint, CurveRates, CurveSeries, LearningCurve, curve_plot,
-    curve_table, findings,
+    curve_table, findings, spread,
 };
 pub use markdown::MarkdownTable;
 #[doc(hidden)]

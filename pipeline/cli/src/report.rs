@@ -21,7 +21,7 @@ use unbolt_run::layout::{EPISODES, EVAL};
 use unbolt_schemas::{
     CURVE_CELLS, EpisodeRow, EvalSummary, LearningCurve, MarkdownTable, PAPER_STATIC, Policy,
     Rates, Vocabulary, curve_plot, curve_table, dynamic_condition_sigma, findings, hits,
-    paper_dynamic, read_rows, wilson_95, with_interval,
+    paper_dynamic, read_rows, spread, wilson_95, with_interval,
 };
 use unbolt_sim::ScenarioKind;
 use unbolt_symbols::SearchMode;
@@ -221,22 +221,6 @@ fn groups(records: &[ResultRecord]) -> Vec<Group<'_>> {
     let planner_order = |mode: SearchMode| SearchMode::ALL.iter().position(|m| *m == mode);
     out.sort_by_key(|g| (first_seen(g.label), planner_order(g.planner)));
     out
-}
-
-/// A rate over the demonstration sets: the mean, the lowest and highest set (just the
-/// value when every set has the same, as one set does).
-fn spread(values: &[f64]) -> String {
-    if values.is_empty() {
-        return "—".into();
-    }
-    let mean = values.iter().sum::<f64>() / values.len() as f64;
-    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if format!("{lo:.1}") == format!("{hi:.1}") {
-        format!("{mean:.1}")
-    } else {
-        format!("{mean:.1} ({lo:.1}–{hi:.1})")
-    }
 }
 
 /// The Wilson 95 % interval of a rate pooled over every set's episodes.
