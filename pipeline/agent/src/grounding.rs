@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use ndarray::Array1;
 use unbolt_dataset::{ImagePrep, prepare};
 use unbolt_learn::{LoadedModel, MODEL_DIR, load_model};
+use unbolt_params::GroundingViews;
 use unbolt_run::RunDir;
 use unbolt_sim::RgbImage;
 use unbolt_symbols::{Familiarity, GroundedLatent, OPERATORS_DIR, OPERATORS_FILE, Operators};
@@ -37,6 +38,7 @@ pub struct Grounder {
     operators: Operators,
     prep: ImagePrep,
     device: tch::Device,
+    views: GroundingViews,
 }
 
 /// A grounded image.
@@ -88,6 +90,7 @@ impl Grounder {
             operators,
             prep,
             device,
+            views: GroundingViews::Image,
         })
     }
 
@@ -95,6 +98,13 @@ impl Grounder {
     /// prepared as the model's were.
     pub fn check_dataset(&self, run: &RunDir) -> Result<(), AgentError> {
         Ok(self.model.check_image_prep(run, &run.path(MODEL_DIR))?)
+    }
+
+    /// Grounds each image through `views` (`execute.views`) from now on.
+    #[must_use]
+    pub fn with_views(mut self, views: GroundingViews) -> Self {
+        self.views = views;
+        self
     }
 
     /// The operators.
@@ -122,9 +132,18 @@ impl Grounder {
 
     /// An image already prepared (e.g. from the dataset's images table), as RGB bytes.
     pub fn ground_prepared(&self, rgb: &[u8]) -> Result<Grounding, AgentError> {
-        let mu = self.model.encode_rgb(rgb, self.device)?;
-        let grounded = self.operators.ground_familiar(&mu)?;
-        Ok(Grounding::new(mu, grounded))
+        match self.views {
+            GroundingViews::Image => {
+                let mu = self.model.encode_rgb(rgb, self.device)?;
+                let grounded = self.operators.ground_familiar(&mu)?;
+                Ok(Grounding::new(mu, grounded))
+            }
+            GroundingViews::Mirrors => {
+                let (mu, mirrors) = self.model.encode_rgb_mirrors(rgb, self.device)?;
+                let grounded = self.operators.ground_views(&mu, &mirrors)?;
+                Ok(Grounding::new(mu, grounded))
+            }
+        }
     }
 }
 

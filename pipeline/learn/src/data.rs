@@ -218,7 +218,8 @@ impl Pixels {
     }
 
     /// The image at position `i` as floats in [0, 1], CHW order, appended to `out`;
-    /// jittered when a jitter and its random stream are given. `i` must be held.
+    /// jittered (and mirrored, where the jitter asks for it) when a jitter and its random
+    /// stream are given. `i` must be held.
     pub fn push_chw(
         &self,
         i: usize,
@@ -228,12 +229,19 @@ impl Pixels {
         let n = self.px * self.px;
         let s = self.slot[i] as usize;
         let src = &self.bytes[s * n * 3..(s + 1) * n * 3];
-        let (gain, contrast) = match jitter {
-            Some((j, rng)) => (
-                rng.gen_range(1.0 - j.brightness..=1.0 + j.brightness),
-                rng.gen_range(1.0 - j.contrast..=1.0 + j.contrast),
-            ),
-            None => (1.0, 1.0),
+        let (gain, contrast, flip_cols, flip_rows) = match jitter {
+            Some((j, rng)) => {
+                let gain = rng.gen_range(1.0 - j.brightness..=1.0 + j.brightness);
+                let contrast = rng.gen_range(1.0 - j.contrast..=1.0 + j.contrast);
+                // Drawn only when asked for, so that without it the stream is as it was.
+                let (cols, rows) = if j.mirror {
+                    (rng.gen_bool(0.5), rng.gen_bool(0.5))
+                } else {
+                    (false, false)
+                };
+                (gain, contrast, cols, rows)
+            }
+            None => (1.0, 1.0, false, false),
         };
         let mean = if contrast != 1.0 {
             // Mean grey (ITU-R 601 luma) after the brightness change, as torchvision does.
@@ -248,11 +256,22 @@ impl Pixels {
         } else {
             0.0
         };
+        let value = |byte: u8| {
+            let v = f64::from(byte) / 255.0 * gain;
+            ((v - mean) * contrast + mean).clamp(0.0, 1.0) as f32
+        };
+        let px = self.px;
         for c in 0..3 {
-            out.extend(src.chunks_exact(3).map(|p| {
-                let v = f64::from(p[c]) / 255.0 * gain;
-                ((v - mean) * contrast + mean).clamp(0.0, 1.0) as f32
-            }));
+            if flip_cols || flip_rows {
+                out.extend((0..n).map(|at| {
+                    let (y, x) = (at / px, at % px);
+                    let y = if flip_rows { px - 1 - y } else { y };
+                    let x = if flip_cols { px - 1 - x } else { x };
+                    value(src[(y * px + x) * 3 + c])
+                }));
+            } else {
+                out.extend(src.chunks_exact(3).map(|p| value(p[c])));
+            }
         }
     }
 }
@@ -538,6 +557,56 @@ mod tests {
         assert!(seen.iter().all(|&n| n == 1), "{seen:?}");
         let in_order: Vec<usize> = few.windows(None).concat();
         assert_eq!(in_order, (0..6).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn mirroring_serves_each_image_as_one_of_its_four_mirror_images() {
+        let (_dir, run) = fixture::run_dir();
+        let px = fixture::PX as usize;
+        let set = ImageSet::load(&run.path(layout::IMAGES.path), px as i64, 1 << 20).unwrap();
+        let pixels = set.resident().unwrap();
+        let mut plain = Vec::new();
+        pixels.push_chw(0, &mut plain, None);
+        let n = px * px;
+        // The CHW image with its rows and/or columns reversed.
+        let mirrored = |rows: bool, cols: bool| -> Vec<f32> {
+            (0..3 * n)
+                .map(|at| {
+                    let (c, y, x) = (at / n, at % n / px, at % px);
+                    let y = if rows { px - 1 - y } else { y };
+                    let x = if cols { px - 1 - x } else { x };
+                    plain[c * n + y * px + x]
+                })
+                .collect()
+        };
+        let views = [(false, false), (false, true), (true, false), (true, true)]
+            .map(|(r, c)| mirrored(r, c));
+        // No colour change, so each draw is exactly one of the four.
+        let jitter = JitterParams {
+            brightness: 0.0,
+            contrast: 0.0,
+            mirror: true,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut seen = [0usize; 4];
+        for _ in 0..40 {
+            let mut out = Vec::new();
+            pixels.push_chw(0, &mut out, Some((&jitter, &mut rng)));
+            let view = views
+                .iter()
+                .position(|v| *v == out)
+                .expect("a mirror image");
+            seen[view] += 1;
+        }
+        assert!(seen.iter().all(|&k| k > 0), "{seen:?}");
+        // Without mirroring, the same jitter leaves the image as it is.
+        let still = JitterParams {
+            mirror: false,
+            ..jitter
+        };
+        let mut out = Vec::new();
+        pixels.push_chw(0, &mut out, Some((&still, &mut rng)));
+        assert_eq!(out, plain);
     }
 
     #[test]

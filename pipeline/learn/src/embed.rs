@@ -245,6 +245,45 @@ mod tests {
     }
 
     #[test]
+    fn the_mirror_views_are_the_mirrored_images_own_latents() {
+        let (_dir, run) = trained();
+        let model = load_model(&run.path(layout::MODEL.path), tch::Device::Cpu).unwrap();
+        let px = fixture::PX as usize;
+        let rgb: Vec<u8> = (0..px * px * 3).map(|i| (i * 37 % 251) as u8).collect();
+        let mirrored = |flip_rows: bool, flip_cols: bool| -> Vec<u8> {
+            let mut out = Vec::with_capacity(rgb.len());
+            for y in 0..px {
+                for x in 0..px {
+                    let (sy, sx) = (
+                        if flip_rows { px - 1 - y } else { y },
+                        if flip_cols { px - 1 - x } else { x },
+                    );
+                    out.extend_from_slice(&rgb[(sy * px + sx) * 3..][..3]);
+                }
+            }
+            out
+        };
+        let cpu = tch::Device::Cpu;
+        let (own, mirrors) = model.encode_rgb_mirrors(&rgb, cpu).unwrap();
+        let close = |a: &[f32], b: &[f32]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4)
+        };
+        assert!(close(&own, &model.encode_rgb(&rgb, cpu).unwrap()));
+        assert_eq!(mirrors.len(), 3);
+        for (view, (rows, cols)) in mirrors
+            .iter()
+            .zip([(false, true), (true, false), (true, true)])
+        {
+            assert!(close(
+                view,
+                &model.encode_rgb(&mirrored(rows, cols), cpu).unwrap()
+            ));
+        }
+        // A noise image is not its own mirror image.
+        assert!(!close(&own, &mirrors[0]));
+    }
+
+    #[test]
     fn a_zero_batch_size_is_named_before_anything_runs() {
         let (_dir, run) = fixture::run_dir();
         let err = embed(

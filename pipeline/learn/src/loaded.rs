@@ -145,4 +145,25 @@ impl LoadedModel {
         Vec::<f32>::try_from(mu.to_device(tch::Device::Cpu).view([-1]))
             .map_err(LearnError::torch("copying μ to the host"))
     }
+
+    /// μ of one image and those of its three mirror images: left–right (columns
+    /// reversed), top–bottom (rows reversed) and both, in that order. The four are
+    /// encoded as one batch in evaluation mode, so each μ is the one [`Self::encode_rgb`]
+    /// gives that view.
+    pub fn encode_rgb_mirrors(
+        &self,
+        rgb: &[u8],
+        device: tch::Device,
+    ) -> Result<(Vec<f32>, Vec<Vec<f32>>), LearnError> {
+        let x = self.input_tensor(rgb, device)?;
+        let batch = Tensor::cat(&[&x, &x.flip([3]), &x.flip([2]), &x.flip([2, 3])], 0);
+        let (mu, _) = tch::no_grad(|| self.vae.encode(&batch, false));
+        let mu = mu.to_device(tch::Device::Cpu).to_kind(tch::Kind::Float);
+        let dim = self.arch.latent_dim as usize;
+        let flat = Vec::<f32>::try_from(mu.view([-1]))
+            .map_err(LearnError::torch("copying μ to the host"))?;
+        let mut views = flat.chunks_exact(dim).map(<[f32]>::to_vec);
+        let image = views.next().unwrap_or_default();
+        Ok((image, views.collect()))
+    }
 }

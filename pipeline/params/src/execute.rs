@@ -59,6 +59,26 @@ unbolt_schemas::vocabulary!(LoopResponse {
     Escalate => "escalate": "doubt, and when the loop comes back on a doubted state, also doubt the trusted state believed most before it",
 });
 
+/// Which views of each camera image are grounded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GroundingViews {
+    /// The image alone (the paper).
+    #[default]
+    Image,
+    /// The image and its three mirror images (left–right, top–bottom and both, which is
+    /// the image turned half a turn), encoded in one batch; the PSG is the mean of the
+    /// four PSGs (test-time augmentation). Sound where the scene has no handedness: a
+    /// camera looking down the tool axis at a cover whose look does not depend on the
+    /// side it is seen from.
+    Mirrors,
+}
+
+unbolt_schemas::vocabulary!(GroundingViews {
+    Image => "image": "the image alone (the paper)",
+    Mirrors => "mirrors": "the image and its three mirror images, their PSGs averaged (test-time augmentation)",
+});
+
 params! {
     /// The `[execute]` config table.
     #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,6 +101,9 @@ params! {
         pub insert_loop_fallback: usize = 1,
         /// What an episode does then.
         pub on_loop: LoopResponse = LoopResponse::Escalate,
+        /// Which views of each camera image are grounded: `image`, or `mirrors` (the image and
+        /// its mirror images, their PSGs averaged; four encodings per image).
+        pub views: GroundingViews = GroundingViews::Image,
         /// What the episode plans from after each observation (`[execute.belief]`).
         pub belief: BeliefParams = BeliefParams::default(),
     }

@@ -23,7 +23,7 @@ pub use arch::{ArchParams, Preset, Shapes};
 pub use device::DeviceChoice;
 pub use embed::EmbedParams;
 pub use evaluate::{EvalParams, SeedRole};
-pub use execute::{ExecParams, Goal, LoopResponse};
+pub use execute::{ExecParams, Goal, GroundingViews, LoopResponse};
 pub use imitate::ImitateParams;
 pub use learning_curve::{CurveTraining, LearningCurveParams};
 pub use ros::{CameraTransport, RosNetwork, RosParams, ServiceMapping};

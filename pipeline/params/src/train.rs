@@ -150,7 +150,8 @@ params! {
 }
 
 params! {
-    /// Colour jitter applied to each training image (torchvision's ColorJitter semantics).
+    /// What is varied in each training image: colour jitter (torchvision's ColorJitter
+    /// semantics) and, if asked for, mirroring.
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct JitterParams in "train.jitter" {
         /// Brightness factor drawn from [1 − b, 1 + b] (the default is the paper's).
@@ -158,6 +159,10 @@ params! {
         /// Contrast factor drawn from [1 − c, 1 + c], around the image's mean grey (the default is
         /// the paper's).
         pub contrast: f64 = 0.08; valid: Valid::From(0.0, 1.0),
+        /// Also mirror each image left–right and top–bottom, each with probability ½. Sound where
+        /// the state does not depend on the side the scene is seen from (a camera looking down
+        /// the tool axis); the images of a pair are mirrored independently.
+        pub mirror: bool = false,
     }
 }
 

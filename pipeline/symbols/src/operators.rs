@@ -320,6 +320,29 @@ impl Operators {
         })
     }
 
+    /// An image grounded together with other views of it (e.g. its mirror images): the
+    /// PSG is the mean of the views' PSGs, the log scores are its logarithm (so that
+    /// [`Operators::ground_excluding`] renormalises that mean), and the familiarity is
+    /// the image's own.
+    pub fn ground_views(
+        &self,
+        image: &[f32],
+        others: &[Vec<f32>],
+    ) -> Result<GroundedLatent, SymbolsError> {
+        let own = self.ground_familiar(image)?;
+        let mut mean = softmax_log(&own.log_scores);
+        for mu in others {
+            let z: Array1<f64> = mu.iter().map(|v| f64::from(*v)).collect();
+            mean += &softmax_log(&self.psg.log_scores_and_familiarity(z.view())?.0);
+        }
+        mean /= (1 + others.len()) as f64;
+        Ok(GroundedLatent {
+            distribution: self.on_every_state(&mean),
+            familiarity: own.familiarity,
+            log_scores: mean.mapv(f64::ln),
+        })
+    }
+
     /// The PSG with the clusters marked in `excluded` taken out: the posterior over the
     /// others from the log scores (so it is defined where the PSG puts all its mass on
     /// an excluded cluster), as a distribution over every state. None when every
@@ -591,6 +614,29 @@ mod tests {
             ops.ground_excluding(Array1::zeros(3).view(), &[false; 3])
                 .is_none()
         );
+    }
+
+    #[test]
+    fn views_are_grounded_as_the_mean_of_their_psgs() {
+        let ops = Operators::from_file(sample()).unwrap();
+        let (image, other) = (vec![1.0f32, 1.5], vec![4.0f32, 4.5]);
+        let (a, b) = (
+            ops.ground_familiar(&image).unwrap(),
+            ops.ground_familiar(&other).unwrap(),
+        );
+        assert!((a.distribution[0] - b.distribution[0]).abs() > 0.1);
+        let both = ops.ground_views(&image, &[other.clone()]).unwrap();
+        for s in 0..both.distribution.len() {
+            let mean = (a.distribution[s] + b.distribution[s]) / 2.0;
+            assert!((both.distribution[s] - mean).abs() < 1e-12);
+        }
+        // The log scores renormalise that mean; the familiarity is the image's own.
+        let softmax = softmax_log(&both.log_scores);
+        assert!((softmax[0] - both.distribution[0]).abs() < 1e-12);
+        assert_eq!(both.familiarity, a.familiarity);
+        // No other view: the image's own grounding.
+        let alone = ops.ground_views(&image, &[]).unwrap();
+        assert_eq!(alone.distribution, a.distribution);
     }
 
     #[test]

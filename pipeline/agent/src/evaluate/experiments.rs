@@ -282,7 +282,8 @@ impl EvaluateStage<'_> {
     }
 
     fn run_in_sequence(&self, conditions: &[Condition]) -> Result<Vec<EvalEpisodeRow>, AgentError> {
-        let mut grounder = Grounder::load(self.run, self.device)?;
+        let mut grounder =
+            Grounder::load(self.run, self.device)?.with_views(self.params.execute.views);
         let imitator = imitator_for(self.run, self.device, conditions)?;
         let mut rows = Vec::new();
         // The grounder starts with the run's operators; those of a k are learned again
@@ -329,7 +330,7 @@ impl EvaluateStage<'_> {
         // Only what is Sync goes to the workers (not the trace hook: there is none here).
         let (run, device, params, progress) = (self.run, self.device, &self.params, self.progress);
         let worker = || -> Result<Vec<(usize, EvalEpisodeRow)>, AgentError> {
-            let mut grounder = Grounder::load(run, device)?;
+            let mut grounder = Grounder::load(run, device)?.with_views(params.execute.views);
             let imitator = imitator_for(run, device, conditions)?;
             let mut current: Option<usize> = None;
             let mut rows = Vec::new();

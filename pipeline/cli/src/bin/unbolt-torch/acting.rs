@@ -41,6 +41,7 @@ fn top_states(names: &[String], s: &[f64]) -> String {
 pub fn load_grounder(run: &RunDir, config: &Config) -> anyhow::Result<Grounder> {
     let device = device(config)?;
     run.read_consistently(|| Grounder::load(run, device))
+        .map(|g| g.with_views(config.execute.views))
         .map_err(|e| {
             unbolt::exit::classified(
                 e,
