@@ -6,7 +6,8 @@ primitive right after Approach, chosen on the first image's belief) or later.
 
 Reads each run's eval/static/episodes.parquet (the `sequence` column writes an
 unnecessary primitive in lower case) and prints, for the learned policy, how many
-unnecessary primitives there were and how many episodes spent one at the first decision.
+unnecessary primitives there were and how many episodes spent one at the first decision,
+and, per sequence type, which primitive that first decision wasted.
 No filter over later observations can undo those: they bound rigorous success from above
 unless the first image is grounded better.
 """
@@ -30,6 +31,23 @@ def main() -> int:
             f"{first} at the first decision ({100 * first / len(sequences):.1f} % of episodes), "
             f"{wasted - first} later"
         )
+        # Which primitive the first decision wasted, per sequence type: what the first
+        # image was misread as (e.g. a Mate in APMI: "blocked" read as "clear").
+        by_type = (
+            df.with_columns(pl.col("sequence").str.slice(1, 1).alias("first"))
+            .filter(pl.col("first").str.to_lowercase() == pl.col("first"))
+            .group_by(["condition", "first"])
+            .len()
+            .sort(["condition", "first"])
+        )
+        names = {"m": "Mate", "p": "Push", "i": "Insert", "d": "Disassemble"}
+        for condition in sorted(set(by_type["condition"].to_list())):
+            rows = by_type.filter(pl.col("condition") == condition)
+            total = df.filter(pl.col("condition") == condition).height
+            counts = ", ".join(
+                f"{names.get(f, f)} {n}" for f, n in zip(rows["first"], rows["len"])
+            )
+            print(f"  {condition} ({total} episodes): {counts}")
     return 0
 
 

@@ -32,7 +32,8 @@ params! {
         pub previous_primitive: bool = true,
         /// Share of episodes held out for validation (their accuracy is reported per epoch).
         pub validation_fraction: f64 = 0.1; valid: Valid::From(0.0, 1.0),
-        /// Colour jitter of each training image (the VAE's, torchvision's ColorJitter).
+        /// What is varied in each training image, as for the VAE: colour jitter (torchvision's
+        /// ColorJitter) and, if asked for, mirroring.
         pub jitter: JitterParams = JitterParams::default(),
         /// Seed of initialisation, sampling and jitter.
         pub seed: u64 = 0,
