@@ -233,6 +233,30 @@ fn cluster_and_operators_write_checked_artifacts() {
     );
     // AMI is misaligned and clear after Approach: Approach, Mate, Insert to s1.
     assert_eq!(trace["minimal_actions"], 3, "AMI needs A, M, I");
+    // The same episode grounded with the image's mirror images: the same first image (its
+    // μ and familiarity are its own), another distribution.
+    let mirrored_path = run.join("trace-mirrors.json");
+    stage(
+        &run,
+        &config,
+        &[
+            "--set",
+            "execute.views=mirrors",
+            "execute",
+            "--type",
+            "AMI",
+            "--seed",
+            "5",
+            "--json",
+            mirrored_path.to_str().unwrap(),
+        ],
+    )
+    .success();
+    let mirrored = json(&mirrored_path);
+    let (own, other) = (&trace["steps"][0], &mirrored["steps"][0]);
+    assert_eq!(own["mu"], other["mu"]);
+    assert_eq!(own["familiarity"], other["familiarity"]);
+    assert_ne!(own["observed_distribution"], other["observed_distribution"]);
     stage(&run, &config, &["execute", "--baseline", "--type", "AI"])
         .success()
         .stdout(

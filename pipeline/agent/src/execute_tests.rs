@@ -14,6 +14,7 @@ use unbolt_symbols::{
 use super::*;
 use crate::grounding::Grounding;
 use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};
+use unbolt_params::GroundingViews;
 
 /// Operators over two clusters, c0 "misaligned" and c1 "aligned", from AID and AMID
 /// demonstrations.
@@ -218,6 +219,7 @@ const LEARNED_ONLY: ExecParams = ExecParams {
     loop_fallback: 3,
     insert_loop_fallback: 0,
     on_loop: LoopResponse::Sequence,
+    views: GroundingViews::Image,
     belief: LAST_IMAGE,
 };
 

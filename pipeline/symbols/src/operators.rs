@@ -625,7 +625,9 @@ mod tests {
             ops.ground_familiar(&other).unwrap(),
         );
         assert!((a.distribution[0] - b.distribution[0]).abs() > 0.1);
-        let both = ops.ground_views(&image, &[other.clone()]).unwrap();
+        let both = ops
+            .ground_views(&image, std::slice::from_ref(&other))
+            .unwrap();
         for s in 0..both.distribution.len() {
             let mean = (a.distribution[s] + b.distribution[s]) / 2.0;
             assert!((both.distribution[s] - mean).abs() < 1e-12);
