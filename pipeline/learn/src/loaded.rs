@@ -149,7 +149,8 @@ impl LoadedModel {
     /// μ of one image and those of its three mirror images: left–right (columns
     /// reversed), top–bottom (rows reversed) and both, in that order. The four are
     /// encoded as one batch in evaluation mode, so each μ is the one [`Self::encode_rgb`]
-    /// gives that view.
+    /// gives that view up to float rounding (a batch of four takes other kernels than one
+    /// image: about 1e-7 apart).
     pub fn encode_rgb_mirrors(
         &self,
         rgb: &[u8],
