@@ -2,9 +2,11 @@
 """Where an evaluation's unnecessary primitives happen: at the first decision (the
 primitive right after Approach, chosen on the first image's belief) or later.
 
-  python3 tools/first_decision.py RUN_DIR [RUN_DIR …]    # needs polars
+  python3 tools/first_decision.py RUN_DIR [RUN_DIR …]              # needs polars
+  python3 tools/first_decision.py --dynamic SCENARIO RUN_DIR [RUN_DIR …]
 
-Reads each run's eval/static/episodes.parquet (the `sequence` column writes an
+Reads each run's eval/static/episodes.parquet (with --dynamic, eval/dynamic/'s episodes
+of SCENARIO, bolt-shift or obstacle, per σ; the `sequence` column writes an
 unnecessary primitive in lower case) and prints, for the learned policy, how many
 unnecessary primitives there were and how many episodes spent one at the first decision,
 and, per sequence type, which primitive that first decision wasted.
@@ -17,12 +19,24 @@ import polars as pl
 
 
 def main() -> int:
-    if len(sys.argv) < 2:
+    args = sys.argv[1:]
+    experiment, scenario = "static", None
+    if args[:1] == ["--dynamic"]:
+        if len(args) < 2:
+            print(__doc__, file=sys.stderr)
+            return 2
+        experiment, scenario, args = "dynamic", args[1], args[2:]
+    if not args:
         print(__doc__, file=sys.stderr)
         return 2
-    for run in sys.argv[1:]:
-        path = f"{run}/eval/static/episodes.parquet"
+    for run in args:
+        path = f"{run}/eval/{experiment}/episodes.parquet"
         df = pl.read_parquet(path).filter(pl.col("policy") == "ours")
+        if scenario is not None:
+            df = df.filter(pl.col("scenario") == scenario)
+            if df.height == 0:
+                print(f"{path}: no episodes of scenario {scenario!r}", file=sys.stderr)
+                return 1
         sequences = df["sequence"].to_list()
         wasted = sum(sum(c.islower() for c in s) for s in sequences)
         first = sum(1 for s in sequences if len(s) > 1 and s[1].islower())
