@@ -37,11 +37,16 @@ fn trained_run(dir: &Path) -> (PathBuf, PathBuf) {
 
 /// Runs `script` with `sh` in a new network namespace holding only loopback; `$UNBOLT`
 /// is the binary. Fails the test when the namespace cannot be made (root is needed).
+/// Stops the scripts' background processes (`cell=$!`, `dry=$!`, …) when the script exits
+/// early: they hold its output pipes, so a script that fails before it stops them would
+/// otherwise leave the test waiting on them for ever.
+const STOP_LEFT_BEHIND: &str = "trap 'kill $cell $dry $agent $cyclone 2>/dev/null' EXIT";
+
 fn in_loopback_namespace(script: &str, env: &[(&str, &str)]) -> Output {
     let mut cmd = std::process::Command::new("unshare");
     cmd.args(["--net", "sh", "-c"])
         .arg(format!(
-            "ip link set lo up || exit 97\n[ \"$(ip -o link show | wc -l)\" = 1 ] || exit 98\n{script}"
+            "ip link set lo up || exit 97\n[ \"$(ip -o link show | wc -l)\" = 1 ] || exit 98\n{STOP_LEFT_BEHIND}\n{script}"
         ))
         .env("UNBOLT", env!("CARGO_BIN_EXE_unbolt"))
         .env_remove("RUST_LOG");
