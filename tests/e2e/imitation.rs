@@ -6,9 +6,10 @@ use std::path::Path;
 
 use predicates::prelude::*;
 
-use crate::support::unbolt_in;
+use crate::support::{TINY_LEARNING, unbolt_in};
 
-const CONFIG: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 4\ncbam_reduction = 4\n[cluster]\nk_min = 2\nk_max = 4\n[cluster.gmm]\nreg_covariance = 0.01\n[imitate]\nepochs = 2\nbatch_size = 8\nvalidation_fraction = 0.3\n";
+/// The test's own tables; the network is [`TINY_LEARNING`].
+const CONFIG: &str = "[imitate]\nepochs = 2\nbatch_size = 8\nvalidation_fraction = 0.3\n";
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
@@ -18,7 +19,7 @@ fn json(path: &Path) -> serde_json::Value {
 fn a_policy_cloned_from_the_demonstrations_runs_beside_ours() {
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("unbolt.toml");
-    std::fs::write(&config, CONFIG).unwrap();
+    std::fs::write(&config, format!("{CONFIG}{TINY_LEARNING}")).unwrap();
     let run = dir.path().join("run");
     let stage = |args: &[&str]| {
         unbolt_in(&run)

@@ -5,6 +5,10 @@ use std::path::{Path, PathBuf};
 use assert_cmd::Command;
 
 /// The built binary, with a clean log environment.
+/// A network and clustering small enough for a test on two cores: one epoch of a few pairs,
+/// a three-module encoder with four latent dimensions, k from 2 to 4.
+pub const TINY_LEARNING: &str = "[train]\nepochs = 1\nbatch_size = 4\npairs_per_epoch = 8\nvalidation_fraction = 0.3\n[train.arch]\ninput_px = 64\nheader_channels = 4\nencoder_modules = 3\nencoder_downsamplings = 3\npool_kernel_px = 2\nlatent_dim = 4\ncbam_reduction = 4\n[cluster]\nk_min = 2\nk_max = 4\n[cluster.gmm]\nreg_covariance = 0.01\n";
+
 pub fn unbolt() -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_unbolt"));
     cmd.env_remove("RUST_LOG");
