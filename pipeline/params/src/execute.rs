@@ -68,9 +68,9 @@ pub enum GroundingViews {
     Image,
     /// The image and its three mirror images (left–right, top–bottom and both, which is
     /// the image turned half a turn), encoded in one batch; the PSG is the mean of the
-    /// four PSGs (test-time augmentation). Sound where the scene has no handedness: a
-    /// camera looking down the tool axis at a cover whose look does not depend on the
-    /// side it is seen from.
+    /// four PSGs (test-time augmentation). Sound where the states do not depend on the
+    /// side the scene is seen from; for a view with a fixed side, train with
+    /// `train.jitter.mirror` too, so that the encoder has seen mirror images.
     Mirrors,
 }
 
