@@ -226,14 +226,18 @@ fn cluster_and_operators_write_checked_artifacts() {
     );
     // AMI is misaligned and clear after Approach: Approach, Mate, Insert to s1.
     assert_eq!(trace["minimal_actions"], 3, "AMI needs A, M, I");
-    // The same episode grounded with the image's mirror images: the same first image (its
-    // μ and familiarity are its own, up to the rounding of a batch) and a distribution.
-    // (This tiny model's PSG is near one-hot, so the mean over the views need not move
-    // it; the unit tests of encode_rgb_mirrors and ground_views pin the arithmetic.)
-    let mirrored_path = run.join("trace-mirrors.json");
-    ami_trace(&["--set", "execute.views=mirrors"], &mirrored_path).success();
-    let mirrored = json(&mirrored_path);
-    let (own, other) = (&trace["steps"][0], &mirrored["steps"][0]);
+    // The same episode grounded from the image alone and with its mirror images: the same
+    // first image (its μ and familiarity are the image's own, up to the rounding of a
+    // batch), and each gives a distribution. (This tiny model's PSG is near one-hot, so
+    // the mean over the views need not move it; the unit tests of encode_rgb_mirrors and
+    // ground_views pin the arithmetic.)
+    let views = |name: &str| {
+        let path = run.join(format!("trace-{name}.json"));
+        ami_trace(&["--set", &format!("execute.views={name}")], &path).success();
+        json(&path)
+    };
+    let (single, mirrored) = (views("image"), views("mirrors"));
+    let (own, other) = (&single["steps"][0], &mirrored["steps"][0]);
     let numbers = |v: &serde_json::Value| -> Vec<f64> {
         v.as_array()
             .unwrap()
@@ -251,8 +255,10 @@ fn cluster_and_operators_write_checked_artifacts() {
     let log_likelihood =
         |s: &serde_json::Value| s["familiarity"]["log_likelihood"].as_f64().unwrap();
     assert!((log_likelihood(own) - log_likelihood(other)).abs() < 1e-3);
-    let total: f64 = numbers(&other["observed_distribution"]).iter().sum();
-    assert!((total - 1.0).abs() < 1e-9, "{other}");
+    for step in [own, other] {
+        let total: f64 = numbers(&step["observed_distribution"]).iter().sum();
+        assert!((total - 1.0).abs() < 1e-9, "{step}");
+    }
     stage(&run, &config, &["execute", "--baseline", "--type", "AI"])
         .success()
         .stdout(

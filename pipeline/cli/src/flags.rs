@@ -137,7 +137,7 @@ pub fn choices<T: Vocabulary>() -> Vec<PossibleValue> {
         .collect()
 }
 
-use unbolt_params::{CameraTransport, DeviceChoice, Goal, Precision, Preset};
+use unbolt_params::{CameraTransport, DeviceChoice, Goal, MemoryFormat, Precision, Preset};
 use unbolt_sim::{ImageEncoding, ScenarioKind, StaticType};
 use unbolt_symbols::KRule;
 
@@ -252,6 +252,14 @@ pub const FLAGS: &[Flag] = &[
         "PRECISION",
         "The forward passes' arithmetic: bf16 runs convolutions and matrix products in bfloat16 (libtorch autocast; weights, gradients and loss stay fp32).",
         choices::<Precision>,
+    ),
+    Flag::choice(
+        TrainArgs::NAME,
+        "memory-format",
+        key!(train.memory_format),
+        "FORMAT",
+        "How images and convolution weights lie in memory while training: channels-last takes oneDNN's NHWC kernels (a faster step on CPUs with AVX-512 and no AMX, other rounding); the saved weights are contiguous either way.",
+        choices::<MemoryFormat>,
     ),
     Flag {
         unsets: Some(|c| c.train.arch = None),

@@ -1,7 +1,8 @@
 //! Training throughput of the augmented VAE: one optimiser step on a batch of pairs
 //! (both forward passes, the pair loss, backward, Adam), for the small preset at the
 //! training batch size and the paper preset at a small batch (it is slow on a CPU), each
-//! in fp32 and with bf16 autocast (`train.precision`).
+//! in fp32 and with bf16 autocast (`train.precision`), each contiguous and channels-last
+//! (`train.memory_format`).
 //! Compare with `benches/reference_vae.py`, the same network and step in PyTorch.
 //!
 //! `cargo bench -p unbolt-learn --bench train_step` (UNBOLT_BENCH_DEVICE=cuda on a GPU)
@@ -11,7 +12,10 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor, nn};
-use unbolt_learn::{ArchParams, LossParams, Precision, Preset, Vae, pair_pass};
+use unbolt_learn::{
+    ArchParams, LossParams, MemoryFormat, Precision, Preset, Vae, laid_out, pair_pass,
+    vars_channels_last,
+};
 use unbolt_schemas::Vocabulary;
 
 fn device() -> Device {
@@ -31,16 +35,28 @@ fn bench(c: &mut Criterion) {
     );
     let cases = [(Preset::Small, 24i64), (Preset::Paper, 2)]
         .into_iter()
-        .flat_map(|c| [Precision::Fp32, Precision::Bf16].map(|p| (c.0, c.1, p)));
-    for (preset, pairs, precision) in cases {
+        .flat_map(|c| [Precision::Fp32, Precision::Bf16].map(|p| (c.0, c.1, p)))
+        .flat_map(|c| {
+            [MemoryFormat::Contiguous, MemoryFormat::ChannelsLast].map(|f| (c.0, c.1, c.2, f))
+        });
+    for (preset, pairs, precision, format) in cases {
         tch::manual_seed(0);
         let arch = ArchParams::preset(preset);
         let vs = nn::VarStore::new(device);
         let vae = Vae::new(&vs.root(), &arch).unwrap();
+        if format == MemoryFormat::ChannelsLast {
+            vars_channels_last(&vs).unwrap();
+        }
         let mut opt = nn::Adam::default().build(&vs, 1e-4).unwrap();
         let px = arch.input_px;
-        let x1 = Tensor::rand([pairs, 3, px, px], (Kind::Float, device));
-        let x2 = Tensor::rand([pairs, 3, px, px], (Kind::Float, device));
+        let x1 = laid_out(
+            &Tensor::rand([pairs, 3, px, px], (Kind::Float, device)),
+            format,
+        );
+        let x2 = laid_out(
+            &Tensor::rand([pairs, 3, px, px], (Kind::Float, device)),
+            format,
+        );
         let rel =
             Tensor::from_slice(&(0..pairs).map(|i| i % 3).collect::<Vec<i64>>()).to_device(device);
         let loss = LossParams::default();
@@ -48,7 +64,7 @@ fn bench(c: &mut Criterion) {
         group.bench_function(
             BenchmarkId::new(
                 format!("{preset:?}").to_lowercase(),
-                format!("{pairs} pairs {}", precision.name()),
+                format!("{pairs} pairs {} {}", precision.name(), format.name()),
             ),
             |b| {
                 b.iter(|| {

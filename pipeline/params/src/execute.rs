@@ -64,13 +64,13 @@ unbolt_schemas::vocabulary!(LoopResponse {
 #[serde(rename_all = "kebab-case")]
 pub enum GroundingViews {
     /// The image alone (the paper).
-    #[default]
     Image,
     /// The image and its three mirror images (left–right, top–bottom and both, which is
     /// the image turned half a turn), encoded in one batch; the PSG is the mean of the
     /// four PSGs (test-time augmentation). Sound where the states do not depend on the
     /// side the scene is seen from; for a view with a fixed side, train with
     /// `train.jitter.mirror` too, so that the encoder has seen mirror images.
+    #[default]
     Mirrors,
 }
 
@@ -102,8 +102,10 @@ params! {
         /// What an episode does then.
         pub on_loop: LoopResponse = LoopResponse::Escalate,
         /// Which views of each camera image are grounded: `image`, or `mirrors` (the image and
-        /// its mirror images, their PSGs averaged; four encodings per image).
-        pub views: GroundingViews = GroundingViews::Image,
+        /// its mirror images, their PSGs averaged; four encodings per image, about twice the
+        /// evaluation time; with `train.jitter.mirror`, 4 points of RSR over the image alone:
+        /// docs/experiments/2026-12-25-grounding-near-boundaries.md).
+        pub views: GroundingViews = GroundingViews::Mirrors,
         /// What the episode plans from after each observation (`[execute.belief]`).
         pub belief: BeliefParams = BeliefParams::default(),
     }

@@ -33,7 +33,7 @@ params! {
         /// Share of episodes held out for validation (their accuracy is reported per epoch).
         pub validation_fraction: f64 = 0.1; valid: Valid::From(0.0, 1.0),
         /// What is varied in each training image, as for the VAE: colour jitter (torchvision's
-        /// ColorJitter) and, if asked for, mirroring.
+        /// ColorJitter) and mirroring.
         pub jitter: JitterParams = JitterParams::default(),
         /// Seed of initialisation, sampling and jitter.
         pub seed: u64 = 0,

@@ -27,5 +27,5 @@ pub use execute::{ExecParams, Goal, GroundingViews, LoopResponse};
 pub use imitate::ImitateParams;
 pub use learning_curve::{CurveTraining, LearningCurveParams};
 pub use ros::{CameraTransport, RosNetwork, RosParams, ServiceMapping};
-pub use train::{JitterParams, LossParams, Precision, Schedule, TrainParams};
+pub use train::{JitterParams, LossParams, MemoryFormat, Precision, Schedule, TrainParams};
 pub use unbolt_belief::{BeliefMode, BeliefParams, BottomRule};

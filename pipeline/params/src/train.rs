@@ -50,6 +50,14 @@ params! {
         /// (weights, gradients, optimiser and loss stay fp32); auto picks bf16 on a CUDA device
         /// or a CPU with bfloat16 units (AVX512-BF16), else fp32.
         pub precision: Precision = Precision::Auto,
+        /// How the images and convolution weights lie in memory while training: contiguous (NCHW),
+        /// or channels-last (NHWC), where libtorch's oneDNN convolutions take other kernels (the
+        /// same arithmetic, rounded differently; the saved weights are contiguous either way);
+        /// auto is channels-last on a CPU with AVX-512 and no AMX, contiguous elsewhere.
+        /// Channels-last made the training step 1.15× faster on such a CPU, but learned worse
+        /// states there on every demonstration set tried, so contiguous is the default
+        /// (docs/experiments/2026-12-25-channels-last.md).
+        pub memory_format: MemoryFormat = MemoryFormat::Contiguous,
         /// How the learning rate moves over the steps: constant, or one-cycle (up from
         /// learning_rate / 25 to learning_rate over `warmup_share` of the steps, then down to
         /// learning_rate / 250 000, both along a cosine, as PyTorch's OneCycleLR).
@@ -131,6 +139,25 @@ unbolt_schemas::vocabulary!(Precision {
     Auto => "auto": "bf16 on a CUDA device or a CPU with AVX512-BF16, else fp32",
 });
 
+/// How training's images and convolution weights lie in memory.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MemoryFormat {
+    /// NCHW, libtorch's default.
+    #[default]
+    Contiguous,
+    /// NHWC strides under the same NCHW shapes.
+    ChannelsLast,
+    /// channels-last on a CPU with AVX-512 and no AMX, else contiguous.
+    Auto,
+}
+
+unbolt_schemas::vocabulary!(MemoryFormat {
+    Contiguous => "contiguous": "NCHW, libtorch's default",
+    ChannelsLast => "channels-last": "NHWC strides under the same shapes",
+    Auto => "auto": "channels-last on a CPU with AVX-512 and no AMX, else contiguous",
+});
+
 params! {
     /// The loss weights (the `[train.loss]` config table).
     #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,7 +178,7 @@ params! {
 
 params! {
     /// What is varied in each training image: colour jitter (torchvision's ColorJitter
-    /// semantics) and, if asked for, mirroring.
+    /// semantics) and mirroring.
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct JitterParams in "train.jitter" {
         /// Brightness factor drawn from [1 − b, 1 + b] (the default is the paper's).
@@ -161,8 +188,9 @@ params! {
         pub contrast: f64 = 0.08; valid: Valid::From(0.0, 1.0),
         /// Also mirror each image left–right and top–bottom, each with probability ½. Sound where
         /// the state does not depend on the side the scene is seen from (a camera looking down
-        /// the tool axis); the images of a pair are mirrored independently.
-        pub mirror: bool = false,
+        /// the tool axis); the images of a pair are mirrored independently. The encoder then
+        /// reads the mirror images of `execute.views = "mirrors"` as it reads the images.
+        pub mirror: bool = true,
     }
 }
 

@@ -56,12 +56,13 @@ impl ModelFiles<'_> {
     /// Writes weights, config and log into the existing directory `dir`.
     pub(crate) fn write(&self, dir: &Path) -> Result<(), LearnError> {
         let weights = dir.join(WEIGHTS_FILE);
-        self.vs
-            .save(&weights)
-            .map_err(|source| LearnError::SaveWeights {
+        let variables = crate::memory_format::contiguous_variables(self.vs);
+        tch::Tensor::write_safetensors(&variables, &weights).map_err(|source| {
+            LearnError::SaveWeights {
                 path: weights.clone(),
                 source,
-            })?;
+            }
+        })?;
         let path = dir.join(CONFIG_FILE);
         let config = serde_json::json!({
             "train": self.params,

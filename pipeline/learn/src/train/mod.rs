@@ -350,6 +350,7 @@ impl Stage for TrainStage<'_> {
             epochs: last_epoch,
             stopped_early: last_epoch < p.epochs,
             precision: unbolt_schemas::Vocabulary::name(trainer.precision()).to_owned(),
+            memory_format: unbolt_schemas::Vocabulary::name(trainer.memory_format()).to_owned(),
             images_per_sec: last.map_or(f64::NAN, |r| r.images_per_sec),
             l1_before: log.first().map_or([f64::NAN; 3], l1),
             l1_after: last.map_or([f64::NAN; 3], l1),

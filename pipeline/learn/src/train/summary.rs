@@ -31,6 +31,10 @@ pub struct TrainSummary {
     /// The precision the forward passes ran at (`train.precision` resolved on this machine).
     #[serde(default)]
     pub precision: String,
+    /// How the images and convolution weights lay in memory (`train.memory_format`
+    /// resolved on this machine).
+    #[serde(default)]
+    pub memory_format: String,
     /// Training images per second over the epochs run (two per pair).
     #[serde(deserialize_with = "null_as_nan")]
     pub images_per_sec: f64,

@@ -10,10 +10,11 @@ use tch::{Device, Kind, Tensor, nn};
 use crate::LearnError;
 use crate::data::{ImageSet, JitterParams, PairSampler, spawn_loader};
 use crate::loss::LossParams;
+use crate::memory_format::laid_out;
 use crate::model::{Vae, pair_pass};
 use crate::train::TrainParams;
 use crate::train::split::ValPairs;
-use unbolt_params::{ArchParams, Precision, Schedule};
+use unbolt_params::{ArchParams, MemoryFormat, Precision, Schedule};
 
 /// Mean loss terms: total, reconstruction, KL, relation.
 pub(crate) type LossMeans = [f64; 4];
@@ -42,6 +43,7 @@ pub(crate) struct Trainer {
     batch_size: usize,
     batches: usize,
     precision: Precision,
+    memory_format: MemoryFormat,
     schedule: Schedule,
     peak_rate: f64,
     warmup_share: f64,
@@ -66,6 +68,10 @@ impl Trainer {
         tch::manual_seed(p.seed as i64);
         let vs = nn::VarStore::new(device);
         let vae = Vae::new(&vs.root(), arch)?;
+        let memory_format = crate::memory_format::resolve_memory_format(p.memory_format, device);
+        if memory_format == MemoryFormat::ChannelsLast {
+            crate::memory_format::vars_channels_last(&vs)?;
+        }
         let opt = nn::Adam::default()
             .build(&vs, p.learning_rate)
             .map_err(LearnError::torch("building the optimiser"))?;
@@ -83,6 +89,7 @@ impl Trainer {
             batch_size: p.batch_size,
             batches,
             precision,
+            memory_format,
             schedule: p.schedule,
             peak_rate: p.learning_rate,
             warmup_share: p.warmup_share,
@@ -103,6 +110,12 @@ impl Trainer {
     /// The precision the forward passes run at (`train.precision` resolved on this machine).
     pub(crate) fn precision(&self) -> Precision {
         self.precision
+    }
+
+    /// How the images and convolution weights lie in memory (`train.memory_format`
+    /// resolved on this machine).
+    pub(crate) fn memory_format(&self) -> MemoryFormat {
+        self.memory_format
     }
 
     /// Batches per epoch.
@@ -145,12 +158,11 @@ impl Trainer {
             self.opt.set_lr(rate);
             served += 1;
             let n = b.relation.len() as i64;
-            let x1 = Tensor::from_slice(&b.x1)
-                .view([n, 3, px, px])
-                .to_device(device);
-            let x2 = Tensor::from_slice(&b.x2)
-                .view([n, 3, px, px])
-                .to_device(device);
+            let images = |x: &[f32]| {
+                let x = Tensor::from_slice(x).view([n, 3, px, px]).to_device(device);
+                laid_out(&x, self.memory_format)
+            };
+            let (x1, x2) = (images(&b.x1), images(&b.x2));
             let rel = Tensor::from_slice(&b.relation).to_device(device);
             let (t, _, _) = pair_pass(&self.vae, &x1, &x2, &rel, &self.loss, true, self.precision)?;
             self.opt.backward_step(&t.total);
@@ -177,8 +189,8 @@ impl Trainer {
         tch::no_grad(|| {
             let (t, o1, o2) = pair_pass(
                 &self.vae,
-                &v.x1,
-                &v.x2,
+                &laid_out(&v.x1, self.memory_format),
+                &laid_out(&v.x2, self.memory_format),
                 &v.relation,
                 &self.loss,
                 false,

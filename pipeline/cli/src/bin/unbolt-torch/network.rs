@@ -21,9 +21,11 @@ pub fn train(global: &GlobalArgs, config: &Config, resume: bool) -> anyhow::Resu
         done_verb(done.ran, "trained", layout::stage::TRAIN),
     );
     tracing::info!(
-        "train: {verb} {} epochs on {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ {}",
+        "train: {verb} {} epochs on {} in {}, {} ({} training, {} validation images, {:.0} images/s); mean L1 of μ {}",
         s.epochs,
         s.device,
+        s.precision,
+        s.memory_format,
         s.train_images,
         s.val_images,
         s.images_per_sec,
