@@ -185,13 +185,20 @@ mod tests {
         unbolt_run::run(run, &EmbedStage::new(params, &bar), &options).map(|d| d.summary)
     }
 
-    fn trained() -> (tempfile::TempDir, RunDir) {
+    /// A run with a trained model, and libtorch's generator held for the test: loading a
+    /// model initialises a network before its weights are read, which draws from the
+    /// generator that seeded tests beside it draw from.
+    fn trained() -> (
+        tempfile::TempDir,
+        RunDir,
+        std::sync::MutexGuard<'static, ()>,
+    ) {
         let (dir, run) = fixture::run_dir();
-        let _rng = crate::tch_rng_lock();
+        let rng = crate::tch_rng_lock();
         let bar = ProgressBar::hidden();
         let stage = crate::TrainStage::new(fixture::train_params(1), false, &bar);
         unbolt_run::run(&run, &stage, &RunOptions::new("test", "test")).unwrap();
-        (dir, run)
+        (dir, run, rng)
     }
 
     fn cpu() -> EmbedParams {
@@ -213,7 +220,7 @@ mod tests {
 
     #[test]
     fn every_image_gets_one_latent_of_the_model() {
-        let (_dir, run) = trained();
+        let (_dir, run, _rng) = trained();
         let s = embed(&run, cpu()).unwrap();
         assert_eq!((s.images, s.latent_dim), (18, 4));
         let rows = read_rows::<LatentRow>(&run.path(LATENTS_FILE)).unwrap();
@@ -229,7 +236,7 @@ mod tests {
 
     #[test]
     fn latents_are_the_same_read_a_window_at_a_time() {
-        let (_dir, run) = trained();
+        let (_dir, run, _rng) = trained();
         let model = load_model(&run.path(layout::MODEL.path), tch::Device::Cpu).unwrap();
         let bar = ProgressBar::hidden();
         let stage = EmbedStage::new(cpu(), &bar);
@@ -246,7 +253,7 @@ mod tests {
 
     #[test]
     fn the_mirror_views_are_the_mirrored_images_own_latents() {
-        let (_dir, run) = trained();
+        let (_dir, run, _rng) = trained();
         let model = load_model(&run.path(layout::MODEL.path), tch::Device::Cpu).unwrap();
         let px = fixture::PX as usize;
         let rgb: Vec<u8> = (0..px * px * 3).map(|i| (i * 37 % 251) as u8).collect();
@@ -302,7 +309,7 @@ mod tests {
 
     #[test]
     fn a_damaged_model_is_a_bad_input_and_no_cuda_a_bad_config() {
-        let (_dir, run) = trained();
+        let (_dir, run, _rng) = trained();
         std::fs::write(run.path("model/config.json"), b"{\"arch\": 3}").unwrap();
         let err = embed(&run, cpu()).unwrap_err();
         assert!(

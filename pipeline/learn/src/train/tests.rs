@@ -115,11 +115,11 @@ fn regression_the_recorded_config_keeps_its_shape() {
     // (d_m 40).
     let expected = serde_json::json!({"train": {
         "arch": null, "batch_size": 24, "device": "auto", "epochs": 10,
-        "jitter": {"brightness": 0.04, "contrast": 0.08, "mirror": false}, "learning_rate": 0.001,
+        "jitter": {"brightness": 0.04, "contrast": 0.08, "mirror": true}, "learning_rate": 0.001,
         "loss": {"alpha": 10.0, "beta": 1.0, "margin_dm": 40.0}, "pairs_per_epoch": 0,
         "preset": "small", "relation_mix": [1.0, 1.0, 1.0], "seed": 0,
         "validation_fraction": 0.1, "loader_buffer_mib": 512, "precision": "auto",
-        "schedule": "constant", "warmup_share": 0.3, "patience": 0
+        "schedule": "constant", "warmup_share": 0.3, "patience": 0, "memory_format": "contiguous"
     }});
     let bar = ProgressBar::hidden();
     let stage = TrainStage::new(TrainParams::default(), false, &bar);
