@@ -11,14 +11,18 @@
 #
 #   tools/reproduce_results.sh                  # about 3 hours on two idle CPU cores
 #                                               # with AVX512-BF16 (bf16 training)
-#   CURVES=0 tools/reproduce_results.sh         # without the learning curves: 35 minutes
+#   CURVES=0 tools/reproduce_results.sh         # without the learning curves: about 50
+#                                               # minutes (the mirror views double evaluation)
 #   SETS="0" tools/reproduce_results.sh         # one set
 #   UNBOLT=path/to/unbolt RUNS=/scratch/runs tools/reproduce_results.sh
 #
 # Run directories go to $RUNS (default data/runs/results); a stage whose inputs and
 # config are unchanged is skipped, so an interrupted run picks up where it stopped.
 # Results are per CPU type: libtorch's kernels differ between CPUs (see
-# docs/guide/libtorch-and-gpus.md).
+# docs/guide/libtorch-and-gpus.md). The tables are made from every record in
+# docs/results/: image-alone-s*.json are the earlier defaults' records (each image
+# grounded alone, no mirrored training), kept for their learning curves; this script
+# does not make them, and they can go once the curves are measured with the defaults.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
