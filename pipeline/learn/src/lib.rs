@@ -4,8 +4,8 @@
 //! and are re-exported here. `model` (the network), `loss`
 //! (the pair loss), `data` (images, split, pair sampling, jitter, loader thread),
 //! `train` and `embed` (the stages), `imitation` (the behaviour-cloning baseline: its
-//! network, stage and loaded policy), `loaded` (a trained model from its directory), `autocast` and `memory_format` (the
-//! training step's precision and layout),
+//! network, stage and loaded policy), `loaded` (a trained model from its directory),
+//! `autocast` and `memory_format` (the training step's precision and layout),
 //! `error` (the crate's error and its failure classes).
 
 mod autocast;

@@ -323,7 +323,8 @@ impl Stage for TrainStage<'_> {
         };
         let batches = pairs.div_ceil(p.batch_size).max(1);
         let mut trainer = Trainer::new(p, &arch, device, images.clone(), split.train, batches)?;
-        let val = ValPairs::new(&images, &split.val, p.seed, device)?;
+        let val =
+            ValPairs::new(&images, &split.val, p.seed, device)?.laid_out(trainer.memory_format());
         let data = data_record(ctx)?;
         let checkpoints = Checkpointer::new(ctx.input(layout::CHECKPOINTS.path), p, &data.inputs)?;
         let started = self.start(&mut trainer, &checkpoints, &val)?;

@@ -89,6 +89,17 @@ pub(crate) struct ValPairs {
 }
 
 impl ValPairs {
+    /// The same pairs with their images laid out as `format` (resolved), once for the
+    /// whole training rather than at every validation.
+    pub(crate) fn laid_out(self, format: unbolt_params::MemoryFormat) -> Self {
+        use crate::memory_format::laid_out;
+        Self {
+            x1: laid_out(&self.x1, format),
+            x2: laid_out(&self.x2, format),
+            relation: self.relation,
+        }
+    }
+
     /// Draws the sample from `sampler` with a stream of its own (`seed ^ 0x7a1d`): from
     /// every image when all are held, else from the first window (of row groups
     /// shuffled by that seed) that holds pairs of the split.

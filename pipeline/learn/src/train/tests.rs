@@ -294,3 +294,34 @@ fn the_summary_names_the_precision_auto_resolved_to() {
         .any(|l| l.split_whitespace().any(|f| f == "avx512_bf16"));
     assert_eq!(s.precision, if has_bf16 { "bf16" } else { "fp32" });
 }
+
+#[test]
+fn a_channels_last_run_trains_validates_and_writes_a_model_that_loads() {
+    let (_dir, run) = fixture::run_dir();
+    let p = TrainParams {
+        memory_format: unbolt_params::MemoryFormat::ChannelsLast,
+        ..fixture::train_params(2)
+    };
+    let s = train(&run, p, false).unwrap();
+    assert_eq!(s.memory_format, "channels-last");
+    // (The fixture's validation split has no independent pair: that one is NaN.)
+    assert!(
+        s.l1_after[..2].iter().all(|v| v.is_finite()),
+        "{:?}",
+        s.l1_after
+    );
+    // The model and the checkpoints are written contiguous, so they load as any model.
+    let _rng = crate::tch_rng_lock();
+    crate::load_model(&run.path(layout::MODEL.path), tch::Device::Cpu).unwrap();
+    drop(_rng);
+    let resumed = train(
+        &run,
+        TrainParams {
+            memory_format: unbolt_params::MemoryFormat::ChannelsLast,
+            ..fixture::train_params(3)
+        },
+        true,
+    )
+    .unwrap();
+    assert_eq!(resumed.resumed_from_epoch, 2);
+}

@@ -184,13 +184,14 @@ impl Trainer {
         Ok(sums.map(|s| s / m))
     }
 
-    /// Mean loss terms and per-relation L1 distances of μ on the validation pairs.
+    /// Mean loss terms and per-relation L1 distances of μ on the validation pairs (laid out
+    /// as the training images are: [`ValPairs::laid_out`]).
     pub(crate) fn validate(&self, v: &ValPairs) -> Result<Validation, LearnError> {
         tch::no_grad(|| {
             let (t, o1, o2) = pair_pass(
                 &self.vae,
-                &laid_out(&v.x1, self.memory_format),
-                &laid_out(&v.x2, self.memory_format),
+                &v.x1,
+                &v.x2,
                 &v.relation,
                 &self.loss,
                 false,
